@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Idempotent set-up on a fresh Debian machine: system libraries, then .venv from pyproject.toml.
+# Usage: deploy/scripts/bootstrap.sh [extras]   (extras default: dev,realsense)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+extras="${1:-dev,realsense}"
+python="${PYTHON:-python3}"
+
+# open3d links libusb-1.0 (and libgomp); on a fresh Debian, import open3d fails without them.
+need_apt=()
+ldconfig -p | grep -q 'libusb-1.0.so.0' || need_apt+=(libusb-1.0-0)
+ldconfig -p | grep -q 'libgomp.so.1' || need_apt+=(libgomp1)
+if [ ${#need_apt[@]} -gt 0 ]; then
+  if [ "$(id -u)" -ne 0 ]; then
+    echo "bootstrap: missing ${need_apt[*]}; run as root or: sudo apt-get install ${need_apt[*]}" >&2
+    exit 1
+  fi
+  echo "bootstrap: apt-get install ${need_apt[*]}"
+  DEBIAN_FRONTEND=noninteractive apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
+fi
+
+stamp=".venv/.cableplug-installed"
+want="$(sha256sum pyproject.toml | cut -d' ' -f1) ${extras}"
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && .venv/bin/python -c 'import service' 2>/dev/null; then
+  exit 0
+fi
+[ -x .venv/bin/python ] || "$python" -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e ".[${extras}]"
+echo "$want" > "$stamp"
+echo "bootstrap: .venv ready"

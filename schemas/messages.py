@@ -1,0 +1,272 @@
+"""The messages of the key space (ARCHITECTURE.md, "Key space"). Geometry is in ``world``.
+
+Units are in every field name. Arrays are numpy arrays (see ``schemas.base.Array``).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Literal
+
+from pydantic import Field
+
+from schemas.base import Array, Message, Pose, Strict, Vec3
+
+
+class CircleCandidate(Strict):
+    """A Hough circle on the head camera: center pixel (u, v), radius [px], rule score."""
+
+    pixel_uv: tuple[float, float]
+    radius_px: float
+    score: float
+
+
+class SocketPose(Message):
+    """`perception/socket`: the target socket's pose from the head camera (paper III-A).
+
+    pose: the ``target_socket`` frame in world: origin at the hole's center, x along the wall
+    normal pointing out of the wall, y horizontal. None when not found (``reason`` says why).
+    """
+
+    SCHEMA = "cableplug.SocketPose"
+    VERSION = 1
+
+    found: bool
+    reason: str = ""
+    pose: Pose | None = None
+    normal: Vec3 | None = None
+    pixel_uv: tuple[float, float] | None = None
+    radius_px: float | None = None
+    depth_m: float | None = None
+    confidence: float = Field(default=0.0, ge=0.0, le=1.0)
+    inlier_ratio: float = Field(default=0.0, ge=0.0, le=1.0)
+    candidates: list[CircleCandidate] = Field(default_factory=list)
+
+
+class CableCloud(Message):
+    """`perception/cable_cloud`: the cable's points from the wrist camera (paper III-B).
+
+    points_m: (N, 3) float32 in world, the plug's points removed. box_uv: detector box
+    (u0, v0, u1, v1) [px]. plug_position_m / plug_direction: where the plug was identified
+    (its tip end and its axis pointing out of the cable), None when not identified.
+    """
+
+    SCHEMA = "cableplug.CableCloud"
+    VERSION = 1
+
+    found: bool
+    reason: str = ""
+    points_m: Array("float32", None, 3)
+    box_uv: tuple[float, float, float, float] | None = None
+    box_score: float = 0.0
+    center_pixel_uv: tuple[int, int] | None = None
+    center_m: Vec3 | None = None
+    plug_position_m: Vec3 | None = None
+    plug_direction: Vec3 | None = None
+
+
+class CableModel(Message):
+    """`model/cable`: the two-plane quadratic model and the frames from it (paper III-C, III-D).
+
+    x = a0 + a1 y + a2 y², z = b0 + b1 y + b2 y² (eqs. 2, 3). samples_m: (N, 3), p1 (the tip end)
+    first. T_world_tip: the ``cable_tip`` frame (at the plug's tip, x pointing out of the cable).
+    T_world_grasp: the ``cable`` frame at the grasp sample. T_world_ee_grasp: the end effector's
+    grasp pose. When ``valid`` is False the frames must not be used (``reason`` says why).
+    """
+
+    SCHEMA = "cableplug.CableModel"
+    VERSION = 1
+
+    valid: bool
+    reason: str = ""
+    cloud_stamp_ns: int = Field(ge=0)
+    profile: str = "power"
+    a: Vec3 = (0.0, 0.0, 0.0)
+    b: Vec3 = (0.0, 0.0, 0.0)
+    samples_m: Array("float64", None, 3)
+    arc_lengths_m: Array("float64", None)
+    T_world_tip: Pose | None = None
+    grasp_index: int = -1
+    grasp_arc_length_m: float = 0.0
+    T_world_grasp: Pose | None = None
+    T_world_ee_grasp: Pose | None = None
+    residual_rms_m: float = 0.0
+    point_count: int = Field(default=0, ge=0)
+
+
+class GripperInfo(Strict):
+    closed: bool
+    holding: bool
+    moving: bool
+
+
+class ArmState(Message):
+    """`arm/state`: measured joints, the last command, the end effector's pose (100 Hz)."""
+
+    SCHEMA = "cableplug.ArmState"
+    VERSION = 1
+
+    position_rad: Array("float64", 6)
+    velocity_radps: Array("float64", 6)
+    command_radps: Array("float64", 6)
+    T_world_ee: Pose
+    gripper: GripperInfo
+    goal_id: int = 0
+    stale_input: bool = False
+
+
+class GoalKind(StrEnum):
+    HOLD = "hold"  # zero velocity, keep the gripper as it is
+    MOVE_POSE = "move_pose"  # IK to T_world_ee_target, then a Ruckig joint trajectory
+    MOVE_JOINTS = "move_joints"  # Ruckig joint trajectory to joints_rad
+    LINE = "line"  # straight Cartesian line of the end effector: direction, distance, speed
+    ALIGN = "align"  # the paper's pose-alignment servo: cable_tip -> T_world_pre
+    GRIPPER = "gripper"  # open or close the fingers, done when they stopped
+
+
+class ControlGoal(Message):
+    """`control/goal`: what the 100 Hz loop runs now. A new goal replaces the running one.
+
+    Only the fields of its ``kind`` are read: move_pose: T_world_ee_target; move_joints:
+    joints_rad; line: direction (world, unit), distance_m, speed_mps, stop_on_contact; align:
+    T_world_pre (the ``pre_insert`` frame), law; gripper: close.
+    """
+
+    SCHEMA = "cableplug.ControlGoal"
+    VERSION = 1
+
+    goal_id: int = Field(ge=0)
+    kind: GoalKind
+    T_world_ee_target: Pose | None = None
+    joints_rad: tuple[float, float, float, float, float, float] | None = None
+    direction: Vec3 | None = None
+    distance_m: float | None = Field(default=None, ge=0.0)
+    speed_mps: float | None = Field(default=None, gt=0.0)
+    stop_on_contact: bool = False
+    T_world_pre: Pose | None = None
+    law: str = "paper_pd"
+    close: bool | None = None
+    timeout_s: float = Field(default=30.0, gt=0.0)
+
+
+class GoalState(StrEnum):
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+class ControlStatus(Message):
+    """`control/status`: the state of the running goal (on change and at 10 Hz).
+
+    position_error_m / rotation_error_rad: for align, the deviations of T_pre_ct (max over the
+    axes); for motions, the distance to the reference. contact: a line motion stopped because the
+    end effector could not advance (what the arm felt, not simulator truth).
+    """
+
+    SCHEMA = "cableplug.ControlStatus"
+    VERSION = 1
+
+    goal_id: int = Field(ge=0)
+    kind: GoalKind
+    state: GoalState
+    reason: str = ""
+    elapsed_s: float = 0.0
+    position_error_m: float | None = None
+    rotation_error_rad: float | None = None
+    contact: bool = False
+
+
+class Twist(Message):
+    """`control/twist`: what was commanded this period.
+
+    linear_mps / angular_radps: end-effector twist, expressed in ``header.frame_id``
+    (``world``); command_radps: the joint velocities sent; scaled: the limits scaled the vector.
+    """
+
+    SCHEMA = "cableplug.Twist"
+    VERSION = 1
+
+    linear_mps: Vec3
+    angular_radps: Vec3
+    command_radps: Array("float64", 6)
+    scaled: bool = False
+    goal_id: int = 0
+
+
+class TaskRequest(Message):
+    """`task/run` query payload: which socket to plug into, which cable, how long at most."""
+
+    SCHEMA = "cableplug.TaskRequest"
+    VERSION = 1
+
+    target_socket: str = "target"
+    cable_profile: Literal["power", "hdmi"] = "power"
+    timeout_s: float = Field(default=120.0, gt=0.0, le=3600.0)
+
+
+class Phase(StrEnum):
+    IDLE = "idle"
+    INITIALIZE = "initialize"
+    GRASP = "grasp"
+    UNPLUG = "unplug"
+    PRE_INSERT = "pre_insert"
+    INSERT = "insert"
+    DONE = "done"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+
+class TaskResult(Message):
+    """`task/run` reply: the verdict from the service's own sensing."""
+
+    SCHEMA = "cableplug.TaskResult"
+    VERSION = 1
+
+    task_id: int = Field(ge=0)
+    success: bool
+    final_phase: Phase
+    failed_phase: Phase | None = None
+    failure_reason: str = ""
+    phase_durations_s: dict[str, float] = Field(default_factory=dict)
+    total_s: float = 0.0
+    retries: dict[str, int] = Field(default_factory=dict)
+
+
+class TaskStatus(Message):
+    """`task/status`: ≥ 10 Hz and at every transition."""
+
+    SCHEMA = "cableplug.TaskStatus"
+    VERSION = 1
+
+    task_id: int = Field(ge=0)
+    phase: Phase
+    running: bool
+    elapsed_s: float = 0.0
+    phase_elapsed_s: float = 0.0
+    retries: dict[str, int] = Field(default_factory=dict)
+    last_error: str = ""
+
+
+class CancelRequest(Message):
+    """`task/cancel` query payload (optional: an empty query cancels too)."""
+
+    SCHEMA = "cableplug.CancelRequest"
+    VERSION = 1
+
+    reason: str = "cancelled by operator"
+
+
+ALL_MESSAGES: tuple[type[Message], ...] = (
+    SocketPose,
+    CableCloud,
+    CableModel,
+    ArmState,
+    ControlGoal,
+    ControlStatus,
+    Twist,
+    TaskRequest,
+    TaskResult,
+    TaskStatus,
+    CancelRequest,
+)

@@ -1,0 +1,82 @@
+"""The whole service's configuration: one pydantic model, loaded from a TOML file.
+
+Defaults run the simulator. Unknown keys and bad values are rejected at start with the file, the
+key and what was expected (:class:`ConfigError`). Each package owns its section's model.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from pydantic import Field, ValidationError
+
+from drivers.config import ArmConfig, CamerasConfig
+from service.config_base import Section
+from service.control.config import ControlConfig
+from service.modeling.config import ModelingConfig
+from service.perception.config import PerceptionConfig
+from service.task.config import TaskConfig
+from sim.config import SimConfig
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be used: which file, which key, what was expected."""
+
+
+class BusConfig(Section):
+    """`[bus]`: the Zenoh session. ``zenoh_config``: a json5 Zenoh config file (relative paths are
+    taken from the config file's folder); ``listen`` / ``connect``: endpoints added on top of it;
+    ``mode``: peer, client or router."""
+
+    zenoh_config: str | None = None
+    mode: str = Field(default="peer", pattern="^(peer|client|router)$")
+    listen: list[str] = Field(default_factory=list)
+    connect: list[str] = Field(default_factory=list)
+    multicast_scouting: bool = False
+
+
+class ClockConfig(Section):
+    """`[clock]`: ``speed`` > 1 runs the simulator and the service faster than real time
+    (simulator only; hardware needs 1)."""
+
+    speed: float = Field(default=1.0, gt=0.0, le=100.0)
+
+
+class ServiceConfig(Section):
+    """The root of the configuration file."""
+
+    robot: str = Field(default="jaco", pattern=r"^[A-Za-z0-9_\-]+$")
+    bus: BusConfig = Field(default_factory=BusConfig)
+    clock: ClockConfig = Field(default_factory=ClockConfig)
+    perception: PerceptionConfig = Field(default_factory=PerceptionConfig)
+    modeling: ModelingConfig = Field(default_factory=ModelingConfig)
+    control: ControlConfig = Field(default_factory=ControlConfig)
+    task: TaskConfig = Field(default_factory=TaskConfig)
+    arm: ArmConfig = Field(default_factory=ArmConfig)
+    cameras: CamerasConfig = Field(default_factory=CamerasConfig)
+    sim: SimConfig = Field(default_factory=SimConfig)
+
+
+def load_config(path: str | Path | None) -> ServiceConfig:
+    """Load and validate a TOML configuration file; None gives the defaults (the simulator)."""
+    if path is None:
+        return ServiceConfig()
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read: {e.strerror}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    try:
+        cfg = ServiceConfig.model_validate(data)
+    except ValidationError as e:
+        lines = []
+        for err in e.errors():
+            key = ".".join(str(p) for p in err["loc"]) or "(root)"
+            got = err.get("input")
+            got_s = "" if isinstance(got, dict) else f" (got {got!r})"
+            lines.append(f"{path}: {key}: {err['msg']}{got_s}")
+        raise ConfigError("\n".join(lines)) from None
+    return cfg
