@@ -257,6 +257,16 @@ class CancelRequest(Message):
     reason: str = "cancelled by operator"
 
 
+class CableProfileSelect(Message):
+    """`model/profile`: the task tells modelling which cable it handles (plug length, d_min,
+    d_max come from that profile of the modelling configuration)."""
+
+    SCHEMA = "cableplug.CableProfileSelect"
+    VERSION = 1
+
+    profile: Literal["power", "hdmi"]
+
+
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SocketPose,
     CableCloud,
@@ -269,4 +279,5 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     TaskResult,
     TaskStatus,
     CancelRequest,
+    CableProfileSelect,
 )
