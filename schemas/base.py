@@ -14,6 +14,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, field_validator
 from pydantic_core import core_schema
 
+WIRE_CONTEXT: dict[str, bool] = {"wire": True}
+"""Validation context of :mod:`schemas.codec`: arrays must arrive as arrays of exactly the
+field's dtype (no casting, no lists)."""
+
 
 class ArraySpec:
     """Annotated metadata of a numpy array field: its dtype, its shape (None = any length on that
@@ -24,13 +28,19 @@ class ArraySpec:
         self.shape = shape
         self.finite = finite
 
-    def validate(self, value: Any) -> np.ndarray:
+    def validate(self, value: Any, info: core_schema.ValidationInfo | None = None) -> np.ndarray:
+        wire = info is not None and info.context is WIRE_CONTEXT
         if isinstance(value, np.ndarray):
             arr = value
+            if arr.dtype != self.dtype and wire:
+                raise ValueError(f"expected dtype {self.dtype}, got {arr.dtype}")
             if arr.dtype != self.dtype:
-                if arr.dtype.kind not in "fiu" or not np.can_cast(arr.dtype, self.dtype, "same_kind"):
+                castable = np.can_cast(arr.dtype, self.dtype, "same_kind")
+                if arr.dtype.kind not in "fiu" or not castable:
                     raise ValueError(f"expected dtype {self.dtype}, got {arr.dtype}")
                 arr = arr.astype(self.dtype)
+        elif wire:
+            raise ValueError(f"expected an array of {self.dtype}, got {type(value).__name__}")
         else:
             try:
                 arr = np.asarray(value, dtype=self.dtype)
@@ -46,12 +56,17 @@ class ArraySpec:
         return arr
 
     def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> Any:
-        return core_schema.no_info_plain_validator_function(
+        return core_schema.with_info_plain_validator_function(
             self.validate,
             serialization=core_schema.plain_serializer_function_ser_schema(
-                lambda a: a, when_used="always"
+                _serialize_array, info_arg=True, when_used="always"
             ),
         )
+
+
+def _serialize_array(arr: np.ndarray, info: core_schema.SerializationInfo) -> Any:
+    """Python mode keeps the array (the codec packs its bytes); JSON mode gives lists."""
+    return arr.tolist() if info.mode == "json" else arr
 
 
 def Array(dtype: str, *shape: int | None, finite: bool = True) -> Any:  # noqa: N802

@@ -1,0 +1,194 @@
+"""The wire format of every bus message: msgpack, numpy arrays as raw bytes.
+
+A message travels as one msgpack map::
+
+    {"schema": "cableplug.CableCloud", "version": 1, "header": {...}, <field>: <value>, ...}
+
+Nested models are maps, tuples and lists are msgpack arrays, enums their string values, and
+every numpy array one msgpack ExtType (code :data:`NDARRAY_EXT`) holding::
+
+    u8 len(dtype) | dtype (ascii, e.g. "<f4") | u8 ndim | ndim x u64 LE shape | C-order bytes
+
+Decoding trusts nothing: the dtype must be one of :data:`WIRE_DTYPES` and exactly the field's,
+the byte length must equal the shape's, and the message is validated by its pydantic model (lax
+mode for scalars: a number where a number goes; arrays strictly). Whatever is wrong raises one
+:class:`DecodeError` carrying the key and the reason.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any, TypeVar
+
+import msgpack
+import numpy as np
+from pydantic import ValidationError
+
+from schemas.base import WIRE_CONTEXT, Message
+
+M = TypeVar("M", bound=Message)
+
+NDARRAY_EXT = 42
+"""msgpack ExtType code of a numpy array."""
+
+WIRE_DTYPES: frozenset[str] = frozenset(
+    ["|b1", "|i1", "|u1", "<i2", "<u2", "<i4", "<u4", "<i8", "<u8", "<f2", "<f4", "<f8"]
+)
+"""The dtypes an array may carry on the wire (little-endian numbers and bools; never objects)."""
+
+_MAX_NDIM = 8
+_U64 = struct.Struct("<Q")
+_LITTLE = np.little_endian
+
+
+class DecodeError(ValueError):
+    """Bytes that are not a valid message of the expected schema: ``key`` and ``reason``."""
+
+    def __init__(self, key: str, reason: str) -> None:
+        super().__init__(f"{key or '<no key>'}: {reason}")
+        self.key = key
+        self.reason = reason
+
+
+class _WireError(Exception):
+    """Raised inside the msgpack hooks; turned into DecodeError with the key."""
+
+
+def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
+    if arr.dtype.byteorder == ">" or (arr.dtype.byteorder == "=" and not _LITTLE):
+        arr = arr.astype(arr.dtype.newbyteorder("<"))
+    dtype = arr.dtype.str
+    if dtype not in WIRE_DTYPES:
+        raise TypeError(
+            f"cannot encode an array of dtype {arr.dtype}: expected one of {sorted(WIRE_DTYPES)}"
+        )
+    head = bytes([len(dtype)]) + dtype.encode() + bytes([arr.ndim])
+    head += b"".join(_U64.pack(n) for n in arr.shape)
+    return msgpack.ExtType(NDARRAY_EXT, b"".join((head, np.ascontiguousarray(arr).data)))
+
+
+def _default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return _pack_array(obj)
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"cannot encode {type(obj).__name__}")
+
+
+def _unpack_array(code: int, data: bytes) -> Any:
+    if code != NDARRAY_EXT:
+        raise _WireError(f"unknown msgpack extension type {code}, expected {NDARRAY_EXT}")
+    try:
+        n = data[0]
+        dtype = data[1 : 1 + n].decode("ascii")
+        ndim = data[1 + n]
+    except (IndexError, UnicodeDecodeError):
+        raise _WireError("truncated array header") from None
+    if dtype not in WIRE_DTYPES:
+        raise _WireError(f"array dtype {dtype!r} is not one of {sorted(WIRE_DTYPES)}")
+    if ndim > _MAX_NDIM:
+        raise _WireError(f"array of {ndim} dimensions, at most {_MAX_NDIM} allowed")
+    off = 2 + n
+    if len(data) < off + 8 * ndim:
+        raise _WireError("truncated array shape")
+    shape = tuple(_U64.unpack_from(data, off + 8 * i)[0] for i in range(ndim))
+    off += 8 * ndim
+    dt = np.dtype(dtype)
+    want = dt.itemsize * int(np.prod(shape, dtype=np.float64))
+    if len(data) - off != want:
+        raise _WireError(
+            f"array of shape {shape} and dtype {dtype} needs {want} bytes, got {len(data) - off}"
+        )
+    return np.frombuffer(data, dtype=dt, offset=off).reshape(shape).copy()
+
+
+def encode_dict(msg: Message) -> dict[str, Any]:
+    """The map that goes on the wire, before packing (the publisher sets ``header.seq`` in it)."""
+    body = msg.model_dump(mode="python", round_trip=True)
+    return {"schema": msg.SCHEMA, "version": msg.VERSION, **body}
+
+
+def pack(body: dict[str, Any]) -> bytes:
+    """Pack a map from :func:`encode_dict`."""
+    return msgpack.packb(body, default=_default, use_bin_type=True, datetime=False)
+
+
+def encode(msg: Message) -> bytes:
+    """The bytes of a message on the wire."""
+    if not isinstance(msg, Message):
+        raise TypeError(f"expected a schemas Message, got {type(msg).__name__}")
+    return pack(encode_dict(msg))
+
+
+def _unpack(data: bytes, key: str) -> dict[str, Any]:
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise DecodeError(key, f"expected bytes, got {type(data).__name__}")
+    try:
+        body = msgpack.unpackb(
+            data, ext_hook=_unpack_array, raw=False, strict_map_key=True, use_list=True
+        )
+    except _WireError as e:
+        raise DecodeError(key, str(e)) from None
+    except msgpack.ExtraData:
+        raise DecodeError(key, "trailing bytes after the message") from None
+    except (ValueError, TypeError, msgpack.UnpackException) as e:
+        # truncated input, invalid msgpack, non-str map keys, unhashable keys ...
+        raise DecodeError(key, f"not a msgpack message ({type(e).__name__}: {e})") from None
+    if not isinstance(body, dict):
+        raise DecodeError(key, f"expected a msgpack map, got {type(body).__name__}")
+    return body
+
+
+def _validate(body: dict[str, Any], schema: type[M], key: str) -> M:
+    name = body.pop("schema", None)
+    version = body.pop("version", None)
+    if name != schema.SCHEMA:
+        raise DecodeError(key, f"expected schema {schema.SCHEMA!r}, got {name!r}")
+    if version != schema.VERSION or type(version) is not int:
+        raise DecodeError(
+            key, f"expected {schema.SCHEMA} version {schema.VERSION}, got {version!r}"
+        )
+    try:
+        return schema.model_validate(body, context=WIRE_CONTEXT)
+    except ValidationError as e:
+        raise DecodeError(key, _describe(e)) from None
+
+
+def _describe(e: ValidationError) -> str:
+    parts = []
+    for err in e.errors(include_url=False, include_input=False)[:5]:
+        loc = ".".join(str(p) for p in err["loc"]) or "(message)"
+        parts.append(f"{loc}: {err['msg']}")
+    more = e.error_count() - len(parts)
+    return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def decode(data: bytes, schema: type[M], key: str = "") -> M:
+    """The message of type ``schema`` in ``data``; :class:`DecodeError` naming ``key`` if not."""
+    return _validate(_unpack(data, key), schema, key)
+
+
+def _registry() -> dict[str, type[Message]]:
+    found: dict[str, type[Message]] = {}
+    todo = list(Message.__subclasses__())
+    while todo:
+        cls = todo.pop()
+        todo.extend(cls.__subclasses__())
+        if cls.SCHEMA:
+            found[cls.SCHEMA] = cls
+    return found
+
+
+def schema_named(name: str) -> type[Message] | None:
+    """The message class whose ``SCHEMA`` is ``name`` (any imported Message subclass)."""
+    return _registry().get(name)
+
+
+def decode_any(data: bytes, key: str = "") -> Message:
+    """The message in ``data``, of whichever schema its ``"schema"`` entry names."""
+    body = _unpack(data, key)
+    name = body.get("schema")
+    schema = schema_named(name) if isinstance(name, str) else None
+    if schema is None:
+        raise DecodeError(key, f"unknown schema {name!r}")
+    return _validate(body, schema, key)
