@@ -130,7 +130,9 @@ def _unpack(data: bytes, key: str) -> dict[str, Any]:
     except _WireError as e:
         raise DecodeError(key, str(e)) from None
     except msgpack.ExtraData:
-        raise DecodeError(key, "trailing bytes after the message") from None
+        raise DecodeError(
+            key, "not one msgpack message: trailing bytes after the first object"
+        ) from None
     except (ValueError, TypeError, msgpack.UnpackException) as e:
         # truncated input, invalid msgpack, non-str map keys, unhashable keys ...
         raise DecodeError(key, f"not a msgpack message ({type(e).__name__}: {e})") from None

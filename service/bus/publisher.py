@@ -1,0 +1,77 @@
+"""Typed publishers: a message in, msgpack bytes onto a Zenoh key, never blocking."""
+
+from __future__ import annotations
+
+import logging
+from typing import Generic, TypeVar
+
+import zenoh
+
+from schemas.base import Message
+from schemas.codec import encode_dict, pack
+from service.bus.ratelog import RateLimitedLog
+
+M = TypeVar("M", bound=Message)
+
+ENCODING = zenoh.Encoding("application/msgpack")
+"""The Zenoh encoding of every cableplug payload (its schema is inside the payload)."""
+
+log = logging.getLogger("cableplug.bus")
+_ratelog = RateLimitedLog(log)
+
+
+class Publisher(Generic[M]):
+    """Publishes messages of one schema on one key.
+
+    ``put`` sets ``header.seq`` on the wire from this publisher's counter (the message object is
+    not modified), never blocks and returns whether the sample was handed to Zenoh. Streams use
+    congestion control DROP and express (no batching); ``block=True`` is for the rare message
+    that must not be dropped under congestion, at the price of possibly stalling the caller.
+    """
+
+    def __init__(
+        self, zpub: zenoh.Publisher, key: str, schema: type[M], block: bool = False
+    ) -> None:
+        self.key = key
+        self.schema = schema
+        self.block = block
+        self.seq = 0
+        self.failures = 0
+        self._zpub: zenoh.Publisher | None = zpub
+
+    @property
+    def matched(self) -> bool:
+        """Whether a subscriber anywhere matches this key now."""
+        return self._zpub is not None and bool(self._zpub.matching_status)
+
+    def put(self, msg: M) -> bool:
+        """Publish ``msg``; False (counted, logged at a limited rate) if it could not be sent
+        (Zenoh refused it, or the bus is closed). A message of another type is a TypeError."""
+        if not isinstance(msg, self.schema):
+            raise TypeError(
+                f"publisher {self.key} sends {self.schema.__name__}, got {type(msg).__name__}"
+            )
+        zpub = self._zpub
+        if zpub is None:
+            self.failures += 1
+            _ratelog.warning(self.key, f"publish on {self.key} after the bus closed: dropped")
+            return False
+        body = encode_dict(msg)
+        body["header"]["seq"] = self.seq
+        self.seq += 1
+        try:
+            zpub.put(pack(body), encoding=ENCODING)
+        except zenoh.ZError as e:
+            self.failures += 1
+            _ratelog.warning(self.key, f"publish on {self.key} failed: {e}")
+            return False
+        return True
+
+    def close(self) -> None:
+        """Undeclare (idempotent)."""
+        zpub, self._zpub = self._zpub, None
+        if zpub is not None:
+            try:
+                zpub.undeclare()
+            except zenoh.ZError as e:
+                log.debug("undeclare publisher %s: %s", self.key, e)
