@@ -1,7 +1,150 @@
-"""Configuration of service/perception (the `[perception]` section)."""
+"""Configuration of service/perception (the `[perception]` section and its subsections).
+
+TOML layout::
+
+    [perception]            socket_rate_hz, log_interval_s
+    [perception.socket]     Hough, radius range, darkness, wall plane (paper III-A)
+    [perception.cable]      dark mask, pass-through box, plug rule (paper III-B)
+    [perception.detector]   which CableDetector: "classical" (default) or "yolo" + its ONNX file
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, model_validator
 
 from service.config_base import Section
 
 
+class SocketConfig(Section):
+    """`[perception.socket]`: the target socket from the head camera (paper III-A).
+
+    Hough (cv2.HoughCircles, HOUGH_GRADIENT): ``hough_dp`` inverse accumulator resolution,
+    ``hough_canny_high`` the Canny upper threshold (param1), ``hough_accumulator`` the centre vote
+    threshold (param2), ``hough_blur_px`` the median blur aperture before it (odd).
+    Radius: hole radii outside [hole_radius_min_m, hole_radius_max_m] are rejected; the pixel
+    range handed to Hough is derived from them with the wall's depth (r_px = f r_m / Z).
+    Darkness: the mean gray level inside the circle must be below the ring's around it by at
+    least ``min_contrast`` (0..1 of full scale).
+    Depth plausibility: the centre at the rim's median depth must stand between 0 and
+    ``rim_max_height_m`` in front of the RANSAC wall plane (a socket's face may stand proud of the
+    wall), give or take ``plane_tolerance_m``, and the inside must not stand out of the rim by
+    more than ``protrusion_max_m`` (that rejects the plug seated in the source socket).
+    Wall plane: RANSAC (Open3D ``segment_plane``) on the valid depth pixels sampled every
+    ``plane_stride_px`` within [depth_min_m, depth_max_m]; a plane whose normal is tilted more than
+    ``wall_max_tilt_deg`` from horizontal (in world) is not the wall and the next plane is tried.
+    """
+
+    hough_dp: float = Field(default=1.0, ge=1.0, le=4.0)
+    hough_canny_high: float = Field(default=100.0, gt=0.0)
+    hough_accumulator: float = Field(default=10.0, gt=0.0)
+    hough_blur_px: int = Field(default=3, ge=1, le=15)
+    max_hough_circles: int = Field(default=30, ge=1)
+    hole_radius_min_m: float = Field(default=0.004, gt=0.0)
+    hole_radius_max_m: float = Field(default=0.016, gt=0.0)
+    min_contrast: float = Field(default=0.15, gt=0.0, le=1.0)
+    rim_inner_ratio: float = Field(default=1.3, gt=1.0)
+    rim_outer_ratio: float = Field(default=1.9, gt=1.0)
+    rim_min_valid_fraction: float = Field(default=0.3, gt=0.0, le=1.0)
+    plane_tolerance_m: float = Field(default=0.008, gt=0.0)
+    rim_max_height_m: float = Field(default=0.03, ge=0.0)
+    protrusion_max_m: float = Field(default=0.015, gt=0.0)
+    ambiguity_ratio: float = Field(default=0.85, gt=0.0, le=1.0)
+    depth_min_m: float = Field(default=0.3, ge=0.0)
+    depth_max_m: float = Field(default=4.0, gt=0.0)
+    plane_stride_px: int = Field(default=6, ge=1, le=64)
+    plane_distance_m: float = Field(default=0.012, gt=0.0)
+    plane_iterations: int = Field(default=300, ge=10)
+    plane_min_points: int = Field(default=200, ge=3)
+    plane_min_inlier_ratio: float = Field(default=0.3, gt=0.0, le=1.0)
+    wall_max_tilt_deg: float = Field(default=30.0, gt=0.0, le=90.0)
+    plane_seed: int = 0
+
+    @model_validator(mode="after")
+    def _ranges(self) -> SocketConfig:
+        if self.hole_radius_min_m >= self.hole_radius_max_m:
+            raise ValueError(
+                f"hole_radius_min_m ({self.hole_radius_min_m}) must be < hole_radius_max_m "
+                f"({self.hole_radius_max_m})"
+            )
+        if self.rim_inner_ratio >= self.rim_outer_ratio:
+            raise ValueError("rim_inner_ratio must be < rim_outer_ratio")
+        if self.depth_min_m >= self.depth_max_m:
+            raise ValueError("depth_min_m must be < depth_max_m")
+        if self.hough_blur_px % 2 == 0:
+            raise ValueError(f"hough_blur_px must be odd, got {self.hough_blur_px}")
+        return self
+
+
+class CableConfig(Section):
+    """`[perception.cable]`: the cable's point cloud from the wrist camera (paper III-B).
+
+    Dark pixels: gray level <= ``dark_max_gray`` (0..255) with a depth in
+    [depth_min_m, depth_max_m]. Pass-through: an axis-aligned box in ``world`` centred on the
+    center pixel's point, half sizes ``passthrough_half_m`` (x, y, z). Plug rule: the points within
+    ``plug_length_m`` of the cable end nearest the wall (smallest world y) are the plug when that
+    end is at least ``plug_width_ratio`` times wider than the cable next to it (0 always removes
+    it). ``max_points``: a larger cloud is thinned by a uniform stride.
+    """
+
+    dark_max_gray: int = Field(default=60, ge=0, le=255)
+    depth_min_m: float = Field(default=0.1, ge=0.0)
+    depth_max_m: float = Field(default=2.0, gt=0.0)
+    passthrough_half_m: tuple[float, float, float] = (0.35, 0.45, 0.35)
+    min_points: int = Field(default=50, ge=3)
+    max_points: int = Field(default=6000, ge=10)
+    remove_plug: bool = True
+    plug_length_m: float = Field(default=0.045, ge=0.0)
+    plug_width_ratio: float = Field(default=1.2, ge=0.0)
+
+    @model_validator(mode="after")
+    def _ranges(self) -> CableConfig:
+        if self.depth_min_m >= self.depth_max_m:
+            raise ValueError("depth_min_m must be < depth_max_m")
+        if any(h <= 0 for h in self.passthrough_half_m):
+            raise ValueError(f"passthrough_half_m must be > 0, got {self.passthrough_half_m}")
+        return self
+
+
+class DetectorConfig(Section):
+    """`[perception.detector]`: the cable detector (the paper trained YOLO; the default needs no
+    training data).
+
+    classical: dark mask (gray <= ``dark_max_gray``) at 1/``downscale`` resolution, morphological
+    closing, connected components; components smaller than ``min_area_px`` (full-resolution px)
+    or less elongated than ``min_elongation`` are dropped; the box is padded by ``pad_px``.
+    yolo: ``model_path`` to an ONNX export (YOLOv5 or YOLOv8 layout, ``layout`` "auto" guesses
+    from the output's shape), square ``input_size_px``, ``conf`` score threshold, ``iou`` NMS
+    threshold, ``class_id`` the cable's class (None: any class).
+    """
+
+    kind: Literal["classical", "yolo"] = "classical"
+    dark_max_gray: int = Field(default=60, ge=0, le=255)
+    downscale: int = Field(default=2, ge=1, le=8)
+    min_area_px: int = Field(default=150, ge=1)
+    min_elongation: float = Field(default=2.5, ge=1.0)
+    pad_px: int = Field(default=12, ge=0)
+    model_path: str | None = None
+    input_size_px: int = Field(default=640, ge=32)
+    conf: float = Field(default=0.25, gt=0.0, le=1.0)
+    iou: float = Field(default=0.45, gt=0.0, le=1.0)
+    class_id: int | None = Field(default=None, ge=0)
+    layout: Literal["auto", "v5", "v8"] = "auto"
+
+    @model_validator(mode="after")
+    def _model(self) -> DetectorConfig:
+        if self.kind == "yolo" and not self.model_path:
+            raise ValueError("detector kind 'yolo' needs model_path (an ONNX file)")
+        return self
+
+
 class PerceptionConfig(Section):
-    """The `[perception]` section. Units in every name."""
+    """The `[perception]` section. ``socket_rate_hz``: how often the head camera's socket stage
+    runs (service clock); ``log_interval_s``: at most one log line per reason in that time."""
+
+    socket_rate_hz: float = Field(default=2.0, gt=0.0, le=30.0)
+    log_interval_s: float = Field(default=5.0, gt=0.0)
+    socket: SocketConfig = Field(default_factory=SocketConfig)
+    cable: CableConfig = Field(default_factory=CableConfig)
+    detector: DetectorConfig = Field(default_factory=DetectorConfig)
