@@ -2,25 +2,93 @@
 
 ``driver`` selects the implementation: the simulator's (``sim``) or hardware (``jaco``,
 ``realsense``), per device, so that a mixed set-up (recorded cameras, simulated arm) works.
+Each hardware driver has its own sub-section (`[arm.jaco]`, `[cameras.<name>.realsense]`), read
+only when that driver is selected; files it names are checked when the configuration loads.
 """
 
+from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from service.config_base import Section
+
+
+class JacoConfig(Section):
+    """`[arm.jaco]`: the JACO v2 through Kinova's SDK (``driver = "jaco"``).
+
+    sdk_lib: path of ``Kinova.API.USBCommandLayerUbuntu.so``; unset: ``$KINOVA_SDK_LIB``, else
+    ``/opt/JACO-SDK/API/Kinova.API.USBCommandLayerUbuntu.so``. serial: the arm's serial number
+    (unset: the first arm found). joint_speed_scale: fraction of the JACO's joint velocity limits
+    (36 °/s joints 1–3, 48 °/s joints 4–6) that commands are clipped to; use 0.2 for a first run.
+    init_fingers: run InitFingers at start-up (the fingers open fully; takes a few seconds).
+    finger_speed_ups: finger velocity while opening or closing [API units/s; 0…6800 is the
+    range]. finger_closed_units: finger reading of empty fully closed fingers; a closed hand
+    that stops more than holding_margin_units short of it is holding something.
+    velocity_feedback_scale: factor on GetAngularVelocity (kinova-ros observed the firmware
+    reports half the actual joint speed and doubles it; 2.0 does the same).
+    """
+
+    sdk_lib: str | None = None
+    serial: str | None = None
+    joint_speed_scale: float = Field(default=1.0, gt=0.0, le=1.0)
+    init_fingers: bool = True
+    finger_speed_ups: float = Field(default=3000.0, gt=0.0, le=6800.0)
+    finger_closed_units: float = Field(default=6400.0, gt=0.0, le=6800.0)
+    holding_margin_units: float = Field(default=400.0, gt=0.0, le=6800.0)
+    velocity_feedback_scale: float = Field(default=2.0, gt=0.0, le=4.0)
 
 
 class ArmConfig(Section):
     """`[arm]`."""
 
     driver: Literal["sim", "jaco"] = "sim"
+    jaco: JacoConfig = Field(default_factory=JacoConfig)
+
+
+class RealSenseConfig(Section):
+    """`[cameras.<name>.realsense]`: an Intel RealSense (``driver = "realsense"``), live or replay.
+
+    serial: the device's serial number (live: required when more than one RealSense is plugged
+    in; replay: when set, the recording's device must have it). bag: a recording (``.bag``, or
+    ``.db3`` as librealsense ≥ 2.57 records) to replay instead of a live device. realtime: replay
+    at the recording's pace (true) or as fast as the consumer reads (false). extrinsics: a TOML or
+    JSON file with ``T_parent_camera`` (see drivers/extrinsics.py). width, height [px], fps
+    [Hz]: the color and depth streams. frame_timeout_s: longest wait for a frame before a
+    DriverError.
+    """
+
+    serial: str | None = Field(default=None, min_length=1)
+    bag: str | None = None
+    realtime: bool = True
+    extrinsics: str | None = None
+    width: int = Field(default=640, gt=0)
+    height: int = Field(default=480, gt=0)
+    fps: int = Field(default=30, gt=0, le=90)
+    frame_timeout_s: float = Field(default=2.0, gt=0.0, le=60.0)
+
+    def check_files(self) -> None:
+        """Raise ValueError naming the file when the bag or the extrinsics file is unusable."""
+        from drivers.extrinsics import load_extrinsics
+
+        if self.extrinsics is None:
+            raise ValueError("extrinsics: a RealSense camera needs an extrinsics file")
+        load_extrinsics(self.extrinsics)
+        if self.bag is not None and not Path(self.bag).is_file():
+            raise ValueError(f"bag: recording {self.bag} not found (expected a .bag or .db3 file)")
 
 
 class CameraConfig(Section):
     """`[cameras.<name>]`."""
 
     driver: Literal["sim", "realsense"] = "sim"
+    realsense: RealSenseConfig = Field(default_factory=RealSenseConfig)
+
+    @model_validator(mode="after")
+    def _hardware_files(self) -> "CameraConfig":  # noqa: UP037 (pydantic evaluates it)
+        if self.driver == "realsense":
+            self.realsense.check_files()
+        return self
 
 
 class CamerasConfig(Section):
