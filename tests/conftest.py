@@ -1,0 +1,54 @@
+"""Shared fixtures: free loopback ports, loopback bus configurations, buses that always close."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator, Callable
+
+import pytest
+
+from service.bus import Bus
+from service.bus.loopback import free_port as _free_port
+from service.bus.loopback import loopback_config as _loopback_config
+from service.clock import MonotonicClock
+from service.config import BusConfig
+
+
+@pytest.fixture
+def free_port() -> Callable[[], int]:
+    """Call it for a TCP port on 127.0.0.1 that is free now."""
+    return _free_port
+
+
+@pytest.fixture
+def loopback_config() -> Callable[..., BusConfig]:
+    """``loopback_config(listen_port=None, connect_ports=())`` -> a loopback peer BusConfig."""
+    return _loopback_config
+
+
+@pytest.fixture
+async def bus() -> AsyncIterator[Bus]:
+    """A bus listening on a free loopback port (``bus.listen_port``), closed after the test."""
+    port = _free_port()
+    b = Bus.open(_loopback_config(port), robot="test", clock=MonotonicClock())
+    b.listen_port = port  # type: ignore[attr-defined]
+    try:
+        yield b
+    finally:
+        b.close()
+
+
+@pytest.fixture
+async def bus_pair() -> AsyncIterator[tuple[Bus, Bus]]:
+    """Two buses (two sessions) in this process, the second connected to the first."""
+    port = _free_port()
+    a = Bus.open(_loopback_config(port), robot="test")
+    try:
+        b = Bus.open(_loopback_config(connect_ports=[port]), robot="test")
+    except BaseException:
+        a.close()
+        raise
+    try:
+        yield a, b
+    finally:
+        b.close()
+        a.close()
