@@ -129,11 +129,12 @@ class ControlGoal(Message):
 
     Only the fields of its ``kind`` are read: move_pose: T_world_ee_target; move_joints:
     joints_rad; line: direction (world, unit), distance_m, speed_mps, stop_on_contact; align:
-    T_world_pre (the ``pre_insert`` frame), law; gripper: close.
+    T_world_pre (the ``pre_insert`` frame), law ("" = the configured ``control.align.law``,
+    else ``paper_pd`` or ``tip_servo``); gripper: close.
     """
 
     SCHEMA = "cableplug.ControlGoal"
-    VERSION = 1
+    VERSION = 2
 
     goal_id: int = Field(ge=0)
     kind: GoalKind
@@ -144,7 +145,7 @@ class ControlGoal(Message):
     speed_mps: float | None = Field(default=None, gt=0.0)
     stop_on_contact: bool = False
     T_world_pre: Pose | None = None
-    law: str = "paper_pd"
+    law: Literal["", "paper_pd", "tip_servo"] = ""
     close: bool | None = None
     timeout_s: float = Field(default=30.0, gt=0.0)
 
