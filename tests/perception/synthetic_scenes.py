@@ -182,7 +182,7 @@ def distance_to_polyline(p: np.ndarray, c: np.ndarray) -> np.ndarray:
     out = np.full(len(p), np.inf)
     for i in range(0, len(p), 2000):
         q = p[i : i + 2000, None, :]
-        t = np.clip(((q - a) * ab).sum(-1) / (ab * ab).sum(-1), 0, 1)
+        t = np.clip(((q - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0, 1)
         dist = np.linalg.norm(q - (a + t[..., None] * ab), axis=-1).min(axis=1)
         out[i : i + 2000] = dist
     return out

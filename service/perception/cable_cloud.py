@@ -1,0 +1,100 @@
+"""The cable's point cloud from one wrist-camera frame (paper III-B): a pure function.
+
+Steps: validate the frame; the detector's best box; inside it the dark pixels (gray <=
+``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
+major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
+deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
+the center pixel's point keeps the cable's points; the plug's points are split off
+(``cable_plug``); a cloud larger than ``max_points`` is thinned by a uniform stride.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from drivers.protocol import RGBDFrame
+from service.perception.cable_plug import PlugEstimate, split_plug
+from service.perception.camera_geometry import deproject, frame_problem, valid_depth
+from service.perception.config import CableConfig
+from service.perception.detectors.protocol import CableDetector, Detection
+
+
+@dataclass(frozen=True)
+class CableEstimate:
+    """points_m: (N, 3) float32 cable points in world (the plug's removed); box_uv: the box used
+    (u0, v0, u1, v1) [px]; center_pixel_uv / center_m: the paper's center pixel and its point
+    (world); plug: where the plug was identified, or None; dark_pixel_count: before filtering."""
+
+    found: bool
+    reason: str = ""
+    points_m: np.ndarray | None = None
+    box_uv: tuple[float, float, float, float] | None = None
+    box_score: float = 0.0
+    center_pixel_uv: tuple[int, int] | None = None
+    center_m: np.ndarray | None = None
+    plug: PlugEstimate | None = None
+    dark_pixel_count: int = 0
+
+
+def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | None:
+    u0, v0, u1, v1 = det.box_uv
+    if not np.all(np.isfinite(det.box_uv)):
+        return None
+    iu0, iv0 = max(int(np.floor(u0)), 0), max(int(np.floor(v0)), 0)
+    iu1, iv1 = min(int(np.ceil(u1)), w), min(int(np.ceil(v1)), h)
+    return (iu0, iv0, iu1, iv1) if iu1 > iu0 and iv1 > iv0 else None
+
+
+def center_index(n: int) -> int:
+    """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
+    return n // 2
+
+
+def extract_cable_cloud(frame: RGBDFrame, detector: CableDetector, cfg: CableConfig) -> CableEstimate:
+    """The cable's cloud from one frame, or not-found with the reason."""
+    problem = frame_problem(frame)
+    if problem:
+        return CableEstimate(found=False, reason=f"bad frame: {problem}")
+    h, w = frame.depth_m.shape
+    dets = detector.detect(frame.color)
+    if not dets:
+        return CableEstimate(found=False, reason="detector found no cable")
+    box = _box_pixels(dets[0], w, h)
+    common = {"box_uv": tuple(float(b) for b in dets[0].box_uv), "box_score": dets[0].score}
+    if box is None:
+        return CableEstimate(found=False, reason=f"box {dets[0].box_uv} outside the image", **common)
+    u0, v0, u1, v1 = box
+    gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
+    z_box = frame.depth_m[v0:v1, u0:u1]
+    mask = (gray <= cfg.dark_max_gray) & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m)
+    nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
+    nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
+    uu, vv = nz[:, 0], nz[:, 1]
+    if len(vv) < cfg.min_points:
+        return CableEstimate(found=False, reason=f"{len(vv)} dark pixels with depth in the box, "
+                             f"need {cfg.min_points}", dark_pixel_count=len(vv), **common)
+    T = np.asarray(frame.T_world_camera, dtype=np.float64)
+    p_cam = deproject(uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics)
+    p_world = p_cam @ T[:3, :3].T + T[:3, 3]
+    m = center_index(len(vv))
+    center = p_world[m]
+    keep = np.all(np.abs(p_world - center) <= np.asarray(cfg.passthrough_half_m), axis=1)
+    return _finish(p_world[keep], (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)
+
+
+def _finish(pts, center_px, center, n_dark, common, cfg: CableConfig) -> CableEstimate:
+    plug = None
+    if cfg.remove_plug:
+        pts, plug = split_plug(pts, cfg)
+    if len(pts) > cfg.max_points:
+        pts = pts[:: int(np.ceil(len(pts) / cfg.max_points))]
+    if len(pts) < cfg.min_points:
+        return CableEstimate(found=False, reason=f"{len(pts)} cable points after the pass-through "
+                             f"filter, need {cfg.min_points}", dark_pixel_count=n_dark, **common)
+    return CableEstimate(
+        found=True, points_m=pts.astype(np.float32), center_pixel_uv=center_px, center_m=center,
+        plug=plug, dark_pixel_count=n_dark, **common,
+    )

@@ -1,0 +1,51 @@
+"""A cable detector that needs no training data: the largest dark, elongated blob.
+
+The cable and its plug are black; the wall, the sockets' faces and the floor are light. On every
+``downscale``-th pixel: gray <= ``dark_max_gray``, a 3x3 morphological closing (rejoins a cable
+broken by a specular highlight), connected components (8-connected). A component is a candidate
+when its area (in full-resolution pixels) is >= ``min_area_px`` and its elongation
+e = (box diagonal)² / area is >= ``min_elongation`` (a thin tube of length L and width w has
+e ~ L / w; a disc has 2.5, a square 2). Detections are ordered by area, largest first;
+score = min(1, e / (4 min_elongation)). The box is the component's, padded by ``pad_px``.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from service.perception.config import DetectorConfig
+from service.perception.detectors.protocol import Detection
+
+_KERNEL = np.ones((3, 3), np.uint8)
+
+
+class ClassicalCableDetector:
+    """Dark-pixel mask + morphology + connected components (see the module docstring)."""
+
+    def __init__(self, cfg: DetectorConfig | None = None) -> None:
+        self.cfg = cfg or DetectorConfig()
+
+    def detect(self, color: np.ndarray) -> list[Detection]:
+        if not isinstance(color, np.ndarray) or color.ndim != 3 or color.shape[2] != 3:
+            return []
+        c, s = self.cfg, self.cfg.downscale
+        h, w = color.shape[:2]
+        gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY)[::s, ::s]
+        dark = np.ascontiguousarray(gray <= c.dark_max_gray).view(np.uint8)
+        mask = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, _KERNEL)
+        _, _, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+            mask, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
+        )
+        found = []
+        for x, y, bw, bh, area in stats[1:]:
+            area_px = float(area) * s * s
+            elongation = (bw * bw + bh * bh) / float(area)
+            if area_px < c.min_area_px or elongation < c.min_elongation:
+                continue
+            box = (max(x * s - c.pad_px, 0), max(y * s - c.pad_px, 0),
+                   min((x + bw) * s + c.pad_px, w), min((y + bh) * s + c.pad_px, h))
+            score = min(1.0, elongation / (4.0 * c.min_elongation))
+            found.append((area_px, Detection(tuple(float(b) for b in box), score)))
+        found.sort(key=lambda a: -a[0])
+        return [d for _, d in found]
