@@ -26,10 +26,11 @@ class SocketPose(Message):
 
     pose: the ``target_socket`` frame in world: origin at the hole's center, x along the wall
     normal pointing out of the wall, y horizontal. None when not found (``reason`` says why).
+    position_on_plane_m: the hole's centre projected onto the fitted wall plane (v2).
     """
 
     SCHEMA = "cableplug.SocketPose"
-    VERSION = 1
+    VERSION = 2
 
     found: bool
     reason: str = ""
@@ -38,6 +39,7 @@ class SocketPose(Message):
     pixel_uv: tuple[float, float] | None = None
     radius_px: float | None = None
     depth_m: float | None = None
+    position_on_plane_m: Vec3 | None = None
     confidence: float = Field(default=0.0, ge=0.0, le=1.0)
     inlier_ratio: float = Field(default=0.0, ge=0.0, le=1.0)
     candidates: list[CircleCandidate] = Field(default_factory=list)
