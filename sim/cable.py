@@ -1,0 +1,115 @@
+"""Cable profiles: the physical constants of the simulated cables (power cord, HDMI).
+
+A profile is what the rod (``sim.rod``) needs: the flexible cable's length, bending stiffness EI,
+mass per length and axial stiffness EA, and the rigid plug at its tip. Values are engineering
+estimates for the cables of the paper (Sec. II and IV), chosen so that the shapes the task sees
+are plausible; each field says where its number comes from.
+
+Sag check (the length that matters in the task: the gripper holds the cable d_s = 18-30 cm from
+the plug tip, paper Sec. IV): a horizontal cantilever of 20 cm of cable plus the plug, small-
+deflection Euler-Bernoulli (``sim.beam``), sags at the plug tip by about
+
+- power: 2.7 cm (tip angle -9 deg), moderate, as in the paper's Fig. 6 where the power cable stays
+  nearly straight between gripper and plug;
+- hdmi: 6.5 cm (tip angle -22 deg), clearly more: the paper reports that the HDMI cable "has more
+  deformation" and needs twice the alignment time (12.3 s vs 5.6 s).
+
+``cableplug sim cable-shape --profile power`` prints the exact (large-deflection) shape.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+
+@dataclass(frozen=True)
+class CableProfile:
+    """A cable with a rigid plug at its tip. SI units; every field is > 0 except the plug's
+    length and mass (>= 0: 0 means a bare cable end).
+
+    - ``length_m``: the flexible cable, plug excluded (the rod's total length is
+      ``length_m + plug_length_m``).
+    - ``ei_nm2``: bending stiffness E*I [N m^2].
+    - ``mass_per_m_kg``: linear density of the cable [kg/m].
+    - ``radius_m``: the cable's outer radius (rendering, grasp width).
+    - ``plug_length_m``, ``plug_mass_kg``, ``plug_radius_m``: the rigid plug body.
+    - ``axial_stiffness_n``: E*A [N]; strain under a pull F is F / EA.
+    """
+
+    name: str
+    length_m: float
+    ei_nm2: float
+    mass_per_m_kg: float
+    radius_m: float
+    plug_length_m: float
+    plug_mass_kg: float
+    plug_radius_m: float
+    axial_stiffness_n: float
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "name":
+                continue
+            value = getattr(self, f.name)
+            may_be_zero = f.name in ("plug_length_m", "plug_mass_kg", "plug_radius_m")
+            ok = isinstance(value, (int, float)) and math.isfinite(value)
+            ok = ok and (value >= 0 if may_be_zero else value > 0)
+            if not ok:
+                bound = ">= 0" if may_be_zero else "> 0"
+                raise ValueError(f"cable profile {self.name!r}: expected a finite {f.name} "
+                                 f"{bound}, got {value!r}")
+        if self.plug_mass_kg > 0 and self.plug_length_m == 0:
+            raise ValueError(f"cable profile {self.name!r}: a plug mass "
+                             f"({self.plug_mass_kg} kg) needs a plug length > 0")
+
+    @property
+    def total_length_m(self) -> float:
+        """Plug tip to far end [m]."""
+        return self.length_m + self.plug_length_m
+
+    @property
+    def weight_n(self) -> float:
+        """Weight of cable and plug under standard gravity [N]."""
+        return (self.mass_per_m_kg * self.length_m + self.plug_mass_kg) * 9.81
+
+    def with_changes(self, **changes: float | str) -> CableProfile:
+        """A copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+
+#: The paper's power cable: Deka Wire DW04914-1 (14 AWG) cord with an Optronics A7WCB plug.
+#: - EI 0.04 N m^2: measured bending stiffnesses of 7-9 mm PVC/rubber-jacketed power cords are
+#:   of order 1e-2..1e-1 N m^2 (two stranded 2.1 mm^2 conductors, the jacket adds most of it);
+#:   0.04 gives the moderate 2.7 cm sag of a 25 cm cantilever (module docstring).
+#: - 75 g/m: 2 x 2.08 mm^2 copper = 37 g/m, insulation and jacket ~38 g/m.
+#: - radius 4 mm (an 8 mm cord).
+#: - plug: 5 cm body, 20 g (moulded plastic, blades, the glued neodymium disc), radius 9 mm.
+#: - EA 1e5 N: the copper alone gives ~4e5 N; stranding and the jacket lower the effective value.
+#:   Strain under a 20 N pull: 2e-4, far inside the 1 % the simulator promises.
+POWER = CableProfile(
+    name="power", length_m=1.0, ei_nm2=0.04, mass_per_m_kg=0.075, radius_m=0.004,
+    plug_length_m=0.05, plug_mass_kg=0.020, plug_radius_m=0.009, axial_stiffness_n=1.0e5,
+)
+
+#: The paper's HDMI cable (Experiment 2), more compliant:
+#: - EI 0.01 N m^2: a 6-7 mm HDMI cable (19 thin conductors, foil shields, a soft PVC jacket)
+#:   bends much more easily than the power cord; 0.01 gives 6.5 cm sag on 25 cm.
+#: - 50 g/m (typical 28 AWG HDMI cables weigh 40-55 g/m); radius 3.5 mm.
+#: - plug: the overmoulded type-A connector, 4 cm, 12 g, radius 7 mm (as a round body).
+#: - EA 5e4 N: many thin stranded conductors; strain 4e-4 under 20 N.
+HDMI = CableProfile(
+    name="hdmi", length_m=1.0, ei_nm2=0.01, mass_per_m_kg=0.050, radius_m=0.0035,
+    plug_length_m=0.04, plug_mass_kg=0.012, plug_radius_m=0.007, axial_stiffness_n=5.0e4,
+)
+
+PROFILES: dict[str, CableProfile] = {"power": POWER, "hdmi": HDMI}
+
+
+def profile(name: str) -> CableProfile:
+    """The named profile; an unknown name lists the known ones."""
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise ValueError(f"unknown cable profile {name!r}, expected one of "
+                         f"{sorted(PROFILES)}") from None
