@@ -1,7 +1,59 @@
-"""Configuration of service/task (the `[task]` section)."""
+"""Configuration of service/task (the `[task]` section): phase timeouts, retries, motions.
+
+Distances [m], speeds [m/s], times [s] of simulated or real service time.
+"""
+
+from pydantic import Field
 
 from service.config_base import Section
 
 
+class PhaseTimeouts(Section):
+    """`[task.timeouts_s]`: the longest each phase may take, per attempt."""
+
+    initialize: float = Field(default=10.0, gt=0)
+    grasp: float = Field(default=25.0, gt=0)
+    unplug: float = Field(default=15.0, gt=0)
+    pre_insert: float = Field(default=20.0, gt=0)
+    insert: float = Field(default=20.0, gt=0)
+
+
+class Retries(Section):
+    """`[task.retries]`: bounded retries per phase (re-detect, re-grasp, re-align, re-insert)."""
+
+    initialize: int = Field(default=2, ge=0, le=10)
+    grasp: int = Field(default=2, ge=0, le=10)
+    unplug: int = Field(default=1, ge=0, le=10)
+    pre_insert: int = Field(default=2, ge=0, le=10)
+    insert: int = Field(default=2, ge=0, le=10)
+
+
 class TaskConfig(Section):
-    """The `[task]` section. Units in every name."""
+    """The `[task]` section."""
+
+    timeouts_s: PhaseTimeouts = Field(default_factory=PhaseTimeouts)
+    retries: Retries = Field(default_factory=Retries)
+    status_rate_hz: float = Field(default=10.0, ge=10.0, le=100.0)
+    #: Initialize: how many consistent socket estimates to average, how fresh inputs must be.
+    socket_estimates: int = Field(default=3, ge=1, le=20)
+    socket_min_confidence: float = Field(default=0.3, ge=0, le=1)
+    input_max_age_s: float = Field(default=0.5, gt=0)
+    #: Grasp: pre-grasp stand-off above the grasp pose (along -approach), descent speed, the
+    #: largest distance between the model's grasp point and the jaws that counts as "in hand".
+    approach_distance_m: float = Field(default=0.08, gt=0, le=0.3)
+    approach_speed_mps: float = Field(default=0.05, gt=0, le=0.2)
+    grasp_check_distance_m: float = Field(default=0.03, gt=0)
+    #: Unplug: pull along world +y (away from the wall) this far at this speed; the plug counts
+    #: as out when the model's tip is this far from the wall plane.
+    pull_distance_m: float = Field(default=0.10, gt=0, le=0.4)
+    pull_speed_mps: float = Field(default=0.05, gt=0, le=0.2)
+    unplugged_distance_m: float = Field(default=0.03, gt=0)
+    #: Pre-insert: stand-off of the `pre_insert` frame in front of the target socket.
+    pre_insert_stand_off_m: float = Field(default=0.04, gt=0, le=0.2)
+    #: Insert: travel beyond the stand-off along cable_tip x, speed, and the verdict tolerance
+    #: (model tip to socket centre) before and after the gripper lets go.
+    insert_overtravel_m: float = Field(default=0.015, ge=0, le=0.05)
+    insert_speed_mps: float = Field(default=0.02, gt=0, le=0.1)
+    seated_tolerance_m: float = Field(default=0.012, gt=0)
+    retreat_distance_m: float = Field(default=0.06, gt=0)
+    settle_s: float = Field(default=0.5, ge=0)

@@ -1,0 +1,210 @@
+"""The cableplug process: clock, bus, drivers, the four coroutines, supervision, shutdown.
+
+::
+
+    Service(cfg).run(stop)      # until ``stop`` is set (SIGTERM/SIGINT in `cableplug serve`)
+
+Start-up: the clock (a ScaledClock for the simulator when ``clock.speed`` != 1, else real time),
+the Zenoh session, the simulated world when any device is simulated, the drivers (by
+configuration: ``[arm] driver``, ``[cameras.*] driver``), then the coroutines perception,
+modelling, control (100 Hz, the only writer of arm commands) and task, each with a liveliness
+token ``health/{node}``.
+
+Supervision: a coroutine that raises is logged, the arm is stopped, the running task ends Failed
+with the reason, and the coroutine is restarted after a back-off; the service keeps answering.
+
+Shutdown (:meth:`Service.stop`): zero velocity first, then the coroutines are cancelled, then the
+drivers closed, then the simulated world, then the Zenoh session.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+from service.bus import Bus
+from service.clock import NS_PER_S, Clock, MonotonicClock, ScaledClock
+from service.config import ServiceConfig
+from service.systemd import Notifier
+
+log = logging.getLogger("cableplug.service")
+
+RESTART_BACKOFF_S = 1.0
+
+
+def make_clock(cfg: ServiceConfig) -> Clock:
+    """Real time for hardware; a ScaledClock for the simulator (speed from ``[clock]``)."""
+    all_sim = cfg.arm.driver == "sim"
+    if cfg.clock.speed != 1.0 and not all_sim:
+        raise ValueError(
+            f"clock.speed = {cfg.clock.speed}: only the simulated arm can run faster than real "
+            "time; use speed = 1 with arm.driver = 'jaco'"
+        )
+    return ScaledClock(cfg.clock.speed) if all_sim else MonotonicClock()
+
+
+def uses_sim(cfg: ServiceConfig) -> bool:
+    return cfg.arm.driver == "sim" or "sim" in (cfg.cameras.wrist.driver, cfg.cameras.head.driver)
+
+
+class Service:
+    """One process of cableplug. ``world`` may be passed in (tests, benchmarks) to keep the
+    ground truth at hand; otherwise it is built from ``[sim]`` when a device is simulated."""
+
+    def __init__(self, cfg: ServiceConfig, clock: Clock | None = None, world: Any = None,
+                 notifier: Notifier | None = None) -> None:
+        self.cfg = cfg
+        self.clock = clock or make_clock(cfg)
+        self.world = world
+        self.notifier = notifier or Notifier({})
+        self.bus: Bus | None = None
+        self.arm: Any = None
+        self.nodes: dict[str, Any] = {}
+        self.crashes: dict[str, int] = {}
+        self._stack = contextlib.AsyncExitStack()
+        self._tasks: dict[str, asyncio.Task[None]] = {}
+        self._world_task: asyncio.Task[None] | None = None
+        self._stopped = False
+        self.ready = asyncio.Event()
+
+    # -- start ---------------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Open everything and start the coroutines; returns when the service can take a task."""
+        from drivers.factory import make_arm, make_camera
+
+        cfg = self.cfg
+        self.bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
+        if self.world is None and uses_sim(cfg):
+            from sim.scenario import world_from_config
+
+            self.world = world_from_config(cfg.sim, self.clock)
+        if self.world is not None:
+            self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
+        self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
+        wrist = await self._stack.enter_async_context(
+            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world))
+        head = await self._stack.enter_async_context(
+            make_camera("head", cfg.cameras.head, self.clock, self.world))
+        self._build_nodes(wrist, head)
+        for name, node in self.nodes.items():
+            self.bus.liveliness(name)
+            self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
+        await self._wait_first_arm_state()
+        self.ready.set()
+        self.notifier.ready(f"ready: robot {cfg.robot}, arm {cfg.arm.driver}")
+        log.info("service ready (robot %s, arm %s, cameras %s/%s, clock x%g)", cfg.robot,
+                 cfg.arm.driver, cfg.cameras.wrist.driver, cfg.cameras.head.driver, self.clock.speed)
+
+    def _build_nodes(self, wrist: Any, head: Any) -> None:
+        from drivers.jaco.model import ArmModel
+        from service.control.node import ControlNode
+        from service.modeling.node import ModelingNode
+        from service.perception.node import PerceptionNode
+        from service.task.node import TaskNode
+
+        cfg, bus, clock = self.cfg, self.bus, self.clock
+        self.nodes = {
+            "control": ControlNode(cfg.control, bus, clock, self.arm, ArmModel()),
+            "perception": PerceptionNode(cfg.perception, bus, clock, wrist, head),
+            "modeling": ModelingNode(cfg.modeling, bus, clock),
+            "task": TaskNode(cfg.task, bus, clock),
+        }
+
+    async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
+        from schemas.messages import ArmState
+
+        assert self.bus is not None
+        reader = self.bus.latest("arm/state", ArmState)
+        msg = await reader.wait_new(timeout_s)
+        if msg is None:
+            raise RuntimeError(f"the control loop published no arm/state within {timeout_s} s")
+
+    async def _supervise(self, name: str, run: Callable[[], Awaitable[None]]) -> None:
+        """Run a node; on an exception stop the arm, fail the task, restart after a back-off."""
+        while True:
+            try:
+                await run()
+                log.warning("%s returned; restarting", name)
+            except asyncio.CancelledError:
+                raise
+            except Exception as e:
+                self.crashes[name] = self.crashes.get(name, 0) + 1
+                log.exception("%s crashed (%d): %s", name, self.crashes[name], e)
+                await self._stop_arm()
+                task = self.nodes.get("task")
+                if task is not None and name != "task":
+                    task.fail_running(f"{name} crashed: {type(e).__name__}: {e}")
+            await self.clock.sleep(RESTART_BACKOFF_S)
+
+    # -- health --------------------------------------------------------------------------------
+
+    def healthy(self) -> bool:
+        """The control loop ticked within the last 0.5 s of service time and nothing is dead."""
+        control = self.nodes.get("control")
+        last = getattr(control, "last_tick_ns", None)
+        if last is None:
+            return False
+        fresh = (self.clock.now_ns() - last) < 0.5 * NS_PER_S
+        return fresh and all(not t.done() for t in self._tasks.values())
+
+    async def watchdog(self) -> None:
+        """Ping systemd's watchdog at half its interval while :meth:`healthy`."""
+        if self.notifier.watchdog_s is None:
+            return
+        while True:
+            if self.healthy():
+                self.notifier.watchdog()
+            await asyncio.sleep(self.notifier.watchdog_s / 2)
+
+    # -- stop ----------------------------------------------------------------------------------
+
+    async def _stop_arm(self) -> None:
+        control = self.nodes.get("control")
+        try:
+            if control is not None and hasattr(control, "stop"):
+                await control.stop()
+            elif self.arm is not None:
+                await self.arm.stop()
+        except Exception as e:  # stopping must go on
+            log.error("stopping the arm failed: %s", e)
+
+    async def stop(self) -> None:
+        """Zero velocity, then coroutines, drivers, world, Zenoh session. Idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self.notifier.stopping()
+        await self._stop_arm()
+        for task in self._tasks.values():
+            task.cancel()
+        await asyncio.gather(*self._tasks.values(), return_exceptions=True)
+        await self._stack.aclose()
+        if self._world_task is not None:
+            self._world_task.cancel()
+            await asyncio.gather(self._world_task, return_exceptions=True)
+        if self.bus is not None:
+            self.bus.close()
+        log.info("service stopped")
+
+    async def run(self, stop: asyncio.Event) -> None:
+        """Start, serve until ``stop`` is set, then stop (also on errors)."""
+        try:
+            await self.start()
+            wd = asyncio.create_task(self.watchdog(), name="watchdog")
+            try:
+                await stop.wait()
+            finally:
+                wd.cancel()
+        finally:
+            await self.stop()
+
+    async def __aenter__(self) -> Service:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.stop()

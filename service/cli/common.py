@@ -1,0 +1,48 @@
+"""Helpers shared by the task-facing commands: config loading, a client bus, output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from service.config import BusConfig, ConfigError, ServiceConfig, load_config
+
+
+def add_config_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML configuration (default: built-in simulator defaults)")
+
+
+def load_or_exit(path: str | None) -> ServiceConfig:
+    try:
+        return load_config(path)
+    except ConfigError as e:
+        print(f"cableplug: configuration error:\n{e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def add_client_args(p: argparse.ArgumentParser) -> None:
+    add_config_arg(p)
+    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=None,
+                   help="Zenoh endpoint of the service, e.g. tcp/127.0.0.1:7447 (repeatable); "
+                        "default: the [bus] section of --config")
+    p.add_argument("--robot", help="robot name of the key space (default: from --config, 'jaco')")
+
+
+def client_bus_config(args: argparse.Namespace) -> tuple[BusConfig, str]:
+    """A client-side BusConfig: the config file's [bus], with --connect replacing its endpoints
+    (then no listener: a client connects, it does not accept)."""
+    cfg = load_or_exit(getattr(args, "config", None))
+    bus = cfg.bus.model_copy()
+    if args.connect:
+        bus = BusConfig(zenoh_config=None, mode="peer", listen=[], connect=list(args.connect),
+                        multicast_scouting=cfg.bus.multicast_scouting)
+    elif bus.listen and not bus.connect:
+        # The service listens there: connect to it instead of listening on the same port.
+        bus = bus.model_copy(update={"connect": list(bus.listen), "listen": []})
+    return bus, args.robot or cfg.robot
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, sort_keys=True, default=str))

@@ -1,0 +1,53 @@
+"""`cableplug serve`: the service as a daemon, until SIGTERM or SIGINT.
+
+Under systemd (``$NOTIFY_SOCKET`` set) it sends READY=1 when it can take a task, WATCHDOG=1
+while its loops are healthy (not when the control loop stalls) and STOPPING=1 at shutdown.
+Shutdown: zero velocity first, then the drivers, then the Zenoh session. Exit 0 on a signal,
+1 when start-up failed (the reason is logged), 2 on a bad configuration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+
+from service.cli.common import add_config_arg, load_or_exit
+
+log = logging.getLogger("cableplug.serve")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("serve", help="run the service until SIGTERM/SIGINT (systemd Type=notify)")
+    add_config_arg(p)
+    p.set_defaults(func=main)
+
+
+async def serve(cfg) -> int:
+    from service.app import Service
+    from service.systemd import Notifier
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    service = Service(cfg, notifier=Notifier())
+
+    def on_signal(signum: int) -> None:
+        log.info("received %s: stopping", signal.Signals(signum).name)
+        stop.set()
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, on_signal, sig)
+    try:
+        await service.run(stop)
+    except Exception as e:
+        log.error("service failed: %s: %s", type(e).__name__, e)
+        return 1
+    finally:
+        service.notifier.close()
+    return 0
+
+
+def main(args: argparse.Namespace) -> int:
+    cfg = load_or_exit(args.config)
+    return asyncio.run(serve(cfg))

@@ -1,0 +1,256 @@
+"""The five phases of the plug task (paper Section II, Fig. 4), one coroutine each.
+
+Each phase returns an :class:`Outcome`: ``OK`` moves on, ``RETRY`` repeats the phase (after its
+recovery action, within the bounded retries), ``FAIL`` ends the task. Success is decided from
+the service's own sensing (cable model, socket pose, what the arm felt), never from simulator
+truth.
+
+- Initialize: the target socket pose (median of a few confident estimates), a valid cable model.
+- Grasp: open, planned move to the pre-grasp pose above the model's grasp pose, descend along
+  the approach axis, close; in hand when the fingers stopped on something and the model's cable
+  passes within ``grasp_check_distance_m`` of the jaws.
+- Unplug: pull along world +y; out when the model's tip is ``unplugged_distance_m`` in front
+  of the wall plane (the cable moved with the gripper).
+- Pre-insert: the pose-alignment servo of the `cable_tip` frame onto `pre_insert`.
+- Insert: a line along the `cable_tip` x axis that stops on contact; seated when the model's tip
+  is at the socket centre, and still there after the gripper let go and the arm retreated.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from schemas.base import Pose
+from schemas.messages import CableModel, GoalKind, GoalState, Phase
+from service.task.config import TaskConfig
+from service.task.control_client import ControlClient
+from service.task.frames import average_socket_frames, distance_from_wall_m, pre_insert_frame
+from service.task.inputs import TaskInputs
+
+
+class Outcome(enum.Enum):
+    OK = "ok"
+    RETRY = "retry"
+    FAIL = "fail"
+
+
+@dataclass
+class Result:
+    outcome: Outcome
+    reason: str = ""
+    next_phase: Phase | None = None  # where a RETRY resumes (default: the same phase)
+
+
+@dataclass
+class TaskContext:
+    """What the phases share during one task."""
+
+    cfg: TaskConfig
+    inputs: TaskInputs
+    control: ControlClient
+    profile: str
+    T_world_socket: np.ndarray | None = None
+    T_world_pre: np.ndarray | None = None
+    insert_direction: np.ndarray | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def ok() -> Result:
+    return Result(Outcome.OK)
+
+
+def retry(reason: str, next_phase: Phase | None = None) -> Result:
+    return Result(Outcome.RETRY, reason, next_phase)
+
+
+def fail(reason: str) -> Result:
+    return Result(Outcome.FAIL, reason)
+
+
+def _tip(model: CableModel) -> np.ndarray:
+    assert model.T_world_tip is not None
+    return model.T_world_tip.matrix()
+
+
+async def initialize(ctx: TaskContext) -> Result:
+    cfg = ctx.cfg
+    timeout = cfg.timeouts_s.initialize
+    sockets = await ctx.inputs.wait_sockets(cfg.socket_estimates, cfg.socket_min_confidence, timeout)
+    if len(sockets) < cfg.socket_estimates:
+        last = ctx.inputs.socket.get()
+        why = last.reason if last is not None and not last.found else "no estimate arrived"
+        return retry(f"target socket not found ({len(sockets)}/{cfg.socket_estimates} estimates: {why})")
+    ctx.T_world_socket = average_socket_frames([s.pose.matrix() for s in sockets if s.pose])
+    ctx.T_world_pre = pre_insert_frame(ctx.T_world_socket, cfg.pre_insert_stand_off_m)
+    model = await ctx.inputs.wait_model(timeout)
+    if model is None:
+        return retry(f"no valid cable model ({_model_reason(ctx)})")
+    return ok()
+
+
+def _model_reason(ctx: TaskContext) -> str:
+    m = ctx.inputs.model.get()
+    if m is None:
+        return "no model received"
+    return m.reason or ("model is stale" if m.valid else "model invalid")
+
+
+async def grasp(ctx: TaskContext) -> Result:
+    cfg, control = ctx.cfg, ctx.control
+    st = await control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
+    if st.state != GoalState.DONE:
+        return retry(f"gripper did not open: {st.reason}")
+    model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4)
+    if model is None or model.T_world_ee_grasp is None:
+        return retry(f"no valid cable model to grasp ({_model_reason(ctx)})")
+    T_grasp = model.T_world_ee_grasp.matrix()
+    approach = T_grasp[:3, 2]
+    T_pregrasp = T_grasp.copy()
+    T_pregrasp[:3, 3] -= cfg.approach_distance_m * approach
+    st = await control.run_goal(GoalKind.MOVE_POSE, T_world_ee_target=Pose.from_matrix(T_pregrasp), timeout_s=15.0)
+    if st.state != GoalState.DONE:
+        return retry(f"cannot reach the pre-grasp pose: {st.reason}")
+    st = await control.run_goal(
+        GoalKind.LINE, direction=tuple(approach), distance_m=cfg.approach_distance_m,
+        speed_mps=cfg.approach_speed_mps, timeout_s=10.0,
+    )
+    if st.state != GoalState.DONE:
+        return await _back_off(ctx, approach, f"descent to the cable failed: {st.reason}")
+    st = await control.run_goal(GoalKind.GRIPPER, close=True, timeout_s=5.0)
+    arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
+    if st.state != GoalState.DONE or arm is None or not arm.gripper.holding:
+        return await _back_off(ctx, approach, "the fingers closed on nothing")
+    return await _check_in_hand(ctx, approach)
+
+
+async def _check_in_hand(ctx: TaskContext, approach: np.ndarray) -> Result:
+    now = ctx.inputs.clock.now_ns()
+    arm = await ctx.inputs.wait_arm(ctx.cfg.input_max_age_s, after_ns=now)
+    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
+    if arm is None or model is None:
+        return await _back_off(ctx, approach, f"cannot confirm the grasp ({_model_reason(ctx)})")
+    jaws = np.asarray(arm.T_world_ee.position_m)
+    gap = float(np.min(np.linalg.norm(model.samples_m - jaws, axis=1)))
+    seg = _polyline_distance(model.samples_m, jaws)
+    if min(gap, seg) > ctx.cfg.grasp_check_distance_m:
+        return await _back_off(ctx, approach, f"the cable is {seg * 100:.1f} cm from the jaws")
+    return ok()
+
+
+def _polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
+    """Distance [m] from p to the polyline through ``points``."""
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
+
+
+async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Result:
+    """Open the fingers and rise back along the approach axis, then retry the grasp."""
+    await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
+    await ctx.control.run_goal(
+        GoalKind.LINE, direction=tuple(-approach), distance_m=ctx.cfg.approach_distance_m,
+        speed_mps=ctx.cfg.approach_speed_mps * 2, timeout_s=10.0,
+    )
+    return retry(reason)
+
+
+async def unplug(ctx: TaskContext) -> Result:
+    cfg = ctx.cfg
+    assert ctx.T_world_socket is not None
+    st = await ctx.control.run_goal(
+        GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=cfg.pull_distance_m,
+        speed_mps=cfg.pull_speed_mps, timeout_s=cfg.timeouts_s.unplug,
+    )
+    if st.state != GoalState.DONE:
+        return retry(f"pull failed: {st.reason}")
+    model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
+    if model is None:
+        return retry(f"no valid model after the pull ({_model_reason(ctx)})")
+    d = distance_from_wall_m(_tip(model)[:3, 3], ctx.T_world_socket)
+    if d < cfg.unplugged_distance_m:
+        return retry(f"the plug did not come out: its tip is {d * 100:.1f} cm from the wall", Phase.GRASP)
+    return ok()
+
+
+async def pre_insert(ctx: TaskContext) -> Result:
+    assert ctx.T_world_pre is not None
+    st = await ctx.control.run_goal(
+        GoalKind.ALIGN, T_world_pre=Pose.from_matrix(ctx.T_world_pre), timeout_s=ctx.cfg.timeouts_s.pre_insert,
+    )
+    if st.state != GoalState.DONE:
+        return retry(f"alignment did not converge: {st.reason}")
+    model = ctx.inputs.fresh_model()
+    tip_x = _tip(model)[:3, 0] if model is not None else ctx.T_world_pre[:3, 0]
+    ctx.insert_direction = tip_x / np.linalg.norm(tip_x)
+    return ok()
+
+
+async def insert(ctx: TaskContext) -> Result:
+    cfg = ctx.cfg
+    assert ctx.T_world_socket is not None and ctx.insert_direction is not None
+    x = ctx.insert_direction
+    st = await ctx.control.run_goal(
+        GoalKind.LINE, direction=tuple(x), distance_m=cfg.pre_insert_stand_off_m + cfg.insert_overtravel_m,
+        speed_mps=cfg.insert_speed_mps, stop_on_contact=True, timeout_s=cfg.timeouts_s.insert,
+    )
+    if st.state != GoalState.DONE:
+        return await _withdraw(ctx, f"insertion move failed: {st.reason}")
+    await ctx.inputs.clock.sleep(cfg.settle_s)
+    gap = await _tip_to_socket_m(ctx)
+    if gap is None or gap > cfg.seated_tolerance_m:
+        return await _withdraw(ctx, _gap_text("before release", gap))
+    return await _release_and_verify(ctx)
+
+
+async def _release_and_verify(ctx: TaskContext) -> Result:
+    cfg = ctx.cfg
+    st = await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
+    arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
+    up = -arm.T_world_ee.matrix()[:3, 2] if arm is not None else np.array([0.0, 0.0, 1.0])
+    await ctx.control.run_goal(
+        GoalKind.LINE, direction=tuple(up), distance_m=cfg.retreat_distance_m,
+        speed_mps=cfg.approach_speed_mps * 2, timeout_s=10.0,
+    )
+    await ctx.inputs.clock.sleep(cfg.settle_s)
+    gap = await _tip_to_socket_m(ctx)
+    if gap is None or gap > cfg.seated_tolerance_m:
+        return fail(f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}")
+    return ok()
+
+
+def _gap_text(when: str, gap: float | None) -> str:
+    if gap is None:
+        return f"no valid model {when}"
+    return f"tip {gap * 100:.1f} cm from the socket centre {when}"
+
+
+async def _tip_to_socket_m(ctx: TaskContext) -> float | None:
+    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
+    if model is None:
+        return None
+    assert ctx.T_world_socket is not None
+    return float(np.linalg.norm(_tip(model)[:3, 3] - ctx.T_world_socket[:3, 3]))
+
+
+async def _withdraw(ctx: TaskContext, reason: str) -> Result:
+    """Back off along -insert direction to the pre-insert stand-off and re-align."""
+    assert ctx.insert_direction is not None
+    await ctx.control.run_goal(
+        GoalKind.LINE, direction=tuple(-ctx.insert_direction),
+        distance_m=ctx.cfg.pre_insert_stand_off_m, speed_mps=ctx.cfg.insert_speed_mps * 2, timeout_s=10.0,
+    )
+    return retry(reason, next_phase=Phase.PRE_INSERT)
+
+
+PHASES = {
+    Phase.INITIALIZE: initialize,
+    Phase.GRASP: grasp,
+    Phase.UNPLUG: unplug,
+    Phase.PRE_INSERT: pre_insert,
+    Phase.INSERT: insert,
+}
+ORDER = [Phase.INITIALIZE, Phase.GRASP, Phase.UNPLUG, Phase.PRE_INSERT, Phase.INSERT]

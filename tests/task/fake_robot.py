@@ -1,0 +1,116 @@
+"""A scripted stand-in for perception, modelling and control on the bus, for testing the phase
+machine alone: a rigid plug that moves with the goals the task sends.
+
+Its own truth is simple kinematics: the plug tip starts seated in the source socket; a pull line
+moves it out along +y while the fingers hold it; an align goal puts the tip at T_world_pre; an
+insert line carries it to the target socket. ``fail_kinds`` makes goals of those kinds fail,
+``stall`` delays goals so a test can act while one runs.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+
+from schemas.base import Header, Pose
+from schemas.geometry import frame_from_x_axis
+from schemas.messages import (
+    ArmState,
+    CableModel,
+    ControlGoal,
+    ControlStatus,
+    GoalKind,
+    GoalState,
+    GripperInfo,
+    SocketPose,
+)
+
+WALL_Y = -0.6
+SOURCE = np.array([-0.1, WALL_Y, 0.35])
+TARGET = np.array([0.15, WALL_Y, 0.35])
+
+
+class FakeRobot:
+    def __init__(self, bus, clock, fail_kinds=(), goal_time_s: float = 0.05) -> None:
+        self.bus, self.clock = bus, clock
+        self.fail_kinds = set(fail_kinds)
+        self.goal_time_s = goal_time_s
+        self.tip = SOURCE.copy()
+        self.closed = False
+        self.goals: list[ControlGoal] = []
+        self._status = bus.publisher("control/status", ControlStatus)
+        self._model = bus.publisher("model/cable", CableModel)
+        self._socket = bus.publisher("perception/socket", SocketPose)
+        self._arm = bus.publisher("arm/state", ArmState)
+        self._goal_sub = bus.subscribe("control/goal", ControlGoal, maxsize=64)
+        self._current: asyncio.Task | None = None
+
+    def _hdr(self) -> Header:
+        return Header(stamp_ns=self.clock.now_ns())
+
+    def publish_inputs(self) -> None:
+        now = self.clock.now_ns()
+        T_sock = frame_from_x_axis(np.array([0.0, 1.0, 0.0]), TARGET)
+        self._socket.put(SocketPose(header=self._hdr(), found=True, pose=Pose.from_matrix(T_sock),
+                                    normal=(0.0, 1.0, 0.0), confidence=0.9, inlier_ratio=0.9))
+        T_tip = frame_from_x_axis(np.array([0.0, -1.0, 0.0]), self.tip)
+        samples = self.tip + np.outer(np.linspace(0.0, 0.3, 10), [0.0, 1.0, 0.0])
+        grasp = samples[8]
+        T_ee_grasp = np.eye(4)
+        T_ee_grasp[:3, 0], T_ee_grasp[:3, 1], T_ee_grasp[:3, 2] = [0, -1, 0], [-1, 0, 0], [0, 0, -1]
+        T_ee_grasp[:3, 3] = grasp
+        self._model.put(CableModel(
+            header=self._hdr(), valid=True, cloud_stamp_ns=now, samples_m=samples,
+            arc_lengths_m=np.linspace(0.0, 0.3, 10), T_world_tip=Pose.from_matrix(T_tip),
+            grasp_index=8, T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
+            T_world_grasp=Pose.from_matrix(T_ee_grasp)))
+        T_ee = np.eye(4)
+        T_ee[:3, 3] = grasp
+        self._arm.put(ArmState(
+            header=self._hdr(), position_rad=np.zeros(6), velocity_radps=np.zeros(6),
+            command_radps=np.zeros(6), T_world_ee=Pose.from_matrix(T_ee),
+            gripper=GripperInfo(closed=self.closed, holding=self.closed, moving=False)))
+
+    async def run(self) -> None:
+        async def inputs() -> None:
+            while True:
+                self.publish_inputs()
+                await self.clock.sleep(0.02)
+
+        feeder = asyncio.create_task(inputs())
+        try:
+            async for goal in self._goal_sub:
+                self.goals.append(goal)
+                if self._current is not None and not self._current.done():
+                    self._current.cancel()
+                self._current = asyncio.create_task(self._execute(goal))
+        finally:
+            feeder.cancel()
+            if self._current is not None:
+                self._current.cancel()
+
+    async def _execute(self, goal: ControlGoal) -> None:
+        state, reason = GoalState.DONE, ""
+        try:
+            if goal.kind == GoalKind.HOLD:
+                return
+            await self.clock.sleep(self.goal_time_s)
+            if goal.kind in self.fail_kinds:
+                state, reason = GoalState.FAILED, f"scripted failure of {goal.kind.value}"
+            else:
+                self._apply(goal)
+        except asyncio.CancelledError:
+            state, reason = GoalState.CANCELLED, "replaced"
+        self._status.put(ControlStatus(header=self._hdr(), goal_id=goal.goal_id, kind=goal.kind,
+                                       state=state, reason=reason))
+
+    def _apply(self, goal: ControlGoal) -> None:
+        if goal.kind == GoalKind.GRIPPER:
+            self.closed = bool(goal.close)
+        elif goal.kind == GoalKind.LINE and self.closed:
+            self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
+            if np.linalg.norm(self.tip - TARGET) < 0.02:
+                self.tip = TARGET.copy()
+        elif goal.kind == GoalKind.ALIGN:
+            self.tip = np.asarray(goal.T_world_pre.position_m)

@@ -1,0 +1,123 @@
+"""The phase machine against a scripted robot on a real loopback bus: transitions, verdicts,
+refusals, malformed requests, cancel, bounded retries, the status stream."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from schemas.base import Header
+from schemas.messages import GoalKind, Phase, TaskRequest, TaskResult, TaskStatus
+from service.bus import Bus, QueryError
+from service.bus.loopback import free_port, loopback_config
+from service.clock import ScaledClock
+from service.task.config import TaskConfig
+from service.task.node import TaskNode
+from fake_robot import TARGET, FakeRobot
+
+SPEED = 4.0
+
+
+@pytest.fixture
+async def rig(request):
+    fail_kinds = getattr(request, "param", ())
+    clock = ScaledClock(SPEED)
+    port = free_port()
+    server = Bus.open(loopback_config(port), robot="t", clock=clock)
+    client = Bus.open(loopback_config(connect_ports=[port]), robot="t", clock=clock)
+    cfg = TaskConfig(settle_s=0.05)
+    node = TaskNode(cfg, server, clock)
+    robot = FakeRobot(server, clock, fail_kinds=fail_kinds)
+    tasks = [asyncio.create_task(node.run()), asyncio.create_task(robot.run())]
+    await asyncio.sleep(0.5)
+    try:
+        yield node, robot, client, clock
+    finally:
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        client.close()
+        server.close()
+
+
+def _request(timeout_s: float = 60.0) -> TaskRequest:
+    return TaskRequest(header=Header(stamp_ns=0), timeout_s=timeout_s)
+
+
+async def test_a_task_runs_all_phases_and_succeeds_from_its_own_sensing(rig):
+    node, robot, client, _ = rig
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert result.final_phase == Phase.DONE
+    assert list(result.phase_durations_s) == ["initialize", "grasp", "unplug", "pre_insert", "insert"]
+    assert np.allclose(robot.tip, TARGET)  # the fake's truth: the plug ended in the target
+    kinds = [g.kind for g in robot.goals]
+    assert kinds.index(GoalKind.ALIGN) < max(i for i, k in enumerate(kinds) if k == GoalKind.LINE)
+
+
+async def test_a_second_request_while_running_is_refused(rig):
+    node, robot, client, _ = rig
+    robot.goal_time_s = 0.5
+    first = asyncio.create_task(client.query("task/run", _request(), TaskResult, timeout_s=60))
+    await asyncio.sleep(0.5)
+    with pytest.raises(QueryError, match="is running"):
+        await client.query("task/run", _request(), TaskResult, timeout_s=10)
+    await client.query("task/cancel", None, TaskStatus, timeout_s=10)
+    assert (await first).final_phase == Phase.CANCELLED
+
+
+async def test_a_malformed_request_gets_an_error_reply_naming_the_problem(rig):
+    node, robot, client, _ = rig
+    def ask_raw() -> list[str]:  # a raw Zenoh query, off the loop that serves it
+        replies = client.session.get(client.key("task/run"), payload=b"\x93not-a-map", timeout=5)
+        return [r.err.payload.to_bytes().decode() for r in replies if r.err is not None]
+
+    errs = await asyncio.to_thread(ask_raw)
+    assert errs and "bad request" in errs[0]
+    # and the service still answers
+    st = await client.query("task/cancel", None, TaskStatus, timeout_s=10)
+    assert st.running is False
+
+
+async def test_cancel_stops_the_arm_and_ends_cancelled(rig):
+    node, robot, client, clock = rig
+    robot.goal_time_s = 2.0  # every goal takes a while: cancel lands mid-goal
+    run = asyncio.create_task(client.query("task/run", _request(), TaskResult, timeout_s=60))
+    await asyncio.sleep(1.0)
+    n_before = len(robot.goals)
+    st = await client.query("task/cancel", None, TaskStatus, timeout_s=10)
+    result = await run
+    assert result.final_phase == Phase.CANCELLED and not result.success
+    assert st.running is False
+    assert GoalKind.HOLD in [g.kind for g in robot.goals[n_before:]]
+
+
+@pytest.mark.parametrize("rig", [(GoalKind.ALIGN,)], indirect=True)
+async def test_retries_are_bounded_then_the_task_fails_with_phase_and_reason(rig):
+    node, robot, client, _ = rig
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert not result.success
+    assert result.failed_phase == Phase.PRE_INSERT
+    assert "alignment did not converge" in result.failure_reason
+    assert result.retries["pre_insert"] == node.cfg.retries.pre_insert
+    assert sum(g.kind == GoalKind.ALIGN for g in robot.goals) == node.cfg.retries.pre_insert + 1
+
+
+async def test_status_is_published_at_10_hz_or_more_while_running(rig):
+    node, robot, client, clock = rig
+    robot.goal_time_s = 0.3
+    sub = client.subscribe("task/status", TaskStatus, maxsize=512)
+    run = asyncio.create_task(client.query("task/run", _request(), TaskResult, timeout_s=60))
+    t0 = clock.now_ns()
+    stamps = []
+    async for st in sub:
+        if st.running:
+            stamps.append(st.header.stamp_ns)
+        if clock.now_ns() - t0 > 2e9:
+            break
+    await client.query("task/cancel", None, TaskStatus, timeout_s=10)
+    await run
+    gaps_s = np.diff(stamps) / 1e9
+    assert len(stamps) >= 15 and gaps_s.max() <= 0.1 + 0.05
