@@ -1,0 +1,100 @@
+"""The fold test and the paper's "⊃" rule (III-C), in world frames.
+
+A projection "folds back on itself" when, at one y, it holds two separate branches. On the y-z
+plane drawn with +y to the right (away from the wall, towards the robot) and +z up, a cable that
+leaves the plug towards the robot and then curls back towards the wall under its own weight draws
+a "⊃": the rightmost point (largest y) is the turn, the upper branch is the one attached to the
+plug, the lower branch is the far part hanging back. The paper's rule drops the points below the
+rightmost point, i.e. those with z under its z, so the projection becomes a function of y.
+
+In our frames, then: "right" is +y, "below" is -z. A fold on the y-x plane (a horizontal curl)
+is resolved the same way with the branch that holds the cloud's smallest-y point (the tip end).
+When perception identified the plug, the branch on the plug's side is kept instead (the branch
+the plug is attached to is the tip branch by definition). Whatever is kept must then pass the
+fold test: a cloud that still folds (an α, an S on its side, a "⊂" opening away from the wall) is
+not resolved but rejected.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_MAX_CELLS = 4_000_000
+
+
+def _column_index(y_m: np.ndarray, cell_m: float) -> np.ndarray:
+    return ((y_m - y_m.min()) * (1.0 / cell_m)).astype(np.intp)
+
+
+def fold_columns(
+    y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, iy: np.ndarray | None = None
+) -> np.ndarray:
+    """Which columns of y (width ``cell_m``, from min y) hold two runs of occupied cells of
+    ``v`` separated by at least ``gap_m``: a bool array, one per column. ``iy``: the column
+    indices if the caller has them."""
+    iy = _column_index(y_m, cell_m) if iy is None else iy
+    iv = ((v_m - v_m.min()) * (1.0 / cell_m)).astype(np.intp)
+    ny, nv = int(iy.max()) + 1, int(iv.max()) + 1
+    if ny * nv > _MAX_CELLS:  # only for clouds metres wide; the box check rejects most first
+        coarse = cell_m * math.sqrt(ny * nv / _MAX_CELLS)
+        return fold_columns(y_m, v_m, coarse, max(gap_m, coarse))
+    occupied = np.bincount(iy * nv + iv, minlength=ny * nv).reshape(ny, nv) > 0
+    cols, rows = np.nonzero(occupied)  # row-major: sorted by column, then by v
+    gap_cells = max(1, math.ceil(gap_m / cell_m - 1e-9))
+    split = (cols[1:] == cols[:-1]) & (np.diff(rows) - 1 >= gap_cells)
+    folded = np.zeros(ny, dtype=bool)
+    folded[cols[1:][split]] = True
+    return folded
+
+
+def is_folded(y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, overlap_m: float) -> bool:
+    """True when the projection (y, v) has two branches over at least ``overlap_m`` of y."""
+    if len(y_m) < 2:
+        return False
+    return _folds(fold_columns(y_m, v_m, cell_m, gap_m), cell_m, overlap_m)
+
+
+def _folds(folded: np.ndarray, cell_m: float, overlap_m: float) -> bool:
+    return int(np.count_nonzero(folded)) * cell_m >= max(overlap_m, cell_m)
+
+
+def apply_fold_rule(
+    xyz_m: np.ndarray,
+    cell_m: float,
+    gap_m: float,
+    overlap_m: float,
+    plug_position_m: np.ndarray | None = None,
+) -> tuple[np.ndarray, str, str]:
+    """The ⊃ rule on the y-z then the y-x projection of ``xyz_m`` ((3, N) rows x, y, z).
+
+    Returns (kept points (3, M), note, reason): note names the folds that were resolved (empty if
+    none), reason is non-empty when the cloud still folds afterwards (the caller marks the model
+    invalid).
+    """
+    notes = []
+    iy = _column_index(xyz_m[1], cell_m)
+    for axis, name in ((2, "y-z"), (0, "y-x")):
+        y, v = xyz_m[1], xyz_m[axis]
+        folded = fold_columns(y, v, cell_m, gap_m, iy if not notes else None)
+        if not _folds(folded, cell_m, overlap_m):
+            continue
+        v_right = float(v[int(np.argmax(y))])
+        if plug_position_m is not None:
+            keep_above = float(plug_position_m[axis]) >= v_right
+        elif axis == 2:
+            keep_above = True  # the paper: drop the points below the rightmost point
+        else:
+            keep_above = float(v[int(np.argmin(y))]) >= v_right
+        keep = v >= v_right if keep_above else v <= v_right
+        xyz_m = xyz_m[:, keep]
+        side = "above" if keep_above else "below"
+        notes.append(f"⊃ rule on {name}: kept {xyz_m.shape[1]} points {side} the rightmost point")
+        if xyz_m.shape[1] < 2:
+            return xyz_m, "; ".join(notes), f"nothing left after the ⊃ rule on {name}"
+    for axis, name in ((2, "y-z"), (0, "y-x")) if notes else ():
+        if is_folded(xyz_m[1], xyz_m[axis], cell_m, gap_m, overlap_m):
+            reason = f"the {name} projection still folds after the ⊃ rule (S or α shape)"
+            return xyz_m, "; ".join(notes), reason
+    return xyz_m, "; ".join(notes), ""

@@ -1,0 +1,53 @@
+"""The ``cable_tip`` and ``cable`` frames and the end effector's grasp pose (paper III-D).
+
+All frames are (4, 4) transforms in world. Roll rule (ARCHITECTURE.md): a frame built from one
+axis takes y horizontal, y = normalize(z_world × x), z = x × y (``frame_from_x_axis``); the paper
+sets the round plug's roll to 0, this is our definition of that 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from schemas.geometry import frame_from_x_axis
+
+_DOWN = np.array([0.0, 0.0, -1.0])
+
+
+def tip_frame(p1_m: np.ndarray, out_direction: np.ndarray, plug_length_m: float) -> np.ndarray:
+    """T_world_tip: the ``cable_tip`` frame.
+
+    The plug is rigid and perception removed its points, so the last cable point p1 is where the
+    plug begins: the origin is p1 moved ``plug_length_m`` along the tangent, to the plug's tip.
+    x is the tangent at p1 pointing out of the cable (from p2 towards p1, towards the wall: the
+    way the plug moves when it is inserted).
+    """
+    x = np.asarray(out_direction, dtype=float)
+    x = x / np.linalg.norm(x)
+    return frame_from_x_axis(x, np.asarray(p1_m, dtype=float) + plug_length_m * x)
+
+
+def cable_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
+    """T_world_grasp: the ``cable`` frame at a sample, x along the tangent towards the tip."""
+    return frame_from_x_axis(np.asarray(tip_direction, dtype=float), np.asarray(p_m, dtype=float))
+
+
+def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
+    """T_world_ee_grasp: the end effector's pose to grasp the cable at ``p_m``.
+
+    Origin at the grasp point (the jaws' center), x = the cable's tangent towards the tip,
+    z = the approach: world down made perpendicular to x (the hand comes from above), y = z × x.
+    The fingers close along the end effector's y, so across the cable. When the tangent is
+    vertical (no "down" across it), the hand approaches from the robot's side instead: z along
+    world -y (towards the wall), made perpendicular to x.
+    """
+    x = np.asarray(tip_direction, dtype=float)
+    x = x / np.linalg.norm(x)
+    z = _DOWN - (_DOWN @ x) * x
+    if np.linalg.norm(z) < 1e-6:
+        z = np.array([0.0, -1.0, 0.0]) + x[1] * x  # from the robot towards the wall
+    z /= np.linalg.norm(z)
+    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, p_m  # y = z × x
+    return T

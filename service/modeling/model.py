@@ -1,0 +1,160 @@
+"""The cable model from a cloud: screen, ⊃ rule, fit, check, sample, frames, grasp (III-C, III-D).
+
+:func:`fit_cable` is the one entry point, used by the node, the offline tool and the benchmark.
+It returns a :class:`CableFit` and never raises for bad data: an unusable cloud gives
+``valid=False`` with the reason, and then no frame at all (never a NaN frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from schemas.base import Header, Pose
+from schemas.messages import CableModel
+from service.modeling.config import ModelingConfig
+from service.modeling.fold import apply_fold_rule
+from service.modeling.frames import cable_frame, ee_grasp_frame, tip_frame
+from service.modeling.grasp import select_grasp_index
+from service.modeling.polyfit import fit_two_planes
+from service.modeling.sampling import arc_lengths_m, sample_along_y
+from service.modeling.validity import check_fit, recheck_points, screen_points
+
+
+@dataclass
+class CableFit:
+    """The model of one cloud. Frames are (4, 4) world transforms, None when not available.
+
+    reason: why the model is invalid; on a valid model, notes (the ⊃ rule was applied, no sample
+    lies in the grasp window). point_count: points the fit used.
+    """
+
+    valid: bool
+    reason: str
+    profile: str
+    point_count: int = 0
+    a: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    b: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    samples_m: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    arc_lengths_m: np.ndarray = field(default_factory=lambda: np.empty(0))
+    T_world_tip: np.ndarray | None = None
+    grasp_index: int = -1
+    grasp_arc_length_m: float = 0.0
+    T_world_grasp: np.ndarray | None = None
+    T_world_ee_grasp: np.ndarray | None = None
+    residual_rms_m: float = 0.0
+
+
+def _tip_directions(fit, samples_m: np.ndarray, tangent: str) -> np.ndarray:
+    """(N, 3) unit tangents at the samples pointing towards the tip (towards smaller y)."""
+    if tangent == "chord":  # the paper: l_i from p_i to p_i+1 is the tangent at p_i
+        d = samples_m[:-1] - samples_m[1:]
+        d = np.vstack([d, d[-1:]])
+    else:
+        d = -fit.derivative(samples_m[:, 1])
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def fit_cable(
+    points_m: np.ndarray,
+    cfg: ModelingConfig,
+    profile: str | None = None,
+    plug_position_m: np.ndarray | None = None,
+) -> CableFit:
+    """The cable model of ``points_m`` ((N, 3) world points, the plug's removed) for the cable
+    ``profile`` (the config's default when None). ``plug_position_m``, when perception
+    identified the plug, chooses the branch the ⊃ rule keeps."""
+    name = cfg.default_profile if profile is None else profile
+    if name not in cfg.profiles:
+        return CableFit(False, f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}", name)
+    prof = cfg.profiles[name]
+    xyz, reason = screen_points(points_m, cfg)
+    if reason:
+        return CableFit(False, reason, name)
+    hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
+    xyz, note, reason = apply_fold_rule(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint)
+    if note and not reason:
+        reason = recheck_points(xyz, cfg)  # the ⊃ rule may have left too little
+    count = xyz.shape[1]
+    if reason:
+        return CableFit(False, reason, name, point_count=count)
+    fit = fit_two_planes(xyz)
+    y_lo, y_hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
+    reason = check_fit(fit, y_lo, y_hi, cfg)
+    a, b = fit.paper_coefficients()
+    out = CableFit(False, reason, name, count, a, b, residual_rms_m=fit.residual_rms_m)
+    if reason:
+        return out
+    samples = sample_along_y(fit, y_lo, y_hi, cfg.sample_count)
+    dirs = _tip_directions(fit, samples, cfg.tangent)
+    out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
+    out.T_world_tip = tip_frame(samples[0], dirs[0], prof.plug_length_m)
+    notes = [note] if note else []
+    k = select_grasp_index(out.arc_lengths_m, prof.d_min_m, prof.d_max_m)
+    if k >= 0:
+        out.grasp_index, out.grasp_arc_length_m = k, float(out.arc_lengths_m[k])
+        out.T_world_grasp = cable_frame(samples[k], dirs[k])
+        out.T_world_ee_grasp = ee_grasp_frame(samples[k], dirs[k])
+    else:
+        notes.append(
+            f"no sample with d_s in [{prof.d_min_m}, {prof.d_max_m}] m "
+            f"(the samples reach {out.arc_lengths_m[-1]:.3f} m)"
+        )
+    frames = [T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None]
+    if not all(np.isfinite(T).all() for T in frames) or not np.isfinite(samples).all():
+        return CableFit(False, "the model produced a non-finite frame", name, count, a, b)
+    out.valid, out.reason = True, "; ".join(notes)
+    return out
+
+
+def _pose(T: np.ndarray | None) -> Pose | None:
+    return None if T is None else Pose.from_matrix(T)
+
+
+def to_message(fit: CableFit, stamp_ns: int, cloud_stamp_ns: int) -> CableModel:
+    """The ``model/cable`` message of a fit (header stamp: when it was made)."""
+    return CableModel(
+        header=Header(stamp_ns=stamp_ns),
+        valid=fit.valid,
+        reason=fit.reason,
+        cloud_stamp_ns=cloud_stamp_ns,
+        profile=fit.profile,
+        a=tuple(float(v) for v in fit.a),
+        b=tuple(float(v) for v in fit.b),
+        samples_m=np.asarray(fit.samples_m, dtype=np.float64),
+        arc_lengths_m=np.asarray(fit.arc_lengths_m, dtype=np.float64),
+        T_world_tip=_pose(fit.T_world_tip),
+        grasp_index=fit.grasp_index,
+        grasp_arc_length_m=fit.grasp_arc_length_m,
+        T_world_grasp=_pose(fit.T_world_grasp),
+        T_world_ee_grasp=_pose(fit.T_world_ee_grasp),
+        residual_rms_m=fit.residual_rms_m,
+        point_count=fit.point_count,
+    )
+
+
+def to_json(fit: CableFit) -> dict:
+    """The offline tool's JSON form (see ``service/cli/model.py``)."""
+
+    def pose(T: np.ndarray | None) -> dict | None:
+        p = _pose(T)
+        return None if p is None else {"position_m": list(p.position_m), "quat_xyzw": list(p.quat_xyzw)}
+
+    grasp = pose(fit.T_world_grasp)
+    if grasp is not None:
+        grasp = {"index": fit.grasp_index, "arc_length_m": fit.grasp_arc_length_m, **grasp}
+    return {
+        "valid": fit.valid,
+        "reason": fit.reason,
+        "profile": fit.profile,
+        "point_count": fit.point_count,
+        "a": [float(v) for v in fit.a],
+        "b": [float(v) for v in fit.b],
+        "samples_m": np.asarray(fit.samples_m).tolist(),
+        "arc_lengths_m": np.asarray(fit.arc_lengths_m).tolist(),
+        "tip": pose(fit.T_world_tip),
+        "grasp": grasp,
+        "ee_grasp": pose(fit.T_world_ee_grasp),
+        "residual_rms_m": fit.residual_rms_m,
+    }

@@ -1,0 +1,27 @@
+"""Samples along the model and their arc lengths from the plug's tip (paper III-C, III-D)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from service.modeling.polyfit import TwoPlaneFit
+
+
+def sample_along_y(fit: TwoPlaneFit, y_lo_m: float, y_hi_m: float, count: int) -> np.ndarray:
+    """(count, 3) points of the model at ``count`` y values spaced uniformly over the observed
+    extent [y_lo_m, y_hi_m], ordered from the tip: p1 is at y_lo_m (the wall's side, the end the
+    plug is on), p_N at y_hi_m."""
+    return fit.evaluate(np.linspace(y_lo_m, y_hi_m, count))
+
+
+def arc_lengths_m(samples_m: np.ndarray, plug_length_m: float) -> np.ndarray:
+    """(N,) distance along the cable from the plug's tip to each sample [m].
+
+    The paper's eq. 4, d_s = Σ_{i=1}^{s} l_i with l_i = |p_{i+1} - p_i|, is the polyline length
+    from p1 to p_{s+1}. We measure from the ``cable_tip`` origin, the plug's tip, which lies
+    ``plug_length_m`` beyond p1 along the tangent, so that the profile's [d_min, d_max] bounds
+    the lever arm between the grasp and the point the controller aligns:
+    d[0] = plug_length_m, d[k] = plug_length_m + Σ_{i<k} |p_{i+1} - p_i|.
+    """
+    segments = np.linalg.norm(np.diff(samples_m, axis=0), axis=1)
+    return plug_length_m + np.concatenate([[0.0], np.cumsum(segments)])

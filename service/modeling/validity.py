@@ -1,0 +1,102 @@
+"""Validity checks of the cable model: the input cloud before the fit, the curve after it.
+
+Each check returns a reason ("" when the check passes) and never raises for bad data: the model
+is then published invalid with that reason, and nothing downstream moves on it. The thresholds
+are in ``ModelingConfig`` (documented there):
+
+before the fit (:func:`screen_points`)
+  shape (N, 3) -> NaN or inf anywhere -> points outside the workspace box (dropped while they are
+  at most ``max_outside_fraction``) -> at least ``min_points``
+  distinct y values (duplicates add nothing) -> y extent at least ``min_y_extent_m``.
+after the fit (:func:`check_fit`)
+  residual RMS at most ``max_residual_rms_m`` -> sharpest bend radius at least
+  ``min_bend_radius_m`` -> no S shape: a cubic must not beat the quadratic by more than
+  ``s_shape_gain_m`` with its inflection inside the inner ``s_shape_inner_fraction`` of y.
+The fold test and the ⊃ rule between the two are in ``service.modeling.fold``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from service.modeling.config import ModelingConfig
+from service.modeling.polyfit import TwoPlaneFit
+
+
+def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray, str]:
+    """(xyz_m, reason): the usable points as a (3, N) float64 array of rows x, y, z (contiguous
+    rows are what every later step reads), empty when reason is not."""
+    pts = np.asarray(points_m)
+    if pts.ndim != 2 or pts.shape[1] != 3 or pts.dtype.kind not in "fiu":
+        return np.empty((3, 0)), f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}"
+    xyz = np.array(pts.T, dtype=float, order="C")
+    lo, hi = xyz.min(axis=1), xyz.max(axis=1)  # NaN propagates into both
+    if not ((lo >= cfg.box_min_m) & (hi <= cfg.box_max_m)).all():
+        bad = int(np.count_nonzero(~np.isfinite(xyz).all(axis=0)))
+        if bad:
+            return np.empty((3, 0)), f"{bad} of {len(pts)} points are NaN or inf"
+        inside = np.ones(xyz.shape[1], dtype=bool)
+        for row, a, b in zip(xyz, cfg.box_min_m, cfg.box_max_m, strict=True):
+            inside &= (row >= a) & (row <= b)
+        outside = len(inside) - int(np.count_nonzero(inside))
+        if outside > cfg.max_outside_fraction * len(inside):
+            return np.empty((3, 0)), (
+                f"{outside} of {len(inside)} points are outside the workspace box "
+                f"{cfg.box_min_m}..{cfg.box_max_m} m (at most {cfg.max_outside_fraction:.0%} allowed)"
+            )
+        xyz = xyz[:, inside]
+    return xyz, _extent_reason(xyz[1], cfg)
+
+
+def _extent_reason(y_m: np.ndarray, cfg: ModelingConfig) -> str:
+    if _distinct_y_count(y_m, cfg.min_points) < cfg.min_points:
+        distinct = int(np.unique(y_m).size)
+        return f"{distinct} distinct y values among {len(y_m)} points, a fit needs at least {cfg.min_points}"
+    extent = float(y_m.max() - y_m.min())
+    if extent < cfg.min_y_extent_m:
+        return (
+            f"the points span {extent * 1000:.1f} mm of y, at least "
+            f"{cfg.min_y_extent_m * 1000:.0f} mm needed"
+        )
+    return ""
+
+
+def recheck_points(xyz_m: np.ndarray, cfg: ModelingConfig) -> str:
+    """The count and extent checks again, after the ⊃ rule dropped points."""
+    return _extent_reason(xyz_m[1], cfg)
+
+
+def _distinct_y_count(y_m: np.ndarray, enough: int) -> int:
+    """Distinct y values (duplicates add nothing along the model's variable). A strided subset
+    answers first: if it already holds ``enough`` distinct values, so does the whole cloud."""
+    if len(y_m) > 8 * enough:
+        sub = int(np.unique(y_m[:: max(1, len(y_m) // (8 * enough))]).size)
+        if sub >= enough:
+            return sub
+    return int(np.unique(y_m).size)
+
+
+def check_fit(fit: TwoPlaneFit, y_lo_m: float, y_hi_m: float, cfg: ModelingConfig) -> str:
+    """The reason the fitted curve is not a usable single-bend cable model, or ""."""
+    if not (np.isfinite(fit.coef_x).all() and np.isfinite(fit.coef_z).all()):
+        return "the least-squares fit is not finite"
+    rms = fit.residual_rms_m
+    if rms > cfg.max_residual_rms_m:
+        return f"residual RMS {rms * 1000:.1f} mm exceeds {cfg.max_residual_rms_m * 1000:.1f} mm"
+    kappa = fit.max_curvature_per_m(y_lo_m, y_hi_m)
+    if kappa * cfg.min_bend_radius_m > 1.0:
+        return (
+            f"bend radius {1000 / kappa:.0f} mm is tighter than "
+            f"{cfg.min_bend_radius_m * 1000:.0f} mm"
+        )
+    inner = cfg.s_shape_inner_fraction
+    for name, rms_q, rms_c, u0 in (
+        ("y-x", fit.rms_x_m, fit.cubic_rms_x_m, fit.inflection_x_u),
+        ("y-z", fit.rms_z_m, fit.cubic_rms_z_m, fit.inflection_z_u),
+    ):
+        if rms_q - rms_c > cfg.s_shape_gain_m and abs(u0) < inner:
+            return (
+                f"S shape on the {name} projection: a cubic with an inflection inside the cloud "
+                f"fits {(rms_q - rms_c) * 1000:.1f} mm RMS better than the quadratic"
+            )
+    return ""
