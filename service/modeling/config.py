@@ -26,9 +26,7 @@ class CableProfile(Section):
     @model_validator(mode="after")
     def _window(self) -> CableProfile:
         if not self.d_min_m < self.d_max_m:
-            raise ValueError(
-                f"expected d_min_m < d_max_m, got {self.d_min_m} and {self.d_max_m}"
-            )
+            raise ValueError(f"expected d_min_m < d_max_m, got {self.d_min_m} and {self.d_max_m}")
         return self
 
 
@@ -89,7 +87,9 @@ class ModelingConfig(Section):
                 f"{sorted(self.profiles)}"
             )
         if any(lo >= hi for lo, hi in zip(self.box_min_m, self.box_max_m, strict=True)):
-            raise ValueError(f"expected box_min_m < box_max_m, got {self.box_min_m}, {self.box_max_m}")
+            raise ValueError(
+                f"expected box_min_m < box_max_m, got {self.box_min_m}, {self.box_max_m}"
+            )
         return self
 
     def profile(self, name: str) -> CableProfile:
@@ -97,4 +97,6 @@ class ModelingConfig(Section):
         try:
             return self.profiles[name]
         except KeyError:
-            raise KeyError(f"unknown cable profile {name!r}, expected one of {sorted(self.profiles)}") from None
+            raise KeyError(
+                f"unknown cable profile {name!r}, expected one of {sorted(self.profiles)}"
+            ) from None

@@ -49,7 +49,9 @@ def fold_columns(
     return folded
 
 
-def is_folded(y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, overlap_m: float) -> bool:
+def is_folded(
+    y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, overlap_m: float
+) -> bool:
     """True when the projection (y, v) has two branches over at least ``overlap_m`` of y."""
     if len(y_m) < 2:
         return False

@@ -67,13 +67,17 @@ def fit_cable(
     identified the plug, chooses the branch the ⊃ rule keeps."""
     name = cfg.default_profile if profile is None else profile
     if name not in cfg.profiles:
-        return CableFit(False, f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}", name)
+        return CableFit(
+            False, f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}", name
+        )
     prof = cfg.profiles[name]
     xyz, reason = screen_points(points_m, cfg)
     if reason:
         return CableFit(False, reason, name)
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
-    xyz, note, reason = apply_fold_rule(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint)
+    xyz, note, reason = apply_fold_rule(
+        xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
+    )
     if note and not reason:
         reason = recheck_points(xyz, cfg)  # the ⊃ rule may have left too little
     count = xyz.shape[1]
@@ -101,7 +105,9 @@ def fit_cable(
             f"no sample with d_s in [{prof.d_min_m}, {prof.d_max_m}] m "
             f"(the samples reach {out.arc_lengths_m[-1]:.3f} m)"
         )
-    frames = [T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None]
+    frames = [
+        T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None
+    ]
     if not all(np.isfinite(T).all() for T in frames) or not np.isfinite(samples).all():
         return CableFit(False, "the model produced a non-finite frame", name, count, a, b)
     out.valid, out.reason = True, "; ".join(notes)
@@ -139,7 +145,11 @@ def to_json(fit: CableFit) -> dict:
 
     def pose(T: np.ndarray | None) -> dict | None:
         p = _pose(T)
-        return None if p is None else {"position_m": list(p.position_m), "quat_xyzw": list(p.quat_xyzw)}
+        return (
+            None
+            if p is None
+            else {"position_m": list(p.position_m), "quat_xyzw": list(p.quat_xyzw)}
+        )
 
     grasp = pose(fit.T_world_grasp)
     if grasp is not None:

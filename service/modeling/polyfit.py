@@ -66,14 +66,19 @@ class TwoPlaneFit:
         (z'', z' x'' - x' z'', -x''), and z' x'' - x' z'' is constant on a quadratic."""
         s2 = self.scale_m**2
         ddx, ddz = 2.0 * self.coef_x[2] / s2, 2.0 * self.coef_z[2] / s2
-        mixed = 2.0 * (self.coef_z[1] * self.coef_x[2] - self.coef_x[1] * self.coef_z[2]) / (self.scale_m * s2)
+        mixed = (
+            2.0
+            * (self.coef_z[1] * self.coef_x[2] - self.coef_x[1] * self.coef_z[2])
+            / (self.scale_m * s2)
+        )
         return math.sqrt(ddx * ddx + ddz * ddz + mixed * mixed)
 
     def max_curvature_per_m(self, y_lo_m: float, y_hi_m: float) -> float:
         """The largest κ over [y_lo_m, y_hi_m]: κ's numerator is constant on a quadratic, so the
         maximum is where |r'|² = (x')² + 1 + (z')², a quadratic in y, is smallest."""
         cx, cz, s = self.coef_x, self.coef_z, self.scale_m
-        # in u: x' = (cx1 + 2 cx2 u) / s; |r'|² minimal at u* = -(cx1 cx2 + cz1 cz2) / (2 (cx2² + cz2²))
+        # in u: x' = (cx1 + 2 cx2 u) / s, and |r'|² is smallest at
+        # u* = -(cx1 cx2 + cz1 cz2) / (2 (cx2² + cz2²))
         den = 2.0 * (cx[2] ** 2 + cz[2] ** 2)
         u_star = -(cx[1] * cx[2] + cz[1] * cz[2]) / den if den > 0.0 else 0.0
         u_lo, u_hi = (y_lo_m - self.center_m) / s, (y_hi_m - self.center_m) / s

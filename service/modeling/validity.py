@@ -28,7 +28,9 @@ def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray
     rows are what every later step reads), empty when reason is not."""
     pts = np.asarray(points_m)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.dtype.kind not in "fiu":
-        return np.empty((3, 0)), f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}"
+        return np.empty(
+            (3, 0)
+        ), f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}"
     xyz = np.array(pts.T, dtype=float, order="C")
     lo, hi = xyz.min(axis=1), xyz.max(axis=1)  # NaN propagates into both
     if not ((lo >= cfg.box_min_m) & (hi <= cfg.box_max_m)).all():
@@ -42,7 +44,8 @@ def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray
         if outside > cfg.max_outside_fraction * len(inside):
             return np.empty((3, 0)), (
                 f"{outside} of {len(inside)} points are outside the workspace box "
-                f"{cfg.box_min_m}..{cfg.box_max_m} m (at most {cfg.max_outside_fraction:.0%} allowed)"
+                f"{cfg.box_min_m}..{cfg.box_max_m} m "
+                f"(at most {cfg.max_outside_fraction:.0%} allowed)"
             )
         xyz = xyz[:, inside]
     return xyz, _extent_reason(xyz[1], cfg)
@@ -51,7 +54,10 @@ def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray
 def _extent_reason(y_m: np.ndarray, cfg: ModelingConfig) -> str:
     if _distinct_y_count(y_m, cfg.min_points) < cfg.min_points:
         distinct = int(np.unique(y_m).size)
-        return f"{distinct} distinct y values among {len(y_m)} points, a fit needs at least {cfg.min_points}"
+        return (
+            f"{distinct} distinct y values among {len(y_m)} points, "
+            f"a fit needs at least {cfg.min_points}"
+        )
     extent = float(y_m.max() - y_m.min())
     if extent < cfg.min_y_extent_m:
         return (
