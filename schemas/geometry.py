@@ -41,13 +41,14 @@ def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """(4, 4) frame with x along ``x_axis`` and roll fixed by the project's rule: y horizontal
     (y = normalize(z_world × x)), z = x × y (so z points up-ish). When x is vertical (|x·z_world|
     close to 1) y is taken as world y projected, to stay defined."""
+    # Crosses written out: np.cross costs ~30 µs a call, this runs in the modelling hot path.
     x = np.asarray(x_axis, dtype=float)
     x = x / np.linalg.norm(x)
-    y = np.cross([0.0, 0.0, 1.0], x)
+    y = np.array([-x[1], x[0], 0.0])  # z_world × x
     if np.linalg.norm(y) < 1e-6:
-        y = np.cross(x, [1.0, 0.0, 0.0])
+        y = np.array([0.0, x[2], -x[1]])  # x × x_world
     y /= np.linalg.norm(y)
-    z = np.cross(x, y)
+    z = np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
     return T
