@@ -198,14 +198,19 @@ class Twist(Message):
 
 
 class TaskRequest(Message):
-    """`task/run` query payload: which socket to plug into, which cable, how long at most."""
+    """`task/run` query payload: which socket to plug into, which cable, how long at most.
+
+    stop_after: run the phases up to and including this one, then end DONE (for experiments and
+    commissioning: e.g. "grasp" grasps and holds). None runs the whole task.
+    """
 
     SCHEMA = "cableplug.TaskRequest"
-    VERSION = 1
+    VERSION = 2
 
     target_socket: str = "target"
     cable_profile: Literal["power", "hdmi"] = "power"
     timeout_s: float = Field(default=120.0, gt=0.0, le=3600.0)
+    stop_after: Literal["initialize", "grasp", "unplug", "pre_insert", "insert"] | None = None
 
 
 class Phase(StrEnum):

@@ -114,7 +114,8 @@ class TaskNode:
         self._fail_reason = ""
         self._profile_pub.put(CableProfileSelect(header=Header(stamp_ns=self.clock.now_ns()), profile=request.cable_profile))
         ctx = TaskContext(cfg=self.cfg, inputs=self.inputs, control=self.control, profile=request.cable_profile)
-        runner = TaskRunner(ctx, self.clock, self._record, self._publish_status)
+        stop_after = Phase(request.stop_after) if request.stop_after else None
+        runner = TaskRunner(ctx, self.clock, self._record, self._publish_status, stop_after)
         self._running = asyncio.create_task(self._guarded(runner, request.timeout_s), name=f"task-{task_id}")
         try:
             rec = await asyncio.shield(self._running)

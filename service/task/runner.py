@@ -42,8 +42,9 @@ class TaskRunner:
     """Runs the phases of one task, reporting every transition through ``on_transition``."""
 
     def __init__(self, ctx: TaskContext, clock: Clock, record: RunRecord,
-                 on_transition: Callable[[RunRecord], None]) -> None:
+                 on_transition: Callable[[RunRecord], None], stop_after: Phase | None = None) -> None:
         self.ctx = ctx
+        self.order = ORDER[: ORDER.index(stop_after) + 1] if stop_after is not None else ORDER
         self.clock = clock
         self.record = record
         self._on_transition = on_transition
@@ -74,8 +75,8 @@ class TaskRunner:
         rec = self.record
         rec.started_ns = rec.phase_started_ns = self.clock.now_ns()
         i = 0
-        while i < len(ORDER):
-            phase = ORDER[i]
+        while i < len(self.order):
+            phase = self.order[i]
             if rec.phase != phase:
                 self._enter(phase)
             result = await self._attempt(phase)

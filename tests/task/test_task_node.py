@@ -121,3 +121,11 @@ async def test_status_is_published_at_10_hz_or_more_while_running(rig):
     await run
     gaps_s = np.diff(stamps) / 1e9
     assert len(stamps) >= 15 and gaps_s.max() <= 0.1 + 0.05
+
+
+async def test_stop_after_runs_only_the_phases_asked_for(rig):
+    node, robot, client, _ = rig
+    req = TaskRequest(header=Header(stamp_ns=0), timeout_s=60, stop_after="grasp")
+    result = await client.query("task/run", req, TaskResult, timeout_s=60)
+    assert result.success and list(result.phase_durations_s) == ["initialize", "grasp"]
+    assert robot.closed and GoalKind.ALIGN not in [g.kind for g in robot.goals]
