@@ -106,6 +106,8 @@ class Pose(Strict):
         n = math.sqrt(sum(c * c for c in q))
         if not abs(n - 1.0) < 1e-3:
             raise ValueError(f"quat_xyzw must be a unit quaternion, norm is {n:.6f}")
+        if abs(n - 1.0) < 1e-12:
+            return q  # already unit: keep it bit for bit (round trips are exact)
         return tuple(c / n for c in q)  # type: ignore[return-value]
 
     @classmethod

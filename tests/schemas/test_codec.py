@@ -1,0 +1,250 @@
+"""The msgpack codec: round trips of generated messages, and every kind of bad payload.
+
+Messages are generated from the models' own field declarations (types and bounds), so a field
+added later is covered without touching this file. The truth of a round trip is the message that
+was encoded; the truth of a bad payload is that DecodeError (and nothing else) names key+reason.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import types
+import typing
+
+import annotated_types as at
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+from pydantic import BaseModel
+
+from schemas.base import ArraySpec, Header, Message, Pose
+from schemas.codec import NDARRAY_EXT, DecodeError, decode, decode_any, encode
+from schemas.messages import ALL_MESSAGES, CableCloud, TaskRequest, TaskStatus
+
+KEY = "cableplug/test/k"
+
+
+def unit_quaternions() -> st.SearchStrategy[tuple[float, ...]]:
+    comp = st.floats(-1, 1, allow_nan=False)
+    q = st.tuples(comp, comp, comp, comp).filter(lambda q: sum(c * c for c in q) > 0.01)
+    return q.map(lambda q: tuple(c / math.sqrt(sum(v * v for v in q)) for c in q))
+
+
+def floats(meta: list) -> st.SearchStrategy[float]:
+    lo = hi = None
+    excl_lo = excl_hi = False
+    for m in meta:
+        if isinstance(m, at.Ge):
+            lo = m.ge
+        elif isinstance(m, at.Gt):
+            lo, excl_lo = m.gt, True
+        elif isinstance(m, at.Le):
+            hi = m.le
+        elif isinstance(m, at.Lt):
+            hi, excl_hi = m.lt, True
+    return st.floats(
+        lo, hi, exclude_min=excl_lo, exclude_max=excl_hi, allow_nan=False, allow_infinity=False
+    )
+
+
+def ints(meta: list) -> st.SearchStrategy[int]:
+    lo = next((m.ge for m in meta if isinstance(m, at.Ge)), -(2**63))
+    return st.integers(lo, 2**63 - 1)
+
+
+def arrays(spec: ArraySpec) -> st.SearchStrategy[np.ndarray]:
+    dims = [st.integers(0, 8) if s is None else st.just(s) for s in spec.shape]
+    elems = st.floats(-1e6, 1e6, width=spec.dtype.itemsize * 8, allow_nan=False)
+    return hnp.arrays(spec.dtype, st.tuples(*dims), elements=elems)
+
+
+def for_type(tp: typing.Any, meta: list) -> st.SearchStrategy[typing.Any]:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    specs = [m for m in meta if isinstance(m, ArraySpec)]
+    if specs:
+        return arrays(specs[0])
+    if origin is typing.Annotated:
+        return for_type(args[0], [*meta, *args[1:]])
+    if origin in (typing.Union, types.UnionType):
+        return st.one_of(*[for_type(a, meta) for a in args])
+    if tp is type(None):
+        return st.none()
+    if origin is typing.Literal:
+        return st.sampled_from(args)
+    if origin is tuple:
+        return st.tuples(*[for_type(a, meta) for a in args])
+    if origin is list:
+        return st.lists(for_type(args[0], []), max_size=3)
+    if origin is dict:
+        return st.dictionaries(st.text(max_size=8), for_type(args[1], []), max_size=3)
+    if tp is Pose:
+        return st.builds(
+            Pose,
+            position_m=st.tuples(*[floats([])] * 3),
+            quat_xyzw=unit_quaternions(),
+        )
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return models(tp)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        return st.sampled_from(list(tp))
+    if tp is bool:
+        return st.booleans()
+    if tp is int:
+        return ints(meta)
+    if tp is float:
+        return floats(meta)
+    if tp is str:
+        return st.text(max_size=20)
+    raise NotImplementedError(f"no strategy for {tp!r}")
+
+
+def models(cls: type[BaseModel]) -> st.SearchStrategy[BaseModel]:
+    fields = {
+        name: for_type(f.annotation, list(f.metadata)) for name, f in cls.model_fields.items()
+    }
+    return st.fixed_dictionaries(fields).map(lambda kw: cls(**kw))
+
+
+def same(a: typing.Any, b: typing.Any) -> bool:
+    """Deep equality with arrays compared by dtype, shape and value."""
+    if isinstance(a, np.ndarray):
+        return (
+            isinstance(b, np.ndarray)
+            and a.dtype == b.dtype
+            and a.shape == b.shape
+            and np.array_equal(a, b)
+        )
+    if isinstance(a, BaseModel):
+        return type(a) is type(b) and all(
+            same(getattr(a, k), getattr(b, k)) for k in type(a).model_fields
+        )
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, tuple | list):
+        return type(a) is type(b) and len(a) == len(b) and all(map(same, a, b))
+    return type(a) is type(b) and a == b
+
+
+@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_round_trip_of_every_message(cls: type[Message], data: st.DataObject) -> None:
+    msg = data.draw(models(cls))
+    wire = encode(msg)
+    assert same(decode(wire, cls, KEY), msg)
+    assert same(decode_any(wire, KEY), msg)
+
+
+def cloud(n: int = 5) -> CableCloud:
+    pts = np.arange(3 * n, dtype=np.float32).reshape(n, 3)
+    return CableCloud(header=Header(stamp_ns=7), found=True, points_m=pts)
+
+
+def body_of(msg: Message) -> dict:
+    """The wire map of a valid message, for tampering (arrays stay ExtType)."""
+    return msgpack.unpackb(encode(msg), raw=False)
+
+
+def ext(dtype: str, shape: tuple[int, ...], raw: bytes) -> msgpack.ExtType:
+    head = bytes([len(dtype)]) + dtype.encode() + bytes([len(shape)])
+    head += b"".join(n.to_bytes(8, "little") for n in shape)
+    return msgpack.ExtType(NDARRAY_EXT, head + raw)
+
+
+def rejects(data: bytes, fragment: str, schema: type[Message] = CableCloud) -> None:
+    with pytest.raises(DecodeError) as err:
+        decode(data, schema, KEY)
+    assert err.value.key == KEY
+    assert fragment in err.value.reason, err.value.reason
+    assert str(err.value).startswith(KEY)
+
+
+def tampered(**changes: typing.Any) -> bytes:
+    body = body_of(cloud())
+    for k, v in changes.items():
+        if v is ...:
+            del body[k]
+        else:
+            body[k] = v
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def test_every_truncation_is_a_decode_error() -> None:
+    wire = encode(cloud(3))
+    for n in range(len(wire)):
+        with pytest.raises(DecodeError):
+            decode(wire[:n], CableCloud, KEY)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=64))
+def test_arbitrary_bytes_give_only_decode_errors(data: bytes) -> None:
+    try:
+        decode_any(data, KEY)
+    except DecodeError as e:
+        assert e.key == KEY and e.reason
+
+
+@pytest.mark.parametrize(
+    ("data", "fragment"),
+    [
+        (b"\xc1", "not a msgpack message"),
+        (msgpack.packb([1, 2]), "expected a msgpack map, got list"),
+        (encode(cloud()) + b"\x00", "trailing bytes"),
+        (tampered(schema="cableplug.ArmState"), "expected schema 'cableplug.CableCloud'"),
+        (tampered(version=2), "version 1, got 2"),
+        (tampered(version="1"), "version 1, got '1'"),
+        (tampered(version=...), "version 1, got None"),
+        (tampered(extra_field=1), "extra_field: Extra inputs are not permitted"),
+        (tampered(found=...), "found: Field required"),
+        (tampered(header=...), "header: Field required"),
+        (tampered(header={"stamp_ns": -1}), "header.stamp_ns: Input should be greater"),
+        (tampered(found={"a": 1}), "found: Input should be a valid boolean"),
+        (tampered(box_score="high"), "box_score: Input should be a valid number"),
+        (tampered(box_score=float("nan")), "box_score: Input should be a finite number"),
+        (tampered(center_m=[0.0, math.inf, 0.0]), "center_m.1: Input should be a finite"),
+        (tampered(points_m=[[0.0, 0.0, 0.0]]), "expected an array of float32, got list"),
+        (tampered(points_m=ext("<f8", (1, 3), bytes(24))), "expected dtype float32, got float64"),
+        (tampered(points_m=ext("<f4", (2, 2), bytes(16))), "expected shape (N, 3), got (2, 2)"),
+        (tampered(points_m=ext("<f4", (2, 3), bytes(20))), "needs 24 bytes, got 20"),
+        (tampered(points_m=ext("<f4", (2**40, 3), bytes(24))), "needs 13194139533312 bytes"),
+        (tampered(points_m=ext("|O", (1, 3), bytes(24))), "dtype '|O' is not one of"),
+        (tampered(points_m=ext(">f4", (1, 3), bytes(12))), "dtype '>f4' is not one of"),
+        (tampered(points_m=ext("<f4", (1,) * 9, bytes(4))), "at most 8 allowed"),
+        (tampered(points_m=msgpack.ExtType(NDARRAY_EXT, b"\x03<f")), "truncated array header"),
+        (tampered(points_m=msgpack.ExtType(7, b"")), "unknown msgpack extension type 7"),
+        (
+            tampered(points_m=ext("<f4", (1, 3), np.array([0, np.nan, 0], "<f4").tobytes())),
+            "NaN or inf",
+        ),
+    ],
+    ids=lambda v: v if isinstance(v, str) else "",
+)
+def test_bad_payloads_name_key_and_reason(data: bytes, fragment: str) -> None:
+    rejects(data, fragment)
+
+
+def test_decoded_arrays_are_writable_copies() -> None:
+    got = decode(encode(cloud()), CableCloud, KEY)
+    got.points_m[0, 0] = 42.0
+    assert got.points_m.flags.writeable and got.points_m.dtype == np.float32
+
+
+def test_decode_any_needs_a_known_schema() -> None:
+    with pytest.raises(DecodeError, match="unknown schema 'cableplug.Nope'"):
+        decode_any(tampered(schema="cableplug.Nope"), KEY)
+
+
+def test_decode_error_is_a_value_error_and_defaults_to_no_key() -> None:
+    with pytest.raises(ValueError, match="<no key>: expected schema"):
+        decode(encode(TaskRequest(header=Header(stamp_ns=0))), TaskStatus)
+
+
+def test_encode_rejects_what_is_not_a_message() -> None:
+    with pytest.raises(TypeError, match="expected a schemas Message"):
+        encode({"schema": "x"})  # type: ignore[arg-type]
