@@ -1,0 +1,170 @@
+"""The dynamic layer: capsules (cable segments, plug, links, fingers) ray cast into a z-buffer.
+
+All capsules of a frame are cast in one vectorised pass (numpy's per-call overhead, a few
+microseconds, would otherwise dominate for ~60 small capsules):
+
+1. Box: each capsule's pixel box is the union of the image boxes of the cubes around its two
+   end spheres (a capsule is the convex hull of its end spheres, and a perspective projection
+   maps the convex hull of points in front of the camera onto the convex hull of their images:
+   the box is conservative).
+2. Spans: on each box row, the pixels whose rays meet the capsule's infinite cylinder form an
+   interval, the solution of a quadratic in x (h(x) >= 0 below). Only those pixels, with a
+   one-pixel margin, become candidates: a diagonal arm link does not pay for its whole box.
+3. Cast every candidate (below), resolve the z-buffer across capsules (``np.minimum.at``) and
+   write depth, shaded color and label where a capsule is the nearest surface.
+
+Ray p(t) = o + t d (t = depth, see `sim.render_rays`), capsule axis p0 + s a, |a| = 1,
+s in [0, L], radius r, w = o - p0. The first hit (Quilez's capsule intersection):
+
+- the lateral cylinder: |w + t d - ((w + t d) . a) a|^2 = r^2, i.e.
+  A t^2 + 2 b t + C = 0 with A = d.d - (d.a)^2, b = w.d - (w.a)(d.a), C = w.w - (w.a)^2 - r^2,
+  t = (-b - sqrt(h)) / A, h = b^2 - A C. h < 0: the ray misses the infinite cylinder, hence the
+  capsule. The hit counts when its axial coordinate s = w.a + t (d.a) lies in [0, L];
+- otherwise the end sphere on that side (s < 0: p0, s > L: p1), with w_e = o - p_e:
+  (d.d) t^2 + 2 (w_e.d) t + (w_e.w_e - r^2) = 0, first root.
+
+The hit's outward normal is n = (w + t d - s_h a) / r, s_h = clip(w.a + t (d.a), 0, L), on every
+piece; its shade is AMBIENT + (1 - AMBIENT) |n . d| / |d|. Per-pixel arithmetic is float32
+(depth error well below 0.1 mm); per-capsule and per-row constants are float64.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.render_rays import CameraRays
+from sim.render_scene import SceneGeometry
+from sim.render_static import AMBIENT
+
+_CUBE = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
+_MISS = np.float32(1e30)
+
+
+def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
+    """(M, 4) int pixel boxes (v0, v1, u0, u1), v1/u1 exclusive, clipped to the image; empty
+    (v0 >= v1 or u0 >= u1) for capsules out of view."""
+    h, w = rays.dd.shape
+    m = len(scene.capsules_p0)
+    if m == 0:
+        return np.zeros((0, 4), dtype=np.int64)
+    ends = np.stack([scene.capsules_p0, scene.capsules_p1], axis=1)  # (M, 2, 3)
+    corners = ends[:, :, None, :] + scene.capsules_radius_m[:, None, None, None] * _CUBE
+    pc = (corners.reshape(m, 16, 3) - rays.origin_m) @ rays.R  # camera coordinates
+    z = pc[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = rays.fx * pc[..., 0] / z + rays.cx
+        v = rays.fy * pc[..., 1] / z + rays.cy
+    boxes = np.stack([np.floor(v.min(1)) - 1, np.ceil(v.max(1)) + 2,
+                      np.floor(u.min(1)) - 1, np.ceil(u.max(1)) + 2], axis=1)
+    boxes[(z <= 1e-6).any(1)] = [0, h, 0, w]  # a corner at or behind the lens: the whole image
+    boxes[(z <= 1e-6).all(1)] = [0, 0, 0, 0]  # wholly behind the camera
+    boxes = np.clip(np.nan_to_num(boxes), [0, 0, 0, 0], [h, h, w, w])
+    return boxes.astype(np.int64)
+
+
+def _capsule_constants(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
+    """(M, 13) float64 per capsule: a0 a1 a2 (axis . d coefficients in camera x, y, 1), w0 x y 1,
+    w1 x y 1, w.a, C, c0 = |w0|^2 - r^2, c1 = |w1|^2 - r^2, L, 1 / r."""
+    p0, p1, r = scene.capsules_p0, scene.capsules_p1, scene.capsules_radius_m
+    axis = p1 - p0
+    length = np.linalg.norm(axis, axis=1)
+    safe = np.maximum(length, 1e-12)[:, None]
+    a = np.where(length[:, None] > 1e-12, axis / safe, [1.0, 0.0, 0.0])
+    w0, w1 = rays.origin_m - p0, rays.origin_m - p1
+    wa = np.einsum("ij,ij->i", w0, a)
+    ww0, ww1 = np.einsum("ij,ij->i", w0, w0), np.einsum("ij,ij->i", w1, w1)
+    return np.column_stack([a @ rays.R, w0 @ rays.R, w1 @ rays.R, wa, ww0 - wa**2 - r**2,
+                            ww0 - r**2, ww1 - r**2, length, 1.0 / r])
+
+
+def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
+    """Per box row: owner capsule, image row v, column span [lo, hi) of the candidates."""
+    nrows = np.maximum(boxes[:, 1] - boxes[:, 0], 0) * (boxes[:, 3] > boxes[:, 2])
+    owner = np.repeat(np.arange(len(boxes)), nrows)
+    v = boxes[owner, 0] + np.arange(owner.size) - np.repeat(np.cumsum(nrows) - nrows, nrows)
+    y = rays.y_v[v]
+    c = k[owner]
+    a0, abar = c[:, 0], c[:, 1] * y + c[:, 2]
+    beta1, beta0 = c[:, 3] - c[:, 9] * a0, c[:, 4] * y + c[:, 5] - c[:, 9] * abar
+    big_c = c[:, 10]
+    qa = beta1**2 - big_c * (1.0 - a0**2)  # h(x) = qa x^2 + qb x + qc on this row
+    qb = 2.0 * beta1 * beta0 + 2.0 * big_c * a0 * abar
+    qc = beta0**2 - big_c * (y**2 + 1.0 - abar**2)
+    disc = qb**2 - 4.0 * qa * qc
+    bounded = (qa < -1e-12) & (big_c > 0)
+    lo, hi = boxes[owner, 2].astype(float), boxes[owner, 3].astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        root = np.sqrt(np.maximum(disc, 0.0))
+        x1, x2 = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
+    lo = np.where(bounded, np.maximum(lo, np.floor(rays.fx * x1 + rays.cx) - 1), lo)
+    hi = np.where(bounded, np.minimum(hi, np.ceil(rays.fx * x2 + rays.cx) + 2), hi)
+    hi = np.where(bounded & (disc < 0), lo, hi)
+    return owner, v, lo.astype(np.int64), np.maximum(hi.astype(np.int64), lo.astype(np.int64))
+
+
+def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
+    """Flat pixel index, float32 x, and the (13, N) float32 per-candidate constants
+    (a0, abar, w00, w0bar, w10, w1bar, e, wa, C, c0, c1, L, 1/r), and the owner capsules."""
+    owner, v, lo, hi = _rows_and_spans(boxes, k, rays)
+    n = hi - lo
+    total = int(n.sum())
+    y = rays.y_v[v]
+    c = k[owner]
+    per_row = np.stack([c[:, 0], c[:, 1] * y + c[:, 2], c[:, 3], c[:, 4] * y + c[:, 5],
+                        c[:, 6], c[:, 7] * y + c[:, 8], y**2 + 1.0, *c[:, 9:].T])
+    consts = np.repeat(per_row.astype(np.float32), n, axis=1)
+    cols = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(total)
+    flat = np.repeat(v * rays.x_u.size, n) + cols
+    x = (cols.astype(np.float32) - np.float32(rays.cx)) * np.float32(1.0 / rays.fx)
+    return flat, x, consts, np.repeat(owner, n)
+
+
+def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth t (>= 1e29 or nan = miss) and cos(normal, ray) of each candidate pixel."""
+    a0, abar, w00, w0bar, w10, w1bar, e, wa, big_c, c0, c1, length, inv_r = consts
+    da = a0 * x + abar
+    wd0 = w00 * x + w0bar
+    wd1 = w10 * x + w1bar
+    dd = x * x + e
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        big_a = dd - da * da
+        b = wd0 - wa * da
+        t = (-b - np.sqrt(b * b - big_a * big_c)) / big_a
+        s = wa + t * da
+        outside = (s < 0) | (s > length)
+        before = s < 0
+        wde = wd1 + before * (wd0 - wd1)
+        ce = c1 + before * (c0 - c1)
+        t_sphere = (-wde - np.sqrt(wde * wde - dd * ce)) / dd
+        t = np.fmin(t + outside * _MISS, t_sphere)
+        s_hit = np.clip(wa + t * da, 0, length)
+        cos = (wd0 + t * dd - s_hit * da) * inv_r / np.sqrt(dd)
+    return t, cos
+
+
+def draw_capsules(scene: SceneGeometry, rays: CameraRays, color: np.ndarray,
+                  depth_m: np.ndarray, zbuf_m: np.ndarray, label: np.ndarray | None = None):
+    """Ray cast every capsule of ``scene`` into ``color`` (H, W, 3) uint8 and ``depth_m`` (H, W)
+    float32 (0 = empty), in place, where it is nearer than what ``zbuf_m`` (H, W) float32
+    (inf = empty, the static layer's depth; used as scratch) holds; also ``label``."""
+    if len(scene.capsules_p0) == 0:
+        return
+    boxes = capsule_boxes(scene, rays)
+    flat, x, consts, owner = _candidates(boxes, _capsule_constants(scene, rays), rays)
+    if flat.size == 0:
+        return
+    t, cos = cast_candidates(x, consts)
+    t = np.fmin(t, _MISS)  # nan -> miss
+    t += (t <= 0) * _MISS  # behind the lens -> miss
+    zb = zbuf_m.reshape(-1)
+    np.minimum.at(zb, flat, t)
+    win = np.flatnonzero((zb[flat] == t) & (t < 1e29))
+    flat, t, owner = flat[win], t[win], owner[win]
+    shade = np.float32(AMBIENT) + np.float32(1.0 - AMBIENT) * np.minimum(np.abs(cos[win]), 1.0)
+    depth_m.reshape(-1)[flat] = t
+    colors = scene.capsules_color.astype(np.float32).T.copy()  # (3, M)
+    pixels = color.reshape(-1, 3)
+    for ch in range(3):  # per channel: 3-byte row scatters are slow in numpy
+        pixels[:, ch][flat] = (shade * colors[ch][owner]).astype(np.uint8)
+    if label is not None:
+        label.reshape(-1)[flat] = owner
