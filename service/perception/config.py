@@ -22,7 +22,9 @@ class SocketConfig(Section):
 
     Hough (cv2.HoughCircles, HOUGH_GRADIENT): ``hough_dp`` inverse accumulator resolution,
     ``hough_canny_high`` the Canny upper threshold (param1), ``hough_accumulator`` the centre vote
-    threshold (param2), ``hough_blur_px`` the median blur aperture before it (odd).
+    threshold (param2), ``hough_blur_px`` the median blur aperture before it (odd),
+    ``max_hough_circles`` at most that many circles (and as many blobs) are scored;
+    ``blob_candidates``: add round dark blobs as candidates (see ``socket_candidates``).
     Radius: hole radii outside [hole_radius_min_m, hole_radius_max_m] are rejected; the pixel
     range handed to Hough is derived from them with the wall's depth (r_px = f r_m / Z).
     Darkness: the mean gray level inside the circle must be below the ring's around it by at
@@ -41,6 +43,7 @@ class SocketConfig(Section):
     hough_accumulator: float = Field(default=10.0, gt=0.0)
     hough_blur_px: int = Field(default=3, ge=1, le=15)
     max_hough_circles: int = Field(default=30, ge=1)
+    blob_candidates: bool = True
     hole_radius_min_m: float = Field(default=0.004, gt=0.0)
     hole_radius_max_m: float = Field(default=0.016, gt=0.0)
     min_contrast: float = Field(default=0.15, gt=0.0, le=1.0)

@@ -1,5 +1,11 @@
 """Hough circles on the head camera and the rule that scores them as the target socket's hole.
 
+Candidates: the Hough circles (cv2.HoughCircles), plus, when ``blob_candidates`` is on, the
+round dark blobs that no Hough circle covers (pixels darker than their neighbourhood's mean by
+``min_contrast``, connected, of a hole's size, filling at least half their box, aspect <= 2): a
+hole of 3 px radius, as the head camera sees a socket 1.2 m away, gets too few Hough votes to be
+found reliably, and the rule below is what decides anyway.
+
 The rule (each step rejects; a rejected circle keeps score 0 and its reason):
 
 1. size: the radius in metres, r_m = r_px Z / f with Z the rim depth, lies in
@@ -63,6 +69,33 @@ def hough_circles(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfi
     if found is None:
         return np.zeros((0, 3))
     return found.reshape(-1, 3)[: cfg.max_hough_circles].astype(np.float64)
+
+
+def dark_blobs(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfig) -> np.ndarray:
+    """(N, 3) round dark blobs (u, v, r) [px]: centroid and r = sqrt(area / π)."""
+    r_lo, r_hi = radius_px
+    block = 4 * r_hi + 1  # odd: the neighbourhood whose mean a hole is darker than
+    dark = cv2.adaptiveThreshold(gray, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV,
+                                 max(block, 3), 255.0 * cfg.min_contrast)
+    _, _, stats, cents = cv2.connectedComponentsWithStatsWithAlgorithm(
+        dark, 8, cv2.CV_32S, cv2.CCL_GRANA)
+    w, h, area = stats[1:, 2], stats[1:, 3], stats[1:, 4].astype(np.float64)
+    r = np.sqrt(area / np.pi)
+    ok = ((r >= 0.7 * r_lo) & (r <= r_hi) & (area >= 0.5 * w * h)
+          & (np.maximum(w, h) <= 2 * np.minimum(w, h)))
+    return np.column_stack([cents[1:][ok], r[ok]]) if ok.any() else np.zeros((0, 3))
+
+
+def candidates(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfig) -> np.ndarray:
+    """Hough circles, then the dark blobs farther than their radius from every Hough centre."""
+    circles = hough_circles(gray, radius_px, cfg)
+    if not cfg.blob_candidates:
+        return circles
+    blobs = dark_blobs(gray, radius_px, cfg)
+    if len(circles) and len(blobs):
+        d = np.hypot(blobs[:, None, 0] - circles[None, :, 0], blobs[:, None, 1] - circles[None, :, 1])
+        blobs = blobs[(d > np.maximum(blobs[:, 2:3], circles[None, :, 2])).all(axis=1)]
+    return np.concatenate([circles, blobs[: cfg.max_hough_circles]])
 
 
 def _rings(shape: tuple[int, int], u: float, v: float, r: float, cfg: SocketConfig):

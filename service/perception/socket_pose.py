@@ -19,7 +19,7 @@ from drivers.protocol import RGBDFrame
 from schemas.geometry import frame_from_x_axis
 from service.perception.camera_geometry import deproject, frame_problem
 from service.perception.config import SocketConfig
-from service.perception.socket_candidates import Candidate, hough_circles, refine_center, score_circle
+from service.perception.socket_candidates import Candidate, candidates, refine_center, score_circle
 from service.perception.wall_plane import WallPlane, fit_wall_plane
 
 
@@ -68,7 +68,7 @@ def estimate_socket_pose(frame: RGBDFrame, cfg: SocketConfig) -> SocketEstimate:
     plane = fit_wall_plane(depth, k, T_wc[:3, :3], cfg)
     if isinstance(plane, str):
         return SocketEstimate(found=False, reason=plane)
-    circles = hough_circles(gray, radius_range_px(plane, k.fx, cfg), cfg)
+    circles = candidates(gray, radius_range_px(plane, k.fx, cfg), cfg)
     if len(circles) == 0:
         return SocketEstimate(found=False, reason="no circle found", inlier_ratio=plane.inlier_ratio)
     cands = sorted(

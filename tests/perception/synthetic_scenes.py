@@ -18,6 +18,7 @@ from drivers.protocol import Intrinsics, RGBDFrame
 WALL_RGB = (215, 212, 205)
 FACE_RGB = (235, 235, 228)
 DARK_RGB = (25, 22, 20)
+FLOOR_RGB = (150, 140, 125)
 
 
 def look_at(eye, target) -> np.ndarray:
@@ -56,6 +57,7 @@ def head_frame(
     wall_y=-0.60, proud_m=0.01, hole_r_m=0.008, face_r_m=0.035, bore_m=0.02,
     plug_len_m=0.045, plug_r_m=0.012, eye=(0.0, 0.40, 1.05), target=(0.0, -0.60, 0.38),
     yaw_deg=0.0, depth_sigma_m=0.0, color_sigma=0.0, seed=0, size=(640, 480), f_px=525.0,
+    floor_z=None,
 ) -> tuple[RGBDFrame, list[SocketTruth]]:
     """A head-camera frame and the truth of every empty socket (its face centre, normal)."""
     w, h = size
@@ -66,11 +68,11 @@ def head_frame(
     best_t = np.full((h, w), np.inf)
     rgb = np.zeros((h, w, 3), np.uint8)
 
-    def hit(plane_y, inside_fn, color, behind_m=0.0):
-        """Surfaces at plane y hit within inside_fn; behind_m > 0: an opening whose return comes
-        from behind_m further back (a bore: dark walls and bottom)."""
+    def hit(plane_y, inside_fn, color, behind_m=0.0, axis=1):
+        """Surfaces at plane (y or z = plane_y) hit within inside_fn; behind_m > 0: an opening
+        whose return comes from behind_m further back (a bore: dark walls and bottom)."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = (plane_y - eye_s[1]) / d[..., 1]
+            t = (plane_y - eye_s[axis]) / d[..., axis]
         p = eye_s + t[..., None] * d
         m = (t > 0) & (t < best_t) & inside_fn(p)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -79,6 +81,8 @@ def head_frame(
         rgb[m] = color
 
     hit(wall_y, lambda p: np.ones(p.shape[:2], bool), WALL_RGB)
+    if floor_z is not None:
+        hit(floor_z, lambda p: p[..., 1] > wall_y, FLOOR_RGB, axis=2)
     truths = []
     for x, z, kind in sockets:
         fy = wall_y + proud_m

@@ -1,0 +1,130 @@
+"""The perception coroutine: the wrist camera's cable cloud at camera rate, the head camera's
+socket pose at ``socket_rate_hz``.
+
+Each frame's numeric work runs in a worker thread (``asyncio.to_thread``), so the event loop (and
+the 100 Hz control loop on it) is never held by perception. Nothing raises out of :meth:`run`
+for bad data or a failing camera: a DriverError, a bad frame or an internal error becomes a
+not-found message with the reason, logged at a limited rate and counted, and the loop goes on.
+The caller (``service.app``) opens the cameras and declares the node's liveliness token.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections import Counter
+
+from drivers.protocol import RGBDCamera, RGBDFrame
+from schemas.messages import CableCloud, SocketPose
+from service.bus.ratelog import RateLimitedLog
+from service.clock import Clock, Rate
+from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
+from service.perception.config import PerceptionConfig
+from service.perception.detectors import CableDetector, make_detector
+from service.perception.messages import cloud_message, socket_message
+from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
+
+log = logging.getLogger("cableplug.perception")
+
+RETRY_S = 0.1  # service-clock pause after a camera failure before the next read
+
+
+class PerceptionNode:
+    """Publishes ``perception/cable_cloud`` (every wrist frame) and ``perception/socket``.
+
+    ``counters``: frames, found and not-found per stage, camera errors, internal errors.
+    ``detector``: default from ``cfg.detector`` (setup raises DetectorError for a bad model).
+    """
+
+    def __init__(
+        self, cfg: PerceptionConfig, bus, clock: Clock, wrist: RGBDCamera, head: RGBDCamera,
+        detector: CableDetector | None = None,
+    ) -> None:
+        self.cfg, self.bus, self.clock = cfg, bus, clock
+        self.wrist, self.head = wrist, head
+        self.detector = detector if detector is not None else make_detector(cfg.detector)
+        self.counters: Counter[str] = Counter()
+        self._log = RateLimitedLog(log, cfg.log_interval_s)
+        self._cloud_pub = bus.publisher("perception/cable_cloud", CableCloud)
+        self._socket_pub = bus.publisher("perception/socket", SocketPose)
+
+    async def run(self) -> None:
+        """Both stages until cancelled."""
+        await asyncio.gather(self._cable_loop(), self._socket_loop())
+
+    # -- per-frame steps (run in a worker thread; never raise) ---------------------------------
+
+    def cable_step(self, frame: RGBDFrame) -> CableCloud:
+        """One wrist frame -> its CableCloud message (found or not, with the reason)."""
+        try:
+            est = extract_cable_cloud(frame, self.detector, self.cfg.cable)
+        except Exception as e:  # a bug must not stop the stream; report it as not-found
+            self.counters["cable_internal_errors"] += 1
+            est = CableEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
+        return cloud_message(est, _stamp(frame, self.clock))
+
+    def socket_step(self, frame: RGBDFrame) -> SocketPose:
+        """One head frame -> its SocketPose message (found or not, with the reason)."""
+        try:
+            est = estimate_socket_pose(frame, self.cfg.socket)
+        except Exception as e:
+            self.counters["socket_internal_errors"] += 1
+            est = SocketEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
+        return socket_message(est, _stamp(frame, self.clock))
+
+    # -- loops ---------------------------------------------------------------------------------
+
+    async def _cable_loop(self) -> None:
+        while True:
+            frame = await self._read(self.wrist, "wrist")
+            if frame is None:
+                self._publish_cloud(cloud_message(
+                    CableEstimate(found=False, reason=self._last_camera_error), self.clock.now_ns()))
+                await self.clock.sleep(RETRY_S)
+                continue
+            self._publish_cloud(await asyncio.to_thread(self.cable_step, frame))
+
+    async def _socket_loop(self) -> None:
+        rate = Rate(self.clock, self.cfg.socket_rate_hz)
+        while True:
+            await rate.tick()
+            frame = await self._read(self.head, "head")
+            if frame is None:
+                self._publish_socket(socket_message(
+                    SocketEstimate(found=False, reason=self._last_camera_error), self.clock.now_ns()))
+                continue
+            self._publish_socket(await asyncio.to_thread(self.socket_step, frame))
+
+    _last_camera_error = ""
+
+    async def _read(self, camera: RGBDCamera, which: str) -> RGBDFrame | None:
+        """The camera's next frame, or None (the reason in ``_last_camera_error``)."""
+        try:
+            return await camera.next_frame()
+        except asyncio.CancelledError:
+            raise
+        except Exception as e:  # DriverError, or a driver's bug: both are a camera failure here
+            self.counters[f"{which}_camera_errors"] += 1
+            self._last_camera_error = f"{which} camera: {type(e).__name__}: {e}"
+            self._log.warning(f"{which}-camera", self._last_camera_error)
+            return None
+
+    def _publish_cloud(self, msg: CableCloud) -> None:
+        self._count("cable", msg.found, msg.reason)
+        self._cloud_pub.put(msg)
+
+    def _publish_socket(self, msg: SocketPose) -> None:
+        self._count("socket", msg.found, msg.reason)
+        self._socket_pub.put(msg)
+
+    def _count(self, stage: str, found: bool, reason: str) -> None:
+        self.counters[f"{stage}_frames"] += 1
+        self.counters[f"{stage}_{'found' if found else 'not_found'}"] += 1
+        if not found:
+            self._log.warning(f"{stage}:{reason.split(':')[0]}", f"{stage} not found: {reason}")
+
+
+def _stamp(frame: RGBDFrame, clock: Clock) -> int:
+    """The frame's capture stamp when it is a valid one, else now."""
+    s = getattr(frame, "stamp_ns", None)
+    return int(s) if isinstance(s, int) and s >= 0 else clock.now_ns()
