@@ -158,8 +158,23 @@ class TipServo:
         v_ct = cfg.tip_kp_linear * e[:3] + cfg.tip_kd * e_dot[:3]
         omega = cfg.tip_kp_angular * e[3:] + cfg.tip_kd * e_dot[3:]
         lever = T_world_ct[:3, 3] - T_world_ee[:3, 3]
-        twist = np.concatenate([v_ct - np.cross(omega, lever), omega])
+        twist = np.concatenate([v_ct - cross(omega, lever), omega])
         return limit_twist(twist, cfg.max_linear_mps, cfg.max_angular_radps)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for 3-vectors (np.cross costs ~20x more for one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def rigid_inverse(T: np.ndarray) -> np.ndarray:
+    """T⁻¹ of a (4, 4) rigid transform."""
+    Ti = np.eye(4)
+    Ti[:3, :3] = T[:3, :3].T
+    Ti[:3, 3] = -T[:3, :3].T @ T[:3, 3]
+    return Ti
 
 
 def make_law(name: str, cfg: AlignConfig) -> PaperPd | TipServo:

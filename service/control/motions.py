@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from drivers.protocol import GripperState
 from schemas.messages import CableModel
-from service.control.alignment import deviation, make_law
+from service.control.alignment import deviation, make_law, rigid_inverse
 from service.control.config import AlignConfig, GripperGoalConfig, LineConfig, TrajectoryConfig
 from service.control.line import LineProfile, unit_direction
 from service.control.pose_history import PoseHistory
@@ -204,7 +204,7 @@ class AlignMotion(Motion):
         if T.shape != (4, 4) or not np.isfinite(T).all():
             raise ValueError(f"expected a finite (4, 4) pre_insert pose, got shape {T.shape}")
         self.T_world_pre = T
-        self.T_pre_world = np.linalg.inv(T)
+        self.T_pre_world = rigid_inverse(T)
         self.law = make_law(law, cfg)
         self.cfg = cfg
         self.model = model
@@ -212,6 +212,7 @@ class AlignMotion(Motion):
         self.deadline_ns = int(deadline_s * 1e9)
         self._inside = 0
         self._was_stale = True
+        self._cached: tuple[CableModel, np.ndarray] | None = None
 
     def step(self, tick: Tick) -> Step:
         t = self.elapsed_s(tick)
@@ -230,7 +231,7 @@ class AlignMotion(Motion):
         self._inside = self._inside + 1 if dev.within(self.cfg) else 0
         if self._inside >= self.cfg.settle_periods:
             return Step(MotionState.DONE, **errs)
-        T_ee_pre = np.linalg.inv(tick.T_world_ee) @ self.T_world_pre
+        T_ee_pre = rigid_inverse(tick.T_world_ee) @ self.T_world_pre
         twist, _ = self.law.twist(tick.T_world_ee, T_ee_pre, T_ee_ct, t)
         return Step(MotionState.RUNNING, twist_world=twist, **errs)
 
@@ -244,12 +245,17 @@ class AlignMotion(Motion):
         if now_ns - stamp > self.deadline_ns:
             return (
                 None,
-                f"cable model is {(now_ns - stamp) * NS:.3f} s old (deadline {self.deadline_ns * NS} s)",
+                f"cable model is {(now_ns - stamp) * NS:.3f} s old "
+                f"(deadline {self.deadline_ns * NS} s)",
             )
+        if self._cached is not None and self._cached[0] is msg:
+            return self._cached[1], ""
         T_world_ee_then = self.history.at(stamp)
         if T_world_ee_then is None:
             return None, "no arm pose recorded at the model's stamp"
-        return np.linalg.inv(T_world_ee_then) @ msg.T_world_tip.matrix(), ""
+        T_ee_ct = rigid_inverse(T_world_ee_then) @ msg.T_world_tip.matrix()
+        self._cached = (msg, T_ee_ct)
+        return T_ee_ct, ""
 
 
 class GripperMotion(Motion):

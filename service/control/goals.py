@@ -1,0 +1,95 @@
+"""From a ControlGoal message to the motion that runs it, and the record of the running goal.
+
+Setup raises (ValueError with what was expected and what came); the node turns that into a
+``failed`` status. Defaults: a line goal without ``speed_mps`` runs at ``line.insert_speed_mps``
+when ``stop_on_contact`` is set (an insertion), else at ``line.unplug_speed_mps``; an align goal
+with ``law`` "" uses ``align.law``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from drivers.jaco.model import ArmModel
+from schemas.messages import ControlGoal, GoalKind, GoalState
+from service.control.ik import PoseIk
+from service.control.motions import (
+    AlignMotion,
+    GripperMotion,
+    HoldMotion,
+    LineMotion,
+    Motion,
+    MotionState,
+    Step,
+)
+from service.control.planned import JointGoalMotion, PoseGoalMotion
+
+if TYPE_CHECKING:
+    from service.control.node import ControlNode
+
+
+@dataclass
+class ActiveGoal:
+    """The goal the loop runs (None: holding since start), its motion and its outcome so far."""
+
+    goal: ControlGoal | None
+    motion: Motion
+    start_ns: int
+    state: GoalState = GoalState.RUNNING
+    reason: str = ""
+    end_ns: int = 0
+    last_step: Step = field(default_factory=lambda: Step(MotionState.RUNNING))
+    pending_gripper: bool | None = None
+
+    def cancel(self) -> None:
+        cancel = getattr(self.motion, "cancel", None)
+        if cancel is not None:
+            cancel()
+
+
+def _need(goal: ControlGoal, name: str) -> object:
+    value = getattr(goal, name)
+    if value is None:
+        raise ValueError(f"a {goal.kind.value} goal needs {name}, got none")
+    return value
+
+
+def build_motion(goal: ControlGoal, node: ControlNode) -> Motion:
+    """The motion for ``goal`` (ValueError when a field it needs is missing or unusable)."""
+    cfg = node.cfg
+    if goal.kind is GoalKind.HOLD:
+        return HoldMotion()
+    if goal.kind is GoalKind.MOVE_JOINTS:
+        return JointGoalMotion(np.array(_need(goal, "joints_rad")), node.model, cfg.trajectory)
+    if goal.kind is GoalKind.MOVE_POSE:
+        T = _need(goal, "T_world_ee_target").matrix()  # type: ignore[attr-defined]
+        return PoseGoalMotion(T, PoseIk(ArmModel(), cfg.ik), node.model, cfg.trajectory)
+    if goal.kind is GoalKind.LINE:
+        speed = goal.speed_mps or (
+            cfg.line.insert_speed_mps if goal.stop_on_contact else cfg.line.unplug_speed_mps
+        )
+        return LineMotion(
+            np.array(_need(goal, "direction")),
+            float(_need(goal, "distance_m")),
+            speed,
+            cfg.line,
+            goal.stop_on_contact,
+        )
+    if goal.kind is GoalKind.ALIGN:
+        T = _need(goal, "T_world_pre").matrix()  # type: ignore[attr-defined]
+        return AlignMotion(
+            T,
+            goal.law or cfg.align.law,
+            cfg.align,
+            node.cable.get,
+            node.history,
+            cfg.input_deadline_s,
+        )
+    if goal.kind is GoalKind.GRIPPER:
+        return GripperMotion(bool(_need(goal, "close")), cfg.gripper)
+    raise ValueError(
+        f"unknown goal kind {goal.kind!r}; expected one of {[k.value for k in GoalKind]}"
+    )

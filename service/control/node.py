@@ -1,0 +1,300 @@
+"""ControlNode: the 100 Hz loop, the only writer of arm commands.
+
+Every period (``service.clock.Rate``): read the arm state and the fingers, take new goals from
+``control/goal`` (a FIFO: none lost; a new goal replaces the running one, which ends
+``cancelled``), step the active motion, turn its twist into joint velocities (``DiffIk``) or
+limit its joint velocities, send the command, publish ``arm/state`` and ``control/twist``, and
+``control/status`` on change and at ``status_rate_hz``.
+
+Zero command when: the arm state is older than ``input_deadline_s`` (or not finite); the motion
+reports stale input (align: the CableModel missing, invalid or older than the deadline by its
+cloud stamp); an exception in the period (the goal fails with the reason, the loop goes on).
+With no goal, or after one ended, the loop holds (zero velocity).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+
+import numpy as np
+
+from drivers.jaco.model import ArmModel
+from drivers.protocol import Arm, GripperState, JointState
+from schemas.base import Header, Pose
+from schemas.messages import (
+    ArmState,
+    CableModel,
+    ControlGoal,
+    ControlStatus,
+    GoalKind,
+    GoalState,
+    GripperInfo,
+    Twist,
+)
+from service.bus import Bus
+from service.bus.ratelog import RateLimitedLog
+from service.clock import Clock, Rate
+from service.control.config import ControlConfig
+from service.control.diff_ik import DiffIk, JointCommand
+from service.control.goals import ActiveGoal, build_motion
+from service.control.motions import HoldMotion, MotionState, Step, Tick
+from service.control.pose_history import PoseHistory
+
+log = logging.getLogger(__name__)
+_ZERO = JointCommand(np.zeros(6), False, (), float("nan"))
+_STATE = {MotionState.DONE: GoalState.DONE, MotionState.FAILED: GoalState.FAILED}
+
+
+class ControlNode:
+    """See the module docstring. ``model``: the arm model (a new one when None)."""
+
+    def __init__(
+        self, cfg: ControlConfig, bus: Bus, clock: Clock, arm: Arm, model: ArmModel | None = None
+    ) -> None:
+        self.cfg = cfg
+        self.bus = bus
+        self.clock = clock
+        self.arm = arm
+        self.model = model or ArmModel()
+        self.rate = Rate(clock, cfg.rate_hz)
+        self.diff_ik = DiffIk(self.model, cfg.diff_ik, self.rate.period_s)
+        self.history = PoseHistory(size=int(cfg.rate_hz))
+        self._ratelog = RateLimitedLog(log, cfg.log_interval_s)
+        self._pub_state = bus.publisher("arm/state", ArmState)
+        self._pub_twist = bus.publisher("control/twist", Twist)
+        self._pub_status = bus.publisher("control/status", ControlStatus)
+        self._goals = bus.subscribe("control/goal", ControlGoal, maxsize=256)
+        self.cable = bus.latest("model/cable", CableModel)
+        self.active = ActiveGoal(None, HoldMotion(), 0)
+        self.last_status: ControlStatus | None = None
+        self._status_due_ns = 0
+        self.periods = 0
+        self.stale_periods = 0
+        self.errors = 0
+        self.last_qdot = np.zeros(6)
+        self._local_goals: deque[ControlGoal] = deque()
+        self._J = np.zeros((6, 6))
+
+    def submit(self, goal: ControlGoal) -> None:
+        """Queue a goal from this process (same FIFO as ``control/goal``; taken next period)."""
+        self._local_goals.append(goal)
+
+    # -- the loop ------------------------------------------------------------------------------
+
+    async def run(self) -> None:
+        """Run until cancelled; zero velocity on the way out."""
+        token = self.bus.liveliness("control")
+        try:
+            while True:
+                await self.rate.tick()
+                await self.step_once()
+        finally:
+            await self.stop()
+            try:
+                token.undeclare()
+            except Exception:  # noqa: BLE001 - the bus may already be closed
+                pass
+
+    async def stop(self) -> None:
+        """Zero velocity now (shutdown)."""
+        self.last_qdot = np.zeros(6)
+        try:
+            await self.arm.send_velocity(np.zeros(6))
+            await self.arm.stop()
+        except Exception as e:  # noqa: BLE001
+            log.error("control: could not stop the arm: %s", e)
+
+    async def step_once(self) -> None:
+        """One period (public so tests can step the loop synchronously)."""
+        now = self.clock.now_ns()
+        self.periods += 1
+        self._take_goals(now)
+        try:
+            if self.active.pending_gripper is not None:
+                closed, self.active.pending_gripper = self.active.pending_gripper, None
+                await self.arm.set_gripper(closed)
+            state = await self.arm.read_state()
+            gripper = await self.arm.gripper_state()
+            cmd, step, T_world_ee, stale = self._compute(now, state, gripper)
+            qdot = cmd.qdot_radps
+            await self.arm.send_velocity(qdot)
+        except Exception as e:  # noqa: BLE001 - the loop must go on
+            await self._fail_period(now, e)
+            return
+        self.last_qdot = qdot
+        self._publish(now, state, gripper, cmd, T_world_ee, stale)
+        self._report(now, step)
+
+    def _compute(
+        self, now: int, state: JointState, gripper: GripperState
+    ) -> tuple[JointCommand, Step, np.ndarray, bool]:
+        q = np.asarray(state.position_rad, dtype=float)
+        age_s = (now - state.stamp_ns) * 1e-9
+        if q.shape != (6,) or not np.isfinite(q).all():
+            raise ValueError(f"arm state has no 6 finite joint angles: {state.position_rad!r}")
+        T_world_ee = self.model.forward_kinematics(q)
+        self._J = self.model.jacobian_world(q)
+        self.history.append(state.stamp_ns, T_world_ee)
+        if age_s > self.cfg.input_deadline_s:
+            self.stale_periods += 1
+            self._ratelog.warning("arm", f"control: arm state {age_s:.3f} s old: zero velocity")
+            return (
+                _ZERO,
+                Step(MotionState.RUNNING, reason="arm state stale", stale=True),
+                T_world_ee,
+                True,
+            )
+        step = self.active.motion.step(Tick(now, q, T_world_ee, gripper))
+        if step.stale:
+            self.stale_periods += 1
+        if step.state is not MotionState.RUNNING or step.stale:
+            return _ZERO, step, T_world_ee, step.stale
+        return self._to_joints(q, step), step, T_world_ee, False
+
+    def _to_joints(self, q: np.ndarray, step: Step) -> JointCommand:
+        if step.qdot_radps is not None:
+            return self.diff_ik.limit_joint_velocity(q, step.qdot_radps)
+        if step.twist_world is not None:
+            return self.diff_ik.solve_with_jacobian(q, self._J, step.twist_world)
+        return _ZERO
+
+    async def _fail_period(self, now: int, e: Exception) -> None:
+        self.errors += 1
+        self._ratelog.warning("loop", f"control: period failed: {type(e).__name__}: {e}")
+        self.last_qdot = np.zeros(6)
+        try:
+            await self.arm.send_velocity(np.zeros(6))
+        except Exception as e2:  # noqa: BLE001
+            self._ratelog.warning("zero", f"control: zero command failed too: {e2}")
+        if self.active.goal is not None and self.active.state is GoalState.RUNNING:
+            self._end(now, GoalState.FAILED, f"{type(e).__name__}: {e}", Step(MotionState.FAILED))
+
+    # -- goals ---------------------------------------------------------------------------------
+
+    def _take_goals(self, now: int) -> None:
+        while (goal := self._next_goal()) is not None:
+            if self.active.goal is not None and self.active.state is GoalState.RUNNING:
+                self._end(
+                    now,
+                    GoalState.CANCELLED,
+                    f"replaced by goal {goal.goal_id}",
+                    Step(MotionState.RUNNING),
+                )
+            self.active.cancel()
+            try:
+                motion = build_motion(goal, self)
+            except (ValueError, TypeError) as e:
+                self.active = ActiveGoal(goal, HoldMotion(), now)
+                self._end(now, GoalState.FAILED, f"invalid goal: {e}", Step(MotionState.FAILED))
+                continue
+            self.active = ActiveGoal(goal, motion, now)
+            self._emit(self._status(now, GoalState.RUNNING, "", Step(MotionState.RUNNING)))
+            if goal.kind is GoalKind.GRIPPER:
+                self.active.pending_gripper = bool(goal.close)
+
+    def _next_goal(self) -> ControlGoal | None:
+        if self._local_goals:
+            return self._local_goals.popleft()
+        return self._goals.get_nowait()
+
+    def _report(self, now: int, step: Step) -> None:
+        goal = self.active.goal
+        if goal is None:
+            return
+        if self.active.state is GoalState.RUNNING:
+            elapsed = (now - self.active.start_ns) * 1e-9
+            if step.state in _STATE:
+                self._end(now, _STATE[step.state], step.reason, step)
+                return
+            if elapsed > goal.timeout_s:
+                self._end(now, GoalState.FAILED, f"timeout after {goal.timeout_s} s", step)
+                return
+            self.active.last_step = step
+        if now >= self._status_due_ns:
+            st = self.active.state
+            self._emit(
+                self._status(
+                    now,
+                    st,
+                    self.active.reason
+                    if st is not GoalState.RUNNING
+                    else self.active.last_step.reason,
+                    self.active.last_step,
+                )
+            )
+
+    def _end(self, now: int, state: GoalState, reason: str, step: Step) -> None:
+        self.active.state, self.active.reason, self.active.last_step = state, reason, step
+        self.active.end_ns = now
+        self.active.cancel()
+        self.active.motion = HoldMotion()
+        if state is not GoalState.DONE:
+            log.info(
+                "control: goal %d (%s) %s: %s",
+                self.active.goal.goal_id,
+                self.active.goal.kind,
+                state,
+                reason,
+            )
+        self._emit(self._status(now, state, reason, step))
+
+    def _status(self, now: int, state: GoalState, reason: str, step: Step) -> ControlStatus:
+        goal = self.active.goal
+        end = self.active.end_ns if state is not GoalState.RUNNING and self.active.end_ns else now
+        return ControlStatus(
+            header=Header(stamp_ns=now),
+            goal_id=goal.goal_id,
+            kind=goal.kind,
+            state=state,
+            reason=reason,
+            elapsed_s=(end - self.active.start_ns) * 1e-9,
+            position_error_m=step.position_error_m,
+            rotation_error_rad=step.rotation_error_rad,
+            contact=step.contact,
+        )
+
+    def _emit(self, status: ControlStatus) -> None:
+        self.last_status = status
+        self._status_due_ns = status.header.stamp_ns + int(1e9 / self.cfg.status_rate_hz)
+        self._pub_status.put(status)
+
+    # -- publishing ----------------------------------------------------------------------------
+
+    def _publish(
+        self,
+        now: int,
+        state: JointState,
+        gripper: GripperState,
+        cmd: JointCommand,
+        T_world_ee: np.ndarray,
+        stale: bool,
+    ) -> None:
+        qdot = cmd.qdot_radps
+        goal_id = self.active.goal.goal_id if self.active.goal is not None else 0
+        header = Header(stamp_ns=now)
+        self._pub_state.put(
+            ArmState(
+                header=header,
+                position_rad=np.asarray(state.position_rad, dtype=float),
+                velocity_radps=np.asarray(state.velocity_radps, dtype=float),
+                command_radps=qdot,
+                T_world_ee=Pose.from_matrix(T_world_ee),
+                gripper=GripperInfo(
+                    closed=gripper.closed, holding=gripper.holding, moving=gripper.moving
+                ),
+                goal_id=goal_id,
+                stale_input=stale,
+            )
+        )
+        xdot = self._J @ qdot
+        self._pub_twist.put(
+            Twist(
+                header=header,
+                linear_mps=tuple(float(v) for v in xdot[:3]),
+                angular_radps=tuple(float(v) for v in xdot[3:]),
+                command_radps=qdot,
+                scaled=cmd.scaled,
+                goal_id=goal_id,
+            )
+        )
