@@ -94,6 +94,15 @@ class Socket:
                 and radial_m <= self.capture_radius_m
                 and cos_angle >= math.cos(self.capture_angle_rad))
 
+    def away(self, tip_m: np.ndarray) -> bool:
+        """True when a tip is clearly out of the capture zone (twice the capture distance in
+        front of the face, or twice the capture radius off the axis): a plug just pulled out is
+        captured again only after it has been away (hysteresis)."""
+        rel = np.asarray(tip_m, dtype=float) - self.face_center_m
+        axial_m = float(rel @ AXIS)
+        radial_m = float(np.linalg.norm(rel - axial_m * AXIS))
+        return axial_m > 2 * self.capture_distance_m or radial_m > 2 * self.capture_radius_m
+
     def pull_n(self, clamp_force_on_rod_n: np.ndarray) -> float:
         """The pull [N] out of the socket along its axis, from the force the socket's clamp exerts
         on the rod (the rod pulls the socket with the opposite force)."""

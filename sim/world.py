@@ -1,0 +1,273 @@
+"""The simulated world: the one owner of the truth (arm, gripper, cable, plug, sockets, time).
+
+    world = make_world(Scenario.from_seed(7), clock)      # sim.scenario
+    await world.run()                                     # steps on the clock until cancelled
+    world.step(0.005)                                     # or step it by hand (tests)
+
+One step of ``dt`` (``step``), in this order:
+
+1. Gripper: the fingers move; when the closing jaws reach the cable's diameter and a rod node is
+   within 1 cm of the jaws' centre (the end-effector origin), that node is clamped, position and
+   tangent fixed in the end-effector frame; opening releases it (``sim.gripper``).
+2. Stall directions from the previous state (the arm must not advance along them):
+   - the force the gripper exerts on the rod, when above ``stall_force_n`` (15 N): its direction;
+   - a held, free plug whose tip is at the wall or a socket face (within ``TIP_CONTACT_M``) or
+     would pass it in this step: -y (into the wall);
+   - a plug seated and held: -y (the plug bottoms out in the socket);
+   - the hand (fingers, last link) touching the wall plane: -y.
+3. Arm: stale rule, limits, stall, integration (``sim.arm``).
+4. Rod: the clamps (anchor; the socket holding a seated plug at its pose, tip tangent +y; the
+   gripper) are set and the rod is updated (a warm-started quasi-static solve, ``sim.rod``)
+   every ``rod_every`` steps.
+5. Sockets: a seated plug whose pull along the socket axis exceeds the magnets' force comes
+   out; a free plug within the capture tolerance of a socket is pulled in and seated
+   (``sim.sockets``).
+
+Not modelled (documented limits): collisions between the arm and the cable (the cable passes
+through the links), and between the arm and the wall beyond the hand's stall; the plug's prongs
+(the seated tip sits on the socket face).
+
+Thread safety: the world is stepped on the event loop; ``scene_geometry()`` and ``truth()``
+return snapshots (copies) that worker threads may use freely.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+
+import numpy as np
+
+from drivers.protocol import GripperState, JointState
+from schemas.geometry import frame_from_x_axis
+from service.clock import NS_PER_S, Clock, Rate
+from sim.arm import KinematicArm
+from sim.cable import CableProfile
+from sim.gripper import GRASP_RADIUS_M, Gripper
+from sim.rod import Clamp, Rod
+from sim.sockets import AXIS, Socket
+from sim.truth import PlugState, WorldTruth
+from sim.world_scene import build_scene
+
+log = logging.getLogger(__name__)
+
+#: A held plug's tip this close to the wall or a socket face is in contact [m].
+TIP_CONTACT_M = 0.001
+#: The longest simulated time one ``run`` tick integrates when the loop fell behind [s].
+MAX_CATCH_UP_S = 0.05
+
+
+class World:
+    """Arm, gripper, cable and sockets under one clock (module docstring)."""
+
+    def __init__(self, *, profile: CableProfile, rod: Rod, arm: KinematicArm,
+                 gripper: Gripper, source: Socket, target: Socket, wall_y_m: float,
+                 anchor_m: np.ndarray, anchor_tangent: np.ndarray | None,
+                 clock: Clock | None = None, rate_hz: float = 200.0, rod_every: int = 1,
+                 stall_force_n: float = 15.0) -> None:
+        if rate_hz < 200.0:
+            raise ValueError(f"the world must step at >= 200 Hz, got {rate_hz!r}")
+        self.profile, self.rod, self.arm, self.gripper = profile, rod, arm, gripper
+        self.sockets = {"source": source, "target": target}
+        self.wall_y_m = float(wall_y_m)
+        self.clock, self.rate_hz, self.rod_every = clock, float(rate_hz), int(rod_every)
+        self.stall_force_n = float(stall_force_n)
+        self.time_ns = clock.now_ns() if clock is not None else 0
+        self.steps = 0
+        self.seated_in: str | None = None
+        self.grasp_node: int | None = None
+        self._grasp_ee: tuple[np.ndarray, np.ndarray] | None = None
+        self._tip_mass_kg = 0.0
+        self.arm_wall_contacts = 0
+        self.T_world_ee = arm.model.forward_kinematics(arm.q_rad)
+        self.rod.set_clamp("anchor", Clamp(self.rod.n_nodes - 1, anchor_m, anchor_tangent))
+        self.rod.set_wall(self.wall_y_m)
+        self._rearmed = {"source": True, "target": True}
+        self.rod_status = None
+
+    # ----------------------------------------------------------------------------- stepping
+    def step(self, dt_s: float) -> None:
+        """Advance the world by ``dt_s`` of simulated time (module docstring)."""
+        self._step_gripper(dt_s)
+        stall = self._stall_dirs(dt_s)
+        self.arm.step(dt_s, self.time_ns, stall)
+        self.T_world_ee = self.arm.model.forward_kinematics(self.arm.q_rad)
+        self._hand_wall_contact()
+        self._update_grip_clamp()
+        self.steps += 1
+        if self.steps % self.rod_every == 0:
+            self.rod_status = self.rod.update()
+        self._update_plug()
+        self.time_ns += int(round(dt_s * NS_PER_S))
+
+    async def run(self) -> None:
+        """Step at ``rate_hz`` on the clock until cancelled; when the loop falls behind, the
+        missed time is integrated in whole steps (up to ``MAX_CATCH_UP_S`` per tick)."""
+        if self.clock is None:
+            raise RuntimeError("World.run needs a clock; construct the world with one")
+        rate = Rate(self.clock, self.rate_hz)
+        self.rate = rate
+        dt_ns = rate.period_ns
+        max_steps = max(1, int(MAX_CATCH_UP_S * NS_PER_S) // dt_ns)
+        self.time_ns = self.clock.now_ns()
+        while True:
+            await rate.tick()
+            behind = (self.clock.now_ns() - self.time_ns) // dt_ns
+            for _ in range(int(min(max(behind, 1), max_steps))):
+                self.step(dt_ns / NS_PER_S)
+            if self.clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
+                self.time_ns = self.clock.now_ns()   # hopelessly behind: drop the backlog
+
+    # ------------------------------------------------------------------- the drivers' view
+    def command_velocity(self, qdot_radps: np.ndarray, stamp_ns: int) -> None:
+        """A joint-velocity command from the arm driver (validated by ``KinematicArm``)."""
+        self.arm.command(qdot_radps, stamp_ns)
+
+    def stop_arm(self) -> None:
+        self.arm.stop()
+
+    def joint_state(self) -> JointState:
+        return JointState(stamp_ns=self.time_ns, position_rad=self.arm.q_rad.copy(),
+                          velocity_radps=self.arm.qdot_radps.copy())
+
+    def command_gripper(self, closed: bool) -> None:
+        if self.gripper.command(closed):
+            self._release()
+
+    def gripper_state(self) -> GripperState:
+        g = self.gripper
+        return GripperState(stamp_ns=self.time_ns, closed=g.closing, holding=g.holding,
+                            moving=g.moving)
+
+    def set_tip_mass(self, mass_kg: float) -> None:
+        """Add (or change, or with 0 remove) an extra point mass at the plug tip [kg]."""
+        if not (np.isfinite(mass_kg) and 0.0 <= mass_kg <= 1.0):
+            raise ValueError(f"expected a tip mass in [0, 1] kg, got {mass_kg!r}")
+        self._tip_mass_kg = float(mass_kg)
+        if self._tip_mass_kg > 0:
+            self.rod.add_point_mass("tip", 0, self._tip_mass_kg)
+        else:
+            self.rod.remove_point_mass("tip")
+
+    def scene_geometry(self):
+        """A snapshot of what the cameras see (``sim.render_scene.SceneGeometry``)."""
+        return build_scene(self)
+
+    # --------------------------------------------------------------------------- internals
+    def _step_gripper(self, dt_s: float) -> None:
+        if not self.gripper.step(dt_s, self.profile.radius_m):
+            return
+        origin = self.T_world_ee[:3, 3]
+        node = self.rod.nearest_node(origin)
+        dist = self.rod.distance_m(origin)
+        if dist <= GRASP_RADIUS_M and 2 <= node <= self.rod.n_nodes - 2:
+            self.gripper.grasp(self.profile.radius_m)
+            R, p = self.T_world_ee[:3, :3], self.T_world_ee[:3, 3]
+            X = self.rod.positions_m
+            self._grasp_ee = (R.T @ (X[node] - p), R.T @ self.rod.tangent(node))
+            self.grasp_node = node
+
+    def _release(self) -> None:
+        self.grasp_node, self._grasp_ee = None, None
+        self.rod.remove_clamp("gripper")
+
+    def _update_grip_clamp(self) -> None:
+        if self.grasp_node is None:
+            return
+        R, p = self.T_world_ee[:3, :3], self.T_world_ee[:3, 3]
+        p_ee, t_ee = self._grasp_ee
+        self.rod.set_clamp("gripper", Clamp(self.grasp_node, p + R @ p_ee, R @ t_ee))
+
+    def _stall_dirs(self, dt_s: float) -> list[np.ndarray]:
+        dirs: list[np.ndarray] = []
+        into_wall = -AXIS
+        if self.grasp_node is not None:
+            f = self.rod.reaction_force_n("gripper")
+            mag = float(np.linalg.norm(f))
+            if mag > self.stall_force_n:
+                dirs.append(f / mag)
+            if self.seated_in is not None:
+                dirs.append(into_wall)
+            elif self._tip_blocked(dt_s):
+                dirs.append(into_wall)
+        if self._hand_touches_wall():
+            dirs.append(into_wall)
+        return dirs
+
+    def _tip_blocked(self, dt_s: float) -> bool:
+        tip = self.rod.positions_m[0]
+        stop = max(s.stop_y(tip) for s in self.sockets.values())
+        stop = max(stop, self.wall_y_m)
+        v = self.arm.model.jacobian_world(self.arm.q_rad)[:3] @ self.arm.qdot_radps
+        return bool(tip[1] + min(v[1], 0.0) * dt_s <= stop + TIP_CONTACT_M)
+
+    def _hand_points(self) -> np.ndarray:
+        from sim.gripper import FINGER_Z_M
+
+        T = self.T_world_ee
+        return T[:3, 3] + T[:3, 2] * FINGER_Z_M[1]
+
+    def _hand_touches_wall(self) -> bool:
+        return bool(self._hand_points()[1] - 0.01 <= self.wall_y_m)
+
+    def _hand_wall_contact(self) -> None:
+        if self._hand_points()[1] - 0.01 < self.wall_y_m - 1e-4:
+            self.arm_wall_contacts += 1
+
+    def _update_plug(self) -> None:
+        if self.seated_in is not None:
+            sock = self.sockets[self.seated_in]
+            if sock.releases(self.rod.reaction_force_n("socket")):
+                self._rearmed[self.seated_in] = False
+                self.seated_in = None
+                self.rod.remove_clamp("socket")
+            return
+        X = self.rod.positions_m
+        insert_dir = self.rod.tip_axis
+        for name, sock in self.sockets.items():
+            if not self._rearmed[name]:
+                # a plug just pulled out is not recaptured until it has left the capture zone
+                self._rearmed[name] = sock.away(X[0])
+            elif sock.captures(X[0], insert_dir):
+                self.seat(name)
+                return
+
+    def seat(self, name: str) -> None:
+        """Seat the plug in socket ``name`` (capture, or the scenario's initial state)."""
+        sock = self.sockets[name]
+        self.seated_in = name
+        self.rod.set_clamp("socket", Clamp(0, sock.face_center_m, AXIS))
+
+    # ------------------------------------------------------------------------------- truth
+    def truth(self) -> WorldTruth:
+        """The ground truth (``sim.truth``): tests and benchmarks only, never the service."""
+        X = self.rod.positions_m.copy()
+        insert_dir = self.rod.tip_axis
+        holding = self.grasp_node is not None
+        if self.seated_in is not None:
+            state = PlugState(self.seated_in)
+        else:
+            state = PlugState.HELD if holding else PlugState.FREE
+        pull = (self.sockets[self.seated_in].pull_n(self.rod.reaction_force_n("socket"))
+                if self.seated_in else 0.0)
+        grip_f = self.rod.reaction_force_n("gripper") if holding else np.zeros(3)
+        arcs = self.rod.arc_length_m
+        return WorldTruth(
+            time_ns=self.time_ns, centerline_m=X,
+            T_world_plug_tip=frame_from_x_axis(insert_dir, X[0]),
+            plug_state=state, seated_in=self.seated_in,
+            T_world_source=self.sockets["source"].T_world_socket(),
+            T_world_target=self.sockets["target"].T_world_socket(),
+            gripper_holding=holding, grasp_node=self.grasp_node,
+            grasp_arc_m=float(arcs[self.grasp_node]) if holding else None,
+            q_rad=self.arm.q_rad.copy(), qdot_radps=self.arm.qdot_radps.copy(),
+            T_world_ee=self.T_world_ee.copy(), counters=_copy(self.arm.counters),
+            socket_pull_n=pull, grip_force_n=np.asarray(grip_f, dtype=float).copy(),
+            tip_mass_kg=self._tip_mass_kg, arm_wall_contacts=self.arm_wall_contacts,
+        )
+
+
+def _copy(counters):
+    from dataclasses import replace
+
+    return replace(counters)

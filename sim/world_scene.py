@@ -1,0 +1,67 @@
+"""What the cameras see of the world: wall, sockets and capsules for cable, plug, arm and fingers.
+
+Capsules (all in ``world``):
+
+- cable: one per rod segment 1..n-2, the cable's radius, near-black ``CABLE_COLOR``;
+- plug: rod segment 0 (tip to plug end), the plug's radius, ``PLUG_COLOR``; when the plug is
+  thinner than the socket hole plus 2 mm, a short face plate (``PLATE_LENGTH_M``) of that radius at
+  the tip, so that a seated plug covers the hole as a real plug's face does;
+- arm: the link origins of ``ArmModel.link_origins_m`` joined in order (base, link_1 ... link_6)
+  with ``LINK_RADII_M``, then the hand from link_6 to the palm (7 cm behind the jaws' centre along
+  the approach axis), dark grey ``LINK_COLOR``;
+- fingers: three capsules from the palm to just past the jaws' centre (``sim.gripper``), at the
+  current closure, ``FINGER_COLOR``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from drivers.jaco.model import LINK_RADII_M
+from sim.gripper import FINGER_RADIUS_M, FINGER_Z_M
+from sim.render_scene import SceneGeometry
+
+if TYPE_CHECKING:
+    from sim.world import World
+
+CABLE_COLOR = (22, 22, 24)
+PLUG_COLOR = (12, 12, 12)
+LINK_COLOR = (48, 48, 54)
+FINGER_COLOR = (38, 38, 42)
+PLATE_LENGTH_M = 0.006
+
+
+def build_scene(world: World) -> SceneGeometry:
+    """A snapshot (fresh arrays) of the world's visible geometry."""
+    p0, p1, r, col = [], [], [], []
+
+    def add(a: np.ndarray, b: np.ndarray, radius, color) -> None:
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        p0.append(a), p1.append(b)
+        r.append(np.broadcast_to(np.asarray(radius, dtype=float), (len(a),)))
+        col.append(np.broadcast_to(np.asarray(color, dtype=np.uint8), (len(a), 3)))
+
+    X = world.rod.positions_m
+    radii = world.rod.radii_m
+    add(X[1:-1], X[2:], radii[1:], CABLE_COLOR)
+    add(X[0], X[1], radii[0], PLUG_COLOR)
+    hole_r = max(s.hole_radius_m for s in world.sockets.values())
+    if radii[0] < hole_r + 0.002:
+        axis = world.rod.tip_axis
+        add(X[0], X[0] - PLATE_LENGTH_M * axis, hole_r + 0.002, PLUG_COLOR)
+    T = world.T_world_ee
+    R, p = T[:3, :3], T[:3, 3]
+    links = world.arm.model.link_origins_m(world.arm.q_rad)
+    palm = p + R[:, 2] * FINGER_Z_M[0]
+    add(links[:6], links[1:7], LINK_RADII_M[:6], LINK_COLOR)
+    add(links[6], palm, LINK_RADII_M[6], LINK_COLOR)
+    f0, f1 = world.gripper.finger_capsules_ee()
+    add(f0 @ R.T + p, f1 @ R.T + p, FINGER_RADIUS_M, FINGER_COLOR)
+    return SceneGeometry(
+        wall_y=world.wall_y_m,
+        sockets=[s.geometry() for s in world.sockets.values()],
+        capsules_p0=np.concatenate(p0), capsules_p1=np.concatenate(p1),
+        capsules_radius_m=np.concatenate(r), capsules_color=np.concatenate(col),
+    )
