@@ -1,0 +1,243 @@
+"""``RealSenseCamera``: an Intel RealSense through pyrealsense2, live or replaying a recording.
+
+Live: the device with the configured serial (so the wrist and the head camera can both be
+RealSense), color (rgb8) and depth (z16) at ``width``×``height`` and ``fps``, depth aligned to
+color (``rs.align``), so one pixel (u, v) has both a color and a depth. Intrinsics are the color
+stream's, read from the device; depth is scaled to metres by the device's depth scale.
+
+Replay (``bag`` set): the same pipeline plays a recording (librealsense ≥ 2.57 records ROS 2
+``.db3`` files, older versions ROS 1 ``.bag``; both play) at its recorded pace
+(``realtime = true``) or as fast as the consumer asks (``realtime = false``). The recording's
+resolution is used as recorded. The end of the recording is a :class:`DriverError`.
+
+``T_world_camera`` comes from the extrinsics file (drivers/extrinsics.py). A camera whose parent
+is ``end_effector`` (on the wrist) needs ``T_world_parent(stamp_ns)``, the arm's end-effector pose
+at the frame's time, from whoever owns the arm.
+
+Frame stamps are mapped onto the service clock by drivers/stamp_mapper.py. Color and depth are
+paired by their device timestamps (within half a frame period); a frameset that pairs a new
+frame with an old one is skipped. pyrealsense2 is imported when the camera starts, so that the
+service runs without it when no camera uses this driver.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drivers.config import RealSenseConfig
+from drivers.extrinsics import ExtrinsicsError, load_extrinsics
+from drivers.protocol import DriverError, Intrinsics, RGBDFrame
+from drivers.stamp_mapper import StampMapper
+from service.clock import Clock
+
+log = logging.getLogger(__name__)
+
+POLL_MS = 100
+
+
+def import_pyrealsense2() -> Any:
+    """pyrealsense2, or a DriverError that says how to install it."""
+    try:
+        import pyrealsense2 as rs
+    except ImportError as e:
+        raise DriverError(
+            f"RealSense: pyrealsense2 is not installed ({e}); install the extra: "
+            "pip install 'cableplug[realsense]'"
+        ) from None
+    return rs
+
+
+class RealSenseCamera:
+    """One RealSense camera (``name``: wrist or head); the `[cameras.<name>.realsense]` section."""
+
+    def __init__(
+        self,
+        name: str,
+        cfg: RealSenseConfig,
+        clock: Clock,
+        T_world_parent: Callable[[int], np.ndarray | None] | None = None,
+    ) -> None:
+        self.name, self.cfg, self.clock = name, cfg, clock
+        self.frame_id = f"{name}_camera"
+        if cfg.extrinsics is None:
+            raise DriverError(f"RealSense {name}: no extrinsics file configured")
+        try:
+            self.extrinsics = load_extrinsics(cfg.extrinsics)
+        except ExtrinsicsError as e:
+            raise DriverError(f"RealSense {name}: {e}") from None
+        if self.extrinsics.parent == "end_effector" and T_world_parent is None:
+            raise DriverError(
+                f"RealSense {name}: {cfg.extrinsics} is relative to end_effector; the camera "
+                "needs the arm's pose (T_world_parent)"
+            )
+        self._T_world_parent = T_world_parent
+        self._stamps = StampMapper()
+        self._rs: Any = None
+        self._pipeline: Any = None
+        self._last_color_number: int | None = None
+        self.skipped = 0
+        self.depth_scale_m: float | None = None
+        self.intrinsics: Intrinsics | None = None
+
+    # -- connection -------------------------------------------------------------------------
+
+    async def __aenter__(self) -> RealSenseCamera:
+        await asyncio.to_thread(self._start)
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await asyncio.to_thread(self._stop)
+
+    def _start(self) -> None:
+        rs = self._rs = import_pyrealsense2()
+        config = rs.config()
+        if self.cfg.bag is not None:
+            self._configure_replay(rs, config)
+        else:
+            self._configure_live(rs, config)
+        pipeline = rs.pipeline()
+        try:
+            profile = pipeline.start(config)
+        except RuntimeError as e:
+            raise DriverError(f"RealSense {self.name}: cannot start the pipeline: {e}") from None
+        self._pipeline = pipeline
+        try:
+            self._read_device(rs, profile)
+        except BaseException:
+            self._stop()
+            raise
+        self._align = rs.align(rs.stream.color)
+
+    def _configure_replay(self, rs: Any, config: Any) -> None:
+        bag = Path(self.cfg.bag)
+        if not bag.is_file():
+            raise DriverError(f"RealSense {self.name}: recording {bag} not found")
+        config.enable_device_from_file(str(bag), repeat_playback=False)
+        config.enable_stream(rs.stream.depth)
+        config.enable_stream(rs.stream.color)
+
+    def _configure_live(self, rs: Any, config: Any) -> None:
+        if self.cfg.serial is not None:
+            config.enable_device(self.cfg.serial)
+        w, h, fps = self.cfg.width, self.cfg.height, self.cfg.fps
+        config.enable_stream(rs.stream.depth, w, h, rs.format.z16, fps)
+        config.enable_stream(rs.stream.color, w, h, rs.format.rgb8, fps)
+
+    def _read_device(self, rs: Any, profile: Any) -> None:
+        device = profile.get_device()
+        serial = device.get_info(rs.camera_info.serial_number)
+        if self.cfg.bag is not None:
+            device.as_playback().set_real_time(self.cfg.realtime)
+            if self.cfg.serial is not None and serial != self.cfg.serial:
+                raise DriverError(
+                    f"RealSense {self.name}: {self.cfg.bag} was recorded by serial {serial}, "
+                    f"expected {self.cfg.serial}"
+                )
+        self.depth_scale_m = float(device.first_depth_sensor().get_depth_scale())
+        color = profile.get_stream(rs.stream.color).as_video_stream_profile()
+        i = color.get_intrinsics()
+        self.intrinsics = Intrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy)
+        self._period_ms = 1000.0 / color.fps()
+        self._playback = device.as_playback() if self.cfg.bag is not None else None
+        log.info(
+            "RealSense %s: serial %s, %dx%d, depth scale %g m",
+            self.name,
+            serial,
+            i.width,
+            i.height,
+            self.depth_scale_m,
+        )
+
+    def _stop(self) -> None:
+        if self._pipeline is not None:
+            try:
+                self._pipeline.stop()
+            except RuntimeError as e:
+                log.warning("RealSense %s: stopping the pipeline: %s", self.name, e)
+            self._pipeline = None
+
+    # -- frames -----------------------------------------------------------------------------
+
+    async def next_frame(self) -> RGBDFrame:
+        if self._pipeline is None:
+            raise DriverError(f"RealSense {self.name}: not started; use `async with`")
+        return await asyncio.to_thread(self._next_frame)
+
+    def _next_frame(self) -> RGBDFrame:
+        while True:
+            frames = self._wait()
+            arrival_ns = self.clock.now_ns()
+            aligned = self._align.process(frames)
+            color, depth = aligned.get_color_frame(), aligned.get_depth_frame()
+            if self._paired(color, depth):
+                return self._frame(color, depth, arrival_ns)
+            self.skipped += 1
+
+    def _wait(self) -> Any:
+        """The next frameset; DriverError at the end of a recording or after the timeout."""
+        waited_ms, timeout_ms = 0, int(self.cfg.frame_timeout_s * 1000)
+        while waited_ms < timeout_ms:
+            ok, frames = self._pipeline.try_wait_for_frames(POLL_MS)
+            if ok:
+                return frames
+            waited_ms += POLL_MS
+            if self._playback is not None and (
+                self._playback.current_status() == self._rs.playback_status.stopped
+            ):
+                raise DriverError(f"RealSense {self.name}: recording {self.cfg.bag} ended")
+        raise DriverError(
+            f"RealSense {self.name}: no frame within {self.cfg.frame_timeout_s} s "
+            f"(expected {self.cfg.fps} Hz)"
+        )
+
+    def _paired(self, color: Any, depth: Any) -> bool:
+        if not color or not depth:
+            return False
+        if abs(color.get_timestamp() - depth.get_timestamp()) > 0.5 * self._period_ms:
+            return False
+        number = color.get_frame_number()
+        if number == self._last_color_number:
+            return False
+        self._last_color_number = number
+        return True
+
+    def _frame(self, color: Any, depth: Any, arrival_ns: int) -> RGBDFrame:
+        stamp_ns = self._stamps.map(int(color.get_timestamp() * 1e6), arrival_ns)
+        return RGBDFrame(
+            color=self._rgb(color),
+            depth_m=np.asanyarray(depth.get_data()).astype(np.float32)
+            * np.float32(self.depth_scale_m),
+            intrinsics=self.intrinsics,
+            T_world_camera=self._T_world_camera(stamp_ns),
+            stamp_ns=stamp_ns,
+            seq=int(color.get_frame_number()),
+            frame_id=self.frame_id,
+        )
+
+    def _rgb(self, color: Any) -> np.ndarray:
+        rs, fmt = self._rs, color.profile.format()
+        data = np.asanyarray(color.get_data())
+        if fmt == rs.format.rgb8:
+            return data.copy()
+        if fmt == rs.format.bgr8:
+            return data[..., ::-1].copy()
+        if fmt == rs.format.rgba8:
+            return data[..., :3].copy()
+        if fmt == rs.format.bgra8:
+            return data[..., 2::-1].copy()
+        raise DriverError(f"RealSense {self.name}: expected an rgb8/bgr8 color stream, got {fmt}")
+
+    def _T_world_camera(self, stamp_ns: int) -> np.ndarray:
+        T_parent_camera = self.extrinsics.T_parent_camera
+        if self._T_world_parent is None:
+            return T_parent_camera.copy()
+        T_world_parent = self._T_world_parent(stamp_ns)
+        if T_world_parent is None:
+            raise DriverError(f"RealSense {self.name}: no end-effector pose at {stamp_ns} ns")
+        return np.asarray(T_world_parent, dtype=float) @ T_parent_camera

@@ -1,0 +1,154 @@
+"""RealSenseCamera replaying a recording of synthetic frames written by pyrealsense2 itself."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.config import RealSenseConfig
+from drivers.protocol import DriverError, RGBDCamera
+from drivers.realsense import RealSenseCamera
+from service.clock import MonotonicClock
+
+pytest.importorskip("pyrealsense2", reason="pyrealsense2 (cableplug[realsense]) not installed")
+import rs_recording  # noqa: E402 (tests/drivers/rs_recording.py, after the skip)
+
+W, H, N = 640, 480, 6
+PERIOD_MS = 1000.0 / 30.0
+T_WORLD_CAMERA = np.array(
+    [[1.0, 0.0, 0.0, 0.4], [0.0, 0.0, 1.0, -0.6], [0.0, -1.0, 0.0, 0.8], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+def synthetic() -> rs_recording.Synthetic:
+    rng = np.random.default_rng(7)
+    u = np.arange(W)[None, :].repeat(H, 0)
+    scale = 0.0005  # not the D4xx default (0.001): the driver must read it from the device
+    depth_m = [0.8 + 0.0003 * u + 0.01 * k for k in range(N)]  # a tilted plane, moving away
+    return rs_recording.Synthetic(
+        color=[rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(N)],
+        depth_units=[np.round(d / scale).astype(np.uint16) for d in depth_m],
+        stamps_ms=[5000.0 + k * PERIOD_MS for k in range(N)],
+        depth_scale_m=scale,
+        fx=612.5,
+        fy=611.0,
+        cx=321.25,
+        cy=239.75,
+        serial="935322071234",
+    )
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, rs_recording.Synthetic]:
+    path = tmp_path_factory.mktemp("rs") / "synthetic.db3"
+    s = synthetic()
+    rs_recording.write_recording(path, s)
+    return path, s
+
+
+@pytest.fixture
+def extrinsics(tmp_path: Path) -> Path:
+    path = tmp_path / "head.json"
+    path.write_text(json.dumps({"parent": "world", "T_parent_camera": T_WORLD_CAMERA.tolist()}))
+    return path
+
+
+def camera(bag: Path, extrinsics: Path, **cfg) -> RealSenseCamera:
+    cfg = RealSenseConfig(bag=str(bag), extrinsics=str(extrinsics), **cfg)
+    return RealSenseCamera("head", cfg, MonotonicClock())
+
+
+async def read_all(cam: RealSenseCamera) -> list:
+    frames = []
+    async with cam:
+        for _ in range(N):
+            frames.append(await cam.next_frame())
+        with pytest.raises(DriverError, match="ended"):
+            await cam.next_frame()
+    return frames
+
+
+async def test_replay_gives_the_recorded_pixels_depth_intrinsics(recording, extrinsics) -> None:
+    path, s = recording
+    cam = camera(path, extrinsics, realtime=False)
+    assert isinstance(cam, RGBDCamera)
+    frames = await read_all(cam)
+    assert [f.seq for f in frames] == list(range(N))
+    for f, color, depth_units in zip(frames, s.color, s.depth_units, strict=True):
+        assert f.color.dtype == np.uint8 and f.color.shape == (H, W, 3)
+        np.testing.assert_array_equal(f.color, color)  # rgb8 is stored losslessly
+        assert f.depth_m.dtype == np.float32 and f.depth_m.shape == (H, W)
+        truth_m = depth_units.astype(np.float64) * s.depth_scale_m
+        valid = f.depth_m > 0
+        # rs.align maps each depth pixel's edges into color and rounds; with identical cameras
+        # the edges fall on exact half pixels and it leaves isolated hole lines (~6 %, measured)
+        assert valid.mean() > 0.9
+        assert np.abs(f.depth_m[valid] - truth_m[valid]).max() <= s.depth_scale_m + 1e-6
+        i = f.intrinsics
+        assert (i.width, i.height) == (W, H)
+        assert (i.fx, i.fy, i.cx, i.cy) == pytest.approx((s.fx, s.fy, s.cx, s.cy), abs=1e-4)
+        np.testing.assert_array_equal(f.T_world_camera, T_WORLD_CAMERA)
+        assert f.frame_id == "head_camera"
+    assert cam.depth_scale_m == pytest.approx(s.depth_scale_m, rel=1e-6)
+
+
+async def test_realtime_replay_keeps_the_recorded_pace_and_stamps(recording, extrinsics) -> None:
+    path, s = recording
+    cam = camera(path, extrinsics, realtime=True)
+    arrivals, frames = [], []
+    async with cam:
+        with pytest.raises(DriverError, match="ended"):
+            while True:
+                frames.append(await cam.next_frame())
+                arrivals.append(time.monotonic_ns())
+    # Real time means a consumer slower than the recording loses frames (latest wins), as with
+    # a live camera; on this loaded machine one in six is sometimes lost.
+    assert len(frames) >= N - 2 and frames[-1].seq == N - 1
+    stamps = np.array([f.stamp_ns for f in frames])
+    assert np.all(stamps <= np.array(arrivals))  # never stamped after its arrival
+    # stamp differences are the recording's (the offset is constant once it has settled)
+    recorded_ns = (np.array(s.stamps_ms)[[f.seq for f in frames]] - s.stamps_ms[0]) * 1e6
+    assert np.abs(np.diff(stamps) - np.diff(recorded_ns)).max() < 15e6
+    elapsed_s = (arrivals[-1] - arrivals[0]) / 1e9
+    recorded_s = (recorded_ns[-1] - recorded_ns[0]) / 1e9
+    assert elapsed_s > 0.6 * recorded_s  # paced, not as fast as possible
+
+
+async def test_fast_replay_runs_faster_than_recorded(recording, extrinsics) -> None:
+    path, _ = recording
+    cam = camera(path, extrinsics, realtime=False)
+    t0 = time.monotonic()
+    frames = await read_all(cam)
+    assert np.all(np.diff([f.stamp_ns for f in frames]) > 0)
+    assert time.monotonic() - t0 < 5.0
+
+
+async def test_serial_of_the_recording_must_match(recording, extrinsics) -> None:
+    path, _ = recording
+    cam = camera(path, extrinsics, serial="000000000000")
+    with pytest.raises(DriverError, match="recorded by serial 935322071234, expected 000000000000"):
+        async with cam:
+            pass
+
+
+async def test_wrist_camera_composes_with_the_end_effector_pose(recording, tmp_path) -> None:
+    path, _ = recording
+    ext = tmp_path / "wrist.toml"
+    ext.write_text(
+        'parent = "end_effector"\nT_parent_camera = ['
+        + ", ".join(str(r) for r in np.eye(4).tolist())
+        + "]\n"
+    )
+    T_world_ee = np.eye(4)
+    T_world_ee[:3, 3] = [0.1, 0.2, 0.3]
+    cfg = RealSenseConfig(bag=str(path), extrinsics=str(ext), realtime=False)
+    with pytest.raises(DriverError, match="needs the arm's pose"):
+        RealSenseCamera("wrist", cfg, MonotonicClock())
+    cam = RealSenseCamera("wrist", cfg, MonotonicClock(), T_world_parent=lambda t_ns: T_world_ee)
+    async with cam:
+        f = await cam.next_frame()
+    np.testing.assert_array_equal(f.T_world_camera, T_world_ee)
