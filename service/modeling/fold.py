@@ -5,7 +5,9 @@ plane drawn with +y to the right (away from the wall, towards the robot) and +z 
 leaves the plug towards the robot and then curls back towards the wall under its own weight draws
 a "⊃": the rightmost point (largest y) is the turn, the upper branch is the one attached to the
 plug, the lower branch is the far part hanging back. The paper's rule drops the points below the
-rightmost point, i.e. those with z under its z, so the projection becomes a function of y.
+rightmost point, i.e. those with z under its z, so the projection becomes a function of y. We
+also drop the turn (the points beyond the last y where both branches are seen apart): its upper
+half would stay above the rightmost point and bend the kept branch into a hook.
 
 In our frames, then: "right" is +y, "below" is -z. A fold on the y-x plane (a horizontal curl)
 is resolved the same way with the branch that holds the cloud's smallest-y point (the tip end).
@@ -90,9 +92,16 @@ def apply_fold_rule(
         else:
             keep_above = float(v[int(np.argmin(y))]) >= v_right
         keep = v >= v_right if keep_above else v <= v_right
+        # The turn itself (beyond the last column that shows both branches) bends the kept
+        # branch down into a hook the quadratic cannot follow: it goes too.
+        y_turn = float(y.min()) + (int(np.flatnonzero(folded)[-1]) + 1) * cell_m
+        keep &= y <= y_turn
         xyz_m = xyz_m[:, keep]
         side = "above" if keep_above else "below"
-        notes.append(f"⊃ rule on {name}: kept {xyz_m.shape[1]} points {side} the rightmost point")
+        notes.append(
+            f"⊃ rule on {name}: kept {xyz_m.shape[1]} points {side} the rightmost point "
+            f"and before the turn at y = {y_turn:.3f} m"
+        )
         if xyz_m.shape[1] < 2:
             return xyz_m, "; ".join(notes), f"nothing left after the ⊃ rule on {name}"
     for axis, name in ((2, "y-z"), (0, "y-x")) if notes else ():

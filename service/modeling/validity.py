@@ -31,6 +31,8 @@ def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray
         return np.empty(
             (3, 0)
         ), f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}"
+    if len(pts) < cfg.min_points:
+        return np.empty((3, 0)), f"{len(pts)} points, a fit needs at least {cfg.min_points}"
     xyz = np.array(pts.T, dtype=float, order="C")
     lo, hi = xyz.min(axis=1), xyz.max(axis=1)  # NaN propagates into both
     if not ((lo >= cfg.box_min_m) & (hi <= cfg.box_max_m)).all():
