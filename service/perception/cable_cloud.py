@@ -69,7 +69,8 @@ def extract_cable_cloud(frame: RGBDFrame, detector: CableDetector, cfg: CableCon
     u0, v0, u1, v1 = box
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]
-    mask = (gray <= cfg.dark_max_gray) & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m)
+    dark = gray <= cfg.dark_max_gray
+    mask = dark & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m)
     nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
@@ -82,13 +83,16 @@ def extract_cable_cloud(frame: RGBDFrame, detector: CableDetector, cfg: CableCon
     m = center_index(len(vv))
     center = p_world[m]
     keep = np.all(np.abs(p_world - center) <= np.asarray(cfg.passthrough_half_m), axis=1)
-    return _finish(p_world[keep], (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)
-
-
-def _finish(pts, center_px, center, n_dark, common, cfg: CableConfig) -> CableEstimate:
-    plug = None
+    pts, plug = p_world[keep], None
     if cfg.remove_plug:
-        pts, plug = split_plug(pts, cfg)
+        # local radius of each kept pixel: distance to the dark mask's edge, in metres
+        dist_px = cv2.distanceTransform(dark.view(np.uint8), cv2.DIST_L2, 3)
+        radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
+        pts, plug = split_plug(pts, radius_m, cfg)
+    return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)
+
+
+def _finish(pts, plug, center_px, center, n_dark, common, cfg: CableConfig) -> CableEstimate:
     if len(pts) > cfg.max_points:
         pts = pts[:: int(np.ceil(len(pts) / cfg.max_points))]
     if len(pts) < cfg.min_points:

@@ -1,17 +1,21 @@
 """Telling the plug from the cable in the cable's point cloud.
 
-Rule (the plug is rigid, thicker than the cable, and at the cable's end nearest the wall, which
-is the end with the smallest world y: the cable runs from the wall towards the robot):
+The plug is rigid, thicker than the cable, and at the cable's end nearest the wall: the end with
+the smallest world y (the cable runs from the wall towards the robot). Rule:
 
 1. the end: the point with the smallest y; the plug's axis a: the principal direction of the
-   points within ``plug_length_m`` (in y) of it, oriented out of the cable (towards that end);
-2. the plug: the points within ``plug_length_m`` of the extreme along a, i.e. (p − p_end)·a ≥ −L;
-3. it is identified only when its width, the RMS distance of its points to their principal
-   line, is at least ``plug_width_ratio`` times that of the cable segment of the same length
-   next to it (an end cut off by the pass-through box is just cable); ratio 0 accepts always.
+   points within ``plug_length_m`` (L, in y) of it, oriented out of the cable (towards the end);
+   d = distance from the extreme point along a, d >= 0 into the cable;
+2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
+   (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
+   carries the object's radius, whatever the bending and the depth noise); the plug's thickness
+   w_p is the median over d in [0.1 L, 0.7 L], the cable's w_c over d in [1.5 L, 2.5 L];
+3. the plug is identified when w_p >= ``plug_width_ratio`` × w_c (an end that the pass-through
+   box cut off is just cable: no step in thickness); ratio 0 accepts without a profile;
+4. its length: the first bin past 0.5 L whose thickness falls below (w_p + w_c) / 2, kept within
+   [0.5 L, 1.5 L] (L when the profile has no such bin); the plug is every point with d below it.
 
-The plug's position is its tip: the point on its axis line (through its points' centroid) at
-the extreme along a.
+The plug's tip: the point on its axis line (through its points' centroid) at the extreme along a.
 """
 
 from __future__ import annotations
@@ -23,56 +27,96 @@ import numpy as np
 from service.perception.config import CableConfig
 
 MIN_SEGMENT_POINTS = 10
+BINS_PER_LENGTH = 10
 
 
 @dataclass(frozen=True)
 class PlugEstimate:
     """tip_m: the plug's tip end (world); direction: its axis pointing out of the cable (unit);
-    width_ratio: plug width / cable width; point_count: points removed as the plug."""
+    length_m: its measured length; width_ratio: plug thickness / cable thickness (nan without a
+    profile); point_count: points removed as the plug."""
 
     tip_m: np.ndarray
     direction: np.ndarray
+    length_m: float
     width_ratio: float
     point_count: int
 
 
-def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Centroid, unit principal direction, and the RMS distance of the points to that line."""
+def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid and unit principal direction of points (N, 3)."""
     c = p.mean(axis=0)
     q = p - c
-    evals, evecs = np.linalg.eigh(q.T @ q / len(p))  # ascending
-    return c, evecs[:, 2], float(np.sqrt(max(evals[0] + evals[1], 0.0)))
+    _, evecs = np.linalg.eigh(q.T @ q)  # ascending eigenvalues
+    return c, evecs[:, 2]
 
 
-def split_plug(points_m: np.ndarray, cfg: CableConfig) -> tuple[np.ndarray, PlugEstimate | None]:
-    """(cable points, plug) by the module's rule; the plug is None when not identified (then every
-    point is returned as cable)."""
+def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
+    """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
+    k = (d / b).astype(np.int64)
+    inside = k < n
+    k, r = k[inside], radius_m[inside]
+    out = np.full(n, -np.inf)
+    np.maximum.at(out, k, r)
+    out[np.bincount(k, minlength=n)[:n] < 3] = np.nan
+    return out
+
+
+def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | None:
+    end = p[np.argmin(p[:, 1])]
+    near = p[p[:, 1] <= end[1] + L]
+    if len(near) < MIN_SEGMENT_POINTS:
+        return None
+    c, a = principal_axis(near)
+    a = a if a @ (end - c) >= 0 else -a
+    s = p @ a
+    return a, s.max() - s
+
+
+def _median(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def _plug_length(prof: np.ndarray, L: float, b: float, cfg: CableConfig) -> tuple[float, float] | None:
+    """(length, width ratio) from the thickness profile, or None when there is no plug."""
+    d_mid = (np.arange(len(prof)) + 0.5) * b
+    w_p = _median(prof[(d_mid >= 0.1 * L) & (d_mid <= 0.7 * L)])
+    w_c = _median(prof[(d_mid >= 1.5 * L) & (d_mid <= 2.5 * L)])
+    if not (np.isfinite(w_p) and np.isfinite(w_c) and w_c > 0):
+        return (L, float("nan")) if cfg.plug_width_ratio <= 0 else None
+    ratio = float(w_p / w_c)
+    if ratio < cfg.plug_width_ratio:
+        return None
+    below = np.nonzero((d_mid > 0.5 * L) & (prof < 0.5 * (w_p + w_c)))[0]
+    length = float(np.clip(below[0] * b, 0.5 * L, 1.5 * L)) if len(below) else L
+    return length, ratio
+
+
+def split_plug(
+    points_m: np.ndarray, radius_m: np.ndarray, cfg: CableConfig
+) -> tuple[np.ndarray, PlugEstimate | None]:
+    """(cable points, plug) by the module's rule; ``radius_m`` (N,): each point's local radius
+    (distance transform of the dark mask, in metres). The plug is None when not identified (then
+    every point is returned as cable)."""
     L = cfg.plug_length_m
     if L <= 0 or len(points_m) < 3 * MIN_SEGMENT_POINTS:
         return points_m, None
     p = points_m.astype(np.float64)
-    end = p[np.argmin(p[:, 1])]
-    near = p[p[:, 1] <= end[1] + L]
-    if len(near) < MIN_SEGMENT_POINTS:
+    found = _axis_from_end(p, L)
+    if found is None:
         return points_m, None
-    _, a, _ = principal_axis(near)
-    if a @ (end - near.mean(axis=0)) < 0:
-        a = -a
-    s = p @ a
-    s_end = s.max()
-    is_plug = s >= s_end - L
-    nxt = p[(s < s_end - L) & (s >= s_end - 2 * L)]
+    a, d = found
+    b = L / BINS_PER_LENGTH
+    prof = thickness_profile(np.asarray(radius_m, np.float64), d, b, int(2.5 * BINS_PER_LENGTH) + 1)
+    got = _plug_length(prof, L, b, cfg)
+    if got is None:
+        return points_m, None
+    length, ratio = got
+    is_plug = d < length
     if is_plug.sum() < MIN_SEGMENT_POINTS:
         return points_m, None
-    c, a_plug, w_plug = principal_axis(p[is_plug])
+    c, a_plug = principal_axis(p[is_plug])
     a_plug = a_plug if a_plug @ a >= 0 else -a_plug
-    ratio = np.inf
-    if len(nxt) >= MIN_SEGMENT_POINTS:
-        ratio = w_plug / max(principal_axis(nxt)[2], 1e-6)
-    elif cfg.plug_width_ratio > 0:
-        return points_m, None
-    if ratio < cfg.plug_width_ratio:
-        return points_m, None
     tip = c + a_plug * float(((p[is_plug] - c) @ a_plug).max())
-    plug = PlugEstimate(tip, a_plug, float(ratio), int(is_plug.sum()))
-    return points_m[~is_plug], plug
+    return points_m[~is_plug], PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()))

@@ -85,21 +85,22 @@ class CableConfig(Section):
 
     Dark pixels: gray level <= ``dark_max_gray`` (0..255) with a depth in
     [depth_min_m, depth_max_m]. Pass-through: an axis-aligned box in ``world`` centred on the
-    center pixel's point, half sizes ``passthrough_half_m`` (x, y, z). Plug rule: the points within
-    ``plug_length_m`` of the cable end nearest the wall (smallest world y) are the plug when that
-    end is at least ``plug_width_ratio`` times wider than the cable next to it (0 always removes
-    it). ``max_points``: a larger cloud is thinned by a uniform stride.
+    center pixel's point, half sizes ``passthrough_half_m`` (x, y, z). Plug rule (``cable_plug``):
+    the cable's end nearest the wall (smallest world y) is the plug when it is at least
+    ``plug_width_ratio`` times thicker than the cable behind it; its length is measured from the
+    thickness profile around the nominal ``plug_length_m`` (0.05: the power profile's plug).
+    ``max_points``: a larger cloud is thinned by a uniform stride.
     """
 
-    dark_max_gray: int = Field(default=60, ge=0, le=255)
+    dark_max_gray: int = Field(default=34, ge=0, le=255)
     depth_min_m: float = Field(default=0.1, ge=0.0)
     depth_max_m: float = Field(default=2.0, gt=0.0)
     passthrough_half_m: tuple[float, float, float] = (0.35, 0.45, 0.35)
     min_points: int = Field(default=50, ge=3)
     max_points: int = Field(default=6000, ge=10)
     remove_plug: bool = True
-    plug_length_m: float = Field(default=0.045, ge=0.0)
-    plug_width_ratio: float = Field(default=1.2, ge=0.0)
+    plug_length_m: float = Field(default=0.05, ge=0.0)
+    plug_width_ratio: float = Field(default=1.5, ge=0.0)
 
     @model_validator(mode="after")
     def _ranges(self) -> CableConfig:
@@ -123,7 +124,7 @@ class DetectorConfig(Section):
     """
 
     kind: Literal["classical", "yolo"] = "classical"
-    dark_max_gray: int = Field(default=60, ge=0, le=255)
+    dark_max_gray: int = Field(default=34, ge=0, le=255)
     downscale: int = Field(default=2, ge=1, le=8)
     min_area_px: int = Field(default=150, ge=1)
     min_elongation: float = Field(default=2.5, ge=1.0)
