@@ -135,8 +135,15 @@ class Rod:
             if other_name != name and mine & set(self._held_nodes(other)):
                 raise ValueError(f"rod: clamp {name!r} on node {clamp.node} overlaps clamp "
                                  f"{other_name!r} on node {other.node}; remove one first")
+        old = self._clamps.get(name)
         self._clamps[name] = clamp
-        self._problem = None
+        same_kind = (old is not None and old.node == clamp.node
+                     and (old.tangent is None) == (clamp.tangent is None))
+        if same_kind and self._problem is not None:   # a moved clamp: new targets only
+            if clamp.tangent is not None:
+                self._problem.bending.set_tangents({clamp.node: clamp.tangent})
+        else:
+            self._problem = None
 
     def remove_clamp(self, name: str) -> None:
         """Release the clamp ``name`` (no error if absent: releasing twice is harmless)."""
@@ -182,7 +189,7 @@ class Rod:
         X = self._X.copy()
         for nodes, targets in self._held_positions():
             X[nodes] = targets
-        result = minimize(problem, X, max_iterations, tol)
+        result = minimize(problem, self._X, X, max_iterations, tol)
         if np.all(np.isfinite(result.X)):
             self._X, self._last = result.X, result
         return RodStatus(result.iterations, result.residual_n, result.converged, self.max_strain)

@@ -18,15 +18,21 @@ Clamp tangents: a clamp holding the rod's direction tau at node k replaces the n
 by rows t_j - tau (target tau) for each flexible segment j at k, with k_r = 2 EI / L_j: the
 clamp's jaws are a rigid piece, and the half segment beside the node bends between them.
 
-Hessian: the stretch block per segment, in Gauss-Newton form (kept positive semidefinite),
+Hessian: the stretch block per segment is
 
-    K_j = EA_j / L_j [ u u^T + max(0, 1 - L_j / |e_j|) (I - u u^T) ],   u = e_j / |e_j|,
+    K_j = EA_j / L_j [ u u^T + (1 - L_j / |e_j|) (I - u u^T) ],   u = e_j / |e_j|;
+
+its geometric term is negative for a compressed segment: the exact Hessian is used while it is
+positive definite (quadratic convergence, which matters for the soft modes of a cantilever whose
+weight compresses it), the Gauss-Newton one (the term clamped at 0) when it is not;
 
 and the bending D^T diag(k) D (x I_3), stored as an upper band of half-width 8 (node-major
 dofs 3 i + c) for LAPACK's banded Cholesky (dpbsv).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -35,10 +41,13 @@ KD = 8
 
 
 class Bending:
-    """The quadratic part: rows D (R, n), weights k (R,), targets tau (R, 3)."""
+    """The quadratic part: rows D (R, n), weights k (R,), targets tau (R, 3). The rows of clamp
+    tangents are ``clamp_rows[node]``; their targets change with ``set_tangents`` without a
+    rebuild (the Hessian does not depend on them)."""
 
-    def __init__(self, D: np.ndarray, k: np.ndarray, tau: np.ndarray) -> None:
-        self.D, self.k, self.tau = D, k, tau
+    def __init__(self, D: np.ndarray, k: np.ndarray, tau: np.ndarray,
+                 clamp_rows: dict[int, list[int]]) -> None:
+        self.D, self.k, self.tau, self.clamp_rows = D, k, tau, clamp_rows
         self.DtK = D.T * k                       # (n, R)
         self.hessian_nodes = self.DtK @ D        # (n, n), same for x, y and z
 
@@ -50,39 +59,38 @@ class Bending:
         segment only. ``tangent_clamps``: node -> unit tangent held there."""
         L = np.asarray(rest_lengths_m, dtype=float)
         n = L.size + 1
-        rows, weights, targets = [], [], []
-
-        def row_t(j: int, sign: float, row: np.ndarray) -> None:
-            row[j] -= sign / L[j]
-            row[j + 1] += sign / L[j]
-
+        rows: list[dict[int, float]] = []
+        weights: list[float] = []
         for i in range(1, n - 1):
-            if i in tangent_clamps:
-                continue
             flexible = [j for j in (i - 1, i) if j not in rigid_segments]
-            if not flexible:
+            if i in tangent_clamps or not flexible:
                 continue
-            row = np.zeros(n)
-            row_t(i, 1.0, row)
-            row_t(i - 1, -1.0, row)
-            lbar = sum(L[j] for j in flexible) / 2.0
-            rows.append(row), weights.append(ei_nm2 / lbar), targets.append(np.zeros(3))
-        for node, tau in tangent_clamps.items():
+            rows.append({i - 1: 1 / L[i - 1], i: -1 / L[i - 1] - 1 / L[i], i + 1: 1 / L[i]})
+            weights.append(ei_nm2 / (sum(L[j] for j in flexible) / 2.0))
+        clamp_rows: dict[int, list[int]] = {}
+        for node in tangent_clamps:
             for j in (node - 1, node):
                 if 0 <= j < n - 1 and j not in rigid_segments:
-                    row = np.zeros(n)
-                    row_t(j, 1.0, row)
-                    rows.append(row), weights.append(2.0 * ei_nm2 / L[j]), targets.append(tau)
-        if not rows:
-            return cls(np.zeros((0, n)), np.zeros(0), np.zeros((0, 3)))
-        return cls(np.array(rows), np.array(weights), np.array(targets, dtype=float))
+                    clamp_rows.setdefault(node, []).append(len(rows))
+                    rows.append({j: -1 / L[j], j + 1: 1 / L[j]})
+                    weights.append(2.0 * ei_nm2 / L[j])
+        D = np.zeros((len(rows), n))
+        for r, row in enumerate(rows):
+            D[r, list(row)] = list(row.values())
+        bending = cls(D, np.array(weights, dtype=float), np.zeros((len(rows), 3)), clamp_rows)
+        bending.set_tangents(tangent_clamps)
+        return bending
 
-    def energy_j(self, X: np.ndarray) -> float:
+    def set_tangents(self, tangent_clamps: dict[int, np.ndarray]) -> None:
+        """New directions for the clamps this operator was built with (same nodes)."""
+        for node, tau in tangent_clamps.items():
+            rows = self.clamp_rows.get(node)
+            if rows:
+                self.tau[rows] = tau
+
+    def energy_and_gradient(self, X: np.ndarray) -> tuple[float, np.ndarray]:
         r = self.D @ X - self.tau
-        return 0.5 * float(np.sum(self.k * np.einsum("ij,ij->i", r, r)))
-
-    def gradient(self, X: np.ndarray) -> np.ndarray:
-        return self.DtK @ (self.D @ X - self.tau)
+        return 0.5 * float(self.k @ np.einsum("ij,ij->i", r, r)), self.DtK @ r
 
 
 class Stretch:
@@ -93,27 +101,38 @@ class Stretch:
         self.EA = np.asarray(axial_stiffness_n, dtype=float)
         self.k = self.EA / self.L
 
-    def energy_j(self, X: np.ndarray) -> float:
-        dl = np.linalg.norm(np.diff(X, axis=0), axis=1) - self.L
-        return 0.5 * float(np.sum(self.k * dl * dl))
-
     def tension_n(self, X: np.ndarray) -> np.ndarray:
         """Axial force per segment, > 0 in tension [N]. Shape (n-1,)."""
-        return self.k * (np.linalg.norm(np.diff(X, axis=0), axis=1) - self.L)
+        e = X[1:] - X[:-1]
+        return self.k * (np.sqrt(np.einsum("ij,ij->i", e, e)) - self.L)
 
-    def gradient_and_blocks(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """dE/dX (n, 3) and the Gauss-Newton blocks K_j (n-1, 3, 3)."""
-        e = np.diff(X, axis=0)
-        length = np.linalg.norm(e, axis=1)
+    def evaluate(self, X: np.ndarray) -> StretchEval:
+        """Energy, dE/dX and the Gauss-Newton blocks K_j = a_j u u^T + b_j I."""
+        e = X[1:] - X[:-1]
+        length = np.sqrt(np.einsum("ij,ij->i", e, e))
+        dl = length - self.L
+        f = (self.k * dl / length)[:, None] * e                # dE/de_j
+        g = np.empty_like(X)
+        g[0] = -f[0]
+        g[1:-1] = f[:-1] - f[1:]
+        g[-1] = f[-1]
         u = e / length[:, None]
-        f = (self.k * (length - self.L))[:, None] * u          # dE/de_j
-        g = np.zeros_like(X)
-        g[:-1] -= f
-        g[1:] += f
-        uu = u[:, :, None] * u[:, None, :]
-        geo = np.maximum(0.0, 1.0 - self.L / length)
-        K = self.k[:, None, None] * (uu + geo[:, None, None] * (np.eye(3) - uu))
-        return g, K
+        return StretchEval(0.5 * float(self.k @ (dl * dl)), g, self.k, 1.0 - self.L / length, u)
+
+
+@dataclass(frozen=True)
+class StretchEval:
+    energy_j: float
+    gradient: np.ndarray     # (n, 3)
+    k: np.ndarray            # (n-1,) EA / L
+    geometric: np.ndarray    # (n-1,) 1 - L / |e|, < 0 in compression
+    u: np.ndarray            # (n-1, 3) unit segment directions
+
+    def block_coefficients(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) with K_j = a_j u u^T + b_j I: the exact Hessian, or the Gauss-Newton one whose
+        compressive (negative) geometric term is dropped, positive semidefinite always."""
+        geo = self.geometric if exact else np.maximum(self.geometric, 0.0)
+        return self.k * (1.0 - geo), self.k * geo
 
 
 class BandedHessian:
@@ -138,6 +157,9 @@ class BandedHessian:
         self.entry_a = np.concatenate([a_up, a_up, a_all])
         self.entry_b = np.concatenate([b_up, b_up, b_all])
         self.sign = np.concatenate([np.ones(12), -np.ones(9)])
+        self.entry_delta = (self.entry_a == self.entry_b).astype(float)
+        self._mask_fixed: np.ndarray | None = None
+        self._mask = np.zeros_like(self.outside)
 
     def constant_part(self, hessian_nodes: np.ndarray) -> np.ndarray:
         """Band of kron(hessian_nodes, I_3): the bending."""
@@ -146,16 +168,35 @@ class BandedHessian:
         ab[self.outside] = 0.0
         return ab
 
-    def assemble(self, ab_constant: np.ndarray, K: np.ndarray, fixed: np.ndarray,
+    def assemble(self, ab_constant: np.ndarray, stretch: StretchEval, exact: bool,
                  regularization: float) -> np.ndarray:
-        """Bending + stretch blocks; dofs with ``fixed`` True become identity rows/columns;
-        ``regularization`` is added to the diagonal of the free dofs."""
-        vals = (K[:, self.entry_a, self.entry_b] * self.sign).ravel()
-        ab = ab_constant.ravel() + np.bincount(self.flat, weights=vals,
+        """Bending + stretch blocks (exact or Gauss-Newton, see ``StretchEval``) +
+        ``regularization`` on the diagonal, in band storage."""
+        u = stretch.u
+        a, b = stretch.block_coefficients(exact)
+        vals = (a[:, None] * u[:, self.entry_a] * u[:, self.entry_b]
+                + b[:, None] * self.entry_delta) * self.sign
+        ab = ab_constant.ravel() + np.bincount(self.flat, weights=vals.ravel(),
                                                minlength=ab_constant.size)
         ab = ab.reshape(ab_constant.shape)
         ab[KD] += regularization
-        mask = fixed[self.row_of] | fixed[self.col_of]
-        ab[mask] = 0.0
+        return ab
+
+    def hold(self, ab: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+        """Rows and columns of the ``fixed`` dofs made identity, in place."""
+        if self._mask_fixed is None or not np.array_equal(fixed, self._mask_fixed):
+            self._mask_fixed = fixed.copy()
+            self._mask = fixed[self.row_of] | fixed[self.col_of]
+        ab[self._mask] = 0.0
         ab[KD, fixed] = 1.0
         return ab
+
+    @staticmethod
+    def multiply(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """H @ x for the symmetric band matrix ``ab``."""
+        y = ab[KD] * x
+        for d in range(1, KD + 1):
+            band = ab[KD - d, d:]
+            y[:-d] += band * x[d:]
+            y[d:] += band * x[:-d]
+        return y

@@ -7,7 +7,8 @@ the wall (y >= wall_y) is the bound-constrained minimum
 
 Each iteration (projected Newton, Bertsekas 1982): the wall's active set is the nodes on the wall
 whose energy gradient pushes into it (dE/dy > 0); their y and all clamped dofs are held; the
-Gauss-Newton step H dx = -g on the free dofs comes from one banded Cholesky solve; the step is
+Newton step H dx = -g on the free dofs comes from one banded Cholesky solve (the exact Hessian,
+or its Gauss-Newton form when the exact one is not positive definite); the step is
 capped in length, projected onto y >= wall_y and backtracked until the energy drops (Armijo).
 Near the solution the steps are full Newton steps and convergence is quadratic, so a warm start
 after a small motion of the clamps takes 1-3 iterations.
@@ -23,7 +24,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from sim.rod_energy import KD, BandedHessian, Bending, Stretch
+from sim.rod_energy import KD, BandedHessian, Bending, Stretch, StretchEval
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """E_internal(X) [J] (stretch + bending, gravity apart), dE/dX (n, 3) [N], stretch terms."""
+
+    energy_j: float
+    gradient: np.ndarray
+    stretch: StretchEval
 
 
 @dataclass
@@ -40,16 +50,16 @@ class Problem:
     wall_nodes: np.ndarray            # (n,) bool: nodes the wall acts on
     max_step_m: float
 
-    def energy_change_j(self, X: np.ndarray, X_new: np.ndarray) -> float:
-        """E(X_new) - E(X), with the gravity part computed from the difference (no cancellation
-        of large potential energies)."""
-        internal = (self.stretch.energy_j(X_new) + self.bending.energy_j(X_new)
-                    - self.stretch.energy_j(X) - self.bending.energy_j(X))
-        return internal + float(np.sum(self.gravity_gradient * (X_new - X)))
+    def evaluate(self, X: np.ndarray) -> Evaluation:
+        s = self.stretch.evaluate(X)
+        e_bend, g_bend = self.bending.energy_and_gradient(X)
+        return Evaluation(s.energy_j + e_bend, s.gradient + g_bend + self.gravity_gradient, s)
 
-    def gradient(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        g, K = self.stretch.gradient_and_blocks(X)
-        return g + self.bending.gradient(X) + self.gravity_gradient, K
+    def energy_change_j(self, X: np.ndarray, old: Evaluation, X_new: np.ndarray,
+                        new: Evaluation) -> float:
+        """E(X_new) - E(X), gravity computed from the difference (no cancellation of the large
+        potential energies)."""
+        return new.energy_j - old.energy_j + float(np.sum(self.gravity_gradient * (X_new - X)))
 
     def wall_active(self, X: np.ndarray, g: np.ndarray) -> np.ndarray:
         if self.wall_y_m is None:
@@ -76,60 +86,90 @@ class SolveResult:
 def _free_gradient(problem: Problem, X: np.ndarray, g: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     active = problem.wall_active(X, g)
-    fixed = problem.fixed.copy()
-    fixed[3 * np.flatnonzero(active) + 1] = True
+    fixed = problem.fixed
+    if active.any():
+        fixed = fixed.copy()
+        fixed[3 * np.flatnonzero(active) + 1] = True
     gf = g.ravel().copy()
     gf[fixed] = 0.0
     return gf, fixed, active
 
 
-def _newton_step(problem: Problem, K: np.ndarray, gf: np.ndarray, fixed: np.ndarray
-                 ) -> np.ndarray | None:
-    """Solve H dx = -g on the free dofs; None when the matrix is not positive definite even
-    after regularisation."""
-    scale = float(np.max(problem.ab_constant[KD])) + float(np.max(problem.stretch.k))
-    for regularization in (1e-12 * scale, 1e-8 * scale, 1e-5 * scale):
-        ab = problem.hessian.assemble(problem.ab_constant, K, fixed, regularization)
-        _, dx, info = lapack.dpbsv(ab, -gf, lower=0, overwrite_ab=1, overwrite_b=0)
-        if info == 0 and np.all(np.isfinite(dx)):
+def _solve(problem: Problem, ev: Evaluation, rhs: np.ndarray, fixed: np.ndarray,
+           lift: np.ndarray | None = None) -> np.ndarray | None:
+    """dx with H dx = rhs on the free dofs (dx = 0 on the fixed ones), H the exact Hessian or,
+    when that is not positive definite, its Gauss-Newton form, regularised if need be. With
+    ``lift`` (prescribed moves of the fixed dofs, (3n,)) the rhs becomes rhs - H lift. None when
+    no attempt gives a finite solution."""
+    scale = float(problem.ab_constant[KD].max()) + float(problem.stretch.k.max())
+    attempts = ((True, 1e-12), (False, 1e-12), (False, 1e-8), (False, 1e-5))
+    for exact, relative in attempts:
+        ab = problem.hessian.assemble(problem.ab_constant, ev.stretch, exact, relative * scale)
+        b = rhs if lift is None else rhs - problem.hessian.multiply(ab, lift)
+        if lift is not None:
+            b[fixed] = 0.0
+        _, dx, info = lapack.dpbsv(problem.hessian.hold(ab, fixed), b, lower=0, overwrite_ab=1)
+        if info == 0 and np.isfinite(dx).all():
             return dx.reshape(-1, 3)
     return None
 
 
-def _line_search(problem: Problem, X: np.ndarray, dx: np.ndarray, g: np.ndarray
-                 ) -> np.ndarray | None:
-    longest = float(np.max(np.linalg.norm(dx, axis=1)))
+def predict(problem: Problem, X_old: np.ndarray, X_held: np.ndarray) -> np.ndarray:
+    """A warm start after the clamps moved from their places in ``X_old`` to those in
+    ``X_held``: the free nodes follow by the linearised response at X_old,
+    dx_free = -H_ff^-1 (g_f + H_fc dx_c). Returned only if its energy is below that of X_held
+    (the clamped nodes simply moved), else X_held."""
+    lift = (X_held - X_old).ravel()
+    if not np.any(lift):
+        return X_held
+    ev = problem.evaluate(X_old)
+    gf, fixed, _ = _free_gradient(problem, X_old, ev.gradient)
+    dx = _solve(problem, ev, -gf, fixed, lift)
+    if dx is None:
+        return X_held
+    X_pred = problem.project(X_held + dx)
+    held, pred = problem.evaluate(X_held), problem.evaluate(X_pred)
+    better = problem.energy_change_j(X_held, held, X_pred, pred) < 0.0
+    return X_pred if better and np.isfinite(X_pred).all() else X_held
+
+
+def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
+                 ) -> tuple[np.ndarray, Evaluation] | None:
+    longest = float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()))
     if longest > problem.max_step_m:
         dx = dx * (problem.max_step_m / longest)
     alpha = 1.0
     for _ in range(30):
         X_new = problem.project(X + alpha * dx)
-        slope = float(np.sum(g * (X_new - X)))
-        if problem.energy_change_j(X, X_new) <= 1e-4 * slope:
-            return X_new
+        new = problem.evaluate(X_new)
+        slope = float(np.sum(ev.gradient * (X_new - X)))
+        if problem.energy_change_j(X, ev, X_new, new) <= 1e-4 * slope:
+            return X_new, new
         alpha *= 0.5
     return None
 
 
-def minimize(problem: Problem, X: np.ndarray, max_iterations: int, tolerance_n: float
-             ) -> SolveResult:
-    """Iterate from X (warm start) until converged or ``max_iterations``; never raises."""
-    X = problem.project(np.array(X, dtype=float))
-    g, K = problem.gradient(X)
-    gf, fixed, active = _free_gradient(problem, X, g)
-    residual = float(np.max(np.abs(gf)))
+def minimize(problem: Problem, X_old: np.ndarray, X_held: np.ndarray, max_iterations: int,
+             tolerance_n: float) -> SolveResult:
+    """Iterate from the last state ``X_old`` whose clamped nodes are moved to where ``X_held``
+    has them (see ``predict``) until converged or ``max_iterations``; never raises."""
+    X = problem.project(np.array(X_held, dtype=float))
+    if max_iterations > 0:
+        X = predict(problem, X_old, X)
+    ev = problem.evaluate(X)
+    gf, fixed, active = _free_gradient(problem, X, ev.gradient)
+    residual = float(np.abs(gf).max())
     iterations = 0
     while residual > tolerance_n and iterations < max_iterations:
-        dx = _newton_step(problem, K, gf, fixed)
-        X_new = None if dx is None else _line_search(problem, X, dx, g)
+        dx = _solve(problem, ev, -gf, fixed)
+        found = None if dx is None else _line_search(problem, X, ev, dx)
         iterations += 1
-        if X_new is None:
+        if found is None:
             break
-        step = float(np.max(np.abs(X_new - X)))
-        X = X_new
-        g, K = problem.gradient(X)
-        gf, fixed, active = _free_gradient(problem, X, g)
-        residual = float(np.max(np.abs(gf)))
+        step = float(np.abs(found[0] - X).max())
+        X, ev = found
+        gf, fixed, active = _free_gradient(problem, X, ev.gradient)
+        residual = float(np.abs(gf).max())
         if step < 1e-13:
             break
-    return SolveResult(X, g, active, iterations, residual, residual <= tolerance_n)
+    return SolveResult(X, ev.gradient, active, iterations, residual, residual <= tolerance_n)
