@@ -149,6 +149,16 @@ class World:
         else:
             self.rod.remove_point_mass("tip")
 
+    def place_arm(self, q_rad: np.ndarray) -> None:
+        """Put the arm at ``q_rad`` at rest (scenario set-up, tests, benchmarks; a held cable
+        follows at the next step)."""
+        q = np.asarray(q_rad, dtype=float).reshape(-1)
+        if q.shape != (6,) or not self.arm.model.within_limits(q):
+            raise ValueError(f"expected 6 joint angles within the JACO's limits, got {q_rad!r}")
+        self.arm.q_rad, self.arm.qdot_radps = q.copy(), np.zeros(6)
+        self.arm.stop()
+        self.T_world_ee = self.arm.model.forward_kinematics(q)
+
     def scene_geometry(self):
         """A snapshot of what the cameras see (``sim.render_scene.SceneGeometry``)."""
         return build_scene(self)

@@ -1,0 +1,160 @@
+"""The simulator's drivers: ``drivers.protocol`` implemented on a ``sim.world.World``.
+
+    world = make_world(Scenario.from_config(cfg.sim), clock)
+    arm, wrist, head = sim_drivers(world, scenario, clock)
+    async with arm, wrist, head: ...
+
+They are first-class implementations of the protocols (as httpx's MockTransport is of a
+transport) and views onto the world, never onto its truth: the arm reads joint state and the
+gripper's own knowledge; cameras deliver rendered frames. ``World.truth()`` is not reachable
+through them.
+
+- :class:`SimArm`: commands carry the world's time, so the JACO's stale rule (a command older
+  than two 10 ms control periods is zero) is applied on the simulated clock. Bad commands
+  (wrong shape, NaN, inf) raise DriverError and never reach the arm. Leaving the context stops
+  the arm.
+- :class:`SimCamera`: a recorder task snapshots the world's geometry at the camera's rate
+  (cheap); ``next_frame`` takes the newest snapshot not yet delivered whose added latency
+  (``CameraFaults.latency_s``) has passed, renders it in a worker thread
+  (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
+  time. Dropped frames (a fault knob) are counted in ``frames_dropped`` and skipped. Only
+  snapshots are rendered on demand, so an unread camera costs nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+
+import numpy as np
+
+from drivers.protocol import DriverError, GripperState, JointState, RGBDFrame
+from service.clock import Clock, Rate
+from sim.camera import CameraModel
+from sim.render_scene import SceneGeometry
+from sim.render_sensor import CameraSensor, CaptureStatus
+
+
+class SimArm:
+    """The simulated JACO (``drivers.protocol.Arm``)."""
+
+    def __init__(self, world) -> None:
+        self._world = world
+        self._open = False
+
+    async def __aenter__(self) -> SimArm:
+        self._open = True
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        self._world.stop_arm()
+        self._open = False
+
+    def _check(self, call: str) -> None:
+        if not self._open:
+            raise DriverError(f"sim arm: {call} outside `async with arm:` (not connected)")
+
+    async def read_state(self) -> JointState:
+        self._check("read_state")
+        return self._world.joint_state()
+
+    async def send_velocity(self, qdot_radps: np.ndarray) -> None:
+        self._check("send_velocity")
+        qd = np.asarray(qdot_radps, dtype=float)
+        if qd.shape != (6,) or not np.all(np.isfinite(qd)):
+            raise DriverError(f"sim arm: expected 6 finite joint velocities [rad/s], got "
+                              f"{np.asarray(qdot_radps)!r}")
+        self._world.command_velocity(qd, self._world.time_ns)
+
+    async def stop(self) -> None:
+        self._world.stop_arm()
+
+    async def set_gripper(self, closed: bool) -> None:
+        self._check("set_gripper")
+        self._world.command_gripper(bool(closed))
+
+    async def gripper_state(self) -> GripperState:
+        self._check("gripper_state")
+        return self._world.gripper_state()
+
+
+class SimCamera:
+    """A simulated RGB-D camera (``drivers.protocol.RGBDCamera``), see the module docstring."""
+
+    def __init__(self, world, camera: CameraModel, clock: Clock) -> None:
+        self.name = camera.name
+        self.camera = camera
+        self.sensor = CameraSensor(camera)
+        self._world, self._clock = world, clock
+        keep = 2 + int(np.ceil(camera.faults.latency_s * camera.rate_hz))
+        self._snaps: collections.deque[tuple[int, int, SceneGeometry]] = collections.deque(
+            maxlen=keep)
+        self._new = asyncio.Event()
+        self._task: asyncio.Task | None = None
+        self._last_k = 0
+        self._k = 0
+        self._seq = 0
+
+    @property
+    def frames_dropped(self) -> int:
+        return self.sensor.frames_dropped
+
+    async def __aenter__(self) -> SimCamera:
+        self._task = asyncio.create_task(self._record(), name=f"sim-camera-{self.name}")
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except (asyncio.CancelledError, Exception):
+                pass
+            self._task = None
+
+    async def _record(self) -> None:
+        rate = Rate(self._clock, self.camera.rate_hz)
+        while True:
+            await rate.tick()
+            self._k += 1
+            self._snaps.append((self._k, self._world.time_ns, self._world.scene_geometry()))
+            self._new.set()
+
+    async def next_frame(self) -> RGBDFrame:
+        while True:
+            stamp_ns, scene = await self._next_snapshot()
+            capture = await asyncio.to_thread(self.sensor.capture, scene)
+            if capture.status is CaptureStatus.DROPPED:
+                continue
+            self._seq += 1
+            cam = self.camera
+            return RGBDFrame(color=capture.color, depth_m=capture.depth_m,
+                             intrinsics=cam.intrinsics, T_world_camera=cam.T_world_camera.copy(),
+                             stamp_ns=stamp_ns, seq=self._seq, frame_id=cam.frame_id)
+
+    async def _next_snapshot(self) -> tuple[int, SceneGeometry]:
+        """(stamp_ns, scene) of the newest undelivered snapshot whose latency has passed."""
+        latency_ns = self.sensor.faults.latency_ns
+        while True:
+            if self._task is None or self._task.done():
+                raise DriverError(f"sim camera {self.name}: not running (use `async with`)")
+            now = self._clock.now_ns()
+            pending = [s for s in self._snaps if s[0] > self._last_k]
+            ready = [s for s in pending if s[1] + latency_ns <= now]
+            if ready:
+                self._last_k = ready[-1][0]
+                return ready[-1][1], ready[-1][2]
+            if pending:
+                await self._clock.sleep_until(pending[0][1] + latency_ns)
+            else:
+                self._new.clear()
+                try:
+                    await asyncio.wait_for(self._new.wait(), timeout=1.0)
+                except TimeoutError:
+                    pass
+
+
+def sim_drivers(world, scenario, clock: Clock) -> tuple[SimArm, SimCamera, SimCamera]:
+    """The arm and the two cameras (wrist, head) of a scenario's world."""
+    return (SimArm(world), SimCamera(world, scenario.wrist, clock),
+            SimCamera(world, scenario.head, clock))
