@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from service.modeling.polyfit import fit_two_planes
 from modeling.clouds import A_TRUE, B_TRUE, quad, quadratic_cloud
+from service.modeling.polyfit import fit_two_planes
 
 
 def _fit(points):
