@@ -79,4 +79,7 @@ def load_config(path: str | Path | None) -> ServiceConfig:
             got_s = "" if isinstance(got, dict) else f" (got {got!r})"
             lines.append(f"{path}: {key}: {err['msg']}{got_s}")
         raise ConfigError("\n".join(lines)) from None
+    zc = cfg.bus.zenoh_config
+    if zc and not Path(zc).is_absolute():
+        cfg.bus.zenoh_config = str(path.parent / zc)  # relative to the config file's folder
     return cfg

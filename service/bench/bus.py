@@ -1,0 +1,249 @@
+"""`cableplug bench bus`: codec timings, and bus latency between two processes over loopback TCP.
+
+(a) an ArmState (the 100 Hz state message) at 100 Hz, (b) a CableCloud of 20,000 float32 points
+at 30 Hz. A peer process (started with ``subprocess``; it opens its Zenoh session after it
+starts) publishes each stream with ``header.stamp_ns`` = CLOCK_MONOTONIC just before ``put``;
+this process subscribes through the Bus and takes the latency when the consumer coroutine gets
+the message, so a figure includes encode, Zenoh, decode (on the Zenoh thread) and the hand-over
+to the event loop: what a node sees. CLOCK_MONOTONIC is one clock for every process of a host.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from schemas.base import Header, Message, Pose
+from schemas.codec import decode, encode
+from schemas.messages import ArmState, CableCloud, GripperInfo
+from service.bus import Bus
+from service.bus.loopback import loopback_config
+from service.cli.output import add_json_arg, progress, table, write_json
+from service.clock import MonotonicClock, Rate
+
+STREAMS = {"arm": (ArmState, 100.0), "cloud": (CableCloud, 30.0)}
+
+
+def arm_state(stamp_ns: int = 0) -> ArmState:
+    """An ArmState as the control loop publishes it."""
+    q = np.linspace(0.1, 0.6, 6)
+    return ArmState(
+        header=Header(stamp_ns=stamp_ns),
+        position_rad=q,
+        velocity_radps=q * 0.1,
+        command_radps=q * 0.1,
+        T_world_ee=Pose(position_m=(0.1, -0.4, 0.3), quat_xyzw=(0.0, 0.0, 0.0, 1.0)),
+        gripper=GripperInfo(closed=True, holding=True, moving=False),
+    )
+
+
+def cable_cloud(points: int, stamp_ns: int = 0) -> CableCloud:
+    """A CableCloud of ``points`` float32 points, as perception publishes it."""
+    rng = np.random.default_rng(0)
+    pts = rng.normal(0.0, 0.1, size=(points, 3)).astype(np.float32)
+    return CableCloud(
+        header=Header(stamp_ns=stamp_ns),
+        found=True,
+        points_m=pts,
+        box_uv=(10.0, 20.0, 200.0, 220.0),
+        center_m=(0.0, -0.3, 0.2),
+    )
+
+
+def _stats_us(samples_ns: list[int]) -> dict[str, float]:
+    if not samples_ns:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan"), "n": 0}
+    a = np.asarray(samples_ns, dtype=np.float64) / 1e3
+    return {
+        "p50": float(np.percentile(a, 50)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+        "n": int(a.size),
+    }
+
+
+def time_codec(msg: Message, budget_s: float, max_n: int = 5000) -> dict[str, Any]:
+    """Encode, decode and encode+decode timings [µs] of ``msg`` within ``budget_s``."""
+    schema = type(msg)
+    enc: list[int] = []
+    dec: list[int] = []
+    both: list[int] = []
+    end = time.perf_counter() + budget_s
+    while len(both) < max_n and time.perf_counter() < end:
+        t0 = time.perf_counter_ns()
+        wire = encode(msg)
+        t1 = time.perf_counter_ns()
+        decode(wire, schema)
+        t2 = time.perf_counter_ns()
+        enc.append(t1 - t0)
+        dec.append(t2 - t1)
+        both.append(t2 - t0)
+    return {
+        "bytes": len(encode(msg)),
+        "encode_us": _stats_us(enc),
+        "decode_us": _stats_us(dec),
+        "encode_decode_us": _stats_us(both),
+    }
+
+
+# -- the peer process -------------------------------------------------------------------------
+
+
+async def _publish(bus: Bus, stream: str, seconds: float, points: int) -> None:
+    schema, hz = STREAMS[stream]
+    pub = bus.publisher(f"bench/{stream}", schema)
+    make: Callable[[int], Message] = (
+        arm_state if stream == "arm" else (lambda t: cable_cloud(points, t))
+    )
+    msg = make(0)
+    async with asyncio.timeout(15):
+        while not pub.matched:
+            await asyncio.sleep(0.01)
+    await asyncio.sleep(0.2)
+    rate = Rate(MonotonicClock(), hz)
+    for _ in range(int(hz * seconds)):
+        await rate.tick()
+        msg.header.stamp_ns = time.monotonic_ns()
+        pub.put(msg)
+    await asyncio.sleep(0.3)
+
+
+async def _peer(port: int, seconds: float, points: int) -> None:
+    with Bus.open(loopback_config(connect_ports=[port]), robot="bench") as bus:
+        for stream in STREAMS:
+            await _publish(bus, stream, seconds, points)
+
+
+# -- this process -----------------------------------------------------------------------------
+
+
+async def _receive(sub: Any, hz: float, expected: int, deadline: float) -> dict[str, Any]:
+    """Until ``expected`` arrived, 1 s passed without any after the first, or the deadline."""
+    lat: list[int] = []
+    seqs: set[int] = set()
+    while len(seqs) < expected:
+        left = deadline - time.monotonic()
+        if seqs:
+            left = min(left, 1.0)
+        if left <= 0:
+            break
+        try:
+            msg = await asyncio.wait_for(sub.recv(), left)
+        except TimeoutError:
+            break
+        lat.append(time.monotonic_ns() - msg.header.stamp_ns)
+        seqs.add(msg.header.seq)
+    sub.close()
+    return {
+        "rate_hz": hz,
+        "sent": expected,
+        "received": len(seqs),
+        "lost": expected - len(seqs),
+        "missing_seq": sorted(set(range(expected)) - seqs)[:20],
+        "queue_drops": sub.drops,
+        "decode_errors": sub.errors,
+        "latency_us": _stats_us(lat),
+    }
+
+
+async def measure_bus(seconds: float, points: int) -> dict[str, Any]:
+    """Both streams, one after the other, from a peer process; counts and latency [µs]."""
+    cfg = loopback_config()
+    port = int(cfg.listen[0].rsplit(":", 1)[1])
+    with Bus.open(cfg, robot="bench") as bus:
+        subs = {s: bus.subscribe(f"bench/{s}", STREAMS[s][0], maxsize=64) for s in STREAMS}
+        cmd = [sys.executable, "-m", "service.bench.bus", "peer", str(port), str(seconds)]
+        progress(
+            f"bench bus: {', '.join(f'{t.__name__} at {hz:g} Hz' for t, hz in STREAMS.values())}, "
+            f"{seconds:g} s each"
+        )
+        peer = subprocess.Popen([*cmd, str(points)])
+        try:
+            deadline = time.monotonic() + 20.0 + len(STREAMS) * (seconds + 1.0)
+            names = [f"{t.__name__}@{hz:g}Hz" for t, hz in STREAMS.values()]
+            results = await asyncio.gather(
+                *(
+                    _receive(subs[s], hz, int(hz * seconds), deadline)
+                    for s, (_, hz) in STREAMS.items()
+                )
+            )
+            return dict(zip(names, results, strict=True))
+        finally:
+            try:
+                peer.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                peer.kill()
+                peer.wait()
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 1.0 <= args.seconds <= 600:
+        print(f"cableplug bench bus: --seconds must be in [1, 600], got {args.seconds}")
+        return 2
+    stream_s = max(1.0, (args.seconds - 3.0) / 2)
+    progress("bench bus: codec timings")
+    codec = {
+        "ArmState": time_codec(arm_state(), 0.4),
+        f"CableCloud[{args.points}]": time_codec(cable_cloud(args.points), 0.8, max_n=2000),
+    }
+    bus = asyncio.run(measure_bus(stream_s, args.points))
+    result = {
+        "codec": codec,
+        "bus": bus,
+        "host": {"cpus": os.cpu_count(), "loadavg_1m": os.getloadavg()[0]},
+        "stream_seconds": stream_s,
+    }
+    print_tables(result)
+    write_json(args.json, result)
+    return 0 if all(s["received"] > 0 for s in bus.values()) else 1
+
+
+def print_tables(result: dict[str, Any]) -> None:
+    rows = []
+    for name, c in result["codec"].items():
+        for op in ("encode_us", "decode_us", "encode_decode_us"):
+            s = c[op]
+            rows.append([f"{name} {op[:-3]}", c["bytes"], s["p50"], s["p99"], s["n"]])
+    print(table(["codec", "bytes", "p50 µs", "p99 µs", "n"], rows))
+    print()
+    rows = []
+    for name, s in result["bus"].items():
+        lat = s["latency_us"]
+        rows.append([name, s["sent"], s["received"], s["lost"], lat["p50"], lat["p99"], lat["max"]])
+    print(
+        table(
+            [
+                "bus (2 processes, tcp loopback)",
+                "sent",
+                "recv",
+                "lost",
+                "p50 µs",
+                "p99 µs",
+                "max µs",
+            ],
+            rows,
+        )
+    )
+    print(f"\nhost: {result['host']['cpus']} cpus, load average {result['host']['loadavg_1m']:.2f}")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "bus", help="codec timings and bus latency between two processes (loopback TCP)"
+    )
+    p.add_argument("--seconds", type=float, default=10.0, help="total duration (default 10)")
+    p.add_argument("--points", type=int, default=20_000, help="CableCloud points (default 20000)")
+    add_json_arg(p)
+    p.set_defaults(func=run)
+
+
+if __name__ == "__main__" and len(sys.argv) == 5 and sys.argv[1] == "peer":
+    asyncio.run(_peer(int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])))

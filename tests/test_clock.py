@@ -1,0 +1,101 @@
+"""Clocks and Rate on the scaled clock: speed, drift-free ticks, overruns, jitter."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from service.clock import NS_PER_S, MonotonicClock, Rate, ScaledClock
+
+
+async def test_scaled_clock_runs_speed_times_real_time() -> None:
+    clock = ScaledClock(speed=10.0)
+    r0, s0 = time.monotonic_ns(), clock.now_ns()
+    await clock.sleep(0.5)  # 0.5 s of service time = 50 ms of real time
+    r1, s1 = time.monotonic_ns(), clock.now_ns()
+    assert s1 - s0 >= 0.5 * NS_PER_S
+    assert (s1 - s0) == pytest.approx(10.0 * (r1 - r0), rel=0.02)
+    assert (r1 - r0) < 0.25 * NS_PER_S  # it did not sleep 0.5 s of real time
+
+
+@pytest.mark.parametrize("speed", [0.0, -1.0, math.nan, math.inf])
+def test_scaled_clock_rejects_bad_speed(speed: float) -> None:
+    with pytest.raises(ValueError, match="finite number > 0"):
+        ScaledClock(speed)
+
+
+@pytest.mark.parametrize("hz", [0.0, -5.0, math.nan])
+def test_rate_rejects_bad_frequency(hz: float) -> None:
+    with pytest.raises(ValueError, match="finite frequency > 0"):
+        Rate(MonotonicClock(), hz)
+
+
+async def test_rate_is_drift_free_on_a_scaled_clock() -> None:
+    clock = ScaledClock(speed=10.0)
+    rate = Rate(clock, hz=20.0)  # 50 ms of service time = 5 ms of real time
+    await rate.tick()
+    t0 = clock.now_ns()
+    errors = []
+    for k in range(1, 41):
+        await rate.tick()
+        due = t0 + (k + rate.stats.overruns) * rate.period_ns  # on the grid of tick 0
+        errors.append((clock.now_ns() - due) / rate.period_ns)
+        time.sleep(0.002)  # work: 20 ms of service time, under the period
+    # never early, mostly on time, and the lateness does not add up: a loop that sleeps one
+    # period after its work would end 40 x 20 ms = 16 periods late
+    assert min(errors) > -0.05
+    assert sorted(errors)[len(errors) // 2] < 0.5
+    assert sum(errors[-10:]) / 10 < 1.0
+    assert rate.stats.ticks == 41
+    assert rate.stats.summary()["ticks"] == 41
+
+
+async def test_late_ticks_are_counted_and_do_not_shift_the_schedule() -> None:
+    clock = ScaledClock(speed=4.0)
+    rate = Rate(clock, hz=10.0)  # 100 ms service = 25 ms real
+    await rate.tick()
+    t0 = clock.now_ns()
+    assert await rate.tick() == 0  # tick 1 at t0 + P
+    time.sleep(0.0875)  # 3.5 periods of work: ticks 2 and 3 are missed, 4 comes late
+    missed = await rate.tick()
+    assert missed in (2, 3)  # 3 only if this shared machine stretched the sleep past 4 periods
+    assert rate.stats.overruns == missed
+    assert await rate.tick() == 0  # the next tick is back on the grid
+    k = 3 + missed
+    t_k = clock.now_ns() - t0
+    assert t_k - k * rate.period_ns == pytest.approx(0, abs=0.5 * rate.period_ns)
+    assert rate.stats.ticks == 4
+
+
+class ManualClock:
+    """Service time that moves only when told to, or when someone sleeps until a time."""
+
+    speed = 1.0
+
+    def __init__(self) -> None:
+        self.t_ns = 0
+
+    def now_ns(self) -> int:
+        return self.t_ns
+
+    async def sleep_until(self, t_ns: int) -> None:
+        self.t_ns = max(self.t_ns, t_ns)
+
+    async def sleep(self, dt_s: float) -> None:
+        self.t_ns += int(dt_s * NS_PER_S)
+
+
+async def test_overrun_counts_are_exact_on_a_manual_clock() -> None:
+    clock = ManualClock()
+    rate = Rate(clock, hz=100.0)  # due at 0, 10, 20, ... ms
+    assert await rate.tick() == 0 and clock.t_ns == 0
+    assert await rate.tick() == 0 and clock.t_ns == 10_000_000
+    clock.t_ns = 45_000_000  # late: 20 and 30 missed, 40 is taken late
+    assert await rate.tick() == 2 and clock.t_ns == 45_000_000
+    assert await rate.tick() == 0 and clock.t_ns == 50_000_000  # on the grid again
+    clock.t_ns = 59_000_000  # late by less than a period: nothing skipped
+    assert await rate.tick() == 0 and clock.t_ns == 60_000_000
+    assert rate.stats.overruns == 2 and rate.stats.ticks == 5
+    assert rate.stats.jitter_s[-1] == pytest.approx(0.0)  # 50 -> 60 ms: exactly one period
