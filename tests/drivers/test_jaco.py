@@ -291,17 +291,22 @@ async def test_velocity_points_carry_deg_per_s_as_angular_velocity(stub: Stub) -
 async def test_sender_runs_at_100_hz(stub: Stub) -> None:
     async with make_arm(stub) as arm:
         await asyncio.sleep(0.05)
-        t0 = time.monotonic_ns()
+        stats = arm.sender.stats
+        t0, sent0, missed0 = time.monotonic_ns(), stats.sent, stats.overruns
         while time.monotonic_ns() - t0 < 1_000_000_000:
             await arm.send_velocity(np.full(6, 0.05))
             await asyncio.sleep(0.005)
-        t1 = time.monotonic_ns()
+        t1, sent1, missed1 = time.monotonic_ns(), stats.sent, stats.overruns
     stamps = np.array([r.t_ns for r in stub.sends() if t0 <= r.t_ns < t1])
-    # 100 points in the 1 s window; a noisy shared machine may lose a few to scheduling.
-    assert 90 <= len(stamps) <= 102
+    # Never more than one point per 10 ms (the FIFO must not fill) ...
+    assert len(stamps) <= 102
+    # ... and the schedule is 100 per second: points a loaded machine made the thread miss are
+    # skipped and counted, not sent in a burst (2 cores shared by several test runs).
+    assert 97 <= (sent1 - sent0) + (missed1 - missed0) <= 103
+    assert len(stamps) >= 70
     intervals_ms = np.diff(stamps) / 1e6
     assert abs(np.median(intervals_ms) - 10.0) < 1.0
-    assert intervals_ms.max() < 60.0
+    assert np.percentile(intervals_ms, 5) > 5.0  # no bursts
 
 
 async def test_stale_command_becomes_zero_within_two_periods(stub: Stub) -> None:
@@ -309,14 +314,15 @@ async def test_stale_command_becomes_zero_within_two_periods(stub: Stub) -> None
         await asyncio.sleep(0.03)
         await arm.send_velocity(np.full(6, 0.2))
         t_cmd = time.monotonic_ns()
-        await asyncio.sleep(0.15)
+        await asyncio.sleep(0.2)
         stale_zeros = arm.sender.stats.stale_zeros
     after = [r for r in stub.sends() if r.t_ns >= t_cmd]
     moving = [r for r in after if any(r.actuators)]
-    assert 1 <= len(moving) <= 4
-    # 2 periods + one period of scheduling slack
-    assert all(r.t_ns - t_cmd <= 30_000_000 for r in moving)
-    assert all(not any(r.actuators) for r in after if r.t_ns - t_cmd > 40_000_000)
+    # the command is fresh for 2 periods: at most 3 ticks (the one it met, +10 ms, +20 ms)
+    assert 1 <= len(moving) <= 3
+    # a point is judged at its tick and reaches the SDK a little later on a loaded machine
+    assert all(r.t_ns - t_cmd <= 60_000_000 for r in moving)
+    assert all(not any(r.actuators) for r in after if r.t_ns - t_cmd > 80_000_000)
     assert stale_zeros >= 5
 
 

@@ -1,0 +1,73 @@
+"""Drivers by configuration: ``driver = "sim" | "jaco" | "realsense"`` per device.
+
+::
+
+    arm = make_arm(cfg.arm, clock, world)                      # SimArm or JacoArm
+    head = make_camera("head", cfg.cameras.head, clock, world)  # SimCamera or RealSenseCamera
+
+Every device chooses on its own, so a mixed set-up works (a recorded head camera, a simulated
+arm and wrist camera). Hardware drivers and the simulator are imported only when chosen; this is
+the one place that calls their constructors. ``world`` is needed only by simulated devices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from drivers.config import ArmConfig, CameraConfig
+from drivers.protocol import Arm, DriverError, RGBDCamera
+from service.clock import Clock
+
+
+def make_arm(cfg: ArmConfig, clock: Clock, world: Any = None) -> Arm:
+    """The arm of `[arm]`: the simulator's (needs ``world``) or the JACO through its SDK."""
+    if cfg.driver == "jaco":
+        from drivers.jaco import JacoArm
+
+        return JacoArm(cfg.jaco, clock)
+    if world is None:
+        raise DriverError("arm: driver 'sim' needs the simulated world; none was given")
+    from sim.drivers import SimArm
+
+    return SimArm(world)
+
+
+def make_camera(
+    name: str,
+    cfg: CameraConfig,
+    clock: Clock,
+    world: Any = None,
+    T_world_parent: Callable[[int], np.ndarray | None] | None = None,
+) -> RGBDCamera:
+    """Camera ``name`` (wrist or head) of `[cameras.<name>]`.
+
+    ``T_world_parent(stamp_ns)``: the end-effector pose at a time, for a RealSense whose
+    extrinsics are relative to ``end_effector`` (a wrist camera on the real arm).
+    """
+    if cfg.driver == "realsense":
+        from drivers.realsense import RealSenseCamera
+
+        return RealSenseCamera(name, cfg.realsense, clock, T_world_parent=T_world_parent)
+    if world is None:
+        raise DriverError(f"camera {name}: driver 'sim' needs the simulated world; none was given")
+    from sim.drivers import SimCamera
+
+    return SimCamera(world, _sim_camera_model(world, name), clock)
+
+
+def _sim_camera_model(world: Any, name: str) -> Any:
+    """The simulated world's model of camera ``name`` (``world.cameras[name]`` or the world's
+    scenario's ``wrist`` / ``head``)."""
+    cameras = getattr(world, "cameras", None)
+    if isinstance(cameras, dict) and name in cameras:
+        return cameras[name]
+    model = getattr(getattr(world, "scenario", None), name, None)
+    if model is None:
+        raise DriverError(
+            f"camera {name}: the simulated world has no camera {name!r} "
+            "(expected world.cameras[name] or world.scenario.<name>)"
+        )
+    return model
