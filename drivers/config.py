@@ -85,7 +85,7 @@ class CameraConfig(Section):
     realsense: RealSenseConfig = Field(default_factory=RealSenseConfig)
 
     @model_validator(mode="after")
-    def _hardware_files(self) -> "CameraConfig":  # noqa: UP037 (pydantic evaluates it)
+    def _hardware_files(self) -> "CameraConfig":
         if self.driver == "realsense":
             self.realsense.check_files()
         return self
