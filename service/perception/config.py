@@ -127,7 +127,7 @@ class DetectorConfig(Section):
     dark_max_gray: int = Field(default=34, ge=0, le=255)
     downscale: int = Field(default=2, ge=1, le=8)
     min_area_px: int = Field(default=150, ge=1)
-    min_elongation: float = Field(default=2.5, ge=1.0)
+    min_elongation: float = Field(default=4.0, ge=1.0)
     pad_px: int = Field(default=12, ge=0)
     model_path: str | None = None
     input_size_px: int = Field(default=640, ge=32)

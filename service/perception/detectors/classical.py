@@ -45,7 +45,7 @@ class ClassicalCableDetector:
                 continue
             box = (max(x * s - c.pad_px, 0), max(y * s - c.pad_px, 0),
                    min((x + bw) * s + c.pad_px, w), min((y + bh) * s + c.pad_px, h))
-            score = min(1.0, elongation / (4.0 * c.min_elongation))
+            score = float(min(1.0, elongation / (4.0 * c.min_elongation)))
             found.append((area_px, Detection(tuple(float(b) for b in box), score)))
         found.sort(key=lambda a: -a[0])
         return [d for _, d in found]
