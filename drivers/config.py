@@ -26,7 +26,9 @@ class JacoConfig(Section):
     range]. finger_closed_units: finger reading of empty fully closed fingers; a closed hand
     that stops more than holding_margin_units short of it is holding something.
     velocity_feedback_scale: factor on GetAngularVelocity (kinova-ros observed the firmware
-    reports half the actual joint speed and doubles it; 2.0 does the same).
+    reports half the actual joint speed and doubles it; 2.0 does the same). rt_priority:
+    SCHED_FIFO priority of the 100 Hz sender thread (0: normal scheduling; needs CAP_SYS_NICE
+    or systemd's LimitRTPRIO=).
     """
 
     sdk_lib: str | None = None
@@ -37,6 +39,7 @@ class JacoConfig(Section):
     finger_closed_units: float = Field(default=6400.0, gt=0.0, le=6800.0)
     holding_margin_units: float = Field(default=400.0, gt=0.0, le=6800.0)
     velocity_feedback_scale: float = Field(default=2.0, gt=0.0, le=4.0)
+    rt_priority: int = Field(default=0, ge=0, le=99)
 
 
 class ArmConfig(Section):

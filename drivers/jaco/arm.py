@@ -95,7 +95,9 @@ class JacoArm:
             sdk.send_advance_trajectory(velocity_point(np.zeros(6)))
             if self.cfg.init_fingers:
                 sdk.call("InitFingers")
-        self._sender = VelocitySender(sdk, self._sdk_lock, self.clock, on_fault=self._on_fault)
+        self._sender = VelocitySender(
+            sdk, self._sdk_lock, self.clock, self._on_fault, rt_priority=self.cfg.rt_priority
+        )
         self._sender.start()
         log.info("JACO %s connected", self.device.SerialNumber.decode(errors="replace"))
 

@@ -13,6 +13,7 @@ controller that stops renewing its command stops the arm within 20 ms plus the F
 from __future__ import annotations
 
 import logging
+import os
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -71,10 +72,12 @@ class VelocitySender:
         clock: Clock,
         on_fault: Callable[[DriverError], None] | None = None,
         period_ns: int = PERIOD_NS,
+        rt_priority: int = 0,
     ) -> None:
         self._sdk, self._sdk_lock, self._clock = sdk, sdk_lock, clock
         self._on_fault = on_fault
         self.period_ns = period_ns
+        self.rt_priority = rt_priority
         self.stale_after_ns = 2 * period_ns
         self.stats = SenderStats()
         self._lock = threading.Lock()
@@ -146,7 +149,18 @@ class VelocitySender:
         self.stats.sent += 1
         return True
 
+    def _raise_priority(self) -> None:
+        """SCHED_FIFO at ``rt_priority`` for this thread (Linux; needs CAP_SYS_NICE or an
+        RLIMIT_RTPRIO, e.g. systemd's LimitRTPRIO=). A failure is logged, not fatal."""
+        if self.rt_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+        except (AttributeError, OSError) as e:
+            log.warning("JACO velocity sender: cannot use SCHED_FIFO %d: %s", self.rt_priority, e)
+
     def _run(self) -> None:
+        self._raise_priority()
         self._consecutive_errors = 0
         next_ns = self._clock.now_ns()
         while not self._stop.is_set():
