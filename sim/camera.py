@@ -9,11 +9,14 @@ Default cameras (world frame: z up, the wall is the plane y = -0.60 facing +y, s
 z 0.30-0.45 and x -0.25...0.25, the arm's base at the origin):
 
 - `wrist_camera()`: RealSense D435-like, 640x480, fx = fy = 615 px, 30 Hz, fixed in the world at
-  (-0.45, -0.12, 0.72) m looking at (0.0, -0.40, 0.28) m: the cable's working region between the
-  sockets and ~0.5 m in front of the wall, seen obliquely from above and the side so that both the
-  sideways (x) and the vertical (z) bending of the cable show.
-- `head_camera()`: Kinect-like, 640x480, fx = fy = 525 px, 30 Hz, above and behind the robot at
-  (0.0, 0.40, 1.05) m looking at the wall at (0.0, -0.60, 0.38) m: wall and both sockets in view.
+  (-0.60, 0.10, 0.80) m looking at (0.0, -0.35, 0.25) m, where the other arm of a humanoid would
+  hold it: the cable's working region (x -0.25...0.25, y -0.60...-0.20, z 0.12...0.45: between
+  the sockets and 0.4 m in front of the wall) fits in the image with a 15 px margin, at 0.6-1.3 m,
+  seen obliquely from above and the side so that both the sideways (x) and the vertical (z)
+  bending of the cable show. (With a 55 deg field of view nothing nearer holds the whole region.)
+- `head_camera()`: Kinect-like, 640x480, fx = fy = 525 px, 30 Hz, above and behind the robot and
+  left of the arm's base at (-0.25, 0.35, 1.05) m looking at the wall at (0.0, -0.60, 0.38) m:
+  wall and both sockets in view, at ~1.3 m.
 
 Both poses are arguments (`look_at(eye_m, target_m)` builds a pose from two points), so the
 simulator's configuration can move them.
@@ -204,9 +207,9 @@ def look_at(eye_m, target_m, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return T
 
 
-WRIST_EYE_M = (-0.45, -0.12, 0.72)
-WRIST_TARGET_M = (0.0, -0.40, 0.28)
-HEAD_EYE_M = (0.0, 0.40, 1.05)
+WRIST_EYE_M = (-0.60, 0.10, 0.80)
+WRIST_TARGET_M = (0.0, -0.35, 0.25)
+HEAD_EYE_M = (-0.25, 0.35, 1.05)
 HEAD_TARGET_M = (0.0, -0.60, 0.38)
 
 
