@@ -16,6 +16,8 @@ def frame_problem(frame: RGBDFrame) -> str | None:
     Checked: color uint8 (H, W, 3), depth float (H, W) of the same H, W, intrinsics of that size
     with finite positive focal lengths, a finite (4, 4) rigid T_world_camera.
     """
+    if not isinstance(frame, RGBDFrame):
+        return f"expected an RGBDFrame, got {type(frame).__name__}"
     color, depth = frame.color, frame.depth_m
     if not isinstance(color, np.ndarray) or color.ndim != 3 or color.shape[2] != 3:
         got = getattr(color, "shape", type(color).__name__)

@@ -1,0 +1,103 @@
+"""PerceptionNode on a loopback bus with scripted cameras: found and not-found messages, camera
+failures and bad frames, nothing raised out of run()."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+from synthetic_scenes import head_frame, wrist_frame
+
+from drivers.protocol import DriverError
+from schemas.messages import CableCloud, SocketPose
+from service.clock import MonotonicClock
+from service.perception.config import PerceptionConfig
+from service.perception.node import PerceptionNode
+
+
+class ScriptedCamera:
+    """Returns (or raises) the scripted items in a loop, one per ``period_s``."""
+
+    name = "scripted"
+
+    def __init__(self, items, period_s: float) -> None:
+        self.items = itertools.cycle(items)
+        self.period_s = period_s
+
+    async def __aenter__(self):
+        return self
+
+    async def __aexit__(self, *exc):
+        return None
+
+    async def next_frame(self):
+        await asyncio.sleep(self.period_s)
+        item = next(self.items)
+        if isinstance(item, BaseException):
+            raise item
+        return item
+
+
+def _drain(sub) -> list:
+    out = []
+    while (m := sub.get_nowait()) is not None:
+        out.append(m)
+    return out
+
+
+@pytest.fixture(scope="module")
+def frames():
+    wrist, _ = wrist_frame(depth_sigma_m=0.001)
+    head, _ = head_frame()
+    return wrist, head
+
+
+async def test_publishes_clouds_and_sockets_and_survives_bad_input(bus, frames):
+    wrist, head = frames
+    bad = dataclasses.replace(wrist, depth_m=wrist.depth_m[:100])
+    blank = dataclasses.replace(wrist, color=np.zeros_like(wrist.color))
+    wrist_cam = ScriptedCamera([wrist, DriverError("wrist: USB gone"), bad, blank, "junk"], 0.03)
+    head_cam = ScriptedCamera([head, DriverError("head: timeout")], 0.01)
+    cfg = PerceptionConfig(socket_rate_hz=20.0)
+    clouds = bus.subscribe("perception/cable_cloud", CableCloud, maxsize=256)
+    sockets = bus.subscribe("perception/socket", SocketPose, maxsize=256)
+    node = PerceptionNode(cfg, bus, MonotonicClock(), wrist_cam, head_cam)
+    task = asyncio.create_task(node.run())
+    await asyncio.sleep(2.0)
+    assert not task.done(), task.exception() if task.done() else None
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    await asyncio.sleep(0.1)
+    got_c, got_s = _drain(clouds), _drain(sockets)
+    found = [m for m in got_c if m.found]
+    assert found and all(len(m.points_m) >= cfg.cable.min_points for m in found)
+    assert all(m.center_m is not None and m.box_uv is not None for m in found)
+    lost = [m for m in got_c if not m.found]
+    reasons = " | ".join(m.reason for m in lost)
+    assert "USB gone" in reasons and "differ" in reasons and "expected an RGBDFrame" in reasons
+    assert all(len(m.points_m) == 0 and m.center_m is None for m in lost)
+    assert any(m.found and m.pose is not None for m in got_s)
+    assert any(not m.found and "timeout" in m.reason and m.pose is None for m in got_s)
+    assert node.counters["wrist_camera_errors"] >= 1 and node.counters["cable_found"] >= 1
+
+
+def test_step_functions_never_raise(frames):
+    wrist, head = frames
+
+    class Boom:
+        def detect(self, color):
+            raise RuntimeError("boom")
+
+    class FakeBus:
+        def publisher(self, key, schema):
+            return None
+
+    node = PerceptionNode(PerceptionConfig(), FakeBus(), MonotonicClock(), None, None, Boom())
+    msg = node.cable_step(wrist)
+    assert not msg.found and "boom" in msg.reason
+    assert node.socket_step(head).found
+    assert not node.socket_step(None).found
