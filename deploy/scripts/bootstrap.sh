@@ -10,6 +10,12 @@ python="${PYTHON:-python3}"
 need_apt=()
 ldconfig -p | grep -q 'libusb-1.0.so.0' || need_apt+=(libusb-1.0-0)
 ldconfig -p | grep -q 'libgomp.so.1' || need_apt+=(libgomp1)
+# Debian's python3 comes without venv/ensurepip (python3-venv); without python3 at all, both.
+command -v "$python" >/dev/null 2>&1 || { need_apt+=(python3 python3-venv); python=python3; }
+if command -v "$python" >/dev/null 2>&1 && [ ! -x .venv/bin/python ] \
+  && ! "$python" -c 'import ensurepip, venv' 2>/dev/null; then
+  need_apt+=(python3-venv)
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   if [ "$(id -u)" -ne 0 ]; then
     echo "bootstrap: missing ${need_apt[*]}; run as root or: sudo apt-get install ${need_apt[*]}" >&2

@@ -57,8 +57,7 @@ def discover(package: str, subparsers: argparse._SubParsersAction, skip: set[str
             name = info.name.replace("_", "-")
             if name not in subparsers.choices:
                 p = subparsers.add_parser(name, help=f"(unavailable: {error})", add_help=False)
-                p.add_argument("rest", nargs=argparse.REMAINDER)
-                p.set_defaults(func=_broken(name, error))
+                p.set_defaults(func=_broken(name, error), _any_arguments=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -97,7 +96,9 @@ def _usage(parser: argparse.ArgumentParser) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse, set up logging, run the command; its exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "_any_arguments", False):
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     setup_logging(args.log_level, args.log_format)
     func = getattr(args, "func", None)
     if func is None:
