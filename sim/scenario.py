@@ -223,6 +223,7 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
     if cfg.tip_mass_kg > 0:
         world.set_tip_mass(cfg.tip_mass_kg)
     status = rod.solve_static()
+    world._read_forces()
     if not status.converged:
         raise ScenarioError(f"seed {scenario.seed}: the cable's initial static solve did not "
                             f"converge (residual {status.residual_n:.2e} N after "

@@ -62,3 +62,30 @@ def constant(v_mps, w_radps=(0.0, 0.0, 0.0)) -> Callable[[World], np.ndarray]:
     """A twist function: the same world twist at every period."""
     t = np.concatenate([np.asarray(v_mps, float), np.asarray(w_radps, float)])
     return lambda world: t
+
+
+def tip_servo(target_tip_m: np.ndarray, insert_dir: np.ndarray, gain_per_s: float = 3.0,
+              max_speed_mps: float = 0.05, max_rate_radps: float = 0.5
+              ) -> Callable[[World], np.ndarray]:
+    """A twist function driving the TRUE plug tip to ``target_tip_m`` with its insertion
+    direction along ``insert_dir`` (a test stand-in for the service's alignment servo):
+
+        ω = k (a × a*),   v_tip = k (p* - p_tip),   v_ee = v_tip - ω × (p_tip - p_ee)
+
+    (the tip treated as rigidly held), both saturated."""
+    goal_p = np.asarray(target_tip_m, float)
+    goal_a = np.asarray(insert_dir, float) / np.linalg.norm(insert_dir)
+
+    def twist(world: World) -> np.ndarray:
+        tip, a = world.rod.tip_position_m, world.rod.tip_axis
+        w = _saturate(gain_per_s * np.cross(a, goal_a), max_rate_radps)
+        v_tip = _saturate(gain_per_s * (goal_p - tip), max_speed_mps)
+        v = v_tip - np.cross(w, tip - world.T_world_ee[:3, 3])
+        return np.concatenate([_saturate(v, 2 * max_speed_mps), w])
+
+    return twist
+
+
+def _saturate(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v if n <= limit else v * (limit / n)

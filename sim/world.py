@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,6 +56,17 @@ log = logging.getLogger(__name__)
 TIP_CONTACT_M = 0.001
 #: The longest simulated time one ``run`` tick integrates when the loop fell behind [s].
 MAX_CATCH_UP_S = 0.05
+
+
+@dataclass(frozen=True)
+class WorldEvent:
+    """A plug event: ``kind`` "seated" or "unseated", the socket, and for "unseated" the pull
+    [N] along the socket axis that broke the magnets' hold (truth, for tests and benchmarks)."""
+
+    time_ns: int
+    kind: str
+    socket: str
+    pull_n: float
 
 
 class World:
@@ -83,6 +95,9 @@ class World:
         self.rod.set_clamp("anchor", Clamp(self.rod.n_nodes - 1, anchor_m, anchor_tangent))
         self.rod.set_wall(self.wall_y_m)
         self._rearmed = {"source": True, "target": True}
+        self.grip_force_n = np.zeros(3)
+        self.socket_force_n = np.zeros(3)
+        self.events: list[WorldEvent] = []
         self.rod_status = None
 
     # ----------------------------------------------------------------------------- stepping
@@ -97,6 +112,7 @@ class World:
         self.steps += 1
         if self.steps % self.rod_every == 0:
             self.rod_status = self.rod.update()
+            self._read_forces()
         self._update_plug()
         self.time_ns += int(round(dt_s * NS_PER_S))
 
@@ -176,10 +192,20 @@ class World:
             X = self.rod.positions_m
             self._grasp_ee = (R.T @ (X[node] - p), R.T @ self.rod.tangent(node))
             self.grasp_node = node
+            self._update_grip_clamp()
+
+    def _read_forces(self) -> None:
+        """The clamps' reactions on the rod after its update [N]."""
+        clamps = self.rod.clamps
+        self.grip_force_n = (self.rod.reaction_force_n("gripper") if "gripper" in clamps
+                             else np.zeros(3))
+        self.socket_force_n = (self.rod.reaction_force_n("socket") if "socket" in clamps
+                               else np.zeros(3))
 
     def _release(self) -> None:
         self.grasp_node, self._grasp_ee = None, None
         self.rod.remove_clamp("gripper")
+        self.grip_force_n = np.zeros(3)
 
     def _update_grip_clamp(self) -> None:
         if self.grasp_node is None:
@@ -192,7 +218,7 @@ class World:
         dirs: list[np.ndarray] = []
         into_wall = -AXIS
         if self.grasp_node is not None:
-            f = self.rod.reaction_force_n("gripper")
+            f = self.grip_force_n
             mag = float(np.linalg.norm(f))
             if mag > self.stall_force_n:
                 dirs.append(f / mag)
@@ -227,7 +253,9 @@ class World:
     def _update_plug(self) -> None:
         if self.seated_in is not None:
             sock = self.sockets[self.seated_in]
-            if sock.releases(self.rod.reaction_force_n("socket")):
+            if sock.releases(self.socket_force_n):
+                self.events.append(WorldEvent(self.time_ns, "unseated", self.seated_in,
+                                              sock.pull_n(self.socket_force_n)))
                 self._rearmed[self.seated_in] = False
                 self.seated_in = None
                 self.rod.remove_clamp("socket")
@@ -239,14 +267,18 @@ class World:
                 # a plug just pulled out is not recaptured until it has left the capture zone
                 self._rearmed[name] = sock.away(X[0])
             elif sock.captures(X[0], insert_dir):
-                self.seat(name)
+                self.seat(name)                 # the magnets pull it in: solve at the seat
+                self.rod_status = self.rod.update()
+                self._read_forces()
                 return
 
     def seat(self, name: str) -> None:
         """Seat the plug in socket ``name`` (capture, or the scenario's initial state)."""
         sock = self.sockets[name]
+        self.events.append(WorldEvent(self.time_ns, "seated", name, 0.0))
         self.seated_in = name
         self.rod.set_clamp("socket", Clamp(0, sock.face_center_m, AXIS))
+        self.socket_force_n = np.zeros(3)
 
     # ------------------------------------------------------------------------------- truth
     def truth(self) -> WorldTruth:
@@ -258,9 +290,8 @@ class World:
             state = PlugState(self.seated_in)
         else:
             state = PlugState.HELD if holding else PlugState.FREE
-        pull = (self.sockets[self.seated_in].pull_n(self.rod.reaction_force_n("socket"))
-                if self.seated_in else 0.0)
-        grip_f = self.rod.reaction_force_n("gripper") if holding else np.zeros(3)
+        pull = self.sockets[self.seated_in].pull_n(self.socket_force_n) if self.seated_in else 0.0
+        grip_f = self.grip_force_n if holding else np.zeros(3)
         arcs = self.rod.arc_length_m
         return WorldTruth(
             time_ns=self.time_ns, centerline_m=X,
