@@ -7,12 +7,13 @@ are plausible; each field says where its number comes from.
 
 Sag check (the length that matters in the task: the gripper holds the cable d_s = 18-30 cm from
 the plug tip, paper Sec. IV): a horizontal cantilever of 20 cm of cable plus the plug, small-
-deflection Euler-Bernoulli (``sim.beam``), sags at the plug tip by about
+deflection Euler-Bernoulli (``sim.beam``), sags at the plug tip by about (the rod's exact value in
+brackets)
 
-- power: 2.7 cm (tip angle -9 deg), moderate, as in the paper's Fig. 6 where the power cable stays
+- power: 2.7 cm (2.6 cm, tip angle -8 deg), moderate: in the paper's figures the power cable stays
   nearly straight between gripper and plug;
-- hdmi: 6.5 cm (tip angle -22 deg), clearly more: the paper reports that the HDMI cable "has more
-  deformation" and needs twice the alignment time (12.3 s vs 5.6 s).
+- hdmi: 6.0 cm (5.7 cm, tip angle -19 deg), clearly more: the paper reports that the HDMI cable
+  "has more deformation" and needs twice the alignment time (12.3 s vs 5.6 s).
 
 ``cableplug sim cable-shape --profile power`` prints the exact (large-deflection) shape.
 """

@@ -20,7 +20,7 @@ API (all SI; positions in whatever frame the clamps are given in, the world fram
     rod.wall_contact_force_n; rod.wall_contact_nodes
 
 Model: nodes x_i with rest lengths L_j; segment 0 is the plug (rigid: it cannot bend, being one
-segment, and its axial stiffness is 10 EA), the other n-2 segments share the cable's length.
+segment; its axial stiffness is the cable's EA), the other n-2 segments share the cable's length.
 Masses are lumped: half of each segment's mass at either end, point masses at their node. The
 energy (stretch EA, bending EI, gravity) and its discretisation are in ``sim.rod_energy``; the
 minimisation with clamps and the wall in ``sim.rod_solver``.
@@ -49,8 +49,9 @@ from sim.rod_solver import Problem, SolveResult, minimize
 
 #: Default node count: 41 nodes, a 5 cm plug and 39 cable segments of 2.6 cm for a 1 m cable.
 DEFAULT_NODES = 41
-#: The plug's axial stiffness relative to the cable's EA.
-PLUG_AXIAL_FACTOR = 10.0
+#: The plug's axial stiffness relative to the cable's EA: equal, so that under a pull the plug and
+#: the cable stretch alike and the quadratic bending term at their junction sees no kink.
+PLUG_AXIAL_FACTOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,8 @@ class Rod:
     # ----- set-up -------------------------------------------------------------------------
     def set_shape(self, points_m: np.ndarray) -> None:
         """Place the nodes along a polyline (k >= 2 points, from the tip end) at their rest
-        arc lengths; beyond its end the polyline is extended straight."""
+        arc lengths; beyond its end the polyline is extended straight. Keep it in front of the
+        wall: nodes behind it are moved onto it."""
         self._X = polyline_resample(points_m, self._arc)
         self._last = None
 
@@ -178,14 +180,16 @@ class Rod:
     # ----- solving ------------------------------------------------------------------------
     def solve_static(self, max_iterations: int = 2000, tolerance_n: float | None = None
                      ) -> RodStatus:
-        """Iterate to the static equilibrium of the current clamps, wall and loads."""
-        return self.update(max_iterations, 1e-7 * self._weight_scale_n() if tolerance_n is None
+        """Iterate to the static equilibrium of the current clamps, wall and loads. Default
+        tolerance: 1e-7 of the rod's weight (or the stiff springs' rounding, if larger)."""
+        return self.update(max_iterations, self._tolerance_n(1e-7) if tolerance_n is None
                            else tolerance_n)
 
     def update(self, max_iterations: int = 8, tolerance_n: float | None = None) -> RodStatus:
-        """A warm-started relaxation towards the equilibrium; call once per world step."""
+        """A warm-started relaxation towards the equilibrium; call once per world step.
+        Default tolerance: 1e-5 of the rod's weight."""
         problem = self._build_problem()
-        tol = 1e-5 * self._weight_scale_n() if tolerance_n is None else tolerance_n
+        tol = self._tolerance_n(1e-5) if tolerance_n is None else tolerance_n
         X = self._X.copy()
         for nodes, targets in self._held_positions():
             X[nodes] = targets
@@ -315,8 +319,12 @@ class Rod:
             self.update(max_iterations=0)
         return self._last.gradient
 
-    def _weight_scale_n(self) -> float:
-        return float(np.sum(self.node_masses_kg) * np.linalg.norm(self._gravity)) + 1e-3
+    def _tolerance_n(self, relative: float) -> float:
+        """``relative`` x the weight, but not below the rounding of the stiffest spring's force
+        (EA/L x the coordinates' last digit)."""
+        weight_n = float(np.sum(self.node_masses_kg) * np.linalg.norm(self._gravity))
+        rounding_n = 1e-15 * float(np.max(self._EA / self._L)) * (1.0 + np.abs(self._X).max())
+        return max(relative * weight_n, rounding_n)
 
     def _build_problem(self) -> Problem:
         if self._problem is not None:

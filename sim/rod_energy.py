@@ -109,7 +109,7 @@ class Stretch:
     def evaluate(self, X: np.ndarray) -> StretchEval:
         """Energy, dE/dX and the Gauss-Newton blocks K_j = a_j u u^T + b_j I."""
         e = X[1:] - X[:-1]
-        length = np.sqrt(np.einsum("ij,ij->i", e, e))
+        length = np.maximum(np.sqrt(np.einsum("ij,ij->i", e, e)), 1e-12)  # coincident nodes
         dl = length - self.L
         f = (self.k * dl / length)[:, None] * e                # dE/de_j
         g = np.empty_like(X)

@@ -9,7 +9,8 @@ Each iteration (projected Newton, Bertsekas 1982): the wall's active set is the 
 whose energy gradient pushes into it (dE/dy > 0); their y and all clamped dofs are held; the
 Newton step H dx = -g on the free dofs comes from one banded Cholesky solve (the exact Hessian,
 or its Gauss-Newton form when the exact one is not positive definite); the step is
-capped in length, projected onto y >= wall_y and backtracked until the energy drops (Armijo).
+capped in length, projected onto y >= wall_y and backtracked until the energy drops (Armijo;
+below the energy's rounding, ~1e-12 J, until the free forces drop).
 Near the solution the steps are full Newton steps and convergence is quadratic, so a warm start
 after a small motion of the clamps takes 1-3 iterations.
 
@@ -25,6 +26,10 @@ import numpy as np
 from scipy.linalg import lapack
 
 from sim.rod_energy import KD, BandedHessian, Bending, Stretch, StretchEval
+
+
+#: Energy changes below this are rounding (the stiff stretch terms' sum) [J].
+ENERGY_NOISE_J = 1e-12
 
 
 @dataclass(frozen=True)
@@ -138,13 +143,19 @@ def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
     longest = float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()))
     if longest > problem.max_step_m:
         dx = dx * (problem.max_step_m / longest)
-    alpha = 1.0
+    alpha, residual = 1.0, None
     for _ in range(30):
         X_new = problem.project(X + alpha * dx)
         new = problem.evaluate(X_new)
         slope = float(np.sum(ev.gradient * (X_new - X)))
-        if problem.energy_change_j(X, ev, X_new, new) <= 1e-4 * slope:
+        change = problem.energy_change_j(X, ev, X_new, new)
+        if change <= 1e-4 * slope:
             return X_new, new
+        if abs(change) < ENERGY_NOISE_J:   # change below rounding: judge by the forces
+            if residual is None:
+                residual = np.abs(_free_gradient(problem, X, ev.gradient)[0]).max()
+            if np.abs(_free_gradient(problem, X_new, new.gradient)[0]).max() < residual:
+                return X_new, new
         alpha *= 0.5
     return None
 
