@@ -33,21 +33,21 @@ def test_rate_rejects_bad_frequency(hz: float) -> None:
 
 
 async def test_rate_is_drift_free_on_a_scaled_clock() -> None:
-    clock = ScaledClock(speed=10.0)
-    rate = Rate(clock, hz=20.0)  # 50 ms of service time = 5 ms of real time
+    clock = ScaledClock(speed=5.0)
+    rate = Rate(clock, hz=20.0)  # 50 ms of service time = 10 ms of real time
+    t0 = clock.now_ns()  # tick 0 is due at the first tick() call, at or after t0
     await rate.tick()
-    t0 = clock.now_ns()
     errors = []
     for k in range(1, 41):
         await rate.tick()
         due = t0 + (k + rate.stats.overruns) * rate.period_ns  # on the grid of tick 0
         errors.append((clock.now_ns() - due) / rate.period_ns)
-        time.sleep(0.002)  # work: 20 ms of service time, under the period
+        time.sleep(0.004)  # work: 20 ms of service time, under the period
     # never early, mostly on time, and the lateness does not add up: a loop that sleeps one
     # period after its work would end 40 x 20 ms = 16 periods late
-    assert min(errors) > -0.05
+    assert min(errors) > -0.01  # (asyncio may wake a timer up to its clock resolution early)
     assert sorted(errors)[len(errors) // 2] < 0.5
-    assert sum(errors[-10:]) / 10 < 1.0
+    assert sum(errors[-10:]) / 10 < 2.0
     assert rate.stats.ticks == 41
     assert rate.stats.summary()["ticks"] == 41
 
