@@ -27,7 +27,6 @@ from scipy.linalg import lapack
 
 from sim.rod_energy import KD, BandedHessian, Bending, Stretch, StretchEval
 
-
 #: Energy changes below this are rounding (the stiff stretch terms' sum) [J].
 ENERGY_NOISE_J = 1e-12
 

@@ -56,7 +56,7 @@ def test_error_against_euler_bernoulli_decreases_with_nodes():
     p = bare()
     expected = p.mass_per_m_kg * G / (8 * p.ei_nm2)
     errors = [abs(tip_drop_m(horizontal_cantilever(p, n)) / expected - 1) for n in (6, 11, 21, 41)]
-    assert all(a > b for a, b in zip(errors, errors[1:])), errors
+    assert all(a > b for a, b in zip(errors, errors[1:], strict=False)), errors
     assert errors[-1] < 0.01
     assert errors[0] / errors[-1] > 20        # second order: h^2 gives 8^2 = 64
 
