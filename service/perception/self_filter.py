@@ -1,0 +1,86 @@
+"""The robot self-filter: the pixels where the arm itself is, so that its dark links and fingers
+are never taken for the cable (MoveIt's robot_self_filter does the same on point clouds).
+
+The arm's geometry comes from the service's own knowledge (the measured joints on `arm/state`
+and the arm model), never from the simulator: every link is a capsule between consecutive link
+origins of :meth:`ArmModel.link_origins_m` with its radius from ``LINK_RADII_M`` plus
+``margin_m``, and the hand is one capsule from link_6 to ``hand_reach_m`` past the jaws' centre
+along the approach axis, of radius ``hand_radius_m`` (it covers the open fingers). Capsules are
+projected with the camera intrinsics and drawn as thick lines; a capsule with an end behind
+the camera is clipped to the near plane.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from drivers.jaco.model import LINK_RADII_M, ArmModel
+from drivers.protocol import Intrinsics
+
+NEAR_M = 0.05
+
+
+class SelfFilter:
+    """``mask(q_rad, intrinsics, T_world_camera)`` -> bool (H, W), True on the arm."""
+
+    def __init__(self, margin_m: float = 0.015, hand_radius_m: float = 0.06,
+                 hand_reach_m: float = 0.03, model: ArmModel | None = None) -> None:
+        if margin_m < 0 or hand_radius_m <= 0:
+            raise ValueError(f"self-filter: margin_m >= 0 and hand_radius_m > 0 expected, got "
+                             f"{margin_m}, {hand_radius_m}")
+        self.model = model or ArmModel()
+        self.margin_m = margin_m
+        self.hand_radius_m = hand_radius_m
+        self.hand_reach_m = hand_reach_m
+
+    def capsules_world(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p0 (M, 3), p1 (M, 3), radius (M,)) of the arm's capsules in world [m]."""
+        links = self.model.link_origins_m(q_rad)  # base, link_1..link_6, end effector
+        T_ee = self.model.forward_kinematics(q_rad)
+        jaws_end = T_ee[:3, 3] + self.hand_reach_m * T_ee[:3, 2]
+        p0 = np.vstack([links[:6], links[6:7]])
+        p1 = np.vstack([links[1:7], jaws_end[None]])
+        radius = np.array([*LINK_RADII_M[:6], self.hand_radius_m]) + self.margin_m
+        return p0, p1, radius
+
+    def mask(self, q_rad: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray) -> np.ndarray:
+        """Pixels covered by the arm in a (k.height, k.width) image."""
+        out = np.zeros((k.height, k.width), np.uint8)
+        p0, p1, radius = self.capsules_world(q_rad)
+        T_cw = np.linalg.inv(T_world_camera)
+        a = p0 @ T_cw[:3, :3].T + T_cw[:3, 3]
+        b = p1 @ T_cw[:3, :3].T + T_cw[:3, 3]
+        for pa, pb, r in zip(a, b, radius, strict=True):
+            seg = _clip_near(pa, pb)
+            if seg is None:
+                continue
+            pa, pb = seg
+            z = min(pa[2], pb[2])
+            thick = max(int(np.ceil(2.0 * r * max(k.fx, k.fy) / z)), 1)
+            ua = _pixel(pa, k)
+            ub = _pixel(pb, k)
+            if ua is None or ub is None:
+                continue
+            cv2.line(out, ua, ub, 1, thickness=min(thick, 4 * max(k.width, k.height)), lineType=cv2.LINE_8)
+        return out.astype(bool)
+
+
+def _clip_near(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The part of segment a-b in front of the near plane z = NEAR_M (camera frame)."""
+    if a[2] < NEAR_M and b[2] < NEAR_M:
+        return None
+    if a[2] < NEAR_M:
+        a = b + (a - b) * (b[2] - NEAR_M) / (b[2] - a[2])
+    elif b[2] < NEAR_M:
+        b = a + (b - a) * (a[2] - NEAR_M) / (a[2] - b[2])
+    return a, b
+
+
+def _pixel(p: np.ndarray, k: Intrinsics) -> tuple[int, int] | None:
+    u = k.fx * p[0] / p[2] + k.cx
+    v = k.fy * p[1] / p[2] + k.cy
+    lim = 1e5
+    if not (abs(u) < lim and abs(v) < lim):
+        return None
+    return int(round(u)), int(round(v))

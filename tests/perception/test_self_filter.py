@@ -1,0 +1,50 @@
+"""The robot self-filter against the simulator's renderer: every pixel where the rendered arm
+(links, hand, fingers) is seen lies inside the mask computed from the joints alone, and the
+cable's pixels away from the hand stay outside it."""
+
+import numpy as np
+import pytest
+
+from drivers.jaco.model import HOME_RAD
+from service.perception.self_filter import SelfFilter
+from sim.render import render_with_labels
+from sim.scenario import Scenario, make_world
+from sim.world_scene import FINGER_COLOR, LINK_COLOR, build_scene
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_mask_covers_the_rendered_arm_and_spares_the_cable(seed):
+    sc = Scenario.from_seed(seed, "power", "middle")
+    world = make_world(sc)
+    rng = np.random.default_rng(seed)
+    world.arm.q_rad = np.clip(HOME_RAD + rng.normal(0, 0.15, 6), world.arm.model.lower_rad,
+                              world.arm.model.upper_rad)
+    world.step(0.005)  # no command: the arm stays; the world's cached poses follow the joints
+    scene = build_scene(world)
+    arm_caps = np.flatnonzero(np.all(scene.capsules_color == LINK_COLOR, axis=1)
+                              | np.all(scene.capsules_color == FINGER_COLOR, axis=1))
+    cable_caps = np.arange(len(world.rod.positions_m) - 2)
+    sf = SelfFilter()
+    for cam in (sc.wrist, sc.head):
+        _, _, label = render_with_labels(scene, cam)
+        mask = sf.mask(world.arm.q_rad, cam.intrinsics, cam.T_world_camera)
+        arm_px = np.isin(label, arm_caps)
+        if arm_px.sum() < 50:
+            continue
+        assert mask[arm_px].mean() > 0.995
+        cable_px = np.isin(label, cable_caps)
+        if cable_px.sum() > 50:
+            assert mask[cable_px].mean() < 0.5
+
+
+def test_a_capsule_behind_the_camera_draws_nothing():
+    sc = Scenario.from_seed(0, "power", "middle")
+    sf = SelfFilter()
+    T = sc.wrist.T_world_camera.copy()
+    T[:3, 3] += 10.0 * T[:3, 2]  # camera 10 m further along its axis: the arm is behind it
+    assert not sf.mask(HOME_RAD, sc.wrist.intrinsics, T).any()
+
+
+def test_bad_parameters_are_rejected():
+    with pytest.raises(ValueError, match="margin_m"):
+        SelfFilter(margin_m=-1)
