@@ -182,3 +182,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plug", action="store_true", help="a bare cable end, no plug")
     p.add_argument("--json", action="store_true", help="print the shape as JSON")
     p.set_defaults(func=run_cable_shape)
+    from service.cli.sim_scene import add_parser as add_scene_parser   # `cableplug sim scene`
+
+    add_scene_parser(commands)
