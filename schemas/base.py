@@ -46,10 +46,10 @@ class ArraySpec:
                 arr = np.asarray(value, dtype=self.dtype)
             except (TypeError, ValueError) as e:
                 raise ValueError(f"expected an array of {self.dtype}: {e}") from None
-        want = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
         if arr.ndim != len(self.shape) or any(
             s is not None and s != n for s, n in zip(self.shape, arr.shape, strict=True)
         ):
+            want = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
             raise ValueError(f"expected shape {want}, got {tuple(arr.shape)}")
         if self.finite and arr.dtype.kind == "f" and not np.isfinite(arr).all():
             raise ValueError("NaN or inf where only finite values are allowed")

@@ -37,7 +37,6 @@ WIRE_DTYPES: frozenset[str] = frozenset(
 """The dtypes an array may carry on the wire (little-endian numbers and bools; never objects)."""
 
 _MAX_NDIM = 8
-_U64 = struct.Struct("<Q")
 _LITTLE = np.little_endian
 
 
@@ -63,7 +62,7 @@ def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
             f"cannot encode an array of dtype {arr.dtype}: expected one of {sorted(WIRE_DTYPES)}"
         )
     head = bytes([len(dtype)]) + dtype.encode() + bytes([arr.ndim])
-    head += b"".join(_U64.pack(n) for n in arr.shape)
+    head += struct.pack(f"<{arr.ndim}Q", *arr.shape)
     return msgpack.ExtType(NDARRAY_EXT, b"".join((head, np.ascontiguousarray(arr).data)))
 
 
@@ -91,7 +90,7 @@ def _unpack_array(code: int, data: bytes) -> Any:
     off = 2 + n
     if len(data) < off + 8 * ndim:
         raise _WireError("truncated array shape")
-    shape = tuple(_U64.unpack_from(data, off + 8 * i)[0] for i in range(ndim))
+    shape = struct.unpack_from(f"<{ndim}Q", data, off)
     off += 8 * ndim
     dt = np.dtype(dtype)
     want = dt.itemsize * int(np.prod(shape, dtype=np.float64))
