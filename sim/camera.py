@@ -50,9 +50,10 @@ class DepthNoise:
     640x480), baseline b = 50 mm and 0.08 px subpixel RMS, k = 0.08 / (385 * 0.05) ~ 0.004 /m,
     i.e. ~1 mm at 0.5 m and ~4 mm at 1 m.
 
-    Edges: a pixel whose depth differs from a 4-neighbour by more than ``edge_jump_m`` (or whose
-    neighbour has no return) is an edge; edges dilated by ``edge_width_px`` lose their return with
-    probability ``edge_dropout_probability`` (a D435 loses returns at silhouettes). Any other valid
+    Edges: a pixel deeper than one of its 4-neighbours by more than ``edge_jump_m`` is the far
+    side of an edge (the background beside a silhouette, where a stereo or structured-light
+    sensor's two views disagree); those pixels, dilated by ``edge_width_px``, lose their return
+    with probability ``edge_dropout_probability`` (a D435 loses returns at silhouettes). Any other valid
     pixel is lost with ``random_dropout_probability``. Depths are rounded to ``quantum_m`` (the
     sensors' 1 mm unit; 0 = no rounding).
 

@@ -8,8 +8,8 @@ microseconds, would otherwise dominate for ~60 small capsules):
    maps the convex hull of points in front of the camera onto the convex hull of their images:
    the box is conservative).
 2. Spans: on each box row, the pixels whose rays meet the capsule's infinite cylinder form an
-   interval, the solution of a quadratic in x (h(x) >= 0 below). Only those pixels, with a
-   one-pixel margin, become candidates: a diagonal arm link does not pay for its whole box.
+   interval, the solution of a quadratic in x (h(x) >= 0 below). Only those pixels (rounded
+   outwards) become candidates: a diagonal arm link does not pay for its whole box.
 3. Cast every candidate (below), resolve the z-buffer across capsules (``np.minimum.at``) and
    write depth, shaded color and label where a capsule is the nearest surface.
 
@@ -96,27 +96,30 @@ def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
     with np.errstate(invalid="ignore", divide="ignore"):
         root = np.sqrt(np.maximum(disc, 0.0))
         x1, x2 = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
-    lo = np.where(bounded, np.maximum(lo, np.floor(rays.fx * x1 + rays.cx) - 1), lo)
-    hi = np.where(bounded, np.minimum(hi, np.ceil(rays.fx * x2 + rays.cx) + 2), hi)
+    lo = np.where(bounded, np.maximum(lo, np.floor(rays.fx * x1 + rays.cx)), lo)
+    hi = np.where(bounded, np.minimum(hi, np.ceil(rays.fx * x2 + rays.cx) + 1), hi)
     hi = np.where(bounded & (disc < 0), lo, hi)
     return owner, v, lo.astype(np.int64), np.maximum(hi.astype(np.int64), lo.astype(np.int64))
 
 
 def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
-    """Flat pixel index, float32 x, and the (13, N) float32 per-candidate constants
-    (a0, abar, w00, w0bar, w10, w1bar, e, wa, C, c0, c1, L, 1/r), and the owner capsules."""
+    """Flat pixel index (N,), float32 x (N,), and the (14, N) float32 per-candidate constants
+    (a0, abar, w00, w0bar, w10, w1bar, e, wa, C, c0, c1, L, 1/r, owner capsule)."""
     owner, v, lo, hi = _rows_and_spans(boxes, k, rays)
     n = hi - lo
     total = int(n.sum())
+    start = np.cumsum(n) - n  # first candidate of each row
     y = rays.y_v[v]
     c = k[owner]
+    shift = lo - start  # candidate i of a row is at column i + shift
     per_row = np.stack([c[:, 0], c[:, 1] * y + c[:, 2], c[:, 3], c[:, 4] * y + c[:, 5],
-                        c[:, 6], c[:, 7] * y + c[:, 8], y**2 + 1.0, *c[:, 9:].T])
+                        c[:, 6], c[:, 7] * y + c[:, 8], y**2 + 1.0, *c[:, 9:].T, owner,
+                        (shift - rays.cx) / rays.fx])
     consts = np.repeat(per_row.astype(np.float32), n, axis=1)
-    cols = np.repeat(lo - np.cumsum(n) + n, n) + np.arange(total)
-    flat = np.repeat(v * rays.x_u.size, n) + cols
-    x = (cols.astype(np.float32) - np.float32(rays.cx)) * np.float32(1.0 / rays.fx)
-    return flat, x, consts, np.repeat(owner, n)
+    index = np.arange(total)
+    flat = np.repeat(v * rays.x_u.size + shift, n) + index
+    x = index.astype(np.float32) * np.float32(1.0 / rays.fx) + consts[14]
+    return flat, x, consts[:14]
 
 
 def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -150,16 +153,16 @@ def draw_capsules(scene: SceneGeometry, rays: CameraRays, color: np.ndarray,
     if len(scene.capsules_p0) == 0:
         return
     boxes = capsule_boxes(scene, rays)
-    flat, x, consts, owner = _candidates(boxes, _capsule_constants(scene, rays), rays)
+    flat, x, consts = _candidates(boxes, _capsule_constants(scene, rays), rays)
     if flat.size == 0:
         return
-    t, cos = cast_candidates(x, consts)
+    t, cos = cast_candidates(x, consts[:13])
     t = np.fmin(t, _MISS)  # nan -> miss
     t += (t <= 0) * _MISS  # behind the lens -> miss
     zb = zbuf_m.reshape(-1)
     np.minimum.at(zb, flat, t)
     win = np.flatnonzero((zb[flat] == t) & (t < 1e29))
-    flat, t, owner = flat[win], t[win], owner[win]
+    flat, t, owner = flat[win], t[win], consts[13][win].astype(np.intp)
     shade = np.float32(AMBIENT) + np.float32(1.0 - AMBIENT) * np.minimum(np.abs(cos[win]), 1.0)
     depth_m.reshape(-1)[flat] = t
     colors = scene.capsules_color.astype(np.float32).T.copy()  # (3, M)

@@ -1,13 +1,16 @@
 """Sensor effects on an ideal depth image: distance-dependent noise, lost returns, range limits;
 and the fault knobs of `sim.camera.CameraFaults` (extra noise, an occluding patch, drops).
 
-All randomness comes from the numpy Generator passed in, so a seed fixes every frame. Gaussian
-images are drawn by OpenCV (`cv2.randn`, ~6x faster than numpy's normal at 640x480), seeded from
-that Generator for each image; OpenCV's generator is per thread, so concurrent cameras in
-worker threads do not disturb each other.
+All randomness comes from the numpy Generator passed in, so a seed fixes every frame. The sensor
+noise takes windows of a fixed bank of normal samples (`gaussian_from_bank`); the extra-noise
+fault draws fresh images with OpenCV (`cv2.randn`, ~6x faster than numpy's normal at 640x480),
+seeded from that Generator for each image (OpenCV's generator is per thread, so concurrent
+cameras in worker threads do not disturb each other).
 """
 
 from __future__ import annotations
+
+import threading
 
 import cv2
 import numpy as np
@@ -24,24 +27,55 @@ def apply_depth_noise(depth_m: np.ndarray, camera: CameraModel,
 
     rounded to the sensor's depth unit; edge pixels (the far side of a depth jump, dilated)
     and a few random pixels lose their return; returns outside [min_depth_m, max_depth_m]
-    become 0. The input is not modified.
+    become 0. The input is not modified. (Whole-image steps are OpenCV calls: numpy's
+    temporaries cost more than the arithmetic at 640x480.)
     """
     noise = camera.noise
-    z = np.asarray(depth_m, dtype=np.float32)
-    valid = z > 0
-    out = z.copy()
+    z = np.ascontiguousarray(depth_m, dtype=np.float32)
     if noise.sigma0_m > 0 or noise.k_per_m > 0:
-        sigma = noise.sigma0_m + noise.k_per_m * (z * z)
-        out += sigma * gaussian_image(z.shape, rng)
+        sigma = cv2.multiply(z, z, scale=noise.k_per_m)
+        sigma += np.float32(noise.sigma0_m)
+        out = cv2.add(cv2.multiply(sigma, gaussian_from_bank(z.shape, rng)), z)
+    else:
+        out = z.copy()
     if noise.quantum_m > 0:
-        out = np.rint(out / noise.quantum_m) * np.float32(noise.quantum_m)
-    drop = _edge_dropouts(z, noise.edge_jump_m, noise.edge_width_px,
-                          noise.edge_dropout_probability, rng)
+        out *= np.float32(1.0 / noise.quantum_m)
+        np.rint(out, out=out)
+        out *= np.float32(noise.quantum_m)
+    keep = cv2.inRange(out, camera.min_depth_m, camera.max_depth_m)  # uint8 0 / 255
+    cv2.bitwise_and(keep, cv2.compare(z, 0.0, cv2.CMP_GT), dst=keep)
+    keep.flat[_edge_losses(z, noise.edge_jump_m, noise.edge_width_px,
+                           noise.edge_dropout_probability, rng)] = 0
     if noise.random_dropout_probability > 0:
         count = rng.binomial(z.size, noise.random_dropout_probability)
-        drop.flat[rng.integers(0, z.size, size=count)] = True
-    out[drop | ~valid | (out < camera.min_depth_m) | (out > camera.max_depth_m)] = 0.0
-    return out
+        keep.flat[rng.integers(0, z.size, size=count)] = 0
+    result = np.zeros_like(out)
+    cv2.copyTo(out, keep, result)
+    return result
+
+
+_BANK_SIZE = 1 << 22
+_bank: np.ndarray | None = None
+_bank_lock = threading.Lock()
+
+
+def gaussian_from_bank(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """A standard normal float32 image of ``shape`` (read-only): a window at a random offset
+    (``rng``'s next draw) into a fixed bank of 4 Mi independent N(0, 1) samples, made once per
+    process from a fixed seed. Within a frame the samples are independent; two frames see
+    shifted windows of the same bank, so a pixel's noise still differs from frame to frame
+    (unless two offsets coincide: p ~ 1e-7 a pair). Drawing fresh 640x480 normals would cost
+    ~1.5 ms a frame; this costs nothing."""
+    global _bank
+    n = int(np.prod(shape))
+    if _bank is None or _bank.size < n + 1:
+        with _bank_lock:
+            if _bank is None or _bank.size < n + 1:
+                _bank = gaussian_image((max(_BANK_SIZE, 4 * n), 1),
+                                       np.random.default_rng(20240601)).reshape(-1)
+                _bank.flags.writeable = False
+    offset = int(rng.integers(0, _bank.size - n))
+    return _bank[offset:offset + n].reshape(shape)
 
 
 def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
@@ -52,29 +86,24 @@ def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarr
     return g
 
 
-def _edge_dropouts(z: np.ndarray, jump_m: float, width_px: int, probability: float,
-                   rng: np.random.Generator) -> np.ndarray:
-    """Boolean mask of the pixels whose return is lost at depth discontinuities: of each pair of
-    4-neighbours whose depths differ by more than ``jump_m`` (a missing return counts as far),
-    the farther one, dilated by ``width_px``, each lost with ``probability``."""
-    drop = np.zeros(z.shape, dtype=bool)
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+
+
+def _edge_losses(z: np.ndarray, jump_m: float, width_px: int, probability: float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """Flat indices of the pixels whose return is lost at depth discontinuities: a pixel deeper
+    than one of its 4-neighbours by more than ``jump_m`` is the far side of an edge (a pixel
+    without return is never an edge; one next to a pixel without return is, which frays the
+    borders of missing regions as real sensors do); those pixels, dilated by ``width_px`` (a
+    square of 2 w + 1), are each lost with ``probability``."""
     if probability <= 0:
-        return drop
-    far = np.where(z > 0, z, np.float32(1e6))
-    edge = np.zeros(z.shape, dtype=np.uint8)
-    for axis in (0, 1):
-        dz = np.diff(far, axis=axis)
-        lo = [slice(None), slice(None)]
-        hi = [slice(None), slice(None)]
-        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
-        edge[tuple(hi)] |= dz > jump_m  # the second pixel is the farther
-        edge[tuple(lo)] |= dz < -jump_m  # the first pixel is the farther
-    edge[z <= 0] = 0  # already without a return
+        return np.zeros(0, dtype=np.int64)
+    nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
+    edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
     if width_px > 0:
         edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
     idx = np.flatnonzero(edge)
-    drop.flat[idx[rng.random(idx.size) < probability]] = True
-    return drop
+    return idx[rng.random(idx.size) < probability]
 
 
 def apply_faults(color: np.ndarray, depth_m: np.ndarray, faults: CameraFaults,

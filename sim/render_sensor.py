@@ -13,6 +13,7 @@ Randomness: the noise stream is seeded with ``camera.noise.seed`` and the fault 
 from __future__ import annotations
 
 import enum
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,9 @@ class Capture:
 
 class CameraSensor:
     """Renders ``camera`` with noise and faults. ``faults`` may be replaced at any time (the
-    next capture uses the new knobs); counters: ``frames_captured``, ``frames_dropped``."""
+    next capture uses the new knobs); counters: ``frames_captured``, ``frames_dropped``; timing of
+    the last capture [s] (wall): ``last_render_s`` (ideal image), ``last_noise_s`` (noise and
+    faults)."""
 
     def __init__(self, camera: CameraModel, renderer: Renderer | None = None):
         self.camera = camera
@@ -51,14 +54,20 @@ class CameraSensor:
         self._fault_rng = np.random.default_rng([camera.noise.seed, 1])
         self.frames_captured = 0
         self.frames_dropped = 0
+        self.last_render_s = 0.0
+        self.last_noise_s = 0.0
 
     def capture(self, scene: SceneGeometry) -> Capture:
         """Render one frame of ``scene``; see the module docstring."""
         self.frames_captured += 1
+        t0 = time.perf_counter()
         color, depth = self._renderer.render(scene, self.camera)
+        t1 = time.perf_counter()
         depth = apply_depth_noise(depth, self.camera, self._noise_rng)
         faults = self.faults
-        if not apply_faults(color, depth, faults, self._fault_rng):
+        delivered = apply_faults(color, depth, faults, self._fault_rng)
+        self.last_render_s, self.last_noise_s = t1 - t0, time.perf_counter() - t1
+        if not delivered:
             self.frames_dropped += 1
             return Capture(CaptureStatus.DROPPED, None, None, 0)
         return Capture(CaptureStatus.DELIVERED, color, depth, faults.latency_ns)

@@ -1,0 +1,113 @@
+"""`cableplug bench render`: time the simulated cameras, both per frame pair and per stage.
+
+Each frame builds a new `SceneGeometry` (the cable sways, as the world's would), then every
+camera's `CameraSensor.capture` renders it (ideal image: cached static layer + capsules) and
+applies sensor noise and faults. Figures are milliseconds, median and p99 over the frames, both
+wall time (what a 30 Hz loop sees, inflated when other processes share the cores) and the
+calling thread's CPU time (the work itself). The load average is printed alongside, since this
+machine is shared.
+
+`time_cameras` is the reusable part: ``cableplug bench sim`` times the world's own scenes with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from service.cli.output import add_json_arg, progress, table, write_json
+from sim.camera import NO_NOISE, head_camera, wrist_camera
+from sim.render_example import example_scene
+from sim.render_scene import SceneGeometry
+from sim.render_sensor import CameraSensor
+
+BUDGET_PAIR_MS = 15.0
+
+
+def stats_ms(samples_s: Sequence[float]) -> dict[str, float]:
+    """Median, p99, mean and max [ms] of durations in seconds."""
+    a = np.asarray(samples_s, dtype=float) * 1e3
+    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
+            "mean_ms": float(a.mean()), "max_ms": float(a.max())}
+
+
+def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[CameraSensor],
+                 frames: int, warmup: int = 3) -> dict[str, dict]:
+    """Capture ``frames`` frames of ``scene_at(i)`` with every sensor (after ``warmup`` untimed
+    frames, which build the static layers). Returns ``{"pair": {"wall": stats, "cpu": stats},
+    <camera name>: {"wall", "cpu", "render_wall", "noise_wall"}}``, stats as `stats_ms`; the
+    scene's construction is not timed."""
+    for i in range(warmup):
+        for s in sensors:
+            s.capture(scene_at(i))
+    wall: dict[str, list[float]] = {s.camera.name: [] for s in sensors}
+    cpu = {name: [] for name in wall}
+    render = {name: [] for name in wall}
+    noise = {name: [] for name in wall}
+    pair_wall, pair_cpu = [], []
+    for i in range(frames):
+        scene = scene_at(warmup + i)
+        w0, c0 = time.perf_counter(), time.thread_time()
+        for s in sensors:
+            w, c = time.perf_counter(), time.thread_time()
+            s.capture(scene)
+            wall[s.camera.name].append(time.perf_counter() - w)
+            cpu[s.camera.name].append(time.thread_time() - c)
+            render[s.camera.name].append(s.last_render_s)
+            noise[s.camera.name].append(s.last_noise_s)
+        pair_wall.append(time.perf_counter() - w0)
+        pair_cpu.append(time.thread_time() - c0)
+    out: dict[str, dict] = {"pair": {"wall": stats_ms(pair_wall), "cpu": stats_ms(pair_cpu)}}
+    for name in wall:
+        out[name] = {"wall": stats_ms(wall[name]), "cpu": stats_ms(cpu[name]),
+                     "render_wall": stats_ms(render[name]), "noise_wall": stats_ms(noise[name])}
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    noise = {} if args.noise else {"noise": NO_NOISE}
+    sensors = [CameraSensor(wrist_camera(**noise)), CameraSensor(head_camera(**noise))]
+
+    def scene_at(i: int) -> SceneGeometry:
+        return example_scene(cable_segments=args.segments, sway_m=0.08 * np.sin(0.2 * i))
+
+    progress(f"rendering {args.frames} frame pairs of {args.segments + 8} capsules "
+             f"(load average {os.getloadavg()[0]:.2f})")
+    t0 = time.perf_counter()
+    result = time_cameras(scene_at, sensors, args.frames)
+    result["load_average_1min"] = os.getloadavg()[0]
+    result["frames"] = args.frames
+    result["capsules"] = args.segments + 8
+    result["budget_pair_ms"] = BUDGET_PAIR_MS
+    progress(f"done in {time.perf_counter() - t0:.1f} s")
+    rows = [["pair (wall)", *_row(result["pair"]["wall"])],
+            ["pair (cpu)", *_row(result["pair"]["cpu"])]]
+    for s in sensors:
+        r = result[s.camera.name]
+        rows += [[f"{s.camera.name} (wall)", *_row(r["wall"])],
+                 ["  render", *_row(r["render_wall"])], ["  noise+faults", *_row(r["noise_wall"])]]
+    print(table(["frames [ms]", "median", "p99", "max"], rows))
+    median = result["pair"]["wall"]["median_ms"]
+    verdict = "within" if median <= BUDGET_PAIR_MS else "OVER"
+    print(f"pair median {median:.1f} ms: {verdict} the {BUDGET_PAIR_MS:.0f} ms budget "
+          f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores)")
+    write_json(args.json, result)
+    return 0
+
+
+def _row(s: dict[str, float]) -> list[float]:
+    return [s["median_ms"], s["p99_ms"], s["max_ms"]]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("render", help="time the simulated RGB-D cameras (frame pairs)")
+    p.add_argument("--frames", type=int, default=200, help="timed frame pairs (default 200)")
+    p.add_argument("--segments", type=int, default=50, help="cable segments (default 50)")
+    p.add_argument("--no-noise", dest="noise", action="store_false",
+                   help="ideal images only (no sensor noise)")
+    add_json_arg(p)
+    p.set_defaults(func=run)
