@@ -34,7 +34,7 @@ def _default_profiles() -> dict[str, CableProfile]:
     return {
         # The paper's values (IV): power 18-30 cm, HDMI 12-24 cm.
         "power": CableProfile(plug_length_m=0.05, d_min_m=0.18, d_max_m=0.30),
-        "hdmi": CableProfile(plug_length_m=0.035, d_min_m=0.12, d_max_m=0.24),
+        "hdmi": CableProfile(plug_length_m=0.04, d_min_m=0.12, d_max_m=0.24),
     }
 
 
@@ -52,6 +52,9 @@ class ModelingConfig(Section):
     - fold_cell_m, fold_gap_m, fold_min_overlap_m: the fold test rasterises each projection
       into cells; a column of y holding two runs of cells separated by at least fold_gap_m, over
       at least fold_min_overlap_m of y, is a fold.
+    - steep_span_m: the cloud is cut at the first column of y (from the tip) whose points spread
+      over more than this in z or x: the cable turns steeper than about 60° from y there
+      (``service.modeling.steep``).
     - s_shape_gain_m: a cubic whose RMS is this much lower than the quadratic's, with its
       inflection inside the inner s_shape_inner_fraction of the y extent, is an S shape.
     - box_min_m / box_max_m: the workspace in world; points outside are dropped while they are at
@@ -72,6 +75,7 @@ class ModelingConfig(Section):
     fold_cell_m: float = Field(default=0.01, gt=0.0)
     fold_gap_m: float = Field(default=0.03, gt=0.0)
     fold_min_overlap_m: float = Field(default=0.03, ge=0.0)
+    steep_span_m: float = Field(default=0.035, gt=0.0)
     s_shape_gain_m: float = Field(default=0.003, gt=0.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)

@@ -30,25 +30,37 @@ def _column_index(y_m: np.ndarray, cell_m: float) -> np.ndarray:
     return ((y_m - y_m.min()) * (1.0 / cell_m)).astype(np.intp)
 
 
-def fold_columns(
+def column_profile(
     y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, iy: np.ndarray | None = None
-) -> np.ndarray:
-    """Which columns of y (width ``cell_m``, from min y) hold two runs of occupied cells of
-    ``v`` separated by at least ``gap_m``: a bool array, one per column. ``iy``: the column
-    indices if the caller has them."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """(folded, span_m) per column of y (width ``cell_m``, from min y): folded when the column
+    holds two runs of occupied cells of ``v`` separated by at least ``gap_m``; span_m from its
+    lowest to its highest occupied cell. ``iy``: the column indices if the caller has them."""
     iy = _column_index(y_m, cell_m) if iy is None else iy
     iv = ((v_m - v_m.min()) * (1.0 / cell_m)).astype(np.intp)
     ny, nv = int(iy.max()) + 1, int(iv.max()) + 1
     if ny * nv > _MAX_CELLS:  # only for clouds metres wide; the box check rejects most first
         coarse = cell_m * math.sqrt(ny * nv / _MAX_CELLS)
-        return fold_columns(y_m, v_m, coarse, max(gap_m, coarse))
+        return column_profile(y_m, v_m, coarse, max(gap_m, coarse))
     occupied = np.bincount(iy * nv + iv, minlength=ny * nv).reshape(ny, nv) > 0
     cols, rows = np.nonzero(occupied)  # row-major: sorted by column, then by v
     gap_cells = max(1, math.ceil(gap_m / cell_m - 1e-9))
-    split = (cols[1:] == cols[:-1]) & (np.diff(rows) - 1 >= gap_cells)
+    same = cols[1:] == cols[:-1]
+    split = same & (np.diff(rows) - 1 >= gap_cells)
     folded = np.zeros(ny, dtype=bool)
     folded[cols[1:][split]] = True
-    return folded
+    first = np.flatnonzero(np.concatenate([[True], ~same]))
+    last = np.concatenate([first[1:] - 1, [len(cols) - 1]])
+    span = np.zeros(ny)
+    span[cols[first]] = (rows[last] - rows[first] + 1) * cell_m
+    return folded, span
+
+
+def fold_columns(
+    y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, iy: np.ndarray | None = None
+) -> np.ndarray:
+    """The ``folded`` part of :func:`column_profile`."""
+    return column_profile(y_m, v_m, cell_m, gap_m, iy)[0]
 
 
 def is_folded(
@@ -70,18 +82,20 @@ def apply_fold_rule(
     gap_m: float,
     overlap_m: float,
     plug_position_m: np.ndarray | None = None,
-) -> tuple[np.ndarray, str, str]:
+) -> tuple[np.ndarray, str, str, dict[int, np.ndarray] | None]:
     """The ⊃ rule on the y-z then the y-x projection of ``xyz_m`` ((3, N) rows x, y, z).
 
-    Returns (kept points (3, M), note, reason): note names the folds that were resolved (empty if
-    none), reason is non-empty when the cloud still folds afterwards (the caller marks the model
-    invalid).
+    Returns (kept points (3, M), note, reason, spans): note names the folds that were
+    resolved (empty if none); reason is non-empty when the cloud still folds afterwards (the
+    caller marks the model invalid); spans: the column spans (axis -> (n_columns,)) when
+    nothing was dropped, for the steep cut to reuse (None otherwise).
     """
     notes = []
     iy = _column_index(xyz_m[1], cell_m)
+    spans: dict[int, np.ndarray] = {}
     for axis, name in ((2, "y-z"), (0, "y-x")):
         y, v = xyz_m[1], xyz_m[axis]
-        folded = fold_columns(y, v, cell_m, gap_m, iy if not notes else None)
+        folded, spans[axis] = column_profile(y, v, cell_m, gap_m, iy if not notes else None)
         if not _folds(folded, cell_m, overlap_m):
             continue
         v_right = float(v[int(np.argmax(y))])
@@ -103,9 +117,9 @@ def apply_fold_rule(
             f"and before the turn at y = {y_turn:.3f} m"
         )
         if xyz_m.shape[1] < 2:
-            return xyz_m, "; ".join(notes), f"nothing left after the ⊃ rule on {name}"
+            return xyz_m, "; ".join(notes), f"nothing left after the ⊃ rule on {name}", None
     for axis, name in ((2, "y-z"), (0, "y-x")) if notes else ():
         if is_folded(xyz_m[1], xyz_m[axis], cell_m, gap_m, overlap_m):
             reason = f"the {name} projection still folds after the ⊃ rule (S or α shape)"
-            return xyz_m, "; ".join(notes), reason
-    return xyz_m, "; ".join(notes), ""
+            return xyz_m, "; ".join(notes), reason, None
+    return xyz_m, "; ".join(notes), "", (None if notes else spans)

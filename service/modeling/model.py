@@ -19,6 +19,7 @@ from service.modeling.frames import cable_frame, ee_grasp_frame, tip_frame
 from service.modeling.grasp import select_grasp_index
 from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
+from service.modeling.steep import steep_cut
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
 
@@ -75,11 +76,14 @@ def fit_cable(
     if reason:
         return CableFit(False, reason, name)
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
-    xyz, note, reason = apply_fold_rule(
+    xyz, note, reason, spans = apply_fold_rule(
         xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
     )
+    if not reason:
+        xyz, cut_note = steep_cut(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.steep_span_m, spans)
+        note = "; ".join(n for n in (note, cut_note) if n)
     if note and not reason:
-        reason = recheck_points(xyz, cfg)  # the ⊃ rule may have left too little
+        reason = recheck_points(xyz, cfg)  # the ⊃ rule or the cut may have left too little
     count = xyz.shape[1]
     if reason:
         return CableFit(False, reason, name, point_count=count)

@@ -32,7 +32,7 @@ def _xyz(points):
 
 def test_an_unfolded_cable_is_not_folded_and_untouched():
     xyz = _xyz(quadratic_cloud(noise_m=0.002))
-    kept, note, reason = apply_fold_rule(xyz, 0.01, 0.03, 0.03)
+    kept, note, reason, _ = apply_fold_rule(xyz, 0.01, 0.03, 0.03)
     assert note == "" and reason == "" and kept.shape == xyz.shape
 
 
