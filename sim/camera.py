@@ -53,8 +53,8 @@ class DepthNoise:
     Edges: a pixel deeper than one of its 4-neighbours by more than ``edge_jump_m`` is the far
     side of an edge (the background beside a silhouette, where a stereo or structured-light
     sensor's two views disagree); those pixels, dilated by ``edge_width_px``, lose their return
-    with probability ``edge_dropout_probability`` (a D435 loses returns at silhouettes). Any other valid
-    pixel is lost with ``random_dropout_probability``. Depths are rounded to ``quantum_m`` (the
+    with probability ``edge_dropout_probability`` (a D435 loses returns at silhouettes). Any
+    other valid pixel is lost with ``random_dropout_probability``. Depths are rounded to ``quantum_m`` (the
     sensors' 1 mm unit; 0 = no rounding).
 
     seed: seed of the camera's noise generator (`rng()`); same seed, same noise.
