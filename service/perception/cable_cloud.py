@@ -1,6 +1,8 @@
 """The cable's point cloud from one wrist-camera frame (paper III-B): a pure function.
 
-Steps: validate the frame; the detector's best box; inside it the dark pixels (gray <=
+Steps: validate the frame; the detector's boxes, best first, up to MAX_BOXES, until one holds at
+least ``min_points`` dark pixels with depth (a dark region without depth returns, e.g. a black
+background, is not the cable); inside it the dark pixels (gray <=
 ``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
 major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
 deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
@@ -20,6 +22,8 @@ from service.perception.cable_plug import PlugEstimate, split_plug
 from service.perception.camera_geometry import deproject, frame_problem, valid_depth
 from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
+
+MAX_BOXES = 3  # detections tried, best first
 
 
 @dataclass(frozen=True)
@@ -58,14 +62,24 @@ def extract_cable_cloud(frame: RGBDFrame, detector: CableDetector, cfg: CableCon
     problem = frame_problem(frame)
     if problem:
         return CableEstimate(found=False, reason=f"bad frame: {problem}")
-    h, w = frame.depth_m.shape
     dets = detector.detect(frame.color)
     if not dets:
         return CableEstimate(found=False, reason="detector found no cable")
-    box = _box_pixels(dets[0], w, h)
-    common = {"box_uv": tuple(float(b) for b in dets[0].box_uv), "box_score": dets[0].score}
+    first = None
+    for det in dets[:MAX_BOXES]:
+        est = _cloud_in_box(frame, det, cfg)
+        if est.found:
+            return est
+        first = first or est
+    return first
+
+
+def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEstimate:
+    h, w = frame.depth_m.shape
+    box = _box_pixels(det, w, h)
+    common = {"box_uv": tuple(float(b) for b in det.box_uv), "box_score": float(det.score)}
     if box is None:
-        return CableEstimate(found=False, reason=f"box {dets[0].box_uv} outside the image", **common)
+        return CableEstimate(found=False, reason=f"box {det.box_uv} outside the image", **common)
     u0, v0, u1, v1 = box
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]

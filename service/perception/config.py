@@ -92,7 +92,7 @@ class CableConfig(Section):
     ``max_points``: a larger cloud is thinned by a uniform stride.
     """
 
-    dark_max_gray: int = Field(default=34, ge=0, le=255)
+    dark_max_gray: int = Field(default=24, ge=0, le=255)
     depth_min_m: float = Field(default=0.1, ge=0.0)
     depth_max_m: float = Field(default=2.0, gt=0.0)
     passthrough_half_m: tuple[float, float, float] = (0.35, 0.45, 0.35)
@@ -124,7 +124,7 @@ class DetectorConfig(Section):
     """
 
     kind: Literal["classical", "yolo"] = "classical"
-    dark_max_gray: int = Field(default=34, ge=0, le=255)
+    dark_max_gray: int = Field(default=24, ge=0, le=255)
     downscale: int = Field(default=2, ge=1, le=8)
     min_area_px: int = Field(default=150, ge=1)
     min_elongation: float = Field(default=4.0, ge=1.0)

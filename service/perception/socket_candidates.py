@@ -1,7 +1,7 @@
 """Hough circles on the head camera and the rule that scores them as the target socket's hole.
 
 Candidates: the Hough circles (cv2.HoughCircles), plus, when ``blob_candidates`` is on, the
-round dark blobs that no Hough circle covers (pixels darker than their neighbourhood's mean by
+round dark blobs (pixels darker than their neighbourhood's mean by
 ``min_contrast``, connected, of a hole's size, filling at least half their box, aspect <= 2): a
 hole of 3 px radius, as the head camera sees a socket 1.2 m away, gets too few Hough votes to be
 found reliably, and the rule below is what decides anyway.
@@ -12,8 +12,9 @@ The rule (each step rejects; a rejected circle keeps score 0 and its reason):
    [hole_radius_min_m, hole_radius_max_m];
 2. darkness: the mean gray inside 0.7 r is below the ring's mean (rim_inner_ratio r to
    rim_outer_ratio r) by at least ``min_contrast`` of full scale (a hole is dark on a light face);
-3. depth plausibility: at least ``rim_min_valid_fraction`` of the ring has depth; the centre
-   deprojected at the ring's median depth stands h in front of the wall plane with h within
+3. depth plausibility: at least ``rim_min_valid_fraction`` of the ring has depth; the ring's
+   points stand a median h in front of the wall plane (the rim's plane, parallel to the wall),
+   with h within
    [0, rim_max_height_m] (a socket face may stand proud of the wall) give or take
    ``plane_tolerance_m``; and the inside does not stand out of the rim by more than
    ``protrusion_max_m`` (the source socket's seated plug does: its dark face is a plug length in
@@ -87,15 +88,12 @@ def dark_blobs(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfig) 
 
 
 def candidates(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfig) -> np.ndarray:
-    """Hough circles, then the dark blobs farther than their radius from every Hough centre."""
+    """Hough circles, then the dark blobs (a blob inside a socket face's Hough circle is kept:
+    the face and its hole are concentric; one hole seen twice is merged when choosing)."""
     circles = hough_circles(gray, radius_px, cfg)
     if not cfg.blob_candidates:
         return circles
-    blobs = dark_blobs(gray, radius_px, cfg)
-    if len(circles) and len(blobs):
-        d = np.hypot(blobs[:, None, 0] - circles[None, :, 0], blobs[:, None, 1] - circles[None, :, 1])
-        blobs = blobs[(d > np.maximum(blobs[:, 2:3], circles[None, :, 2])).all(axis=1)]
-    return np.concatenate([circles, blobs[: cfg.max_hough_circles]])
+    return np.concatenate([circles, dark_blobs(gray, radius_px, cfg)[: cfg.max_hough_circles]])
 
 
 def _rings(shape: tuple[int, int], u: float, v: float, r: float, cfg: SocketConfig):
@@ -126,12 +124,13 @@ def score_circle(
     if valid_fraction < cfg.rim_min_valid_fraction:
         return Candidate(**base, score=0.0, contrast=contrast,
                          reason=f"rim depth valid on {valid_fraction:.0%} of the ring")
-    z = float(np.median(ring_z[ok]))
-    p = deproject(np.array(u), np.array(v), np.array(z), k)
-    dist = float(plane.signed_distance_m(p))
-    r_m = r * z / k.fx
-    seen = {"contrast": contrast, "rim_depth_m": z, "radius_m": r_m, "plane_distance_m": dist,
-            "center_camera_m": p}
+    dist = float(np.median(plane.signed_distance_m(deproject(ru[ok], rv[ok], ring_z[ok], k))))
+    p = rim_point(u, v, dist, k, plane)
+    if p is None:
+        return Candidate(**base, score=0.0, contrast=contrast, reason="rim plane behind the camera")
+    r_m = r * p[2] / k.fx
+    seen = {"contrast": contrast, "rim_depth_m": float(p[2]), "radius_m": r_m,
+            "plane_distance_m": dist, "center_camera_m": p}
     excess = max(-dist, dist - cfg.rim_max_height_m, 0.0)
     protrusion = _inside_height_m(iv, iu, depth_m, k, plane, cfg) - dist
     reason = _rejection(contrast, r_m, dist, excess, protrusion, cfg)
@@ -140,6 +139,15 @@ def score_circle(
     score = (min(1.0, contrast / (2 * cfg.min_contrast)) * valid_fraction
              * (1.0 - excess / cfg.plane_tolerance_m))
     return Candidate(**base, score=float(score), **seen)
+
+
+def rim_point(u: float, v: float, height_m: float, k: Intrinsics, plane: WallPlane):
+    """The camera-frame point of pixel (u, v) on the rim's plane: parallel to the wall, at the
+    rim's median height above it (eq. 1 inverted along the pixel's ray). Fitting the rim's
+    height, not its depth, keeps the estimate free of which rim pixels returned a depth (a
+    sensor loses returns next to the hole's edge, unevenly on a tilted face)."""
+    ray = np.array([(u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0])
+    return plane.intersect_ray(ray, height_m)
 
 
 def _inside_height_m(iv, iu, depth_m, k, plane, cfg) -> float:

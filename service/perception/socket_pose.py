@@ -3,7 +3,9 @@
 Steps: validate the frame; RANSAC wall plane (``wall_plane``); Hough circles with the pixel
 radius range derived from the metric one at the wall's depths; score every circle by the rule of
 ``socket_candidates``; the best plausible one, unless a second distinct hole is nearly as good
-(ambiguous: not found); refine its centre to sub-pixel; depth from the rim; deproject; the
+(ambiguous: not found); refine its centre to sub-pixel; depth from the rim: the centre's ray
+meets the rim's plane (parallel to the wall at the rim points' median height, a robust estimate
+that a hole without returns does not disturb); the
 ``target_socket`` frame: x = the wall normal out of the wall, y horizontal
 (``schemas.geometry.frame_from_x_axis``), in world.
 """
@@ -17,9 +19,15 @@ import numpy as np
 
 from drivers.protocol import RGBDFrame
 from schemas.geometry import frame_from_x_axis
-from service.perception.camera_geometry import deproject, frame_problem
+from service.perception.camera_geometry import frame_problem
 from service.perception.config import SocketConfig
-from service.perception.socket_candidates import Candidate, candidates, refine_center, score_circle
+from service.perception.socket_candidates import (
+    Candidate,
+    candidates,
+    refine_center,
+    rim_point,
+    score_circle,
+)
 from service.perception.wall_plane import WallPlane, fit_wall_plane
 
 
@@ -101,7 +109,9 @@ def _choose(cands, gray, k, T_wc, plane: WallPlane, cfg: SocketConfig) -> Socket
         return SocketEstimate(found=False, reason=f"ambiguous: holes at {_px(best)} and "
                               f"{_px(second)} score {best.score:.2f} and {second.score:.2f}", **common)
     u, v = refine_center(gray, best, cfg)
-    p_cam = deproject(np.array(u), np.array(v), np.array(best.rim_depth_m), k)
+    p_cam = rim_point(u, v, best.plane_distance_m, k, plane)
+    if p_cam is None:
+        return SocketEstimate(found=False, reason="the hole's ray misses the rim plane", **common)
     n_world = T_wc[:3, :3] @ plane.normal_camera
     p_world = T_wc[:3, :3] @ p_cam + T_wc[:3, 3]
     on_plane = T_wc[:3, :3] @ plane.project(p_cam) + T_wc[:3, 3]
@@ -109,7 +119,7 @@ def _choose(cands, gray, k, T_wc, plane: WallPlane, cfg: SocketConfig) -> Socket
     return SocketEstimate(
         found=True, T_world_socket=frame_from_x_axis(n_world, p_world),
         position_on_plane_m=on_plane, normal=n_world, pixel_uv=(u, v),
-        radius_px=best.radius_px, depth_m=best.rim_depth_m, confidence=float(np.clip(conf, 0, 1)),
+        radius_px=best.radius_px, depth_m=float(p_cam[2]), confidence=float(np.clip(conf, 0, 1)),
         **common,
     )
 

@@ -41,12 +41,13 @@ class WallPlane:
         """The foot of the perpendicular from ``p_camera`` (3,) onto the plane."""
         return p_camera - self.signed_distance_m(p_camera) * self.normal_camera
 
-    def intersect_ray(self, ray_camera: np.ndarray) -> np.ndarray | None:
-        """Where the ray from the camera's origin along ``ray_camera`` meets the plane."""
+    def intersect_ray(self, ray_camera: np.ndarray, height_m: float = 0.0) -> np.ndarray | None:
+        """Where the ray from the camera's origin along ``ray_camera`` meets the plane parallel to
+        the wall ``height_m`` in front of it (None when it does not, in front of the camera)."""
         den = float(ray_camera @ self.normal_camera)
         if abs(den) < 1e-9:
             return None
-        t = -self.offset_m / den
+        t = (height_m - self.offset_m) / den
         return None if t <= 0 else t * ray_camera
 
 

@@ -5,8 +5,9 @@ The cable and its plug are black; the wall, the sockets' faces and the floor are
 broken by a specular highlight), connected components (8-connected). A component is a candidate
 when its area (in full-resolution pixels) is >= ``min_area_px`` and its elongation
 e = (box diagonal)² / area is >= ``min_elongation`` (a thin tube of length L and width w has
-e ~ L / w; a disc has 2.5, a square 2). Detections are ordered by area, largest first;
-score = min(1, e / (4 min_elongation)). The box is the component's, padded by ``pad_px``.
+e ~ L / w; a disc has 2.5, a square 2). score = min(1, e / (4 min_elongation)); detections are
+ordered by area × score, largest first (a big, clearly elongated blob). The box is the
+component's, padded by ``pad_px``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,6 @@ class ClassicalCableDetector:
             box = (max(x * s - c.pad_px, 0), max(y * s - c.pad_px, 0),
                    min((x + bw) * s + c.pad_px, w), min((y + bh) * s + c.pad_px, h))
             score = float(min(1.0, elongation / (4.0 * c.min_elongation)))
-            found.append((area_px, Detection(tuple(float(b) for b in box), score)))
+            found.append((area_px * score, Detection(tuple(float(b) for b in box), score)))
         found.sort(key=lambda a: -a[0])
         return [d for _, d in found]
