@@ -248,3 +248,41 @@ def test_decode_error_is_a_value_error_and_defaults_to_no_key() -> None:
 def test_encode_rejects_what_is_not_a_message() -> None:
     with pytest.raises(TypeError, match="expected a schemas Message"):
         encode({"schema": "x"})  # type: ignore[arg-type]
+
+
+def test_wire_layout_is_the_documented_one() -> None:
+    pts = np.array([[1.5, -2.0, 3.25], [0.0, 1e-3, 7.0]], dtype=np.float32)
+    msg = CableCloud(header=Header(stamp_ns=9, frame_id="world"), found=True, points_m=pts)
+    raw = msgpack.unpackb(encode(msg), raw=False)
+    assert raw["schema"] == "cableplug.CableCloud" and raw["version"] == CableCloud.VERSION
+    assert raw["header"] == {"stamp_ns": 9, "seq": 0, "frame_id": "world"}
+    ext_ = raw["points_m"]
+    assert isinstance(ext_, msgpack.ExtType) and ext_.code == NDARRAY_EXT
+    data = ext_.data
+    assert data[0] == 3 and data[1:4] == b"<f4" and data[4] == 2
+    assert int.from_bytes(data[5:13], "little") == 2 and int.from_bytes(data[13:21], "little") == 3
+    assert data[21:] == pts.astype("<f4").tobytes()
+
+
+def test_numpy_scalars_and_big_endian_arrays_encode() -> None:
+    pts = np.arange(6, dtype=">f4").reshape(2, 3)
+    msg = CableCloud(
+        header=Header(stamp_ns=np.int64(5)),
+        found=np.bool_(True),
+        points_m=pts.astype(np.float32),
+        box_score=np.float32(0.5),
+    )
+    got = decode(encode(msg), CableCloud, KEY)
+    assert got.header.stamp_ns == 5 and got.found is True and got.box_score == 0.5
+    assert np.array_equal(got.points_m, pts)
+
+
+@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+def test_no_field_shadows_the_envelope(cls: type[Message]) -> None:
+    assert not {"schema", "version"} & set(cls.model_fields)
+    assert cls.SCHEMA.startswith("cableplug.") and cls.VERSION >= 1
+
+
+def test_schema_names_are_unique() -> None:
+    names = [cls.SCHEMA for cls in ALL_MESSAGES]
+    assert len(set(names)) == len(names)
