@@ -78,7 +78,8 @@ class KinematicArm:
         self._cmd_stamp_ns = None
 
     def step(self, dt_s: float, now_ns: int, stall_dirs: list[np.ndarray] = ()) -> np.ndarray:
-        """Advance by ``dt_s`` at service time ``now_ns``; returns the applied q̇ (module docstring)."""
+        """Advance by ``dt_s`` at service time ``now_ns``; returns the applied q̇ (see the module
+        docstring)."""
         fresh = self._cmd_stamp_ns is not None and now_ns - self._cmd_stamp_ns <= self.stale_s * 1e9
         if not fresh and self._cmd_stamp_ns is not None:
             self.counters.stale_steps += 1

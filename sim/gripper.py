@@ -1,4 +1,4 @@
-"""The JACO's three fingers as one jaw: closure over time, the grasp of the cable, the finger capsules.
+"""The JACO's three fingers as one jaw: closure over time, the grasp of the cable, the fingers.
 
 The fingers' closure c runs from 0 (open) to 1 (closed) at a constant rate, taking
 ``travel_s`` (default 0.4 s: the JACO's fingers close in about half a second at full speed) for
@@ -65,7 +65,8 @@ class Gripper:
 
     def step(self, dt_s: float, cable_radius_m: float) -> bool:
         """Advance the fingers by ``dt_s``. Returns True when the closing jaws have just reached
-        the cable's diameter: the caller then decides (with :meth:`grasp`) whether a cable is there."""
+        the cable's diameter: the caller then decides (with :meth:`grasp`) whether a cable is
+        there."""
         rate = dt_s / self.travel_s
         if not self.closing:
             self.closure = max(0.0, self.closure - rate)

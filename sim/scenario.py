@@ -1,7 +1,7 @@
 """Seeded scenarios of the plug task: where the sockets, the cable and the cameras are.
 
     scenario = Scenario.from_seed(7, cable="hdmi", initial="left")
-    scenario = Scenario.from_config(config.sim)        # what `cableplug run --seed S --cable C` uses
+    scenario = Scenario.from_config(config.sim)  # what `cableplug run --seed S --cable C` uses
     world = make_world(scenario, clock)
 
 Same seed (and cable, initial, config), same world: every random choice comes from one
@@ -171,7 +171,8 @@ def _camera(cfg: SimCameraConfig, make, eye, target, noise, seed) -> CameraModel
     base = noise if cfg.noise else NO_NOISE
     cam = make(T_world_camera=T, noise=_reseed(base, int(seed)), faults=faults)
     if cfg.rate_hz != cam.rate_hz:
-        cam = CameraModel(name=cam.name, intrinsics=cam.intrinsics, T_world_camera=cam.T_world_camera,
+        cam = CameraModel(name=cam.name, intrinsics=cam.intrinsics,
+                          T_world_camera=cam.T_world_camera,
                           min_depth_m=cam.min_depth_m, max_depth_m=cam.max_depth_m,
                           noise=cam.noise, faults=cam.faults, rate_hz=cfg.rate_hz)
     return cam

@@ -58,7 +58,8 @@ class Socket:
         c = np.asarray(self.face_center_m, dtype=float).reshape(-1)
         if c.shape != (3,) or not np.all(np.isfinite(c)):
             raise ValueError(f"socket {self.name}: expected a finite (3,) face centre, got {c!r}")
-        if not (self.magnet_force_n > 0 and self.capture_radius_m > 0 and self.capture_distance_m > 0
+        if not (self.magnet_force_n > 0 and self.capture_radius_m > 0
+                and self.capture_distance_m > 0
                 and 0 < self.capture_angle_rad < math.pi / 2):
             raise ValueError(f"socket {self.name}: expected positive magnet force and capture "
                              f"tolerances (angle < 90°), got {self!r}")
@@ -85,7 +86,8 @@ class Socket:
 
     def captures(self, tip_m: np.ndarray, insert_dir: np.ndarray) -> bool:
         """True when a free plug with its tip at ``tip_m`` and insertion direction ``insert_dir``
-        (unit, from the cable towards the tip) is within the capture tolerance (module docstring)."""
+        (unit, from the cable towards the tip) is within the capture tolerance (module
+        docstring)."""
         rel = np.asarray(tip_m, dtype=float) - self.face_center_m
         axial_m = float(rel @ AXIS)
         radial_m = float(np.linalg.norm(rel - axial_m * AXIS))

@@ -7,14 +7,14 @@ world only through the drivers (``sim.drivers``), exactly as it knows the hardwa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 from sim.arm import ArmCounters
 
 
-class PlugState(str, Enum):
+class PlugState(StrEnum):
     """Where the plug is: seated in the source or the target socket, held by the gripper (and in
     no socket), or free (hanging)."""
 

@@ -33,7 +33,6 @@ return snapshots (copies) that worker threads may use freely.
 
 from __future__ import annotations
 
-import asyncio
 import logging
 from dataclasses import dataclass
 

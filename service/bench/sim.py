@@ -30,7 +30,7 @@ from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import ScaledClock
 from sim.render_sensor import CameraSensor
 from sim.scenario import Scenario, make_world
-from sim.scripted import constant, place_at_grasp, qdot_for_twist, run_for
+from sim.scripted import place_at_grasp, qdot_for_twist, run_for
 
 BUDGET_PAIR_MS = 15.0
 BUDGET_STEP_MS = 2.0
@@ -89,7 +89,8 @@ async def _keeps_up(seed: int, cable: str, speed: float, seconds: float, cameras
     world.time_ns = clock.now_ns()
     tasks = [asyncio.create_task(world.run()), asyncio.create_task(command())]
     if cameras:
-        tasks += [asyncio.create_task(read(scenario.wrist)), asyncio.create_task(read(scenario.head))]
+        tasks += [asyncio.create_task(read(scenario.wrist)),
+                  asyncio.create_task(read(scenario.head))]
     t0_ns, steps0 = clock.now_ns(), world.steps
     await asyncio.sleep(seconds)
     sim_s = (clock.now_ns() - t0_ns) / 1e9

@@ -41,7 +41,8 @@ async def test_arm_driver_moves_stops_on_stale_and_on_exit(running):
             await clock.sleep(0.01)
         s1 = await arm.read_state()
         assert s1.stamp_ns > s0.stamp_ns
-        moved, elapsed_s = s1.position_rad[0] - s0.position_rad[0], (s1.stamp_ns - s0.stamp_ns) / 1e9
+        moved = s1.position_rad[0] - s0.position_rad[0]
+        elapsed_s = (s1.stamp_ns - s0.stamp_ns) / 1e9
         assert 0.5 * 0.2 * 0.1 <= moved <= 0.2 * (elapsed_s + 0.02) + 1e-9   # v * time moving
         await clock.sleep(0.05)                           # not renewed: stale after 20 ms
         s2 = await arm.read_state()

@@ -9,7 +9,11 @@ from drivers.jaco.model import ArmModel
 from sim.config import SimConfig
 from sim.reach import grasp_pose, solve_ik
 from sim.scenario import (
-    SOCKET_SPACING_RANGE_M, SOCKET_X_RANGE_M, SOCKET_Z_RANGE_M, Scenario, ScenarioError,
+    SOCKET_SPACING_RANGE_M,
+    SOCKET_X_RANGE_M,
+    SOCKET_Z_RANGE_M,
+    Scenario,
+    ScenarioError,
     make_world,
 )
 from sim.sockets import Socket
@@ -69,7 +73,8 @@ def test_initial_cable_is_seated_one_bend_and_graspable_from_above(cable, initia
 
 def test_config_maps_to_scenario_and_overrides_apply():
     cfg = SimConfig(seed=9, cable="hdmi", initial="left", source_socket_xz_m=(0.1, 0.3),
-                    magnet_force_n=5.0, wrist={"eye_m": (0.0, 0.0, 1.0), "target_m": (0, -0.5, 0.3)})
+                    magnet_force_n=5.0,
+                    wrist={"eye_m": (0.0, 0.0, 1.0), "target_m": (0, -0.5, 0.3)})
     s = Scenario.from_config(cfg)
     assert (s.seed, s.cable, s.initial) == (9, "hdmi", "left")
     np.testing.assert_allclose(s.source_m[[0, 2]], (0.1, 0.3))
@@ -92,7 +97,9 @@ def test_socket_capture_tolerance_geometry():
     assert s.captures(face + [0.004, 0.009, 0], into)
     assert not s.captures(face + [0.006, 0.0, 0], into)          # 6 mm off the axis
     assert not s.captures(face + [0.0, 0.011, 0], into)          # 11 mm in front of the face
-    tilt = lambda deg: np.array([0.0, -math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+    def tilt(deg):
+        return np.array([0.0, -math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+
     assert s.captures(face + [0, 0.005, 0], tilt(7.5))
     assert not s.captures(face + [0, 0.005, 0], tilt(8.5))
     assert s.pull_n([0.0, -9.0, 0.0]) == pytest.approx(9.0) and s.releases([0.0, -9.0, 0.0])

@@ -27,7 +27,8 @@ def grasped_world(cable="power", seed=2, **cfg):
 def unplugged_world(cable="power"):
     w = grasped_world(cable)
     face_y = w.sockets["source"].face_center_m[1]
-    run_for(w, 3.0, constant([0, 0.02, 0]), on_step=lambda w: w.rod.tip_position_m[1] > face_y + 0.04)
+    run_for(w, 3.0, constant([0, 0.02, 0]),
+            on_step=lambda w: w.rod.tip_position_m[1] > face_y + 0.04)
     assert w.truth().plug_state is PlugState.HELD
     return w
 
