@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from schemas.base import Message
-from service.bus.errors import BusClosed
+from service.bus.errors import BusClosed, BusConfigError
 from service.bus.publisher import ENCODING, Publisher
 from service.bus.query import Handler, Served, ask
 from service.bus.subscription import Latest, Subscription
@@ -46,7 +46,14 @@ class Bus:
         cls, config: BusConfig | None = None, robot: str = "jaco", clock: Clock | None = None
     ) -> Bus:
         """Open the session from ``[bus]`` (defaults: peer, multicast scouting off)."""
-        session = zenoh.open(zenoh_config(config or BusConfig()))
+        config = config or BusConfig()
+        try:
+            session = zenoh.open(zenoh_config(config))
+        except zenoh.ZError as e:
+            raise BusConfigError(
+                f"bus: cannot open the Zenoh session (mode {config.mode}, listen "
+                f"{config.listen or 'from the file'}, connect {config.connect or 'none'}): {e}"
+            ) from None
         log.debug("bus open: zid %s, robot %s", session.zid(), robot)
         return cls(session, robot, clock or MonotonicClock())
 

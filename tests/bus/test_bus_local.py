@@ -154,3 +154,13 @@ def test_missing_zenoh_config_file_is_named(tmp_path) -> None:
     bad.write_text("{ mode: 'peer', ")
     with pytest.raises(BusConfigError, match="bad.json5"):
         Bus.open(BusConfig(zenoh_config=str(bad)))
+
+
+def test_a_listener_already_in_use_is_a_config_error(loopback_config) -> None:
+    cfg = loopback_config()
+    first = Bus.open(cfg)
+    try:
+        with pytest.raises(BusConfigError, match="cannot open the Zenoh session.*in use"):
+            Bus.open(cfg)
+    finally:
+        first.close()

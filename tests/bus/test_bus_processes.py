@@ -92,3 +92,8 @@ async def test_query_another_process_and_survive_a_failing_handler(bus: Bus, rea
 
     await bus.query("peer/run", request("quit"), TaskResult, timeout_s=5)
     assert await asyncio.to_thread(reap[0].wait, 10) == 0
+    # it closed its bus on the way out: the token is gone
+    tokens = await asyncio.to_thread(
+        lambda: list(bus.session.liveliness().get(bus.key("health/*"), timeout=1.0))
+    )
+    assert [r for r in tokens if r.ok] == []
