@@ -118,6 +118,7 @@ class Rod:
         self._hessian = BandedHessian(n_nodes)
         self._problem: Problem | None = None
         self._last: SolveResult | None = None
+        self._last_problem: Problem | None = None
 
     # ----- set-up -------------------------------------------------------------------------
     def set_shape(self, points_m: np.ndarray) -> None:
@@ -193,7 +194,10 @@ class Rod:
         X = self._X.copy()
         for nodes, targets in self._held_positions():
             X[nodes] = targets
-        result = minimize(problem, self._X, X, max_iterations, tol)
+        warm = self._last.stretch if self._last is not None and self._last_problem is problem \
+            else None
+        result = minimize(problem, self._X, X, max_iterations, tol, warm)
+        self._last_problem = problem
         if np.all(np.isfinite(result.X)):
             self._X, self._last = result.X, result
         return RodStatus(result.iterations, result.residual_n, result.converged, self.max_strain)

@@ -54,10 +54,21 @@ class Problem:
     wall_nodes: np.ndarray            # (n,) bool: nodes the wall acts on
     max_step_m: float
 
-    def evaluate(self, X: np.ndarray) -> Evaluation:
-        s = self.stretch.evaluate(X)
+    def evaluate(self, X: np.ndarray, stretch: StretchEval | None = None) -> Evaluation:
+        """Energy and gradient at X (``stretch``: its stretch terms, when already known)."""
+        s = self.stretch.evaluate(X) if stretch is None else stretch
         e_bend, g_bend = self.bending.energy_and_gradient(X)
         return Evaluation(s.energy_j + e_bend, s.gradient + g_bend + self.gravity_gradient, s)
+
+    def hessian_times(self, s: StretchEval, exact: bool, V: np.ndarray) -> np.ndarray:
+        """H @ V for node displacements V (n, 3), from the terms (not the band)."""
+        a, b = s.block_coefficients(exact)
+        dV = V[1:] - V[:-1]
+        f = a[:, None] * s.u * np.einsum("ij,ij->i", s.u, dV)[:, None] + b[:, None] * dV
+        y = self.bending.hessian_nodes @ V
+        y[:-1] -= f
+        y[1:] += f
+        return y
 
     def energy_change_j(self, X: np.ndarray, old: Evaluation, X_new: np.ndarray,
                         new: Evaluation) -> float:
@@ -85,6 +96,7 @@ class SolveResult:
     iterations: int
     residual_n: float
     converged: bool
+    stretch: StretchEval       # the stretch terms at X (a warm start for the next solve)
 
 
 def _free_gradient(problem: Problem, X: np.ndarray, g: np.ndarray
@@ -103,14 +115,15 @@ def _solve(problem: Problem, ev: Evaluation, rhs: np.ndarray, fixed: np.ndarray,
            lift: np.ndarray | None = None) -> np.ndarray | None:
     """dx with H dx = rhs on the free dofs (dx = 0 on the fixed ones), H the exact Hessian or,
     when that is not positive definite, its Gauss-Newton form, regularised if need be. With
-    ``lift`` (prescribed moves of the fixed dofs, (3n,)) the rhs becomes rhs - H lift. None when
-    no attempt gives a finite solution."""
+    ``lift`` (prescribed moves of the fixed dofs, (n, 3)) the rhs becomes rhs - H lift. None
+    when no attempt gives a finite solution."""
     scale = float(problem.ab_constant[KD].max()) + float(problem.stretch.k.max())
     attempts = ((True, 1e-12), (False, 1e-12), (False, 1e-8), (False, 1e-5))
     for exact, relative in attempts:
         ab = problem.hessian.assemble(problem.ab_constant, ev.stretch, exact, relative * scale)
-        b = rhs if lift is None else rhs - problem.hessian.multiply(ab, lift)
+        b = rhs
         if lift is not None:
+            b = rhs - problem.hessian_times(ev.stretch, exact, lift).ravel()
             b[fixed] = 0.0
         _, dx, info = lapack.dpbsv(problem.hessian.hold(ab, fixed), b, lower=0, overwrite_ab=1)
         if info == 0 and np.isfinite(dx).all():
@@ -118,23 +131,23 @@ def _solve(problem: Problem, ev: Evaluation, rhs: np.ndarray, fixed: np.ndarray,
     return None
 
 
-def predict(problem: Problem, X_old: np.ndarray, X_held: np.ndarray) -> np.ndarray:
+def predict(problem: Problem, X_old: np.ndarray, X_held: np.ndarray,
+            old_stretch: StretchEval | None = None) -> np.ndarray:
     """A warm start after the clamps moved from their places in ``X_old`` to those in
     ``X_held``: the free nodes follow by the linearised response at X_old,
-    dx_free = -H_ff^-1 (g_f + H_fc dx_c). Returned only if its energy is below that of X_held
-    (the clamped nodes simply moved), else X_held."""
-    lift = (X_held - X_old).ravel()
-    if not np.any(lift):
+    dx_free = -H_ff^-1 (g_f + H_fc dx_c). X_held (the clamped nodes simply moved) when the
+    linearisation is out of its depth (a free node would move 10x more than the clamps plus
+    a segment's fifth). ``old_stretch``: the stretch terms at X_old if known."""
+    lift = X_held - X_old
+    moved = float(np.abs(lift).max())
+    if moved == 0.0:
         return X_held
-    ev = problem.evaluate(X_old)
+    ev = problem.evaluate(X_old, old_stretch)
     gf, fixed, _ = _free_gradient(problem, X_old, ev.gradient)
     dx = _solve(problem, ev, -gf, fixed, lift)
-    if dx is None:
+    if dx is None or not float(np.abs(dx).max()) <= 10.0 * moved + 0.4 * problem.max_step_m:
         return X_held
-    X_pred = problem.project(X_held + dx)
-    held, pred = problem.evaluate(X_held), problem.evaluate(X_pred)
-    better = problem.energy_change_j(X_held, held, X_pred, pred) < 0.0
-    return X_pred if better and np.isfinite(X_pred).all() else X_held
+    return problem.project(X_held + dx)
 
 
 def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
@@ -160,12 +173,12 @@ def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
 
 
 def minimize(problem: Problem, X_old: np.ndarray, X_held: np.ndarray, max_iterations: int,
-             tolerance_n: float) -> SolveResult:
+             tolerance_n: float, old_stretch: StretchEval | None = None) -> SolveResult:
     """Iterate from the last state ``X_old`` whose clamped nodes are moved to where ``X_held``
     has them (see ``predict``) until converged or ``max_iterations``; never raises."""
     X = problem.project(np.array(X_held, dtype=float))
     if max_iterations > 0:
-        X = predict(problem, X_old, X)
+        X = predict(problem, X_old, X, old_stretch)
     ev = problem.evaluate(X)
     gf, fixed, active = _free_gradient(problem, X, ev.gradient)
     residual = float(np.abs(gf).max())
@@ -182,4 +195,5 @@ def minimize(problem: Problem, X_old: np.ndarray, X_held: np.ndarray, max_iterat
         residual = float(np.abs(gf).max())
         if step < 1e-13:
             break
-    return SolveResult(X, ev.gradient, active, iterations, residual, residual <= tolerance_n)
+    return SolveResult(X, ev.gradient, active, iterations, residual, residual <= tolerance_n,
+                       ev.stretch)
