@@ -143,9 +143,11 @@ async def run_sync_trial(
     tip_mass_kg: float = 0.0,
     mass_at_s: float = 0.5,
     timeout_s: float = 15.0,
+    min_slack_m: float | None = None,
 ) -> AlignResult:
     """One alignment on the simulator, stepped synchronously (module docstring). ``bus``: an
-    open Bus for the node's publishers (one per trial or shared)."""
+    open Bus for the node's publishers (one per trial or shared). With ``min_slack_m``, a
+    trial whose cable slack (``cable_slack_m``) is below it is not run: state "infeasible"."""
     from drivers.jaco.model import ArmModel
     from service.control.node import ControlNode
     from sim.drivers import SimArm
@@ -158,6 +160,24 @@ async def run_sync_trial(
     T_world_pre = pre_insert_pose(world.truth().T_world_target, cfg.align.stand_off_m)
     counters0 = world.truth().counters
     slack = cable_slack_m(world, scenario, T_world_pre)
+    if min_slack_m is not None and slack < min_slack_m:
+        return AlignResult(
+            seed,
+            cable,
+            law or cfg.align.law,
+            "infeasible",
+            f"cable slack {slack:.3f} m < {min_slack_m} m",
+            0.0,
+            None,
+            None,
+            float("nan"),
+            float("nan"),
+            0,
+            0,
+            0.0,
+            0,
+            slack,
+        )
     async with arm:
         node = ControlNode(cfg, bus, clock, arm, ArmModel())
         node.cable = feed  # the model from truth, delivered without the bus

@@ -39,7 +39,7 @@ class AlignConfig(Section):
     ``stand_off_m``: distance of ``pre_insert`` in front of the target socket along its x.
     """
 
-    law: Literal["paper_pd", "tip_servo"] = "paper_pd"
+    law: Literal["paper_pd", "tip_servo"] = "tip_servo"
     kp: float = Field(default=2.0, ge=0.0)
     kd: float = Field(default=0.2, ge=0.0)
     execution_time_s: float = Field(default=1.0, gt=0.0)

@@ -4,11 +4,11 @@ offsets, the tip servo's lever-arm mapping by integrating the end effector, the 
 import numpy as np
 import pinocchio as pin
 import pytest
+from control_harness import socket_frame, tip_in_ee
 
 from service.control.alignment import PaperPd, TipServo, deviation, limit_twist, pre_insert_pose
 from service.control.config import AlignConfig
 from service.control.euler import matrix_from_rpy
-from control_harness import socket_frame, tip_in_ee
 
 
 def _pose(rpy, p):

@@ -1,0 +1,261 @@
+"""ControlNode on the kinematic stand-in (tests/control/control_harness.py): goals end done,
+failed or cancelled; stale or invalid input gives zero within one period; no command exceeds a
+velocity limit or crosses a joint limit (the simulator arm's own counters)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from control_harness import (
+    KinematicDriver,
+    ManualClock,
+    RigidCable,
+    alignment_start,
+    make_model,
+    start_joints,
+    step_periods,
+    tip_in_ee,
+)
+
+from drivers.jaco.model import HOME_RAD, ArmModel
+from schemas.base import Header, Pose
+from schemas.messages import ControlGoal, ControlStatus, GoalKind, GoalState
+from service.control.alignment import deviation
+from service.control.config import ControlConfig
+from service.control.node import ControlNode
+from sim.arm import KinematicArm
+
+MODEL = ArmModel()
+
+
+@pytest.fixture
+def rig(bus):
+    def make(q0=HOME_RAD, cfg=None):
+        clock = ManualClock()
+        drv = KinematicDriver(KinematicArm(model=ArmModel(), q_rad=np.array(q0)), clock)
+        node = ControlNode(cfg or ControlConfig(), bus, clock, drv, ArmModel())
+        return node, drv, clock
+
+    return make
+
+
+def goal(clock, gid, kind, **kw) -> ControlGoal:
+    return ControlGoal(header=Header(stamp_ns=clock.now_ns()), goal_id=gid, kind=kind, **kw)
+
+
+def ended(node):
+    return lambda: node.active.goal is not None and node.active.state is not GoalState.RUNNING
+
+
+def assert_no_limit_violations(drv):
+    c = drv.arm.counters
+    assert c.velocity_limit_hits == 0 and c.position_limit_hits == 0, c
+    assert all(np.all(np.abs(q) <= MODEL.velocity_limits_radps) for q in drv.commands)
+
+
+@pytest.mark.parametrize("profile", ["power", "hdmi"])
+@pytest.mark.parametrize("law", ["paper_pd", "tip_servo"])
+async def test_alignment_converges_from_seeded_starts(rig, profile, law):
+    seeds = range(20) if law == "tip_servo" else range(0, 20, 4)
+    for seed in seeds:
+        T_pre, T_tip0 = alignment_start(seed, profile)
+        T_ee_ct = tip_in_ee(profile)
+        node, drv, clock = rig(start_joints(MODEL, T_tip0 @ np.linalg.inv(T_ee_ct)))
+        cable = RigidCable(MODEL, T_ee_ct)
+        node.cable = cable
+        node.submit(goal(clock, 1, GoalKind.ALIGN, T_world_pre=Pose.from_matrix(T_pre), law=law))
+        await step_periods(node, drv, 800, cable, until=ended(node))
+        st = node.last_status
+        assert st.state is GoalState.DONE, (seed, st)
+        assert st.elapsed_s < 6.0
+        true = deviation(np.linalg.inv(T_pre) @ cable.true_tip(drv.arm.q_rad))
+        assert true.position_error_m < 0.0101 and true.rotation_error_rad < 0.02, (seed, true)
+        assert_no_limit_violations(drv)
+
+
+async def test_stale_model_gives_zero_within_one_period_and_resumes(rig):
+    T_pre, T_tip0 = alignment_start(3, "power")
+    T_ee_ct = tip_in_ee("power")
+    node, drv, clock = rig(start_joints(MODEL, T_tip0 @ np.linalg.inv(T_ee_ct)))
+    cable = RigidCable(MODEL, T_ee_ct)
+    node.cable = cable
+    node.submit(goal(clock, 1, GoalKind.ALIGN, T_world_pre=Pose.from_matrix(T_pre)))
+    await step_periods(node, drv, 30, cable)
+    assert np.any(drv.commands[-1] != 0)
+    # the model stops arriving: zero once it is older than the deadline (0.1 s), not later
+    last = cable.latest.cloud_stamp_ns
+    for _ in range(30):
+        await node.step_once()
+        drv.integrate()
+        age = clock.now_ns() - 10_000_000 - last  # the age the node saw in that period
+        if age > 0.1e9 + 10_000_000:
+            assert np.all(drv.commands[-1] == 0)
+    assert node.active.state is GoalState.RUNNING and node.stale_periods > 0
+    await step_periods(node, drv, 10, cable)  # fresh again: it moves again
+    assert np.any(drv.commands[-1] != 0)
+
+
+async def test_invalid_model_never_moves_the_arm(rig):
+    T_pre, T_tip0 = alignment_start(5, "hdmi")
+    T_ee_ct = tip_in_ee("hdmi")
+    node, drv, clock = rig(start_joints(MODEL, T_tip0 @ np.linalg.inv(T_ee_ct)))
+    cable = RigidCable(MODEL, T_ee_ct, valid=False)
+    node.cable = cable
+    node.submit(goal(clock, 1, GoalKind.ALIGN, T_world_pre=Pose.from_matrix(T_pre)))
+    await step_periods(node, drv, 40, cable)
+    assert all(np.all(c == 0) for c in drv.commands)
+    assert "invalid" in node.last_status.reason
+
+
+async def test_stale_arm_state_gives_zero(rig):
+    node, drv, clock = rig()
+    q_goal = HOME_RAD + 0.3
+    node.submit(goal(clock, 1, GoalKind.MOVE_JOINTS, joints_rad=tuple(q_goal)))
+    await step_periods(node, drv, 20)
+    assert np.any(drv.commands[-1] != 0)
+    drv.state_delay_ns = 150_000_000
+    await step_periods(node, drv, 1)
+    assert np.all(drv.commands[-1] == 0)
+
+
+async def test_move_joints_and_move_pose_reach_their_goals(rig):
+    node, drv, clock = rig()
+    q_goal = HOME_RAD + np.array([0.3, -0.2, 0.25, 0.4, -0.3, 0.5])
+    node.submit(goal(clock, 1, GoalKind.MOVE_JOINTS, joints_rad=tuple(q_goal)))
+    await step_periods(node, drv, 800, until=ended(node))
+    assert node.last_status.state is GoalState.DONE
+    np.testing.assert_allclose(drv.arm.q_rad, q_goal, atol=0.01)
+    T = MODEL.forward_kinematics(HOME_RAD + np.array([-0.2, 0.1, -0.15, 0.2, 0.2, -0.3]))
+    node.submit(goal(clock, 2, GoalKind.MOVE_POSE, T_world_ee_target=Pose.from_matrix(T)))
+    for _ in range(800):
+        await step_periods(node, drv, 1)
+        if ended(node)() and node.active.goal.goal_id == 2:
+            break
+        await __import__("asyncio").sleep(0)  # let the IK thread finish
+    assert node.last_status.state is GoalState.DONE, node.last_status
+    T_got = MODEL.forward_kinematics(drv.arm.q_rad)
+    assert np.linalg.norm(T_got[:3, 3] - T[:3, 3]) < 0.005
+    assert_no_limit_violations(drv)
+
+
+async def _run_until_ended(node, drv, n=400):
+    import asyncio
+
+    for _ in range(n):
+        await step_periods(node, drv, 1)
+        if ended(node)():
+            return
+        await asyncio.sleep(0.001)
+
+
+async def test_unreachable_pose_fails_cleanly(rig):
+    node, drv, clock = rig()
+    T = np.eye(4)
+    T[:3, 3] = [1.5, 0.0, 0.4]
+    node.submit(goal(clock, 1, GoalKind.MOVE_POSE, T_world_ee_target=Pose.from_matrix(T)))
+    await _run_until_ended(node, drv)
+    st = node.last_status
+    assert st.state is GoalState.FAILED and "IK" in st.reason
+    assert all(np.all(c == 0) for c in drv.commands)
+
+
+async def test_invalid_goal_fails_and_joint_goal_outside_limits_fails(rig):
+    node, drv, clock = rig()
+    node.submit(goal(clock, 1, GoalKind.LINE, direction=(0.0, 0.0, 0.0), distance_m=0.1))
+    await step_periods(node, drv, 1)
+    assert node.last_status.state is GoalState.FAILED and "direction" in node.last_status.reason
+    node.submit(goal(clock, 2, GoalKind.MOVE_JOINTS, joints_rad=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    await step_periods(node, drv, 1)
+    assert node.last_status.state is GoalState.FAILED and "limits" in node.last_status.reason
+
+
+async def test_new_goal_cancels_the_running_one(rig, bus):
+    seen: list[ControlStatus] = []
+    node, drv, clock = rig()
+    node._pub_status.put = lambda st: seen.append(st) or True  # record what is published
+    node.submit(goal(clock, 1, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.1))
+    await step_periods(node, drv, 20)
+    node.submit(goal(clock, 2, GoalKind.HOLD))
+    await step_periods(node, drv, 2)
+    states = [(s.goal_id, s.state) for s in seen]
+    assert (1, GoalState.CANCELLED) in states and (2, GoalState.RUNNING) in states
+    assert np.all(drv.commands[-1] == 0)
+
+
+async def test_line_moves_straight_and_stops_on_contact(rig):
+    node, drv, clock = rig()
+    p0 = MODEL.forward_kinematics(HOME_RAD)[:3, 3]
+    node.submit(
+        goal(clock, 1, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.06, speed_mps=0.05)
+    )
+    await step_periods(node, drv, 400, until=ended(node))
+    assert node.last_status.state is GoalState.DONE and not node.last_status.contact
+    T = MODEL.forward_kinematics(drv.arm.q_rad)
+    np.testing.assert_allclose(T[:3, 3], p0 + [0, 0.06, 0], atol=0.004)
+    # a wall 2 cm ahead along -y: the kinematic arm's stall rule stops it there
+    wall_y = T[1, 3] - 0.02
+    node.submit(
+        goal(
+            clock,
+            2,
+            GoalKind.LINE,
+            direction=(0.0, -1.0, 0.0),
+            distance_m=0.1,
+            stop_on_contact=True,
+        )
+    )
+    for _ in range(600):
+        await node.step_once()
+        y = MODEL.forward_kinematics(drv.arm.q_rad)[1, 3]
+        stall = [np.array([0.0, -1.0, 0.0])] if y <= wall_y else []
+        for _ in range(2):
+            drv.clock.advance(5_000_000)
+            drv.arm.step(0.005, drv.clock.now_ns(), stall)
+        if ended(node)():
+            break
+    st = node.last_status
+    assert st.state is GoalState.DONE and st.contact, st
+    assert MODEL.forward_kinematics(drv.arm.q_rad)[1, 3] == pytest.approx(wall_y, abs=0.005)
+
+
+async def test_gripper_goal_reports_holding(rig):
+    node, drv, clock = rig()
+    node.submit(goal(clock, 1, GoalKind.GRIPPER, close=True))
+    await step_periods(node, drv, 100, until=ended(node))
+    assert drv.closed
+    assert node.last_status.state is GoalState.DONE and node.last_status.reason == "holding"
+
+
+async def test_exception_in_period_fails_goal_and_loop_goes_on(rig):
+    node, drv, clock = rig()
+    node.submit(goal(clock, 1, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.1))
+    await step_periods(node, drv, 5)
+    drv.fail_reads = True
+    await step_periods(node, drv, 1)
+    assert node.last_status.state is GoalState.FAILED and "driver fault" in node.last_status.reason
+    assert np.all(drv.commands[-1] == 0)
+    drv.fail_reads = False
+    node.submit(goal(clock, 2, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.02))
+    await step_periods(node, drv, 200, until=ended(node))
+    assert node.last_status.goal_id == 2 and node.last_status.state is GoalState.DONE
+
+
+async def test_goals_over_the_bus_and_stop(rig, bus):
+    import asyncio
+
+    node, drv, clock = rig()
+    pub = bus.publisher("control/goal", ControlGoal)
+    pub.put(goal(clock, 7, GoalKind.GRIPPER, close=False))
+    for _ in range(200):
+        await step_periods(node, drv, 1)
+        if node.active.goal is not None:
+            break
+        await asyncio.sleep(0.005)
+    assert node.active.goal.goal_id == 7
+    await node.stop()
+    assert np.all(drv.commands[-1] == 0)
+
+
+def test_make_model_roundtrip():
+    m = make_model(5, np.eye(4), 6)
+    assert m.valid and m.cloud_stamp_ns == 5
