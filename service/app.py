@@ -79,9 +79,11 @@ class Service:
         cfg = self.cfg
         self.bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
         if self.world is None and uses_sim(cfg):
-            from sim.scenario import world_from_config
+            from sim.scenario import Scenario, make_world
 
-            self.world = world_from_config(cfg.sim, self.clock)
+            scenario = Scenario.from_config(cfg.sim)
+            self.world = make_world(scenario, self.clock)
+            self.world.scenario = scenario
         if self.world is not None:
             self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))

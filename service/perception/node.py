@@ -13,19 +13,22 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections import Counter
+from dataclasses import replace
 
 from drivers.protocol import RGBDCamera, RGBDFrame
-from schemas.messages import CableCloud, SocketPose
+from schemas.messages import ArmState, CableCloud, SocketPose
 from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
 from service.perception.config import PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
 from service.perception.messages import cloud_message, socket_message
+from service.perception.self_filter import SelfFilter
 from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
 
 log = logging.getLogger("cableplug.perception")
 
+ARM_STATE_MAX_SKEW_NS = 100_000_000  # the self-filter uses an arm state within 0.1 s of the frame
 RETRY_S = 0.1  # service-clock pause after a camera failure before the next read
 
 
@@ -47,9 +50,29 @@ class PerceptionNode:
         self._log = RateLimitedLog(log, cfg.log_interval_s)
         self._cloud_pub = bus.publisher("perception/cable_cloud", CableCloud)
         self._socket_pub = bus.publisher("perception/socket", SocketPose)
+        self.self_filter = SelfFilter()
+        self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
+
+    def arm_mask_frame(self, frame: RGBDFrame) -> RGBDFrame:
+        """The frame with the arm's own pixels (robot self-filter, from the measured joints on
+        `arm/state`) painted white and their depth removed, so that the arm's dark links and
+        fingers are never taken for the cable. Unchanged when no fresh arm state is known."""
+        state = self._arm.get() if self._arm is not None else None
+        if state is None or abs(frame.stamp_ns - state.header.stamp_ns) > ARM_STATE_MAX_SKEW_NS:
+            return frame
+        mask = self.self_filter.mask(state.position_rad, frame.intrinsics, frame.T_world_camera)
+        if mask.shape != frame.depth_m.shape:
+            return frame
+        color, depth = frame.color.copy(), frame.depth_m.copy()
+        color[mask] = 255
+        depth[mask] = 0.0
+        self.counters["self_filtered_frames"] += 1
+        return replace(frame, color=color, depth_m=depth)
 
     async def run(self) -> None:
         """Both stages until cancelled."""
+        if self._arm is None:
+            self._arm = self.bus.latest("arm/state", ArmState)
         await asyncio.gather(self._cable_loop(), self._socket_loop())
 
     # -- per-frame steps (run in a worker thread; never raise) ---------------------------------
@@ -57,7 +80,7 @@ class PerceptionNode:
     def cable_step(self, frame: RGBDFrame) -> CableCloud:
         """One wrist frame -> its CableCloud message (found or not, with the reason)."""
         try:
-            est = extract_cable_cloud(frame, self.detector, self.cfg.cable)
+            est = extract_cable_cloud(self.arm_mask_frame(frame), self.detector, self.cfg.cable)
         except Exception as e:  # a bug must not stop the stream; report it as not-found
             self.counters["cable_internal_errors"] += 1
             est = CableEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
