@@ -8,8 +8,9 @@ python="${PYTHON:-python3}"
 
 # open3d links libusb-1.0 (and libgomp); on a fresh Debian, import open3d fails without them.
 need_apt=()
-ldconfig -p | grep -q 'libusb-1.0.so.0' || need_apt+=(libusb-1.0-0)
-ldconfig -p | grep -q 'libgomp.so.1' || need_apt+=(libgomp1)
+libs="$(ldconfig -p 2>/dev/null || true)"  # not piped into grep -q: pipefail + SIGPIPE lies
+grep -q 'libusb-1.0.so.0' <<<"$libs" || need_apt+=(libusb-1.0-0)
+grep -q 'libgomp.so.1' <<<"$libs" || need_apt+=(libgomp1)
 # Debian's python3 comes without venv/ensurepip (python3-venv); without python3 at all, both.
 command -v "$python" >/dev/null 2>&1 || { need_apt+=(python3 python3-venv); python=python3; }
 if command -v "$python" >/dev/null 2>&1 && [ ! -x .venv/bin/python ] \
