@@ -23,8 +23,10 @@ s in [0, L], radius r, w = o - p0. The first hit (Quilez's capsule intersection)
 - otherwise the end sphere on that side (s < 0: p0, s > L: p1), with w_e = o - p_e:
   (d.d) t^2 + 2 (w_e.d) t + (w_e.w_e - r^2) = 0, first root.
 
-The hit's outward normal is n = (w + t d - s_h a) / r, s_h = clip(w.a + t (d.a), 0, L), on every
-piece; its shade is AMBIENT + (1 - AMBIENT) |n . d| / |d|. Per-pixel arithmetic is float32
+Shading: AMBIENT + (1 - AMBIENT) |n . d| / |d| with n the outward normal at the hit. For the
+root t = (-b - sqrt(h)) / A of either quadratic, (A t + b) = -sqrt(h) is exactly the (scaled)
+n . d (for the cylinder the axial parts cancel since n is normal to a), so |n . d| = sqrt(h) / r
+comes free with the cast. Per-pixel arithmetic is float32
 (depth error well below 0.1 mm); per-capsule and per-row constants are float64.
 """
 
@@ -132,16 +134,17 @@ def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.n
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         big_a = dd - da * da
         b = wd0 - wa * da
-        t = (-b - np.sqrt(b * b - big_a * big_c)) / big_a
+        root_cyl = np.sqrt(b * b - big_a * big_c)
+        t = (-b - root_cyl) / big_a
         s = wa + t * da
-        outside = (s < 0) | (s > length)
         before = s < 0
+        inside = ~(before | (s > length))
         wde = wd1 + before * (wd0 - wd1)
         ce = c1 + before * (c0 - c1)
-        t_sphere = (-wde - np.sqrt(wde * wde - dd * ce)) / dd
-        t = np.fmin(t + outside * _MISS, t_sphere)
-        s_hit = np.clip(wa + t * da, 0, length)
-        cos = (wd0 + t * dd - s_hit * da) * inv_r / np.sqrt(dd)
+        root_sphere = np.sqrt(wde * wde - dd * ce)
+        t = np.fmin(t + ~inside * _MISS, (-wde - root_sphere) / dd)
+        # |n . d| at the hit is the root of the quadratic that produced it, over r
+        cos = np.fmax(root_cyl * inside, root_sphere * ~inside) * inv_r / np.sqrt(dd)
     return t, cos
 
 

@@ -44,38 +44,59 @@ def apply_depth_noise(depth_m: np.ndarray, camera: CameraModel,
         out *= np.float32(noise.quantum_m)
     keep = cv2.inRange(out, camera.min_depth_m, camera.max_depth_m)  # uint8 0 / 255
     cv2.bitwise_and(keep, cv2.compare(z, 0.0, cv2.CMP_GT), dst=keep)
-    keep.flat[_edge_losses(z, noise.edge_jump_m, noise.edge_width_px,
-                           noise.edge_dropout_probability, rng)] = 0
+    if noise.edge_dropout_probability > 0:
+        lost = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px)
+        cv2.bitwise_and(lost, _chance(noise.edge_dropout_probability, z.shape, rng), dst=lost)
+        cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
     if noise.random_dropout_probability > 0:
-        count = rng.binomial(z.size, noise.random_dropout_probability)
-        keep.flat[rng.integers(0, z.size, size=count)] = 0
+        lost = _chance(noise.random_dropout_probability, z.shape, rng)
+        cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
     result = np.zeros_like(out)
     cv2.copyTo(out, keep, result)
     return result
 
 
 _BANK_SIZE = 1 << 22
-_bank: np.ndarray | None = None
-_bank_lock = threading.Lock()
+
+
+class _Bank:
+    """A fixed, read-only block of random samples, made once per process from a fixed seed."""
+
+    def __init__(self, make):
+        self._make = make
+        self._data: np.ndarray | None = None
+        self._lock = threading.Lock()
+
+    def get(self, n: int) -> np.ndarray:
+        if self._data is None or self._data.size < 2 * n:
+            with self._lock:
+                if self._data is None or self._data.size < 2 * n:
+                    data = self._make(max(_BANK_SIZE, 4 * n))
+                    data.flags.writeable = False
+                    self._data = data
+        return self._data
+
+
+_gauss_bank = _Bank(lambda n: gaussian_image((n, 1), np.random.default_rng(20240601)).ravel())
+_uniform_bank = _Bank(lambda n: np.random.default_rng(20240602).integers(
+    0, 65536, size=n, dtype=np.uint16))
+
+
+def _window(bank: _Bank, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    n = int(np.prod(shape))
+    data = bank.get(n)
+    offset = int(rng.integers(0, data.size - n))
+    return data[offset:offset + n].reshape(shape)
 
 
 def gaussian_from_bank(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     """A standard normal float32 image of ``shape`` (read-only): a window at a random offset
-    (``rng``'s next draw) into a fixed bank of 4 Mi independent N(0, 1) samples, made once per
-    process from a fixed seed. Within a frame the samples are independent; two frames see
-    shifted windows of the same bank, so a pixel's noise still differs from frame to frame
-    (unless two offsets coincide: p ~ 1e-7 a pair). Drawing fresh 640x480 normals would cost
-    ~1.5 ms a frame; this costs nothing."""
-    global _bank
-    n = int(np.prod(shape))
-    if _bank is None or _bank.size < n + 1:
-        with _bank_lock:
-            if _bank is None or _bank.size < n + 1:
-                _bank = gaussian_image((max(_BANK_SIZE, 4 * n), 1),
-                                       np.random.default_rng(20240601)).reshape(-1)
-                _bank.flags.writeable = False
-    offset = int(rng.integers(0, _bank.size - n))
-    return _bank[offset:offset + n].reshape(shape)
+    (``rng``'s next draw) into a fixed bank of 4 Mi independent N(0, 1) samples. Within a frame
+    the samples are independent; two frames see shifted windows of the same bank, so a pixel's
+    noise still differs from frame to frame (unless two offsets coincide: p ~ 1e-7 a pair).
+    Drawing fresh 640x480 normals would cost ~1.5 ms a frame; this costs nothing. Uniform draws
+    (dropouts) come from a bank of uint16 the same way."""
+    return _window(_gauss_bank, shape, rng)
 
 
 def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
@@ -89,21 +110,23 @@ def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarr
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 
 
-def _edge_losses(z: np.ndarray, jump_m: float, width_px: int, probability: float,
-                 rng: np.random.Generator) -> np.ndarray:
-    """Flat indices of the pixels whose return is lost at depth discontinuities: a pixel deeper
-    than one of its 4-neighbours by more than ``jump_m`` is the far side of an edge (a pixel
-    without return is never an edge; one next to a pixel without return is, which frays the
-    borders of missing regions as real sensors do); those pixels, dilated by ``width_px`` (a
-    square of 2 w + 1), are each lost with ``probability``."""
-    if probability <= 0:
-        return np.zeros(0, dtype=np.int64)
+def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarray:
+    """uint8 mask (255) of the far sides of depth discontinuities: a pixel deeper than one of
+    its 4-neighbours by more than ``jump_m`` (a pixel without return is never one; one next to a
+    pixel without return is, which frays the borders of missing regions as real sensors do),
+    dilated by ``width_px`` (a square of 2 w + 1)."""
     nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
     edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
     if width_px > 0:
         edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
-    idx = np.flatnonzero(edge)
-    return idx[rng.random(idx.size) < probability]
+    return edge
+
+
+def _chance(probability: float, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    """uint8 mask (255) of pixels drawn independently with ``probability`` (resolution 2^-16),
+    from a window of the uniform bank."""
+    u = _window(_uniform_bank, shape, rng)
+    return cv2.compare(u, float(round(probability * 65536.0)), cv2.CMP_LT)
 
 
 def apply_faults(color: np.ndarray, depth_m: np.ndarray, faults: CameraFaults,

@@ -4,7 +4,7 @@ Each frame builds a new `SceneGeometry` (the cable sways, as the world's would),
 camera's `CameraSensor.capture` renders it (ideal image: cached static layer + capsules) and
 applies sensor noise and faults. Figures are milliseconds, median and p99 over the frames, both
 wall time (what a 30 Hz loop sees, inflated when other processes share the cores) and the
-calling thread's CPU time (the work itself). The load average is printed alongside, since this
+process's CPU time (the work itself, OpenCV's worker threads included). The load average is printed alongside, since this
 machine is shared.
 
 `time_cameras` is the reusable part: ``cableplug bench sim`` times the world's own scenes with it.
@@ -51,16 +51,16 @@ def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[Cam
     pair_wall, pair_cpu = [], []
     for i in range(frames):
         scene = scene_at(warmup + i)
-        w0, c0 = time.perf_counter(), time.thread_time()
+        w0, c0 = time.perf_counter(), time.process_time()
         for s in sensors:
-            w, c = time.perf_counter(), time.thread_time()
+            w, c = time.perf_counter(), time.process_time()
             s.capture(scene)
             wall[s.camera.name].append(time.perf_counter() - w)
-            cpu[s.camera.name].append(time.thread_time() - c)
+            cpu[s.camera.name].append(time.process_time() - c)
             render[s.camera.name].append(s.last_render_s)
             noise[s.camera.name].append(s.last_noise_s)
         pair_wall.append(time.perf_counter() - w0)
-        pair_cpu.append(time.thread_time() - c0)
+        pair_cpu.append(time.process_time() - c0)
     out: dict[str, dict] = {"pair": {"wall": stats_ms(pair_wall), "cpu": stats_ms(pair_cpu)}}
     for name in wall:
         out[name] = {"wall": stats_ms(wall[name]), "cpu": stats_ms(cpu[name]),
