@@ -2,7 +2,7 @@
 
 Steps: validate the frame; the detector's boxes, best first, up to MAX_BOXES, until one holds at
 least ``min_points`` dark pixels with depth (a dark region without depth returns, e.g. a black
-background, is not the cable); inside it the dark pixels (gray <=
+background, is not the cable); inside it the dark pixels of the large connected components (gray <=
 ``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
 major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
 deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
@@ -52,6 +52,20 @@ def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | N
     return (iu0, iv0, iu1, iv1) if iu1 > iu0 and iv1 > iv0 else None
 
 
+def cable_components(dark: np.ndarray, min_fraction: float) -> np.ndarray:
+    """The dark pixels of the connected components (8-connected) at least ``min_fraction`` as
+    large as the largest: the cable, even when a finger cuts it in two, without the stray dark
+    bits a box also holds (another socket's hole, a shadowed edge)."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        dark.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+    if n <= 2:
+        return dark
+    area = stats[:, cv2.CC_STAT_AREA].copy()
+    area[0] = 0
+    keep = area >= min_fraction * area.max()
+    return keep[labels]
+
+
 def center_index(n: int) -> int:
     """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
     return n // 2
@@ -83,7 +97,7 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     u0, v0, u1, v1 = box
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]
-    dark = gray <= cfg.dark_max_gray
+    dark = cable_components(gray <= cfg.dark_max_gray, cfg.min_component_fraction)
     mask = dark & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m)
     nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)

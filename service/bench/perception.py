@@ -1,0 +1,171 @@
+"""`cableplug bench perception`: speed and accuracy of both perception stages against the
+simulator's ground truth, and the plain Open3D route on the same frames for comparison.
+
+For each seed 0..N-1: the scenario's world at its initial state (``perception_truth``), the head
+frame through the socket stage (timed once) and the wrist frame through the cable stage (timed
+``--repeat`` times), each compared with the truth. OpenCV runs on one thread (``--threads``), as
+the service's worker thread has one core to itself at best. The Open3D route: RGBD image ->
+point cloud in world (``create_from_rgbd_image``) -> axis-aligned crop around the same centre
+-> dark points by color; same frames, same box, no detector (its time is a lower bound).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from service.cli.output import add_json_arg, progress, table, write_json
+
+TARGETS = {"cable_ms": 3.0, "socket_ms": 50.0, "center_mm": 5.0, "normal_deg": 2.0,
+           "within_1cm": 0.95}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("perception", help="perception speed and accuracy vs sim truth")
+    p.add_argument("--scenes", type=int, default=50, help="seeded scenes (default 50)")
+    p.add_argument("--repeat", type=int, default=5, help="cable-stage runs per frame (default 5)")
+    p.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
+    add_json_arg(p)
+    p.set_defaults(func=run)
+
+
+def open3d_route(frame, center_m: np.ndarray, half_m, dark_max_gray: int) -> np.ndarray:
+    """The plain Open3D pipeline: full cloud in world, crop, keep dark points."""
+    import open3d as o3d
+
+    k = frame.intrinsics
+    depth = np.nan_to_num(frame.depth_m, nan=0.0).astype(np.float32)
+    rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+        o3d.geometry.Image(np.ascontiguousarray(frame.color)), o3d.geometry.Image(depth),
+        depth_scale=1.0, depth_trunc=10.0, convert_rgb_to_intensity=False)
+    intr = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
+    pcd = o3d.geometry.PointCloud.create_from_rgbd_image(
+        rgbd, intr, extrinsic=np.linalg.inv(frame.T_world_camera))
+    c, h = np.asarray(center_m, float), np.asarray(half_m, float)
+    pcd = pcd.crop(o3d.geometry.AxisAlignedBoundingBox(c - h, c + h))
+    rgb = np.asarray(pcd.colors)
+    gray = 255.0 * (0.299 * rgb[:, 0] + 0.587 * rgb[:, 1] + 0.114 * rgb[:, 2])
+    return np.asarray(pcd.points)[gray <= dark_max_gray]
+
+
+def _timed(fn, repeat: int, cpu: list[float] | None = None) -> tuple[list[float], object]:
+    """Wall times of ``repeat`` calls (and their thread CPU times appended to ``cpu``)."""
+    times, out = [], None
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.thread_time() - c0)
+    return times, out
+
+
+def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
+    from service.bench.perception_truth import cable_errors, make_scene, socket_errors
+    from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
+    from service.perception.socket_pose import estimate_socket_pose
+
+    scene = make_scene(seed)
+    t, sock = _timed(lambda: estimate_socket_pose(scene.head, cfg.socket), 1, acc["socket_cpu_s"])
+    acc["socket_s"] += t
+    acc["socket"].append({"seed": seed, **socket_errors(sock, scene)})
+    t, cable = _timed(lambda: extract_cable_cloud(scene.wrist, detector, cfg.cable), repeat,
+                      acc["cable_cpu_s"])
+    acc["cable_s"] += t
+    acc["cable"].append({"seed": seed, **cable_errors(cable, scene, d_max_m)})
+    if cable.found:
+        half = cfg.cable.passthrough_half_m
+        t, pts = _timed(lambda: open3d_route(scene.wrist, cable.center_m, half,
+                                             cfg.cable.dark_max_gray), repeat)
+        acc["o3d_s"] += t
+        o3d_est = CableEstimate(found=len(pts) > 0, points_m=pts.astype(np.float32))
+        acc["o3d"].append(cable_errors(o3d_est, scene, d_max_m))
+
+
+def _stats(x, scale=1.0) -> dict:
+    a = np.asarray(x, dtype=float) * scale
+    if a.size == 0:
+        return {"n": 0}
+    return {"n": int(a.size), "median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
+            "p99": float(np.percentile(a, 99)), "max": float(a.max()), "min": float(a.min())}
+
+
+def summarize(acc: dict) -> dict:
+    sock = [s for s in acc["socket"] if s["found"]]
+    cab = [c for c in acc["cable"] if c["found"]]
+    o3d = [c for c in acc["o3d"] if c["found"]]
+    return {
+        "scenes": len(acc["socket"]),
+        "socket_ms": _stats(acc["socket_s"], 1e3), "cable_ms": _stats(acc["cable_s"], 1e3),
+        "open3d_route_ms": _stats(acc["o3d_s"], 1e3),
+        "socket_cpu_ms": _stats(acc["socket_cpu_s"], 1e3),
+        "cable_cpu_ms": _stats(acc["cable_cpu_s"], 1e3),
+        "socket_found": len(sock),
+        "socket_center_error_mm": _stats([s["center_error_mm"] for s in sock]),
+        "socket_normal_error_deg": _stats([s["normal_error_deg"] for s in sock]),
+        "cable_found": len(cab),
+        "cable_within_1cm": _stats([c["within_1cm"] for c in cab]),
+        "cable_coverage": _stats([c["coverage"] for c in cab]),
+        "cable_points": _stats([c["points"] for c in cab]),
+        "plug_found": sum(c["plug_found"] for c in cab),
+        "plug_tip_error_mm": _stats([c["plug_tip_error_mm"] for c in cab if c["plug_found"]]),
+        "plug_axis_error_deg": _stats([c["plug_axis_error_deg"] for c in cab if c["plug_found"]]),
+        "open3d_within_1cm": _stats([c["within_1cm"] for c in o3d]),
+        "open3d_points": _stats([c["points"] for c in o3d]),
+        "not_found": [s for s in acc["socket"] + acc["cable"] if not s["found"]],
+        "targets": TARGETS,
+    }
+
+
+def _row(name, st, target="", key="median"):
+    if not st.get("n"):
+        return [name, "-", "-", "-", target]
+    return [name, f"{st[key]:.3f}", f"{st['p99']:.3f}", f"{st['max']:.3f}", target]
+
+
+def report(s: dict) -> str:
+    rows = [
+        _row("cable stage [ms]", s["cable_ms"], "median <= 3"),
+        _row("cable stage CPU [ms]", s["cable_cpu_ms"], "(this thread)"),
+        _row("open3d route [ms]", s["open3d_route_ms"], "(comparison)"),
+        _row("socket stage [ms]", s["socket_ms"], "<= 50"),
+        _row("socket stage CPU [ms]", s["socket_cpu_ms"], "(this thread)"),
+        _row("socket centre error [mm]", s["socket_center_error_mm"], "< 5 each"),
+        _row("socket normal error [deg]", s["socket_normal_error_deg"], "< 2 each"),
+        _row("cable within 1 cm (share)", s["cable_within_1cm"], ">= 0.95"),
+        _row("open3d within 1 cm (share)", s["open3d_within_1cm"], "(comparison)"),
+        _row("coverage plug..d_max (share)", s["cable_coverage"], ""),
+        _row("plug tip error [mm]", s["plug_tip_error_mm"], "(visible surface)"),
+        _row("plug axis error [deg]", s["plug_axis_error_deg"], ""),
+    ]
+    head = (f"{s['scenes']} scenes: socket found {s['socket_found']}, cable found "
+            f"{s['cable_found']}, plug identified {s['plug_found']}")
+    return head + "\n" + table(["figure", "median", "p99", "max", "target"], rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    import cv2
+
+    from service.config import ServiceConfig
+    from service.perception.detectors import make_detector
+
+    cv2.setNumThreads(max(1, args.threads))
+    cfg = ServiceConfig()
+    d_max_m = cfg.modeling.profiles["power"].d_max_m
+    detector = make_detector(cfg.perception.detector)
+    acc = {k: [] for k in ("socket_s", "cable_s", "o3d_s", "socket_cpu_s", "cable_cpu_s",
+                           "socket", "cable", "o3d")}
+    for seed in range(args.scenes):
+        try:
+            _one_scene(seed, cfg.perception, detector, max(1, args.repeat), d_max_m, acc)
+        except Exception as e:  # a scenario the simulator cannot build is reported, not fatal
+            progress(f"seed {seed}: skipped: {type(e).__name__}: {e}")
+        if (seed + 1) % 10 == 0:
+            progress(f"{seed + 1}/{args.scenes} scenes")
+    summary = summarize(acc)
+    print(report(summary))
+    write_json(args.json, {"summary": summary, "socket": acc["socket"], "cable": acc["cable"]})
+    ok = (summary["socket_found"] == summary["scenes"] and summary["cable_found"] == summary["scenes"])
+    return 0 if ok else 1
