@@ -54,8 +54,8 @@ class DepthNoise:
     side of an edge (the background beside a silhouette, where a stereo or structured-light
     sensor's two views disagree); those pixels, dilated by ``edge_width_px``, lose their return
     with probability ``edge_dropout_probability`` (a D435 loses returns at silhouettes). Any
-    other valid pixel is lost with ``random_dropout_probability``. Depths are rounded to ``quantum_m`` (the
-    sensors' 1 mm unit; 0 = no rounding).
+    other valid pixel is lost with ``random_dropout_probability``. Depths are rounded to
+    ``quantum_m`` (the sensors' 1 mm unit; 0 = no rounding).
 
     seed: seed of the camera's noise generator (`rng()`); same seed, same noise.
     """

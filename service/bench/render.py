@@ -4,8 +4,8 @@ Each frame builds a new `SceneGeometry` (the cable sways, as the world's would),
 camera's `CameraSensor.capture` renders it (ideal image: cached static layer + capsules) and
 applies sensor noise and faults. Figures are milliseconds, median and p99 over the frames, both
 wall time (what a 30 Hz loop sees, inflated when other processes share the cores) and the
-process's CPU time (the work itself, OpenCV's worker threads included). The load average is printed alongside, since this
-machine is shared.
+process's CPU time (the work itself, OpenCV's worker threads included). The load average is
+printed alongside, since this machine is shared.
 
 `time_cameras` is the reusable part: ``cableplug bench sim`` times the world's own scenes with it.
 """
