@@ -1,0 +1,85 @@
+"""`cableplug bench control`: period jitter of the 100 Hz control loop at clock speed 1.
+
+The ControlNode runs on the real clock (``MonotonicClock``) against the simulated world (stepped
+by its own coroutine at 200 Hz) in one event loop, holding, then running a joint move, with the
+bus publishing arm/state, control/twist and control/status. Perception and modelling are NOT in
+the process in this version (the output says so). Reported: |period − 10 ms| p50 / p99 / max and
+overruns from ``service.clock.Rate``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+
+from drivers.jaco.model import HOME_RAD
+from schemas.base import Header
+from schemas.messages import ControlGoal, GoalKind
+from service.bus import Bus
+from service.bus.loopback import loopback_config
+from service.cli.output import add_json_arg, table, write_json
+from service.clock import MonotonicClock
+from service.control.config import ControlConfig
+from service.control.node import ControlNode
+from sim.drivers import SimArm
+from sim.scenario import Scenario, make_world
+
+
+async def _measure(seconds: float) -> dict:
+    clock = MonotonicClock()
+    world = make_world(Scenario.from_seed(0), clock)
+    bus = Bus.open(loopback_config(), robot="bench-control", clock=clock)
+    try:
+        async with SimArm(world) as arm:
+            node = ControlNode(ControlConfig(), bus, clock, arm)
+            tasks = [asyncio.create_task(world.run()), asyncio.create_task(node.run())]
+            q = tuple(float(v) for v in HOME_RAD + 0.3)
+            node.submit(
+                ControlGoal(
+                    header=Header(stamp_ns=clock.now_ns()),
+                    goal_id=1,
+                    kind=GoalKind.MOVE_JOINTS,
+                    joints_rad=q,
+                )
+            )
+            await asyncio.sleep(seconds)
+            for t in tasks:
+                t.cancel()
+            for t in tasks:
+                with contextlib.suppress(asyncio.CancelledError):
+                    await t
+            return node.rate.stats.summary()
+    finally:
+        bus.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    s = asyncio.run(_measure(args.seconds))
+    print(
+        "control loop at 100 Hz, clock speed 1, with the simulated world; perception and "
+        "modelling not in the process"
+    )
+    print(
+        table(
+            ["ticks", "overruns", "p50 ms", "p99 ms", "max ms"],
+            [
+                [
+                    s["ticks"],
+                    s["overruns"],
+                    f"{s['jitter_p50_s'] * 1e3:.3f}",
+                    f"{s['jitter_p99_s'] * 1e3:.3f}",
+                    f"{s['jitter_max_s'] * 1e3:.3f}",
+                ]
+            ],
+        )
+    )
+    write_json(args.json, s)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("control", help="period jitter of the 100 Hz control loop")
+    p.add_argument("--seconds", type=float, default=10.0, help="duration (default 10)")
+    add_json_arg(p)
+    p.set_defaults(func=run)
