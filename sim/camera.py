@@ -157,7 +157,8 @@ class CameraModel:
         k = self.intrinsics
         _require(0 < k.width <= 4096 and 0 < k.height <= 4096, "image size 1..4096 px", k)
         _require(k.fx > 0 and k.fy > 0, "fx, fy > 0", k)
-        T = np.asarray(self.T_world_camera, dtype=float)
+        T = np.array(self.T_world_camera, dtype=float)  # a private, read-only copy: renderers
+        T.flags.writeable = False  # cache per camera, so a pose change is a new CameraModel
         _require(T.shape == (4, 4) and np.all(np.isfinite(T)), "T_world_camera finite (4, 4)",
                  T.shape)
         R = T[:3, :3]
