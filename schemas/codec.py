@@ -10,8 +10,9 @@ every numpy array one msgpack ExtType (code :data:`NDARRAY_EXT`) holding::
     u8 len(dtype) | dtype (ascii, e.g. "<f4") | u8 ndim | ndim x u64 LE shape | C-order bytes
 
 Decoding trusts nothing: the dtype must be one of :data:`WIRE_DTYPES` and exactly the field's,
-the byte length must equal the shape's, and the message is validated by its pydantic model (lax
-mode for scalars: a number where a number goes; arrays strictly). Whatever is wrong raises one
+the byte length must equal the shape's, scalars must be of their field's kind (a number where a
+number goes, never a string; see :mod:`schemas.wire_types`), and the message is then validated by
+its pydantic model (bounds, lengths, NaN, extra and missing fields). Whatever is wrong raises one
 :class:`DecodeError` carrying the key and the reason.
 """
 
@@ -25,6 +26,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from schemas.base import WIRE_CONTEXT, Message
+from schemas.wire_types import wrong_kinds
 
 M = TypeVar("M", bound=Message)
 
@@ -149,6 +151,9 @@ def _validate(body: dict[str, Any], schema: type[M], key: str) -> M:
         raise DecodeError(
             key, f"expected {schema.SCHEMA} version {schema.VERSION}, got {version!r}"
         )
+    wrong = wrong_kinds(schema, body)
+    if wrong:
+        raise DecodeError(key, wrong)
     try:
         return schema.model_validate(body, context=WIRE_CONTEXT)
     except ValidationError as e:

@@ -204,8 +204,19 @@ def test_arbitrary_bytes_give_only_decode_errors(data: bytes) -> None:
         (tampered(found=...), "found: Field required"),
         (tampered(header=...), "header: Field required"),
         (tampered(header={"stamp_ns": -1}), "header.stamp_ns: Input should be greater"),
-        (tampered(found={"a": 1}), "found: Input should be a valid boolean"),
-        (tampered(box_score="high"), "box_score: Input should be a valid number"),
+        (tampered(found={"a": 1}), "found: expected a bool, got dict"),
+        (tampered(found="yes"), "found: expected a bool, got str"),
+        (tampered(found=1), "found: expected a bool, got int"),
+        (tampered(box_score="high"), "box_score: expected a number, got str"),
+        (tampered(box_score="1.5"), "box_score: expected a number, got str"),
+        (tampered(box_score=True), "box_score: expected a number, got bool"),
+        (tampered(header={"stamp_ns": True}), "header.stamp_ns: expected an integer, got bool"),
+        (tampered(header={"stamp_ns": 1.0}), "header.stamp_ns: expected an integer, got float"),
+        (tampered(header=[1, 2]), "header: expected a map, got list"),
+        (tampered(reason=b"bytes"), "reason: expected a string, got bytes"),
+        (tampered(center_m=[0.0, "1", 0.0]), "center_m.1: expected a number, got str"),
+        (tampered(center_m=7.0), "center_m: expected an array, got float"),
+        (tampered(box_uv=[1, 2, 3, 4, 5]), "box_uv: Tuple should have at most 4 items"),
         (tampered(box_score=float("nan")), "box_score: Input should be a finite number"),
         (tampered(center_m=[0.0, math.inf, 0.0]), "center_m.1: Input should be a finite"),
         (tampered(points_m=[[0.0, 0.0, 0.0]]), "expected an array of float32, got list"),
@@ -286,3 +297,27 @@ def test_no_field_shadows_the_envelope(cls: type[Message]) -> None:
 def test_schema_names_are_unique() -> None:
     names = [cls.SCHEMA for cls in ALL_MESSAGES]
     assert len(set(names)) == len(names)
+
+
+def test_wrong_kinds_inside_nested_models_lists_and_enums() -> None:
+    from schemas.messages import SocketPose, TaskResult
+
+    body = body_of(TaskStatus(header=Header(stamp_ns=0), task_id=1, phase="grasp", running=True))
+    body["phase"] = 3
+    rejects(msgpack.packb(body), "phase: expected a string, got int", TaskStatus)
+    body["phase"] = "flying"
+    rejects(msgpack.packb(body), "phase: Input should be 'idle'", TaskStatus)
+
+    pose = {"position_m": [0.0, 0.0, 0.0], "quat_xyzw": [0.0, 0.0, "0", 1.0]}
+    body = body_of(SocketPose(header=Header(stamp_ns=0), found=False))
+    body["pose"] = pose
+    rejects(msgpack.packb(body), "pose.quat_xyzw.2: expected a number, got str", SocketPose)
+    body["pose"] = None
+    body["candidates"] = [{"pixel_uv": [1.0, 2.0], "radius_px": "3", "score": 1.0}]
+    rejects(msgpack.packb(body), "candidates.0.radius_px: expected a number", SocketPose)
+
+    body = body_of(
+        TaskResult(header=Header(stamp_ns=0), task_id=1, success=True, final_phase="done")
+    )
+    body["retries"] = {"grasp": "2"}
+    rejects(msgpack.packb(body), "retries.grasp: expected an integer, got str", TaskResult)
