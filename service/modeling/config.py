@@ -49,6 +49,8 @@ class ModelingConfig(Section):
       visible surface (radius 3-5 mm) with 1-3 mm depth noise, so ~5 mm is normal.
     - min_bend_radius_m: the fitted curve's sharpest bend; power and HDMI cables do not bend
       tighter than a few cm, a tighter fit is a fold or clutter.
+    - cluster_cell_m: cube size of the cluster filter: only the connected cluster holding the
+      cable is modelled (``service.modeling.clusters``).
     - fold_cell_m, fold_gap_m, fold_min_overlap_m: the fold test rasterises each projection
       into cells; a column of y holding two runs of cells separated by at least fold_gap_m, over
       at least fold_min_overlap_m of y, is a fold.
@@ -59,6 +61,11 @@ class ModelingConfig(Section):
       inflection inside the inner s_shape_inner_fraction of the y extent, is an S shape.
     - box_min_m / box_max_m: the workspace in world; points outside are dropped while they are at
       most max_outside_fraction of the cloud, the cloud is rejected above that.
+    - tip_window_m: p1 and the tangent there come from the quadratic refitted to the points
+      within this much y of the tip (0: the whole-cloud fit); see ``service.modeling.tip``.
+    - use_plug_tip / plug_length_tolerance_m: when perception identified the plug, the
+      ``cable_tip`` origin is placed at its measured distance beyond p1 (within the tolerance of
+      the profile's plug length) instead of the nominal length.
     - tangent: ``derivative`` takes the frames' x from the fitted curve's derivative at the
       sample; ``chord`` is the paper's l_i (p_i to p_i+1).
     - thread_min_points: clouds this large are fitted in a worker thread (asyncio.to_thread).
@@ -72,11 +79,15 @@ class ModelingConfig(Section):
     min_y_extent_m: float = Field(default=0.05, gt=0.0)
     max_residual_rms_m: float = Field(default=0.012, gt=0.0)
     min_bend_radius_m: float = Field(default=0.04, gt=0.0)
+    cluster_cell_m: float = Field(default=0.02, gt=0.0)
     fold_cell_m: float = Field(default=0.01, gt=0.0)
     fold_gap_m: float = Field(default=0.03, gt=0.0)
     fold_min_overlap_m: float = Field(default=0.03, ge=0.0)
     steep_span_m: float = Field(default=0.035, gt=0.0)
     s_shape_gain_m: float = Field(default=0.003, gt=0.0)
+    tip_window_m: float = Field(default=0.15, ge=0.0)
+    use_plug_tip: bool = True
+    plug_length_tolerance_m: float = Field(default=0.03, ge=0.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)

@@ -13,6 +13,7 @@ import numpy as np
 
 from schemas.base import Header, Pose
 from schemas.messages import CableModel
+from service.modeling.clusters import cable_cluster
 from service.modeling.config import ModelingConfig
 from service.modeling.fold import apply_fold_rule
 from service.modeling.frames import cable_frame, ee_grasp_frame, tip_frame
@@ -20,6 +21,7 @@ from service.modeling.grasp import select_grasp_index
 from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
 from service.modeling.steep import steep_cut
+from service.modeling.tip import plug_extension_m, tip_point_and_direction
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
 
@@ -57,6 +59,16 @@ def _tip_directions(fit, samples_m: np.ndarray, tangent: str) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint) -> np.ndarray:
+    """T_world_tip: from the tip's own refit (``service.modeling.tip``), or with the paper's
+    chord l_1 when ``tangent`` is ``chord``."""
+    if cfg.tangent == "chord":
+        p1, out_dir = samples[0], dirs[0]
+    else:
+        p1, out_dir = tip_point_and_direction(xyz, fit, y_lo, cfg)
+    return tip_frame(p1, out_dir, plug_extension_m(p1, out_dir, prof, cfg, hint))
+
+
 def fit_cable(
     points_m: np.ndarray,
     cfg: ModelingConfig,
@@ -76,9 +88,11 @@ def fit_cable(
     if reason:
         return CableFit(False, reason, name)
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
+    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint)
     xyz, note, reason, spans = apply_fold_rule(
         xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
     )
+    note = "; ".join(n for n in (cluster_note, note) if n)
     if not reason:
         xyz, cut_note = steep_cut(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.steep_span_m, spans)
         note = "; ".join(n for n in (note, cut_note) if n)
@@ -97,7 +111,7 @@ def fit_cable(
     samples = sample_along_y(fit, y_lo, y_hi, cfg.sample_count)
     dirs = _tip_directions(fit, samples, cfg.tangent)
     out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
-    out.T_world_tip = tip_frame(samples[0], dirs[0], prof.plug_length_m)
+    out.T_world_tip = _tip(xyz, fit, y_lo, samples, dirs, cfg, prof, hint)
     notes = [note] if note else []
     k = select_grasp_index(out.arc_lengths_m, prof.d_min_m, prof.d_max_m)
     if k >= 0:

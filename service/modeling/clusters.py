@@ -1,0 +1,46 @@
+"""The cable's own points: the connected cluster of the cloud that holds the cable.
+
+A cloud from the detector's box can hold dark things besides the cable: the other socket's hole,
+a finger of the gripper, a stray patch of the wall. They sit centimetres away from the cable, and
+one of them at the tip's y breaks the fold test and the steep cut that work column by column.
+The points are binned into cubes of ``cluster_cell_m``; cubes that touch (26-neighbourhood) are
+one cluster (points up to ~2 cells apart join, points more than 2 cells apart never do). Kept:
+the cluster nearest the plug when perception identified it (after the grasp, the gripper can
+split the cable in two, and the tip's side is the one that matters), else the largest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+_NEIGHBOURS = np.ones((3, 3, 3), dtype=bool)  # 26-connectivity
+_MAX_CELLS = 2_000_000
+
+
+def cable_cluster(
+    xyz_m: np.ndarray, cell_m: float, plug_position_m: np.ndarray | None = None
+) -> tuple[np.ndarray, str]:
+    """(kept points (3, M), note): the cable's cluster; note says what was dropped ("" if
+    nothing)."""
+    lo = xyz_m.min(axis=1)
+    dims = ((xyz_m.max(axis=1) - lo) * (1.0 / cell_m)).astype(np.int64) + 1
+    if int(np.prod(dims)) > _MAX_CELLS:  # a cloud metres wide: coarser cubes
+        return cable_cluster(xyz_m, cell_m * math.cbrt(np.prod(dims) / _MAX_CELLS), plug_position_m)
+    idx = ((xyz_m - lo[:, None]) * (1.0 / cell_m)).astype(np.int64)
+    key = (idx[0] * dims[1] + idx[1]) * dims[2] + idx[2]
+    occupied = np.bincount(key, minlength=int(np.prod(dims))).reshape(dims) > 0
+    labels, n = ndimage.label(occupied, structure=_NEIGHBOURS)
+    if n <= 1:
+        return xyz_m, ""
+    point_label = labels.ravel()[key]
+    if plug_position_m is not None:
+        d2 = ((xyz_m - np.asarray(plug_position_m, dtype=float)[:, None]) ** 2).sum(axis=0)
+        chosen, why = point_label[int(np.argmin(d2))], "nearest the plug"
+    else:
+        chosen, why = int(np.argmax(np.bincount(point_label))), "the largest"
+    keep = point_label == chosen
+    dropped = len(keep) - int(keep.sum())
+    return xyz_m[:, keep], f"kept the cluster {why}: dropped {dropped} points in {n - 1} others"

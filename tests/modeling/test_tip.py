@@ -1,0 +1,60 @@
+"""p1, the tangent there and the plug's extension, against curves with a known end."""
+
+import numpy as np
+import pytest
+
+from modeling.clouds import polyline_cloud
+from service.config import ServiceConfig
+from service.modeling.model import fit_cable
+
+CFG = ServiceConfig().modeling
+
+
+def _bend(kappa0=1.0, kappa1=8.0, length_m=0.40):
+    """A cable leaving the plug at (0, -0.54, 0.30) along +y (so the tangent out of the cable is
+    exactly -y) and bending down with a curvature growing along it, κ(s) = κ0 + κ1 s (60° down
+    after 40 cm), as in the simulator's scenes; a little sideways drift in x."""
+    s = np.linspace(0.0, length_m, 2000)
+    theta = kappa0 * s + 0.5 * kappa1 * s * s
+    ds = np.diff(s, prepend=0.0)
+    y = -0.54 + np.cumsum(np.cos(theta) * ds)
+    z = 0.30 - np.cumsum(np.sin(theta) * ds)
+    x = 0.05 * s * s
+    return np.stack([x, y, z], axis=1)
+
+
+def _angle_deg(u, v):
+    return np.degrees(np.arccos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v), -1, 1)))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_tip_refit_follows_the_end_better_than_the_whole_fit(seed):
+    pts = polyline_cloud(_bend(), n=3000, noise_m=0.0015, seed=seed)
+    local = fit_cable(pts, CFG)
+    whole = fit_cable(pts, CFG.model_copy(update={"tip_window_m": 0.0}))
+    assert local.valid and whole.valid
+    out = np.array([0.0, -1.0, 0.0])
+    err_local = _angle_deg(local.T_world_tip[:3, 0], out)
+    err_whole = _angle_deg(whole.T_world_tip[:3, 0], out)
+    assert err_local < 2.0 < err_whole
+    # origin: the cable's end moved the plug's length along -y
+    plug = CFG.profiles["power"].plug_length_m
+    truth = np.array([0.0, -0.54 - plug, 0.30])
+    assert np.linalg.norm(local.T_world_tip[:3, 3] - truth) < 0.004
+
+
+def test_the_measured_plug_tip_sets_the_extension_within_the_tolerance():
+    pts = polyline_cloud(_bend(), n=3000, noise_m=0.001)
+    p1_y = float(pts[:, 1].min())
+    plug = CFG.profiles["power"].plug_length_m
+    hinted = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - plug - 0.012, 0.30]))
+    assert hinted.T_world_tip[1, 3] == pytest.approx(p1_y - plug - 0.012, abs=0.002)
+    absurd = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]))
+    tol = CFG.plug_length_tolerance_m
+    assert absurd.T_world_tip[1, 3] == pytest.approx(p1_y - plug - tol, abs=0.002)
+    off = fit_cable(
+        pts,
+        CFG.model_copy(update={"use_plug_tip": False}),
+        plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]),
+    )
+    assert off.T_world_tip[1, 3] == pytest.approx(p1_y - plug, abs=0.002)
