@@ -309,6 +309,34 @@ def test_energy_gradient_matches_finite_differences():
     assert g == pytest.approx(fd, rel=1e-4, abs=1e-3 * np.abs(fd).max() * 1e-3)
 
 
+def test_exact_hessian_matches_finite_differences_of_the_gradient():
+    from sim.rod_energy import KD
+
+    rng = np.random.default_rng(4)
+    rod = Rod(PROFILES["hdmi"], 8)
+    rod.set_shape(np.array([[0, 0, 0], [0.1, 0.05, -0.1], [0.3, 0.0, 0.05]]))
+    rod.set_clamp("g", Clamp(3, rod.positions_m[3], tangent=[1, 0.2, 0]))
+    problem = rod._build_problem()
+    X = rod.positions_m + rng.normal(0, 3e-3, (8, 3))     # stretched and compressed segments
+    ev = problem.evaluate(X)
+    ab = problem.hessian.assemble(problem.ab_constant, ev.stretch, True, 0.0)
+    H = np.zeros((24, 24))
+    for d in range(KD + 1):
+        for c in range(d, 24):
+            H[c - d, c] = H[c, c - d] = ab[KD - d, c]
+    fd = np.zeros((24, 24))
+    h = 1e-7
+    for d in range(24):
+        dX = np.zeros(24)
+        dX[d] = h
+        dX = dX.reshape(8, 3)
+        fd[:, d] = ((problem.evaluate(X + dX).gradient - problem.evaluate(X - dX).gradient)
+                    / (2 * h)).ravel()
+    assert np.abs(H - fd).max() < 1e-7 * np.abs(fd).max()
+    V = rng.normal(size=(8, 3))
+    assert problem.hessian_times(ev.stretch, True, V).ravel() == pytest.approx(H @ V.ravel())
+
+
 # ----- bad input --------------------------------------------------------------------------------
 @pytest.mark.parametrize("make", [
     lambda: Clamp(0, [np.nan, 0, 0]),
@@ -324,3 +352,75 @@ def test_energy_gradient_matches_finite_differences():
 def test_bad_input_is_a_clear_value_error(make):
     with pytest.raises(ValueError, match="expected|no clamp"):
         make()
+
+
+# ----- fuzz: invariants over seeded random manipulation ------------------------------------------
+def random_run(rng, p, steps, step_m, turn_rad, jump_m, slack=True):
+    """The plug seated at the wall, the far end hanging from an anchor (slack, as in the world;
+    or ``slack=False``: hanging straight from the anchor, taut below a grasp); grasp, unplug,
+    random moves and turns, tip loads, releases. Yields (rod, status, k, anchor, wall_y)."""
+    wall_y = -0.6
+    rod = Rod(p, 25)
+    anchor = np.array([0.3, -0.35, 0.0])
+    rod.set_shape(np.array([[0.0, wall_y + 0.01, 0.3], [0.1, -0.45, 0.1], anchor]))
+    rod.set_wall(wall_y)
+    rod.set_clamp("anchor", Clamp(24, anchor, tangent=[0, 0, -1] if slack else None))
+    if slack:
+        rod.set_clamp("socket", Clamp(0, [0.0, wall_y + 0.01, 0.3], tangent=[0, 1, 0]))
+    assert rod.solve_static().converged
+    k = int(rng.integers(5, 15))
+    grip, tangent = rod.positions_m[k], rod.tangent(k)
+    rod.set_clamp("gripper", Clamp(k, grip, tangent=tangent))
+    rod.remove_clamp("socket")
+    reach = 0.9 * (rod.arc_length_m[24] - rod.arc_length_m[k]) if slack else 0.0
+    since_event = 0
+    for _ in range(steps):
+        event = rng.random()
+        since_event = 0 if event < 0.06 or event > 0.97 else since_event + 1
+        if event < 0.03:
+            rod.remove_clamp("gripper")
+        elif event < 0.06:
+            rod.add_point_mass("w", 0, float(rng.choice([0.0, 0.02, 0.05, 0.1])))
+        else:
+            grip = grip + rng.normal(0, jump_m if event > 0.97 else step_m, 3)
+            grip[1] = max(grip[1], wall_y + 0.02)
+            if reach and np.linalg.norm(grip - anchor) > reach:
+                grip = anchor + (grip - anchor) * reach / np.linalg.norm(grip - anchor)
+            tangent = tangent + rng.normal(0, turn_rad, 3)
+            rod.set_clamp("gripper", Clamp(k, grip, tangent=tangent))
+        yield rod, rod.update(), since_event, (k, anchor, wall_y)
+
+
+def check_invariants(rod, status, k, anchor, wall_y):
+    X = rod.positions_m
+    assert np.all(np.isfinite(X)) and math.isfinite(status.residual_n)
+    assert np.all(X[:, 1] >= wall_y - 1e-9)
+    assert X[24] == pytest.approx(anchor, abs=1e-12)
+    if "gripper" in rod.clamps:
+        assert X[k] == pytest.approx(rod.clamps["gripper"].position_m, abs=1e-12)
+        assert np.all(np.isfinite(rod.reaction_force_n("gripper")))
+
+
+def test_seeded_task_like_manipulation_converges_and_keeps_the_invariants():
+    """Moves of ~1 mm and turns of ~0.01 rad a step (the arm's 0.3 m/s, 0.6 rad/s at 200 Hz),
+    a 1 cm jump now and then, within the cable's reach."""
+    rng = np.random.default_rng(11)
+    steady = []
+    for trial in range(4):
+        p = PROFILES["power" if trial % 2 else "hdmi"]
+        for i, (rod, status, since_event, where) in enumerate(
+                random_run(rng, p, 50, 0.001, 0.01, 0.01)):
+            check_invariants(rod, status, *where)
+            assert status.max_strain < 0.01
+            if i >= 10 and since_event >= 8:     # not settling after an unplug, jump, load
+                steady.append(status.converged)
+    assert len(steady) > 50 and np.mean(steady) > 0.95
+
+
+def test_seeded_abuse_never_raises_nor_breaks_the_invariants():
+    """Random directions every step, 5 cm jumps, pulls beyond the cable's length."""
+    rng = np.random.default_rng(12)
+    for trial in range(2):
+        p = PROFILES["power" if trial % 2 else "hdmi"]
+        for rod, status, _, where in random_run(rng, p, 30, 0.01, 1.0, 0.05, slack=False):
+            check_invariants(rod, status, *where)
