@@ -18,8 +18,13 @@ import numpy as np
 
 from service.cli.output import add_json_arg, progress, table, write_json
 
-TARGETS = {"cable_ms": 3.0, "socket_ms": 50.0, "center_mm": 5.0, "normal_deg": 2.0,
-           "within_1cm": 0.95}
+TARGETS = {
+    "cable_ms": 3.0,
+    "socket_ms": 50.0,
+    "center_mm": 5.0,
+    "normal_deg": 2.0,
+    "within_1cm": 0.95,
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,11 +43,16 @@ def open3d_route(frame, center_m: np.ndarray, half_m, dark_max_gray: int) -> np.
     k = frame.intrinsics
     depth = np.nan_to_num(frame.depth_m, nan=0.0).astype(np.float32)
     rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-        o3d.geometry.Image(np.ascontiguousarray(frame.color)), o3d.geometry.Image(depth),
-        depth_scale=1.0, depth_trunc=10.0, convert_rgb_to_intensity=False)
+        o3d.geometry.Image(np.ascontiguousarray(frame.color)),
+        o3d.geometry.Image(depth),
+        depth_scale=1.0,
+        depth_trunc=10.0,
+        convert_rgb_to_intensity=False,
+    )
     intr = o3d.camera.PinholeCameraIntrinsic(k.width, k.height, k.fx, k.fy, k.cx, k.cy)
     pcd = o3d.geometry.PointCloud.create_from_rgbd_image(
-        rgbd, intr, extrinsic=np.linalg.inv(frame.T_world_camera))
+        rgbd, intr, extrinsic=np.linalg.inv(frame.T_world_camera)
+    )
     c, h = np.asarray(center_m, float), np.asarray(half_m, float)
     pcd = pcd.crop(o3d.geometry.AxisAlignedBoundingBox(c - h, c + h))
     rgb = np.asarray(pcd.colors)
@@ -71,14 +81,16 @@ def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
     t, sock = _timed(lambda: estimate_socket_pose(scene.head, cfg.socket), 1, acc["socket_cpu_s"])
     acc["socket_s"] += t
     acc["socket"].append({"seed": seed, **socket_errors(sock, scene)})
-    t, cable = _timed(lambda: extract_cable_cloud(scene.wrist, detector, cfg.cable), repeat,
-                      acc["cable_cpu_s"])
+    t, cable = _timed(
+        lambda: extract_cable_cloud(scene.wrist, detector, cfg.cable), repeat, acc["cable_cpu_s"]
+    )
     acc["cable_s"] += t
     acc["cable"].append({"seed": seed, **cable_errors(cable, scene, d_max_m)})
     if cable.found:
         half = cfg.cable.passthrough_half_m
-        t, pts = _timed(lambda: open3d_route(scene.wrist, cable.center_m, half,
-                                             cfg.cable.dark_max_gray), repeat)
+        t, pts = _timed(
+            lambda: open3d_route(scene.wrist, cable.center_m, half, cfg.cable.dark_max_gray), repeat
+        )
         acc["o3d_s"] += t
         o3d_est = CableEstimate(found=len(pts) > 0, points_m=pts.astype(np.float32))
         acc["o3d"].append(cable_errors(o3d_est, scene, d_max_m))
@@ -88,8 +100,14 @@ def _stats(x, scale=1.0) -> dict:
     a = np.asarray(x, dtype=float) * scale
     if a.size == 0:
         return {"n": 0}
-    return {"n": int(a.size), "median": float(np.median(a)), "p95": float(np.percentile(a, 95)),
-            "p99": float(np.percentile(a, 99)), "max": float(a.max()), "min": float(a.min())}
+    return {
+        "n": int(a.size),
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+        "min": float(a.min()),
+    }
 
 
 def summarize(acc: dict) -> dict:
@@ -98,7 +116,8 @@ def summarize(acc: dict) -> dict:
     o3d = [c for c in acc["o3d"] if c["found"]]
     return {
         "scenes": len(acc["socket"]),
-        "socket_ms": _stats(acc["socket_s"], 1e3), "cable_ms": _stats(acc["cable_s"], 1e3),
+        "socket_ms": _stats(acc["socket_s"], 1e3),
+        "cable_ms": _stats(acc["cable_s"], 1e3),
         "open3d_route_ms": _stats(acc["o3d_s"], 1e3),
         "socket_cpu_ms": _stats(acc["socket_cpu_s"], 1e3),
         "cable_cpu_ms": _stats(acc["cable_cpu_s"], 1e3),
@@ -140,8 +159,10 @@ def report(s: dict) -> str:
         _row("plug tip error [mm]", s["plug_tip_error_mm"], "(visible surface)"),
         _row("plug axis error [deg]", s["plug_axis_error_deg"], ""),
     ]
-    head = (f"{s['scenes']} scenes: socket found {s['socket_found']}, cable found "
-            f"{s['cable_found']}, plug identified {s['plug_found']}")
+    head = (
+        f"{s['scenes']} scenes: socket found {s['socket_found']}, cable found "
+        f"{s['cable_found']}, plug identified {s['plug_found']}"
+    )
     return head + "\n" + table(["figure", "median", "p99", "max", "target"], rows)
 
 
@@ -155,8 +176,19 @@ def run(args: argparse.Namespace) -> int:
     cfg = ServiceConfig()
     d_max_m = cfg.modeling.profiles["power"].d_max_m
     detector = make_detector(cfg.perception.detector)
-    acc = {k: [] for k in ("socket_s", "cable_s", "o3d_s", "socket_cpu_s", "cable_cpu_s",
-                           "socket", "cable", "o3d")}
+    acc = {
+        k: []
+        for k in (
+            "socket_s",
+            "cable_s",
+            "o3d_s",
+            "socket_cpu_s",
+            "cable_cpu_s",
+            "socket",
+            "cable",
+            "o3d",
+        )
+    }
     for seed in range(args.scenes):
         try:
             _one_scene(seed, cfg.perception, detector, max(1, args.repeat), d_max_m, acc)
@@ -167,5 +199,7 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize(acc)
     print(report(summary))
     write_json(args.json, {"summary": summary, "socket": acc["socket"], "cable": acc["cable"]})
-    ok = (summary["socket_found"] == summary["scenes"] and summary["cable_found"] == summary["scenes"])
+    ok = (
+        summary["socket_found"] == summary["scenes"] and summary["cable_found"] == summary["scenes"]
+    )
     return 0 if ok else 1

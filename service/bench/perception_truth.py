@@ -40,12 +40,26 @@ def make_scene(seed: int) -> Scene:
     frames = {}
     for cam in (sc.head, sc.wrist):
         cap = CameraSensor(cam).capture(geometry)
-        frames[cam.name] = RGBDFrame(cap.color, cap.depth_m, cam.intrinsics,
-                                     cam.T_world_camera.copy(), truth.time_ns, 0, cam.frame_id)
+        frames[cam.name] = RGBDFrame(
+            cap.color,
+            cap.depth_m,
+            cam.intrinsics,
+            cam.T_world_camera.copy(),
+            truth.time_ns,
+            0,
+            cam.frame_id,
+        )
     prof = profile(sc.cable)
-    return Scene(seed, frames["head"], frames["wrist"], truth.T_world_target,
-                 truth.centerline_m.copy(), truth.T_world_plug_tip, prof.radius_m,
-                 prof.plug_length_m)
+    return Scene(
+        seed,
+        frames["head"],
+        frames["wrist"],
+        truth.T_world_target,
+        truth.centerline_m.copy(),
+        truth.T_world_plug_tip,
+        prof.radius_m,
+        prof.plug_length_m,
+    )
 
 
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -100,8 +114,13 @@ def cable_errors(est: CableEstimate, scene: Scene, d_max_m: float) -> dict:
     surface = np.abs(distance_to_polyline(pts, c) - scene.cable_radius_m)
     stations = resample(c, scene.plug_length_m, d_max_m, 0.005)
     covered = distance_to_polyline(stations, pts) < 0.01 if len(pts) > 1 else np.zeros(1, bool)
-    out = {"found": True, "points": len(pts), "within_1cm": float(np.mean(surface < 0.01)),
-           "coverage": float(np.mean(covered)), "plug_found": est.plug is not None}
+    out = {
+        "found": True,
+        "points": len(pts),
+        "within_1cm": float(np.mean(surface < 0.01)),
+        "coverage": float(np.mean(covered)),
+        "plug_found": est.plug is not None,
+    }
     if est.plug is not None:
         T = scene.T_world_plug_tip
         out["plug_tip_error_mm"] = 1000 * float(np.linalg.norm(est.plug.tip_m - T[:3, 3]))

@@ -35,7 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         _image_args(sp)
         sp.add_argument("--json", action="store_true", help="print one JSON object")
     cable.add_argument("--out-points", metavar="P.npy", help="write the points (N x 3 float32)")
-    cable.add_argument("--detector", choices=["classical", "yolo"], help="override [perception.detector] kind")
+    cable.add_argument(
+        "--detector", choices=["classical", "yolo"], help="override [perception.detector] kind"
+    )
     cable.add_argument("--model", metavar="M.onnx", help="YOLO ONNX model (with --detector yolo)")
     sock.set_defaults(func=run_socket)
     cable.set_defaults(func=run_cable)
@@ -43,13 +45,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _image_args(p: argparse.ArgumentParser) -> None:
     add_config_arg(p)
-    p.add_argument("--color", required=True, metavar="C.png", help="color image (any OpenCV format)")
+    p.add_argument(
+        "--color", required=True, metavar="C.png", help="color image (any OpenCV format)"
+    )
     p.add_argument("--depth", required=True, metavar="D.png", help="uint16 depth PNG")
     p.add_argument("--depth-scale", type=float, required=True, metavar="S", help="metres per unit")
     for name in ("fx", "fy", "cx", "cy"):
         p.add_argument(f"--{name}", type=float, required=True, help="intrinsics [px]")
-    p.add_argument("--T-world-camera", dest="T_world_camera", type=float, nargs=16,
-                   metavar="T", help="camera pose in world, 16 numbers, row-major")
+    p.add_argument(
+        "--T-world-camera",
+        dest="T_world_camera",
+        type=float,
+        nargs=16,
+        metavar="T",
+        help="camera pose in world, 16 numbers, row-major",
+    )
 
 
 def load_frame(args: argparse.Namespace) -> RGBDFrame:
@@ -63,8 +73,9 @@ def load_frame(args: argparse.Namespace) -> RGBDFrame:
     if raw is None:
         raise InputError(f"--depth: cannot read an image from {args.depth!r}")
     if raw.dtype != np.uint16 or raw.ndim != 2:
-        raise InputError(f"--depth: expected a single-channel uint16 PNG, got {raw.dtype} "
-                         f"with shape {raw.shape}")
+        raise InputError(
+            f"--depth: expected a single-channel uint16 PNG, got {raw.dtype} with shape {raw.shape}"
+        )
     if not (np.isfinite(args.depth_scale) and args.depth_scale > 0):
         raise InputError(f"--depth-scale must be > 0, got {args.depth_scale}")
     T = np.eye(4) if args.T_world_camera is None else np.asarray(args.T_world_camera).reshape(4, 4)
@@ -88,16 +99,27 @@ def socket_result(args: argparse.Namespace) -> dict:
     est = estimate_socket_pose(load_frame(args), cfg)
     T = est.T_world_socket
     return {
-        "found": est.found, "reason": est.reason,
+        "found": est.found,
+        "reason": est.reason,
         "frame": "world" if args.T_world_camera is not None else "camera",
         "position_m": _vec(T[:3, 3]) if T is not None else None,
         "normal": _vec(est.normal),
         "quat_xyzw": _vec(quat_xyzw_from_matrix(T[:3, :3])) if T is not None else None,
         "position_on_plane_m": _vec(est.position_on_plane_m),
-        "pixel": _vec(est.pixel_uv), "radius_px": est.radius_px, "depth_m": est.depth_m,
-        "confidence": est.confidence, "inlier_ratio": est.inlier_ratio,
-        "candidates": [{"pixel": list(c.pixel_uv), "radius_px": c.radius_px, "score": c.score,
-                        "reason": c.reason} for c in est.candidates[:8]],
+        "pixel": _vec(est.pixel_uv),
+        "radius_px": est.radius_px,
+        "depth_m": est.depth_m,
+        "confidence": est.confidence,
+        "inlier_ratio": est.inlier_ratio,
+        "candidates": [
+            {
+                "pixel": list(c.pixel_uv),
+                "radius_px": c.radius_px,
+                "score": c.score,
+                "reason": c.reason,
+            }
+            for c in est.candidates[:8]
+        ],
     }
 
 
@@ -108,19 +130,27 @@ def cable_result(args: argparse.Namespace) -> dict:
     cfg = load_or_exit(args.config).perception
     det_cfg = cfg.detector
     if args.detector or args.model:
-        det_cfg = det_cfg.model_validate({**det_cfg.model_dump(), **{
-            k: v for k, v in (("kind", args.detector), ("model_path", args.model)) if v}})
+        det_cfg = det_cfg.model_validate(
+            {
+                **det_cfg.model_dump(),
+                **{k: v for k, v in (("kind", args.detector), ("model_path", args.model)) if v},
+            }
+        )
     est = extract_cable_cloud(load_frame(args), make_detector(det_cfg), cfg.cable)
     n = 0 if est.points_m is None else len(est.points_m)
     if args.out_points:
         np.save(args.out_points, est.points_m if n else np.zeros((0, 3), np.float32))
     plug = est.plug
     return {
-        "found": est.found, "reason": est.reason,
+        "found": est.found,
+        "reason": est.reason,
         "frame": "world" if args.T_world_camera is not None else "camera",
-        "box_uv": _vec(est.box_uv), "box_score": est.box_score,
-        "center_pixel": _vec(est.center_pixel_uv), "center_m": _vec(est.center_m),
-        "point_count": n, "points_file": args.out_points,
+        "box_uv": _vec(est.box_uv),
+        "box_score": est.box_score,
+        "center_pixel": _vec(est.center_pixel_uv),
+        "center_m": _vec(est.center_m),
+        "point_count": n,
+        "points_file": args.out_points,
         "plug_position_m": _vec(plug.tip_m) if plug else None,
         "plug_direction": _vec(plug.direction) if plug else None,
     }

@@ -57,7 +57,8 @@ def cable_components(dark: np.ndarray, min_fraction: float) -> np.ndarray:
     large as the largest: the cable, even when a finger cuts it in two, without the stray dark
     bits a box also holds (another socket's hole, a shadowed edge)."""
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        dark.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA)
+        dark.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA
+    )
     if n <= 2:
         return dark
     area = stats[:, cv2.CC_STAT_AREA].copy()
@@ -71,7 +72,9 @@ def center_index(n: int) -> int:
     return n // 2
 
 
-def extract_cable_cloud(frame: RGBDFrame, detector: CableDetector, cfg: CableConfig) -> CableEstimate:
+def extract_cable_cloud(
+    frame: RGBDFrame, detector: CableDetector, cfg: CableConfig
+) -> CableEstimate:
     """The cable's cloud from one frame, or not-found with the reason."""
     problem = frame_problem(frame)
     if problem:
@@ -103,8 +106,12 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
     if len(vv) < cfg.min_points:
-        return CableEstimate(found=False, reason=f"{len(vv)} dark pixels with depth in the box, "
-                             f"need {cfg.min_points}", dark_pixel_count=len(vv), **common)
+        return CableEstimate(
+            found=False,
+            reason=f"{len(vv)} dark pixels with depth in the box, need {cfg.min_points}",
+            dark_pixel_count=len(vv),
+            **common,
+        )
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     p_cam = deproject(uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics)
     p_world = p_cam @ T[:3, :3].T + T[:3, 3]
@@ -124,9 +131,18 @@ def _finish(pts, plug, center_px, center, n_dark, common, cfg: CableConfig) -> C
     if len(pts) > cfg.max_points:
         pts = pts[:: int(np.ceil(len(pts) / cfg.max_points))]
     if len(pts) < cfg.min_points:
-        return CableEstimate(found=False, reason=f"{len(pts)} cable points after the pass-through "
-                             f"filter, need {cfg.min_points}", dark_pixel_count=n_dark, **common)
+        return CableEstimate(
+            found=False,
+            reason=f"{len(pts)} cable points after the pass-through filter, need {cfg.min_points}",
+            dark_pixel_count=n_dark,
+            **common,
+        )
     return CableEstimate(
-        found=True, points_m=pts.astype(np.float32), center_pixel_uv=center_px, center_m=center,
-        plug=plug, dark_pixel_count=n_dark, **common,
+        found=True,
+        points_m=pts.astype(np.float32),
+        center_pixel_uv=center_px,
+        center_m=center,
+        plug=plug,
+        dark_pixel_count=n_dark,
+        **common,
     )

@@ -78,7 +78,9 @@ def _median(x: np.ndarray) -> float:
     return float(np.median(x)) if len(x) else float("nan")
 
 
-def _plug_length(prof: np.ndarray, L: float, b: float, cfg: CableConfig) -> tuple[float, float] | None:
+def _plug_length(
+    prof: np.ndarray, L: float, b: float, cfg: CableConfig
+) -> tuple[float, float] | None:
     """(length, width ratio) from the thickness profile, or None when there is no plug."""
     d_mid = (np.arange(len(prof)) + 0.5) * b
     w_p = _median(prof[(d_mid >= 0.1 * L) & (d_mid <= 0.7 * L)])

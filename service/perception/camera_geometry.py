@@ -30,10 +30,13 @@ def frame_problem(frame: RGBDFrame) -> str | None:
         got = getattr(depth, "shape", type(depth).__name__)
         return f"depth must be a float (H, W) array, got {got} {getattr(depth, 'dtype', '')}"
     if depth.shape != color.shape[:2]:
-        return f"color {color.shape[1]}x{color.shape[0]} and depth {depth.shape[1]}x{depth.shape[0]} differ"
+        h, w = color.shape[:2]
+        return f"color {w}x{h} and depth {depth.shape[1]}x{depth.shape[0]} differ"
     k = frame.intrinsics
     if (k.width, k.height) != (color.shape[1], color.shape[0]):
-        return f"intrinsics are for {k.width}x{k.height}, image is {color.shape[1]}x{color.shape[0]}"
+        return (
+            f"intrinsics are for {k.width}x{k.height}, image is {color.shape[1]}x{color.shape[0]}"
+        )
     if not all(np.isfinite([k.fx, k.fy, k.cx, k.cy])) or k.fx <= 0 or k.fy <= 0:
         return f"intrinsics must be finite with fx, fy > 0, got fx={k.fx} fy={k.fy}"
     T = np.asarray(frame.T_world_camera, dtype=float)

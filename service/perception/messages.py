@@ -32,14 +32,26 @@ def socket_message(est: SocketEstimate, stamp_ns: int) -> SocketPose:
         for c in est.candidates[:MAX_CANDIDATES]
     ]
     if not est.found:
-        return SocketPose(header=header, found=False, reason=est.reason or "not found",
-                          inlier_ratio=est.inlier_ratio, candidates=cands)
+        return SocketPose(
+            header=header,
+            found=False,
+            reason=est.reason or "not found",
+            inlier_ratio=est.inlier_ratio,
+            candidates=cands,
+        )
     try:
         return SocketPose(
-            header=header, found=True, pose=Pose.from_matrix(est.T_world_socket),
-            normal=_vec(est.normal), pixel_uv=est.pixel_uv, radius_px=est.radius_px,
-            depth_m=est.depth_m, position_on_plane_m=_vec(est.position_on_plane_m),
-            confidence=est.confidence, inlier_ratio=est.inlier_ratio, candidates=cands,
+            header=header,
+            found=True,
+            pose=Pose.from_matrix(est.T_world_socket),
+            normal=_vec(est.normal),
+            pixel_uv=est.pixel_uv,
+            radius_px=est.radius_px,
+            depth_m=est.depth_m,
+            position_on_plane_m=_vec(est.position_on_plane_m),
+            confidence=est.confidence,
+            inlier_ratio=est.inlier_ratio,
+            candidates=cands,
         )
     except ValidationError as e:
         return SocketPose(header=header, found=False, reason=f"invalid estimate: {_first_error(e)}")
@@ -50,17 +62,26 @@ def cloud_message(est: CableEstimate, stamp_ns: int) -> CableCloud:
     header = Header(stamp_ns=max(int(stamp_ns), 0), frame_id="world")
     empty = np.zeros((0, 3), np.float32)
     if not est.found:
-        return CableCloud(header=header, found=False, reason=est.reason or "not found",
-                          points_m=empty)
+        return CableCloud(
+            header=header, found=False, reason=est.reason or "not found", points_m=empty
+        )
     plug = est.plug
     try:
         return CableCloud(
-            header=header, found=True, points_m=est.points_m, box_uv=est.box_uv,
-            box_score=est.box_score, center_pixel_uv=est.center_pixel_uv,
+            header=header,
+            found=True,
+            points_m=est.points_m,
+            box_uv=est.box_uv,
+            box_score=est.box_score,
+            center_pixel_uv=est.center_pixel_uv,
             center_m=_vec(est.center_m),
             plug_position_m=_vec(plug.tip_m) if plug else None,
             plug_direction=_vec(plug.direction) if plug else None,
         )
     except ValidationError as e:
-        return CableCloud(header=header, found=False, reason=f"invalid estimate: {_first_error(e)}",
-                          points_m=empty)
+        return CableCloud(
+            header=header,
+            found=False,
+            reason=f"invalid estimate: {_first_error(e)}",
+            points_m=empty,
+        )

@@ -101,8 +101,8 @@ class PerceptionNode:
         while True:
             frame = await self._read(self.wrist, "wrist")
             if frame is None:
-                self._publish_cloud(cloud_message(
-                    CableEstimate(found=False, reason=self._last_camera_error), self.clock.now_ns()))
+                lost = CableEstimate(found=False, reason=self._last_camera_error)
+                self._publish_cloud(cloud_message(lost, self.clock.now_ns()))
                 await self.clock.sleep(RETRY_S)
                 continue
             self._publish_cloud(await asyncio.to_thread(self.cable_step, frame))
@@ -113,8 +113,8 @@ class PerceptionNode:
             await rate.tick()
             frame = await self._read(self.head, "head")
             if frame is None:
-                self._publish_socket(socket_message(
-                    SocketEstimate(found=False, reason=self._last_camera_error), self.clock.now_ns()))
+                lost = SocketEstimate(found=False, reason=self._last_camera_error)
+                self._publish_socket(socket_message(lost, self.clock.now_ns()))
                 continue
             self._publish_socket(await asyncio.to_thread(self.socket_step, frame))
 

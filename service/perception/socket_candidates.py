@@ -76,14 +76,25 @@ def dark_blobs(gray: np.ndarray, radius_px: tuple[int, int], cfg: SocketConfig) 
     """(N, 3) round dark blobs (u, v, r) [px]: centroid and r = sqrt(area / π)."""
     r_lo, r_hi = radius_px
     block = 4 * r_hi + 1  # odd: the neighbourhood whose mean a hole is darker than
-    dark = cv2.adaptiveThreshold(gray, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY_INV,
-                                 max(block, 3), 255.0 * cfg.min_contrast)
+    dark = cv2.adaptiveThreshold(
+        gray,
+        1,
+        cv2.ADAPTIVE_THRESH_MEAN_C,
+        cv2.THRESH_BINARY_INV,
+        max(block, 3),
+        255.0 * cfg.min_contrast,
+    )
     _, _, stats, cents = cv2.connectedComponentsWithStatsWithAlgorithm(
-        dark, 8, cv2.CV_32S, cv2.CCL_GRANA)
+        dark, 8, cv2.CV_32S, cv2.CCL_GRANA
+    )
     w, h, area = stats[1:, 2], stats[1:, 3], stats[1:, 4].astype(np.float64)
     r = np.sqrt(area / np.pi)
-    ok = ((r >= 0.7 * r_lo) & (r <= r_hi) & (area >= 0.5 * w * h)
-          & (np.maximum(w, h) <= 2 * np.minimum(w, h)))
+    ok = (
+        (r >= 0.7 * r_lo)
+        & (r <= r_hi)
+        & (area >= 0.5 * w * h)
+        & (np.maximum(w, h) <= 2 * np.minimum(w, h))
+    )
     return np.column_stack([cents[1:][ok], r[ok]]) if ok.any() else np.zeros((0, 3))
 
 
@@ -109,8 +120,14 @@ def _rings(shape: tuple[int, int], u: float, v: float, r: float, cfg: SocketConf
 
 
 def score_circle(
-    u: float, v: float, r: float, gray: np.ndarray, depth_m: np.ndarray,
-    k: Intrinsics, plane: WallPlane, cfg: SocketConfig,
+    u: float,
+    v: float,
+    r: float,
+    gray: np.ndarray,
+    depth_m: np.ndarray,
+    k: Intrinsics,
+    plane: WallPlane,
+    cfg: SocketConfig,
 ) -> Candidate:
     """Apply the module's rule to one circle (u, v, r) [px]."""
     base = {"pixel_uv": (float(u), float(v)), "radius_px": float(r)}
@@ -122,22 +139,34 @@ def score_circle(
     ok = valid_depth(ring_z, cfg.depth_min_m, cfg.depth_max_m)
     valid_fraction = float(ok.mean())
     if valid_fraction < cfg.rim_min_valid_fraction:
-        return Candidate(**base, score=0.0, contrast=contrast,
-                         reason=f"rim depth valid on {valid_fraction:.0%} of the ring")
+        return Candidate(
+            **base,
+            score=0.0,
+            contrast=contrast,
+            reason=f"rim depth valid on {valid_fraction:.0%} of the ring",
+        )
     dist = float(np.median(plane.signed_distance_m(deproject(ru[ok], rv[ok], ring_z[ok], k))))
     p = rim_point(u, v, dist, k, plane)
     if p is None:
         return Candidate(**base, score=0.0, contrast=contrast, reason="rim plane behind the camera")
     r_m = r * p[2] / k.fx
-    seen = {"contrast": contrast, "rim_depth_m": float(p[2]), "radius_m": r_m,
-            "plane_distance_m": dist, "center_camera_m": p}
+    seen = {
+        "contrast": contrast,
+        "rim_depth_m": float(p[2]),
+        "radius_m": r_m,
+        "plane_distance_m": dist,
+        "center_camera_m": p,
+    }
     excess = max(-dist, dist - cfg.rim_max_height_m, 0.0)
     protrusion = _inside_height_m(iv, iu, depth_m, k, plane, cfg) - dist
     reason = _rejection(contrast, r_m, dist, excess, protrusion, cfg)
     if reason:
         return Candidate(**base, score=0.0, reason=reason, **seen)
-    score = (min(1.0, contrast / (2 * cfg.min_contrast)) * valid_fraction
-             * (1.0 - excess / cfg.plane_tolerance_m))
+    score = (
+        min(1.0, contrast / (2 * cfg.min_contrast))
+        * valid_fraction
+        * (1.0 - excess / cfg.plane_tolerance_m)
+    )
     return Candidate(**base, score=float(score), **seen)
 
 
@@ -162,8 +191,10 @@ def _inside_height_m(iv, iu, depth_m, k, plane, cfg) -> float:
 
 def _rejection(contrast, r_m, dist, excess, protrusion, cfg: SocketConfig) -> str:
     if not cfg.hole_radius_min_m <= r_m <= cfg.hole_radius_max_m:
-        return (f"radius {r_m * 1000:.1f} mm outside [{cfg.hole_radius_min_m * 1000:.1f}, "
-                f"{cfg.hole_radius_max_m * 1000:.1f}] mm")
+        return (
+            f"radius {r_m * 1000:.1f} mm outside [{cfg.hole_radius_min_m * 1000:.1f}, "
+            f"{cfg.hole_radius_max_m * 1000:.1f}] mm"
+        )
     if contrast < cfg.min_contrast:
         return f"not dark inside: contrast {contrast:.2f} < {cfg.min_contrast}"
     if excess > cfg.plane_tolerance_m:
@@ -186,10 +217,16 @@ def refine_center(gray: np.ndarray, c: Candidate, cfg: SocketConfig) -> tuple[fl
     inside = within & (np.hypot(uu - u, vv - v) <= 0.7 * c.radius_px)
     if not inside.any() or not within.any():
         return u, v
-    level = 0.5 * (patch[inside].mean() + patch[within & ~inside].mean()) if (within & ~inside).any() else patch[inside].mean()
+    level = (
+        0.5 * (patch[inside].mean() + patch[within & ~inside].mean())
+        if (within & ~inside).any()
+        else patch[inside].mean()
+    )
     dark = ((patch <= level) & within).astype(np.uint8)
     n, labels = cv2.connectedComponents(dark, connectivity=8)
-    lab = labels[min(int(round(v)) - v0, patch.shape[0] - 1), min(int(round(u)) - u0, patch.shape[1] - 1)]
+    lab = labels[
+        min(int(round(v)) - v0, patch.shape[0] - 1), min(int(round(u)) - u0, patch.shape[1] - 1)
+    ]
     if lab == 0:
         return u, v
     blob = labels == lab

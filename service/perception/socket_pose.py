@@ -78,7 +78,9 @@ def estimate_socket_pose(frame: RGBDFrame, cfg: SocketConfig) -> SocketEstimate:
         return SocketEstimate(found=False, reason=plane)
     circles = candidates(gray, radius_range_px(plane, k.fx, cfg), cfg)
     if len(circles) == 0:
-        return SocketEstimate(found=False, reason="no circle found", inlier_ratio=plane.inlier_ratio)
+        return SocketEstimate(
+            found=False, reason="no circle found", inlier_ratio=plane.inlier_ratio
+        )
     cands = sorted(
         (score_circle(u, v, r, gray, depth, k, plane, cfg) for u, v, r in circles),
         key=lambda c: -c.score,
@@ -93,7 +95,10 @@ def _distinct_runner_up(cands: list[Candidate]) -> Candidate | None:
     for c in cands[1:]:
         if c.score <= 0:
             return None
-        if np.hypot(c.pixel_uv[0] - best.pixel_uv[0], c.pixel_uv[1] - best.pixel_uv[1]) > best.radius_px:
+        if (
+            np.hypot(c.pixel_uv[0] - best.pixel_uv[0], c.pixel_uv[1] - best.pixel_uv[1])
+            > best.radius_px
+        ):
             return c
     return None
 
@@ -102,12 +107,19 @@ def _choose(cands, gray, k, T_wc, plane: WallPlane, cfg: SocketConfig) -> Socket
     best = cands[0]
     common = {"candidates": cands, "inlier_ratio": plane.inlier_ratio}
     if best.score <= 0:
-        return SocketEstimate(found=False, reason=f"no plausible hole among {len(cands)} circles "
-                              f"(best: {best.reason})", **common)
+        return SocketEstimate(
+            found=False,
+            reason=f"no plausible hole among {len(cands)} circles (best: {best.reason})",
+            **common,
+        )
     second = _distinct_runner_up(cands)
     if second is not None and second.score >= cfg.ambiguity_ratio * best.score:
-        return SocketEstimate(found=False, reason=f"ambiguous: holes at {_px(best)} and "
-                              f"{_px(second)} score {best.score:.2f} and {second.score:.2f}", **common)
+        return SocketEstimate(
+            found=False,
+            reason=f"ambiguous: holes at {_px(best)} and "
+            f"{_px(second)} score {best.score:.2f} and {second.score:.2f}",
+            **common,
+        )
     u, v = refine_center(gray, best, cfg)
     p_cam = rim_point(u, v, best.plane_distance_m, k, plane)
     if p_cam is None:
@@ -117,9 +129,14 @@ def _choose(cands, gray, k, T_wc, plane: WallPlane, cfg: SocketConfig) -> Socket
     on_plane = T_wc[:3, :3] @ plane.project(p_cam) + T_wc[:3, 3]
     conf = best.score * (1.0 - 0.5 * (second.score / best.score if second else 0.0))
     return SocketEstimate(
-        found=True, T_world_socket=frame_from_x_axis(n_world, p_world),
-        position_on_plane_m=on_plane, normal=n_world, pixel_uv=(u, v),
-        radius_px=best.radius_px, depth_m=float(p_cam[2]), confidence=float(np.clip(conf, 0, 1)),
+        found=True,
+        T_world_socket=frame_from_x_axis(n_world, p_world),
+        position_on_plane_m=on_plane,
+        normal=n_world,
+        pixel_uv=(u, v),
+        radius_px=best.radius_px,
+        depth_m=float(p_cam[2]),
+        confidence=float(np.clip(conf, 0, 1)),
         **common,
     )
 

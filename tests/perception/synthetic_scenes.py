@@ -54,9 +54,21 @@ def _rays(k: Intrinsics, T_sc: np.ndarray):
 
 def head_frame(
     sockets=((-0.15, 0.40, "empty"), (0.15, 0.40, "plug")),
-    wall_y=-0.60, proud_m=0.01, hole_r_m=0.008, face_r_m=0.035, bore_m=0.02,
-    plug_len_m=0.045, plug_r_m=0.012, eye=(0.0, 0.40, 1.05), target=(0.0, -0.60, 0.38),
-    yaw_deg=0.0, depth_sigma_m=0.0, color_sigma=0.0, seed=0, size=(640, 480), f_px=525.0,
+    wall_y=-0.60,
+    proud_m=0.01,
+    hole_r_m=0.008,
+    face_r_m=0.035,
+    bore_m=0.02,
+    plug_len_m=0.045,
+    plug_r_m=0.012,
+    eye=(0.0, 0.40, 1.05),
+    target=(0.0, -0.60, 0.38),
+    yaw_deg=0.0,
+    depth_sigma_m=0.0,
+    color_sigma=0.0,
+    seed=0,
+    size=(640, 480),
+    f_px=525.0,
     floor_z=None,
 ) -> tuple[RGBDFrame, list[SocketTruth]]:
     """A head-camera frame and the truth of every empty socket (its face centre, normal)."""
@@ -101,8 +113,10 @@ def head_frame(
         rgb = np.clip(rgb + rng.normal(0, color_sigma, rgb.shape), 0, 255).astype(np.uint8)
     T_ws = yaw(yaw_deg)
     frame = RGBDFrame(rgb, depth, k, T_ws @ T_sc, 0, 0, "head_camera")
-    out = [SocketTruth(T_ws[:3, :3] @ np.array(c) + T_ws[:3, 3], T_ws[:3, :3] @ [0.0, 1.0, 0.0])
-           for c in truths]
+    out = [
+        SocketTruth(T_ws[:3, :3] @ np.array(c) + T_ws[:3, 3], T_ws[:3, :3] @ [0.0, 1.0, 0.0])
+        for c in truths
+    ]
     return frame, out
 
 
@@ -136,13 +150,25 @@ def _tube_points(c: np.ndarray, r: float, step_m: float) -> np.ndarray:
     a /= np.linalg.norm(a, axis=1, keepdims=True)
     b = np.cross(t, a)
     th = np.linspace(0, 2 * np.pi, max(int(2 * np.pi * r / step_m), 12), endpoint=False)
-    return (cc[:, None, :] + r * (np.cos(th)[None, :, None] * a[:, None] + np.sin(th)[None, :, None] * b[:, None])).reshape(-1, 3)
+    return (
+        cc[:, None, :]
+        + r * (np.cos(th)[None, :, None] * a[:, None] + np.sin(th)[None, :, None] * b[:, None])
+    ).reshape(-1, 3)
 
 
 def wrist_frame(
-    wall_y=-0.60, radius_m=0.004, plug_len_m=0.045, plug_r_m=0.009, with_plug=True,
-    eye=(-0.45, -0.12, 0.72), target=(0.0, -0.40, 0.28), depth_sigma_m=0.0, seed=0,
-    size=(640, 480), f_px=615.0, centerline=None,
+    wall_y=-0.60,
+    radius_m=0.004,
+    plug_len_m=0.045,
+    plug_r_m=0.009,
+    with_plug=True,
+    eye=(-0.45, -0.12, 0.72),
+    target=(0.0, -0.40, 0.28),
+    depth_sigma_m=0.0,
+    seed=0,
+    size=(640, 480),
+    f_px=615.0,
+    centerline=None,
 ) -> tuple[RGBDFrame, CableTruth]:
     """A wrist-camera frame of the cable (dark tube) with its plug (thicker, at the wall end)."""
     w, h = size
@@ -173,7 +199,9 @@ def wrist_frame(
     depth[v[closer], u[closer]] = z[closer]
     rgb[v[closer], u[closer]] = DARK_RGB
     if depth_sigma_m:
-        depth += np.random.default_rng(seed).normal(0, depth_sigma_m, depth.shape).astype(np.float32)
+        depth += (
+            np.random.default_rng(seed).normal(0, depth_sigma_m, depth.shape).astype(np.float32)
+        )
     full = np.concatenate([plug_c[::-1], c]) if with_plug else c
     frame = RGBDFrame(rgb, depth, k, T_wc, 0, 0, "wrist_camera")
     return frame, CableTruth(full, radius_m, plug_len_m, plug_r_m)

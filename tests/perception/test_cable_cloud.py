@@ -41,7 +41,12 @@ def test_center_pixel_is_the_middle_of_the_ordered_dark_pixels(scene):
     rgb = frame.color[v0:v1, u0:u1].astype(float)
     gray = 0.299 * rgb[..., 0] + 0.587 * rgb[..., 1] + 0.114 * rgb[..., 2]
     z = frame.depth_m[v0:v1, u0:u1]
-    ok = (gray <= CFG.dark_max_gray) & np.isfinite(z) & (z >= CFG.depth_min_m) & (z <= CFG.depth_max_m)
+    ok = (
+        (gray <= CFG.dark_max_gray)
+        & np.isfinite(z)
+        & (z >= CFG.depth_min_m)
+        & (z <= CFG.depth_max_m)
+    )
     pixels = sorted((int(v), int(u)) for v, u in zip(*np.nonzero(ok), strict=True))
     v, u = pixels[len(pixels) // 2]  # top to bottom, then left to right: the middle one
     assert est.center_pixel_uv == (u + u0, v + v0)
@@ -104,7 +109,10 @@ def test_bad_inputs_give_reasons(scene):
         "depth zero": (r(frame, depth_m=np.zeros_like(frame.depth_m)), DET),
         "depth nan": (r(frame, depth_m=np.full_like(frame.depth_m, np.nan)), DET),
         "sizes": (r(frame, color=frame.color[:, : w // 2]), DET),
-        "empty": (r(frame, color=np.zeros((0, 0, 3), np.uint8), depth_m=np.zeros((0, 0), np.float32)), DET),
+        "empty": (
+            r(frame, color=np.zeros((0, 0, 3), np.uint8), depth_m=np.zeros((0, 0), np.float32)),
+            DET,
+        ),
         "no detection": (frame, _Fixed([])),
         "box outside": (frame, _Fixed([Detection((700.0, 500.0, 800.0, 600.0), 0.9)])),
         "box nan": (frame, _Fixed([Detection((np.nan, 0.0, 10.0, 10.0), 0.9)])),

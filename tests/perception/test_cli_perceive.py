@@ -22,13 +22,32 @@ def write(tmp_path: Path, frame, name: str) -> list[str]:
     d = np.nan_to_num(frame.depth_m, nan=0.0) / SCALE
     cv2.imwrite(str(depth), np.clip(np.round(d), 0, 65535).astype(np.uint16))
     k = frame.intrinsics
-    return ["--color", str(color), "--depth", str(depth), "--depth-scale", str(SCALE),
-            "--fx", str(k.fx), "--fy", str(k.fy), "--cx", str(k.cx), "--cy", str(k.cy)]
+    return [
+        "--color",
+        str(color),
+        "--depth",
+        str(depth),
+        "--depth-scale",
+        str(SCALE),
+        "--fx",
+        str(k.fx),
+        "--fy",
+        str(k.fy),
+        "--cx",
+        str(k.cx),
+        "--cy",
+        str(k.cy),
+    ]
 
 
 def cableplug(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "service.cli.main", *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "service.cli.main", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def pose_args(T: np.ndarray) -> list[str]:
@@ -59,8 +78,15 @@ def test_cable_writes_the_points(tmp_path):
     frame, truth = wrist_frame(depth_sigma_m=0.001)
     img = write(tmp_path, frame, "wrist")
     pts_file = tmp_path / "p.npy"
-    r = cableplug("perceive", "cable", *img, *pose_args(frame.T_world_camera),
-                  "--out-points", str(pts_file), "--json")
+    r = cableplug(
+        "perceive",
+        "cable",
+        *img,
+        *pose_args(frame.T_world_camera),
+        "--out-points",
+        str(pts_file),
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     pts = np.load(pts_file)

@@ -49,6 +49,7 @@ def test_classical_bad_images_give_nothing():
 
 # -- YOLO ----------------------------------------------------------------------------------
 
+
 def constant_model(path, out: np.ndarray, size: int) -> str:
     """An ONNX graph (1, 3, size, size) -> ``out``: the input's mean times 0, plus a constant."""
     nodes = [
@@ -58,7 +59,8 @@ def constant_model(path, out: np.ndarray, size: int) -> str:
         helper.make_node("Add", ["z", "const"], ["y"]),
     ]
     graph = helper.make_graph(
-        nodes, "constant_yolo",
+        nodes,
+        "constant_yolo",
         [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 3, size, size])],
         [helper.make_tensor_value_info("y", TensorProto.FLOAT, list(out.shape))],
         initializer=[
@@ -85,11 +87,11 @@ def to_input(box_uv):
 
 
 ROWS = [  # image box, class scores (C = 2), objectness
-    ((100, 100, 300, 200), (0.9, 0.1), 0.95),   # best cable
-    ((104, 102, 300, 204), (0.8, 0.1), 0.95),   # duplicate of it: NMS drops it
-    ((400, 300, 600, 460), (0.7, 0.2), 0.9),    # a second cable
-    ((10, 10, 50, 50), (0.1, 0.05), 0.9),       # below the threshold
-    ((200, 20, 260, 80), (0.1, 0.85), 0.9),     # class 1
+    ((100, 100, 300, 200), (0.9, 0.1), 0.95),  # best cable
+    ((104, 102, 300, 204), (0.8, 0.1), 0.95),  # duplicate of it: NMS drops it
+    ((400, 300, 600, 460), (0.7, 0.2), 0.9),  # a second cable
+    ((10, 10, 50, 50), (0.1, 0.05), 0.9),  # below the threshold
+    ((200, 20, 260, 80), (0.1, 0.85), 0.9),  # class 1
 ]
 
 
@@ -116,8 +118,14 @@ def test_letterbox_geometry():
 def test_yolo_decodes_boxes_back_to_the_image(tmp_path, layout, explicit):
     out = v5_output() if layout == "v5" else v8_output()
     path = constant_model(tmp_path / "m.onnx", out, SIZE)
-    det = YoloOnnxDetector(path, input_size_px=SIZE, conf=0.25, iou=0.45, class_id=0,
-                           layout=layout if explicit else "auto")
+    det = YoloOnnxDetector(
+        path,
+        input_size_px=SIZE,
+        conf=0.25,
+        iou=0.45,
+        class_id=0,
+        layout=layout if explicit else "auto",
+    )
     dets = det.detect(IMAGE)
     assert [d.class_id for d in dets] == [0, 0]
     np.testing.assert_allclose(dets[0].box_uv, (100, 100, 300, 200), atol=1e-3)
@@ -129,7 +137,9 @@ def test_yolo_decodes_boxes_back_to_the_image(tmp_path, layout, explicit):
 
 def test_yolo_runs_through_make_detector_and_the_cable_stage(tmp_path):
     path = constant_model(tmp_path / "m.onnx", v8_output(), SIZE)
-    det = make_detector(DetectorConfig(kind="yolo", model_path=path, input_size_px=SIZE, class_id=0))
+    det = make_detector(
+        DetectorConfig(kind="yolo", model_path=path, input_size_px=SIZE, class_id=0)
+    )
     assert isinstance(det, YoloOnnxDetector)
     assert len(det.detect(IMAGE)) == 2
 
@@ -146,6 +156,8 @@ def test_yolo_setup_errors(tmp_path):
 
 
 def test_yolo_bad_image_gives_nothing(tmp_path):
-    det = YoloOnnxDetector(constant_model(tmp_path / "m.onnx", v5_output(), SIZE), input_size_px=SIZE)
+    det = YoloOnnxDetector(
+        constant_model(tmp_path / "m.onnx", v5_output(), SIZE), input_size_px=SIZE
+    )
     assert det.detect(np.zeros((10, 10), np.uint8)) == []
     assert det.last_error

@@ -16,7 +16,9 @@ CFG = SocketConfig()
 
 
 def angle_deg(a, b) -> float:
-    return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+    return float(
+        np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1)))
+    )
 
 
 @pytest.mark.parametrize(
@@ -92,7 +94,9 @@ def test_bad_inputs_give_reasons():
         "depth zero": _replace(frame, depth_m=np.zeros_like(frame.depth_m)),
         "depth nan": _replace(frame, depth_m=np.full_like(frame.depth_m, np.nan)),
         "sizes": _replace(frame, depth_m=frame.depth_m[: h // 2]),
-        "empty": _replace(frame, color=np.zeros((0, 0, 3), np.uint8), depth_m=np.zeros((0, 0), np.float32)),
+        "empty": _replace(
+            frame, color=np.zeros((0, 0, 3), np.uint8), depth_m=np.zeros((0, 0), np.float32)
+        ),
         "gray image": _replace(frame, color=frame.color[..., 0]),
         "float color": _replace(frame, color=frame.color.astype(np.float32)),
         "bad pose": _replace(frame, T_world_camera=np.full((4, 4), np.nan)),
@@ -107,8 +111,9 @@ def test_bad_inputs_give_reasons():
 def test_a_floor_is_not_taken_for_the_wall():
     # camera looking down steeply: the floor (z = 0) fills the lower image; wall plane wins only
     # by the verticality rule, not by size
-    frame, truth = head_frame(eye=(0.0, 0.3, 1.6), target=(0.0, -0.5, 0.0), floor_z=0.0,
-                              sockets=((0.0, 0.35, "empty"),))
+    frame, truth = head_frame(
+        eye=(0.0, 0.3, 1.6), target=(0.0, -0.5, 0.0), floor_z=0.0, sockets=((0.0, 0.35, "empty"),)
+    )
     n_floor = np.isfinite(frame.depth_m) & (frame.color[..., 0] == 150)
     assert n_floor.mean() > 0.5  # the floor is the largest plane
     est = estimate_socket_pose(frame, CFG)

@@ -20,8 +20,12 @@ def make_detector(cfg: DetectorConfig) -> CableDetector:
         from service.perception.detectors.yolo_onnx import YoloOnnxDetector
 
         return YoloOnnxDetector(
-            cfg.model_path or "", input_size_px=cfg.input_size_px, conf=cfg.conf, iou=cfg.iou,
-            class_id=cfg.class_id, layout=cfg.layout,
+            cfg.model_path or "",
+            input_size_px=cfg.input_size_px,
+            conf=cfg.conf,
+            iou=cfg.iou,
+            class_id=cfg.class_id,
+            layout=cfg.layout,
         )
     return ClassicalCableDetector(cfg)
 

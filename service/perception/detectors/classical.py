@@ -36,7 +36,10 @@ class ClassicalCableDetector:
         dark = np.ascontiguousarray(gray <= c.dark_max_gray).view(np.uint8)
         mask = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, _KERNEL)
         _, _, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-            mask, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
+            mask,
+            8,
+            cv2.CV_32S,
+            cv2.CCL_GRANA,  # 3x faster than the default here
         )
         found = []
         for x, y, bw, bh, area in stats[1:]:
@@ -44,8 +47,12 @@ class ClassicalCableDetector:
             elongation = (bw * bw + bh * bh) / float(area)
             if area_px < c.min_area_px or elongation < c.min_elongation:
                 continue
-            box = (max(x * s - c.pad_px, 0), max(y * s - c.pad_px, 0),
-                   min((x + bw) * s + c.pad_px, w), min((y + bh) * s + c.pad_px, h))
+            box = (
+                max(x * s - c.pad_px, 0),
+                max(y * s - c.pad_px, 0),
+                min((x + bw) * s + c.pad_px, w),
+                min((y + bh) * s + c.pad_px, h),
+            )
             score = float(min(1.0, elongation / (4.0 * c.min_elongation)))
             found.append((area_px * score, Detection(tuple(float(b) for b in box), score)))
         found.sort(key=lambda a: -a[0])

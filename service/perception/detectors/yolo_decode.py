@@ -62,8 +62,13 @@ def rows_of(output: np.ndarray, layout: str) -> tuple[np.ndarray, str]:
 
 
 def decode(
-    output: np.ndarray, lb: Letterbox, image_wh: tuple[int, int], conf: float, iou: float,
-    class_id: int | None = None, layout: str = "auto",
+    output: np.ndarray,
+    lb: Letterbox,
+    image_wh: tuple[int, int],
+    conf: float,
+    iou: float,
+    class_id: int | None = None,
+    layout: str = "auto",
 ) -> list[Detection]:
     """Detections in image pixels, best first: score filter, class filter, NMS (cv2.dnn.NMSBoxes),
     letterbox inversion u = (u_input − pad_u) / scale, clipped to the image."""

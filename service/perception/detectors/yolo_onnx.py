@@ -16,12 +16,18 @@ from service.perception.detectors.yolo_decode import decode, letterbox
 
 
 class YoloOnnxDetector:
-    """A YOLOv5 / YOLOv8 ONNX model. Setup raises DetectorError; ``detect`` never raises for image
-    content (a bad image or an output of the wrong shape gives no detections, see ``last_error``)."""
+    """A YOLOv5 / YOLOv8 ONNX model. Setup raises DetectorError; ``detect`` never raises for
+    image content (a bad image or an output of the wrong shape gives no detections, see
+    ``last_error``)."""
 
     def __init__(
-        self, model_path: str | Path, input_size_px: int = 640, conf: float = 0.25,
-        iou: float = 0.45, class_id: int | None = None, layout: str = "auto",
+        self,
+        model_path: str | Path,
+        input_size_px: int = 640,
+        conf: float = 0.25,
+        iou: float = 0.45,
+        class_id: int | None = None,
+        layout: str = "auto",
     ) -> None:
         path = Path(model_path)
         if not path.is_file():
@@ -45,8 +51,15 @@ class YoloOnnxDetector:
         try:
             self.net.setInput(blob)
             out = self.net.forward()
-            dets = decode(out, lb, (color.shape[1], color.shape[0]), self.conf, self.iou,
-                          self.class_id, self.layout)
+            dets = decode(
+                out,
+                lb,
+                (color.shape[1], color.shape[0]),
+                self.conf,
+                self.iou,
+                self.class_id,
+                self.layout,
+            )
         except (cv2.error, ValueError) as e:
             self.last_error = str(e)
             return []
