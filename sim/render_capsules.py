@@ -65,18 +65,17 @@ def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
 
 
 def _capsule_constants(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
-    """(M, 13) float64 per capsule: a0 a1 a2 (axis . d coefficients in camera x, y, 1), w0 x y 1,
-    w1 x y 1, w.a, C, c0 = |w0|^2 - r^2, c1 = |w1|^2 - r^2, L, 1 / r."""
+    """(M, 11) float64 per capsule: a0 a1 a2 and w0 x y 1 (the coefficients of a . d and
+    w0 . d in camera x, y, 1), w.a, c0 = |w0|^2 - r^2, L, 1 / r, C = c0 - (w.a)^2."""
     p0, p1, r = scene.capsules_p0, scene.capsules_p1, scene.capsules_radius_m
     axis = p1 - p0
     length = np.linalg.norm(axis, axis=1)
     safe = np.maximum(length, 1e-12)[:, None]
     a = np.where(length[:, None] > 1e-12, axis / safe, [1.0, 0.0, 0.0])
-    w0, w1 = rays.origin_m - p0, rays.origin_m - p1
+    w0 = rays.origin_m - p0
     wa = np.einsum("ij,ij->i", w0, a)
-    ww0, ww1 = np.einsum("ij,ij->i", w0, w0), np.einsum("ij,ij->i", w1, w1)
-    return np.column_stack([a @ rays.R, w0 @ rays.R, w1 @ rays.R, wa, ww0 - wa**2 - r**2,
-                            ww0 - r**2, ww1 - r**2, length, 1.0 / r])
+    c0 = np.einsum("ij,ij->i", w0, w0) - r**2
+    return np.column_stack([a @ rays.R, w0 @ rays.R, wa, c0, length, 1.0 / r, c0 - wa**2])
 
 
 def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
@@ -87,7 +86,7 @@ def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
     y = rays.y_v[v]
     c = k[owner]
     a0, abar = c[:, 0], c[:, 1] * y + c[:, 2]
-    beta1, beta0 = c[:, 3] - c[:, 9] * a0, c[:, 4] * y + c[:, 5] - c[:, 9] * abar
+    beta1, beta0 = c[:, 3] - c[:, 6] * a0, c[:, 4] * y + c[:, 5] - c[:, 6] * abar
     big_c = c[:, 10]
     qa = beta1**2 - big_c * (1.0 - a0**2)  # h(x) = qa x^2 + qb x + qc on this row
     qb = 2.0 * beta1 * beta0 + 2.0 * big_c * a0 * abar
@@ -105,8 +104,8 @@ def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
 
 
 def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
-    """Flat pixel index (N,), float32 x (N,), and the (14, N) float32 per-candidate constants
-    (a0, abar, w00, w0bar, w10, w1bar, e, wa, C, c0, c1, L, 1/r, owner capsule)."""
+    """Flat pixel index (N,), float32 x (N,), and the (9, N) float32 per-candidate constants
+    (a0, abar, w00, w0bar, e, wa, c0, L, owner capsule)."""
     owner, v, lo, hi = _rows_and_spans(boxes, k, rays)
     n = hi - lo
     total = int(n.sum())
@@ -115,37 +114,37 @@ def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
     c = k[owner]
     shift = lo - start  # candidate i of a row is at column i + shift
     per_row = np.stack([c[:, 0], c[:, 1] * y + c[:, 2], c[:, 3], c[:, 4] * y + c[:, 5],
-                        c[:, 6], c[:, 7] * y + c[:, 8], y**2 + 1.0, *c[:, 9:].T, owner,
+                        y**2 + 1.0, c[:, 6], c[:, 7], c[:, 8], owner,
                         (shift - rays.cx) / rays.fx])
     consts = np.repeat(per_row.astype(np.float32), n, axis=1)
     index = np.arange(total)
     flat = np.repeat(v * rays.x_u.size + shift, n) + index
-    x = index.astype(np.float32) * np.float32(1.0 / rays.fx) + consts[14]
-    return flat, x, consts[:14]
+    x = index.astype(np.float32) * np.float32(1.0 / rays.fx) + consts[9]
+    return flat, x, consts[:9]
 
 
 def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Depth t (>= 1e29 or nan = miss) and cos(normal, ray) of each candidate pixel."""
-    a0, abar, w00, w0bar, w10, w1bar, e, wa, big_c, c0, c1, length, inv_r = consts
+    """Depth t (>= 1e29 or nan = miss) of each candidate pixel, and the root sqrt(h) of the
+    quadratic that gave it (r |n . d| at the hit). Uses w1 . d = w0 . d - L (a . d) and
+    |w1|^2 - r^2 = c0 + L (L - 2 w.a) for the far end."""
+    a0, abar, w00, w0bar, e, wa, c0, length = consts[:8]
     da = a0 * x + abar
     wd0 = w00 * x + w0bar
-    wd1 = w10 * x + w1bar
     dd = x * x + e
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         big_a = dd - da * da
         b = wd0 - wa * da
-        root_cyl = np.sqrt(b * b - big_a * big_c)
+        root_cyl = np.sqrt(b * b - big_a * (c0 - wa * wa))
         t = (-b - root_cyl) / big_a
         s = wa + t * da
-        before = s < 0
-        inside = ~(before | (s > length))
-        wde = wd1 + before * (wd0 - wd1)
-        ce = c1 + before * (c0 - c1)
+        after = s > length
+        outside = after | (s < 0)
+        wde = wd0 - after * (length * da)  # the end sphere on the side of the hit
+        ce = c0 + after * (length * (length - 2 * wa))
         root_sphere = np.sqrt(wde * wde - dd * ce)
-        t = np.fmin(t + ~inside * _MISS, (-wde - root_sphere) / dd)
-        # |n . d| at the hit is the root of the quadratic that produced it, over r
-        cos = np.fmax(root_cyl * inside, root_sphere * ~inside) * inv_r / np.sqrt(dd)
-    return t, cos
+        t = np.fmin(t + outside * _MISS, (-wde - root_sphere) / dd)
+        root = np.fmax(root_cyl * ~outside, root_sphere * outside)
+    return t, root
 
 
 def draw_capsules(scene: SceneGeometry, rays: CameraRays, color: np.ndarray,
@@ -156,17 +155,19 @@ def draw_capsules(scene: SceneGeometry, rays: CameraRays, color: np.ndarray,
     if len(scene.capsules_p0) == 0:
         return
     boxes = capsule_boxes(scene, rays)
-    flat, x, consts = _candidates(boxes, _capsule_constants(scene, rays), rays)
+    k = _capsule_constants(scene, rays)
+    flat, x, consts = _candidates(boxes, k, rays)
     if flat.size == 0:
         return
-    t, cos = cast_candidates(x, consts[:13])
+    t, root = cast_candidates(x, consts)
     t = np.fmin(t, _MISS)  # nan -> miss
     t += (t <= 0) * _MISS  # behind the lens -> miss
     zb = zbuf_m.reshape(-1)
     np.minimum.at(zb, flat, t)
     win = np.flatnonzero((zb[flat] == t) & (t < 1e29))
-    flat, t, owner = flat[win], t[win], consts[13][win].astype(np.intp)
-    shade = np.float32(AMBIENT) + np.float32(1.0 - AMBIENT) * np.minimum(np.abs(cos[win]), 1.0)
+    flat, t, owner = flat[win], t[win], consts[8][win].astype(np.intp)
+    cos = root[win] * k[:, 9].astype(np.float32)[owner] * rays.inv_norm[flat]
+    shade = np.float32(AMBIENT) + np.float32(1.0 - AMBIENT) * np.minimum(cos, 1.0)
     depth_m.reshape(-1)[flat] = t
     colors = scene.capsules_color.astype(np.float32).T.copy()  # (3, M)
     pixels = color.reshape(-1, 3)

@@ -20,7 +20,7 @@ from sim.camera import CameraModel
 class CameraRays:
     """x_u: (W,) and y_v: (H,) normalised image coordinates; dd: (H, W) |d|^2 = x^2 + y^2 + 1;
     R: (3, 3) rotation world <- camera; origin_m: (3,) the optical centre in ``world``;
-    fx, fy, cx, cy: the intrinsics [px]."""
+    fx, fy, cx, cy: the intrinsics [px]; inv_norm: (H * W,) float32 1 / |d|, flat."""
 
     x_u: np.ndarray
     y_v: np.ndarray
@@ -31,6 +31,7 @@ class CameraRays:
     fy: float
     cx: float
     cy: float
+    inv_norm: np.ndarray
 
     @classmethod
     def of(cls, camera: CameraModel) -> CameraRays:
@@ -39,7 +40,9 @@ class CameraRays:
         y_v = (np.arange(k.height, dtype=float) - k.cy) / k.fy
         dd = x_u[None, :] ** 2 + y_v[:, None] ** 2 + 1.0
         T = camera.T_world_camera
-        return cls(x_u, y_v, dd, T[:3, :3].copy(), T[:3, 3].copy(), k.fx, k.fy, k.cx, k.cy)
+        inv_norm = (1.0 / np.sqrt(dd)).astype(np.float32).ravel()
+        return cls(x_u, y_v, dd, T[:3, :3].copy(), T[:3, 3].copy(), k.fx, k.fy, k.cx, k.cy,
+                   inv_norm)
 
     def dot(self, c_world: np.ndarray, rows: slice = slice(None), cols: slice = slice(None)):
         """c . d(u, v) for a world vector c, over the pixel block [rows, cols], shape (h, w)."""

@@ -269,3 +269,25 @@ def test_bad_geometry_is_rejected_with_the_reason():
         SocketGeometry(np.zeros(3), face_radius_m=0.01, hole_radius_m=0.02)
     with pytest.raises(CameraModelError, match="rigid"):
         wrist_camera(T_world_camera=np.diag([2.0, 1.0, 1.0, 1.0]))
+
+
+def test_capsule_shading_is_lambert_with_a_headlight(camera):
+    """color = base * (AMBIENT + (1 - AMBIENT) |n . view|), n from the hit point's geometry."""
+    from sim.render_static import AMBIENT
+
+    a, b, r = np.array([-0.15, -0.4, 0.3]), np.array([0.15, -0.45, 0.32]), 0.03
+    base = np.array([200.0, 120.0, 60.0])
+    scene = scene_with([(a, b, r)], color=tuple(int(c) for c in base))
+    color, depth, label = render_with_labels(scene, camera)
+    v, u = np.nonzero(label == 0)
+    assert v.size > 300
+    p = deproject(camera, u, v, depth[v, u].astype(float))
+    ab = b - a
+    s = np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0)
+    n = (p - (a + s[:, None] * ab)) / r
+    view = p - camera.T_world_camera[:3, 3]
+    view /= np.linalg.norm(view, axis=1, keepdims=True)
+    shade = AMBIENT + (1 - AMBIENT) * np.abs(np.sum(n * view, axis=1))
+    expected = shade[:, None] * base
+    assert np.max(np.abs(color[v, u] - expected)) <= 2.0
+    assert shade.max() > 0.99 and shade.min() < 0.75  # lit face-on, darker at the silhouette
