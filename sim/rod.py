@@ -32,13 +32,23 @@ reaction is the force it exerts on the rod: at equilibrium the sum of dE/dx over
 holds. For the seated plug the pull on the socket along its axis a is -reaction . a.
 
 Quasi-static: time does not enter; each update relaxes towards the equilibrium of the current
-clamps (the world moves clamps a few mm per step, so 1-3 Newton iterations reach it).
-Setup raises ValueError; ``update`` / ``solve_static`` never raise and return a status.
+clamps (the world moves clamps a few mm per step: a linearised predictor plus 1-3 Newton
+iterations reach it). After a release or a new load the rod settles over a few updates (each
+capped at ``max_iterations``), which looks like a fast, overdamped fall. Setup raises
+ValueError; ``update`` / ``solve_static`` never raise and return a status (keep the state when
+an update would produce non-finite positions).
+
+Validated (tests/sim/test_rod.py): Euler-Bernoulli cantilevers within 0.1 % at 41 nodes with
+second-order convergence, the heavy elastica within 1 % of the length, Hooke's law, force and
+moment balance with the clamps and the wall, finite differences of the energy.
+
+Not modelled (limits): torsion (a round cable, the roll neglected as in the paper), friction on
+the wall, self-contact, inertia. The quadratic bending form also resists stretching slightly (a
+spurious axial force of order EI strain / L^2 at clamps, ~0.03 N in a 20 N pull). A cable pulled
+taut between two clamps and then pushed slack must buckle sideways; that takes several updates.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -46,41 +56,15 @@ from sim.cable import CableProfile
 from sim.rod_energy import BandedHessian, Bending, Stretch
 from sim.rod_geometry import polyline_resample, segment_distances_m, unit
 from sim.rod_solver import Problem, SolveResult, minimize
+from sim.rod_types import Clamp, RodStatus
+
+__all__ = ["DEFAULT_NODES", "Clamp", "Rod", "RodStatus"]
 
 #: Default node count: 41 nodes, a 5 cm plug and 39 cable segments of 2.6 cm for a 1 m cable.
 DEFAULT_NODES = 41
 #: The plug's axial stiffness relative to the cable's EA: equal, so that under a pull the plug and
 #: the cable stretch alike and the quadratic bending term at their junction sees no kink.
 PLUG_AXIAL_FACTOR = 1.0
-
-
-@dataclass(frozen=True)
-class Clamp:
-    """Hold ``node`` at ``position_m`` (3,); with ``tangent`` (3,) also the rod's direction there
-    (direction of increasing node index; normalised here)."""
-
-    node: int
-    position_m: np.ndarray
-    tangent: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        p = np.asarray(self.position_m, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"clamp: expected a finite (3,) position_m, got {self.position_m!r}")
-        object.__setattr__(self, "position_m", p)
-        if self.tangent is not None:
-            object.__setattr__(self, "tangent", unit(self.tangent, "clamp tangent"))
-
-
-@dataclass(frozen=True)
-class RodStatus:
-    """Outcome of an update: Newton iterations taken, the largest remaining free force
-    component [N], whether it is below the tolerance, the largest axial strain."""
-
-    iterations: int
-    residual_n: float
-    converged: bool
-    max_strain: float
 
 
 class Rod:
