@@ -51,10 +51,13 @@ class CableCloud(Message):
     points_m: (N, 3) float32 in world, the plug's points removed. box_uv: detector box
     (u0, v0, u1, v1) [px]. plug_position_m / plug_direction: where the plug was identified
     (its tip end and its axis pointing out of the cable), None when not identified.
+    camera_position_m: where the camera was (world) when it saw the points: the points lie on
+    the cable's visible surface, and modelling moves its samples from that side to the
+    cable's axis (v2); None when unknown.
     """
 
     SCHEMA = "cableplug.CableCloud"
-    VERSION = 1
+    VERSION = 2
 
     found: bool
     reason: str = ""
@@ -65,6 +68,7 @@ class CableCloud(Message):
     center_m: Vec3 | None = None
     plug_position_m: Vec3 | None = None
     plug_direction: Vec3 | None = None
+    camera_position_m: Vec3 | None = None
 
 
 class CableModel(Message):

@@ -125,7 +125,7 @@ def run_case(cable: str, initial: str, seed: int, cfg: ModelingConfig) -> SimCas
         fit = CableFit(False, f"perception: {est.reason}", cable)
     else:
         hint = None if est.plug is None else est.plug.tip_m
-        fit = fit_cable(est.points_m, cfg, cable, hint)
+        fit = fit_cable(est.points_m, cfg, cable, hint, cam.T_world_camera[:3, 3])
     return _score(cable, initial, seed, fit, truth, cfg)
 
 

@@ -13,6 +13,8 @@ from service.config_base import Section
 class CableProfile(Section):
     """`[modeling.profiles.<name>]`: one cable.
 
+    cable_radius_m: the cable's outer radius; the samples are moved from the visible surface
+    to the axis by (π/4) of it when the camera's position is known (0: not moved).
     plug_length_m: the rigid plug beyond the last cable point (perception removes its points; the
     ``cable_tip`` frame is moved this far along the tangent, to the plug's tip).
     d_min_m / d_max_m: the grasp window, arc length measured from the plug's tip (the
@@ -20,6 +22,7 @@ class CableProfile(Section):
     """
 
     plug_length_m: float = Field(ge=0.0, le=0.3)
+    cable_radius_m: float = Field(default=0.0, ge=0.0, le=0.05)
     d_min_m: float = Field(gt=0.0, le=2.0)
     d_max_m: float = Field(gt=0.0, le=2.0)
 
@@ -33,8 +36,8 @@ class CableProfile(Section):
 def _default_profiles() -> dict[str, CableProfile]:
     return {
         # The paper's values (IV): power 18-30 cm, HDMI 12-24 cm.
-        "power": CableProfile(plug_length_m=0.05, d_min_m=0.18, d_max_m=0.30),
-        "hdmi": CableProfile(plug_length_m=0.04, d_min_m=0.12, d_max_m=0.24),
+        "power": CableProfile(plug_length_m=0.05, cable_radius_m=0.004, d_min_m=0.18, d_max_m=0.30),
+        "hdmi": CableProfile(plug_length_m=0.04, cable_radius_m=0.0035, d_min_m=0.12, d_max_m=0.24),
     }
 
 

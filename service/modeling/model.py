@@ -21,6 +21,7 @@ from service.modeling.grasp import select_grasp_index
 from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
 from service.modeling.steep import steep_cut
+from service.modeling.surface import surface_to_axis
 from service.modeling.tip import plug_extension_m, tip_point_and_direction
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
@@ -59,14 +60,52 @@ def _tip_directions(fit, samples_m: np.ndarray, tangent: str) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint) -> np.ndarray:
+def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera) -> np.ndarray:
     """T_world_tip: from the tip's own refit (``service.modeling.tip``), or with the paper's
-    chord l_1 when ``tangent`` is ``chord``."""
+    chord l_1 when ``tangent`` is ``chord``; moved to the axis when the camera is known."""
     if cfg.tangent == "chord":
         p1, out_dir = samples[0], dirs[0]
     else:
         p1, out_dir = tip_point_and_direction(xyz, fit, y_lo, cfg)
+    if camera is not None and prof.cable_radius_m > 0:
+        p1 = surface_to_axis(p1[None], out_dir[None], camera, prof.cable_radius_m)[0]
     return tip_frame(p1, out_dir, plug_extension_m(p1, out_dir, prof, cfg, hint))
+
+
+def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint) -> tuple[np.ndarray, str, str]:
+    """The cluster filter, the ⊃ rule and the steep cut: (points, notes, reason)."""
+    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint)
+    xyz, fold_note, reason, spans = apply_fold_rule(
+        xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
+    )
+    cut_note = ""
+    if not reason:
+        xyz, cut_note = steep_cut(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.steep_span_m, spans)
+    note = "; ".join(n for n in (cluster_note, fold_note, cut_note) if n)
+    if note and not reason:
+        reason = recheck_points(xyz, cfg)  # what was dropped may have left too little
+    return xyz, note, reason
+
+
+def _frames(out: CableFit, xyz, fit, cfg: ModelingConfig, prof, hint, camera) -> list[str]:
+    """Samples, arc lengths, the tip, the grasp into ``out``; returns notes."""
+    y_lo, y_hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
+    samples = sample_along_y(fit, y_lo, y_hi, cfg.sample_count)
+    dirs = _tip_directions(fit, samples, cfg.tangent)
+    out.T_world_tip = _tip(xyz, fit, y_lo, samples, dirs, cfg, prof, hint, camera)
+    if camera is not None and prof.cable_radius_m > 0:
+        samples = surface_to_axis(samples, dirs, camera, prof.cable_radius_m)
+    out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
+    k = select_grasp_index(out.arc_lengths_m, prof.d_min_m, prof.d_max_m)
+    if k < 0:
+        return [
+            f"no sample with d_s in [{prof.d_min_m}, {prof.d_max_m}] m "
+            f"(the samples reach {out.arc_lengths_m[-1]:.3f} m)"
+        ]
+    out.grasp_index, out.grasp_arc_length_m = k, float(out.arc_lengths_m[k])
+    out.T_world_grasp = cable_frame(samples[k], dirs[k])
+    out.T_world_ee_grasp = ee_grasp_frame(samples[k], dirs[k])
+    return []
 
 
 def fit_cable(
@@ -74,60 +113,37 @@ def fit_cable(
     cfg: ModelingConfig,
     profile: str | None = None,
     plug_position_m: np.ndarray | None = None,
+    camera_position_m: np.ndarray | None = None,
 ) -> CableFit:
     """The cable model of ``points_m`` ((N, 3) world points, the plug's removed) for the cable
     ``profile`` (the config's default when None). ``plug_position_m``, when perception
-    identified the plug, chooses the branch the ⊃ rule keeps."""
+    identified the plug, chooses the cluster and the branch the ⊃ rule keeps and places the
+    tip; ``camera_position_m`` moves the samples from the visible surface to the axis."""
     name = cfg.default_profile if profile is None else profile
     if name not in cfg.profiles:
-        return CableFit(
-            False, f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}", name
-        )
+        reason = f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}"
+        return CableFit(False, reason, name)
     prof = cfg.profiles[name]
     xyz, reason = screen_points(points_m, cfg)
     if reason:
         return CableFit(False, reason, name)
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
-    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint)
-    xyz, note, reason, spans = apply_fold_rule(
-        xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
-    )
-    note = "; ".join(n for n in (cluster_note, note) if n)
-    if not reason:
-        xyz, cut_note = steep_cut(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.steep_span_m, spans)
-        note = "; ".join(n for n in (note, cut_note) if n)
-    if note and not reason:
-        reason = recheck_points(xyz, cfg)  # the ⊃ rule or the cut may have left too little
-    count = xyz.shape[1]
+    camera = None if camera_position_m is None else np.asarray(camera_position_m, dtype=float)
+    xyz, note, reason = _prepare(xyz, cfg, hint)
     if reason:
-        return CableFit(False, reason, name, point_count=count)
+        return CableFit(False, reason, name, point_count=xyz.shape[1])
     fit = fit_two_planes(xyz)
-    y_lo, y_hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
-    reason = check_fit(fit, y_lo, y_hi, cfg)
+    reason = check_fit(fit, fit.center_m - fit.scale_m, fit.center_m + fit.scale_m, cfg)
     a, b = fit.paper_coefficients()
-    out = CableFit(False, reason, name, count, a, b, residual_rms_m=fit.residual_rms_m)
+    out = CableFit(False, reason, name, xyz.shape[1], a, b, residual_rms_m=fit.residual_rms_m)
     if reason:
         return out
-    samples = sample_along_y(fit, y_lo, y_hi, cfg.sample_count)
-    dirs = _tip_directions(fit, samples, cfg.tangent)
-    out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
-    out.T_world_tip = _tip(xyz, fit, y_lo, samples, dirs, cfg, prof, hint)
-    notes = [note] if note else []
-    k = select_grasp_index(out.arc_lengths_m, prof.d_min_m, prof.d_max_m)
-    if k >= 0:
-        out.grasp_index, out.grasp_arc_length_m = k, float(out.arc_lengths_m[k])
-        out.T_world_grasp = cable_frame(samples[k], dirs[k])
-        out.T_world_ee_grasp = ee_grasp_frame(samples[k], dirs[k])
-    else:
-        notes.append(
-            f"no sample with d_s in [{prof.d_min_m}, {prof.d_max_m}] m "
-            f"(the samples reach {out.arc_lengths_m[-1]:.3f} m)"
-        )
+    notes = ([note] if note else []) + _frames(out, xyz, fit, cfg, prof, hint, camera)
     frames = [
         T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None
     ]
-    if not all(np.isfinite(T).all() for T in frames) or not np.isfinite(samples).all():
-        return CableFit(False, "the model produced a non-finite frame", name, count, a, b)
+    if not all(np.isfinite(T).all() for T in frames) or not np.isfinite(out.samples_m).all():
+        return CableFit(False, "the model produced a non-finite frame", name, xyz.shape[1], a, b)
     out.valid, out.reason = True, "; ".join(notes)
     return out
 

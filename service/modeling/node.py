@@ -78,12 +78,12 @@ class ModelingNode:
             self.counts["not_found"] += 1
             return CableFit(False, f"no cable cloud: {cloud.reason or 'not found'}", self.profile)
         hint = None if cloud.plug_position_m is None else np.asarray(cloud.plug_position_m)
+        cam = None if cloud.camera_position_m is None else np.asarray(cloud.camera_position_m)
+        args = (cloud.points_m, self.cfg, self.profile, hint, cam)
         try:
             if len(cloud.points_m) >= self.cfg.thread_min_points:
-                return await asyncio.to_thread(
-                    fit_cable, cloud.points_m, self.cfg, self.profile, hint
-                )
-            return fit_cable(cloud.points_m, self.cfg, self.profile, hint)
+                return await asyncio.to_thread(fit_cable, *args)
+            return fit_cable(*args)
         except Exception as e:  # a defect, not bad data: say so, keep modelling
             self.counts["errors"] += 1
             self._ratelog.warning("error", f"the cable fit failed: {type(e).__name__}: {e}")
