@@ -4,8 +4,9 @@ Each frame builds a new `SceneGeometry` (the cable sways, as the world's would),
 camera's `CameraSensor.capture` renders it (ideal image: cached static layer + capsules) and
 applies sensor noise and faults. Figures are milliseconds, median and p99 over the frames, both
 wall time (what a 30 Hz loop sees, inflated when other processes share the cores) and the
-process's CPU time (the work itself, OpenCV's worker threads included). The load average is
-printed alongside, since this machine is shared.
+process's CPU time (the work itself, OpenCV's worker threads included), and the minimum (the
+nearest to an idle machine). Since this machine is shared, the load average and the slowdown of
+a fixed numpy workload (median / best, before and after the run) are printed alongside.
 
 `time_cameras` is the reusable part: ``cableplug bench sim`` times the world's own scenes with it.
 """
@@ -29,10 +30,25 @@ BUDGET_PAIR_MS = 15.0
 
 
 def stats_ms(samples_s: Sequence[float]) -> dict[str, float]:
-    """Median, p99, mean and max [ms] of durations in seconds."""
+    """Median, p99, mean, min and max [ms] of durations in seconds."""
     a = np.asarray(samples_s, dtype=float) * 1e3
     return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
-            "mean_ms": float(a.mean()), "max_ms": float(a.max())}
+            "mean_ms": float(a.mean()), "min_ms": float(a.min()), "max_ms": float(a.max())}
+
+
+def contention(samples: int = 60) -> dict[str, float]:
+    """How busy the cores are: a fixed numpy workload about a frame long (200 float32 products
+    of 100k elements) timed ``samples`` times; ``slowdown`` = median / min (1.0 when idle)."""
+    a = np.ones(100_000, dtype=np.float32)
+    times = []
+    for _ in range(samples):
+        t = time.perf_counter()
+        for _ in range(200):
+            np.multiply(a, a)
+        times.append(time.perf_counter() - t)
+    st = stats_ms(times)
+    return {"reference_median_ms": st["median_ms"], "reference_min_ms": st["min_ms"],
+            "slowdown": st["median_ms"] / st["min_ms"], "load_average_1min": os.getloadavg()[0]}
 
 
 def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[CameraSensor],
@@ -78,7 +94,10 @@ def run(args: argparse.Namespace) -> int:
     progress(f"rendering {args.frames} frame pairs of {args.segments + 8} capsules "
              f"(load average {os.getloadavg()[0]:.2f})")
     t0 = time.perf_counter()
+    before = contention()
     result = time_cameras(scene_at, sensors, args.frames)
+    after = contention()
+    result["contention"] = {"before": before, "after": after}
     result["load_average_1min"] = os.getloadavg()[0]
     result["frames"] = args.frames
     result["capsules"] = args.segments + 8
@@ -90,17 +109,19 @@ def run(args: argparse.Namespace) -> int:
         r = result[s.camera.name]
         rows += [[f"{s.camera.name} (wall)", *_row(r["wall"])],
                  ["  render", *_row(r["render_wall"])], ["  noise+faults", *_row(r["noise_wall"])]]
-    print(table(["frames [ms]", "median", "p99", "max"], rows))
+    print(table(["frames [ms]", "median", "p99", "min", "max"], rows))
     median = result["pair"]["wall"]["median_ms"]
     verdict = "within" if median <= BUDGET_PAIR_MS else "OVER"
+    slowdown = 0.5 * (before["slowdown"] + after["slowdown"])
     print(f"pair median {median:.1f} ms: {verdict} the {BUDGET_PAIR_MS:.0f} ms budget "
-          f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores)")
+          f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores; a fixed "
+          f"numpy workload ran {slowdown:.1f}x slower at its median than at its best)")
     write_json(args.json, result)
     return 0
 
 
 def _row(s: dict[str, float]) -> list[float]:
-    return [s["median_ms"], s["p99_ms"], s["max_ms"]]
+    return [s["median_ms"], s["p99_ms"], s["min_ms"], s["max_ms"]]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
