@@ -1,118 +1,314 @@
 """Trials of the plug task through the real service, judged twice: by the service's own verdict
 and by the simulator's truth.
 
-A trial builds the seeded world, starts the whole service on it (Zenoh session, perception,
-modelling, control, task, sim drivers; the same code path as `cableplug serve`), sends one
-`task/run` query, records the status stream and the control status (alignment errors over
-time), and reads the truth at the end. A *false success* is a success the truth contradicts
-(the plug is not seated in the target socket).
+A trial builds the seeded world, starts the whole service on it (Zenoh session on loopback,
+perception, modelling, control, task, sim drivers: the code path of `cableplug run`), sends one
+`task/run` query and records, while it runs: the phase entry times (`task/status`), the
+controller's own alignment errors (`control/status`, ALIGN goals), the true alignment errors
+(``World.truth()`` at 10 Hz of simulated time during pre_insert) and the cable model and cloud
+the service holds when the grasp phase starts. At the end it reads the truth.
+
+Truth verdicts (:func:`truth_verdict`), by how far the task was asked to go:
+
+- whole task / ``insert``: the plug is seated in the target socket;
+- ``grasp``: the gripper holds the cable;
+- ``unplug``: the plug is held and in no socket;
+- ``pre_insert``: held, and the true tip lies where insertion would capture it: within the
+  target socket's capture radius of its axis and capture angle of its direction (``[sim]``);
+- ``initialize``: no truth (None).
+
+A *false success* is a success the truth contradicts (:func:`is_false_success`). A trial that
+cannot run (the service does not start, the query fails) is a failure with the reason, never
+an exception: failures are data.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 from schemas.base import Header
-from schemas.messages import ControlStatus, GoalKind, TaskRequest, TaskResult, TaskStatus
+from schemas.messages import (
+    CableCloud,
+    CableModel,
+    ControlStatus,
+    GoalKind,
+    TaskRequest,
+    TaskResult,
+    TaskStatus,
+)
 from service.config import ServiceConfig
+
+log = logging.getLogger("cableplug.bench")
+
+TRUTH_PERIOD_S = 0.1
 
 
 @dataclass
 class Trial:
-    """One trial's figures (times in simulated seconds unless named wall)."""
+    """One trial's figures (times in simulated seconds unless named wall).
+
+    align_trace: (goal_id, elapsed_s, position_error_m, rotation_error_rad) from control/status;
+    truth_trace: (t_s since pre_insert began, position_error_m, rotation_error_rad) of the true
+    `cable_tip` against the true `pre_insert` frame; phase_start_s: task time each phase began.
+    """
 
     seed: int
     cable: str
     initial: str
+    stop_after: str | None
     success: bool
-    truth_success: bool
+    truth_success: bool | None
     false_success: bool
     final_phase: str
+    failed_phase: str | None
     failure_reason: str
     total_s: float
     phase_durations_s: dict[str, float]
+    phase_start_s: dict[str, float]
     retries: dict[str, int]
     velocity_limit_hits: int
     position_limit_hits: int
-    wall_s: float
+    stale_steps: int
     plug_state: str
-    align_trace: list[tuple[float, float, float]] = field(default_factory=list)
+    gripper_holding: bool
+    tip_mass_kg: float
+    true_tip_radial_m: float | None
+    true_tip_angle_deg: float | None
+    wall_s: float
+    speed: float
+    timing: dict[str, int] = field(default_factory=dict)
+    align_trace: list[tuple[int, float, float, float]] = field(default_factory=list)
+    truth_trace: list[tuple[float, float, float]] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def limit_violations(self) -> int:
+        return self.velocity_limit_hits + self.position_limit_hits
+
+    @property
+    def keep_up(self) -> float | None:
+        """The fraction of its periods the slower of the world (200 Hz) and the control loop
+        (100 Hz) ran on the scaled clock (1: kept up; missed periods are overruns)."""
+        fr = [self.timing[f"{n}_ticks"] / max(1, self.timing[f"{n}_ticks"]
+                                              + self.timing[f"{n}_overruns"])
+              for n in ("world", "control") if f"{n}_ticks" in self.timing]
+        return min(fr) if fr else None
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        d["limit_violations"] = self.limit_violations
+        d["keep_up"] = self.keep_up
+        return d
 
 
-def trial_config(base: ServiceConfig, seed: int, cable: str, initial: str, speed: float) -> ServiceConfig:
-    sim = base.sim.model_copy(update={"seed": seed, "cable": cable, "initial": initial})
-    clock = base.clock.model_copy(update={"speed": speed})
-    return base.model_copy(update={"sim": sim, "clock": clock})
+def truth_verdict(stop_after: str | None, plug_state: str, gripper_holding: bool,
+                  radial_m: float | None = None, angle_deg: float | None = None,
+                  capture_radius_m: float = 0.005, capture_angle_deg: float = 8.0) -> bool | None:
+    """What the simulator says about the phases asked for (module docstring)."""
+    if stop_after in (None, "insert"):
+        return plug_state == "target"
+    if stop_after == "grasp":
+        return bool(gripper_holding)
+    if stop_after == "unplug":
+        return plug_state == "held"
+    if stop_after == "pre_insert":
+        return (plug_state == "held" and radial_m is not None and angle_deg is not None
+                and radial_m <= capture_radius_m and angle_deg <= capture_angle_deg)
+    return None
 
 
-async def run_trial(
-    cfg: ServiceConfig,
-    timeout_s: float = 120.0,
-    stop_after: str | None = None,
-    on_phase: Callable[[str, Any], None] | None = None,
-) -> Trial:
-    """Run one task on a fresh world and service. ``on_phase(phase, world)`` is called at every
-    phase transition (the disturbance experiment adds tip mass there)."""
+def is_false_success(success: bool, truth_success: bool | None) -> bool:
+    """A success the truth contradicts (no truth: never false)."""
+    return bool(success) and truth_success is False
+
+
+def trial_config(base: ServiceConfig, seed: int, cable: str, initial: str, speed: float,
+                 tip_mass_kg: float | None = None) -> ServiceConfig:
+    """``base`` with the scene (seed, cable, initial), the clock speed and a fresh loopback bus
+    (its own free port, multicast off: nothing leaves the machine, trials never meet)."""
+    from service.bus.loopback import loopback_config
+
+    sim_update: dict[str, Any] = {"seed": seed, "cable": cable, "initial": initial}
+    if tip_mass_kg is not None:
+        sim_update["tip_mass_kg"] = tip_mass_kg
+    return base.model_copy(update={
+        "sim": base.sim.model_copy(update=sim_update),
+        "clock": base.clock.model_copy(update={"speed": speed}),
+        "bus": loopback_config(),
+    })
+
+
+def true_alignment_error(truth: Any, stand_off_m: float) -> tuple[float, float]:
+    """(position [m], rotation [rad]) of the true `cable_tip` against the true `pre_insert`."""
+    from service.task.frames import pre_insert_frame
+
+    T_pre = pre_insert_frame(truth.T_world_target, stand_off_m)
+    T_tip = truth.T_world_plug_tip
+    pos = float(np.linalg.norm(T_tip[:3, 3] - T_pre[:3, 3]))
+    c = (np.trace(T_pre[:3, :3].T @ T_tip[:3, :3]) - 1.0) / 2.0
+    return pos, float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def true_capture_offsets(truth: Any) -> tuple[float, float]:
+    """(distance of the true tip from the target socket's axis [m], angle of the true insertion
+    direction from the axis into the wall [deg])."""
+    T_s = truth.T_world_target
+    n = T_s[:3, 0]
+    d = truth.T_world_plug_tip[:3, 3] - T_s[:3, 3]
+    radial = float(np.linalg.norm(d - (d @ n) * n))
+    x = truth.T_world_plug_tip[:3, 0]
+    c = float(-(x @ n) / max(np.linalg.norm(x), 1e-12))
+    return radial, math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+class _Recorder:
+    """What a trial watches on the bus while the task runs."""
+
+    def __init__(self, service: Any, cfg: ServiceConfig, on_phase: Callable | None) -> None:
+        self.service, self.cfg, self.on_phase = service, cfg, on_phase
+        bus = service.bus
+        self.status = bus.subscribe("task/status", TaskStatus, maxsize=256)
+        self.control = bus.subscribe("control/status", ControlStatus, maxsize=1024)
+        self.model = bus.latest("model/cable", CableModel)
+        self.cloud = bus.latest("perception/cable_cloud", CableCloud)
+        self.phase = ""
+        self.phase_start_s: dict[str, float] = {}
+        self.align_trace: list[tuple[int, float, float, float]] = []
+        self.truth_trace: list[tuple[float, float, float]] = []
+        self.extra: dict[str, Any] = {}
+
+    async def follow_status(self) -> None:
+        async for st in self.status:
+            if st.phase.value == self.phase:
+                continue
+            self.phase = st.phase.value
+            self.phase_start_s.setdefault(self.phase, st.elapsed_s)
+            if self.phase == "grasp" and "model_at_grasp" not in self.extra:
+                self._keep_model()
+            if self.on_phase is not None:
+                try:
+                    self.on_phase(self.phase, self.service.world)
+                except Exception as e:  # a hook's error is the bench's, reported, not raised
+                    self.extra.setdefault("hook_errors", []).append(f"{self.phase}: {e}")
+
+    def _keep_model(self) -> None:
+        m, c = self.model.get(), self.cloud.get()
+        if m is not None:
+            self.extra["model_at_grasp"] = m.model_dump(mode="json")
+        if c is not None and c.found:
+            self.extra["cloud_at_grasp_m"] = np.asarray(c.points_m, dtype=float)[::4].round(5)
+            self.extra["cloud_box_uv"] = c.box_uv
+
+    async def follow_control(self) -> None:
+        async for cs in self.control:
+            if cs.kind == GoalKind.ALIGN and cs.position_error_m is not None:
+                self.align_trace.append((cs.goal_id, cs.elapsed_s, cs.position_error_m,
+                                         cs.rotation_error_rad or 0.0))
+
+    async def follow_truth(self) -> None:
+        clock, world = self.service.clock, self.service.world
+        stand_off = self.cfg.task.pre_insert_stand_off_m
+        t0 = None
+        while True:
+            await clock.sleep(TRUTH_PERIOD_S)
+            if self.phase != "pre_insert":
+                continue
+            t0 = clock.now_ns() if t0 is None else t0
+            pos, rot = true_alignment_error(world.truth(), stand_off)
+            self.truth_trace.append(((clock.now_ns() - t0) * 1e-9, pos, rot))
+
+
+async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: str | None = None,
+                    on_phase: Callable[[str, Any], None] | None = None) -> Trial:
+    """Run one task on a fresh world and service; never raises for a failing task or service.
+    ``on_phase(phase, world)`` is called at every phase transition (the disturbance experiment
+    adds tip mass there)."""
     from service.app import Service
+    from service.bus import QueryError
 
     wall0 = time.perf_counter()
     service = Service(cfg)
-    trace: list[tuple[float, float, float]] = []
-    async with service:
-        bus, world = service.bus, service.world
-        status = bus.subscribe("task/status", TaskStatus, maxsize=256)
-        control = bus.subscribe("control/status", ControlStatus, maxsize=512)
-
-        async def follow_status() -> None:
-            last = None
-            async for st in status:
-                if st.phase != last:
-                    last = st.phase
-                    if on_phase is not None:
-                        on_phase(st.phase.value, world)
-
-        async def follow_control() -> None:
-            async for cs in control:
-                if cs.kind == GoalKind.ALIGN and cs.position_error_m is not None:
-                    trace.append((cs.elapsed_s, cs.position_error_m, cs.rotation_error_rad or 0.0))
-
-        followers = [asyncio.create_task(follow_status()), asyncio.create_task(follow_control())]
-        request = TaskRequest(header=Header(stamp_ns=service.clock.now_ns()),
-                              cable_profile=cfg.sim.cable, timeout_s=timeout_s, stop_after=stop_after)
-        try:
-            result = await bus.query("task/run", request, TaskResult, timeout_s=timeout_s + 10.0)
-        finally:
-            for f in followers:
-                f.cancel()
-        truth = world.truth()
-    return _trial(cfg, result, truth, time.perf_counter() - wall0, trace, stop_after)
+    result, truth, rec, timing = None, None, None, {}
+    try:
+        async with service:
+            rec = _Recorder(service, cfg, on_phase)
+            followers = [asyncio.create_task(f()) for f in
+                         (rec.follow_status, rec.follow_control, rec.follow_truth)]
+            request = TaskRequest(header=Header(stamp_ns=service.clock.now_ns()),
+                                  cable_profile=cfg.sim.cable, timeout_s=timeout_s,
+                                  stop_after=stop_after)
+            try:
+                result = await service.bus.query("task/run", request, TaskResult,
+                                                 timeout_s=timeout_s + 10.0)
+            except QueryError as e:
+                result = _failed_result(f"bench: task/run failed: {e}")
+            finally:
+                for f in followers:
+                    f.cancel()
+                await asyncio.gather(*followers, return_exceptions=True)
+            truth = service.world.truth()
+            timing = _timing(service)
+    except Exception as e:  # the service could not start or stop: a failed trial, with why
+        log.error("trial seed %d: %s: %s", cfg.sim.seed, type(e).__name__, e)
+        result = _failed_result(f"bench: service error: {type(e).__name__}: {e}")
+        if truth is None and service.world is not None:
+            truth = service.world.truth()
+    return make_trial(cfg, stop_after, result, truth, rec, time.perf_counter() - wall0, timing)
 
 
-def _trial(cfg: ServiceConfig, result: TaskResult, truth: Any, wall_s: float,
-           trace: list[tuple[float, float, float]], stop_after: str | None) -> Trial:
-    plug_state = getattr(truth.plug_state, "value", str(truth.plug_state))
-    if stop_after in (None, "insert"):
-        truth_success = plug_state == "target"
-    elif stop_after == "grasp":
-        truth_success = bool(truth.gripper_holding)
-    else:
-        truth_success = plug_state in ("held",)
-    c = truth.counters
+def _failed_result(reason: str) -> TaskResult:
+    return TaskResult(header=Header(stamp_ns=0), task_id=0, success=False,
+                      final_phase="failed", failure_reason=reason)
+
+
+def _timing(service: Any) -> dict[str, int]:
+    """Did the world and the control loop keep up with the scaled clock?"""
+    out = {}
+    for name, rate in (("world", getattr(service.world, "rate", None)),
+                       ("control", getattr(service.nodes.get("control"), "rate", None))):
+        if rate is not None:
+            out[f"{name}_ticks"] = int(rate.stats.ticks)
+            out[f"{name}_overruns"] = int(rate.stats.overruns)
+    return out
+
+
+def make_trial(cfg: ServiceConfig, stop_after: str | None, result: TaskResult, truth: Any,
+               rec: _Recorder | None, wall_s: float, timing: dict[str, int]) -> Trial:
+    """The Trial record of a finished run (``truth`` None: the world never existed)."""
+    plug_state = "unknown" if truth is None else getattr(truth.plug_state, "value",
+                                                         str(truth.plug_state))
+    holding = bool(truth.gripper_holding) if truth is not None else False
+    radial = angle = None
+    if truth is not None:
+        radial, angle = true_capture_offsets(truth)
+    sim = cfg.sim
+    verdict = None if truth is None else truth_verdict(
+        stop_after, plug_state, holding, radial, angle, sim.capture_radius_m,
+        sim.capture_angle_deg)
+    c = truth.counters if truth is not None else None
     return Trial(
-        seed=cfg.sim.seed, cable=cfg.sim.cable, initial=cfg.sim.initial,
-        success=result.success, truth_success=truth_success,
-        false_success=result.success and not truth_success,
-        final_phase=result.final_phase.value, failure_reason=result.failure_reason,
-        total_s=result.total_s, phase_durations_s=dict(result.phase_durations_s),
-        retries=dict(result.retries), velocity_limit_hits=c.velocity_limit_hits,
-        position_limit_hits=c.position_limit_hits, wall_s=wall_s, plug_state=plug_state,
-        align_trace=trace,
+        seed=sim.seed, cable=sim.cable, initial=sim.initial, stop_after=stop_after,
+        success=result.success, truth_success=verdict,
+        false_success=is_false_success(result.success, verdict),
+        final_phase=result.final_phase.value,
+        failed_phase=result.failed_phase.value if result.failed_phase else None,
+        failure_reason=result.failure_reason, total_s=result.total_s,
+        phase_durations_s=dict(result.phase_durations_s),
+        phase_start_s=dict(rec.phase_start_s) if rec else {}, retries=dict(result.retries),
+        velocity_limit_hits=c.velocity_limit_hits if c else 0,
+        position_limit_hits=c.position_limit_hits if c else 0,
+        stale_steps=c.stale_steps if c else 0, plug_state=plug_state, gripper_holding=holding,
+        tip_mass_kg=float(truth.tip_mass_kg) if truth is not None else 0.0,
+        true_tip_radial_m=radial, true_tip_angle_deg=angle, wall_s=wall_s,
+        speed=cfg.clock.speed, timing=timing,
+        align_trace=rec.align_trace if rec else [], truth_trace=rec.truth_trace if rec else [],
+        extra=rec.extra if rec else {},
     )

@@ -1,0 +1,190 @@
+"""`cableplug bench plug`: the DRC Plug Task over N seeded scenes (paper IV, Table II timing).
+
+Trial i runs scenario seed S + i (``sim.scenario.Scenario.from_seed``: socket positions, cable
+shape, camera noise all follow from the seed) through the whole service (``trials.run_trial``:
+Zenoh, the four coroutines, the phase machine, the sim drivers) on the scaled clock. The
+initial cable state is ``--initial``: ``random`` (default: the bend's side offset drawn from the
+whole range by the seed), ``cycle`` (left, middle, right in turn: the paper's three states), or
+one fixed state.
+
+Figures: success by the service's verdict and by the simulator's truth (plug seated in the
+target socket), false successes (service success, truth failure), completion time min / max /
+mean over the successful trials (simulated s), per-phase means, retries, limit violations (the
+simulated arm's velocity and position limit hits, truth counters), wall time and the speed.
+The paper, on hardware: 20 trials, 29.38 s min, 33.97 s max, 31.53 s mean.
+
+Speed: ``--speed auto`` (default, ``meta.SpeedPolicy``) adapts the factor trial by trial to what
+the machine keeps up with: measured on the 2-core machine shared with other work, the whole
+service costs about 0.5-0.8 CPU-s per simulated second (two cameras rendered and perceived at
+30 Hz, the rod at 200 Hz, the 100 Hz loop), so a fixed factor either wastes time or starves the
+100 Hz loop (missed periods make stale commands: zero velocity, slower goals). Every trial
+records the factor used and its keep-up; the summary gives both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import time
+from typing import Any
+
+import numpy as np
+
+from service.bench.meta import SpeedPolicy, add_common_args, base_config, finish, metadata
+from service.bench.trials import Trial, run_trial, trial_config
+from service.cli.output import add_json_arg, progress, table, write_json
+
+PAPER = {"trials": 20, "success_rate": 1.0, "completion_min_s": 29.38,
+         "completion_max_s": 33.97, "completion_mean_s": 31.53}
+INITIALS = ("left", "middle", "right")
+PHASES = ("initialize", "grasp", "unplug", "pre_insert", "insert")
+
+
+def initial_for(policy: str, i: int) -> str:
+    """The initial state of trial i: ``cycle`` goes left, middle, right; else the policy."""
+    return INITIALS[i % 3] if policy == "cycle" else policy
+
+
+def _stats(xs: list[float]) -> dict[str, float | None]:
+    if not xs:
+        return {"min": None, "max": None, "mean": None, "p50": None}
+    a = np.asarray(xs, dtype=float)
+    return {"min": float(a.min()), "max": float(a.max()), "mean": float(a.mean()),
+            "p50": float(np.median(a))}
+
+
+def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
+    """The experiment's figures from per-trial records (Trial or its dict)."""
+    rows = [t.to_dict() if isinstance(t, Trial) else t for t in trials]
+    ok = [r for r in rows if r["success"]]
+    n = len(rows)
+    completion = _stats([r["total_s"] for r in ok])
+    phases = {p: _stats([r["phase_durations_s"][p] for r in ok if p in r["phase_durations_s"]])
+              for p in PHASES}
+    retries: dict[str, int] = {}
+    for r in rows:
+        for k, v in r["retries"].items():
+            retries[k] = retries.get(k, 0) + int(v)
+    failures: dict[str, int] = {}
+    for r in rows:
+        if not r["success"]:
+            key = r["failed_phase"] or r["final_phase"]
+            failures[key] = failures.get(key, 0) + 1
+    return {
+        "trials": n,
+        "successes": len(ok),
+        "truth_successes": sum(1 for r in rows if r["truth_success"]),
+        "false_successes": sum(1 for r in rows if r["success"] and r["truth_success"] is False),
+        "missed_successes": sum(1 for r in rows if not r["success"] and r["truth_success"]),
+        "success_rate": len(ok) / n if n else 0.0,
+        "completion_s": completion,
+        "phase_mean_s": {p: s["mean"] for p, s in phases.items()},
+        "retries": retries,
+        "trials_with_retries": sum(1 for r in rows if any(r["retries"].values())),
+        "failures_by_phase": failures,
+        "velocity_limit_hits": sum(r["velocity_limit_hits"] for r in rows),
+        "position_limit_hits": sum(r["position_limit_hits"] for r in rows),
+        "limit_violations": sum(r["velocity_limit_hits"] + r["position_limit_hits"] for r in rows),
+        "stale_steps": sum(r["stale_steps"] for r in rows),
+        "wall_per_trial_s": _stats([r["wall_s"] for r in rows]),
+        "speed": _stats([r["speed"] for r in rows]),
+        "keep_up": _stats([r["keep_up"] for r in rows if r.get("keep_up") is not None]),
+    }
+
+
+def paper_table(s: dict[str, Any]) -> str:
+    """The figures beside the paper's (hardware) ones."""
+    c = s["completion_s"]
+
+    def f(v: float | None) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    return table(["", "this run (simulator)", "paper (hardware)"], [
+        ["trials", s["trials"], PAPER["trials"]],
+        ["success (service)", f"{s['successes']}/{s['trials']}", "20/20"],
+        ["success (truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
+        ["false successes", s["false_successes"], "-"],
+        ["completion min [s]", f(c["min"]), f(PAPER["completion_min_s"])],
+        ["completion max [s]", f(c["max"]), f(PAPER["completion_max_s"])],
+        ["completion mean [s]", f(c["mean"]), f(PAPER["completion_mean_s"])],
+        ["limit violations", s["limit_violations"], "-"],
+    ])
+
+
+def phase_table(s: dict[str, Any]) -> str:
+    rows = [[p, "-" if s["phase_mean_s"][p] is None else f"{s['phase_mean_s'][p]:.2f}",
+             s["retries"].get(p, 0), s["failures_by_phase"].get(p, 0)] for p in PHASES]
+    return table(["phase", "mean [s]", "retries", "failed in"], rows)
+
+
+def speed_text(s: dict[str, Any]) -> str:
+    sp, ku = s["speed"], s["keep_up"]
+    text = f"x{sp['min']:g}" if sp["min"] == sp["max"] else f"x{sp['min']:g}..x{sp['max']:g}"
+    if ku["mean"] is None:
+        return text
+    return f"{text} (keep-up mean {ku['mean']:.2f}, min {ku['min']:.2f})"
+
+
+def progress_line(i: int, n: int, t: Trial) -> str:
+    verdict = "ok" if t.success else f"FAILED in {t.failed_phase or t.final_phase}"
+    truth = {True: "truth ok", False: "truth FAIL", None: "no truth"}[t.truth_success]
+    extra = f": {t.failure_reason}" if not t.success else ""
+    keep = "-" if t.keep_up is None else f"{t.keep_up:.2f}"
+    return (f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}: {verdict}, {truth}, "
+            f"{t.total_s:.1f} s sim, {t.wall_s:.1f} s wall at x{t.speed:g} (keep-up {keep}), "
+            f"plug {t.plug_state}{extra}")
+
+
+async def run_trials(args: argparse.Namespace, cfg, cable: str, n: int, stop_after=None,
+                     on_phase=None, initial: str | None = None, tip_mass_kg=None) -> list[Trial]:
+    """n trials (seed + i), one after the other, with a progress line each."""
+    out = []
+    speed = getattr(args, "speed_policy", None) or SpeedPolicy(str(args.speed))
+    args.speed_policy = speed  # experiments run one after the other share the adaptation
+    for i in range(n):
+        c = trial_config(cfg, args.seed + i, cable, initial or initial_for(args.initial, i),
+                         speed.speed, tip_mass_kg)
+        t = await run_trial(c, args.timeout, stop_after, on_phase)
+        out.append(t)
+        speed.update(t.keep_up)
+        progress(progress_line(i, n, t))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = base_config(args)
+    if args.trials < 1:
+        raise SystemExit(f"cableplug bench plug: --trials must be >= 1, got {args.trials}")
+    meta = metadata("plug", cfg, args)
+    wall0 = time.perf_counter()
+    progress(f"bench plug: {args.trials} trials, cable {args.cable}, seeds {args.seed}.."
+             f"{args.seed + args.trials - 1}, initial {args.initial}, clock {args.speed}")
+    trials = asyncio.run(run_trials(args, cfg, args.cable, args.trials))
+    s = summarize(trials)
+    wall = time.perf_counter() - wall0
+    print(f"DRC plug task, cable {args.cable}, {args.trials} trials, clock {speed_text(s)}, "
+          f"wall {wall:.0f} s")
+    print(paper_table(s))
+    print()
+    print(phase_table(s))
+    data = {**finish(meta, wall), "speed": args.speed, "cable": args.cable, "seed": args.seed,
+            "initial_policy": args.initial, "summary": s, "paper": PAPER,
+            "trials": [t.to_dict() for t in trials]}
+    write_json(args.json, data)
+    if args.report:
+        from service.bench.report import write_plug_report
+
+        write_plug_report(args.report, data)
+    return 0 if s["successes"] == s["trials"] and s["false_successes"] == 0 else 1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("plug", help="the whole plug task over N seeded scenes (paper IV)")
+    p.add_argument("--trials", type=int, default=20, help="number of trials (default 20)")
+    p.add_argument("--cable", choices=["power", "hdmi"], default="power")
+    p.add_argument("--initial", choices=["random", "cycle", *INITIALS], default="random",
+                   help="initial cable state per trial (default random; cycle: left/middle/right)")
+    add_common_args(p, timeout_s=60.0)
+    add_json_arg(p)
+    p.add_argument("--report", metavar="DIR", help="also write report.md, report.html, figures")
+    p.set_defaults(func=run)
