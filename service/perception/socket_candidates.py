@@ -16,7 +16,8 @@ The rule (each step rejects; a rejected circle keeps score 0 and its reason):
    points stand a median h in front of the wall plane (the rim's plane, parallel to the wall),
    with h within
    [0, rim_max_height_m] (a socket face may stand proud of the wall) give or take
-   ``plane_tolerance_m``; and the inside does not stand out of the rim by more than
+   ``plane_tolerance_m``; and the inside (its 90th-percentile height) does not stand out of
+   the rim by more than
    ``protrusion_max_m`` (the source socket's seated plug does: its dark face is a plug length in
    front of the socket face; a hole returns nothing or the bore behind the face).
 
@@ -180,13 +181,16 @@ def rim_point(u: float, v: float, height_m: float, k: Intrinsics, plane: WallPla
 
 
 def _inside_height_m(iv, iu, depth_m, k, plane, cfg) -> float:
-    """Median height [m] above the wall plane of the inside pixels that have depth (-inf when
-    fewer than a fifth have: a hole returns nothing)."""
+    """The 90th-percentile height [m] above the wall plane of the inside pixels that have depth
+    (-inf when fewer than a fifth have: a hole returns nothing). A high percentile, not the
+    median: a plug seen from above covers its hole with its root, at the face's height, and only
+    part of the disc sees the body standing out."""
     z = depth_m[iv, iu]
     ok = valid_depth(z, cfg.depth_min_m, cfg.depth_max_m)
     if ok.mean() < 0.2:
         return -np.inf
-    return float(np.median(plane.signed_distance_m(deproject(iu[ok], iv[ok], z[ok], k))))
+    h = plane.signed_distance_m(deproject(iu[ok], iv[ok], z[ok], k))
+    return float(np.percentile(h, 90))
 
 
 def _rejection(contrast, r_m, dist, excess, protrusion, cfg: SocketConfig) -> str:
