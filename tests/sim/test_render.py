@@ -291,3 +291,43 @@ def test_capsule_shading_is_lambert_with_a_headlight(camera):
     expected = shade[:, None] * base
     assert np.max(np.abs(color[v, u] - expected)) <= 2.0
     assert shade.max() > 0.99 and shade.min() < 0.75  # lit face-on, darker at the silhouette
+
+
+def test_random_scenes_and_cameras_never_give_invalid_depth():
+    """Fuzz (seeded): capsules anywhere, some around or behind the lens, cameras anywhere."""
+    rng = np.random.default_rng(11)
+    renderer = Renderer()
+    for _ in range(6):
+        eye = rng.uniform([-1.0, -0.5, 0.0], [1.0, 1.0, 1.5])
+        camera = wrist_camera(look_at(eye, rng.uniform([-0.3, -0.6, 0.0], [0.3, 0.0, 0.6])),
+                              noise=NO_NOISE)
+        p0 = np.vstack([rng.uniform([-1, -0.6, -0.2], [1, 1, 1.5], size=(30, 3)), eye])
+        p1 = p0 + rng.normal(scale=0.3, size=p0.shape)
+        caps = [(a, b, r) for a, b, r in zip(p0, p1, rng.uniform(0.002, 0.1, len(p0)),
+                                              strict=True)]
+        color, depth, label = renderer.render(scene_with(caps, floor_z=0.0), camera, labels=True)
+        assert np.all(np.isfinite(depth)) and np.all(depth >= 0)
+        seen = label >= 0
+        v, u = np.nonzero(seen)
+        p = deproject(camera, u, v, depth[v, u].astype(float))
+        for i in np.unique(label[seen]):
+            on = label[v, u] == i
+            a, b, r = caps[i]
+            assert np.max(np.abs(segment_distance(p[on], a, b) - r)) < 1 * MM
+
+
+def test_two_cameras_rendered_in_threads_equal_serial_renders():
+    import threading
+
+    scene, cams = example_scene(), [wrist_camera(noise=NO_NOISE), head_camera(noise=NO_NOISE)]
+    serial = [render(scene, c) for c in cams]
+    out: dict[int, tuple] = {}
+    threads = [threading.Thread(target=lambda i=i: out.__setitem__(i, Renderer().render(
+        scene, cams[i]))) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for i in range(2):
+        np.testing.assert_array_equal(out[i][0], serial[i][0])
+        np.testing.assert_array_equal(out[i][1], serial[i][1])
