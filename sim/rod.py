@@ -15,6 +15,7 @@ API (all SI; positions in whatever frame the clamps are given in, the world fram
     status.iterations, status.residual_n, status.converged, status.max_strain
     rod.positions_m (n, 3); rod.tip_position_m; rod.tip_axis (insertion direction: x1 -> x0)
     rod.tangent(i); rod.arc_length_m (n,) from the tip; rod.total_length_m; rod.max_strain
+    rod.segment_tension_n (n-1,); rod.node_masses_kg (n,)
     rod.nearest_node(p); rod.distance_m(p); rod.radii_m (n-1,) per segment
     rod.reaction_force_n("socket")   # force the clamp exerts ON the rod [N]; torque likewise
     rod.wall_contact_force_n; rod.wall_contact_nodes
@@ -223,6 +224,11 @@ class Rod:
     def max_strain(self) -> float:
         return float(np.max(np.abs(np.linalg.norm(np.diff(self._X, axis=0), axis=1) / self._L
                                    - 1.0)))
+
+    @property
+    def segment_tension_n(self) -> np.ndarray:
+        """Axial force of each segment, > 0 in tension [N], shape (n-1,)."""
+        return Stretch(self._L, self._EA).tension_n(self._X)
 
     @property
     def tip_position_m(self) -> np.ndarray:

@@ -199,6 +199,22 @@ def test_wall_is_respected_and_its_force_balances():
     assert rod.max_strain < 0.01
 
 
+def test_exempt_node_may_pass_the_wall_and_geometry_queries():
+    """The plug tip entering a socket's hole is exempt; distances to a straight rod are exact."""
+    rod = Rod(bare(ei_nm2=1e4), 11)            # a stiff 1 m rod clamped 0.95 m from the wall
+    rod.set_shape(np.array([[0.0, -0.05, 0.0], [0.0, 0.95, 0.0]]))
+    rod.set_wall(0.0, exempt_nodes=(0,))
+    rod.set_clamp("clamp", Clamp(10, [0.0, 0.95, 0.0], tangent=[0.0, 1.0, 0.0]))
+    assert rod.solve_static().converged
+    assert rod.tip_position_m[1] == pytest.approx(-0.05, abs=1e-4)
+    assert rod.wall_contact_nodes.size == 0 and rod.wall_contact_force_n == 0.0
+    straight = horizontal_cantilever(bare(ei_nm2=1e6), 11)
+    straight.solve_static()
+    assert straight.distance_m([0.55, 0.0, 0.03]) == pytest.approx(0.03, abs=1e-6)
+    assert straight.nearest_node([0.52, 0.2, 0.0]) == 10 - 5     # nodes run tip (x=1) to clamp
+    assert straight.segment_tension_n == pytest.approx(np.zeros(10), abs=1e-6)
+
+
 # ----- clamps ---------------------------------------------------------------------------------
 def socket_gripper_anchor(n_nodes: int) -> tuple[Rod, int, np.ndarray, np.ndarray]:
     rod = Rod(PROFILES["power"], n_nodes)
