@@ -1,6 +1,7 @@
 """`cableplug model fit`: the cable model of a saved cloud, offline (no bus, no service).
 
-    cableplug model fit --points P.npy [--profile power|hdmi] [--samples N] [--config FILE] --json
+    cableplug model fit --points P.npy [--profile power|hdmi] [--samples N] [--config FILE]
+                        [--plug-position X Y Z] [--camera-position X Y Z] [--json]
 
 P.npy holds an (N, 3) array of world points [m] (the plug's removed), as ``numpy.save`` writes
 it. Prints the model (JSON with --json: valid, reason, a, b, samples_m, tip, grasp,
@@ -26,6 +27,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     f.add_argument("--points", required=True, metavar="P.npy", help="(N, 3) world points [m]")
     f.add_argument("--profile", help="cable profile (default: the config's, 'power')")
     f.add_argument("--samples", type=int, metavar="N", help="sample count (default: config, 10)")
+    f.add_argument(
+        "--plug-position",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="the plug's tip as perception measured it (world, m), if known",
+    )
+    f.add_argument(
+        "--camera-position",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="where the camera saw the points from (world, m): samples moved to the axis",
+    )
     f.add_argument("--json", action="store_true", help="print the model as JSON")
     add_config_arg(f)
     f.set_defaults(func=fit_main)
@@ -72,7 +87,7 @@ def fit_main(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"cableplug model fit: {e}", file=sys.stderr)
         return 2
-    result = to_json(fit_cable(points, cfg, args.profile))
+    result = to_json(fit_cable(points, cfg, args.profile, args.plug_position, args.camera_position))
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -88,6 +88,28 @@ def test_bad_arguments_exit_2(cloud_file, capsys):
     assert _call(capsys, "--points", str(cloud_file), "--samples", "1")[0] == 2
 
 
+def test_plug_and_camera_positions_reach_the_model(cloud_file, capsys):
+    base = json.loads(_call(capsys, "--points", str(cloud_file), "--json")[1])
+    code, out, _ = _call(
+        capsys,
+        "--points",
+        str(cloud_file),
+        "--json",
+        "--camera-position",
+        "-0.6",
+        "0.1",
+        "0.8",
+        "--plug-position",
+        "0.05",
+        "-0.62",
+        "0.18",
+    )
+    moved = json.loads(out)
+    assert code == 0
+    assert moved["tip"]["position_m"] != base["tip"]["position_m"]
+    assert moved["samples_m"] != base["samples_m"]
+
+
 def test_the_summary_without_json(cloud_file, capsys):
     code, out, _ = _call(capsys, "--points", str(cloud_file))
     assert code == 0 and "valid: True" in out and "cable_tip" in out and "grasp: sample" in out
