@@ -27,7 +27,7 @@ from scipy.linalg import lapack
 
 from sim.rod_energy import KD, BandedHessian, Bending, Stretch, StretchEval
 
-#: Energy changes below this are rounding (the stiff stretch terms' sum) [J].
+#: Energy changes below this (x (1 + |E| / J)) are rounding of the stiff stretch terms' sum [J].
 ENERGY_NOISE_J = 1e-12
 
 
@@ -163,7 +163,7 @@ def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
         change = problem.energy_change_j(X, ev, X_new, new)
         if change <= 1e-4 * slope:
             return X_new, new
-        if abs(change) < ENERGY_NOISE_J:   # change below rounding: judge by the forces
+        if abs(change) < ENERGY_NOISE_J * (1.0 + abs(ev.energy_j)):   # below rounding: forces
             if residual is None:
                 residual = np.abs(_free_gradient(problem, X, ev.gradient)[0]).max()
             if np.abs(_free_gradient(problem, X_new, new.gradient)[0]).max() < residual:
