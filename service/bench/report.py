@@ -1,0 +1,277 @@
+"""`cableplug bench report --trials N --dir DIR`: every experiment at small N, and the report.
+
+Runs, through the whole service on the simulator: the plug task (``bench plug``, N trials,
+power), Experiment 1 (``bench grasp``, one scene per initial state), Experiment 2 (alignment up
+to pre_insert, N trials per cable, ``disturb.alignment_rows``) and Experiment 3 (``bench
+disturb``, one scene per weight); renders one scene offline for the perception and model
+figures; and writes ``DIR/report.md``, its HTML twin ``DIR/report.html``, the PNG figures and
+``DIR/report.json`` (every figure, the configuration, the version).
+
+``bench plug --report DIR`` writes the same report with the plug section and the figures only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import html
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from service.bench import report_figures as figs
+from service.bench.meta import add_common_args, base_config, finish, metadata
+from service.cli.output import progress, write_json
+
+
+def md_table(headers: list[str], rows: list[list[Any]]) -> str:
+    def cell(v: Any) -> str:
+        if v is None:
+            return "-"
+        return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _f(v: float | None, scale: float = 1.0, fmt: str = "{:.2f}") -> str:
+    return "-" if v is None else fmt.format(v * scale)
+
+
+def plug_section(data: dict[str, Any], fig: str | None) -> str:
+    from service.bench.plug import PAPER, PHASES
+
+    s, c = data["summary"], data["summary"]["completion_s"]
+    out = [f"## DRC Plug Task (`{data['command']}`)", "",
+           f"{s['trials']} trials, cable {data['cable']}, seeds {data['seed']}..."
+           f"{data['seed'] + s['trials'] - 1}, initial states {data['initial_policy']}, clock "
+           f"x{s['speed']['min']:g}..x{s['speed']['max']:g} (keep-up mean "
+           f"{_f(s['keep_up']['mean'])}), {data['wall_s']:.0f} s wall.", "",
+           md_table(["", "this run (simulator)", "paper (hardware)"], [
+               ["success (service's verdict)", f"{s['successes']}/{s['trials']}", "20/20"],
+               ["success (simulator truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
+               ["false successes", s["false_successes"], "-"],
+               ["completion min [s]", _f(c["min"]), PAPER["completion_min_s"]],
+               ["completion max [s]", _f(c["max"]), PAPER["completion_max_s"]],
+               ["completion mean [s]", _f(c["mean"]), PAPER["completion_mean_s"]],
+               ["limit violations (velocity + position)", s["limit_violations"], "-"],
+               ["trials with retries", s["trials_with_retries"], "-"]]), "",
+           md_table(["phase", "mean [s] (successes)", "retries", "trials failed in it"],
+                    [[p, _f(s["phase_mean_s"][p]), s["retries"].get(p, 0),
+                      s["failures_by_phase"].get(p, 0)] for p in PHASES]), ""]
+    fails = [t for t in data["trials"] if not t["success"]]
+    if fails:
+        out += ["Failures (the service's reason):", ""]
+        out += [f"- seed {t['seed']} ({t['initial']}): {t['failure_reason']}" for t in fails]
+        out.append("")
+    if fig:
+        out += [f"![completion times]({fig})", ""]
+    return "\n".join(out)
+
+
+def grasp_section(res: dict[str, Any]) -> str:
+    from service.bench.grasp import PAPER_TABLE_I
+
+    rows = res["rows"]
+    t1 = []
+    for r in rows:
+        co = r["coefficients"]
+        t1.append([f"{r['initial']} (seed {r['seed']})", *(co if co else ["-"] * 6)])
+        t1.append([f"{r['initial']} (paper)", *PAPER_TABLE_I[r["initial"]]])
+    return "\n".join([
+        "## Experiment 1: grasp from three initial states", "",
+        md_table(["state", "seed", "grasped (service)", "holding (truth)", "grasp [s]"],
+                 [[r["initial"], r["seed"], r["success"], r["truth_success"], r["grasp_s"]]
+                  for r in rows]), "",
+        "Table I form, the model at Initialize: x = a0 + a1 y + a2 y², z = b0 + b1 y + b2 y² "
+        "(m, world = the JACO base; the paper's origin differs, so compare signs and trends):", "",
+        md_table(["state", "a0", "a1", "a2", "b0", "b1", "b2"],
+                 [[r[0], *[f"{v:.3f}" if isinstance(v, float) else v for v in r[1:]]]
+                  for r in t1]), ""])
+
+
+def align_section(groups: dict[str, dict[str, Any]], fig: str | None) -> str:
+    from service.bench.disturb import PAPER_ALIGN_MEAN_S
+
+    rows = [[cable, f"{g['converged']}/{g['trials']}", g["truth_successes"],
+             g["false_successes"], _f(g["align_mean_s"]), _f(g["align_max_s"]),
+             PAPER_ALIGN_MEAN_S[cable]] for cable, g in groups.items()]
+    out = ["## Experiment 2: pose alignment (service path: perception + model + servo)", "",
+           md_table(["cable", "converged", "truth ok", "false successes", "mean [s]", "max [s]",
+                     "paper mean [s]"], rows), "",
+           "Alignment time: the pre_insert phase's duration (all attempts), simulated s. "
+           "`cableplug bench align` times the controller alone on a truth-fed model.", ""]
+    if fig:
+        out += [f"![alignment errors]({fig})", ""]
+    return "\n".join(out)
+
+
+def disturb_section(res: dict[str, Any]) -> str:
+    rows = [[f"{r['weight_g']:g}", r["seed"], r["converged"], r["truth_success"], r["align_s"],
+             r["attempts"], _f(r["true_final_position_error_m"], 1e3, "{:.1f}"),
+             "" if r["converged"] else r["failure_reason"][:80]] for r in res["rows"]]
+    return "\n".join([
+        "## Experiment 3: weight at the tip during alignment", "",
+        "The weight is added when the phase becomes pre_insert. Paper: converges with 20, 50 and "
+        "100 g (no times given).", "",
+        md_table(["weight [g]", "seed", "converged", "truth ok", "align [s]", "attempts",
+                  "true final pos err [mm]", "why not"], rows), ""])
+
+
+def perception_section(names: dict[str, str], snap: Any) -> str:
+    m = snap.model
+    lines = ["## Perception and model on one scene (offline, the nodes' own functions)", "",
+             f"Seed {snap.seed}, {snap.cable}, {snap.initial}: cable cloud "
+             f"{'found' if snap.cloud.found else 'not found'}, model "
+             f"{'valid' if m.valid else 'invalid: ' + m.reason}, socket "
+             f"{'found' if snap.socket.found else 'not found: ' + snap.socket.reason}.", ""]
+    lines += [f"![{k}]({v})" for k, v in names.items()]
+    return "\n".join(lines) + "\n"
+
+
+def header(meta: dict[str, Any]) -> str:
+    v = meta["version"]
+    return "\n".join([
+        "# cableplug: the paper's experiments in the simulator", "",
+        f"cableplug {v['cableplug']} ({v['commit']}), "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+        f"{meta['machine']['cpus']} CPUs, load average {meta['machine']['load_average_start']} at "
+        f"the start (a shared machine). Times are simulated seconds unless named wall; "
+        f"everything ran through the whole service (Zenoh on loopback, the four coroutines, the "
+        f"phase machine, the sim drivers) on the scaled clock.", ""])
+
+
+def md_to_html(md: str) -> str:
+    """The report's Markdown subset (headings, paragraphs, lists, pipe tables, images) as HTML."""
+    out, rows = [], []
+
+    def inline(t: str) -> str:
+        t = html.escape(t)
+        t = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)",
+                   r'<img alt="\1" src="\2" style="max-width:100%">', t)
+        return re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
+
+    def flush() -> None:
+        if rows:
+            body = [r for r in rows if not re.fullmatch(r"\|(-+\|)+", r)]
+            cells = [[c.strip() for c in r.strip("|").split("|")] for r in body]
+            html_rows = []
+            for i, row in enumerate(cells):
+                tag = "th" if i == 0 else "td"
+                html_rows.append("<tr>" + "".join(f"<{tag}>{inline(c)}</{tag}>" for c in row)
+                                 + "</tr>")
+            out.append("<table border=1 cellspacing=0 cellpadding=3>" + "".join(html_rows)
+                       + "</table>")
+            rows.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            rows.append(line)
+            continue
+        flush()
+        if m := re.match(r"(#+) (.*)", line):
+            out.append(f"<h{len(m[1])}>{inline(m[2])}</h{len(m[1])}>")
+        elif line.startswith("- "):
+            out.append(f"<li>{inline(line[2:])}</li>")
+        elif line.strip():
+            out.append(f"<p>{inline(line)}</p>")
+    flush()
+    return ("<!doctype html><meta charset=utf-8><title>cableplug report</title>"
+            "<body style='font-family:sans-serif;max-width:60em'>" + "\n".join(out) + "</body>")
+
+
+def write_report(out_dir: str | Path, meta: dict[str, Any], sections: list[str]) -> Path:
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    md = header(meta) + "\n" + "\n".join(sections)
+    (d / "report.md").write_text(md)
+    (d / "report.html").write_text(md_to_html(md))
+    progress(f"wrote {d / 'report.md'} and report.html")
+    return d / "report.md"
+
+
+def scene_figures(d: Path, cfg: Any, seed: int, cable: str) -> str:
+    snap = figs.scene_snapshot(seed, cable, "middle", cfg)
+    names = {
+        "wrist camera: detection and cloud (Fig. 5)": figs.fig_wrist(snap, d / "fig5_wrist.png"),
+        "head camera: hole and socket frame (Fig. 6)": figs.fig_head(snap, d / "fig6_head.png"),
+        "cable model over the cloud (Fig. 9)": figs.fig_model(snap, d / "fig9_model.png")}
+    return perception_section(names, snap)
+
+
+def write_plug_report(out_dir: str, data: dict[str, Any]) -> Path:
+    """`bench plug --report DIR`: the plug section, the completion figure, the scene figures."""
+    from service.bench.plug import PAPER
+    from service.config import ServiceConfig
+
+    d = Path(out_dir)
+    fig = figs.fig_completion(data, d / "completion.png", PAPER)
+    cfg = ServiceConfig.model_validate(data["config"])
+    sections = [plug_section(data, fig), scene_figures(d, cfg, data["seed"], data["cable"])]
+    return write_report(d, data, sections)
+
+
+def _experiments(args: argparse.Namespace, cfg: Any) -> dict[str, Any]:
+    import asyncio
+
+    from service.bench import disturb, grasp, plug
+
+    progress(f"report: plug task, {args.trials} trials")
+    trials = asyncio.run(plug.run_trials(args, cfg, args.cable, args.trials))
+    out: dict[str, Any] = {"plug": {"summary": plug.summarize(trials), "paper": plug.PAPER,
+                                    "trials": [t.to_dict() for t in trials]}}
+    progress("report: Experiment 1 (grasp), one scene per initial state")
+    out["grasp"] = grasp.experiment(argparse.Namespace(**{**vars(args), "seeds": 1}), cfg)
+    out["align"] = {}
+    for cable in ("power", "hdmi"):
+        progress(f"report: Experiment 2 (alignment), {cable}, {args.trials} trials")
+        rows, tr = disturb.alignment_rows(args, cfg, cable, args.trials)
+        out["align"][cable] = {"summary": disturb.group_summary(rows), "rows": rows,
+                               "trials": [t.to_dict() for t in tr]}
+    progress("report: Experiment 3 (weights at the tip), one scene per weight")
+    dargs = argparse.Namespace(**{**vars(args), "seeds": 1, "baseline": False,
+                                  "initial": "middle"})
+    out["disturb"] = disturb.experiment(dargs, cfg)
+    return out
+
+
+def _traced(trials: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The first converged trial with an alignment trace (else any with one)."""
+    with_trace = [t for t in trials if t["align_trace"]]
+    ok = [t for t in with_trace if t["success"]]
+    return (ok or with_trace or [None])[0]
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = base_config(args)
+    meta = metadata("report", cfg, args)
+    wall0 = time.perf_counter()
+    res = _experiments(args, cfg)
+    d = Path(args.dir)
+    plug_data = {**meta, **res["plug"], "cable": args.cable, "seed": args.seed,
+                 "initial_policy": args.initial, "wall_s": time.perf_counter() - wall0}
+    from service.bench.plug import PAPER
+
+    completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
+    traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
+    align_fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
+    sections = [plug_section(plug_data, completion), grasp_section(res["grasp"]),
+                align_section({c: a["summary"] for c, a in res["align"].items()}, align_fig),
+                disturb_section(res["disturb"]), scene_figures(d, cfg, args.seed, args.cable)]
+    meta = finish(meta, time.perf_counter() - wall0)
+    write_report(d, meta, sections)
+    write_json(str(d / "report.json"), {**meta, **res})
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("report", help="every experiment at small N, report.md + figures")
+    p.add_argument("--trials", type=int, default=3, help="plug and alignment trials (default 3)")
+    p.add_argument("--dir", required=True, metavar="DIR", help="where report.md goes")
+    p.add_argument("--cable", choices=["power", "hdmi"], default="power",
+                   help="cable of the plug task (alignment runs both)")
+    p.add_argument("--initial", choices=["random", "cycle", "left", "middle", "right"],
+                   default="random", help="initial state of the plug trials")
+    add_common_args(p, timeout_s=60.0)
+    p.set_defaults(func=run)
