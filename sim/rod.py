@@ -51,6 +51,8 @@ taut between two clamps and then pushed slack must buckle sideways; that takes s
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from sim.cable import CableProfile
@@ -68,31 +70,39 @@ DEFAULT_NODES = 41
 PLUG_AXIAL_FACTOR = 1.0
 
 
+def discretize(profile: CableProfile, n_nodes: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, set[int]]:
+    """Rest lengths and axial stiffnesses of the segments, lumped node masses (half of each
+    segment at either end) and the rigid segments ({0}, the plug, when it has a length)."""
+    has_plug = profile.plug_length_m > 0
+    smallest = 3 if has_plug else 2
+    if not isinstance(n_nodes, numbers.Integral) or not smallest <= n_nodes <= 2000:
+        raise ValueError(f"rod: expected n_nodes an integer in [{smallest}, 2000], got "
+                         f"{n_nodes!r}")
+    n = int(n_nodes)
+    L = np.full(n - 1, profile.length_m / (n - 1 - int(has_plug)))
+    EA = np.full(n - 1, profile.axial_stiffness_n)
+    if has_plug:
+        L[0], EA[0] = profile.plug_length_m, PLUG_AXIAL_FACTOR * profile.axial_stiffness_n
+    segment_kg = np.full(n - 1, profile.mass_per_m_kg) * L
+    if has_plug:
+        segment_kg[0] = profile.plug_mass_kg
+    mass = np.zeros(n)
+    mass[:-1] += 0.5 * segment_kg
+    mass[1:] += 0.5 * segment_kg
+    return L, EA, mass, ({0} if has_plug else set())
+
+
 class Rod:
     """The cable as an elastic rod; see the module docstring."""
 
     def __init__(self, profile: CableProfile, n_nodes: int = DEFAULT_NODES, *,
                  gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
-        has_plug = profile.plug_length_m > 0
-        smallest = 3 if has_plug else 2
-        if not isinstance(n_nodes, int) or not smallest <= n_nodes <= 2000:
-            raise ValueError(f"rod: expected n_nodes an int in [{smallest}, 2000], got {n_nodes!r}")
         g = np.asarray(gravity_mps2, dtype=float).reshape(-1)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ValueError(f"rod: expected a finite (3,) gravity_mps2, got {gravity_mps2!r}")
-        self.profile, self.n_nodes, self._gravity = profile, n_nodes, g
-        n_cable = n_nodes - 1 - int(has_plug)
-        L = np.full(n_nodes - 1, profile.length_m / n_cable)
-        EA = np.full(n_nodes - 1, profile.axial_stiffness_n)
-        mass = np.zeros(n_nodes)
-        np.add.at(mass, np.arange(n_nodes - 1), 0.5 * profile.mass_per_m_kg * L)
-        np.add.at(mass, np.arange(1, n_nodes), 0.5 * profile.mass_per_m_kg * L)
-        self._rigid: set[int] = set()
-        if has_plug:
-            L[0], EA[0] = profile.plug_length_m, PLUG_AXIAL_FACTOR * profile.axial_stiffness_n
-            mass[0] = 0.5 * profile.plug_mass_kg
-            mass[1] = 0.5 * profile.plug_mass_kg + 0.5 * profile.mass_per_m_kg * L[1]
-            self._rigid = {0}
+        L, EA, mass, self._rigid = discretize(profile, n_nodes)
+        self.profile, self.n_nodes, self._gravity = profile, int(n_nodes), g
         self._L, self._EA, self._base_mass = L, EA, mass
         self._arc = np.concatenate([[0.0], np.cumsum(L)])
         self._X = np.column_stack([self._arc, np.zeros(n_nodes), np.zeros(n_nodes)])
