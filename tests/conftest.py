@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import AsyncIterator, Callable
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +13,12 @@ from service.bus.loopback import free_port as _free_port
 from service.bus.loopback import loopback_config as _loopback_config
 from service.clock import MonotonicClock
 from service.config import BusConfig
+
+# Test folders hold helper modules next to their tests (``from control_harness import ...``);
+# with --import-mode=importlib (pyproject) pytest does not put them on sys.path itself.
+for _folder in sorted(p for p in Path(__file__).parent.rglob("*") if p.is_dir()):
+    if _folder.name != "__pycache__" and str(_folder) not in sys.path:
+        sys.path.append(str(_folder))
 
 
 @pytest.fixture

@@ -197,10 +197,14 @@ def test_arbitrary_bytes_give_only_decode_errors(data: bytes) -> None:
         (msgpack.packb([1, 2]), "expected a msgpack map, got list"),
         (encode(cloud()) + b"\x00", "trailing bytes"),
         (tampered(schema="cableplug.ArmState"), "expected schema 'cableplug.CableCloud'"),
-        (tampered(version=CableCloud.VERSION + 1),
-         f"version {CableCloud.VERSION}, got {CableCloud.VERSION + 1}"),
-        (tampered(version=str(CableCloud.VERSION)),
-         f"version {CableCloud.VERSION}, got '{CableCloud.VERSION}'"),
+        (
+            tampered(version=CableCloud.VERSION + 1),
+            f"version {CableCloud.VERSION}, got {CableCloud.VERSION + 1}",
+        ),
+        (
+            tampered(version=str(CableCloud.VERSION)),
+            f"version {CableCloud.VERSION}, got '{CableCloud.VERSION}'",
+        ),
         (tampered(version=...), f"version {CableCloud.VERSION}, got None"),
         (tampered(extra_field=1), "extra_field: Extra inputs are not permitted"),
         (tampered(found=...), "found: Field required"),
