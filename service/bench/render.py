@@ -17,6 +17,7 @@ import argparse
 import os
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -84,6 +85,20 @@ def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[Cam
     return out
 
 
+def time_parallel_pairs(scene_at: Callable[[int], SceneGeometry],
+                        sensors: Sequence[CameraSensor], frames: int) -> dict[str, float]:
+    """Wall time of a frame pair when each camera renders in its own worker thread, as the sim
+    drivers do (`asyncio.to_thread`); numpy and OpenCV release the GIL in their loops."""
+    times = []
+    with ThreadPoolExecutor(max_workers=len(sensors)) as pool:
+        for i in range(frames):
+            scene = scene_at(i)
+            t = time.perf_counter()
+            list(pool.map(CameraSensor.capture, sensors, [scene] * len(sensors)))
+            times.append(time.perf_counter() - t)
+    return stats_ms(times)
+
+
 def run(args: argparse.Namespace) -> int:
     noise = {} if args.noise else {"noise": NO_NOISE}
     sensors = [CameraSensor(wrist_camera(**noise)), CameraSensor(head_camera(**noise))]
@@ -96,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     before = contention()
     result = time_cameras(scene_at, sensors, args.frames)
+    result["pair_threads"] = {"wall": time_parallel_pairs(scene_at, sensors, args.frames)}
     after = contention()
     result["contention"] = {"before": before, "after": after}
     result["load_average_1min"] = os.getloadavg()[0]
@@ -104,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
     result["budget_pair_ms"] = BUDGET_PAIR_MS
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     rows = [["pair (wall)", *_row(result["pair"]["wall"])],
-            ["pair (cpu)", *_row(result["pair"]["cpu"])]]
+            ["pair (cpu)", *_row(result["pair"]["cpu"])],
+            ["pair, 2 threads (wall)", *_row(result["pair_threads"]["wall"])]]
     for s in sensors:
         r = result[s.camera.name]
         rows += [[f"{s.camera.name} (wall)", *_row(r["wall"])],
