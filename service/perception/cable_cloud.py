@@ -2,7 +2,9 @@
 
 Steps: validate the frame; the detector's boxes, best first, up to MAX_BOXES, until one holds at
 least ``min_points`` dark pixels with depth (a dark region without depth returns, e.g. a black
-background, is not the cable); inside it the dark pixels of the large connected components (gray <=
+background, is not the cable) and the plug (when the gripper hides the cable's middle, the
+cable shows as two pieces, and the one that ends in the plug is the one the model needs; without
+a plug anywhere the first cloud found is taken); inside it the dark pixels of the large connected components (gray <=
 ``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
 major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
 deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
@@ -82,13 +84,14 @@ def extract_cable_cloud(
     dets = detector.detect(frame.color)
     if not dets:
         return CableEstimate(found=False, reason="detector found no cable")
-    first = None
+    first, fallback = None, None
     for det in dets[:MAX_BOXES]:
         est = _cloud_in_box(frame, det, cfg)
-        if est.found:
+        if est.found and (est.plug is not None or not cfg.remove_plug):
             return est
         first = first or est
-    return first
+        fallback = fallback or (est if est.found else None)
+    return fallback or first
 
 
 def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEstimate:
