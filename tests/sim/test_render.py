@@ -197,10 +197,9 @@ def test_nearer_capsule_occludes_the_farther(camera):
 
 def test_cable_is_dark_and_wall_light(camera):
     color, _, label = render_with_labels(example_scene(), camera)
-    cable = label[..., None].repeat(3, -1)
-    cable_px = color[(label >= 0) & (label <= 50)]
+    cable_px = color[(label >= 0) & (label <= 50)]  # the plug and the cable's segments
     wall_px = color[label == LABEL_WALL]
-    assert cable_px.size and wall_px.size and cable.shape
+    assert cable_px.size and wall_px.size
     assert cable_px.max() < 40 and wall_px.min() > 100
     assert np.median(wall_px) - np.median(cable_px) > 120
 
