@@ -14,10 +14,9 @@ from schemas.geometry import frame_from_x_axis
 from schemas.messages import TaskResult
 from service.bench.meta import AUTO_MAX, AUTO_MIN, SpeedPolicy
 from service.bench.plug import initial_for, summarize
-from service.bench.trials import (
-    Trial,
+from service.bench.trials import Trial, make_trial
+from service.bench.verdicts import (
     is_false_success,
-    make_trial,
     true_alignment_error,
     true_capture_offsets,
     truth_verdict,
