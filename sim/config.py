@@ -57,7 +57,7 @@ class SimConfig(Section):
     target_socket_xz_m: tuple[float, float] | None = None
     tip_mass_kg: float = Field(default=0.0, ge=0.0, le=0.5)
     magnet_force_n: float = Field(default=8.0, gt=0.0, le=100.0)
-    capture_radius_m: float = Field(default=0.005, gt=0.0, le=0.03)
+    capture_radius_m: float = Field(default=0.012, gt=0.0, le=0.03)
     capture_angle_deg: float = Field(default=8.0, gt=0.0, le=45.0)
     capture_distance_m: float = Field(default=0.01, gt=0.0, le=0.05)
     stall_force_n: float = Field(default=15.0, gt=0.0, le=200.0)

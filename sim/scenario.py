@@ -73,6 +73,23 @@ INITIAL_DX_M = {
     "right": (-0.25, -0.15),
     "random": (-0.25, 0.25),
 }
+#: Feasibility: the scene is redrawn (same generator, so still deterministic) until the cable
+#: beyond a mid-range grasp reaches the grasp pose of the plugged-in target with this slack [m]:
+#: otherwise no controller could plug it in (the held cable would be pulled taut by the anchor).
+MIN_SLACK_M = 0.08
+MAX_DRAWS = 200
+MID_GRASP_ARC_M = {"power": 0.24, "hdmi": 0.18}
+CABLE_LENGTH_M = 1.0
+
+
+def plug_in_slack_m(cable: str, target_m: np.ndarray, anchor_m: np.ndarray) -> float:
+    """Cable left over [m] with the plug in the target socket and the grasp at mid-range: the
+    cable beyond the grasp minus the straight distance from that grasp point to the anchor."""
+    arc = MID_GRASP_ARC_M[cable]
+    grasp = target_m + np.array([0.0, arc, 0.0])
+    return float(CABLE_LENGTH_M - arc - np.linalg.norm(grasp - anchor_m))
+
+
 #: The anchor's tangent: straight down, the cable hanging off the table edge.
 ANCHOR_TANGENT = np.array([0.0, 0.0, -1.0])
 INITIALS = tuple(INITIAL_DX_M)
@@ -119,15 +136,21 @@ class Scenario:
                                                          "initial": initial})
         rng = np.random.default_rng(seed)
         wall_y = cfg.wall_y_m
-        src_xz, tgt_xz = _socket_positions(rng)
-        src_xz = cfg.source_socket_xz_m or src_xz
-        tgt_xz = cfg.target_socket_xz_m or tgt_xz
         face_y = wall_y + SOCKET_PROTRUSION_M
-        source = np.array([src_xz[0], face_y, src_xz[1]])
-        target = np.array([tgt_xz[0], face_y, tgt_xz[1]])
-        dx = float(rng.uniform(*INITIAL_DX_M[initial]))
-        anchor = np.array([source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M),
-                           source[2] - ANCHOR_DROP_M])
+        for _attempt in range(MAX_DRAWS):
+            src_xz, tgt_xz = _socket_positions(rng)
+            src_xz = cfg.source_socket_xz_m or src_xz
+            tgt_xz = cfg.target_socket_xz_m or tgt_xz
+            source = np.array([src_xz[0], face_y, src_xz[1]])
+            target = np.array([tgt_xz[0], face_y, tgt_xz[1]])
+            dx = float(rng.uniform(*INITIAL_DX_M[initial]))
+            anchor = np.array([source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M),
+                               source[2] - ANCHOR_DROP_M])
+            if plug_in_slack_m(cable, target, anchor) >= MIN_SLACK_M:
+                break
+        else:
+            raise ScenarioError(f"seed {seed}: no feasible scene in {MAX_DRAWS} draws (the cable "
+                                "cannot reach the target socket from its anchor)")
         seeds = rng.integers(0, 2**31 - 1, size=2)
         wrist = _camera(cfg.wrist, wrist_camera, WRIST_EYE_M, WRIST_TARGET_M, D435_NOISE, seeds[0])
         head = _camera(cfg.head, head_camera, HEAD_EYE_M, HEAD_TARGET_M, KINECT_NOISE, seeds[1])

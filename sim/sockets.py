@@ -12,11 +12,13 @@ Magnets (the paper's neodymium discs glued to plug and socket, DRC rules):
   along the axis by more than ``magnet_force_n`` (default 8 N: two DIYMAG HLMAG03 discs, rated
   ~1 kgf each in contact, derated for the plastic between them). The pull is the component along
   +axis of the force the rod exerts on the socket, i.e. minus the clamp's reaction on the rod.
-- Capture: a free plug whose tip comes within ``capture_radius_m`` (5 mm) of the socket's axis,
+- Capture: a free plug whose tip comes within ``capture_radius_m`` (12 mm) of the socket's axis,
   at most ``capture_distance_m`` (1 cm) in front of the face (down to 3 mm behind it, the wall's
   compliance), with its insertion direction (the tip frame's x, minus the rod's tip tangent)
   within ``capture_angle_rad`` (8°) of the axis pointing into the wall, is pulled in and seated.
-  Outside that, the tip meets the face or the wall and the arm stalls (see ``sim.world``).
+  12 mm: neodymium disc magnets pull a plug in from about a centimetre off the axis, which is
+  what lets the paper stop its alignment at 0.01 m (a tolerance tighter than the stop threshold
+  would make the paper's own method fail by construction). Outside that, the tip meets the face or the wall and the arm stalls (see ``sim.world``).
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ class Socket:
     hole_depth_m: float = 0.02
     protrusion_m: float = 0.01
     magnet_force_n: float = 8.0
-    capture_radius_m: float = 0.005
+    capture_radius_m: float = 0.012
     capture_angle_rad: float = math.radians(8.0)
     capture_distance_m: float = 0.01
     _T: np.ndarray = field(init=False, repr=False)

@@ -15,6 +15,8 @@ import logging
 from collections import Counter
 from dataclasses import replace
 
+import numpy as np
+
 from drivers.protocol import RGBDCamera, RGBDFrame
 from schemas.messages import ArmState, CableCloud, SocketPose
 from service.bus.ratelog import RateLimitedLog
@@ -23,13 +25,17 @@ from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
 from service.perception.config import PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
 from service.perception.messages import cloud_message, socket_message
-from service.perception.self_filter import SelfFilter
+from service.perception.self_filter import SelfFilter, behind_the_jaws
 from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
 
 log = logging.getLogger("cableplug.perception")
 
 ARM_STATE_MAX_SKEW_NS = 100_000_000  # the self-filter uses an arm state within 0.1 s of the frame
-RETRY_S = 0.1  # service-clock pause after a camera failure before the next read
+RETRY_S = 0.1
+#: While holding: the stretch of cable the model describes lies this far in front of the jaws
+#: along the end effector's x (towards the plug): past the fingers, up to beyond the longest
+#: grasp distance plus the plug (0.30 m + 0.05 m of the power profile).
+HELD_AHEAD_M = (0.02, 0.45)  # service-clock pause after a camera failure before the next read
 
 
 class PerceptionNode:
@@ -51,6 +57,8 @@ class PerceptionNode:
         self._cloud_pub = bus.publisher("perception/cable_cloud", CableCloud)
         self._socket_pub = bus.publisher("perception/socket", SocketPose)
         self.self_filter = SelfFilter()
+        # where the target socket was last found (world): settles "two empty sockets" later on
+        self.socket_prior_m: np.ndarray | None = None
         self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
 
     def arm_mask_frame(self, frame: RGBDFrame) -> RGBDFrame:
@@ -66,6 +74,11 @@ class PerceptionNode:
         color, depth = frame.color.copy(), frame.depth_m.copy()
         color[mask] = 255
         depth[mask] = 0.0
+        if state.gripper.holding:
+            off = behind_the_jaws(color, depth, frame.intrinsics, frame.T_world_camera,
+                                  state.T_world_ee.matrix(), self.cfg.cable.dark_max_gray, HELD_AHEAD_M)
+            color[off] = 255
+            depth[off] = 0.0
         self.counters["self_filtered_frames"] += 1
         return replace(frame, color=color, depth_m=depth)
 
@@ -89,11 +102,14 @@ class PerceptionNode:
     def socket_step(self, frame: RGBDFrame) -> SocketPose:
         """One head frame -> its SocketPose message (found or not, with the reason)."""
         try:
-            est = estimate_socket_pose(frame, self.cfg.socket)
+            est = estimate_socket_pose(frame, self.cfg.socket, prior_m=self.socket_prior_m)
         except Exception as e:
             self.counters["socket_internal_errors"] += 1
             est = SocketEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
-        return socket_message(est, _stamp(frame, self.clock))
+        msg = socket_message(est, _stamp(frame, self.clock))
+        if msg.found and msg.pose is not None:
+            self.socket_prior_m = np.array(msg.pose.position_m)
+        return msg
 
     # -- loops ---------------------------------------------------------------------------------
 

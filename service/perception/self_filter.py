@@ -24,7 +24,7 @@ NEAR_M = 0.05
 class SelfFilter:
     """``mask(q_rad, intrinsics, T_world_camera)`` -> bool (H, W), True on the arm."""
 
-    def __init__(self, margin_m: float = 0.015, hand_radius_m: float = 0.06,
+    def __init__(self, margin_m: float = 0.01, hand_radius_m: float = 0.05,
                  hand_reach_m: float = 0.03, model: ArmModel | None = None) -> None:
         if margin_m < 0 or hand_radius_m <= 0:
             raise ValueError(f"self-filter: margin_m >= 0 and hand_radius_m > 0 expected, got "
@@ -84,3 +84,28 @@ def _pixel(p: np.ndarray, k: Intrinsics) -> tuple[int, int] | None:
     if not (abs(u) < lim and abs(v) < lim):
         return None
     return int(round(u)), int(round(v))
+
+
+def behind_the_jaws(color: np.ndarray, depth_m: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray,
+                    T_world_ee: np.ndarray, dark_max_gray: int, ahead_m: tuple[float, float]) -> np.ndarray:
+    """Dark pixels that are not on the held stretch of cable (bool (H, W)).
+
+    While the gripper holds the cable, the model must describe the stretch between the jaws and
+    the plug: the grasp pose puts the end effector's x axis along the cable towards the tip, so
+    that stretch lies at distances ``ahead_m`` = (lo, hi) in front of the jaws along x. Dark
+    pixels whose point lies outside that slab (the cable hanging behind the hand towards its
+    anchor, the far wall's shadows) are returned, to be removed before detection. Only dark
+    pixels with a depth are deprojected, so this stays cheap.
+    """
+    gray = color.mean(axis=2) if color.ndim == 3 else color
+    v, u = np.nonzero((gray <= dark_max_gray) & (depth_m > 0) & np.isfinite(depth_m))
+    out = np.zeros(depth_m.shape, bool)
+    if len(u) == 0:
+        return out
+    z = depth_m[v, u].astype(np.float64)
+    p_cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
+    p_world = p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
+    s = (p_world - T_world_ee[:3, 3]) @ T_world_ee[:3, 0]
+    off = (s < ahead_m[0]) | (s > ahead_m[1])
+    out[v[off], u[off]] = True
+    return out

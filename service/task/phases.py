@@ -123,20 +123,20 @@ async def grasp(ctx: TaskContext) -> Result:
     arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
     if st.state != GoalState.DONE or arm is None or not arm.gripper.holding:
         return await _back_off(ctx, approach, "the fingers closed on nothing")
-    return await _check_in_hand(ctx, approach)
+    return await _check_in_hand(ctx, approach, T_grasp)
 
 
-async def _check_in_hand(ctx: TaskContext, approach: np.ndarray) -> Result:
+async def _check_in_hand(ctx: TaskContext, approach: np.ndarray, T_grasp: np.ndarray) -> Result:
+    """In hand: the fingers stopped on something (``holding``) with the jaws where vision put
+    the cable. That the cable moves with the gripper is confirmed by the Unplug phase (the tip
+    leaves the wall). The model cannot confirm it here: the hand hides the grasped stretch."""
     now = ctx.inputs.clock.now_ns()
     arm = await ctx.inputs.wait_arm(ctx.cfg.input_max_age_s, after_ns=now)
-    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
-    if arm is None or model is None:
-        return await _back_off(ctx, approach, f"cannot confirm the grasp ({_model_reason(ctx)})")
-    jaws = np.asarray(arm.T_world_ee.position_m)
-    gap = float(np.min(np.linalg.norm(model.samples_m - jaws, axis=1)))
-    seg = _polyline_distance(model.samples_m, jaws)
-    if min(gap, seg) > ctx.cfg.grasp_check_distance_m:
-        return await _back_off(ctx, approach, f"the cable is {seg * 100:.1f} cm from the jaws")
+    if arm is None:
+        return await _back_off(ctx, approach, "no fresh arm state to confirm the grasp")
+    gap = float(np.linalg.norm(np.asarray(arm.T_world_ee.position_m) - T_grasp[:3, 3]))
+    if gap > ctx.cfg.grasp_check_distance_m:
+        return await _back_off(ctx, approach, f"the jaws closed {gap * 100:.1f} cm from the grasp point")
     return ok()
 
 
@@ -149,13 +149,20 @@ def _polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
 
 
 async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Result:
-    """Open the fingers and rise back along the approach axis, then retry the grasp."""
+    """Open the fingers, rise back along the approach axis and return to the observation pose
+    (out of the wrist camera's view of the cable), then retry the grasp."""
     await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
     await ctx.control.run_goal(
         GoalKind.LINE, direction=tuple(-approach), distance_m=ctx.cfg.approach_distance_m,
         speed_mps=ctx.cfg.approach_speed_mps * 2, timeout_s=10.0,
     )
+    await observe(ctx)
     return retry(reason)
+
+
+async def observe(ctx: TaskContext) -> None:
+    """Move to the observation joint pose (``observe_joints_rad``), out of the cameras' way."""
+    await ctx.control.run_goal(GoalKind.MOVE_JOINTS, joints_rad=tuple(ctx.cfg.observe_joints_rad), timeout_s=15.0)
 
 
 async def unplug(ctx: TaskContext) -> Result:

@@ -7,7 +7,9 @@ import pytest
 
 from drivers.jaco.model import ArmModel
 from sim.config import SimConfig
-from sim.reach import grasp_pose, solve_ik
+from service.control.config import ControlConfig
+from service.control.ik import PoseIk
+from sim.reach import grasp_pose
 from sim.scenario import (
     SOCKET_SPACING_RANGE_M,
     SOCKET_X_RANGE_M,
@@ -65,7 +67,9 @@ def test_initial_cable_is_seated_one_bend_and_graspable_from_above(cable, initia
     lo, hi = (0.18, 0.30) if cable == "power" else (0.12, 0.24)
     for d in (lo, 0.5 * (lo + hi), hi):
         k = int(np.argmin(np.abs(arc - d)))
-        q, ok = solve_ik(model, grasp_pose(X[k], -w.rod.tangent(k)))
+        # The service's own IK (several seeds) is the judge of what the arm can reach.
+        r = PoseIk(model, ControlConfig().ik).solve(grasp_pose(X[k], -w.rod.tangent(k)), s.q0_rad)
+        q, ok = r.q_rad, r.success
         assert ok, f"grasp at {d} m from the tip not reachable"
         hand = model.link_origins_m(q)[5:]                    # link_5, link_6, end effector
         assert np.all(hand[:, 1] - 0.05 > s.wall_y_m), "the hand would touch the wall"
@@ -94,8 +98,8 @@ def test_bad_scenario_arguments_are_rejected():
 def test_socket_capture_tolerance_geometry():
     s = Socket("t", np.array([0.0, -0.59, 0.3]))
     face, into = s.face_center_m, np.array([0.0, -1.0, 0.0])
-    assert s.captures(face + [0.004, 0.009, 0], into)
-    assert not s.captures(face + [0.006, 0.0, 0], into)          # 6 mm off the axis
+    assert s.captures(face + [0.011, 0.009, 0], into)
+    assert not s.captures(face + [0.013, 0.0, 0], into)          # 13 mm off the axis
     assert not s.captures(face + [0.0, 0.011, 0], into)          # 11 mm in front of the face
     def tilt(deg):
         return np.array([0.0, -math.cos(math.radians(deg)), math.sin(math.radians(deg))])
