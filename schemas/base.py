@@ -51,7 +51,7 @@ class ArraySpec:
         ):
             want = "(" + ", ".join("N" if s is None else str(s) for s in self.shape) + ")"
             raise ValueError(f"expected shape {want}, got {tuple(arr.shape)}")
-        if self.finite and arr.dtype.kind == "f" and not np.isfinite(arr).all():
+        if self.finite and arr.dtype.kind == "f" and not _all_finite(arr):
             raise ValueError("NaN or inf where only finite values are allowed")
         return arr
 
@@ -62,6 +62,13 @@ class ArraySpec:
                 _serialize_array, info_arg=True, when_used="always"
             ),
         )
+
+
+def _all_finite(arr: np.ndarray) -> bool:
+    """No NaN, no inf. Small arrays in Python (a numpy call costs more than the loop)."""
+    if arr.size <= 16:
+        return all(map(math.isfinite, arr.ravel().tolist()))
+    return bool(np.isfinite(arr).all())
 
 
 def _serialize_array(arr: np.ndarray, info: core_schema.SerializationInfo) -> Any:

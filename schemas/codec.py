@@ -18,6 +18,7 @@ its pydantic model (bounds, lengths, NaN, extra and missing fields). Whatever is
 
 from __future__ import annotations
 
+import math
 import struct
 from typing import Any, TypeVar
 
@@ -38,6 +39,7 @@ WIRE_DTYPES: frozenset[str] = frozenset(
 )
 """The dtypes an array may carry on the wire (little-endian numbers and bools; never objects)."""
 
+_DTYPES = {name: np.dtype(name) for name in WIRE_DTYPES}
 _MAX_NDIM = 8
 _LITTLE = np.little_endian
 
@@ -85,7 +87,8 @@ def _unpack_array(code: int, data: bytes) -> Any:
         ndim = data[1 + n]
     except (IndexError, UnicodeDecodeError):
         raise _WireError("truncated array header") from None
-    if dtype not in WIRE_DTYPES:
+    dt = _DTYPES.get(dtype)
+    if dt is None:
         raise _WireError(f"array dtype {dtype!r} is not one of {sorted(WIRE_DTYPES)}")
     if ndim > _MAX_NDIM:
         raise _WireError(f"array of {ndim} dimensions, at most {_MAX_NDIM} allowed")
@@ -94,13 +97,13 @@ def _unpack_array(code: int, data: bytes) -> Any:
         raise _WireError("truncated array shape")
     shape = struct.unpack_from(f"<{ndim}Q", data, off)
     off += 8 * ndim
-    dt = np.dtype(dtype)
-    want = dt.itemsize * int(np.prod(shape, dtype=np.float64))
+    count = math.prod(shape)  # exact (Python ints): a huge shape cannot wrap around
+    want = dt.itemsize * count
     if len(data) - off != want:
         raise _WireError(
             f"array of shape {shape} and dtype {dtype} needs {want} bytes, got {len(data) - off}"
         )
-    return np.frombuffer(data, dtype=dt, offset=off).reshape(shape).copy()
+    return np.frombuffer(data, dtype=dt, count=count, offset=off).reshape(shape).copy()
 
 
 def encode_dict(msg: Message) -> dict[str, Any]:
