@@ -72,6 +72,14 @@ def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera)
     return tip_frame(p1, out_dir, plug_extension_m(p1, out_dir, prof, cfg, hint))
 
 
+def _thin(xyz: np.ndarray, count: int) -> np.ndarray:
+    """Every k-th point (a uniform stride, k = ceil(N / count)), plus the two extreme-y points:
+    the observed extent, and so p1, stays that of the whole cloud."""
+    stride = -(-xyz.shape[1] // count)
+    ends = [int(np.argmin(xyz[1])), int(np.argmax(xyz[1]))]
+    return np.concatenate([xyz[:, ::stride], xyz[:, ends]], axis=1)
+
+
 def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint) -> tuple[np.ndarray, str, str]:
     """The cluster filter, the ⊃ rule and the steep cut: (points, notes, reason)."""
     xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint)
@@ -127,6 +135,8 @@ def fit_cable(
     xyz, reason = screen_points(points_m, cfg)
     if reason:
         return CableFit(False, reason, name)
+    if cfg.max_fit_points and xyz.shape[1] > cfg.max_fit_points:
+        xyz = _thin(xyz, cfg.max_fit_points)
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
     camera = None if camera_position_m is None else np.asarray(camera_position_m, dtype=float)
     xyz, note, reason = _prepare(xyz, cfg, hint)

@@ -19,23 +19,46 @@ from __future__ import annotations
 import numpy as np
 
 from service.modeling.config import CableProfile, ModelingConfig
-from service.modeling.polyfit import TwoPlaneFit, fit_two_planes
+from service.modeling.polyfit import TwoPlaneFit
 
 
 def tip_point_and_direction(
     xyz_m: np.ndarray, fit: TwoPlaneFit, y_lo_m: float, cfg: ModelingConfig
 ) -> tuple[np.ndarray, np.ndarray]:
     """(p1, unit tangent at p1 pointing out of the cable, towards smaller y)."""
-    near = xyz_m[1] <= y_lo_m + cfg.tip_window_m
-    local = fit
-    if cfg.tip_window_m > 0 and int(np.count_nonzero(near)) >= max(cfg.min_points, 8):
-        candidate = fit_two_planes(xyz_m[:, near])
-        if np.isfinite(candidate.coef_x).all() and np.isfinite(candidate.coef_z).all():
-            local = candidate
-    y = np.array([y_lo_m])
-    p1 = local.evaluate(y)[0]
-    d = -local.derivative(y)[0]
+    local = _quadratic_near_tip(xyz_m, y_lo_m, cfg.tip_window_m, max(cfg.min_points, 8))
+    if local is None:
+        y = np.array([y_lo_m])
+        p1, d = fit.evaluate(y)[0], -fit.derivative(y)[0]
+    else:
+        (x0, dx), (z0, dz) = local
+        p1, d = np.array([x0, y_lo_m, z0]), -np.array([dx, 1.0, dz])
     return p1, d / np.linalg.norm(d)
+
+
+def _quadratic_near_tip(xyz_m: np.ndarray, y_lo_m: float, window_m: float, min_points: int):
+    """((x(y_lo), dx/dy), (z(y_lo), dz/dy)) of x, z = c0 + c1 u + c2 u², u = (y - y_lo) / window,
+    fitted by least squares to the points within ``window_m`` of y_lo; None when there are too
+    few or the window is 0."""
+    if window_m <= 0:
+        return None
+    near = xyz_m[:, xyz_m[1] <= y_lo_m + window_m]
+    if near.shape[1] < min_points:
+        return None
+    powers = np.empty((3, near.shape[1]))
+    powers[0] = 1.0
+    np.multiply(near[1] - y_lo_m, 1.0 / window_m, out=powers[1])
+    np.multiply(powers[1], powers[1], out=powers[2])
+    m = powers @ powers[1:].T  # Σu^(i + j + 1): Hankel sums without numpy's slow A @ A.T
+    s = [float(near.shape[1]), m[0, 0], m[1, 0], m[2, 0], m[2, 1]]
+    gram = np.array([s[0:3], s[1:4], s[2:5]])
+    try:
+        c = np.linalg.solve(gram, powers @ near[::2].T)  # (3, 2): x and z
+    except np.linalg.LinAlgError:
+        return None
+    if not np.isfinite(c).all():
+        return None
+    return (c[0, 0], c[1, 0] / window_m), (c[0, 1], c[1, 1] / window_m)
 
 
 def plug_extension_m(
