@@ -25,6 +25,9 @@ class SocketConfig(Section):
     threshold (param2), ``hough_blur_px`` the median blur aperture before it (odd),
     ``max_hough_circles`` at most that many circles (and as many blobs) are scored;
     ``blob_candidates``: add round dark blobs as candidates (see ``socket_candidates``).
+    Choice: the best-scoring plausible hole; when a second distinct one scores at least
+    ``ambiguity_ratio`` of it, not found (ambiguous) unless one of them lies within
+    ``prior_radius_m`` of where the target was found before (the node remembers it).
     Radius: hole radii outside [hole_radius_min_m, hole_radius_max_m] are rejected; the pixel
     range handed to Hough is derived from them with the wall's depth (r_px = f r_m / Z).
     Darkness: the mean gray level inside the circle must be below the ring's around it by at
@@ -54,6 +57,7 @@ class SocketConfig(Section):
     rim_max_height_m: float = Field(default=0.03, ge=0.0)
     protrusion_max_m: float = Field(default=0.015, gt=0.0)
     ambiguity_ratio: float = Field(default=0.85, gt=0.0, le=1.0)
+    prior_radius_m: float = Field(default=0.03, gt=0.0)
     depth_min_m: float = Field(default=0.3, ge=0.0)
     depth_max_m: float = Field(default=4.0, gt=0.0)
     plane_stride_px: int = Field(default=6, ge=1, le=64)

@@ -12,7 +12,7 @@ that a hole without returns does not disturb); the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -63,8 +63,14 @@ def radius_range_px(plane: WallPlane, fx: float, cfg: SocketConfig) -> tuple[int
     return max(lo, 2), max(hi, max(lo, 2) + 1)
 
 
-def estimate_socket_pose(frame: RGBDFrame, cfg: SocketConfig) -> SocketEstimate:
-    """The target socket's pose from one head-camera frame, or not-found with the reason."""
+def estimate_socket_pose(
+    frame: RGBDFrame, cfg: SocketConfig, prior_m: np.ndarray | None = None
+) -> SocketEstimate:
+    """The target socket's pose from one head-camera frame, or not-found with the reason.
+
+    prior_m: where the target was found before (world, e.g. the last published estimate). It only
+    settles ambiguity: of two nearly equal holes (both sockets empty once the plug is out), the
+    one within ``prior_radius_m`` of the prior wins; a clear winner is never overridden."""
     problem = frame_problem(frame)
     if problem:
         return SocketEstimate(found=False, reason=f"bad frame: {problem}")
@@ -85,7 +91,25 @@ def estimate_socket_pose(frame: RGBDFrame, cfg: SocketConfig) -> SocketEstimate:
         (score_circle(u, v, r, gray, depth, k, plane, cfg) for u, v, r in circles),
         key=lambda c: -c.score,
     )
+    if prior_m is not None:
+        cands = _prior_first(cands, np.asarray(prior_m, float), T_wc, cfg)
     return _choose(cands, gray, k, T_wc, plane, cfg)
+
+
+def _prior_first(cands: list[Candidate], prior_m, T_wc, cfg: SocketConfig) -> list[Candidate]:
+    """The candidates with the plausible one nearest the prior (within prior_radius_m) first, its
+    competitors' scores scaled so that they no longer make it ambiguous."""
+    best, best_d = None, cfg.prior_radius_m
+    for c in cands:
+        if c.score > 0 and c.center_camera_m is not None:
+            d = float(np.linalg.norm(T_wc[:3, :3] @ c.center_camera_m + T_wc[:3, 3] - prior_m))
+            if d <= best_d:
+                best, best_d = c, d
+    if best is None:
+        return cands
+    cap = best.score * cfg.ambiguity_ratio * 0.999
+    rest = [c if c.score < cap else replace(c, score=cap) for c in cands if c is not best]
+    return [best, *rest]
 
 
 def _distinct_runner_up(cands: list[Candidate]) -> Candidate | None:

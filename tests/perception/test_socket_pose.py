@@ -148,3 +148,18 @@ def test_camera_frame_output_without_a_transform():
     p_cam = np.linalg.inv(T_wc) @ np.append(truth[0].center_world_m, 1)
     assert np.linalg.norm(est.T_world_socket[:3, 3] - p_cam[:3]) < 0.005
     assert est.normal[2] < 0  # out of the wall = towards the camera: negative optical z
+
+
+def test_a_prior_settles_two_empty_sockets_but_never_overrides_a_clear_winner():
+    frame, truth = head_frame(sockets=((0.15, 0.40, "empty"), (-0.15, 0.40, "empty")))
+    for t in truth:
+        est = estimate_socket_pose(frame, CFG, prior_m=t.center_world_m + [0.01, 0.0, -0.01])
+        assert est.found, est.reason
+        assert np.linalg.norm(est.T_world_socket[:3, 3] - t.center_world_m) < 0.005
+    far = estimate_socket_pose(frame, CFG, prior_m=np.array([0.0, -0.59, 0.0]))
+    assert not far.found and "ambiguous" in far.reason
+    # one empty socket and a plug: the prior next to the plug does not make the plug the target
+    frame, truth = head_frame(sockets=((0.15, 0.40, "plug"), (-0.15, 0.40, "empty")))
+    est = estimate_socket_pose(frame, CFG, prior_m=np.array([0.15, -0.59, 0.40]))
+    assert est.found
+    assert np.linalg.norm(est.T_world_socket[:3, 3] - truth[0].center_world_m) < 0.005
