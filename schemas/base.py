@@ -59,7 +59,7 @@ class ArraySpec:
         return core_schema.with_info_plain_validator_function(
             self.validate,
             serialization=core_schema.plain_serializer_function_ser_schema(
-                _serialize_array, info_arg=True, when_used="always"
+                _array_to_list, when_used="json"
             ),
         )
 
@@ -71,9 +71,9 @@ def _all_finite(arr: np.ndarray) -> bool:
     return bool(np.isfinite(arr).all())
 
 
-def _serialize_array(arr: np.ndarray, info: core_schema.SerializationInfo) -> Any:
-    """Python mode keeps the array (the codec packs its bytes); JSON mode gives lists."""
-    return arr.tolist() if info.mode == "json" else arr
+def _array_to_list(arr: np.ndarray) -> Any:
+    """JSON mode gives lists; Python mode keeps the array itself (the codec packs its bytes)."""
+    return arr.tolist()
 
 
 def Array(dtype: str, *shape: int | None, finite: bool = True) -> Any:  # noqa: N802
