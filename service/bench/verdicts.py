@@ -13,7 +13,7 @@ import numpy as np
 def truth_verdict(stop_after: str | None, plug_state: str, gripper_holding: bool,
                   radial_m: float | None = None, angle_deg: float | None = None,
                   capture_radius_m: float = 0.005, capture_angle_deg: float = 8.0) -> bool | None:
-    """What the simulator says about the phases asked for (module docstring)."""
+    """What the simulator says about the phases asked for (``service.bench.trials``)."""
     if stop_after in (None, "insert"):
         return plug_state == "target"
     if stop_after == "grasp":
