@@ -130,7 +130,8 @@ def progress_line(i: int, n: int, t: Trial) -> str:
     truth = {True: "truth ok", False: "truth FAIL", None: "no truth"}[t.truth_success]
     extra = f": {t.failure_reason}" if not t.success else ""
     keep = "-" if t.keep_up is None else f"{t.keep_up:.2f}"
-    return (f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}: {verdict}, {truth}, "
+    weight = f" +{t.tip_mass_kg * 1000:g} g" if t.tip_mass_kg > 0 else ""
+    return (f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}{weight}: {verdict}, {truth}, "
             f"{t.total_s:.1f} s sim, {t.wall_s:.1f} s wall at x{t.speed:g} (keep-up {keep}), "
             f"plug {t.plug_state}{extra}")
 
