@@ -15,6 +15,7 @@ Three parts, each with the figures in a table and, with ``--json FILE``, as JSON
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -57,18 +58,23 @@ def bench_speed(cfg: ModelingConfig, repeats: int, points: int) -> dict:
     cloud, _ = _synthetic_cloud(points, seed=0)
     for _ in range(20):
         fit_cable(cloud, cfg)
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         fit_cable(cloud, cfg)
-        times.append((time.perf_counter_ns() - t0) / 1e6)
-    t = np.asarray(times)
+        cpu.append((time.thread_time_ns() - c0) / 1e6)
+        wall.append((time.perf_counter_ns() - t0) / 1e6)
+    t, c = np.asarray(wall), np.asarray(cpu)
     return {
         "points": points,
+        "fitted_points": min(points, cfg.max_fit_points or points),
         "repeats": repeats,
         "median_ms": float(np.median(t)),
         "p99_ms": float(np.percentile(t, 99)),
         "min_ms": float(t.min()),
+        "cpu_median_ms": float(np.median(c)),
+        "cpu_p99_ms": float(np.percentile(c, 99)),
+        "load_average_1min": os.getloadavg()[0],
     }
 
 
@@ -132,11 +138,15 @@ def bench_departure(cfg: ModelingConfig, seeds: int) -> list[dict]:
 
 def run(args: argparse.Namespace) -> int:
     cfg = ModelingConfig()
+    if args.max_fit_points is not None:
+        cfg = cfg.model_copy(update={"max_fit_points": args.max_fit_points})
     out: dict = {"speed": bench_speed(cfg, args.repeats, args.points)}
     s = out["speed"]
     print(
-        f"fit of {s['points']} points: median {s['median_ms']:.3f} ms, p99 {s['p99_ms']:.3f} ms "
-        f"(min {s['min_ms']:.3f} ms) over {s['repeats']} fits"
+        f"fit of {s['points']} points ({s['fitted_points']} after thinning): wall median "
+        f"{s['median_ms']:.3f} ms, p99 {s['p99_ms']:.3f} ms, min {s['min_ms']:.3f} ms; CPU median "
+        f"{s['cpu_median_ms']:.3f} ms, p99 {s['cpu_p99_ms']:.3f} ms; {s['repeats']} fits, "
+        f"load average {s['load_average_1min']:.1f}"
     )
     out["departure"] = bench_departure(cfg, args.seeds)
     print("\ndeparture from a single bend (synthetic, an S along x added):")
@@ -202,5 +212,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--points", type=int, default=5000, help="points per timed fit (default 5000)")
     p.add_argument("--seeds", type=int, default=10, help="scenes per cable and state (default 10)")
     p.add_argument("--no-sim", action="store_true", help="skip the simulator part")
+    p.add_argument("--max-fit-points", type=int, help="override modeling.max_fit_points (0: all)")
     add_json_arg(p)
     p.set_defaults(func=run)

@@ -72,7 +72,7 @@ class ModelingConfig(Section):
     - tangent: ``derivative`` takes the frames' x from the fitted curve's derivative at the
       sample; ``chord`` is the paper's l_i (p_i to p_i+1).
     - max_fit_points: a larger cloud is thinned by a uniform stride before everything else
-      (0: never). 2,500 points along 30-40 cm of cable are 60+ per cm: the fit's coefficients
+      (0, the default: never). 2,500 points along 30-40 cm of cable are 60+ per cm: the coefficients
       vary by far less than the points' noise, and every stage costs in proportion.
     - thread_min_points: clouds this large are fitted in a worker thread (asyncio.to_thread).
     """
@@ -99,7 +99,7 @@ class ModelingConfig(Section):
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)
     max_outside_fraction: float = Field(default=0.02, ge=0.0, le=1.0)
     thread_min_points: int = Field(default=1000, ge=0)
-    max_fit_points: int = Field(default=2500, ge=0)
+    max_fit_points: int = Field(default=0, ge=0)
 
     @model_validator(mode="after")
     def _consistent(self) -> ModelingConfig:
