@@ -75,6 +75,8 @@ def group_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
 async def _weights(args, cfg, weights_g) -> list[tuple[float, Trial]]:
     out = []
     for w in weights_g:
+        if not 0 <= w <= 500:
+            raise SystemExit(f"cableplug bench disturb: weights must be in [0, 500] g, got {w}")
         hook = None if w == 0 else add_weight_at("pre_insert", w / 1000.0)
         for t in await run_trials(args, cfg, args.cable, args.seeds, "pre_insert", hook):
             out.append((w, t))
@@ -103,8 +105,20 @@ def weight_table(rows: list[dict[str, Any]]) -> str:
                   for r in rows])
 
 
+def summary_table(by: dict[str, dict[str, Any]], cable: str) -> str:
+    def f(v):
+        return "-" if v is None else f"{v:.2f}"
+
+    paper = PAPER_ALIGN_MEAN_S[cable]
+    return table(["weight [g]", "converged", "truth ok", "false successes", "mean [s]",
+                  "max [s]", "paper mean [s]"],
+                 [[w, f"{g['converged']}/{g['trials']}", g["truth_successes"],
+                   g["false_successes"], f(g["align_mean_s"]), f(g["align_max_s"]),
+                   f"{paper:.2f}" if w == "0" else "-"] for w, g in by.items()])
+
+
 def experiment(args, cfg) -> dict[str, Any]:
-    weights = (0.0, *WEIGHTS_G) if args.baseline else WEIGHTS_G
+    weights = tuple(args.weights)
     pairs = asyncio.run(_weights(args, cfg, weights))
     rows = [align_row(t, w) for w, t in pairs]
     by = {f"{w:g}": group_summary([r for r in rows if r["weight_g"] == w]) for w in weights}
@@ -120,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
     res = experiment(args, cfg)
     print(f"Experiment 3: weight added at the tip when pre_insert begins, cable {args.cable}")
     print(weight_table(res["rows"]))
+    print()
+    print(summary_table(res["by_weight_g"], args.cable))
     write_json(args.json, {**finish(meta, time.perf_counter() - wall0), "cable": args.cable,
                            "seed": args.seed, **res})
     return 0 if all(r["converged"] and not r["false_success"] for r in res["rows"]) else 1
@@ -130,7 +146,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               help="Experiment 3: 20/50/100 g at the tip during alignment")
     p.add_argument("--cable", choices=["power", "hdmi"], default="power")
     p.add_argument("--seeds", type=int, default=2, help="scenes per weight (default 2)")
-    p.add_argument("--baseline", action="store_true", help="also run 0 g (the same seeds)")
+    p.add_argument("--weights", type=float, nargs="+", default=list(WEIGHTS_G), metavar="G",
+                   help="weights to add [g] (default 20 50 100; 0 = Experiment 2 through the "
+                        "service, e.g. --weights 0 --seeds 10)")
     p.add_argument("--initial", default="middle",
                    choices=["random", "cycle", "left", "middle", "right"],
                    help="initial cable state (default middle)")

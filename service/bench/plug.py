@@ -168,6 +168,10 @@ def run(args: argparse.Namespace) -> int:
     print(paper_table(s))
     print()
     print(phase_table(s))
+    if s["keep_up"]["min"] is not None and s["keep_up"]["min"] < 0.9:
+        print(f"note: the world and the 100 Hz loop ran {s['keep_up']['min']:.0%} of their "
+              "periods in the worst trial (a loaded machine): missed periods are stale commands "
+              "(zero velocity), so times are those of a slower computer; see keep_up per trial")
     data = {**finish(meta, wall), "speed": args.speed, "cable": args.cable, "seed": args.seed,
             "initial_policy": args.initial, "summary": s, "paper": PAPER,
             "trials": [t.to_dict() for t in trials]}

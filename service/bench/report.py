@@ -230,7 +230,7 @@ def _experiments(args: argparse.Namespace, cfg: Any) -> dict[str, Any]:
         out["align"][cable] = {"summary": disturb.group_summary(rows), "rows": rows,
                                "trials": [t.to_dict() for t in tr]}
     progress("report: Experiment 3 (weights at the tip), one scene per weight")
-    dargs = argparse.Namespace(**{**vars(args), "seeds": 1, "baseline": False,
+    dargs = argparse.Namespace(**{**vars(args), "seeds": 1, "weights": list(disturb.WEIGHTS_G),
                                   "initial": "middle"})
     out["disturb"] = disturb.experiment(dargs, cfg)
     return out
