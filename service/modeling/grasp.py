@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -12,10 +14,9 @@ def select_grasp_index(arc_lengths_m: np.ndarray, d_min_m: float, d_max_m: float
     p1 (index 0, the cable's end at the plug) is never a candidate: the plug is in the socket and
     the jaws would hit the wall (paper III-D). Ties go to the sample nearer the tip.
     """
-    d = np.asarray(arc_lengths_m, dtype=float)
-    candidates = np.flatnonzero((d >= d_min_m) & (d <= d_max_m))
-    candidates = candidates[candidates > 0]
-    if candidates.size == 0:
-        return -1
     middle = 0.5 * (d_min_m + d_max_m)
-    return int(candidates[np.argmin(np.abs(d[candidates] - middle))])
+    best, best_gap = -1, math.inf
+    for k, d in enumerate(np.asarray(arc_lengths_m, dtype=float).tolist()):
+        if k > 0 and d_min_m <= d <= d_max_m and abs(d - middle) < best_gap:
+            best, best_gap = k, abs(d - middle)
+    return best

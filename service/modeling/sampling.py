@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from service.modeling.polyfit import TwoPlaneFit
@@ -23,5 +25,9 @@ def arc_lengths_m(samples_m: np.ndarray, plug_length_m: float) -> np.ndarray:
     the lever arm between the grasp and the point the controller aligns:
     d[0] = plug_length_m, d[k] = plug_length_m + Σ_{i<k} |p_{i+1} - p_i|.
     """
-    segments = np.linalg.norm(np.diff(samples_m, axis=0), axis=1)
-    return plug_length_m + np.concatenate([[0.0], np.cumsum(segments)])
+    d, total = [plug_length_m], plug_length_m
+    points = samples_m.tolist()  # ten points: plain floats beat numpy's per-call overhead
+    for a, b in zip(points, points[1:], strict=False):
+        total += math.dist(a, b)
+        d.append(total)
+    return np.array(d)
