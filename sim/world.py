@@ -68,6 +68,10 @@ class WorldEvent:
     pull_n: float
 
 
+#: Hand speed out of the wall above which a pull on a seated plug counts [m/s].
+RECEDING_MPS = 1e-4
+
+
 class World:
     """Arm, gripper, cable and sockets under one clock (module docstring)."""
 
@@ -252,7 +256,7 @@ class World:
     def _update_plug(self) -> None:
         if self.seated_in is not None:
             sock = self.sockets[self.seated_in]
-            if sock.releases(self.socket_force_n):
+            if sock.releases(self.socket_force_n) and self._hand_receding():
                 self.events.append(WorldEvent(self.time_ns, "unseated", self.seated_in,
                                               sock.pull_n(self.socket_force_n)))
                 self._rearmed[self.seated_in] = False
@@ -270,6 +274,14 @@ class World:
                 self.rod_status = self.rod.update()
                 self._read_forces()
                 return
+
+    def _hand_receding(self) -> bool:
+        """The end effector moves out of the wall (along +y, the sockets' axis): only then can
+        a pull on the seated plug be the arm pulling it out. The held stretch between a seated
+        plug and the jaws is very stiff, and pressing on it can make the quasi-static rod report
+        a large axial force that is no pull (the real plug sits in a guiding bore)."""
+        v = self.arm.model.jacobian_world(self.arm.q_rad)[:3] @ self.arm.qdot_radps
+        return float(v @ AXIS) > RECEDING_MPS
 
     def seat(self, name: str) -> None:
         """Seat the plug in socket ``name`` (capture, or the scenario's initial state)."""
