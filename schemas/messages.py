@@ -78,6 +78,10 @@ class CableModel(Message):
     first. T_world_tip: the ``cable_tip`` frame (at the plug's tip, x pointing out of the cable).
     T_world_grasp: the ``cable`` frame at the grasp sample. T_world_ee_grasp: the end effector's
     grasp pose. When ``valid`` is False the frames must not be used (``reason`` says why).
+    On a valid model ``reason`` holds notes (⊃ rule applied, cut where the cable turns steep);
+    grasp_index is -1 and the grasp frames None when no sample lies in the profile's grasp
+    window (the tip frame stays usable). arc_lengths_m: from the plug's tip (the ``cable_tip``
+    origin) to each sample, so arc_lengths_m[0] is the plug's length.
     """
 
     SCHEMA = "cableplug.CableModel"
