@@ -61,14 +61,14 @@ def open3d_route(frame, center_m: np.ndarray, half_m, dark_max_gray: int) -> np.
 
 
 def _timed(fn, repeat: int, cpu: list[float] | None = None) -> tuple[list[float], object]:
-    """Wall times of ``repeat`` calls (and their thread CPU times appended to ``cpu``)."""
+    """Wall times of ``repeat`` calls (and their process CPU times appended to ``cpu``)."""
     times, out = [], None
     for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
         if cpu is not None:
-            cpu.append(time.thread_time() - c0)
+            cpu.append(time.process_time() - c0)
     return times, out
 
 
@@ -147,10 +147,10 @@ def _row(name, st, target="", key="median"):
 def report(s: dict) -> str:
     rows = [
         _row("cable stage [ms]", s["cable_ms"], "median <= 3"),
-        _row("cable stage CPU [ms]", s["cable_cpu_ms"], "(this thread)"),
+        _row("cable stage CPU [ms]", s["cable_cpu_ms"], "(process CPU)"),
         _row("open3d route [ms]", s["open3d_route_ms"], "(comparison)"),
         _row("socket stage [ms]", s["socket_ms"], "<= 50"),
-        _row("socket stage CPU [ms]", s["socket_cpu_ms"], "(this thread)"),
+        _row("socket stage CPU [ms]", s["socket_cpu_ms"], "(process CPU)"),
         _row("socket centre error [mm]", s["socket_center_error_mm"], "< 5 each"),
         _row("socket normal error [deg]", s["socket_normal_error_deg"], "< 2 each"),
         _row("cable within 1 cm (share)", s["cable_within_1cm"], ">= 0.95"),

@@ -4,7 +4,8 @@ Steps: validate the frame; the detector's boxes, best first, up to MAX_BOXES, un
 least ``min_points`` dark pixels with depth (a dark region without depth returns, e.g. a black
 background, is not the cable) and the plug (when the gripper hides the cable's middle, the
 cable shows as two pieces, and the one that ends in the plug is the one the model needs; without
-a plug anywhere the first cloud found is taken); inside it the dark pixels of the large connected components (gray <=
+a plug anywhere the first cloud found is taken); inside it the dark pixels of the large connected components, not behind a nearer dark pixel
+(``front_pixels``) (gray <=
 ``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
 major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
 deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
@@ -26,6 +27,7 @@ from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
 
 MAX_BOXES = 3  # detections tried, best first
+_WINDOW_5 = np.ones((5, 5), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,17 @@ def cable_components(dark: np.ndarray, min_fraction: float) -> np.ndarray:
     return keep[labels]
 
 
+def front_pixels(mask: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> np.ndarray:
+    """The pixels of ``mask`` not more than ``behind_max_m`` deeper than the nearest masked pixel
+    within 2 px (a 5x5 window): a dark thing seen next to the cable but behind it (another
+    socket's hole peeking out from under the cable, a shadow on the wall) is not the cable; the
+    cable's own depth varies by its diameter at most."""
+    z = np.where(mask, z_m, np.float32(np.inf)).astype(np.float32)
+    nearest = cv2.erode(z, _WINDOW_5, borderType=cv2.BORDER_REPLICATE)
+    with np.errstate(invalid="ignore"):
+        return mask & (z - nearest <= np.float32(cfg.behind_max_m))
+
+
 def center_index(n: int) -> int:
     """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
     return n // 2
@@ -104,7 +117,7 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]
     dark = cable_components(gray <= cfg.dark_max_gray, cfg.min_component_fraction)
-    mask = dark & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m)
+    mask = front_pixels(dark & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m), z_box, cfg)
     nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]

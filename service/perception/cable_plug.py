@@ -3,9 +3,10 @@
 The plug is rigid, thicker than the cable, and at the cable's end nearest the wall: the end with
 the smallest world y (the cable runs from the wall towards the robot). Rule:
 
-1. the end: the point with the smallest y; the plug's axis a: the principal direction of the
-   points within ``plug_length_m`` (L, in y) of it, oriented out of the cable (towards the end);
-   d = distance from the extreme point along a, d >= 0 into the cable;
+1. the end: the point with the smallest y among those with at least 10 points within 5 mm
+   (stray points are not an end); the plug's axis a: the principal direction of the points
+   within ``plug_length_m`` (L, in y) of it, oriented out of the cable (towards the end);
+   d = distance from the end's extreme along a, d >= 0 into the cable (0 for points beyond);
 2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
    (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
    carries the object's radius, whatever the bending and the depth noise); the plug's thickness
@@ -28,6 +29,9 @@ from service.perception.config import CableConfig
 
 MIN_SEGMENT_POINTS = 10
 BINS_PER_LENGTH = 10
+END_CANDIDATES = 64
+DENSE_RADIUS_M = 0.005
+DENSE_NEIGHBOURS = 10
 
 
 @dataclass(frozen=True)
@@ -53,24 +57,41 @@ def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
     """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
-    k = (d / b).astype(np.int64)
-    inside = k < n
-    k, r = k[inside], radius_m[inside]
+    inside = d < n * b
+    k = (d[inside] / b).astype(np.int64)
+    r = radius_m[inside]
     out = np.full(n, -np.inf)
     np.maximum.at(out, k, r)
     out[np.bincount(k, minlength=n)[:n] < 3] = np.nan
     return out
 
 
+def cable_end(p: np.ndarray) -> np.ndarray | None:
+    """The point with the smallest y that has at least DENSE_NEIGHBOURS points within
+    DENSE_RADIUS_M (a few stray points, e.g. another socket's hole peeking out from under the
+    cable, are not the cable's end); None when no such point is among the END_CANDIDATES lowest."""
+    order = np.argsort(p[:, 1])[:END_CANDIDATES]
+    cand = p[order]
+    pool = p[p[:, 1] <= cand[-1, 1] + DENSE_RADIUS_M]
+    d2 = ((cand[:, None, :] - pool[None, :, :]) ** 2).sum(axis=-1)
+    dense = (d2 <= DENSE_RADIUS_M**2).sum(axis=1) >= DENSE_NEIGHBOURS
+    return cand[int(np.argmax(dense))] if dense.any() else None
+
+
 def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | None:
-    end = p[np.argmin(p[:, 1])]
-    near = p[p[:, 1] <= end[1] + L]
+    end = cable_end(p)
+    if end is None:
+        return None
+    near = p[(p[:, 1] <= end[1] + L) & (np.abs(p - end).max(axis=1) <= 2 * L)]
     if len(near) < MIN_SEGMENT_POINTS:
         return None
     c, a = principal_axis(near)
     a = a if a @ (end - c) >= 0 else -a
     s = p @ a
-    return a, s.max() - s
+    gap = np.abs(p - end).max(axis=1)
+    s_end = s[gap <= DENSE_RADIUS_M].max()
+    # only points near the end can be plug (or its profile): far ones get an infinite distance
+    return a, np.where(gap <= 3 * L, np.maximum(s_end - s, 0.0), np.inf)
 
 
 def _median(x: np.ndarray) -> float:
