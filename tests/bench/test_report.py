@@ -1,0 +1,82 @@
+"""The report's pieces on constructed data: Markdown tables to HTML, alignment attempts laid end
+to end in time, the figures are PNGs, the weight hook fires once, Table I rows."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from service.bench import report_figures as figs
+from service.bench.disturb import add_weight_at, align_row, group_summary
+from service.bench.grasp import model_row
+from service.bench.plug import PAPER
+from service.bench.report import md_table, md_to_html
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def test_markdown_table_to_html():
+    md = "# Title\n\n" + md_table(["a", "b"], [[1, 2.5], [None, "x<y"]]) + "\n\n![f](f.png)\n"
+    h = md_to_html(md)
+    assert "<h1>Title</h1>" in h
+    assert "<tr><th>a</th><th>b</th></tr>" in h
+    assert "<tr><td>1</td><td>2.50</td></tr>" in h
+    assert "<td>-</td><td>x&lt;y</td>" in h  # None as '-', text escaped
+    assert '<img alt="f" src="f.png"' in h
+    assert "---" not in h  # the separator row is not a table row
+
+
+def test_alignment_attempts_end_to_end():
+    """Two ALIGN goals: the second's elapsed time starts after the first's last sample."""
+    trace = [(7, 0.0, 0.2, 0.1), (7, 1.5, 0.1, 0.05), (9, 0.1, 0.08, 0.04), (9, 2.0, 0.005, 0.01)]
+    t, p, r = figs._segments(trace)
+    assert t.tolist() == pytest.approx([0.0, 1.5, 1.6, 3.5])
+    assert p.tolist() == [0.2, 0.1, 0.08, 0.005] and r[-1] == 0.01
+
+
+def test_figures_are_pngs(tmp_path):
+    tr = {"align_trace": [(1, 0.1 * k, 0.2 * 0.8**k, 0.1 * 0.8**k) for k in range(30)],
+          "truth_trace": [(0.1 * k, 0.21 * 0.8**k, 0.11 * 0.8**k) for k in range(30)]}
+    figs.fig_alignment({"power": tr, "hdmi": tr}, tmp_path / "a.png")
+    plug = {"trials": [{"success": True, "total_s": 12.0}, {"success": False, "total_s": 60.0}]}
+    figs.fig_completion(plug, tmp_path / "c.png", PAPER)
+    for name in ("a.png", "c.png"):
+        assert (tmp_path / name).read_bytes()[:8] == PNG_MAGIC
+
+
+def test_weight_hook_adds_once_at_its_phase():
+    calls = []
+    world = SimpleNamespace(set_tip_mass=calls.append, time_ns=5)
+    hook = add_weight_at("pre_insert", 0.05)
+    for phase in ("initialize", "grasp", "pre_insert", "pre_insert", "insert"):
+        hook(phase, world)
+    assert calls == [0.05]
+
+
+def _record(success, truth, align_s, retries=0, model=None, failed_phase=None):
+    return {"seed": 1, "cable": "power", "initial": "left", "success": success,
+            "truth_success": truth, "false_success": success and truth is False,
+            "phase_durations_s": {"pre_insert": align_s, "grasp": 2.0},
+            "retries": {"pre_insert": retries}, "failed_phase": failed_phase,
+            "failure_reason": "", "truth_trace": [(0.0, 0.2, 0.1), (1.0, 0.004, 0.01)],
+            "true_tip_radial_m": 0.002, "tip_mass_kg": 0.02, "extra": {"model_at_grasp": model}}
+
+
+def test_alignment_group_summary():
+    rows = [align_row(_record(True, True, 3.0), 20), align_row(_record(True, False, 5.0, 1), 20),
+            align_row(_record(False, False, 9.0, 2, failed_phase="pre_insert"), 20)]
+    assert rows[1]["attempts"] == 2 and rows[0]["true_final_position_error_m"] == 0.004
+    g = group_summary(rows)
+    assert g["converged"] == 2 and g["false_successes"] == 1 and g["truth_successes"] == 1
+    assert g["align_mean_s"] == pytest.approx(4.0) and g["align_max_s"] == 5.0
+
+
+def test_table_i_row_from_the_model_at_grasp():
+    model = {"valid": True, "a": [0.1, 0.2, 0.3], "b": [-1.0, -2.0, -3.0],
+             "grasp_arc_length_m": 0.24}
+    row = model_row(_record(True, True, 1.0, model=model))
+    assert row["coefficients"] == [0.1, 0.2, 0.3, -1.0, -2.0, -3.0]
+    assert model_row(_record(True, True, 1.0, model={"valid": False}))["coefficients"] is None
+    assert np.isclose(row["grasp_arc_length_m"], 0.24)
