@@ -47,6 +47,10 @@ def test_center_pixel_is_the_middle_of_the_ordered_dark_pixels(scene):
         & (z >= CFG.depth_min_m)
         & (z <= CFG.depth_max_m)
     )
+    # not more than behind_max_m deeper than the nearest such pixel within 2 px
+    zz = np.pad(np.where(ok, z, np.inf), 2, constant_values=np.inf)
+    nearest = np.lib.stride_tricks.sliding_window_view(zz, (5, 5)).min(axis=(-1, -2))
+    ok &= z - nearest <= CFG.behind_max_m
     pixels = sorted((int(v), int(u)) for v, u in zip(*np.nonzero(ok), strict=True))
     v, u = pixels[len(pixels) // 2]  # top to bottom, then left to right: the middle one
     assert est.center_pixel_uv == (u + u0, v + v0)
