@@ -189,7 +189,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--cable", choices=["power", "hdmi"], default="power")
     p.add_argument("--initial", choices=["random", "cycle", *INITIALS], default="random",
                    help="initial cable state per trial (default random; cycle: left/middle/right)")
-    add_common_args(p, timeout_s=60.0)
+    add_common_args(p, timeout_s=45.0)
     add_json_arg(p)
     p.add_argument("--report", metavar="DIR", help="also write report.md, report.html, figures")
     p.set_defaults(func=run)

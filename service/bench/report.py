@@ -13,26 +13,14 @@ figures; and writes ``DIR/report.md``, its HTML twin ``DIR/report.html``, the PN
 from __future__ import annotations
 
 import argparse
-import html
-import re
 import time
 from pathlib import Path
 from typing import Any
 
 from service.bench import report_figures as figs
 from service.bench.meta import add_common_args, base_config, finish, metadata
+from service.bench.report_markdown import md_table, md_to_html
 from service.cli.output import progress, write_json
-
-
-def md_table(headers: list[str], rows: list[list[Any]]) -> str:
-    def cell(v: Any) -> str:
-        if v is None:
-            return "-"
-        return f"{v:.2f}" if isinstance(v, float) else str(v)
-
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(cell(v) for v in r) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def _f(v: float | None, scale: float = 1.0, fmt: str = "{:.2f}") -> str:
@@ -142,45 +130,6 @@ def header(meta: dict[str, Any]) -> str:
         f"phase machine, the sim drivers) on the scaled clock.", ""])
 
 
-def md_to_html(md: str) -> str:
-    """The report's Markdown subset (headings, paragraphs, lists, pipe tables, images) as HTML."""
-    out, rows = [], []
-
-    def inline(t: str) -> str:
-        t = html.escape(t)
-        t = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)",
-                   r'<img alt="\1" src="\2" style="max-width:100%">', t)
-        return re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
-
-    def flush() -> None:
-        if rows:
-            body = [r for r in rows if not re.fullmatch(r"\|(-+\|)+", r)]
-            cells = [[c.strip() for c in r.strip("|").split("|")] for r in body]
-            html_rows = []
-            for i, row in enumerate(cells):
-                tag = "th" if i == 0 else "td"
-                html_rows.append("<tr>" + "".join(f"<{tag}>{inline(c)}</{tag}>" for c in row)
-                                 + "</tr>")
-            out.append("<table border=1 cellspacing=0 cellpadding=3>" + "".join(html_rows)
-                       + "</table>")
-            rows.clear()
-
-    for line in md.splitlines():
-        if line.startswith("|"):
-            rows.append(line)
-            continue
-        flush()
-        if m := re.match(r"(#+) (.*)", line):
-            out.append(f"<h{len(m[1])}>{inline(m[2])}</h{len(m[1])}>")
-        elif line.startswith("- "):
-            out.append(f"<li>{inline(line[2:])}</li>")
-        elif line.strip():
-            out.append(f"<p>{inline(line)}</p>")
-    flush()
-    return ("<!doctype html><meta charset=utf-8><title>cableplug report</title>"
-            "<body style='font-family:sans-serif;max-width:60em'>" + "\n".join(out) + "</body>")
-
-
 def write_report(out_dir: str | Path, meta: dict[str, Any], sections: list[str]) -> Path:
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
@@ -243,24 +192,62 @@ def _traced(trials: list[dict[str, Any]]) -> dict[str, Any] | None:
     return (ok or with_trace or [None])[0]
 
 
+def load_results(paths: list[str]) -> dict[str, Any]:
+    """Saved results (`--json` files of bench plug, grasp, disturb) in the report's layout; a
+    disturb file whose weights are all 0 is Experiment 2 for its cable."""
+    import json
+
+    res: dict[str, Any] = {"align": {}}
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        kind = data.get("bench")
+        if kind == "disturb" and all(r["weight_g"] == 0 for r in data["rows"]):
+            res["align"][data["cable"]] = {"summary": data["by_weight_g"]["0"],
+                                           "rows": data["rows"], "trials": data["trials"]}
+        elif kind in ("plug", "grasp", "disturb"):
+            res[kind] = data
+        else:
+            raise SystemExit(f"cableplug bench report: {path}: expected the JSON of bench plug, "
+                             f"grasp or disturb, got bench = {kind!r}")
+    return res
+
+
+def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: int,
+          cable: str) -> list[str]:
+    """The report's sections (and their figures in ``d``) for the results present."""
+    from service.bench.plug import PAPER
+
+    sections = []
+    if "plug" in res:
+        plug_data = {"command": meta["command"], "cable": cable, "seed": seed,
+                     "initial_policy": "random", "wall_s": meta.get("wall_s", 0.0),
+                     **res["plug"]}
+        completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
+        sections.append(plug_section(plug_data, completion))
+    if "grasp" in res:
+        sections.append(grasp_section(res["grasp"]))
+    if res.get("align"):
+        traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
+        fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
+        sections.append(align_section({c: a["summary"] for c, a in res["align"].items()}, fig))
+    if "disturb" in res:
+        sections.append(disturb_section(res["disturb"]))
+    sections.append(scene_figures(d, cfg, seed, cable))
+    return sections
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = base_config(args)
     meta = metadata("report", cfg, args)
     wall0 = time.perf_counter()
-    res = _experiments(args, cfg)
+    if args.inputs:
+        res = load_results(args.inputs)
+    else:
+        res = _experiments(args, cfg)
+        res["plug"].update(initial_policy=args.initial, wall_s=time.perf_counter() - wall0)
     d = Path(args.dir)
-    plug_data = {**meta, **res["plug"], "cable": args.cable, "seed": args.seed,
-                 "initial_policy": args.initial, "wall_s": time.perf_counter() - wall0}
-    from service.bench.plug import PAPER
-
-    completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
-    traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
-    align_fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
-    sections = [plug_section(plug_data, completion), grasp_section(res["grasp"]),
-                align_section({c: a["summary"] for c, a in res["align"].items()}, align_fig),
-                disturb_section(res["disturb"]), scene_figures(d, cfg, args.seed, args.cable)]
     meta = finish(meta, time.perf_counter() - wall0)
-    write_report(d, meta, sections)
+    write_report(d, meta, build(d, meta, cfg, res, args.seed, args.cable))
     write_json(str(d / "report.json"), {**meta, **res})
     return 0
 
@@ -273,5 +260,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="cable of the plug task (alignment runs both)")
     p.add_argument("--initial", choices=["random", "cycle", "left", "middle", "right"],
                    default="random", help="initial state of the plug trials")
+    p.add_argument("--from", dest="inputs", nargs="+", metavar="FILE",
+                   help="build the report from saved --json files of bench plug, grasp and "
+                        "disturb (--weights 0: alignment) instead of running the experiments")
     add_common_args(p, timeout_s=60.0)
     p.set_defaults(func=run)

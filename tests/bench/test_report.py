@@ -12,7 +12,7 @@ from service.bench import report_figures as figs
 from service.bench.disturb import add_weight_at, align_row, group_summary
 from service.bench.grasp import model_row
 from service.bench.plug import PAPER
-from service.bench.report import md_table, md_to_html
+from service.bench.report_markdown import md_table, md_to_html
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
