@@ -58,7 +58,7 @@ def plug_section(data: dict[str, Any], fig: str | None) -> str:
     return "\n".join(out)
 
 
-def grasp_section(res: dict[str, Any]) -> str:
+def grasp_section(res: dict[str, Any], fig: str | None = None) -> str:
     from service.bench.grasp import PAPER_TABLE_I
 
     rows = res["rows"]
@@ -76,7 +76,7 @@ def grasp_section(res: dict[str, Any]) -> str:
         "(m, world = the JACO base; the paper's origin differs, so compare signs and trends):", "",
         md_table(["state", "a0", "a1", "a2", "b0", "b1", "b2"],
                  [[r[0], *[f"{v:.3f}" if isinstance(v, float) else v for v in r[1:]]]
-                  for r in t1]), ""])
+                  for r in t1]), "", f"![models at the grasp]({fig})" if fig else "", ""])
 
 
 def align_section(groups: dict[str, dict[str, Any]], fig: str | None) -> str:
@@ -225,7 +225,8 @@ def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: in
         completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
         sections.append(plug_section(plug_data, completion))
     if "grasp" in res:
-        sections.append(grasp_section(res["grasp"]))
+        fig = figs.fig_grasp_models(res["grasp"]["trials"], d / "fig8_grasp_models.png")
+        sections.append(grasp_section(res["grasp"], fig))
     if res.get("align"):
         traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
         fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None

@@ -260,3 +260,31 @@ def fig_completion(plug: dict[str, Any], path: Path, paper: dict[str, float]) ->
     ax.set_ylabel("trials")
     ax.legend(fontsize=7)
     return _save(fig, path)
+
+
+def fig_grasp_models(trials: list[dict[str, Any]], path: Path) -> str:
+    """Experiment 1: per initial state, the cloud and the model the service held when the grasp
+    phase began, on the model's two planes (x-y above, z-y below), the grasp point marked."""
+    fig, axes = plt.subplots(2, max(1, len(trials)), figsize=(4 * max(1, len(trials)), 6),
+                             squeeze=False)
+    for k, tr in enumerate(trials):
+        m = tr["extra"].get("model_at_grasp") or {}
+        cloud = np.asarray(tr["extra"].get("cloud_at_grasp_m", []), dtype=float).reshape(-1, 3)
+        samples = np.asarray(m.get("samples_m", []), dtype=float).reshape(-1, 3)
+        for row, dim in enumerate((0, 2)):
+            ax = axes[row][k]
+            if len(cloud):
+                ax.plot(cloud[:, 1], cloud[:, dim], ",", color="0.6")
+            if m.get("valid") and len(samples):
+                ax.plot(samples[:, 1], samples[:, dim], "r.-", ms=4)
+                g = m.get("grasp_index", -1)
+                if 0 <= g < len(samples):
+                    ax.plot(samples[g, 1], samples[g, dim], "bo", ms=7, mfc="none")
+            ax.set_xlabel("y [m]")
+            ax.set_ylabel(f"{'xz'[row]} [m]")
+        ok = "grasped" if tr["success"] else "not grasped"
+        axes[0][k].set_title(f"{tr['initial']} (seed {tr['seed']}): {ok}", fontsize=9)
+    fig.suptitle("the model at Initialize (red), its grasp sample (blue), the cloud (grey)",
+                 fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
