@@ -79,26 +79,30 @@ def bench_speed(cfg: ModelingConfig, repeats: int, points: int) -> dict:
 
 
 def bench_sim(cfg: ModelingConfig, seeds: int) -> dict:
+    """Seated (the initial states, Table I) and held (after grasp and unplug) scenes."""
     from service.bench.model_sim import run_case
 
     cases = []
-    for cable in ("power", "hdmi"):
-        for initial in ("left", "middle", "right"):
-            for seed in range(seeds):
-                cases.append(run_case(cable, initial, seed, cfg))
-            progress(f"bench model: sim {cable} {initial}: {seeds} scenes")
+    for held in (False, True):
+        for cable in ("power", "hdmi"):
+            for initial in ("left", "middle", "right"):
+                cases += [run_case(cable, initial, seed, cfg, held) for seed in range(seeds)]
+                progress(f"bench model: sim {'held' if held else 'seated'} {cable} {initial}")
     summary = {}
-    for cable in ("power", "hdmi"):
-        mine = [c for c in cases if c.cable == cable]
-        summary[cable] = {
-            "valid_fraction": float(np.mean([c.valid for c in mine])),
-            "tip_position_error_mm": _percentiles([c.tip_position_error_m * 1e3 for c in mine]),
-            "tip_direction_error_deg": _percentiles([c.tip_direction_error_deg for c in mine]),
-            "centerline_distance_mm": _percentiles([c.centerline_distance_m * 1e3 for c in mine]),
-            "table_I": {
-                initial: _table_row(mine, initial) for initial in ("left", "middle", "right")
-            },
-        }
+    for held in (False, True):
+        for cable in ("power", "hdmi"):
+            mine = [c for c in cases if c.cable == cable and c.held == held]
+            entry = {
+                "valid_fraction": float(np.mean([c.valid for c in mine])),
+                "tip_position_error_mm": _percentiles([c.tip_position_error_m * 1e3 for c in mine]),
+                "tip_direction_error_deg": _percentiles([c.tip_direction_error_deg for c in mine]),
+                "centerline_distance_mm": _percentiles(
+                    [c.centerline_distance_m * 1e3 for c in mine]
+                ),
+            }
+            if not held:
+                entry["table_I"] = {k: _table_row(mine, k) for k in ("left", "middle", "right")}
+            summary[f"{cable} {'held' if held else 'seated'}"] = entry
     return {"summary": summary, "cases": [c.__dict__ for c in cases]}
 
 
@@ -168,15 +172,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _print_sim(summary: dict) -> None:
     rows = []
-    for cable, s in summary.items():
-        p, d, c = (
-            s["tip_position_error_mm"],
-            s["tip_direction_error_deg"],
-            s["centerline_distance_mm"],
-        )
+    for name, s in summary.items():
+        p, d = s["tip_position_error_mm"], s["tip_direction_error_deg"]
+        c = s["centerline_distance_mm"]
         rows.append(
             [
-                cable,
+                name,
                 100 * s["valid_fraction"],
                 p["median"],
                 p["p95"],
@@ -189,12 +190,23 @@ def _print_sim(summary: dict) -> None:
     print("\nsimulator scenes (wrist camera -> perception -> model), errors vs truth:")
     print(
         table(
-            ["cable", "valid %", "tip mm p50", "p95", "dir deg p50", "p95", "dist mm p50", "p95"],
+            [
+                "cable, plug",
+                "valid %",
+                "tip mm p50",
+                "p95",
+                "dir deg p50",
+                "p95",
+                "dist mm p50",
+                "p95",
+            ],
             rows,
         )
     )
-    for cable, s in summary.items():
-        print(f"\nTable I form ({cable}, median over seeds):")
+    for name, s in summary.items():
+        if "table_I" not in s:
+            continue
+        print(f"\nTable I form ({name}, median over the valid models):")
         print(
             table(
                 ["state", "a0", "a1", "a2", "b0", "b1", "b2"],

@@ -27,6 +27,7 @@ class SimCase:
     cable: str
     initial: str
     seed: int
+    held: bool
     valid: bool
     reason: str
     point_count: int
@@ -96,8 +97,28 @@ def _angle_deg(u: np.ndarray, v: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def run_case(cable: str, initial: str, seed: int, cfg: ModelingConfig) -> SimCase:
-    """One seeded scenario through rendering, perception and the model (module docstring)."""
+UNPLUG_PULL_M = 0.12  # how far the held plug is pulled out along +y
+
+
+def _unplug(world, grasp_arc_m: float) -> bool:
+    """Grasp the true cable ``grasp_arc_m`` from the plug's tip (arm placed by IK), close, pull
+    UNPLUG_PULL_M along +y, let it settle: the plug hangs in front of the wall, held."""
+    from sim.scripted import constant, place_at_grasp, run_for
+
+    if not place_at_grasp(world, grasp_arc_m):
+        return False
+    world.command_gripper(True)
+    run_for(world, 1.5, on_step=lambda w: w.truth().gripper_holding)
+    run_for(world, UNPLUG_PULL_M / 0.08, twist=constant([0.0, 0.08, 0.0]))
+    run_for(world, 0.5)
+    return world.truth().gripper_holding and world.truth().seated_in is None
+
+
+def run_case(
+    cable: str, initial: str, seed: int, cfg: ModelingConfig, held: bool = False
+) -> SimCase:
+    """One seeded scenario through rendering, perception and the model (module docstring);
+    ``held``: after grasping in the middle of the grasp window and unplugging."""
     from drivers.protocol import RGBDFrame
     from service.perception.cable_cloud import extract_cable_cloud
     from service.perception.config import PerceptionConfig
@@ -106,6 +127,18 @@ def run_case(cable: str, initial: str, seed: int, cfg: ModelingConfig) -> SimCas
 
     scenario = Scenario.from_seed(seed, cable, initial)
     world = make_world(scenario)
+    if held:
+        prof = cfg.profiles[cable]
+        if not _unplug(world, 0.5 * (prof.d_min_m + prof.d_max_m)):
+            return _score(
+                cable,
+                initial,
+                seed,
+                CableFit(False, "sim: unplug failed", cable),
+                world.truth(),
+                cfg,
+                held,
+            )
     truth = world.truth()
     cam = scenario.wrist
     capture = CameraSensor(cam).capture(world.scene_geometry())
@@ -126,10 +159,10 @@ def run_case(cable: str, initial: str, seed: int, cfg: ModelingConfig) -> SimCas
     else:
         hint = None if est.plug is None else est.plug.tip_m
         fit = fit_cable(est.points_m, cfg, cable, hint, cam.T_world_camera[:3, 3])
-    return _score(cable, initial, seed, fit, truth, cfg)
+    return _score(cable, initial, seed, fit, truth, cfg, held)
 
 
-def _score(cable, initial, seed, fit: CableFit, truth, cfg: ModelingConfig) -> SimCase:
+def _score(cable, initial, seed, fit: CableFit, truth, cfg: ModelingConfig, held=False) -> SimCase:
     nan = float("nan")
     pos = ang = dist = nan
     if fit.valid:
@@ -143,6 +176,7 @@ def _score(cable, initial, seed, fit: CableFit, truth, cfg: ModelingConfig) -> S
         cable,
         initial,
         seed,
+        held,
         fit.valid,
         fit.reason,
         fit.point_count,
