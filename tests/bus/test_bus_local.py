@@ -33,7 +33,8 @@ async def settle(cond, timeout_s: float = 5.0) -> None:
 async def test_bounded_queue_drops_the_oldest(bus_pair) -> None:
     a, b = bus_pair
     sub = b.subscribe("s", TaskStatus, maxsize=3)
-    pub = a.publisher("s", TaskStatus)
+    # BLOCK: this test is about our queue, not about Zenoh dropping a burst on a loaded machine
+    pub = a.publisher("s", TaskStatus, block=True)
     await matched(pub)
     for i in range(10):
         assert pub.put(status(i))
