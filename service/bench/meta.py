@@ -18,7 +18,10 @@ from typing import Any
 from service.config import ServiceConfig
 
 #: ``--speed auto``: the first trial's factor, the bounds, and the keep-up fraction aimed at.
-AUTO_START, AUTO_MIN, AUTO_MAX, KEEP_UP_TARGET = 2.0, 0.5, 4.0, 0.9
+AUTO_START, AUTO_MIN, AUTO_MAX, KEEP_UP_TARGET = 1.0, 0.5, 4.0, 0.9
+#: ``--speed auto``: a trial whose keep-up fell below this is run once more at the new speed
+#: (the first attempt is kept in the trial's ``extra["starved_attempts"]``).
+STARVED_KEEP_UP = 0.5
 
 
 class SpeedPolicy:
@@ -38,6 +41,9 @@ class SpeedPolicy:
                 f"cableplug bench: --speed expects a number or 'auto', got {text!r}") from None
         if not 0 < self.speed <= 100:
             raise SystemExit(f"cableplug bench: --speed must be in (0, 100], got {text}")
+
+    def starved(self, keep_up: float | None) -> bool:
+        return self.auto and keep_up is not None and keep_up < STARVED_KEEP_UP
 
     def update(self, keep_up: float | None) -> None:
         if not self.auto or keep_up is None:

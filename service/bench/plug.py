@@ -89,6 +89,7 @@ def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
         "wall_per_trial_s": _stats([r["wall_s"] for r in rows]),
         "speed": _stats([r["speed"] for r in rows]),
         "keep_up": _stats([r["keep_up"] for r in rows if r.get("keep_up") is not None]),
+        "starved_reruns": sum(len(r["extra"].get("starved_attempts", [])) for r in rows),
     }
 
 
@@ -108,6 +109,7 @@ def paper_table(s: dict[str, Any]) -> str:
         ["completion max [s]", f(c["max"]), f(PAPER["completion_max_s"])],
         ["completion mean [s]", f(c["mean"]), f(PAPER["completion_mean_s"])],
         ["limit violations", s["limit_violations"], "-"],
+        ["re-run (machine starved)", s["starved_reruns"], "-"],
     ])
 
 
@@ -143,11 +145,20 @@ async def run_trials(args: argparse.Namespace, cfg, cable: str, n: int, stop_aft
     speed = getattr(args, "speed_policy", None) or SpeedPolicy(str(args.speed))
     args.speed_policy = speed  # experiments run one after the other share the adaptation
     for i in range(n):
-        c = trial_config(cfg, args.seed + i, cable, initial or initial_for(args.initial, i),
-                         speed.speed, tip_mass_kg)
+        state = initial or initial_for(args.initial, i)
+        c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
         t = await run_trial(c, args.timeout, stop_after, on_phase)
-        out.append(t)
         speed.update(t.keep_up)
+        if speed.starved(t.keep_up):
+            progress(f"trial {i + 1}/{n} seed {t.seed}: the loops ran {t.keep_up:.0%} of their "
+                     f"periods at x{t.speed:g} (a loaded machine): once more at x{speed.speed:g}")
+            first = {k: getattr(t, k) for k in ("speed", "keep_up", "success", "truth_success",
+                                                "failure_reason", "total_s", "wall_s")}
+            c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
+            t = await run_trial(c, args.timeout, stop_after, on_phase)
+            t.extra["starved_attempts"] = [first]
+            speed.update(t.keep_up)
+        out.append(t)
         progress(progress_line(i, n, t))
     return out
 

@@ -44,7 +44,9 @@ def plug_section(data: dict[str, Any], fig: str | None) -> str:
                ["completion max [s]", _f(c["max"]), PAPER["completion_max_s"]],
                ["completion mean [s]", _f(c["mean"]), PAPER["completion_mean_s"]],
                ["limit violations (velocity + position)", s["limit_violations"], "-"],
-               ["trials with retries", s["trials_with_retries"], "-"]]), "",
+               ["trials with retries", s["trials_with_retries"], "-"],
+               ["trials re-run (the machine starved the loops)", s.get("starved_reruns", 0),
+                "-"]]), "",
            md_table(["phase", "mean [s] (successes)", "retries", "trials failed in it"],
                     [[p, _f(s["phase_mean_s"][p]), s["retries"].get(p, 0),
                       s["failures_by_phase"].get(p, 0)] for p in PHASES]), ""]

@@ -146,6 +146,7 @@ def test_speed_policy():
     for _ in range(40):
         auto.update(1.0)
     assert auto.speed == AUTO_MAX
+    assert auto.starved(0.3) and not auto.starved(0.7) and not fixed.starved(0.1)
     for bad in ("fast", "0", "-1", "200"):
         with pytest.raises(SystemExit):
             SpeedPolicy(bad)
