@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -258,6 +259,7 @@ def fig_completion(plug: dict[str, Any], path: Path, paper: dict[str, float]) ->
     ax.axvline(paper["completion_mean_s"], color="0.4", ls="--", lw=1, label="paper mean")
     ax.set_xlabel("completion time [s, simulated]")
     ax.set_ylabel("trials")
+    ax.yaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
     ax.legend(fontsize=7)
     return _save(fig, path)
 
