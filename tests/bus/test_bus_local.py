@@ -18,10 +18,17 @@ def status(i: int) -> TaskStatus:
     return TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.GRASP, running=True)
 
 
-async def matched(pub, timeout_s: float = 5.0) -> None:
+async def linked(pub, sub, timeout_s: float = 5.0) -> None:
+    """Until a probe from ``pub`` reaches ``sub`` (Zenoh can lose the first samples after a
+    declaration even when ``matched`` is already True), then empty the queue and counters."""
     async with asyncio.timeout(timeout_s):
-        while not pub.matched:
-            await asyncio.sleep(0.01)
+        while sub.received == 0:
+            pub.put(status(1000))
+            await asyncio.sleep(0.02)
+    await asyncio.sleep(0.05)
+    while sub.get_nowait() is not None:
+        pass
+    sub.received = sub.drops = 0
 
 
 async def settle(cond, timeout_s: float = 5.0) -> None:
@@ -35,7 +42,7 @@ async def test_bounded_queue_drops_the_oldest(bus_pair) -> None:
     sub = b.subscribe("s", TaskStatus, maxsize=3)
     # BLOCK: this test is about our queue, not about Zenoh dropping a burst on a loaded machine
     pub = a.publisher("s", TaskStatus, block=True)
-    await matched(pub)
+    await linked(pub, sub)
     for i in range(10):
         assert pub.put(status(i))
     await settle(lambda: sub.received == 10)
@@ -49,7 +56,9 @@ async def test_malformed_payload_is_counted_logged_and_dropped(bus_pair, caplog)
     sub = b.subscribe("s", TaskStatus)
     latest = b.latest("s", TaskStatus)
     pub = a.publisher("s", TaskStatus)
-    await matched(pub)
+    await linked(pub, sub)
+    await settle(lambda: latest.received > 0)
+    latest.received = 0
     caplog.set_level(logging.WARNING, logger="cableplug.bus")
     for _ in range(3):
         a.session.put(a.key("s"), b"\x92\x01\x02")  # valid msgpack, not a message
@@ -72,7 +81,9 @@ async def test_latest_value_and_wait_new(bus_pair) -> None:
     assert latest.get() is None and latest.received_ns is None
     assert await latest.wait_new(0.05) is None  # timeout: nothing came
     pub = a.publisher("s", TaskStatus)
-    await matched(pub)
+    probe = b.subscribe("s", TaskStatus)
+    await linked(pub, probe)
+    await settle(lambda: latest.received > 0)
     before = b.clock.now_ns()
     waiter = asyncio.create_task(latest.wait_new(5.0))
     await asyncio.sleep(0.01)
@@ -81,8 +92,7 @@ async def test_latest_value_and_wait_new(bus_pair) -> None:
     assert got is not None and got.task_id == 1
     assert before <= latest.received_ns <= b.clock.now_ns()
     pub.put(status(2))
-    await settle(lambda: latest.received == 2)
-    assert latest.get().task_id == 2
+    await settle(lambda: latest.get().task_id == 2)
 
 
 async def test_query_timeout_and_handler_errors(bus_pair) -> None:
