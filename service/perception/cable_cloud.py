@@ -1,16 +1,16 @@
 """The cable's point cloud from one wrist-camera frame (paper III-B): a pure function.
 
 Steps: validate the frame; the detector's boxes, best first, up to MAX_BOXES, until one holds at
-least ``min_points`` dark pixels with depth (a dark region without depth returns, e.g. a black
+least ``min_points`` cable pixels (a dark region without depth returns, e.g. a black
 background, is not the cable) and the plug (when the gripper hides the cable's middle, the
 cable shows as two pieces, and the one that ends in the plug is the one the model needs; without
-a plug anywhere the first cloud found is taken); inside it the dark pixels of the large connected components, not behind a nearer dark pixel
-(``front_pixels``) (gray <=
-``dark_max_gray``) with a valid depth, in the paper's order (top to bottom, left to right: row-
-major, as ``np.nonzero`` returns them); the center pixel is the middle one of that list;
-deproject those pixels only (eq. 1) and map them to world; a pass-through box in world around
-the center pixel's point keeps the cable's points; the plug's points are split off
-(``cable_plug``); a cloud larger than ``max_points`` is thinned by a uniform stride.
+a plug anywhere the first cloud found is taken). Inside the box: the cable's pixels
+(``cable_pixels``: dark, with depth, cut at depth edges, the large pieces) in the paper's order
+(top to bottom, left to right: row-major, as ``np.nonzero`` returns them); the center pixel is
+the middle one of that list; deproject those pixels only (eq. 1) and map them to world; a
+pass-through box in world around the center pixel's point keeps the cable's points; the plug's
+points are split off (``cable_plug``); a cloud larger than ``max_points`` is thinned by a
+uniform stride.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ import cv2
 import numpy as np
 
 from drivers.protocol import RGBDFrame
+from service.perception.cable_pixels import cable_pixels
 from service.perception.cable_plug import PlugEstimate, split_plug
-from service.perception.camera_geometry import deproject, frame_problem, valid_depth
+from service.perception.camera_geometry import deproject, frame_problem
 from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
 
 MAX_BOXES = 3  # detections tried, best first
-_WINDOW_5 = np.ones((5, 5), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -54,32 +54,6 @@ def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | N
     iu0, iv0 = max(int(np.floor(u0)), 0), max(int(np.floor(v0)), 0)
     iu1, iv1 = min(int(np.ceil(u1)), w), min(int(np.ceil(v1)), h)
     return (iu0, iv0, iu1, iv1) if iu1 > iu0 and iv1 > iv0 else None
-
-
-def cable_components(dark: np.ndarray, min_fraction: float) -> np.ndarray:
-    """The dark pixels of the connected components (8-connected) at least ``min_fraction`` as
-    large as the largest: the cable, even when a finger cuts it in two, without the stray dark
-    bits a box also holds (another socket's hole, a shadowed edge)."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        dark.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA
-    )
-    if n <= 2:
-        return dark
-    area = stats[:, cv2.CC_STAT_AREA].copy()
-    area[0] = 0
-    keep = area >= min_fraction * area.max()
-    return keep[labels]
-
-
-def front_pixels(mask: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> np.ndarray:
-    """The pixels of ``mask`` not more than ``behind_max_m`` deeper than the nearest masked pixel
-    within 2 px (a 5x5 window): a dark thing seen next to the cable but behind it (another
-    socket's hole peeking out from under the cable, a shadow on the wall) is not the cable; the
-    cable's own depth varies by its diameter at most."""
-    z = np.where(mask, z_m, np.float32(np.inf)).astype(np.float32)
-    nearest = cv2.erode(z, _WINDOW_5, borderType=cv2.BORDER_REPLICATE)
-    with np.errstate(invalid="ignore"):
-        return mask & (z - nearest <= np.float32(cfg.behind_max_m))
 
 
 def center_index(n: int) -> int:
@@ -116,8 +90,7 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     u0, v0, u1, v1 = box
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]
-    dark = cable_components(gray <= cfg.dark_max_gray, cfg.min_component_fraction)
-    mask = front_pixels(dark & valid_depth(z_box, cfg.depth_min_m, cfg.depth_max_m), z_box, cfg)
+    mask, body = cable_pixels(gray, z_box, cfg)
     nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
@@ -136,8 +109,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     keep = np.all(np.abs(p_world - center) <= np.asarray(cfg.passthrough_half_m), axis=1)
     pts, plug = p_world[keep], None
     if cfg.remove_plug:
-        # local radius of each kept pixel: distance to the dark mask's edge, in metres
-        dist_px = cv2.distanceTransform(dark.view(np.uint8), cv2.DIST_L2, 3)
+        # local radius of each kept pixel: distance to the dark body's edge, in metres
+        dist_px = cv2.distanceTransform(body.view(np.uint8), cv2.DIST_L2, 3)
         radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
         pts, plug = split_plug(pts, radius_m, cfg)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)

@@ -90,8 +90,8 @@ class CableConfig(Section):
     Dark pixels: gray level <= ``dark_max_gray`` (0..255; 24 separates the simulator's black
     cable, <= 22, from its dark grey arm, >= 26: calibrate for real lighting), in connected
     components at least ``min_component_fraction`` of the largest, with a depth in
-    [depth_min_m, depth_max_m], at most ``behind_max_m`` deeper than the nearest dark pixel
-    within 2 px (more is something dark behind the cable). Pass-through: an axis-aligned box in ``world`` centred on the
+    [depth_min_m, depth_max_m], cut where the depth jumps by more than ``depth_jump_m`` between
+    neighbours (``cable_pixels``). Pass-through: an axis-aligned box in ``world`` centred on the
     center pixel's point, half sizes ``passthrough_half_m`` (x, y, z). Plug rule (``cable_plug``):
     the cable's end nearest the wall (smallest world y) is the plug when it is at least
     ``plug_width_ratio`` times thicker than the cable behind it; its length is measured from the
@@ -101,7 +101,7 @@ class CableConfig(Section):
 
     dark_max_gray: int = Field(default=24, ge=0, le=255)
     min_component_fraction: float = Field(default=0.1, ge=0.0, le=1.0)
-    behind_max_m: float = Field(default=0.015, gt=0.0)
+    depth_jump_m: float = Field(default=0.015, gt=0.0)
     depth_min_m: float = Field(default=0.1, ge=0.0)
     depth_max_m: float = Field(default=2.0, gt=0.0)
     passthrough_half_m: tuple[float, float, float] = (0.35, 0.45, 0.35)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import cv2
 import numpy as np
 import pytest
 from synthetic_scenes import distance_to_polyline, wrist_frame
@@ -47,10 +48,12 @@ def test_center_pixel_is_the_middle_of_the_ordered_dark_pixels(scene):
         & (z >= CFG.depth_min_m)
         & (z <= CFG.depth_max_m)
     )
-    # not more than behind_max_m deeper than the nearest such pixel within 2 px
-    zz = np.pad(np.where(ok, z, np.inf), 2, constant_values=np.inf)
-    nearest = np.lib.stride_tricks.sliding_window_view(zz, (5, 5)).min(axis=(-1, -2))
-    ok &= z - nearest <= CFG.behind_max_m
+    # cut at depth jumps between 8-neighbours (the synthetic cable is one piece)
+    zz = np.pad(np.where(ok, z, np.nan), 1, constant_values=np.nan)
+    win = np.lib.stride_tricks.sliding_window_view(zz, (3, 3))
+    zc = z[..., None, None]
+    jump = np.abs(np.where(np.isnan(win), zc, win) - zc).max(axis=(-1, -2))
+    ok &= ~(jump > CFG.depth_jump_m)
     pixels = sorted((int(v), int(u)) for v, u in zip(*np.nonzero(ok), strict=True))
     v, u = pixels[len(pixels) // 2]  # top to bottom, then left to right: the middle one
     assert est.center_pixel_uv == (u + u0, v + v0)
@@ -133,3 +136,22 @@ def test_max_points_thins_uniformly(scene):
     frame, _ = scene
     est = extract_cable_cloud(frame, DET, CFG.model_copy(update={"max_points": 500}))
     assert est.found and 250 <= len(est.points_m) <= 500
+
+
+def test_dark_wall_pixels_touching_the_cable_are_not_cable(scene):
+    # a dark stain on the wall right beside the cable: same connected dark region in the image,
+    # 0.2 m and more behind the cable in depth
+    frame, truth = scene
+    color = frame.color.copy()
+    dark = (color[..., 0] < 60).astype(np.uint8)
+    vs, us = np.nonzero(dark)
+    v, u = vs[len(vs) // 3], us[len(vs) // 3]
+    ring = cv2.dilate(dark, np.ones((13, 13), np.uint8)).astype(bool) & ~dark.astype(bool)
+    window = np.zeros_like(ring)
+    window[v - 20 : v + 20, u - 20 : u + 20] = True
+    color[ring & window] = 20
+    assert (ring & window).sum() > 100
+    est = extract_cable_cloud(dataclasses.replace(frame, color=color), DET, CFG)
+    assert est.found and est.plug is not None
+    d = distance_to_polyline(est.points_m.astype(float), truth.centerline_m)
+    assert d.max() < 0.02
