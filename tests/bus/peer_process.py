@@ -3,8 +3,9 @@
 It opens its own Bus (connected to the test's listener on 127.0.0.1:PORT, robot "test") after it
 started, so the two sessions really are in two processes.
 
-- ``pub``: wait until a subscriber matches ``peer/status``, publish 20 TaskStatus (task_id 0..19)
-  at 100 Hz, then a raw non-msgpack payload on ``peer/status``, then TaskStatus task_id 99.
+- ``pub``: publish probes (TaskStatus task_id 1000) on ``peer/status`` every 20 ms until the
+  test queries ``peer/go``; then 20 TaskStatus (task_id 0..19) at 100 Hz, a raw non-msgpack
+  payload, and TaskStatus task_id 99.
 - ``serve``: answer ``peer/run`` (TaskRequest -> TaskResult with task_id = len(target_socket));
   the handler raises for target_socket "boom"; "quit" ends the process (after replying).
 """
@@ -22,18 +23,28 @@ from service.bus.loopback import loopback_config
 
 async def publish(bus: Bus) -> None:
     pub = bus.publisher("peer/status", TaskStatus)
-    for _ in range(1000):
-        if pub.matched:
-            break
-        await asyncio.sleep(0.01)
-    await asyncio.sleep(0.1)  # let the subscriber's declaration settle everywhere
+    go = asyncio.Event()
+
+    async def start(req: TaskRequest | None) -> TaskResult:
+        go.set()
+        return TaskResult(header=Header(stamp_ns=0), task_id=0, success=True, final_phase="done")
+
+    bus.queryable("peer/go", TaskRequest, start)
+    async with asyncio.timeout(20):  # probes until the test has seen one and said go
+        while not go.is_set():
+            pub.put(status(1000))
+            await asyncio.sleep(0.02)
     for i in range(20):
-        pub.put(TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.GRASP, running=True))
+        pub.put(status(i))
         await asyncio.sleep(0.01)
     bus.session.put(bus.key("peer/status"), b"\xc1 not msgpack")
     await asyncio.sleep(0.01)
-    pub.put(TaskStatus(header=Header(stamp_ns=99), task_id=99, phase=Phase.DONE, running=False))
+    pub.put(status(99))
     await asyncio.sleep(0.2)
+
+
+def status(i: int) -> TaskStatus:
+    return TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.GRASP, running=True)
 
 
 async def serve(bus: Bus) -> None:

@@ -36,20 +36,29 @@ def request(target: str) -> TaskRequest:
 
 
 async def test_pubsub_from_another_process(bus: Bus, reap: list) -> None:
-    sub = bus.subscribe("peer/status", TaskStatus, maxsize=64)
+    sub = bus.subscribe("peer/status", TaskStatus, maxsize=256)
     reap.append(spawn("pub", bus.listen_port))
-    got = []
+    got, go = [], None
     async with asyncio.timeout(20):
         async for msg in sub:
+            if msg.task_id == 1000:  # the peer's probe: the link works, tell it to start
+                if go is None:
+                    go = asyncio.create_task(
+                        bus.query("peer/go", request("go"), TaskResult, timeout_s=5)
+                    )
+                continue
             got.append(msg)
             if msg.task_id == 99:
                 break
-    # every message in order, seq from the peer's publisher counter, the bad payload dropped
+    await go
+    # every message in order, seq from the peer's publisher counter without a gap, the bad
+    # payload (not from the publisher) dropped and counted
     assert [m.task_id for m in got] == [*range(20), 99]
-    assert [m.header.seq for m in got] == list(range(21))
+    seqs = [m.header.seq for m in got]
+    assert seqs == list(range(seqs[0], seqs[0] + 21))
     assert sub.errors == 1
     assert sub.drops == 0
-    assert reap[0].wait(timeout=10) == 0
+    assert await asyncio.to_thread(reap[0].wait, 10) == 0
 
 
 async def wait_for_service(bus: Bus, key: str, timeout_s: float = 15.0) -> TaskResult:
