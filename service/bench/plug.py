@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import time
 from typing import Any
 
@@ -89,6 +90,8 @@ def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
         "wall_per_trial_s": _stats([r["wall_s"] for r in rows]),
         "speed": _stats([r["speed"] for r in rows]),
         "keep_up": _stats([r["keep_up"] for r in rows if r.get("keep_up") is not None]),
+        "cpu_s_per_sim_s": _stats([r["timing"]["cpu_ms"] / 1000 / r["total_s"] for r in rows
+                                   if "cpu_ms" in r["timing"] and r["total_s"] > 0]),
         "starved_reruns": sum(len(r["extra"].get("starved_attempts", [])) for r in rows),
     }
 
@@ -179,6 +182,10 @@ def run(args: argparse.Namespace) -> int:
     print(paper_table(s))
     print()
     print(phase_table(s))
+    cpu = s["cpu_s_per_sim_s"]["p50"]
+    if cpu is not None:
+        print(f"CPU: {cpu:.2f} s of process time per simulated second (median over trials; "
+              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
     if s["keep_up"]["min"] is not None and s["keep_up"]["min"] < 0.9:
         print(f"note: the world and the 100 Hz loop ran {s['keep_up']['min']:.0%} of their "
               "periods in the worst trial (a loaded machine): missed periods are stale commands "

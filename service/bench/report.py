@@ -35,7 +35,10 @@ def plug_section(data: dict[str, Any], fig: str | None) -> str:
            f"{s['trials']} trials, cable {data['cable']}, seeds {data['seed']}..."
            f"{data['seed'] + s['trials'] - 1}, initial states {data['initial_policy']}, clock "
            f"x{s['speed']['min']:g}..x{s['speed']['max']:g} (keep-up mean "
-           f"{_f(s['keep_up']['mean'])}), {data['wall_s']:.0f} s wall.", "",
+           f"{_f(s['keep_up']['mean'])}, min {_f(s['keep_up']['min'])}), "
+           f"{data['wall_s']:.0f} s wall; the process used "
+           f"{_f(s.get('cpu_s_per_sim_s', {}).get('p50'))} CPU-s per simulated second "
+           "(median; start-up included).", "",
            md_table(["", "this run (simulator)", "paper (hardware)"], [
                ["success (service's verdict)", f"{s['successes']}/{s['trials']}", "20/20"],
                ["success (simulator truth)", f"{s['truth_successes']}/{s['trials']}", "-"],

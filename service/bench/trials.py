@@ -195,7 +195,7 @@ async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: st
     from service.app import Service
     from service.bus import QueryError
 
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     service = Service(cfg)
     result, truth, rec, timing = None, None, None, {}
     try:
@@ -222,6 +222,7 @@ async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: st
         result = _failed_result(f"bench: service error: {type(e).__name__}: {e}")
         if truth is None and service.world is not None:
             truth = service.world.truth()
+    timing["cpu_ms"] = int(1000 * (time.process_time() - cpu0))  # all threads of the process
     return make_trial(cfg, stop_after, result, truth, rec, time.perf_counter() - wall0, timing)
 
 
