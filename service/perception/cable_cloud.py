@@ -90,10 +90,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     u0, v0, u1, v1 = box
     gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
     z_box = frame.depth_m[v0:v1, u0:u1]
-    mask, body = cable_pixels(gray, z_box, cfg)
-    nz = cv2.findNonZero(mask.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
-    nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
-    uu, vv = nz[:, 0], nz[:, 1]
+    px = cable_pixels(gray, z_box, cfg)
+    uu, vv = px.uu, px.vv
     if len(vv) < cfg.min_points:
         return CableEstimate(
             found=False,
@@ -110,7 +108,7 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     pts, plug = p_world[keep], None
     if cfg.remove_plug:
         # local radius of each kept pixel: distance to the dark body's edge, in metres
-        dist_px = cv2.distanceTransform(body.view(np.uint8), cv2.DIST_L2, 3)
+        dist_px = cv2.distanceTransform(px.body.view(np.uint8), cv2.DIST_L2, 3)
         radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
         pts, plug = split_plug(pts, radius_m, cfg)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)

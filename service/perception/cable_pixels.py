@@ -2,14 +2,16 @@
 region"), before any deprojection.
 
 Rule: dark (gray <= ``dark_max_gray``) with a valid depth; then cut along depth edges (a pixel
-whose depth differs from a dark 8-neighbour's by more than ``depth_jump_m`` is dropped: the
-cable is continuous in depth along its surface, a dark thing seen beside it but behind it is
-not, e.g. another socket's hole peeking out from under the cable, a stain on the wall); of the
-connected pieces (8-connected) those at least ``min_component_fraction`` as large as the largest
-are the cable (two pieces when a finger hides its middle).
+deeper by more than ``depth_jump_m`` than a dark 8-neighbour is dropped: the cable is
+continuous in depth along its surface, a dark thing seen beside it but behind it is not, e.g.
+another socket's hole peeking out from under the cable, a stain on the wall); of the connected
+pieces (8-connected) those at least ``min_component_fraction`` as large as the largest are the
+cable (two pieces when a finger hides its middle).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -20,38 +22,42 @@ from service.perception.config import CableConfig
 _WINDOW_3 = np.ones((3, 3), np.uint8)
 
 
-def large_components(mask: np.ndarray, min_fraction: float) -> np.ndarray:
-    """The pixels of the 8-connected components at least ``min_fraction`` of the largest."""
+@dataclass(frozen=True)
+class CablePixels:
+    """uu, vv: the cable's pixels in the box (row-major order); body: the dark pixels for the
+    thickness profile (every dark pixel but those of the dropped pieces: a cylinder's depth
+    jumps at its limbs, and a sensor drops returns at silhouettes)."""
+
+    uu: np.ndarray
+    vv: np.ndarray
+    body: np.ndarray
+
+
+def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
+    """The pixels of ``mask`` deeper than a masked 8-neighbour by more than ``jump_m``."""
+    z = np.full(mask.shape, np.inf, np.float32)
+    cv2.copyTo(np.ascontiguousarray(z_m, dtype=np.float32), mask.view(np.uint8), z)
+    step = cv2.subtract(z, cv2.erode(z, _WINDOW_3))  # inf - inf = nan: never an edge
+    return cv2.compare(step, float(jump_m), cv2.CMP_GT).view(bool) & mask
+
+
+def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePixels:
+    """The cable's pixels of a box by the module's rule."""
+    dark = gray <= cfg.dark_max_gray
+    cut = dark & valid_depth(z_m, cfg.depth_min_m, cfg.depth_max_m)
+    cut &= ~behind_edges(cut, z_m, cfg.depth_jump_m)
+    nz = cv2.findNonZero(cut.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
+    nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
+    uu, vv = nz[:, 0], nz[:, 1]
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        mask.view(np.uint8),
-        8,
-        cv2.CV_32S,
-        cv2.CCL_GRANA,  # 3x faster than the default here
+        cut.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
     )
-    if n <= 2:
-        return mask
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
-    return (area >= min_fraction * area.max())[labels]
-
-
-def depth_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
-    """The pixels of ``mask`` whose depth differs from a masked 8-neighbour's by > ``jump_m``."""
-    z = z_m.astype(np.float32, copy=False)
-    lo = cv2.erode(np.where(mask, z, np.float32(np.inf)), _WINDOW_3)
-    hi = cv2.dilate(np.where(mask, z, np.float32(-np.inf)), _WINDOW_3)
-    with np.errstate(invalid="ignore"):
-        return mask & ((z - lo > jump_m) | (hi - z > jump_m))
-
-
-def cable_pixels(
-    gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """(the cable's pixels with depth, the dark body for its thickness: every dark pixel but
-    those of the dropped pieces; the edge pixels stay in it: a cylinder's depth jumps at its
-    limbs, and a sensor drops returns at silhouettes)."""
-    dark = gray <= cfg.dark_max_gray
-    with_depth = dark & valid_depth(z_m, cfg.depth_min_m, cfg.depth_max_m)
-    cut = with_depth & ~depth_edges(with_depth, z_m, cfg.depth_jump_m)
-    cable = large_components(cut, cfg.min_component_fraction)
-    return cable, dark & ~(cut & ~cable)
+    keep = area >= cfg.min_component_fraction * area.max() if n > 1 else area > 0
+    if keep[1:].all():
+        return CablePixels(uu, vv, dark)
+    ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box
+    body = dark.copy()
+    body[vv[~ok], uu[~ok]] = False
+    return CablePixels(uu[ok], vv[ok], body)

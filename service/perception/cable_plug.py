@@ -70,8 +70,9 @@ def cable_end(p: np.ndarray) -> np.ndarray | None:
     """The point with the smallest y that has at least DENSE_NEIGHBOURS points within
     DENSE_RADIUS_M (a few stray points, e.g. another socket's hole peeking out from under the
     cable, are not the cable's end); None when no such point is among the END_CANDIDATES lowest."""
-    order = np.argsort(p[:, 1])[:END_CANDIDATES]
-    cand = p[order]
+    y = p[:, 1]
+    low = np.argpartition(y, END_CANDIDATES)[:END_CANDIDATES] if len(p) > END_CANDIDATES else None
+    cand = p[low[np.argsort(y[low])]] if low is not None else p[np.argsort(y)]
     pool = p[p[:, 1] <= cand[-1, 1] + DENSE_RADIUS_M]
     d2 = ((cand[:, None, :] - pool[None, :, :]) ** 2).sum(axis=-1)
     dense = (d2 <= DENSE_RADIUS_M**2).sum(axis=1) >= DENSE_NEIGHBOURS
@@ -82,13 +83,13 @@ def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | N
     end = cable_end(p)
     if end is None:
         return None
-    near = p[(p[:, 1] <= end[1] + L) & (np.abs(p - end).max(axis=1) <= 2 * L)]
+    gap = np.abs(p - end).max(axis=1)
+    near = p[(p[:, 1] <= end[1] + L) & (gap <= 2 * L)]
     if len(near) < MIN_SEGMENT_POINTS:
         return None
     c, a = principal_axis(near)
     a = a if a @ (end - c) >= 0 else -a
     s = p @ a
-    gap = np.abs(p - end).max(axis=1)
     s_end = s[gap <= DENSE_RADIUS_M].max()
     # only points near the end can be plug (or its profile): far ones get an infinite distance
     return a, np.where(gap <= 3 * L, np.maximum(s_end - s, 0.0), np.inf)
