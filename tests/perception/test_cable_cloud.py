@@ -48,11 +48,11 @@ def test_center_pixel_is_the_middle_of_the_ordered_dark_pixels(scene):
         & (z >= CFG.depth_min_m)
         & (z <= CFG.depth_max_m)
     )
-    # cut at depth jumps between 8-neighbours (the synthetic cable is one piece)
+    # not deeper than an 8-neighbour by more than the jump (the synthetic cable is one piece)
     zz = np.pad(np.where(ok, z, np.nan), 1, constant_values=np.nan)
     win = np.lib.stride_tricks.sliding_window_view(zz, (3, 3))
     zc = z[..., None, None]
-    jump = np.abs(np.where(np.isnan(win), zc, win) - zc).max(axis=(-1, -2))
+    jump = (zc - np.where(np.isnan(win), zc, win)).max(axis=(-1, -2))
     ok &= ~(jump > CFG.depth_jump_m)
     pixels = sorted((int(v), int(u)) for v, u in zip(*np.nonzero(ok), strict=True))
     v, u = pixels[len(pixels) // 2]  # top to bottom, then left to right: the middle one
