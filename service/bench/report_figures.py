@@ -210,17 +210,19 @@ def fig_model(s: Snapshot, path: Path) -> str:
     return _save(fig, path)
 
 
-def _segments(trace: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, pos, rot) of an align trace, attempts (goal ids) laid end to end in time."""
-    t_all, p_all, r_all, offset, last_goal, last_t = [], [], [], 0.0, None, 0.0
-    for goal, t, p, r in trace:
-        if goal != last_goal and last_goal is not None:
-            offset += last_t
-        last_goal, last_t = goal, t
-        t_all.append(offset + t)
-        p_all.append(p)
-        r_all.append(r)
-    return np.array(t_all), np.array(p_all), np.array(r_all)
+def last_attempt(align_trace: list, truth_trace: list) -> tuple[np.ndarray, np.ndarray]:
+    """The last ALIGN goal's samples and the truth's over the same span, both as rows
+    (t since that goal began, position error, rotation error)."""
+    if not align_trace:
+        return np.empty((0, 3)), np.empty((0, 3))
+    goal = align_trace[-1][0]
+    a = np.array([row[1:] for row in align_trace if row[0] == goal], dtype=float)
+    t0, t1 = a[0, 0], a[-1, 0]
+    tt = np.asarray(truth_trace, dtype=float).reshape(-1, 3)
+    tt = tt[(tt[:, 0] >= t0 - 0.2) & (tt[:, 0] <= t1 + 0.2)]
+    a[:, 0] -= t0
+    tt[:, 0] -= t0
+    return a, tt
 
 
 def fig_alignment(trials: dict[str, dict], path: Path, tol=(0.01, 0.02)) -> str:
@@ -228,11 +230,10 @@ def fig_alignment(trials: dict[str, dict], path: Path, tol=(0.01, 0.02)) -> str:
     fig, (ax_p, ax_r) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for k, (cable, tr) in enumerate(sorted(trials.items())):
         color = f"C{k}"
-        t, p, r = _segments(tr["align_trace"])
-        if len(t):
-            ax_p.plot(t, 100 * p, color=color, label=f"{cable} (controller's estimate)")
-            ax_r.plot(t, r, color=color)
-        tt = np.asarray(tr["truth_trace"], dtype=float).reshape(-1, 3)
+        a, tt = last_attempt(tr["align_trace"], tr["truth_trace"])
+        if len(a):
+            ax_p.plot(a[:, 0], 100 * a[:, 1], color=color, label=f"{cable} (controller's estimate)")
+            ax_r.plot(a[:, 0], a[:, 2], color=color)
         if len(tt):
             ax_p.plot(tt[:, 0], 100 * tt[:, 1], "--", color=color, lw=1, label=f"{cable} (truth)")
             ax_r.plot(tt[:, 0], tt[:, 2], "--", color=color, lw=1)
@@ -240,7 +241,7 @@ def fig_alignment(trials: dict[str, dict], path: Path, tol=(0.01, 0.02)) -> str:
     ax_r.axhline(tol[1], color="0.5", lw=0.8, ls=":")
     ax_p.set_ylabel("tip position error [cm]")
     ax_r.set_ylabel("tip angle error [rad]")
-    ax_r.set_xlabel("time in pre_insert [s, simulated]")
+    ax_r.set_xlabel("time since the (last) alignment goal began [s, simulated]")
     ax_p.legend(fontsize=7)
     ax_p.set_title("pose alignment (thresholds dotted: 1 cm, 0.02 rad)", fontsize=9)
     return _save(fig, path)

@@ -60,9 +60,11 @@ TRUTH_PERIOD_S = 0.1
 class Trial:
     """One trial's figures (times in simulated seconds unless named wall).
 
-    align_trace: (goal_id, elapsed_s, position_error_m, rotation_error_rad) from control/status;
-    truth_trace: (t_s since pre_insert began, position_error_m, rotation_error_rad) of the true
-    `cable_tip` against the true `pre_insert` frame; phase_start_s: task time each phase began.
+    align_trace: (goal_id, t_s, position_error_m, rotation_error_rad) of ALIGN goals, the
+    controller's own estimate (control/status); truth_trace: (t_s, position_error_m,
+    rotation_error_rad) of the true `cable_tip` against the true `pre_insert` frame, 10 Hz
+    while the phase is pre_insert; t_s: seconds since the task was asked for.
+    phase_start_s: task time each phase first began.
     """
 
     seed: int
@@ -141,6 +143,7 @@ class _Recorder:
         self.model = bus.latest("model/cable", CableModel)
         self.cloud = bus.latest("perception/cable_cloud", CableCloud)
         self.phase = ""
+        self.t0_ns = service.clock.now_ns()  # times in the traces: seconds since this
         self.phase_start_s: dict[str, float] = {}
         self.align_trace: list[tuple[int, float, float, float]] = []
         self.truth_trace: list[tuple[float, float, float]] = []
@@ -171,20 +174,19 @@ class _Recorder:
     async def follow_control(self) -> None:
         async for cs in self.control:
             if cs.kind == GoalKind.ALIGN and cs.position_error_m is not None:
-                self.align_trace.append((cs.goal_id, cs.elapsed_s, cs.position_error_m,
+                t_s = (cs.header.stamp_ns - self.t0_ns) * 1e-9
+                self.align_trace.append((cs.goal_id, t_s, cs.position_error_m,
                                          cs.rotation_error_rad or 0.0))
 
     async def follow_truth(self) -> None:
         clock, world = self.service.clock, self.service.world
         stand_off = self.cfg.task.pre_insert_stand_off_m
-        t0 = None
         while True:
             await clock.sleep(TRUTH_PERIOD_S)
             if self.phase != "pre_insert":
                 continue
-            t0 = clock.now_ns() if t0 is None else t0
             pos, rot = true_alignment_error(world.truth(), stand_off)
-            self.truth_trace.append(((clock.now_ns() - t0) * 1e-9, pos, rot))
+            self.truth_trace.append(((clock.now_ns() - self.t0_ns) * 1e-9, pos, rot))
 
 
 async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: str | None = None,

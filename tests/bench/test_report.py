@@ -28,12 +28,17 @@ def test_markdown_table_to_html():
     assert "---" not in h  # the separator row is not a table row
 
 
-def test_alignment_attempts_end_to_end():
-    """Two ALIGN goals: the second's elapsed time starts after the first's last sample."""
-    trace = [(7, 0.0, 0.2, 0.1), (7, 1.5, 0.1, 0.05), (9, 0.1, 0.08, 0.04), (9, 2.0, 0.005, 0.01)]
-    t, p, r = figs._segments(trace)
-    assert t.tolist() == pytest.approx([0.0, 1.5, 1.6, 3.5])
-    assert p.tolist() == [0.2, 0.1, 0.08, 0.005] and r[-1] == 0.01
+def test_alignment_figure_takes_the_last_attempt():
+    """Two ALIGN goals in task time: the last one's samples from its own start, and the truth
+    samples of the same span (not those of the first attempt)."""
+    align = [(7, 10.0, 0.2, 0.1), (7, 11.5, 0.1, 0.05),
+             (9, 20.0, 0.08, 0.04), (9, 22.0, 0.005, 0.01)]
+    truth = [(10.0, 0.21, 0.1), (11.0, 0.15, 0.06), (20.0, 0.09, 0.04), (22.0, 0.004, 0.01)]
+    a, tt = figs.last_attempt(align, truth)
+    assert a.tolist() == [[0.0, 0.08, 0.04], [2.0, 0.005, 0.01]]
+    assert tt[:, 0].tolist() == [0.0, 2.0] and tt[-1, 1] == 0.004
+    empty, _ = figs.last_attempt([], truth)
+    assert len(empty) == 0
 
 
 def test_figures_are_pngs(tmp_path):
