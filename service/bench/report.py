@@ -100,7 +100,7 @@ def align_section(groups: dict[str, dict[str, Any]], fig: str | None) -> str:
     return "\n".join(out)
 
 
-def disturb_section(res: dict[str, Any]) -> str:
+def disturb_section(res: dict[str, Any], fig: str | None = None) -> str:
     rows = [[f"{r['weight_g']:g}", r["seed"], r["converged"], r["truth_success"], r["align_s"],
              r["attempts"], _f(r["true_final_position_error_m"], 1e3, "{:.1f}"),
              "" if r["converged"] else r["failure_reason"][:80]] for r in res["rows"]]
@@ -109,7 +109,8 @@ def disturb_section(res: dict[str, Any]) -> str:
         "The weight is added when the phase becomes pre_insert. Paper: converges with 20, 50 and "
         "100 g (no times given).", "",
         md_table(["weight [g]", "seed", "converged", "truth ok", "align [s]", "attempts",
-                  "true final pos err [mm]", "why not"], rows), ""])
+                  "true final pos err [mm]", "why not"], rows), "",
+        f"![alignment with weights]({fig})" if fig else "", ""])
 
 
 def perception_section(names: dict[str, str], snap: Any) -> str:
@@ -237,7 +238,12 @@ def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: in
         fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
         sections.append(align_section({c: a["summary"] for c, a in res["align"].items()}, fig))
     if "disturb" in res:
-        sections.append(disturb_section(res["disturb"]))
+        by_weight: dict[str, list] = {}
+        for t in res["disturb"]["trials"]:
+            by_weight.setdefault(f"{1000 * t['tip_mass_kg']:3.0f} g", []).append(t)
+        traced = {w: t for w, ts in by_weight.items() if (t := _traced(ts))}
+        fig = figs.fig_alignment(traced, d / "fig12_weights.png") if traced else None
+        sections.append(disturb_section(res["disturb"], fig))
     sections.append(scene_figures(d, cfg, seed, cable))
     return sections
 
