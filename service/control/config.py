@@ -35,7 +35,10 @@ class AlignConfig(Section):
     whole twist is scaled when either is exceeded. ``position_tolerance_m`` /
     ``rotation_tolerance_rad``: ε1, ε2 on the deviations of T_pre_ct (0.01 m, 0.02 rad).
     ``tip_kp_linear`` / ``tip_kp_angular`` / ``tip_kd``: the gains of ``tip_servo``.
-    ``settle_periods``: consecutive periods within tolerance before done (1 = the paper's rule).
+    ``settle_periods``: consecutive periods within tolerance before done. 1 is the paper's rule
+    (stop at the first sample inside); the default 15 (0.15 s, ~5 model updates) keeps servoing
+    while inside, so the plug ends nearer the axis than the threshold and one noisy model frame
+    cannot end the loop: measured, it turns 1.1-1.2 cm lateral misses into capture.
     ``stand_off_m``: distance of ``pre_insert`` in front of the target socket along its x.
     """
 
@@ -51,7 +54,7 @@ class AlignConfig(Section):
     tip_kp_linear: float = Field(default=3.0, ge=0.0)
     tip_kp_angular: float = Field(default=3.0, ge=0.0)
     tip_kd: float = Field(default=0.0, ge=0.0)
-    settle_periods: int = Field(default=1, ge=1)
+    settle_periods: int = Field(default=15, ge=1)
     stand_off_m: float = Field(default=0.05, ge=0.0)
 
 
