@@ -6,7 +6,10 @@ one of them at the tip's y breaks the fold test and the steep cut that work colu
 The points are binned into cubes of ``cluster_cell_m``; cubes that touch (26-neighbourhood) are
 one cluster (points up to ~2 cells apart join, points more than 2 cells apart never do). Kept:
 the cluster nearest the plug when perception identified it (after the grasp, the gripper can
-split the cable in two, and the tip's side is the one that matters), else the largest.
+split the cable in two, and the tip's side is the one that matters); without it, of the
+clusters holding at least a tenth of the points, the one reaching the smallest y (the tip end by
+the scene's convention: a piece of cable cut off by a gap in perception's mask or hidden by the
+gripper is not mistaken for the cable's start, a socket's hole is too small to count).
 """
 
 from __future__ import annotations
@@ -18,6 +21,22 @@ from scipy import ndimage
 
 _NEIGHBOURS = np.ones((3, 3, 3), dtype=bool)  # 26-connectivity
 _MAX_CELLS = 2_000_000
+
+
+SUBSTANTIAL_FRACTION = 0.1  # of the cloud: smaller clusters are clutter (a socket's hole)
+
+
+def _tip_cluster(point_label: np.ndarray, y_m: np.ndarray, n: int) -> int:
+    """Among the clusters holding at least SUBSTANTIAL_FRACTION of the points, the one reaching
+    the smallest y (the tip end, by the scene's convention); the largest when none is."""
+    counts = np.bincount(point_label, minlength=n + 1)
+    lowest = np.full(n + 1, np.inf)
+    np.minimum.at(lowest, point_label, y_m)
+    big = np.flatnonzero(counts >= SUBSTANTIAL_FRACTION * len(y_m))
+    big = big[big > 0]
+    if big.size == 0:
+        return int(np.argmax(counts))
+    return int(big[np.argmin(lowest[big])])
 
 
 def cable_cluster(
@@ -40,7 +59,7 @@ def cable_cluster(
         d2 = ((xyz_m - np.asarray(plug_position_m, dtype=float)[:, None]) ** 2).sum(axis=0)
         chosen, why = point_label[int(np.argmin(d2))], "nearest the plug"
     else:
-        chosen, why = int(np.argmax(np.bincount(point_label))), "the largest"
+        chosen, why = _tip_cluster(point_label, xyz_m[1], n), "at the tip end"
     keep = point_label == chosen
     dropped = len(keep) - int(keep.sum())
     return xyz_m[:, keep], f"kept the cluster {why}: dropped {dropped} points in {n - 1} others"
