@@ -84,17 +84,30 @@ def grasp_section(res: dict[str, Any], fig: str | None = None) -> str:
                   for r in t1]), "", f"![models at the grasp]({fig})" if fig else "", ""])
 
 
-def align_section(groups: dict[str, dict[str, Any]], fig: str | None) -> str:
+def align_section(groups: dict[str, dict[str, Any]], fig: str | None,
+                  controller: dict[str, dict[str, Any]] | None = None) -> str:
+    """Experiment 2: the service path per cable, and `bench align` (the controller alone on a
+    truth-fed model) when its results are given."""
     from service.bench.disturb import PAPER_ALIGN_MEAN_S
 
-    rows = [[cable, f"{g['converged']}/{g['trials']}", g["truth_successes"],
-             g["false_successes"], _f(g["align_mean_s"]), _f(g["align_max_s"]),
-             PAPER_ALIGN_MEAN_S[cable]] for cable, g in groups.items()]
-    out = ["## Experiment 2: pose alignment (service path: perception + model + servo)", "",
-           md_table(["cable", "converged", "truth ok", "false successes", "mean [s]", "max [s]",
+    ctl = controller or {}
+    rows = []
+    for cable in sorted(set(groups) | set(ctl)):
+        g, c = groups.get(cable), ctl.get(cable)
+        rows.append([cable,
+                     f"{g['converged']}/{g['trials']}" if g else "-",
+                     g["truth_successes"] if g else "-", g["false_successes"] if g else "-",
+                     _f(g["align_mean_s"]) if g else "-", _f(g["align_max_s"]) if g else "-",
+                     f"{c['success_rate']:.0%} of {c['trials']}, {_f(c['time_mean_s'])}" if c
+                     else "-", PAPER_ALIGN_MEAN_S[cable]])
+    out = ["## Experiment 2: pose alignment", "",
+           md_table(["cable", "converged (service)", "truth ok", "false successes",
+                     "mean [s]", "max [s]", "controller alone: success, mean [s]",
                      "paper mean [s]"], rows), "",
-           "Alignment time: the pre_insert phase's duration (all attempts), simulated s. "
-           "`cableplug bench align` times the controller alone on a truth-fed model.", ""]
+           "Service path: perception + model + servo, the pre_insert phase's duration (all "
+           "attempts), simulated s (`bench disturb --weights 0`). Controller alone: `cableplug "
+           "bench align`, the servo on a model built from the simulator's truth (30 Hz, 30 ms "
+           "late).", ""]
     if fig:
         out += [f"![alignment errors]({fig})", ""]
     return "\n".join(out)
@@ -199,15 +212,17 @@ def _traced(trials: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 
 def load_results(paths: list[str]) -> dict[str, Any]:
-    """Saved results (`--json` files of bench plug, grasp, disturb) in the report's layout; a
-    disturb file whose weights are all 0 is Experiment 2 for its cable."""
+    """Saved results (`--json` files of bench plug, grasp, disturb, align) in the report's
+    layout; a disturb file whose weights are all 0 is Experiment 2 for its cable."""
     import json
 
     res: dict[str, Any] = {"align": {}}
     for path in paths:
         data = json.loads(Path(path).read_text())
         kind = data.get("bench")
-        if kind == "disturb" and all(r["weight_g"] == 0 for r in data["rows"]):
+        if kind is None and data.get("model_source") == "truth":  # `bench align`'s JSON
+            res.setdefault("align_controller", {})[data["cable"]] = data["summary"]
+        elif kind == "disturb" and all(r["weight_g"] == 0 for r in data["rows"]):
             res["align"][data["cable"]] = {"summary": data["by_weight_g"]["0"],
                                            "rows": data["rows"], "trials": data["trials"]}
         elif kind in ("plug", "grasp", "disturb"):
@@ -233,10 +248,11 @@ def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: in
     if "grasp" in res:
         fig = figs.fig_grasp_models(res["grasp"]["trials"], d / "fig8_grasp_models.png")
         sections.append(grasp_section(res["grasp"], fig))
-    if res.get("align"):
+    if res.get("align") or res.get("align_controller"):
         traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
         fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
-        sections.append(align_section({c: a["summary"] for c, a in res["align"].items()}, fig))
+        sections.append(align_section({c: a["summary"] for c, a in res["align"].items()}, fig,
+                                      res.get("align_controller")))
     if "disturb" in res:
         by_weight: dict[str, list] = {}
         for t in res["disturb"]["trials"]:
@@ -273,7 +289,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--initial", choices=["random", "cycle", "left", "middle", "right"],
                    default="random", help="initial state of the plug trials")
     p.add_argument("--from", dest="inputs", nargs="+", metavar="FILE",
-                   help="build the report from saved --json files of bench plug, grasp and "
-                        "disturb (--weights 0: alignment) instead of running the experiments")
+                   help="build the report from saved --json files of bench plug, grasp, "
+                        "disturb (--weights 0: alignment) and align, instead of running them")
     add_common_args(p, timeout_s=60.0)
     p.set_defaults(func=run)
