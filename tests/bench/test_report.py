@@ -85,3 +85,28 @@ def test_table_i_row_from_the_model_at_grasp():
     assert row["coefficients"] == [0.1, 0.2, 0.3, -1.0, -2.0, -3.0]
     assert model_row(_record(True, True, 1.0, model={"valid": False}))["coefficients"] is None
     assert np.isclose(row["grasp_arc_length_m"], 0.24)
+
+
+def test_load_results_sorts_the_saved_files(tmp_path):
+    import json
+
+    from service.bench.report import load_results
+
+    files = {
+        "a.json": {"bench": "disturb", "cable": "hdmi", "rows": [{"weight_g": 0.0}],
+                   "by_weight_g": {"0": {"trials": 1}}, "trials": []},
+        "b.json": {"bench": "disturb", "cable": "power", "rows": [{"weight_g": 20.0}],
+                   "by_weight_g": {}, "trials": []},
+        "c.json": {"cable": "power", "model_source": "truth", "summary": {"trials": 10}},
+        "d.json": {"bench": "grasp", "rows": []},
+    }
+    for name, data in files.items():
+        (tmp_path / name).write_text(json.dumps(data))
+    res = load_results([str(tmp_path / n) for n in files])
+    assert res["align"]["hdmi"]["summary"] == {"trials": 1}  # weights all 0: Experiment 2
+    assert res["disturb"]["cable"] == "power"
+    assert res["align_controller"]["power"] == {"trials": 10}
+    assert res["grasp"] == {"bench": "grasp", "rows": []}
+    (tmp_path / "e.json").write_text(json.dumps({"bench": "bus"}))
+    with pytest.raises(SystemExit, match="bench = 'bus'"):
+        load_results([str(tmp_path / "e.json")])
