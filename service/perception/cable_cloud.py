@@ -104,11 +104,13 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     p_world = p_cam @ T[:3, :3].T + T[:3, 3]
     m = center_index(len(vv))
     center = p_world[m]
-    keep = np.all(np.abs(p_world - center) <= np.asarray(cfg.passthrough_half_m), axis=1)
+    off = np.abs(p_world - center)
+    hx, hy, hz = cfg.passthrough_half_m  # column tests: all(axis=1) over 3 values is slow
+    keep = (off[:, 0] <= hx) & (off[:, 1] <= hy) & (off[:, 2] <= hz)
     pts, plug = p_world[keep], None
     if cfg.remove_plug:
         # local radius of each kept pixel: distance to the dark body's edge, in metres
-        dist_px = cv2.distanceTransform(px.body.view(np.uint8), cv2.DIST_L2, 3)
+        dist_px = cv2.distanceTransform(px.body, cv2.DIST_L2, 3)
         radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
         pts, plug = split_plug(pts, radius_m, cfg)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)

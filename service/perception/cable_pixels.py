@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from service.perception.camera_geometry import valid_depth
 from service.perception.config import CableConfig
 
 _WINDOW_3 = np.ones((3, 3), np.uint8)
@@ -30,27 +29,30 @@ class CablePixels:
 
     uu: np.ndarray
     vv: np.ndarray
-    body: np.ndarray
+    body: np.ndarray  # uint8 0/255
 
 
 def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
-    """The pixels of ``mask`` deeper than a masked 8-neighbour by more than ``jump_m``."""
+    """The pixels of ``mask`` (uint8 0/255) deeper than a masked 8-neighbour by more than
+    ``jump_m`` (uint8 0/255)."""
     z = np.full(mask.shape, np.inf, np.float32)
-    cv2.copyTo(np.ascontiguousarray(z_m, dtype=np.float32), mask.view(np.uint8), z)
+    cv2.copyTo(z_m, mask, z)
     step = cv2.subtract(z, cv2.erode(z, _WINDOW_3))  # inf - inf = nan: never an edge
-    return cv2.compare(step, float(jump_m), cv2.CMP_GT).view(bool) & mask
+    return cv2.bitwise_and(cv2.compare(step, float(jump_m), cv2.CMP_GT), mask)
 
 
 def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePixels:
     """The cable's pixels of a box by the module's rule."""
-    dark = gray <= cfg.dark_max_gray
-    cut = dark & valid_depth(z_m, cfg.depth_min_m, cfg.depth_max_m)
-    cut &= ~behind_edges(cut, z_m, cfg.depth_jump_m)
-    nz = cv2.findNonZero(cut.view(np.uint8))  # (u, v) row-major like np.nonzero, 10x faster
+    # uint8 0/255 masks and OpenCV calls throughout: numpy's bool temporaries cost more here
+    z = np.ascontiguousarray(z_m, dtype=np.float32)
+    dark = cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE)
+    cut = cv2.bitwise_and(dark, cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m))  # NaN: out
+    cut = cv2.subtract(cut, behind_edges(cut, z, cfg.depth_jump_m))
+    nz = cv2.findNonZero(cut)  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        cut.view(np.uint8), 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
+        cut, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
     )
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
@@ -59,5 +61,5 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
         return CablePixels(uu, vv, dark)
     ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box
     body = dark.copy()
-    body[vv[~ok], uu[~ok]] = False
+    body[vv[~ok], uu[~ok]] = 0
     return CablePixels(uu[ok], vv[ok], body)

@@ -30,6 +30,7 @@ from service.perception.config import CableConfig
 MIN_SEGMENT_POINTS = 10
 BINS_PER_LENGTH = 10
 END_CANDIDATES = 64
+_ONES = np.ones(3)
 DENSE_RADIUS_M = 0.005
 DENSE_NEIGHBOURS = 10
 
@@ -49,7 +50,7 @@ class PlugEstimate:
 
 def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit principal direction of points (N, 3)."""
-    c = p.mean(axis=0)
+    c = (np.ones(len(p)) @ p) / len(p)  # a matmul: faster than mean(axis=0) on (N, 3)
     q = p - c
     _, evecs = np.linalg.eigh(q.T @ q)  # ascending eigenvalues
     return c, evecs[:, 2]
@@ -73,9 +74,10 @@ def cable_end(p: np.ndarray) -> np.ndarray | None:
     y = p[:, 1]
     low = np.argpartition(y, END_CANDIDATES)[:END_CANDIDATES] if len(p) > END_CANDIDATES else None
     cand = p[low[np.argsort(y[low])]] if low is not None else p[np.argsort(y)]
-    pool = p[p[:, 1] <= cand[-1, 1] + DENSE_RADIUS_M]
-    d2 = ((cand[:, None, :] - pool[None, :, :]) ** 2).sum(axis=-1)
-    dense = (d2 <= DENSE_RADIUS_M**2).sum(axis=1) >= DENSE_NEIGHBOURS
+    pool = p[y <= cand[-1, 1] + DENSE_RADIUS_M]
+    # |c - q|² = |c|² + |q|² - 2 c·q, by matmul (reductions over an axis of 3 are slow)
+    d2 = (cand * cand) @ _ONES[:, None] + ((pool * pool) @ _ONES)[None, :] - 2.0 * cand @ pool.T
+    dense = np.count_nonzero(d2 <= DENSE_RADIUS_M**2, axis=1) >= DENSE_NEIGHBOURS
     return cand[int(np.argmax(dense))] if dense.any() else None
 
 
@@ -83,21 +85,25 @@ def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | N
     end = cable_end(p)
     if end is None:
         return None
-    gap = np.abs(p - end).max(axis=1)
-    near = p[(p[:, 1] <= end[1] + L) & (gap <= 2 * L)]
+    q = p - end
+    gap = (q * q) @ _ONES  # squared distance from the end
+    near = p[(p[:, 1] <= end[1] + L) & (gap <= (2 * L) ** 2)]
     if len(near) < MIN_SEGMENT_POINTS:
         return None
     c, a = principal_axis(near)
     a = a if a @ (end - c) >= 0 else -a
     s = p @ a
-    s_end = s[gap <= DENSE_RADIUS_M].max()
+    s_end = s[gap <= DENSE_RADIUS_M**2].max()
     # only points near the end can be plug (or its profile): far ones get an infinite distance
-    return a, np.where(gap <= 3 * L, np.maximum(s_end - s, 0.0), np.inf)
+    return a, np.where(gap <= (3 * L) ** 2, np.maximum(s_end - s, 0.0), np.inf)
 
 
 def _median(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.median(x)) if len(x) else float("nan")
+    """Median of the finite values (nan if none); np.sort: a few values, np.median's overhead
+    would dominate."""
+    x = np.sort(x[np.isfinite(x)])
+    n = len(x)
+    return float(0.5 * (x[(n - 1) // 2] + x[n // 2])) if n else float("nan")
 
 
 def _plug_length(
