@@ -53,19 +53,20 @@ async def test_rate_is_drift_free_on_a_scaled_clock() -> None:
 
 
 async def test_late_ticks_are_counted_and_do_not_shift_the_schedule() -> None:
-    clock = ScaledClock(speed=4.0)
-    rate = Rate(clock, hz=10.0)  # 100 ms service = 25 ms real
-    await rate.tick()
+    clock = ScaledClock(speed=2.0)
+    rate = Rate(clock, hz=10.0)  # 100 ms service = 50 ms real (wake-up delays are small next to it)
     t0 = clock.now_ns()
+    await rate.tick()
     assert await rate.tick() == 0  # tick 1 at t0 + P
-    time.sleep(0.0875)  # 3.5 periods of work: ticks 2 and 3 are missed, 4 comes late
+    time.sleep(0.175)  # 3.5 periods of work: ticks 2 and 3 are missed, 4 comes late
     missed = await rate.tick()
     assert missed in (2, 3)  # 3 only if this shared machine stretched the sleep past 4 periods
     assert rate.stats.overruns == missed
     assert await rate.tick() == 0  # the next tick is back on the grid
     k = 3 + missed
     t_k = clock.now_ns() - t0
-    assert t_k - k * rate.period_ns == pytest.approx(0, abs=0.5 * rate.period_ns)
+    # on the grid (a rate that restarted its schedule at the late tick would be 0.5 P off)
+    assert -0.01 * rate.period_ns < t_k - k * rate.period_ns < 0.4 * rate.period_ns
     assert rate.stats.ticks == 4
 
 
