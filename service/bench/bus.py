@@ -186,10 +186,16 @@ async def measure_bus(seconds: float, points: int) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     if not 1.0 <= args.seconds <= 600:
-        print(f"cableplug bench bus: --seconds must be in [1, 600], got {args.seconds}")
+        print(
+            f"cableplug bench bus: --seconds must be in [1, 600], got {args.seconds}",
+            file=sys.stderr,
+        )
         return 2
     if not 1 <= args.points <= 5_000_000:
-        print(f"cableplug bench bus: --points must be in [1, 5000000], got {args.points}")
+        print(
+            f"cableplug bench bus: --points must be in [1, 5000000], got {args.points}",
+            file=sys.stderr,
+        )
         return 2
     stream_s = max(1.0, (args.seconds - 3.0) / 2)
     progress("bench bus: codec timings")
