@@ -172,6 +172,9 @@ def run(args: argparse.Namespace) -> int:
     from service.config import ServiceConfig
     from service.perception.detectors import make_detector
 
+    if args.scenes < 1 or args.repeat < 1:
+        progress(f"--scenes and --repeat must be >= 1, got {args.scenes} and {args.repeat}")
+        return 2
     cv2.setNumThreads(max(1, args.threads))
     cfg = ServiceConfig()
     d_max_m = cfg.modeling.profiles["power"].d_max_m

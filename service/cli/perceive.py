@@ -130,12 +130,11 @@ def cable_result(args: argparse.Namespace) -> dict:
     cfg = load_or_exit(args.config).perception
     det_cfg = cfg.detector
     if args.detector or args.model:
-        det_cfg = det_cfg.model_validate(
-            {
-                **det_cfg.model_dump(),
-                **{k: v for k, v in (("kind", args.detector), ("model_path", args.model)) if v},
-            }
-        )
+        update = {k: v for k, v in (("kind", args.detector), ("model_path", args.model)) if v}
+        try:
+            det_cfg = det_cfg.model_validate({**det_cfg.model_dump(), **update})
+        except ValueError as e:  # pydantic's ValidationError is a ValueError
+            raise InputError(f"--detector/--model: {e.errors()[0]['msg']}") from None
     est = extract_cable_cloud(load_frame(args), make_detector(det_cfg), cfg.cable)
     n = 0 if est.points_m is None else len(est.points_m)
     if args.out_points:

@@ -107,6 +107,8 @@ def test_bad_input_exit_codes(tmp_path):
     bad[bad.index("--depth") + 1] = str(tmp_path / "d8.png")
     r = cableplug("perceive", "cable", *bad)
     assert r.returncode == 2 and "uint16" in r.stderr
+    r = cableplug("perceive", "cable", *img, "--detector", "yolo")
+    assert r.returncode == 2 and "model_path" in r.stderr
     bad[bad.index("--depth") + 1] = str(tmp_path / "missing.png")
     r = cableplug("perceive", "socket", *bad)
     assert r.returncode == 2 and "cannot read" in r.stderr
