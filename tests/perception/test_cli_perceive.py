@@ -96,19 +96,22 @@ def test_cable_writes_the_points(tmp_path):
     assert len(out["box_uv"]) == 4 and len(out["center_pixel"]) == 2
 
 
-def test_bad_input_exit_codes(tmp_path):
+def test_bad_input_exit_codes(tmp_path, capsys):
+    # in-process (the subprocess path is covered above): exit codes and messages
+    from service.cli.main import main
+
     frame, _ = head_frame(sockets=())
     img = write(tmp_path, frame, "bare")
-    r = cableplug("perceive", "socket", *img, "--json")
-    assert r.returncode == 1 and json.loads(r.stdout)["found"] is False
-    assert json.loads(r.stdout)["reason"]
+    assert main(["perceive", "socket", *img, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["found"] is False and out["reason"]
     cv2.imwrite(str(tmp_path / "d8.png"), np.zeros((480, 640), np.uint8))
     bad = img.copy()
     bad[bad.index("--depth") + 1] = str(tmp_path / "d8.png")
-    r = cableplug("perceive", "cable", *bad)
-    assert r.returncode == 2 and "uint16" in r.stderr
-    r = cableplug("perceive", "cable", *img, "--detector", "yolo")
-    assert r.returncode == 2 and "model_path" in r.stderr
+    assert main(["perceive", "cable", *bad]) == 2
+    assert "uint16" in capsys.readouterr().err
+    assert main(["perceive", "cable", *img, "--detector", "yolo"]) == 2
+    assert "model_path" in capsys.readouterr().err
     bad[bad.index("--depth") + 1] = str(tmp_path / "missing.png")
-    r = cableplug("perceive", "socket", *bad)
-    assert r.returncode == 2 and "cannot read" in r.stderr
+    assert main(["perceive", "socket", *bad]) == 2
+    assert "cannot read" in capsys.readouterr().err
