@@ -62,4 +62,6 @@ def cable_cluster(
         chosen, why = _tip_cluster(point_label, xyz_m[1], n), "at the tip end"
     keep = point_label == chosen
     dropped = len(keep) - int(keep.sum())
-    return xyz_m[:, keep], f"kept the cluster {why}: dropped {dropped} points in {n - 1} others"
+    return np.compress(
+        keep, xyz_m, axis=1
+    ), f"kept the cluster {why}: dropped {dropped} points in {n - 1} others"

@@ -41,4 +41,4 @@ def steep_cut(
     keep = iy < steep
     y_cut = float(y.min()) + steep * cell_m
     note = f"cut where the cable turns steep, at y = {y_cut:.3f} m ({int(keep.sum())} points kept)"
-    return xyz_m[:, keep], note
+    return np.compress(keep, xyz_m, axis=1), note

@@ -42,7 +42,7 @@ def _quadratic_near_tip(xyz_m: np.ndarray, y_lo_m: float, window_m: float, min_p
     few or the window is 0."""
     if window_m <= 0:
         return None
-    near = xyz_m[:, xyz_m[1] <= y_lo_m + window_m]
+    near = np.compress(xyz_m[1] <= y_lo_m + window_m, xyz_m, axis=1)
     if near.shape[1] < min_points:
         return None
     powers = np.empty((3, near.shape[1]))

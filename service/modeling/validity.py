@@ -49,7 +49,7 @@ def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray
                 f"{cfg.box_min_m}..{cfg.box_max_m} m "
                 f"(at most {cfg.max_outside_fraction:.0%} allowed)"
             )
-        xyz = xyz[:, inside]
+        xyz = np.compress(inside, xyz, axis=1)
     return xyz, _extent_reason(xyz[1], cfg)
 
 
