@@ -32,7 +32,7 @@ class SocketConfig(Section):
     range handed to Hough is derived from them with the wall's depth (r_px = f r_m / Z).
     Darkness: the mean gray level inside the circle must be below the ring's around it by at
     least ``min_contrast`` (0..1 of full scale).
-    Depth plausibility: the centre at the rim's median depth must stand between 0 and
+    Depth plausibility: the rim (its points' median height above the wall) must stand between 0 and
     ``rim_max_height_m`` in front of the RANSAC wall plane (a socket's face may stand proud of the
     wall), give or take ``plane_tolerance_m``, and the inside must not stand out of the rim by
     more than ``protrusion_max_m`` (that rejects the plug seated in the source socket).
@@ -96,7 +96,9 @@ class CableConfig(Section):
     the cable's end nearest the wall (smallest world y) is the plug when it is at least
     ``plug_width_ratio`` times thicker than the cable behind it; its length is measured from the
     thickness profile around the nominal ``plug_length_m`` (0.05: the power profile's plug).
-    ``max_points``: a larger cloud is thinned by a uniform stride.
+    ``max_points``: a larger cloud is thinned by a uniform stride. ``axis_offset_m``: the
+    cable's radius; the camera sees the cable's surface, so each point is moved that far along
+    its viewing ray onto the cable's axis (0 turns it off; 0.004: the power cord).
     """
 
     dark_max_gray: int = Field(default=24, ge=0, le=255)
@@ -110,6 +112,7 @@ class CableConfig(Section):
     remove_plug: bool = True
     plug_length_m: float = Field(default=0.05, ge=0.0)
     plug_width_ratio: float = Field(default=1.5, ge=0.0)
+    axis_offset_m: float = Field(default=0.004, ge=0.0, le=0.05)
 
     @model_validator(mode="after")
     def _ranges(self) -> CableConfig:

@@ -8,7 +8,7 @@ found reliably, and the rule below is what decides anyway.
 
 The rule (each step rejects; a rejected circle keeps score 0 and its reason):
 
-1. size: the radius in metres, r_m = r_px Z / f with Z the rim depth, lies in
+1. size: the radius in metres, r_m = r_px Z / f with Z the centre's depth on the rim plane, lies in
    [hole_radius_min_m, hole_radius_max_m];
 2. darkness: the mean gray inside 0.7 r is below the ring's mean (rim_inner_ratio r to
    rim_outer_ratio r) by at least ``min_contrast`` of full scale (a hole is dark on a light face);
@@ -41,7 +41,7 @@ from service.perception.wall_plane import WallPlane
 @dataclass(frozen=True)
 class Candidate:
     """One Hough circle and what the rule found. ``center_camera_m``: the centre deprojected at
-    the rim depth (camera frame); None when the rim has too little depth."""
+    the rim's plane (camera frame); None when the rim has too little depth."""
 
     pixel_uv: tuple[float, float]
     radius_px: float

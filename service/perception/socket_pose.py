@@ -35,7 +35,7 @@ from service.perception.wall_plane import WallPlane, fit_wall_plane
 class SocketEstimate:
     """The result of :func:`estimate_socket_pose`.
 
-    T_world_socket: the ``target_socket`` frame (origin: the hole centre at the rim's depth).
+    T_world_socket: the ``target_socket`` frame (origin: the hole centre on the rim's plane).
     position_on_plane_m: that centre projected onto the fitted wall plane (world). normal: the
     wall normal out of the wall (world). The frame is that of ``frame.T_world_camera``: pass the
     identity to get everything in the camera frame. confidence: the winner's score times
