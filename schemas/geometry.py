@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -41,14 +43,20 @@ def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """(4, 4) frame with x along ``x_axis`` and roll fixed by the project's rule: y horizontal
     (y = normalize(z_world × x)), z = x × y (so z points up-ish). When x is vertical (|x·z_world|
     close to 1) y is taken as world y projected, to stay defined."""
-    # Crosses written out: np.cross costs ~30 µs a call, this runs in the modelling hot path.
-    x = np.asarray(x_axis, dtype=float)
-    x = x / np.linalg.norm(x)
-    y = np.array([-x[1], x[0], 0.0])  # z_world × x
-    if np.linalg.norm(y) < 1e-6:
-        y = np.array([0.0, x[2], -x[1]])  # x × x_world
-    y /= np.linalg.norm(y)
-    z = np.array([x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]])
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
-    return T
+    # In plain floats: numpy's per-call overhead (np.cross ~30 µs) dominates on 3-vectors, and
+    # this runs in the modelling hot path.
+    x0, x1, x2 = (float(v) for v in np.asarray(x_axis, dtype=float).reshape(3))
+    n = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    x0, x1, x2 = x0 / n, x1 / n, x2 / n
+    y0, y1, y2 = -x1, x0, 0.0  # z_world × x
+    if math.hypot(y0, y1) < 1e-6:
+        y0, y1, y2 = 0.0, x2, -x1  # x × x_world
+    n = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+    y0, y1, y2 = y0 / n, y1 / n, y2 / n
+    o = np.asarray(origin, dtype=float).reshape(3)
+    return np.array([
+        [x0, y0, x1 * y2 - x2 * y1, o[0]],
+        [x1, y1, x2 * y0 - x0 * y2, o[1]],
+        [x2, y2, x0 * y1 - x1 * y0, o[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ])
