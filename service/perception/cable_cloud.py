@@ -56,6 +56,15 @@ def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | N
     return (iu0, iv0, iu1, iv1) if iu1 > iu0 and iv1 > iv0 else None
 
 
+def to_axis(p_cam: np.ndarray, radius_m: float) -> np.ndarray:
+    """Surface points of a tube moved onto its axis: a camera sees the near side of the cable,
+    ``radius_m`` in front of the axis along each pixel's viewing ray (exact at the silhouette's
+    centre line, within radius·(1 - cos) elsewhere), so every point moves that far away from the
+    camera along its ray. Without this the model sits a radius too near the camera."""
+    r = np.linalg.norm(p_cam, axis=1, keepdims=True)
+    return p_cam * (1.0 + radius_m / np.maximum(r, 1e-9))
+
+
 def center_index(n: int) -> int:
     """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
     return n // 2
@@ -101,6 +110,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
         )
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     p_cam = deproject(uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics)
+    if cfg.axis_offset_m > 0:
+        p_cam = to_axis(p_cam, cfg.axis_offset_m)
     p_world = p_cam @ T[:3, :3].T + T[:3, 3]
     m = center_index(len(vv))
     center = p_world[m]

@@ -51,19 +51,33 @@ class SelfFilter:
         T_cw = np.linalg.inv(T_world_camera)
         a = p0 @ T_cw[:3, :3].T + T_cw[:3, 3]
         b = p1 @ T_cw[:3, :3].T + T_cw[:3, 3]
+        f = max(k.fx, k.fy)
         for pa, pb, r in zip(a, b, radius, strict=True):
             seg = _clip_near(pa, pb)
             if seg is None:
                 continue
             pa, pb = seg
-            z = min(pa[2], pb[2])
-            thick = max(int(np.ceil(2.0 * r * max(k.fx, k.fy) / z)), 1)
-            ua = _pixel(pa, k)
-            ub = _pixel(pb, k)
+            ua, ub = _pixel(pa, k), _pixel(pb, k)
             if ua is None or ub is None:
                 continue
-            cv2.line(out, ua, ub, 1, thickness=min(thick, 4 * max(k.width, k.height)), lineType=cv2.LINE_8)
+            _draw_cone(out, np.array(ua, float), np.array(ub, float), r * f / pa[2], r * f / pb[2])
         return out.astype(bool)
+
+
+def _draw_cone(out: np.ndarray, ua: np.ndarray, ub: np.ndarray, ra: float, rb: float) -> None:
+    """A projected capsule: discs of radius ra, rb [px] at its ends (each end's own depth) and
+    the quadrilateral joining them (a conservative hull of the perspective silhouette)."""
+    lim = 4 * max(out.shape)
+    ra, rb = min(ra, lim), min(rb, lim)
+    cv2.circle(out, (int(round(ua[0])), int(round(ua[1]))), int(np.ceil(ra)), 1, -1)
+    cv2.circle(out, (int(round(ub[0])), int(round(ub[1]))), int(np.ceil(rb)), 1, -1)
+    d = ub - ua
+    n = np.hypot(*d)
+    if n < 1e-9:
+        return
+    perp = np.array([-d[1], d[0]]) / n
+    quad = np.array([ua + ra * perp, ub + rb * perp, ub - rb * perp, ua - ra * perp])
+    cv2.fillConvexPoly(out, np.round(quad).astype(np.int32), 1)
 
 
 def _clip_near(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -94,12 +108,15 @@ def behind_the_jaws(color: np.ndarray, depth_m: np.ndarray, k: Intrinsics, T_wor
     the plug: the grasp pose puts the end effector's x axis along the cable towards the tip, so
     that stretch lies at distances ``ahead_m`` = (lo, hi) in front of the jaws along x. Dark
     pixels whose point lies outside that slab (the cable hanging behind the hand towards its
-    anchor, the far wall's shadows) are returned, to be removed before detection. Only dark
-    pixels with a depth are deprojected, so this stays cheap.
+    anchor, the far wall's shadows) are returned, to be removed before detection, and so are
+    dark pixels without a depth (the empty sockets' holes). Only dark pixels with a depth are
+    deprojected, so this stays cheap.
     """
     gray = color.mean(axis=2) if color.ndim == 3 else color
-    v, u = np.nonzero((gray <= dark_max_gray) & (depth_m > 0) & np.isfinite(depth_m))
-    out = np.zeros(depth_m.shape, bool)
+    dark = gray <= dark_max_gray
+    has_depth = (depth_m > 0) & np.isfinite(depth_m)
+    out = dark & ~has_depth  # dark without a return (socket holes, edges): never the held cable
+    v, u = np.nonzero(dark & has_depth)
     if len(u) == 0:
         return out
     z = depth_m[v, u].astype(np.float64)

@@ -32,9 +32,20 @@ def test_mask_covers_the_rendered_arm_and_spares_the_cable(seed):
         if arm_px.sum() < 50:
             continue
         assert mask[arm_px].mean() > 0.995
-        cable_px = np.isin(label, cable_caps)
-        if cable_px.sum() > 50:
-            assert mask[cable_px].mean() < 0.5
+        far = [c for c in cable_caps if _distance_to_arm(scene, arm_caps, scene.capsules_p0[c]) > 0.2]
+        cable_px = np.isin(label, far)
+        # cable 20 cm from any link must not be eaten by the mask in the wrist camera (the one
+        # the cable is seen with; the mask is 2-D, so in the head camera's view cable passing
+        # just behind the arm's silhouette is masked, by design)
+        if cam is sc.wrist and cable_px.sum() > 50:
+            assert mask[cable_px].mean() < 0.05
+
+
+def _distance_to_arm(scene, arm_caps, p):
+    a, b = scene.capsules_p0[arm_caps], scene.capsules_p1[arm_caps]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
 
 
 def test_a_capsule_behind_the_camera_draws_nothing():
