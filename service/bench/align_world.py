@@ -152,7 +152,11 @@ async def run_sync_trial(
     from service.control.node import ControlNode
     from sim.drivers import SimArm
 
-    cfg = cfg or ControlConfig()
+    if cfg is None:
+        # The truth feed is exact: no low-pass on the tip (it is there for vision's noise, and
+        # its lag would only blur what this harness measures, the control law).
+        cfg = ControlConfig()
+        cfg = cfg.model_copy(update={"align": cfg.align.model_copy(update={"tip_filter_s": 0.0})})
     world, scenario = prepare_world(seed, cable)
     clock = StepClock(world.time_ns)
     arm = SimArm(world)

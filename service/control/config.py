@@ -36,9 +36,10 @@ class AlignConfig(Section):
     ``rotation_tolerance_rad``: ε1, ε2 on the deviations of T_pre_ct (0.01 m, 0.02 rad).
     ``tip_kp_linear`` / ``tip_kp_angular`` / ``tip_kd``: the gains of ``tip_servo``.
     ``settle_periods``: consecutive periods within tolerance before done. 1 is the paper's rule
-    (stop at the first sample inside); the default 15 (0.15 s, ~5 model updates) keeps servoing
-    while inside, so the plug ends nearer the axis than the threshold and one noisy model frame
-    cannot end the loop: measured, it turns 1.1-1.2 cm lateral misses into capture.
+    (stop at the first sample inside); the default 5 keeps servoing a little while inside, so
+    one noisy model frame cannot end the loop. ``tip_filter_s``: the low-pass on T_ee_ct across
+    model frames (see ``AlignMotion._smooth``); with 0.5 s the HDMI cable's tip direction, whose
+    frame-to-frame noise (~2°) exceeds the paper's 0.02 rad threshold, settles inside it.
     ``stand_off_m``: distance of ``pre_insert`` in front of the target socket along its x.
     """
 
@@ -54,7 +55,10 @@ class AlignConfig(Section):
     tip_kp_linear: float = Field(default=3.0, ge=0.0)
     tip_kp_angular: float = Field(default=3.0, ge=0.0)
     tip_kd: float = Field(default=0.0, ge=0.0)
-    settle_periods: int = Field(default=15, ge=1)
+    settle_periods: int = Field(default=5, ge=1)
+    #: Time constant [s] of the low-pass on the tip's pose in the hand (T_ee_ct) across model
+    #: frames; 0 uses each frame as it comes (the paper).
+    tip_filter_s: float = Field(default=0.5, ge=0.0, le=2.0)
     stand_off_m: float = Field(default=0.05, ge=0.0)
 
 

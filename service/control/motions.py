@@ -213,12 +213,14 @@ class AlignMotion(Motion):
         self._inside = 0
         self._was_stale = True
         self._cached: tuple[CableModel, np.ndarray] | None = None
+        self._filtered: tuple[int, np.ndarray] | None = None
+        self._was_stale_filter = True
 
     def step(self, tick: Tick) -> Step:
         t = self.elapsed_s(tick)
         T_ee_ct, why = self._tip_in_ee(tick.now_ns)
         if T_ee_ct is None:
-            self._was_stale = True
+            self._was_stale = self._was_stale_filter = True
             return Step(MotionState.RUNNING, reason=why, stale=True)
         if self._was_stale:
             self.law.derivative.reset()
@@ -254,8 +256,37 @@ class AlignMotion(Motion):
         if T_world_ee_then is None:
             return None, "no arm pose recorded at the model's stamp"
         T_ee_ct = rigid_inverse(T_world_ee_then) @ msg.T_world_tip.matrix()
+        T_ee_ct = self._smooth(T_ee_ct, stamp)
         self._cached = (msg, T_ee_ct)
         return T_ee_ct, ""
+
+    def _smooth(self, T_ee_ct: np.ndarray, stamp_ns: int) -> np.ndarray:
+        """First-order low-pass of the tip in the hand, time constant ``tip_filter_s``.
+
+        The held plug is nearly fixed in the end-effector frame (it moves only as the cable
+        bends), so T_ee_ct changes slowly while each model frame carries its own noise: the
+        filter averages a few frames. Position and x axis are blended with
+        α = 1 − exp(−Δt/τ) (Δt between model stamps); the frame is rebuilt by the roll rule. A
+        stale or first model restarts it.
+        """
+        tau = self.cfg.tip_filter_s
+        prev = self._filtered
+        if tau <= 0 or prev is None or self._was_stale_filter or stamp_ns <= prev[0]:
+            self._filtered = (stamp_ns, T_ee_ct)
+            self._was_stale_filter = False
+            return T_ee_ct
+        a = 1.0 - np.exp(-(stamp_ns - prev[0]) * 1e-9 / tau)
+        T_prev = prev[1]
+        p = T_prev[:3, 3] + a * (T_ee_ct[:3, 3] - T_prev[:3, 3])
+        x = T_prev[:3, 0] + a * (T_ee_ct[:3, 0] - T_prev[:3, 0])
+        z = T_prev[:3, 2] + a * (T_ee_ct[:3, 2] - T_prev[:3, 2])
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)
+        y /= np.linalg.norm(y)
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, np.cross(x, y), p
+        self._filtered = (stamp_ns, T)
+        return T
 
 
 class GripperMotion(Motion):
