@@ -74,6 +74,7 @@ class ControlNode:
         self.errors = 0
         self.last_qdot = np.zeros(6)
         self._local_goals: deque[ControlGoal] = deque()
+        self._seen_goal_ids: deque[int] = deque(maxlen=256)
         self._J = np.zeros((6, 6))
 
     def submit(self, goal: ControlGoal) -> None:
@@ -174,6 +175,9 @@ class ControlNode:
 
     def _take_goals(self, now: int) -> None:
         while (goal := self._next_goal()) is not None:
+            if goal.goal_id in self._seen_goal_ids:
+                continue  # a re-sent goal (the task re-puts until acknowledged): run it once
+            self._seen_goal_ids.append(goal.goal_id)
             if self.active.goal is not None and self.active.state is GoalState.RUNNING:
                 self._end(
                     now,

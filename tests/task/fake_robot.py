@@ -81,7 +81,11 @@ class FakeRobot:
         feeder = asyncio.create_task(inputs())
         try:
             async for goal in self._goal_sub:
+                if any(g.goal_id == goal.goal_id for g in self.goals):
+                    continue  # a re-sent goal: like the control loop, run it once
                 self.goals.append(goal)
+                self._status.put(ControlStatus(header=self._hdr(), goal_id=goal.goal_id,
+                                               kind=goal.kind, state=GoalState.RUNNING))
                 if self._current is not None and not self._current.done():
                     self._current.cancel()
                 self._current = asyncio.create_task(self._execute(goal))

@@ -129,3 +129,21 @@ async def test_stop_after_runs_only_the_phases_asked_for(rig):
     result = await client.query("task/run", req, TaskResult, timeout_s=60)
     assert result.success and list(result.phase_durations_s) == ["initialize", "grasp"]
     assert robot.closed and GoalKind.ALIGN not in [g.kind for g in robot.goals]
+
+
+async def test_a_lost_goal_is_sent_again_and_run_once(rig):
+    node, robot, client, _ = rig
+    real_put = node.control._pub.put
+    dropped = []
+
+    def lossy_put(msg):  # the first put of every goal is lost on the wire
+        if msg.goal_id not in dropped:
+            dropped.append(msg.goal_id)
+            return False
+        return real_put(msg)
+
+    node.control._pub.put = lossy_put
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    ids = [g.goal_id for g in robot.goals]
+    assert len(ids) == len(set(ids)) and node.control.resends >= len(ids)
