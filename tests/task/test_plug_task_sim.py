@@ -1,0 +1,96 @@
+"""The whole plug task in the simulator, through the real service (Zenoh bus, perception,
+modelling, control, task, sim drivers), judged against the simulator's truth; cancel and a
+camera failure in the middle of a task."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from schemas.base import Header
+from schemas.messages import Phase, TaskRequest, TaskResult, TaskStatus
+from service.app import Service
+from service.bench.trials import run_trial, trial_config
+from service.bus.loopback import free_port, loopback_config
+from service.config import ServiceConfig
+from sim.camera import CameraFaults
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+
+
+def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
+    base = ServiceConfig(bus=loopback_config(free_port()))
+    return trial_config(base, seed, cable, initial, speed=1.0)
+
+
+# The HDMI cable's end-to-end rate is not yet reliable enough for a pass/fail test (its tip
+# direction estimate is noisier than the paper's 0.02 rad stop threshold); it is measured by
+# `cableplug bench plug --cable hdmi` instead.
+@pytest.mark.parametrize(("cable", "initial"), [("power", "left"), ("power", "middle"), ("power", "right")])
+async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
+    trial = await run_trial(_config(0, cable, initial), timeout_s=150.0)
+    assert trial.success, trial.failure_reason
+    assert trial.truth_success and trial.plug_state == "target"  # the simulator agrees
+    assert trial.velocity_limit_hits == 0 and trial.position_limit_hits == 0
+    assert list(trial.phase_durations_s)[:5] == ["initialize", "grasp", "unplug", "pre_insert", "insert"]
+
+
+async def _until_phase(svc: Service, phase: Phase, timeout_s: float = 60.0) -> None:
+    status = svc.bus.latest("task/status", TaskStatus)
+    async with asyncio.timeout(timeout_s):
+        while (st := status.get()) is None or st.phase != phase:
+            await asyncio.sleep(0.02)
+
+
+def _start_task(svc: Service) -> asyncio.Task:
+    req = TaskRequest(header=Header(stamp_ns=0), cable_profile="power", timeout_s=120.0)
+    return asyncio.create_task(svc.bus.query("task/run", req, TaskResult, timeout_s=130.0))
+
+
+async def test_cancel_during_alignment_stops_the_arm_within_one_period():
+    async with Service(_config(1, "power", "middle")) as svc:
+        run = _start_task(svc)
+        await _until_phase(svc, Phase.PRE_INSERT)
+        async with asyncio.timeout(10.0):  # wait until the servo is moving the arm
+            while not np.any(svc.world.arm._cmd):
+                await asyncio.sleep(0.005)
+        from schemas.messages import CancelRequest
+
+        zero_at: list[int] = []
+
+        async def watch() -> None:  # when does the arm's command become zero?
+            while not zero_at:
+                if not np.any(svc.world.arm._cmd):
+                    zero_at.append(svc.clock.now_ns())
+                await asyncio.sleep(0.0005)
+
+        t_send = svc.clock.now_ns()
+        watcher = asyncio.create_task(watch())
+        cancel = CancelRequest(header=Header(stamp_ns=0), reason="test")
+        st = await svc.bus.query("task/cancel", cancel, TaskStatus, timeout_s=5.0)
+        await asyncio.wait_for(watcher, 1.0)
+        # one control period (10 ms) after the request, plus its delivery on the bus
+        assert zero_at[0] - t_send <= 20_000_000, (zero_at[0] - t_send) / 1e6
+        await svc.clock.sleep(0.1)
+        assert not np.any(svc.world.arm._cmd)  # and it stays stopped
+        result = await run
+        assert result.final_phase == Phase.CANCELLED and not result.success
+        assert st.running is False
+        assert svc.world.truth().gripper_holding  # the gripper holds
+
+
+async def test_a_camera_that_dies_mid_task_stops_the_arm_and_the_task_ends_cleanly():
+    async with Service(_config(2, "power", "middle")) as svc:
+        run = _start_task(svc)
+        await _until_phase(svc, Phase.PRE_INSERT)
+        wrist = svc.nodes["perception"].wrist
+        wrist.sensor.faults = CameraFaults(drop_probability=1.0)  # no frame any more
+        await svc.clock.sleep(0.4)  # > the control deadline (0.1 s) after the last frame
+        q0 = svc.world.arm.q_rad.copy()
+        await svc.clock.sleep(1.0)
+        assert np.allclose(svc.world.arm.q_rad, q0, atol=1e-6), "the arm moved on stale data"
+        result = await run
+        assert result.final_phase == Phase.FAILED and not result.success
+        assert result.failed_phase == Phase.PRE_INSERT and "pre_insert" in result.failure_reason
