@@ -181,16 +181,18 @@ class Service:
         self._stopped = True
         self.notifier.stopping()
         await self._stop_arm()
+        log.info("shutdown: arm stopped (zero velocity)")
         for task in self._tasks.values():
             task.cancel()
         await asyncio.gather(*self._tasks.values(), return_exceptions=True)
         await self._stack.aclose()
+        log.info("shutdown: drivers closed")
         if self._world_task is not None:
             self._world_task.cancel()
             await asyncio.gather(self._world_task, return_exceptions=True)
         if self.bus is not None:
             self.bus.close()
-        log.info("service stopped")
+        log.info("shutdown: bus closed; service stopped")
 
     async def run(self, stop: asyncio.Event) -> None:
         """Start, serve until ``stop`` is set, then stop (also on errors)."""

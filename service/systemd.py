@@ -26,6 +26,9 @@ class Notifier:
         self._sock: socket.socket | None = None
         if self.address:
             self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM | socket.SOCK_CLOEXEC)
+            # Never block the event loop: a reader that lags (a full datagram queue) loses a
+            # ping rather than stalling the 100 Hz loop.
+            self._sock.setblocking(False)
 
     @property
     def enabled(self) -> bool:

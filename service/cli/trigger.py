@@ -18,6 +18,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--cable", choices=["power", "hdmi"], default="power", help="cable profile")
     p.add_argument("--timeout", type=float, default=120.0, metavar="S",
                    help="task timeout [s of service time] (default 120)")
+    p.add_argument("--stop-after", choices=["initialize", "grasp", "unplug", "pre_insert", "insert"],
+                   help="run the phases up to this one only (commissioning)")
     p.add_argument("--json", action="store_true", help="print the TaskResult as JSON")
     p.set_defaults(func=main)
 
@@ -29,7 +31,8 @@ async def trigger(args: argparse.Namespace) -> TaskResult:
     with Bus.open(bus_cfg, robot=robot) as bus:
         await asyncio.sleep(0.3)  # let the link to the service come up
         request = TaskRequest(header=Header(stamp_ns=0), target_socket=args.target,
-                              cable_profile=args.cable, timeout_s=args.timeout)
+                              cable_profile=args.cable, timeout_s=args.timeout,
+                              stop_after=args.stop_after)
         return await bus.query("task/run", request, TaskResult, timeout_s=args.timeout + 10.0)
 
 

@@ -73,6 +73,7 @@ class ControlNode:
         self.stale_periods = 0
         self.errors = 0
         self.last_qdot = np.zeros(6)
+        self.last_tick_ns: int | None = None
         self._local_goals: deque[ControlGoal] = deque()
         self._seen_goal_ids: deque[int] = deque(maxlen=256)
         self._J = np.zeros((6, 6))
@@ -124,6 +125,7 @@ class ControlNode:
             await self._fail_period(now, e)
             return
         self.last_qdot = qdot
+        self.last_tick_ns = now  # the watchdog's evidence that the loop commands the arm
         self._publish(now, state, gripper, cmd, T_world_ee, stale)
         self._report(now, step)
 

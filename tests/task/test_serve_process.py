@@ -1,0 +1,122 @@
+"""`cableplug serve` as a daemon in a subprocess, driven by `cableplug trigger` from another
+process over loopback Zenoh, with a fake systemd notify socket; SIGTERM during a task."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from service.bus.loopback import free_port
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+
+CLI = [sys.executable, "-m", "service.cli.main"]
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def daemon(tmp_path):
+    port = free_port()
+    cfg = tmp_path / "cableplug.toml"
+    cfg.write_text(f'robot = "t{port}"\n[bus]\nlisten = ["tcp/127.0.0.1:{port}"]\n')
+    notify_path = str(tmp_path / "notify.sock")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind(notify_path)
+    sock.settimeout(0.2)
+    got: list[str] = []
+    done = threading.Event()
+
+    def drain() -> None:  # like systemd: read every notification as it comes
+        while not done.is_set():
+            try:
+                got.extend(sock.recv(4096).decode().splitlines())
+            except (TimeoutError, OSError):
+                continue
+
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    env = dict(os.environ, NOTIFY_SOCKET=notify_path, WATCHDOG_USEC="2000000")
+    log = open(tmp_path / "serve.log", "w+")  # noqa: SIM115
+    proc = subprocess.Popen([*CLI, "--log-format", "json", "serve", "--config", str(cfg)],
+                            cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        yield proc, port, f"t{port}", got, log
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        done.set()
+        reader.join(2)
+        sock.close()
+        log.close()
+
+
+def _notifications(got: list[str], until: str, timeout_s: float) -> list[str]:
+    deadline = time.monotonic() + timeout_s
+    while until not in got and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return list(got)
+
+
+def _trigger(port: int, robot: str, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([*CLI, "trigger", "--connect", f"tcp/127.0.0.1:{port}", "--robot", robot,
+                             "--json", *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _log_lines(log) -> list[dict]:
+    log.flush()
+    log.seek(0)
+    out = []
+    for line in log.read().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            pass
+    return out
+
+
+def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
+    proc, port, robot, sock, log = daemon
+    assert "READY=1" in _notifications(sock, "READY=1", 60), "no READY from the service"
+    assert "WATCHDOG=1" in _notifications(sock, "WATCHDOG=1", 5), "no watchdog ping while healthy"
+
+    quick = _trigger(port, robot, "--stop-after", "initialize", "--timeout", "30")
+    out, err = quick.communicate(timeout=60)
+    assert quick.returncode == 0, err
+    result = json.loads(out)
+    assert result["success"] and list(result["phase_durations_s"]) == ["initialize"]
+
+    # a second, whole task: SIGTERM while it runs
+    full = _trigger(port, robot, "--timeout", "120")
+    time.sleep(4.0)
+    t_signal = time.time()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(15) == 0
+    t_exit = time.time()
+    assert "STOPPING=1" in _notifications(sock, "STOPPING=1", 2)
+    lines = [e for e in _log_lines(log) if e.get("msg", "").startswith("shutdown:")]
+    msgs = [e["msg"] for e in lines]
+    assert msgs[0].startswith("shutdown: arm stopped"), msgs  # zero velocity before anything else
+    assert msgs.index("shutdown: drivers closed") < len(msgs) - 1  # then drivers, then the bus
+    assert lines[0]["ts"] - t_signal < 0.1, f"zero velocity {lines[0]['ts'] - t_signal:.3f} s after SIGTERM"
+    print(f"SIGTERM -> zero velocity {lines[0]['ts'] - t_signal:.3f} s, -> exit {t_exit - t_signal:.3f} s")
+    _, err = full.communicate(timeout=30)
+    assert full.returncode != 0  # its task did not complete
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
+def test_the_systemd_unit_verifies_without_warnings():
+    unit = REPO / "deploy" / "cableplug.service"
+    r = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and not r.stderr.strip() and not r.stdout.strip(), r.stdout + r.stderr
