@@ -88,9 +88,9 @@ class Service:
             self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
-            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world))
+            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at))
         head = await self._stack.enter_async_context(
-            make_camera("head", cfg.cameras.head, self.clock, self.world))
+            make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at))
         self._build_nodes(wrist, head)
         for name, node in self.nodes.items():
             self.bus.liveliness(name)
@@ -100,6 +100,13 @@ class Service:
         self.notifier.ready(f"ready: robot {cfg.robot}, arm {cfg.arm.driver}")
         log.info("service ready (robot %s, arm %s, cameras %s/%s, clock x%g)", cfg.robot,
                  cfg.arm.driver, cfg.cameras.wrist.driver, cfg.cameras.head.driver, self.clock.speed)
+
+    def _ee_pose_at(self, stamp_ns: int) -> Any:
+        """T_world_ee at a time, from the control loop's pose history (for a camera mounted on
+        the wrist: its extrinsics are relative to ``end_effector``); None until known."""
+        control = self.nodes.get("control")
+        history = getattr(control, "history", None)
+        return history.at(stamp_ns) if history is not None else None
 
     def _build_nodes(self, wrist: Any, head: Any) -> None:
         from drivers.jaco.model import ArmModel
