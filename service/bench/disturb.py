@@ -34,13 +34,12 @@ WEIGHTS_G = (20.0, 50.0, 100.0)
 
 
 def add_weight_at(phase: str, mass_kg: float):
-    """An ``on_phase`` hook adding ``mass_kg`` at the tip when ``phase`` begins (once)."""
-    done = []
+    """An ``on_phase`` hook setting the tip's added mass to ``mass_kg`` whenever ``phase``
+    begins, in every trial it is used for (setting the same mass again changes nothing)."""
 
     def hook(p: str, world: Any) -> None:
-        if p == phase and not done:
+        if p == phase:
             world.set_tip_mass(mass_kg)
-            done.append(world.time_ns)
 
     return hook
 

@@ -51,13 +51,18 @@ def test_figures_are_pngs(tmp_path):
         assert (tmp_path / name).read_bytes()[:8] == PNG_MAGIC
 
 
-def test_weight_hook_adds_once_at_its_phase():
-    calls = []
-    world = SimpleNamespace(set_tip_mass=calls.append, time_ns=5)
+def test_weight_hook_sets_the_mass_in_every_trial():
+    """The hook is shared by the trials of one weight: each world gets the mass when its
+    pre_insert begins, and only then."""
     hook = add_weight_at("pre_insert", 0.05)
-    for phase in ("initialize", "grasp", "pre_insert", "pre_insert", "insert"):
-        hook(phase, world)
-    assert calls == [0.05]
+    for _ in range(2):  # two trials, two worlds
+        calls = []
+        world = SimpleNamespace(set_tip_mass=calls.append, time_ns=5)
+        for phase in ("initialize", "grasp", "unplug"):
+            hook(phase, world)
+        assert calls == []
+        hook("pre_insert", world)
+        assert calls == [0.05]
 
 
 def _record(success, truth, align_s, retries=0, model=None, failed_phase=None):
