@@ -56,7 +56,9 @@ def align_row(t: Trial | dict[str, Any], weight_g: float) -> dict[str, Any]:
             "true_final_position_error_m": tt[-1][1] if tt else None,
             "true_final_rotation_error_rad": tt[-1][2] if tt else None,
             "true_tip_radial_m": r["true_tip_radial_m"],
-            "tip_mass_kg": r["tip_mass_kg"]}
+            "tip_mass_kg": r["tip_mass_kg"],
+            # the truth's tip mass at the end is the weight asked for (the hook ran)
+            "weight_applied": abs(r["tip_mass_kg"] - weight_g / 1000.0) < 1e-9}
 
 
 def group_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -66,6 +68,7 @@ def group_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return {"trials": len(rows), "converged": sum(r["converged"] for r in rows),
             "reached_pre_insert": len(reached),
             "truth_successes": sum(bool(r["truth_success"]) for r in rows),
+            "weight_not_applied": sum(not r.get("weight_applied", True) for r in rows),
             "false_successes": sum(r["false_success"] for r in rows),
             "align_mean_s": float(np.mean(ok)) if ok else None,
             "align_max_s": float(np.max(ok)) if ok else None}

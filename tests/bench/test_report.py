@@ -81,6 +81,8 @@ def test_alignment_group_summary():
     g = group_summary(rows)
     assert g["converged"] == 2 and g["false_successes"] == 1 and g["truth_successes"] == 1
     assert g["align_mean_s"] == pytest.approx(4.0) and g["align_max_s"] == 5.0
+    assert g["weight_not_applied"] == 0  # the records carry 20 g at the tip
+    assert group_summary([align_row(_record(True, True, 3.0), 50)])["weight_not_applied"] == 1
 
 
 def test_table_i_row_from_the_model_at_grasp():
