@@ -117,7 +117,8 @@ def align_section(groups: dict[str, dict[str, Any]], fig: str | None,
 
 
 def disturb_section(res: dict[str, Any], fig: str | None = None) -> str:
-    rows = [[f"{r['weight_g']:g}", r["seed"], r["converged"], r["truth_success"], r["align_s"],
+    rows = [[f"{r['weight_g']:g}" + ("" if r.get("weight_applied", True) else " (NOT applied)"),
+             r["seed"], r["converged"], r["truth_success"], r["align_s"],
              r["attempts"], _f(r["true_final_position_error_m"], 1e3, "{:.1f}"),
              "" if r["converged"] else r["failure_reason"][:80]] for r in res["rows"]]
     return "\n".join([
