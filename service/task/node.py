@@ -57,6 +57,7 @@ class TaskNode:
         self._cancel_reason = ""
         self._fail_reason = ""
         self.results: list[TaskResult] = []
+        self.last_cancel_ns: int | None = None  # when the last cancel request was received
 
     @property
     def busy(self) -> bool:
@@ -169,6 +170,7 @@ class TaskNode:
         )
 
     async def _on_cancel(self, request: CancelRequest | None) -> TaskStatus:
+        self.last_cancel_ns = self.clock.now_ns()
         reason = request.reason if request is not None else "cancelled by operator"
         self.control.hold()
         if self.busy:

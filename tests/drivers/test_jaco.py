@@ -423,8 +423,8 @@ async def test_gripper_closes_through_finger_velocity_and_detects_holding(stub: 
         await arm.gripper_state()
         await asyncio.sleep(0.05)
         empty = await arm.gripper_state()
+        t_open = time.monotonic_ns()  # before the call: a point sent during it is no "closing"
         await arm.set_gripper(False)
-        t_open = time.monotonic_ns()
         opening = await arm.gripper_state()
         await asyncio.sleep(0.03)
     assert holding.closed and holding.holding and not holding.moving

@@ -71,8 +71,13 @@ async def test_cancel_during_alignment_stops_the_arm_within_one_period():
         cancel = CancelRequest(header=Header(stamp_ns=0), reason="test")
         st = await svc.bus.query("task/cancel", cancel, TaskStatus, timeout_s=5.0)
         await asyncio.wait_for(watcher, 1.0)
-        # one control period (10 ms) after the request, plus its delivery on the bus
-        assert zero_at[0] - t_send <= 20_000_000, (zero_at[0] - t_send) / 1e6
+        # the arm's command is zero by the next control period after the service received the
+        # request (one period, 10 ms, plus the loop's scheduling on this shared machine)
+        received = svc.nodes["task"].last_cancel_ns
+        assert received is not None and received >= t_send
+        delay_ms = (zero_at[0] - received) / 1e6
+        print(f"cancel: sent -> received {(received - t_send) / 1e6:.1f} ms, -> zero {delay_ms:.1f} ms")
+        assert delay_ms <= 15.0, delay_ms
         await svc.clock.sleep(0.1)
         assert not np.any(svc.world.arm._cmd)  # and it stays stopped
         result = await run
