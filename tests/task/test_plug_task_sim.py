@@ -87,7 +87,12 @@ async def test_cancel_during_alignment_stops_the_arm_within_one_period():
 
 
 async def test_a_camera_that_dies_mid_task_stops_the_arm_and_the_task_ends_cleanly():
-    async with Service(_config(2, "power", "middle")) as svc:
+    cfg = _config(2, "power", "middle")
+    task = cfg.task.model_copy(update={
+        "timeouts_s": cfg.task.timeouts_s.model_copy(update={"pre_insert": 6.0}),
+        "retries": cfg.task.retries.model_copy(update={"pre_insert": 1}),
+    })
+    async with Service(cfg.model_copy(update={"task": task})) as svc:
         run = _start_task(svc)
         await _until_phase(svc, Phase.PRE_INSERT)
         wrist = svc.nodes["perception"].wrist
@@ -99,3 +104,4 @@ async def test_a_camera_that_dies_mid_task_stops_the_arm_and_the_task_ends_clean
         result = await run
         assert result.final_phase == Phase.FAILED and not result.success
         assert result.failed_phase == Phase.PRE_INSERT and "pre_insert" in result.failure_reason
+        assert result.retries.get("pre_insert") == 1  # it retried once, then failed cleanly
