@@ -68,7 +68,8 @@ class PerceptionNode:
         state = self._arm.get() if self._arm is not None else None
         if state is None or abs(frame.stamp_ns - state.header.stamp_ns) > ARM_STATE_MAX_SKEW_NS:
             return frame
-        mask = self.self_filter.mask(state.position_rad, frame.intrinsics, frame.T_world_camera)
+        mask = self.self_filter.mask(state.position_rad, frame.intrinsics, frame.T_world_camera,
+                                     closed=state.gripper.closed)
         if mask.shape != frame.depth_m.shape:
             return frame
         color, depth = frame.color.copy(), frame.depth_m.copy()

@@ -4,8 +4,8 @@ are never taken for the cable (MoveIt's robot_self_filter does the same on point
 The arm's geometry comes from the service's own knowledge (the measured joints on `arm/state`
 and the arm model), never from the simulator: every link is a capsule between consecutive link
 origins of :meth:`ArmModel.link_origins_m` with its radius from ``LINK_RADII_M`` plus
-``margin_m``, and the hand is one capsule from link_6 to ``hand_reach_m`` past the jaws' centre
-along the approach axis, of radius ``hand_radius_m`` (it covers the open fingers). Capsules are
+``margin_m``, the palm and the three fingers as capsules at their open or closed positions (the
+hand's dimensions below; the held cable between the fingers stays visible). Capsules are
 projected with the camera intrinsics and drawn as thick lines; a capsule with an end behind
 the camera is clipped to the near plane.
 """
@@ -19,35 +19,51 @@ from drivers.jaco.model import LINK_RADII_M, ArmModel
 from drivers.protocol import Intrinsics
 
 NEAR_M = 0.05
+#: The three-finger hand in the end-effector frame [m]: the palm PALM_Z_M behind the jaws'
+#: centre along the approach axis, finger capsules from the palm to FINGER_TIP_Z_M, one finger
+#: on +y and two on -y FINGER_SPREAD_M apart along x, at a half gap of ~4.5 cm open (the JACO's
+#: hand opens to ~9 cm) or ~1.3 cm closed on a cable.
+PALM_Z_M = -0.07
+FINGER_TIP_Z_M = 0.02
+FINGER_RADIUS_M = 0.01
+FINGER_SPREAD_M = 0.015
+FINGER_HALF_GAP_OPEN_M = 0.045
+FINGER_HALF_GAP_CLOSED_M = 0.014
 
 
 class SelfFilter:
     """``mask(q_rad, intrinsics, T_world_camera)`` -> bool (H, W), True on the arm."""
 
-    def __init__(self, margin_m: float = 0.01, hand_radius_m: float = 0.05,
-                 hand_reach_m: float = 0.03, model: ArmModel | None = None) -> None:
-        if margin_m < 0 or hand_radius_m <= 0:
-            raise ValueError(f"self-filter: margin_m >= 0 and hand_radius_m > 0 expected, got "
-                             f"{margin_m}, {hand_radius_m}")
+    def __init__(self, margin_m: float = 0.01, model: ArmModel | None = None) -> None:
+        if not margin_m >= 0:
+            raise ValueError(f"self-filter: margin_m >= 0 expected, got {margin_m}")
         self.model = model or ArmModel()
         self.margin_m = margin_m
-        self.hand_radius_m = hand_radius_m
-        self.hand_reach_m = hand_reach_m
 
-    def capsules_world(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(p0 (M, 3), p1 (M, 3), radius (M,)) of the arm's capsules in world [m]."""
+    def capsules_world(self, q_rad: np.ndarray, closed: bool | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(p0 (M, 3), p1 (M, 3), radius (M,)) of the arm's capsules in world [m]: the links,
+        the palm (link_6 to ``PALM_Z_M`` behind the jaws) and the three fingers (palm to just
+        past the jaws, at their half gap: open, or closed on a cable when ``closed``)."""
         links = self.model.link_origins_m(q_rad)  # base, link_1..link_6, end effector
         T_ee = self.model.forward_kinematics(q_rad)
-        jaws_end = T_ee[:3, 3] + self.hand_reach_m * T_ee[:3, 2]
-        p0 = np.vstack([links[:6], links[6:7]])
-        p1 = np.vstack([links[1:7], jaws_end[None]])
-        radius = np.array([*LINK_RADII_M[:6], self.hand_radius_m]) + self.margin_m
+        R, o = T_ee[:3, :3], T_ee[:3, 3]
+        palm = o + PALM_Z_M * R[:, 2]
+        half_gap = FINGER_HALF_GAP_CLOSED_M if closed else FINGER_HALF_GAP_OPEN_M
+        f_xy = [(0.0, half_gap), (FINGER_SPREAD_M, -half_gap), (-FINGER_SPREAD_M, -half_gap)]
+        f0 = [o + R @ np.array([x, y, PALM_Z_M]) for x, y in f_xy]
+        f1 = [o + R @ np.array([x, y, FINGER_TIP_Z_M]) for x, y in f_xy]
+        p0 = np.vstack([links[:6], links[6:7], f0])
+        p1 = np.vstack([links[1:7], palm[None], f1])
+        radius = np.array([*LINK_RADII_M[:6], LINK_RADII_M[6], *[FINGER_RADIUS_M] * 3]) + self.margin_m
         return p0, p1, radius
 
-    def mask(self, q_rad: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray) -> np.ndarray:
-        """Pixels covered by the arm in a (k.height, k.width) image."""
+    def mask(self, q_rad: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray,
+             closed: bool | None = None) -> np.ndarray:
+        """Pixels covered by the arm in a (k.height, k.width) image (``closed``: the fingers'
+        state from `arm/state`; None draws them open, the larger envelope)."""
         out = np.zeros((k.height, k.width), np.uint8)
-        p0, p1, radius = self.capsules_world(q_rad)
+        p0, p1, radius = self.capsules_world(q_rad, closed)
         T_cw = np.linalg.inv(T_world_camera)
         a = p0 @ T_cw[:3, :3].T + T_cw[:3, 3]
         b = p1 @ T_cw[:3, :3].T + T_cw[:3, 3]

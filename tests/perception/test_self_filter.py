@@ -59,3 +59,28 @@ def test_a_capsule_behind_the_camera_draws_nothing():
 def test_bad_parameters_are_rejected():
     with pytest.raises(ValueError, match="margin_m"):
         SelfFilter(margin_m=-1)
+
+
+def test_the_mask_covers_the_closed_fingers_but_not_the_held_cable_beside_them():
+    from sim.scripted import place_at_grasp
+
+    sc = Scenario.from_seed(1, "power", "middle")
+    world = make_world(sc)
+    assert place_at_grasp(world, 0.24)
+    world.command_gripper(True)
+    for _ in range(200):
+        world.step(0.005)
+    assert world.gripper_state().holding
+    scene = build_scene(world)
+    arm_caps = np.flatnonzero(np.all(scene.capsules_color == LINK_COLOR, axis=1)
+                              | np.all(scene.capsules_color == FINGER_COLOR, axis=1))
+    _, _, label = render_with_labels(scene, sc.wrist)
+    mask = SelfFilter().mask(world.arm.q_rad, sc.wrist.intrinsics, sc.wrist.T_world_camera, closed=True)
+    arm_px = np.isin(label, arm_caps)
+    assert mask[arm_px].mean() > 0.995
+    T = world.T_world_ee
+    X = world.rod.positions_m
+    ahead = (X - T[:3, 3]) @ T[:3, 0]
+    near = [c for c in range(len(X) - 2) if 0.05 < ahead[c + 1] < 0.15]  # 5-15 cm towards the plug
+    cable_px = np.isin(label, near)
+    assert cable_px.sum() > 20 and mask[cable_px].mean() < 0.5
