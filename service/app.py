@@ -54,8 +54,13 @@ class Service:
     """One process of cableplug. ``world`` may be passed in (tests, benchmarks) to keep the
     ground truth at hand; otherwise it is built from ``[sim]`` when a device is simulated."""
 
-    def __init__(self, cfg: ServiceConfig, clock: Clock | None = None, world: Any = None,
-                 notifier: Notifier | None = None) -> None:
+    def __init__(
+        self,
+        cfg: ServiceConfig,
+        clock: Clock | None = None,
+        world: Any = None,
+        notifier: Notifier | None = None,
+    ) -> None:
         self.cfg = cfg
         self.clock = clock or make_clock(cfg)
         self.world = world
@@ -88,9 +93,11 @@ class Service:
             self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
-            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at))
+            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at)
+        )
         head = await self._stack.enter_async_context(
-            make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at))
+            make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at)
+        )
         self._build_nodes(wrist, head)
         for name, node in self.nodes.items():
             self.bus.liveliness(name)
@@ -98,8 +105,14 @@ class Service:
         await self._wait_first_arm_state()
         self.ready.set()
         self.notifier.ready(f"ready: robot {cfg.robot}, arm {cfg.arm.driver}")
-        log.info("service ready (robot %s, arm %s, cameras %s/%s, clock x%g)", cfg.robot,
-                 cfg.arm.driver, cfg.cameras.wrist.driver, cfg.cameras.head.driver, self.clock.speed)
+        log.info(
+            "service ready (robot %s, arm %s, cameras %s/%s, clock x%g)",
+            cfg.robot,
+            cfg.arm.driver,
+            cfg.cameras.wrist.driver,
+            cfg.cameras.head.driver,
+            self.clock.speed,
+        )
 
     def _ee_pose_at(self, stamp_ns: int) -> Any:
         """T_world_ee at a time, from the control loop's pose history (for a camera mounted on

@@ -33,9 +33,9 @@ def is_false_success(success: bool, truth_success: bool | None) -> bool:
 
 def true_alignment_error(truth: Any, stand_off_m: float) -> tuple[float, float]:
     """(position [m], rotation [rad]) of the true `cable_tip` against the true `pre_insert`."""
-    from service.task.frames import pre_insert_frame
+    from service.control.alignment import pre_insert_pose
 
-    T_pre = pre_insert_frame(truth.T_world_target, stand_off_m)
+    T_pre = pre_insert_pose(truth.T_world_target, stand_off_m)
     T_tip = truth.T_world_plug_tip
     pos = float(np.linalg.norm(T_tip[:3, 3] - T_pre[:3, 3]))
     c = (np.trace(T_pre[:3, :3].T @ T_tip[:3, :3]) - 1.0) / 2.0

@@ -11,7 +11,9 @@ from service.config import BusConfig, ConfigError, ServiceConfig, load_config
 
 
 def add_config_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="TOML configuration (default: built-in simulator defaults)")
+    p.add_argument(
+        "--config", metavar="FILE", help="TOML configuration (default: built-in simulator defaults)"
+    )
 
 
 def load_or_exit(path: str | None) -> ServiceConfig:
@@ -24,9 +26,14 @@ def load_or_exit(path: str | None) -> ServiceConfig:
 
 def add_client_args(p: argparse.ArgumentParser) -> None:
     add_config_arg(p)
-    p.add_argument("--connect", metavar="ENDPOINT", action="append", default=None,
-                   help="Zenoh endpoint of the service, e.g. tcp/127.0.0.1:7447 (repeatable); "
-                        "default: the [bus] section of --config")
+    p.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        action="append",
+        default=None,
+        help="Zenoh endpoint of the service, e.g. tcp/127.0.0.1:7447 (repeatable); "
+        "default: the [bus] section of --config",
+    )
     p.add_argument("--robot", help="robot name of the key space (default: from --config, 'jaco')")
 
 
@@ -36,8 +43,13 @@ def client_bus_config(args: argparse.Namespace) -> tuple[BusConfig, str]:
     cfg = load_or_exit(getattr(args, "config", None))
     bus = cfg.bus.model_copy()
     if args.connect:
-        bus = BusConfig(zenoh_config=None, mode="peer", listen=[], connect=list(args.connect),
-                        multicast_scouting=cfg.bus.multicast_scouting)
+        bus = BusConfig(
+            zenoh_config=None,
+            mode="peer",
+            listen=[],
+            connect=list(args.connect),
+            multicast_scouting=cfg.bus.multicast_scouting,
+        )
     elif bus.listen and not bus.connect:
         # The service listens there: connect to it instead of listening on the same port.
         bus = bus.model_copy(update={"connect": list(bus.listen), "listen": []})

@@ -22,21 +22,39 @@ from service.cli.trigger import format_result
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("run", help="run one plug task in the simulator (service + world in one process)")
+    p = subparsers.add_parser(
+        "run", help="run one plug task in the simulator (service + world in one process)"
+    )
     add_config_arg(p)
     p.add_argument("--seed", type=int, help="scenario seed (default: [sim] seed)")
-    p.add_argument("--cable", choices=["power", "hdmi"], help="cable profile (default: [sim] cable)")
-    p.add_argument("--initial", choices=["left", "middle", "right", "random"], help="initial cable state")
+    p.add_argument(
+        "--cable", choices=["power", "hdmi"], help="cable profile (default: [sim] cable)"
+    )
+    p.add_argument(
+        "--initial", choices=["left", "middle", "right", "random"], help="initial cable state"
+    )
     p.add_argument("--speed", type=float, help="clock speed factor (default: [clock] speed)")
-    p.add_argument("--timeout", type=float, default=120.0, metavar="S", help="task timeout [s of simulated time]")
-    p.add_argument("--json", metavar="FILE", help="write the result, the truth and the timeline as JSON")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="task timeout [s of simulated time]",
+    )
+    p.add_argument(
+        "--json", metavar="FILE", help="write the result, the truth and the timeline as JSON"
+    )
     p.add_argument("--quiet", action="store_true", help="print only the result")
     p.set_defaults(func=main)
 
 
 def _config(args: argparse.Namespace):
     cfg = load_or_exit(args.config)
-    sim = {k: v for k, v in (("seed", args.seed), ("cable", args.cable), ("initial", args.initial)) if v is not None}
+    sim = {
+        k: v
+        for k, v in (("seed", args.seed), ("cable", args.cable), ("initial", args.initial))
+        if v is not None
+    }
     if sim:
         cfg = cfg.model_copy(update={"sim": cfg.sim.model_copy(update=sim)})
     if args.speed is not None:
@@ -45,12 +63,17 @@ def _config(args: argparse.Namespace):
             raise SystemExit(2)
         cfg = cfg.model_copy(update={"clock": cfg.clock.model_copy(update={"speed": args.speed})})
     if cfg.arm.driver != "sim":
-        print("cableplug run: runs the simulator only; use `cableplug serve` with hardware", file=sys.stderr)
+        print(
+            "cableplug run: runs the simulator only; use `cableplug serve` with hardware",
+            file=sys.stderr,
+        )
         raise SystemExit(2)
     return cfg
 
 
-async def run_once(cfg, timeout_s: float, quiet: bool = False) -> tuple[TaskResult, dict, list[str]]:
+async def run_once(
+    cfg, timeout_s: float, quiet: bool = False
+) -> tuple[TaskResult, dict, list[str]]:
     """Start the service, run one task through `task/run`, stop. Returns the result, the
     simulator's truth at the end and the timeline lines."""
     from service.app import Service
@@ -73,8 +96,11 @@ async def run_once(cfg, timeout_s: float, quiet: bool = False) -> tuple[TaskResu
                         print(line, flush=True)
 
         follower = asyncio.create_task(follow())
-        request = TaskRequest(header=Header(stamp_ns=service.clock.now_ns()),
-                              cable_profile=cfg.sim.cable, timeout_s=timeout_s)
+        request = TaskRequest(
+            header=Header(stamp_ns=service.clock.now_ns()),
+            cable_profile=cfg.sim.cable,
+            timeout_s=timeout_s,
+        )
         try:
             result = await bus.query("task/run", request, TaskResult, timeout_s=timeout_s + 10.0)
         finally:
@@ -97,8 +123,11 @@ def _truth_summary(truth) -> dict:
 def main(args: argparse.Namespace) -> int:
     cfg = _config(args)
     if not args.quiet:
-        print(f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable}, initial {cfg.sim.initial}, "
-              f"clock x{cfg.clock.speed:g}", flush=True)
+        print(
+            f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable}, initial {cfg.sim.initial}, "
+            f"clock x{cfg.clock.speed:g}",
+            flush=True,
+        )
     from service.bus import QueryError
 
     try:
@@ -111,6 +140,10 @@ def main(args: argparse.Namespace) -> int:
         print(f"simulator truth: {truth}")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"result": result.model_dump(mode="json"), "truth": truth, "timeline": timeline},
-                      f, indent=2, default=str)
+            json.dump(
+                {"result": result.model_dump(mode="json"), "truth": truth, "timeline": timeline},
+                f,
+                indent=2,
+                default=str,
+            )
     return 0 if result.success else 1

@@ -19,7 +19,9 @@ log = logging.getLogger("cableplug.serve")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("serve", help="run the service until SIGTERM/SIGINT (systemd Type=notify)")
+    p = subparsers.add_parser(
+        "serve", help="run the service until SIGTERM/SIGINT (systemd Type=notify)"
+    )
     add_config_arg(p)
     p.set_defaults(func=main)
 

@@ -14,7 +14,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("status", help="follow the task status stream of a running service")
     add_client_args(p)
     p.add_argument("--count", type=int, default=0, help="stop after N messages (default: follow)")
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after S seconds (default: follow)")
+    p.add_argument(
+        "--seconds", type=float, default=0.0, help="stop after S seconds (default: follow)"
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument("--changes", action="store_true", help="print only when phase or retries change")
     p.set_defaults(func=main)

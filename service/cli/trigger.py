@@ -12,14 +12,24 @@ from service.cli.common import add_client_args, client_bus_config, print_json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("trigger", help="run the plug task on a running service and print the result")
+    p = subparsers.add_parser(
+        "trigger", help="run the plug task on a running service and print the result"
+    )
     add_client_args(p)
     p.add_argument("--target", default="target", help="target socket name (default: target)")
     p.add_argument("--cable", choices=["power", "hdmi"], default="power", help="cable profile")
-    p.add_argument("--timeout", type=float, default=120.0, metavar="S",
-                   help="task timeout [s of service time] (default 120)")
-    p.add_argument("--stop-after", choices=["initialize", "grasp", "unplug", "pre_insert", "insert"],
-                   help="run the phases up to this one only (commissioning)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="task timeout [s of service time] (default 120)",
+    )
+    p.add_argument(
+        "--stop-after",
+        choices=["initialize", "grasp", "unplug", "pre_insert", "insert"],
+        help="run the phases up to this one only (commissioning)",
+    )
     p.add_argument("--json", action="store_true", help="print the TaskResult as JSON")
     p.set_defaults(func=main)
 
@@ -30,9 +40,13 @@ async def trigger(args: argparse.Namespace) -> TaskResult:
     bus_cfg, robot = client_bus_config(args)
     with Bus.open(bus_cfg, robot=robot) as bus:
         await asyncio.sleep(0.3)  # let the link to the service come up
-        request = TaskRequest(header=Header(stamp_ns=0), target_socket=args.target,
-                              cable_profile=args.cable, timeout_s=args.timeout,
-                              stop_after=args.stop_after)
+        request = TaskRequest(
+            header=Header(stamp_ns=0),
+            target_socket=args.target,
+            cable_profile=args.cable,
+            timeout_s=args.timeout,
+            stop_after=args.stop_after,
+        )
         return await bus.query("task/run", request, TaskResult, timeout_s=args.timeout + 10.0)
 
 
@@ -55,11 +69,15 @@ def main(args: argparse.Namespace) -> int:
 
 
 def format_result(r: TaskResult) -> str:
-    lines = [f"task {r.task_id}: {'SUCCESS' if r.success else 'FAILED'} in {r.total_s:.2f} s "
-             f"(final phase {r.final_phase.value})"]
+    lines = [
+        f"task {r.task_id}: {'SUCCESS' if r.success else 'FAILED'} in {r.total_s:.2f} s "
+        f"(final phase {r.final_phase.value})"
+    ]
     for phase, d in r.phase_durations_s.items():
         retries = r.retries.get(phase, 0)
         lines.append(f"  {phase:<11} {d:7.2f} s" + (f"  ({retries} retries)" if retries else ""))
     if not r.success:
-        lines.append(f"  failed in {r.failed_phase.value if r.failed_phase else '-'}: {r.failure_reason}")
+        lines.append(
+            f"  failed in {r.failed_phase.value if r.failed_phase else '-'}: {r.failure_reason}"
+        )
     return "\n".join(lines)

@@ -40,8 +40,9 @@ class SelfFilter:
         self.model = model or ArmModel()
         self.margin_m = margin_m
 
-    def capsules_world(self, q_rad: np.ndarray, closed: bool | None = None
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def capsules_world(
+        self, q_rad: np.ndarray, closed: bool | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p0 (M, 3), p1 (M, 3), radius (M,)) of the arm's capsules in world [m]: the links,
         the palm (link_6 to ``PALM_Z_M`` behind the jaws) and the three fingers (palm to just
         past the jaws, at their half gap: open, or closed on a cable when ``closed``)."""
@@ -55,11 +56,18 @@ class SelfFilter:
         f1 = [o + R @ np.array([x, y, FINGER_TIP_Z_M]) for x, y in f_xy]
         p0 = np.vstack([links[:6], links[6:7], f0])
         p1 = np.vstack([links[1:7], palm[None], f1])
-        radius = np.array([*LINK_RADII_M[:6], LINK_RADII_M[6], *[FINGER_RADIUS_M] * 3]) + self.margin_m
+        radius = (
+            np.array([*LINK_RADII_M[:6], LINK_RADII_M[6], *[FINGER_RADIUS_M] * 3]) + self.margin_m
+        )
         return p0, p1, radius
 
-    def mask(self, q_rad: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray,
-             closed: bool | None = None) -> np.ndarray:
+    def mask(
+        self,
+        q_rad: np.ndarray,
+        k: Intrinsics,
+        T_world_camera: np.ndarray,
+        closed: bool | None = None,
+    ) -> np.ndarray:
         """Pixels covered by the arm in a (k.height, k.width) image (``closed``: the fingers'
         state from `arm/state`; None draws them open, the larger envelope)."""
         out = np.zeros((k.height, k.width), np.uint8)
@@ -116,8 +124,15 @@ def _pixel(p: np.ndarray, k: Intrinsics) -> tuple[int, int] | None:
     return int(round(u)), int(round(v))
 
 
-def behind_the_jaws(color: np.ndarray, depth_m: np.ndarray, k: Intrinsics, T_world_camera: np.ndarray,
-                    T_world_ee: np.ndarray, dark_max_gray: int, ahead_m: tuple[float, float]) -> np.ndarray:
+def behind_the_jaws(
+    color: np.ndarray,
+    depth_m: np.ndarray,
+    k: Intrinsics,
+    T_world_camera: np.ndarray,
+    T_world_ee: np.ndarray,
+    dark_max_gray: int,
+    ahead_m: tuple[float, float],
+) -> np.ndarray:
     """Dark pixels that are not on the held stretch of cable (bool (H, W)).
 
     While the gripper holds the cable, the model must describe the stretch between the jaws and

@@ -41,7 +41,13 @@ class TaskConfig(Section):
     #: The observation pose [rad]: where the arm waits out of the cameras' view of the cable
     #: (the JACO's home). The arm returns there before a re-detection.
     observe_joints_rad: tuple[float, float, float, float, float, float] = (
-        4.8047, 2.9248, 1.0020, 4.2032, 1.4458, 1.3233)
+        4.8047,
+        2.9248,
+        1.0020,
+        4.2032,
+        1.4458,
+        1.3233,
+    )
     #: Grasp: pre-grasp stand-off above the grasp pose (along -approach), descent speed, the
     #: largest distance between the model's grasp point and the jaws that counts as "in hand".
     approach_distance_m: float = Field(default=0.08, gt=0, le=0.3)

@@ -72,15 +72,20 @@ class ControlClient:
                 return
             except TimeoutError:
                 self.resends += 1
-                log.warning("control did not acknowledge goal %d (%s): sending it again",
-                            goal.goal_id, goal.kind.value)
+                log.warning(
+                    "control did not acknowledge goal %d (%s): sending it again",
+                    goal.goal_id,
+                    goal.kind.value,
+                )
                 self._pub.put(goal)
 
     def hold(self) -> int:
         """Zero velocity now (the gripper keeps its state)."""
         return self.put(GoalKind.HOLD)
 
-    async def run_goal(self, kind: GoalKind, timeout_s: float = 30.0, **fields: Any) -> ControlStatus:
+    async def run_goal(
+        self, kind: GoalKind, timeout_s: float = 30.0, **fields: Any
+    ) -> ControlStatus:
         """Put a goal and wait (service time ``timeout_s`` plus a margin) for its end."""
         loop = asyncio.get_running_loop()
         fut: asyncio.Future[ControlStatus] = loop.create_future()

@@ -1,19 +1,11 @@
-"""Frames the task derives from perception: the target socket's wall plane and `pre_insert`."""
+"""Frames the task derives from perception: the target socket's wall plane and a robust mean of
+socket estimates. The `pre_insert` frame is ``service.control.alignment.pre_insert_pose``."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from schemas.geometry import frame_from_x_axis
-
-
-def pre_insert_frame(T_world_socket: np.ndarray, stand_off_m: float) -> np.ndarray:
-    """T_world_pre: ``stand_off_m`` in front of the target socket along its x (the wall normal,
-    out of the wall), with x pointing INTO the wall (the insertion direction) and y horizontal,
-    so that an aligned plug has T_pre_ct = I (ARCHITECTURE.md, "Frames and conventions")."""
-    n = T_world_socket[:3, 0]
-    origin = T_world_socket[:3, 3] + stand_off_m * n
-    return frame_from_x_axis(-n, origin)
 
 
 def distance_from_wall_m(point_m: np.ndarray, T_world_socket: np.ndarray) -> float:

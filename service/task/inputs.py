@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 from typing import Any
 
 from schemas.messages import ArmState, CableModel, SocketPose
@@ -59,7 +58,9 @@ class TaskInputs:
                 return None
             await self.clock.sleep(0.02)
 
-    async def wait_sockets(self, n: int, min_confidence: float, timeout_s: float) -> list[SocketPose]:
+    async def wait_sockets(
+        self, n: int, min_confidence: float, timeout_s: float
+    ) -> list[SocketPose]:
         """Collect ``n`` distinct found socket estimates (by seq) within ``timeout_s``."""
         deadline = self.clock.now_ns() + int(timeout_s * NS_PER_S)
         seen: dict[int, SocketPose] = {}
@@ -74,5 +75,4 @@ class TaskInputs:
             ):
                 seen[s.header.stamp_ns] = s
             await self.clock.sleep(0.05)
-        await asyncio.sleep(0)
         return list(seen.values())

@@ -36,6 +36,10 @@ from service.task.runner import RunRecord, TaskRunner
 log = logging.getLogger(__name__)
 
 
+#: The sockets a request may name: perception estimates one target, the empty socket it sees.
+KNOWN_TARGETS = ("target",)
+
+
 class TaskBusy(RuntimeError):
     """A task/run request arrived while another task runs."""
 
@@ -98,6 +102,11 @@ class TaskNode:
     async def _on_run(self, request: TaskRequest | None) -> TaskResult:
         if request is None:
             request = TaskRequest(header=Header(stamp_ns=self.clock.now_ns()))
+        if request.target_socket not in KNOWN_TARGETS:
+            raise ValueError(
+                f"unknown target socket {request.target_socket!r}; this service knows "
+                f"{', '.join(KNOWN_TARGETS)} (the empty socket perception finds)"
+            )
         if self.busy:
             rec = self._record
             raise TaskBusy(
@@ -113,11 +122,19 @@ class TaskNode:
         self._record = RunRecord(task_id=task_id)
         self._cancel_reason = ""
         self._fail_reason = ""
-        self._profile_pub.put(CableProfileSelect(header=Header(stamp_ns=self.clock.now_ns()), profile=request.cable_profile))
-        ctx = TaskContext(cfg=self.cfg, inputs=self.inputs, control=self.control, profile=request.cable_profile)
+        self._profile_pub.put(
+            CableProfileSelect(
+                header=Header(stamp_ns=self.clock.now_ns()), profile=request.cable_profile
+            )
+        )
+        ctx = TaskContext(
+            cfg=self.cfg, inputs=self.inputs, control=self.control, profile=request.cable_profile
+        )
         stop_after = Phase(request.stop_after) if request.stop_after else None
         runner = TaskRunner(ctx, self.clock, self._record, self._publish_status, stop_after)
-        self._running = asyncio.create_task(self._guarded(runner, request.timeout_s), name=f"task-{task_id}")
+        self._running = asyncio.create_task(
+            self._guarded(runner, request.timeout_s), name=f"task-{task_id}"
+        )
         try:
             rec = await asyncio.shield(self._running)
         except asyncio.CancelledError:
@@ -134,7 +151,9 @@ class TaskNode:
             async with asyncio.timeout(timeout_s / self.clock.speed):
                 return await runner.run()
         except TimeoutError:
-            return self._end(rec, Phase.FAILED, f"task timed out after {timeout_s:.1f} s in {rec.phase.value}")
+            return self._end(
+                rec, Phase.FAILED, f"task timed out after {timeout_s:.1f} s in {rec.phase.value}"
+            )
         except asyncio.CancelledError:
             if self._fail_reason:
                 return self._end(rec, Phase.FAILED, self._fail_reason)

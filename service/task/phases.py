@@ -25,9 +25,10 @@ import numpy as np
 
 from schemas.base import Pose
 from schemas.messages import CableModel, GoalKind, GoalState, Phase
+from service.control.alignment import pre_insert_pose
 from service.task.config import TaskConfig
 from service.task.control_client import ControlClient
-from service.task.frames import average_socket_frames, distance_from_wall_m, pre_insert_frame
+from service.task.frames import average_socket_frames, distance_from_wall_m
 from service.task.inputs import TaskInputs
 
 
@@ -78,13 +79,17 @@ def _tip(model: CableModel) -> np.ndarray:
 async def initialize(ctx: TaskContext) -> Result:
     cfg = ctx.cfg
     timeout = cfg.timeouts_s.initialize
-    sockets = await ctx.inputs.wait_sockets(cfg.socket_estimates, cfg.socket_min_confidence, timeout)
+    sockets = await ctx.inputs.wait_sockets(
+        cfg.socket_estimates, cfg.socket_min_confidence, timeout
+    )
     if len(sockets) < cfg.socket_estimates:
         last = ctx.inputs.socket.get()
         why = last.reason if last is not None and not last.found else "no estimate arrived"
-        return retry(f"target socket not found ({len(sockets)}/{cfg.socket_estimates} estimates: {why})")
+        return retry(
+            f"target socket not found ({len(sockets)}/{cfg.socket_estimates} estimates: {why})"
+        )
     ctx.T_world_socket = average_socket_frames([s.pose.matrix() for s in sockets if s.pose])
-    ctx.T_world_pre = pre_insert_frame(ctx.T_world_socket, cfg.pre_insert_stand_off_m)
+    ctx.T_world_pre = pre_insert_pose(ctx.T_world_socket, cfg.pre_insert_stand_off_m)
     model = await ctx.inputs.wait_model(timeout)
     if model is None:
         return retry(f"no valid cable model ({_model_reason(ctx)})")
@@ -110,12 +115,17 @@ async def grasp(ctx: TaskContext) -> Result:
     approach = T_grasp[:3, 2]
     T_pregrasp = T_grasp.copy()
     T_pregrasp[:3, 3] -= cfg.approach_distance_m * approach
-    st = await control.run_goal(GoalKind.MOVE_POSE, T_world_ee_target=Pose.from_matrix(T_pregrasp), timeout_s=15.0)
+    st = await control.run_goal(
+        GoalKind.MOVE_POSE, T_world_ee_target=Pose.from_matrix(T_pregrasp), timeout_s=15.0
+    )
     if st.state != GoalState.DONE:
         return retry(f"cannot reach the pre-grasp pose: {st.reason}")
     st = await control.run_goal(
-        GoalKind.LINE, direction=tuple(approach), distance_m=cfg.approach_distance_m,
-        speed_mps=cfg.approach_speed_mps, timeout_s=10.0,
+        GoalKind.LINE,
+        direction=tuple(approach),
+        distance_m=cfg.approach_distance_m,
+        speed_mps=cfg.approach_speed_mps,
+        timeout_s=10.0,
     )
     if st.state != GoalState.DONE:
         return await _back_off(ctx, approach, f"descent to the cable failed: {st.reason}")
@@ -136,16 +146,10 @@ async def _check_in_hand(ctx: TaskContext, approach: np.ndarray, T_grasp: np.nda
         return await _back_off(ctx, approach, "no fresh arm state to confirm the grasp")
     gap = float(np.linalg.norm(np.asarray(arm.T_world_ee.position_m) - T_grasp[:3, 3]))
     if gap > ctx.cfg.grasp_check_distance_m:
-        return await _back_off(ctx, approach, f"the jaws closed {gap * 100:.1f} cm from the grasp point")
+        return await _back_off(
+            ctx, approach, f"the jaws closed {gap * 100:.1f} cm from the grasp point"
+        )
     return ok()
-
-
-def _polyline_distance(points: np.ndarray, p: np.ndarray) -> float:
-    """Distance [m] from p to the polyline through ``points``."""
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
 
 
 async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Result:
@@ -153,8 +157,11 @@ async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Resu
     (out of the wrist camera's view of the cable), then retry the grasp."""
     await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
     await ctx.control.run_goal(
-        GoalKind.LINE, direction=tuple(-approach), distance_m=ctx.cfg.approach_distance_m,
-        speed_mps=ctx.cfg.approach_speed_mps * 2, timeout_s=10.0,
+        GoalKind.LINE,
+        direction=tuple(-approach),
+        distance_m=ctx.cfg.approach_distance_m,
+        speed_mps=ctx.cfg.approach_speed_mps * 2,
+        timeout_s=10.0,
     )
     await observe(ctx)
     return retry(reason)
@@ -162,15 +169,20 @@ async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Resu
 
 async def observe(ctx: TaskContext) -> None:
     """Move to the observation joint pose (``observe_joints_rad``), out of the cameras' way."""
-    await ctx.control.run_goal(GoalKind.MOVE_JOINTS, joints_rad=tuple(ctx.cfg.observe_joints_rad), timeout_s=15.0)
+    await ctx.control.run_goal(
+        GoalKind.MOVE_JOINTS, joints_rad=tuple(ctx.cfg.observe_joints_rad), timeout_s=15.0
+    )
 
 
 async def unplug(ctx: TaskContext) -> Result:
     cfg = ctx.cfg
     assert ctx.T_world_socket is not None
     st = await ctx.control.run_goal(
-        GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=cfg.pull_distance_m,
-        speed_mps=cfg.pull_speed_mps, timeout_s=cfg.timeouts_s.unplug,
+        GoalKind.LINE,
+        direction=(0.0, 1.0, 0.0),
+        distance_m=cfg.pull_distance_m,
+        speed_mps=cfg.pull_speed_mps,
+        timeout_s=cfg.timeouts_s.unplug,
     )
     if st.state != GoalState.DONE:
         return retry(f"pull failed: {st.reason}")
@@ -179,14 +191,18 @@ async def unplug(ctx: TaskContext) -> Result:
         return retry(f"no valid model after the pull ({_model_reason(ctx)})")
     d = distance_from_wall_m(_tip(model)[:3, 3], ctx.T_world_socket)
     if d < cfg.unplugged_distance_m:
-        return retry(f"the plug did not come out: its tip is {d * 100:.1f} cm from the wall", Phase.GRASP)
+        return retry(
+            f"the plug did not come out: its tip is {d * 100:.1f} cm from the wall", Phase.GRASP
+        )
     return ok()
 
 
 async def pre_insert(ctx: TaskContext) -> Result:
     assert ctx.T_world_pre is not None
     st = await ctx.control.run_goal(
-        GoalKind.ALIGN, T_world_pre=Pose.from_matrix(ctx.T_world_pre), timeout_s=ctx.cfg.timeouts_s.pre_insert,
+        GoalKind.ALIGN,
+        T_world_pre=Pose.from_matrix(ctx.T_world_pre),
+        timeout_s=ctx.cfg.timeouts_s.pre_insert,
     )
     if st.state != GoalState.DONE:
         return retry(f"alignment did not converge: {st.reason}")
@@ -201,8 +217,12 @@ async def insert(ctx: TaskContext) -> Result:
     assert ctx.T_world_socket is not None and ctx.insert_direction is not None
     x = ctx.insert_direction
     st = await ctx.control.run_goal(
-        GoalKind.LINE, direction=tuple(x), distance_m=cfg.pre_insert_stand_off_m + cfg.insert_overtravel_m,
-        speed_mps=cfg.insert_speed_mps, stop_on_contact=True, timeout_s=cfg.timeouts_s.insert,
+        GoalKind.LINE,
+        direction=tuple(x),
+        distance_m=cfg.pre_insert_stand_off_m + cfg.insert_overtravel_m,
+        speed_mps=cfg.insert_speed_mps,
+        stop_on_contact=True,
+        timeout_s=cfg.timeouts_s.insert,
     )
     if st.state != GoalState.DONE:
         return await _withdraw(ctx, f"insertion move failed: {st.reason}")
@@ -219,13 +239,18 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
     arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
     up = -arm.T_world_ee.matrix()[:3, 2] if arm is not None else np.array([0.0, 0.0, 1.0])
     await ctx.control.run_goal(
-        GoalKind.LINE, direction=tuple(up), distance_m=cfg.retreat_distance_m,
-        speed_mps=cfg.approach_speed_mps * 2, timeout_s=10.0,
+        GoalKind.LINE,
+        direction=tuple(up),
+        distance_m=cfg.retreat_distance_m,
+        speed_mps=cfg.approach_speed_mps * 2,
+        timeout_s=10.0,
     )
     await ctx.inputs.clock.sleep(cfg.settle_s)
     gap = await _tip_to_socket_m(ctx)
     if gap is None or gap > cfg.seated_tolerance_m:
-        return fail(f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}")
+        return fail(
+            f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}"
+        )
     return ok()
 
 
@@ -236,7 +261,9 @@ def _gap_text(when: str, gap: float | None) -> str:
 
 
 async def _tip_to_socket_m(ctx: TaskContext) -> float | None:
-    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
+    model = await ctx.inputs.wait_model(
+        ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns()
+    )
     if model is None:
         return None
     assert ctx.T_world_socket is not None
@@ -247,8 +274,11 @@ async def _withdraw(ctx: TaskContext, reason: str) -> Result:
     """Back off along -insert direction to the pre-insert stand-off and re-align."""
     assert ctx.insert_direction is not None
     await ctx.control.run_goal(
-        GoalKind.LINE, direction=tuple(-ctx.insert_direction),
-        distance_m=ctx.cfg.pre_insert_stand_off_m, speed_mps=ctx.cfg.insert_speed_mps * 2, timeout_s=10.0,
+        GoalKind.LINE,
+        direction=tuple(-ctx.insert_direction),
+        distance_m=ctx.cfg.pre_insert_stand_off_m,
+        speed_mps=ctx.cfg.insert_speed_mps * 2,
+        timeout_s=10.0,
     )
     return retry(reason, next_phase=Phase.PRE_INSERT)
 

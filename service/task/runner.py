@@ -41,8 +41,14 @@ class RunRecord:
 class TaskRunner:
     """Runs the phases of one task, reporting every transition through ``on_transition``."""
 
-    def __init__(self, ctx: TaskContext, clock: Clock, record: RunRecord,
-                 on_transition: Callable[[RunRecord], None], stop_after: Phase | None = None) -> None:
+    def __init__(
+        self,
+        ctx: TaskContext,
+        clock: Clock,
+        record: RunRecord,
+        on_transition: Callable[[RunRecord], None],
+        stop_after: Phase | None = None,
+    ) -> None:
         self.ctx = ctx
         self.order = ORDER[: ORDER.index(stop_after) + 1] if stop_after is not None else ORDER
         self.clock = clock
@@ -54,7 +60,9 @@ class TaskRunner:
         rec = self.record
         if rec.phase in PHASES:
             key = rec.phase.value
-            rec.durations_s[key] = rec.durations_s.get(key, 0.0) + (now - rec.phase_started_ns) / NS_PER_S
+            rec.durations_s[key] = (
+                rec.durations_s.get(key, 0.0) + (now - rec.phase_started_ns) / NS_PER_S
+            )
         rec.phase = phase
         rec.phase_started_ns = now
         rec.total_s = (now - rec.started_ns) / NS_PER_S

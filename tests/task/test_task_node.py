@@ -147,3 +147,11 @@ async def test_a_lost_goal_is_sent_again_and_run_once(rig):
     assert result.success, result.failure_reason
     ids = [g.goal_id for g in robot.goals]
     assert len(ids) == len(set(ids)) and node.control.resends >= len(ids)
+
+
+async def test_an_unknown_target_socket_is_refused_and_nothing_moves(rig):
+    node, robot, client, _ = rig
+    req = TaskRequest(header=Header(stamp_ns=0), target_socket="kitchen", timeout_s=10)
+    with pytest.raises(QueryError, match="unknown target socket 'kitchen'"):
+        await client.query("task/run", req, TaskResult, timeout_s=10)
+    assert robot.goals == []
