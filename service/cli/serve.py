@@ -4,6 +4,12 @@ Under systemd (``$NOTIFY_SOCKET`` set) it sends READY=1 when it can take a task,
 while its loops are healthy (not when the control loop stalls) and STOPPING=1 at shutdown.
 Shutdown: zero velocity first, then the drivers, then the Zenoh session. Exit 0 on a signal,
 1 when start-up failed (the reason is logged), 2 on a bad configuration.
+
+Once that ordered shutdown is over (logs flushed), the process ends with ``os._exit``: the
+interpreter's own finalization would only tear down modules and the native thread pools of
+Open3D (TBB) and Zenoh's runtime, nothing of ours, and took 0.4-4.4 s here after the service had
+stopped in 14-77 ms (a SIGTERM during a task, ``tests/task/test_serve_process.py``). systemd's
+stop job, and an operator waiting on it, should not pay for that.
 """
 
 from __future__ import annotations
@@ -11,7 +17,9 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import os
 import signal
+import sys
 
 from service.cli.common import add_config_arg, load_or_exit
 
@@ -52,4 +60,8 @@ async def serve(cfg) -> int:
 
 def main(args: argparse.Namespace) -> int:
     cfg = load_or_exit(args.config)
-    return asyncio.run(serve(cfg))
+    code = asyncio.run(serve(cfg))
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -110,7 +110,9 @@ def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
     assert msgs[0].startswith("shutdown: arm stopped"), msgs  # zero velocity before anything else
     assert msgs.index("shutdown: drivers closed") < len(msgs) - 1  # then drivers, then the bus
     assert lines[0]["ts"] - t_signal < 0.1, f"zero velocity {lines[0]['ts'] - t_signal:.3f} s after SIGTERM"
-    print(f"SIGTERM -> zero velocity {lines[0]['ts'] - t_signal:.3f} s, -> exit {t_exit - t_signal:.3f} s")
+    assert lines[-1]["msg"].startswith("shutdown: bus closed")
+    print(f"SIGTERM -> zero velocity {lines[0]['ts'] - t_signal:.3f} s, -> bus closed "
+          f"{lines[-1]['ts'] - t_signal:.3f} s, -> exit {t_exit - t_signal:.3f} s")
     _, err = full.communicate(timeout=30)
     assert full.returncode != 0  # its task did not complete
 
