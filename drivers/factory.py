@@ -59,15 +59,12 @@ def make_camera(
 
 
 def _sim_camera_model(world: Any, name: str) -> Any:
-    """The simulated world's model of camera ``name`` (``world.cameras[name]`` or the world's
-    scenario's ``wrist`` / ``head``)."""
+    """The simulated world's model of camera ``name`` (``world.cameras[name]``)."""
     cameras = getattr(world, "cameras", None)
-    if isinstance(cameras, dict) and name in cameras:
-        return cameras[name]
-    model = getattr(getattr(world, "scenario", None), name, None)
-    if model is None:
+    if not isinstance(cameras, dict) or name not in cameras:
+        known = sorted(cameras) if isinstance(cameras, dict) else []
         raise DriverError(
             f"camera {name}: the simulated world has no camera {name!r} "
-            "(expected world.cameras[name] or world.scenario.<name>)"
+            f"(expected one of world.cameras: {known})"
         )
-    return model
+    return cameras[name]

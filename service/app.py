@@ -88,7 +88,6 @@ class Service:
 
             scenario = Scenario.from_config(cfg.sim)
             self.world = make_world(scenario, self.clock)
-            self.world.scenario = scenario
         if self.world is not None:
             self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))

@@ -243,6 +243,7 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
                   anchor_tangent=scenario.anchor_tangent, clock=clock,
                   rate_hz=cfg.world_rate_hz, rod_every=cfg.rod_every,
                   stall_force_n=cfg.stall_force_n)
+    world.cameras = {"wrist": scenario.wrist, "head": scenario.head}
     world.seat("source")
     if cfg.tip_mass_kg > 0:
         world.set_tip_mass(cfg.tip_mass_kg)

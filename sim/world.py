@@ -102,6 +102,9 @@ class World:
         self.socket_force_n = np.zeros(3)
         self.events: list[WorldEvent] = []
         self.rod_status = None
+        #: The camera models by name (``sim.camera``), set by ``make_world`` from the scenario;
+        #: the driver factory builds a ``SimCamera`` for each.
+        self.cameras: dict[str, object] = {}
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
