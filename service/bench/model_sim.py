@@ -158,7 +158,9 @@ def run_case(
         fit = CableFit(False, f"perception: {est.reason}", cable)
     else:
         hint = None if est.plug is None else est.plug.tip_m
-        fit = fit_cable(est.points_m, cfg, cable, hint, cam.T_world_camera[:3, 3])
+        # as the service: perception moved the points onto the cable's axis already
+        # (perception.cable.axis_offset_m) and its cloud message names no camera position
+        fit = fit_cable(est.points_m, cfg, cable, hint, None)
     return _score(cable, initial, seed, fit, truth, cfg, held)
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from drivers.protocol import RGBDFrame
 from service.perception.cable_pixels import cable_pixels
-from service.perception.cable_plug import PlugEstimate, split_plug
+from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import deproject, frame_problem
 from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
@@ -123,7 +123,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
         # local radius of each kept pixel: distance to the dark body's edge, in metres
         dist_px = cv2.distanceTransform(px.body, cv2.DIST_L2, 3)
         radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
-        pts, plug = split_plug(pts, radius_m, cfg)
+        view = PlugView(frame.depth_m, frame.intrinsics, T)
+        pts, plug = split_plug(pts, radius_m, cfg, view)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)
 
 

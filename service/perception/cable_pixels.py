@@ -6,7 +6,11 @@ deeper by more than ``depth_jump_m`` than a dark 8-neighbour is dropped: the cab
 continuous in depth along its surface, a dark thing seen beside it but behind it is not, e.g.
 another socket's hole peeking out from under the cable, a stain on the wall); of the connected
 pieces (8-connected) those at least ``min_component_fraction`` as large as the largest are the
-cable (two pieces when a finger hides its middle).
+cable (two pieces when a finger hides its middle). Dark pixels without a depth return link the
+pieces they touch: a depth sensor drops returns along a thin cable's silhouette, and at a metre
+a 7 mm cable is 3-4 pixels wide, so the dropouts cut it into fragments that each look small
+(the simulator's HDMI cable lost the 5 cm behind its plug that way, and with it the plug's
+thickness step). A deeper pixel cut at a depth edge has a return, so it links nothing.
 """
 
 from __future__ import annotations
@@ -46,13 +50,15 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
     # uint8 0/255 masks and OpenCV calls throughout: numpy's bool temporaries cost more here
     z = np.ascontiguousarray(z_m, dtype=np.float32)
     dark = cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE)
-    cut = cv2.bitwise_and(dark, cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m))  # NaN: out
+    ranged = cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m)  # NaN: out
+    cut = cv2.bitwise_and(dark, ranged)
     cut = cv2.subtract(cut, behind_edges(cut, z, cfg.depth_jump_m))
+    link = cv2.bitwise_or(cut, cv2.subtract(dark, ranged))  # + dark pixels without a return
     nz = cv2.findNonZero(cut)  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        cut, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
+        link, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
     )
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0

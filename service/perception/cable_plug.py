@@ -16,7 +16,21 @@ the smallest world y (the cable runs from the wall towards the robot). Rule:
 4. its length: the first bin past 0.5 L whose thickness falls below (w_p + w_c) / 2, kept within
    [0.5 L, 1.5 L] (L when the profile has no such bin); the plug is every point with d below it.
 
-The plug's tip: the point on its axis line (through its points' centroid) at the extreme along a.
+The plug's tip, along its axis line (through its points' centroid; :func:`front_of_plug`):
+
+5. the front: the ``FRONT_RANK``-th furthest plug point along a (one noisy depth return is
+   not the front), the ``FRONT_RANK_CUT``-th when the nose is hidden (step 7: a socket's face
+   cuts the plug along a whole edge of points);
+6. perception moved every point ``axis_offset_m`` away from the camera along its ray
+   (``cable_cloud.to_axis``); the front point moved by axis_offset_m · cos θ along a (θ between
+   the ray and a): undone;
+7. a round nose (radius R = ``plug_nose_radius_m``) seen from behind at θ shows its silhouette
+   R sin θ beyond the point the plug seats with (the frame's origin): removed when the nose is
+   free. Seated in a socket, the nose is inside it and the socket's face, which stands in front
+   of where the nose would be, is the visible front: nothing to remove. Which of the two is
+   decided from the depth image (:func:`nose_occluded`): the pixel of the point R beyond the
+   front along a shows a surface nearer than that point (the socket's face, 12-33 mm nearer in
+   the simulator's seated scenes) or farther (the wall behind a held plug, >= 15 cm).
 """
 
 from __future__ import annotations
@@ -25,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.protocol import Intrinsics
 from service.perception.config import CableConfig
 
 MIN_SEGMENT_POINTS = 10
@@ -33,6 +48,11 @@ END_CANDIDATES = 64
 _ONES = np.ones(3)
 DENSE_RADIUS_M = 0.005
 DENSE_NEIGHBOURS = 10
+# The front is the FRONT_RANK-th furthest point along the axis: a free round nose has few points
+# near its extreme, a front cut by a socket's face has a whole edge of them.
+FRONT_RANK = 2
+FRONT_RANK_CUT = 5
+OCCLUDER_MARGIN_M = 0.005  # a surface this much nearer than the probe point hides the nose
 
 
 @dataclass(frozen=True)
@@ -46,6 +66,67 @@ class PlugEstimate:
     length_m: float
     width_ratio: float
     point_count: int
+    nose_occluded: bool | None = None  # None: no view to tell (no nose correction)
+
+
+@dataclass(frozen=True)
+class PlugView:
+    """What the tip estimate needs of the frame: the depth image (the whole frame's, metres,
+    0/NaN where no return), its intrinsics and T_world_camera."""
+
+    depth_m: np.ndarray
+    intrinsics: Intrinsics
+    T_world_camera: np.ndarray
+
+    @property
+    def camera_position_m(self) -> np.ndarray:
+        return np.asarray(self.T_world_camera, dtype=float)[:3, 3]
+
+    def depth_at(self, point_m: np.ndarray) -> tuple[float, float]:
+        """(depth seen at the point's pixel: median of the valid returns in a 5x5 window, nan if
+        none or outside; the point's own depth) [m]."""
+        T = np.asarray(self.T_world_camera, dtype=float)
+        pc = (np.asarray(point_m, dtype=float) - T[:3, 3]) @ T[:3, :3]
+        k = self.intrinsics
+        if pc[2] <= 0:
+            return float("nan"), float(pc[2])
+        u = int(round(pc[0] / pc[2] * k.fx + k.cx))
+        v = int(round(pc[1] / pc[2] * k.fy + k.cy))
+        h, w = self.depth_m.shape
+        if not (0 <= u < w and 0 <= v < h):
+            return float("nan"), float(pc[2])
+        patch = self.depth_m[max(v - 2, 0) : v + 3, max(u - 2, 0) : u + 3].ravel()
+        patch = patch[np.isfinite(patch) & (patch > 0)]
+        return (float(np.median(patch)) if patch.size else float("nan")), float(pc[2])
+
+
+def nose_occluded(front_m: np.ndarray, axis: np.ndarray, radius_m: float, view: PlugView) -> bool:
+    """True when a surface stands in front of the point ``radius_m`` beyond the plug's visible
+    front along its axis (module docstring, step 7): the nose is hidden (seated)."""
+    seen, own = view.depth_at(front_m + max(radius_m, 0.005) * axis)
+    return bool(np.isfinite(seen) and seen < own - OCCLUDER_MARGIN_M)
+
+
+def front_of_plug(
+    s: np.ndarray, c: np.ndarray, a: np.ndarray, cfg: CableConfig, view: PlugView | None
+) -> tuple[np.ndarray, bool | None]:
+    """(tip, nose occluded): steps 5-7 of the module docstring; ``s``: the plug points'
+    coordinates along the unit axis ``a`` from their centroid ``c``."""
+    n = len(s)
+    ranked = np.partition(s, [n - min(FRONT_RANK_CUT, n), n - min(FRONT_RANK, n)])
+    front = c + a * float(ranked[n - min(FRONT_RANK, n)])
+    if view is None:
+        return front, None
+    R = cfg.plug_nose_radius_m
+    occluded = nose_occluded(front, a, R, view)
+    if occluded:
+        front = c + a * float(ranked[n - min(FRONT_RANK_CUT, n)])
+    ray = front - view.camera_position_m
+    cos = float(ray @ a) / max(float(np.linalg.norm(ray)), 1e-9)
+    tip = front - a * (cfg.axis_offset_m * cos)
+    if not occluded and R > 0:
+        tip = tip - a * (R * (np.sqrt(max(0.0, 1.0 - cos * cos)) if cos > 0 else 1.0))
+    return tip, occluded
 
 
 def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -124,11 +205,12 @@ def _plug_length(
 
 
 def split_plug(
-    points_m: np.ndarray, radius_m: np.ndarray, cfg: CableConfig
+    points_m: np.ndarray, radius_m: np.ndarray, cfg: CableConfig, view: PlugView | None = None
 ) -> tuple[np.ndarray, PlugEstimate | None]:
     """(cable points, plug) by the module's rule; ``radius_m`` (N,): each point's local radius
-    (distance transform of the dark mask, in metres). The plug is None when not identified (then
-    every point is returned as cable)."""
+    (distance transform of the dark mask, in metres); ``view``: the frame, for the tip's
+    corrections (steps 6, 7; without it the tip is the front point). The plug is None when not
+    identified (then every point is returned as cable)."""
     L = cfg.plug_length_m
     if L <= 0 or len(points_m) < 3 * MIN_SEGMENT_POINTS:
         return points_m, None
@@ -148,5 +230,6 @@ def split_plug(
         return points_m, None
     c, a_plug = principal_axis(p[is_plug])
     a_plug = a_plug if a_plug @ a >= 0 else -a_plug
-    tip = c + a_plug * float(((p[is_plug] - c) @ a_plug).max())
-    return points_m[~is_plug], PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()))
+    tip, occluded = front_of_plug((p[is_plug] - c) @ a_plug, c, a_plug, cfg, view)
+    plug = PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()), occluded)
+    return points_m[~is_plug], plug

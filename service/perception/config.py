@@ -99,6 +99,12 @@ class CableConfig(Section):
     ``max_points``: a larger cloud is thinned by a uniform stride. ``axis_offset_m``: the
     cable's radius; the camera sees the cable's surface, so each point is moved that far along
     its viewing ray onto the cable's axis (0 turns it off; 0.004: the power cord).
+    ``plug_nose_radius_m``: the plug's round front beyond the point it seats with (the tip); when
+    the nose is seen free (not inside a socket) its silhouette reaches R sin θ beyond the tip and
+    is removed (``cable_plug``; 0: a flat-faced plug). 0.008: the simulator's plugs are capsules,
+    the power plug's nose 9 mm, the HDMI face plate's 10 mm; the 2nd-furthest point the
+    estimator takes lies 1-2 mm short of the silhouette (calibrated on held scenes of seeds
+    20-24, not the benchmark's 0-9). Calibrate for a real plug.
     """
 
     dark_max_gray: int = Field(default=24, ge=0, le=255)
@@ -113,6 +119,7 @@ class CableConfig(Section):
     plug_length_m: float = Field(default=0.05, ge=0.0)
     plug_width_ratio: float = Field(default=1.5, ge=0.0)
     axis_offset_m: float = Field(default=0.004, ge=0.0, le=0.05)
+    plug_nose_radius_m: float = Field(default=0.008, ge=0.0, le=0.05)
 
     @model_validator(mode="after")
     def _ranges(self) -> CableConfig:
