@@ -41,6 +41,13 @@ class AlignConfig(Section):
     model frames (see ``AlignMotion._smooth``); with 0.5 s the HDMI cable's tip direction, whose
     frame-to-frame noise (~2°) exceeds the paper's 0.02 rad threshold, settles inside it.
     ``stand_off_m``: distance of ``pre_insert`` in front of the target socket along its x.
+    ``model_deadline_s``: the oldest cable model (by its cloud stamp) the servo still acts on.
+    The servo pairs each model with the end effector's pose at the cloud's stamp, so a late
+    model does not bias the command; what ages is only the tip's pose in the hand, which
+    changes only as the held cable bends. The camera-to-model latency alone is ~0.1 s (30 Hz
+    frames, perception, fit), so the loop's 0.1 s arm-state deadline would leave the servo
+    commanding zero most of the time (a stop-and-go crawl); 0.3 s tolerates a dropped frame
+    or two and still stops the arm when the model stream stops.
     """
 
     law: Literal["paper_pd", "tip_servo"] = "tip_servo"
@@ -60,6 +67,7 @@ class AlignConfig(Section):
     #: frames; 0 uses each frame as it comes (the paper).
     tip_filter_s: float = Field(default=0.5, ge=0.0, le=2.0)
     stand_off_m: float = Field(default=0.05, ge=0.0)
+    model_deadline_s: float = Field(default=0.3, gt=0.0, le=1.0)
 
 
 class DiffIkConfig(Section):

@@ -86,7 +86,7 @@ def build_motion(goal: ControlGoal, node: ControlNode) -> Motion:
             cfg.align,
             node.cable.get,
             node.history,
-            cfg.input_deadline_s,
+            cfg.align.model_deadline_s,
         )
     if goal.kind is GoalKind.GRIPPER:
         return GripperMotion(bool(_need(goal, "close")), cfg.gripper)

@@ -82,13 +82,14 @@ async def test_stale_model_gives_zero_within_one_period_and_resumes(rig):
     node.submit(goal(clock, 1, GoalKind.ALIGN, T_world_pre=Pose.from_matrix(T_pre)))
     await step_periods(node, drv, 30, cable)
     assert np.any(drv.commands[-1] != 0)
-    # the model stops arriving: zero once it is older than the deadline (0.1 s), not later
+    # the model stops arriving: zero once it is older than the align's model deadline, not later
     last = cable.latest.cloud_stamp_ns
-    for _ in range(30):
+    deadline_ns = int(node.cfg.align.model_deadline_s * 1e9)
+    for _ in range(deadline_ns // 10_000_000 + 10):
         await node.step_once()
         drv.integrate()
         age = clock.now_ns() - 10_000_000 - last  # the age the node saw in that period
-        if age > 0.1e9 + 10_000_000:
+        if age > deadline_ns + 10_000_000:
             assert np.all(drv.commands[-1] == 0)
     assert node.active.state is GoalState.RUNNING and node.stale_periods > 0
     await step_periods(node, drv, 10, cable)  # fresh again: it moves again
