@@ -111,7 +111,8 @@ class TrajectoryConfig(Section):
 
     Velocity: ``velocity_scale`` × the JACO's joint limits (36 °/s joints 1–3, 48 °/s joints 4–6).
     Acceleration / jerk [rad/s², rad/s³] per joint: Kinova does not publish them for the JACO v2;
-    these are conservative values (the arm reaches full speed in ≈ 0.6 s).
+    these are conservative values (a joint reaches full speed in ≈ 0.5 s; the firmware's own
+    angular-velocity ramp is faster), so the planned moves are bounded by the velocity limits.
     Tracking: q̇ = q̇_ref + ``kp``·(q_ref − q). Done when the reference has ended and
     |q − q_goal| < ``goal_tolerance_rad`` on every joint; failed when that takes longer than
     ``settle_timeout_s`` after the reference's end.
@@ -119,20 +120,20 @@ class TrajectoryConfig(Section):
 
     velocity_scale: float = Field(default=0.9, gt=0.0, le=1.0)
     max_acceleration_radps2: tuple[float, float, float, float, float, float] = (
-        1.0,
-        1.0,
-        1.0,
-        1.5,
-        1.5,
-        1.5,
+        2.0,
+        2.0,
+        2.0,
+        3.0,
+        3.0,
+        3.0,
     )
     max_jerk_radps3: tuple[float, float, float, float, float, float] = (
-        5.0,
-        5.0,
-        5.0,
-        8.0,
-        8.0,
-        8.0,
+        10.0,
+        10.0,
+        10.0,
+        15.0,
+        15.0,
+        15.0,
     )
     kp: float = Field(default=5.0, ge=0.0)
     goal_tolerance_rad: float = Field(default=0.01, gt=0.0)
@@ -151,10 +152,10 @@ class LineConfig(Section):
     commanded progress, once at least ``contact_min_travel_m`` was commanded.
     """
 
-    unplug_speed_mps: float = Field(default=0.05, gt=0.0)
+    unplug_speed_mps: float = Field(default=0.08, gt=0.0)
     insert_speed_mps: float = Field(default=0.03, gt=0.0)
     max_speed_mps: float = Field(default=0.2, gt=0.0)
-    max_acceleration_mps2: float = Field(default=0.2, gt=0.0)
+    max_acceleration_mps2: float = Field(default=0.5, gt=0.0)
     kp_linear: float = Field(default=4.0, ge=0.0)
     kp_angular: float = Field(default=4.0, ge=0.0)
     goal_tolerance_m: float = Field(default=0.003, gt=0.0)

@@ -50,20 +50,34 @@ class TaskConfig(Section):
     )
     #: Grasp: pre-grasp stand-off above the grasp pose (along -approach), descent speed, the
     #: largest distance between the model's grasp point and the jaws that counts as "in hand".
-    approach_distance_m: float = Field(default=0.08, gt=0, le=0.3)
-    approach_speed_mps: float = Field(default=0.05, gt=0, le=0.2)
+    #: 5 cm leaves the open fingertips (1.5 cm past the jaws' centre) 3 cm above the cable's
+    #: axis, more than the model's and the planned move's errors; 8 cm/s is a careful descent
+    #: the JACO tracks well inside its joint limits (the line ramps at [control.line]
+    #: max_acceleration_mps2).
+    approach_distance_m: float = Field(default=0.05, gt=0, le=0.3)
+    approach_speed_mps: float = Field(default=0.08, gt=0, le=0.2)
     grasp_check_distance_m: float = Field(default=0.03, gt=0)
     #: Unplug: pull along world +y (away from the wall) this far at this speed; the plug counts
-    #: as out when the model's tip is this far from the wall plane.
-    pull_distance_m: float = Field(default=0.10, gt=0, le=0.4)
-    pull_speed_mps: float = Field(default=0.05, gt=0, le=0.2)
+    #: as out when the model's tip is this far from the wall plane. 8 cm clears the 3 cm verdict
+    #: with margin (the magnets let go within the first centimetres) and keeps the plug near
+    #: the wall, where the alignment to the target's stand-off starts.
+    pull_distance_m: float = Field(default=0.08, gt=0, le=0.4)
+    pull_speed_mps: float = Field(default=0.08, gt=0, le=0.2)
     unplugged_distance_m: float = Field(default=0.03, gt=0)
-    #: Pre-insert: stand-off of the `pre_insert` frame in front of the target socket.
-    pre_insert_stand_off_m: float = Field(default=0.04, gt=0, le=0.2)
-    #: Insert: travel beyond the stand-off along cable_tip x, speed, and the verdict tolerance
-    #: (model tip to socket centre) before and after the gripper lets go.
+    #: Pre-insert: stand-off of the `pre_insert` frame in front of the target socket: 3 cm
+    #: leaves 2 cm of clearance to the face at the alignment's 1 cm tolerance.
+    pre_insert_stand_off_m: float = Field(default=0.03, gt=0, le=0.2)
+    #: Insert: travel beyond the stand-off along cable_tip x, speed (3 cm/s: a realistic push
+    #: into a socket, slow enough for the contact detection to stop within a few mm), and the
+    #: verdict tolerance (model tip to socket centre) before and after the gripper lets go.
     insert_overtravel_m: float = Field(default=0.015, ge=0, le=0.05)
-    insert_speed_mps: float = Field(default=0.02, gt=0, le=0.1)
+    insert_speed_mps: float = Field(default=0.03, gt=0, le=0.1)
     seated_tolerance_m: float = Field(default=0.012, gt=0)
-    retreat_distance_m: float = Field(default=0.06, gt=0)
-    settle_s: float = Field(default=0.5, ge=0)
+    #: After release: rise this far along -approach at this speed (also the back-off's speed
+    #: after a failed grasp), so the hand no longer supports the plug.
+    retreat_distance_m: float = Field(default=0.05, gt=0)
+    retreat_speed_mps: float = Field(default=0.10, gt=0, le=0.2)
+    #: Wait after a motion stops before the verdict's model is awaited. The verdict itself
+    #: waits for a model whose cloud was captured after the wait, so this only needs to cover
+    #: the cable coming to rest: 0.1 s, three frames of the 30 Hz wrist camera.
+    settle_s: float = Field(default=0.1, ge=0)

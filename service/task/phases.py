@@ -160,7 +160,7 @@ async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Resu
         GoalKind.LINE,
         direction=tuple(-approach),
         distance_m=ctx.cfg.approach_distance_m,
-        speed_mps=ctx.cfg.approach_speed_mps * 2,
+        speed_mps=ctx.cfg.retreat_speed_mps,
         timeout_s=10.0,
     )
     await observe(ctx)
@@ -242,7 +242,7 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
         GoalKind.LINE,
         direction=tuple(up),
         distance_m=cfg.retreat_distance_m,
-        speed_mps=cfg.approach_speed_mps * 2,
+        speed_mps=cfg.retreat_speed_mps,
         timeout_s=10.0,
     )
     await ctx.inputs.clock.sleep(cfg.settle_s)
