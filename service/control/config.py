@@ -91,7 +91,10 @@ class DiffIkConfig(Section):
 class IkConfig(Section):
     """`[control.ik]`: pose IK (damped least squares on the SE(3) log error, joint clamping).
 
-    Seeds: the current joints, HOME, then ``random_seeds`` seeded random configurations.
+    Seeds: the current joints, HOME, then ``random_seeds`` seeded random configurations. A
+    planned move descends from every seed and takes the solution reached soonest
+    (``service.control.planned.fastest_solution``): 12 random seeds find the JACO's other wrist
+    branches (e.g. a pre-grasp 3.8 s away instead of 4.5 s) in ~30 ms of planning.
     Success when the position residual < ``position_tolerance_m`` and the rotation residual <
     ``rotation_tolerance_rad``; otherwise the IK reports failure with the best residual.
     """
@@ -99,7 +102,7 @@ class IkConfig(Section):
     max_iterations: int = Field(default=150, ge=1)
     damping: float = Field(default=1e-3, ge=0.0)
     step_max: float = Field(default=0.5, gt=0.0)
-    random_seeds: int = Field(default=6, ge=0)
+    random_seeds: int = Field(default=12, ge=0)
     seed: int = 0
     position_tolerance_m: float = Field(default=1e-4, gt=0.0)
     rotation_tolerance_rad: float = Field(default=1e-3, gt=0.0)

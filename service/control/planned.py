@@ -3,6 +3,12 @@
 While the IK runs the loop commands zero (the arm holds); when it ends, the trajectory starts
 from the joints measured at that tick, so a goal that replaced a moving one starts from rest
 where the arm actually stopped.
+
+A pose has several IK solutions (the JACO's elbow and wrist branches, the continuous joints'
+turns). The joints nearest the current ones are not the fastest to reach: the move's duration
+is set by the slowest joint against its own limit (the wrist joints are faster than 1–3). So
+:func:`fastest_solution` descends from every seed of the IK and keeps the solution whose Ruckig
+trajectory from the current joints is shortest.
 """
 
 from __future__ import annotations
@@ -48,6 +54,49 @@ class JointGoalMotion(Motion):
         return self.inner.step(tick)
 
 
+class _FromSeedIk(PoseIk):
+    """The pose IK descending from one given seed only (``solve(T, seed)``)."""
+
+    def seeds(self, q_current: np.ndarray) -> list[np.ndarray]:
+        return [np.clip(q_current, self.lo, self.hi)]
+
+
+def unwrap_towards(q: np.ndarray, q_ref: np.ndarray, ik: PoseIk) -> np.ndarray:
+    """``q`` with each continuous joint moved by whole turns to the angle nearest ``q_ref``
+    that stays within the IK's limits (the same pose, the shortest turn)."""
+    q = q.copy()
+    for i in np.flatnonzero(ik.continuous):
+        turns = np.round((q_ref[i] - q[i]) / (2 * np.pi)) + np.array([0.0, -1.0, 1.0])
+        cands = [c for c in q[i] + 2 * np.pi * turns if ik.lo[i] <= c <= ik.hi[i]]
+        if cands:
+            q[i] = min(cands, key=lambda c: abs(c - q_ref[i]))
+    return q
+
+
+def fastest_solution(
+    T: np.ndarray, q_now: np.ndarray, ik: PoseIk, model: ArmModel, cfg: TrajectoryConfig
+) -> IkResult:
+    """The IK solution reached soonest from ``q_now``: each seed of ``ik`` descends alone; among
+    the solutions within tolerance, the one with the shortest Ruckig trajectory (ties: fewer
+    radians). Without any, ``ik.solve``'s answer (its failure and best residual)."""
+    single = _FromSeedIk(ik.arm, ik.cfg)
+    best: tuple[float, float, IkResult] | None = None
+    for seed in ik.seeds(q_now):
+        r = single.solve(T, seed)
+        if not r.success:
+            continue
+        q = unwrap_towards(r.q_rad, q_now, ik)
+        try:
+            duration = JointTrajectory(q_now, q, model.velocity_limits_radps, cfg).duration_s
+        except TrajectoryError:
+            continue
+        key = (round(duration, 3), float(np.sum(np.abs(q - q_now))))
+        if best is None or key < best[:2]:
+            cand = IkResult(True, q, r.position_error_m, r.rotation_error_rad, r.seeds_tried)
+            best = (*key, cand)
+    return best[2] if best is not None else ik.solve(T, q_now)
+
+
 class PoseGoalMotion(Motion):
     """IK to an end-effector pose (worker thread), then a :class:`JointGoalMotion`."""
 
@@ -68,7 +117,11 @@ class PoseGoalMotion(Motion):
         if self.inner is not None:
             return self.inner.step(tick)
         if self.task is None:
-            self.task = asyncio.ensure_future(asyncio.to_thread(self.ik.solve, self.T, tick.q_rad))
+            self.task = asyncio.ensure_future(
+                asyncio.to_thread(
+                    fastest_solution, self.T, tick.q_rad, self.ik, self.model, self.cfg
+                )
+            )
         if not self.task.done():
             return Step(MotionState.RUNNING, reason="planning")
         if self.task.exception() is not None:
