@@ -36,24 +36,37 @@ def column_profile(
     """(folded, span_m) per column of y (width ``cell_m``, from min y): folded when the column
     holds two runs of occupied cells of ``v`` separated by at least ``gap_m``; span_m from its
     lowest to its highest occupied cell. ``iy``: the column indices if the caller has them."""
+    folded, span = column_profiles(y_m, v_m[None, :], cell_m, gap_m, iy)
+    return folded[0], span[0]
+
+
+def column_profiles(
+    y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, iy: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`column_profile` of each row of ``v_m`` ((k, N), e.g. the z and x rows) at once:
+    (folded, span_m), each (k, n_columns). The k projections are rasterised into one grid of
+    k × n_columns rows of v cells, so each numpy step runs once for all of them."""
     iy = _column_index(y_m, cell_m) if iy is None else iy
-    iv = ((v_m - v_m.min()) * (1.0 / cell_m)).astype(np.intp)
+    k = v_m.shape[0]
+    lo = v_m.min(axis=1, keepdims=True)
+    iv = ((v_m - lo) * (1.0 / cell_m)).astype(np.intp)  # (k, N)
     ny, nv = int(iy.max()) + 1, int(iv.max()) + 1
-    if ny * nv > _MAX_CELLS:  # only for clouds metres wide; the box check rejects most first
-        coarse = cell_m * math.sqrt(ny * nv / _MAX_CELLS)
-        return column_profile(y_m, v_m, coarse, max(gap_m, coarse))
-    occupied = np.bincount(iy * nv + iv, minlength=ny * nv).reshape(ny, nv) > 0
-    cols, rows = np.nonzero(occupied)  # row-major: sorted by column, then by v
+    if k * ny * nv > _MAX_CELLS:  # only for clouds metres wide; the box check rejects most first
+        coarse = cell_m * math.sqrt(k * ny * nv / _MAX_CELLS)
+        return column_profiles(y_m, v_m, coarse, max(gap_m, coarse))
+    key = (iy + (np.arange(k) * ny)[:, None]) * nv + iv  # row r = axis * ny + column
+    occupied = np.bincount(key.ravel(), minlength=k * ny * nv).reshape(k * ny, nv) > 0
+    cols, rows = np.nonzero(occupied)  # row-major: sorted by grid row, then by v
     gap_cells = max(1, math.ceil(gap_m / cell_m - 1e-9))
     same = cols[1:] == cols[:-1]
-    split = same & (np.diff(rows) - 1 >= gap_cells)
-    folded = np.zeros(ny, dtype=bool)
+    split = same & (rows[1:] - rows[:-1] > gap_cells)
+    folded = np.zeros(k * ny, dtype=bool)
     folded[cols[1:][split]] = True
-    first = np.flatnonzero(np.concatenate([[True], ~same]))
-    last = np.concatenate([first[1:] - 1, [len(cols) - 1]])
-    span = np.zeros(ny)
+    first = np.flatnonzero(np.concatenate(([True], ~same)))
+    last = np.append(first[1:] - 1, len(cols) - 1)
+    span = np.zeros(k * ny)
     span[cols[first]] = (rows[last] - rows[first] + 1) * cell_m
-    return folded, span
+    return folded.reshape(k, ny), span.reshape(k, ny)
 
 
 def fold_columns(
@@ -92,10 +105,14 @@ def apply_fold_rule(
     """
     notes = []
     iy = _column_index(xyz_m[1], cell_m)
-    spans: dict[int, np.ndarray] = {}
+    both = column_profiles(xyz_m[1], xyz_m[2::-2], cell_m, gap_m, iy)  # rows z, x
+    spans: dict[int, np.ndarray] = {2: both[1][0], 0: both[1][1]}
     for axis, name in ((2, "y-z"), (0, "y-x")):
         y, v = xyz_m[1], xyz_m[axis]
-        folded, spans[axis] = column_profile(y, v, cell_m, gap_m, iy if not notes else None)
+        if not notes:
+            folded = both[0][0 if axis == 2 else 1]
+        else:  # the points changed: the y-x profile again
+            folded, spans[axis] = column_profile(y, v, cell_m, gap_m)
         if not _folds(folded, cell_m, overlap_m):
             continue
         v_right = float(v[int(np.argmax(y))])

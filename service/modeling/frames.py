@@ -7,11 +7,12 @@ sets the round plug's roll to 0, this is our definition of that 0.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from schemas.geometry import frame_from_x_axis
 
-_DOWN = np.array([0.0, 0.0, -1.0])
 
 
 def tip_frame(p1_m: np.ndarray, out_direction: np.ndarray, plug_length_m: float) -> np.ndarray:
@@ -39,15 +40,21 @@ def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
     z = the approach: world down made perpendicular to x (the hand comes from above), y = z × x.
     The fingers close along the end effector's y, so across the cable. When the tangent is
     vertical (no "down" across it), the hand approaches from the robot's side instead: z along
-    world -y (towards the wall), made perpendicular to x.
+    world -y (towards the wall), made perpendicular to x. (Plain floats: numpy's per-call
+    overhead dominates on 3-vectors.)
     """
-    x = np.asarray(tip_direction, dtype=float)
-    x = x / np.linalg.norm(x)
-    z = _DOWN - (_DOWN @ x) * x
-    if np.linalg.norm(z) < 1e-6:
-        z = np.array([0.0, -1.0, 0.0]) + x[1] * x  # from the robot towards the wall
-    z /= np.linalg.norm(z)
-    y = np.array([z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]])
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, p_m  # y = z × x
-    return T
+    x0, x1, x2 = (float(v) for v in np.asarray(tip_direction, dtype=float).reshape(3))
+    n = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+    x0, x1, x2 = x0 / n, x1 / n, x2 / n
+    z0, z1, z2 = x2 * x0, x2 * x1, -1.0 + x2 * x2  # down - (down·x) x
+    if math.sqrt(z0 * z0 + z1 * z1 + z2 * z2) < 1e-6:
+        z0, z1, z2 = x1 * x0, -1.0 + x1 * x1, x1 * x2  # from the robot towards the wall
+    n = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+    z0, z1, z2 = z0 / n, z1 / n, z2 / n
+    p = np.asarray(p_m, dtype=float).reshape(3)
+    return np.array([
+        [x0, z1 * x2 - z2 * x1, z0, p[0]],
+        [x1, z2 * x0 - z0 * x2, z1, p[1]],
+        [x2, z0 * x1 - z1 * x0, z2, p[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ])  # y = z × x

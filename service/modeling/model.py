@@ -22,7 +22,7 @@ from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
 from service.modeling.steep import steep_cut
 from service.modeling.surface import surface_to_axis
-from service.modeling.tip import plug_extension_m, tip_point_and_direction
+from service.modeling.tip import plug_extension_m, tip_min_points, tip_point_and_direction
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
 
@@ -50,13 +50,11 @@ class CableFit:
     residual_rms_m: float = 0.0
 
 
-def _tip_directions(fit, samples_m: np.ndarray, tangent: str) -> np.ndarray:
-    """(N, 3) unit tangents at the samples pointing towards the tip (towards smaller y)."""
-    if tangent == "chord":  # the paper: l_i from p_i to p_i+1 is the tangent at p_i
-        d = samples_m[:-1] - samples_m[1:]
-        d = np.vstack([d, d[-1:]])
-    else:
-        d = -fit.derivative(samples_m[:, 1])
+def _chord_directions(samples_m: np.ndarray) -> np.ndarray:
+    """The paper's l_i: the unit chord from p_i+1 to p_i is the tangent at p_i (the last
+    sample takes the chord before it), pointing towards the tip (towards smaller y)."""
+    d = samples_m[:-1] - samples_m[1:]
+    d = np.vstack([d, d[-1:]])
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
@@ -66,7 +64,7 @@ def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera)
     if cfg.tangent == "chord":
         p1, out_dir = samples[0], dirs[0]
     else:
-        p1, out_dir = tip_point_and_direction(xyz, fit, y_lo, cfg)
+        p1, out_dir = tip_point_and_direction(fit, y_lo)
     if camera is not None and prof.cable_radius_m > 0:
         p1 = surface_to_axis(p1[None], out_dir[None], camera, prof.cable_radius_m)[0]
     return tip_frame(p1, out_dir, plug_extension_m(p1, out_dir, prof, cfg, hint))
@@ -98,8 +96,9 @@ def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint) -> tuple[np.ndarray, st
 def _frames(out: CableFit, xyz, fit, cfg: ModelingConfig, prof, hint, camera) -> list[str]:
     """Samples, arc lengths, the tip, the grasp into ``out``; returns notes."""
     y_lo, y_hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
-    samples = sample_along_y(fit, y_lo, y_hi, cfg.sample_count)
-    dirs = _tip_directions(fit, samples, cfg.tangent)
+    samples, dirs = sample_along_y(fit, cfg.sample_count)
+    if cfg.tangent == "chord":
+        dirs = _chord_directions(samples)
     out.T_world_tip = _tip(xyz, fit, y_lo, samples, dirs, cfg, prof, hint, camera)
     if camera is not None and prof.cable_radius_m > 0:
         samples = surface_to_axis(samples, dirs, camera, prof.cable_radius_m)
@@ -142,7 +141,9 @@ def fit_cable(
     xyz, note, reason = _prepare(xyz, cfg, hint)
     if reason:
         return CableFit(False, reason, name, point_count=xyz.shape[1])
-    fit = fit_two_planes(xyz)
+    fit = fit_two_planes(
+        xyz, cfg.tip_window_m if cfg.tangent != "chord" else 0.0, tip_min_points(cfg)
+    )
     reason = check_fit(fit, fit.center_m - fit.scale_m, fit.center_m + fit.scale_m, cfg)
     a, b = fit.paper_coefficients()
     out = CableFit(False, reason, name, xyz.shape[1], a, b, residual_rms_m=fit.residual_rms_m)

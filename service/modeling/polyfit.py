@@ -9,6 +9,7 @@ The normal equations are solved from power sums: five times faster than ``numpy.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -22,6 +23,8 @@ class TwoPlaneFit:
     coef_x / coef_z: (3,) coefficients of 1, u, u². rms_x_m / rms_z_m: quadratic residual RMS of
     each projection; cubic_rms_x_m / cubic_rms_z_m: the same for cubics; inflection_x_u /
     inflection_z_u: where each cubic's curvature changes sign (in u; inf if it never does).
+    tip_local: ((x, dx/dy), (z, dz/dy)) at the smallest y from the quadratics refitted near the
+    tip (``service.modeling.tip``), None when not asked for or too few points there.
     """
 
     center_m: float
@@ -34,6 +37,7 @@ class TwoPlaneFit:
     cubic_rms_z_m: float
     inflection_x_u: float
     inflection_z_u: float
+    tip_local: tuple | None = None
 
     @property
     def residual_rms_m(self) -> float:
@@ -47,6 +51,20 @@ class TwoPlaneFit:
         x = self.coef_x[0] + u * (self.coef_x[1] + u * self.coef_x[2])
         z = self.coef_z[0] + u * (self.coef_z[1] + u * self.coef_z[2])
         return np.stack([x, y_m, z], axis=1)
+
+    def samples_and_tangents(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """((count, 3) model points at ``count`` y spaced uniformly over the fitted extent, from
+        its smallest y; (count, 3) unit tangents there pointing towards smaller y). One
+        (2, 3) @ (3, count) product each: numpy's per-call overhead dominates at ten samples."""
+        u, basis, slope = _basis(count)
+        coef = np.array([self.coef_x, self.coef_z])
+        xz, back = coef @ basis, -(coef @ slope)
+        pts = np.empty((count, 3))
+        pts[:, 0], pts[:, 1], pts[:, 2] = xz[0], self.center_m + self.scale_m * u, xz[1]
+        d = np.empty((count, 3))  # -dr/du = -s dr/dy: towards smaller y
+        d[:, 0], d[:, 1], d[:, 2] = back[0], -self.scale_m, back[1]
+        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+        return pts, d
 
     def derivative(self, y_m: np.ndarray) -> np.ndarray:
         """(M, 3) dr/dy = (dx/dy, 1, dz/dy) of the model curve r(y) = (x(y), y, z(y))."""
@@ -94,6 +112,17 @@ class TwoPlaneFit:
         )
 
 
+@functools.lru_cache(maxsize=8)
+def _basis(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """u = linspace(-1, 1, count), the rows 1, u, u² and their derivative 0, 1, 2u (read-only)."""
+    u = np.linspace(-1.0, 1.0, count)
+    basis = np.stack([np.ones(count), u, u * u])
+    slope = np.stack([np.zeros(count), np.ones(count), 2.0 * u])
+    for a in (u, basis, slope):
+        a.flags.writeable = False
+    return u, basis, slope
+
+
 def paper_coefficients(coef_u: np.ndarray, center_m: float, scale_m: float) -> np.ndarray:
     """Coefficients of 1, y, y² from those of 1, u, u² with u = (y - c) / s."""
     c0, c1, c2 = coef_u
@@ -108,55 +137,90 @@ def _solve(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(gram, rhs, rcond=None)[0]
 
 
-def fit_two_planes(xyz_m: np.ndarray) -> TwoPlaneFit:
+def fit_two_planes(
+    xyz_m: np.ndarray, tip_window_m: float = 0.0, tip_min_points: int = 8
+) -> TwoPlaneFit:
     """Fit x = a0 + a1 y + a2 y² and z = b0 + b1 y + b2 y² by least squares (paper eqs. 2, 3),
-    and cubics in y for the S-shape test.
+    cubics in y for the S-shape test, and the same quadratics on the points within
+    ``tip_window_m`` of the smallest y (the tip's refit, ``service.modeling.tip``; 0: none).
 
     xyz_m: (3, N) finite world points as rows x, y, z, with at least 4 distinct y (the caller
     checks). Minimises Σ (x_i - x(y_i))² and Σ (z_i - z(y_i))² separately: the projections onto
-    the y-x and y-z planes. The residual sums of squares come from the normal equations,
-    RSS = |v - v̄|² - c·(Vᵀ(v - v̄)), on values centred by their mean (no cancellation at the
-    millimetre level of cable clouds).
+    the y-x and y-z planes. One design matrix D (rows 1, u, u², u³, x - x₀, z - z₀, the values
+    shifted by the cloud's first point against cancellation) and one product D[:4] Dᵀ give every
+    sum the normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z; the residual sums of
+    squares follow from them, RSS = |v - v̄|² - c·(Vᵀ(v - v̄)). The tip's sums are the same
+    product over its points, moved to the tip's own variable v = (y - y_min) / tip_window_m
+    (well conditioned whatever the cloud's extent); the three systems are solved in one batch.
     """
     y = xyz_m[1]
     lo, hi = float(y.min()), float(y.max())
     center, scale = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
     n = len(y)
-    powers = np.empty((4, n))  # rows 1, u, u², u³
-    powers[0] = 1.0
-    np.multiply(y - center, 1.0 / scale, out=powers[1])
-    np.multiply(powers[1], powers[1], out=powers[2])
-    np.multiply(powers[2], powers[1], out=powers[3])
-    values = xyz_m[::2]  # (2, N): x and z
-    mean = values.mean(axis=1)
-    centred = values - mean[:, None]
-    # The Gram matrix is Hankel in the power sums Σu^k, k = 0..6; one (4, N) @ (N, 2) product
-    # gives Σu^2..Σu^6 (A @ A.T would take numpy's slower syrk path).
-    m = powers @ powers[2:].T  # m[i, j] = Σ u^(i + j + 2)
-    s = [float(n), float(powers[1].sum()), m[0, 0], m[1, 0], m[2, 0], m[3, 0], m[3, 1]]
-    gram = np.array([s[0:4], s[1:5], s[2:6], s[3:7]])
-    rhs = powers @ centred.T  # (4, 2)
-    tss = np.array([centred[0] @ centred[0], centred[1] @ centred[1]])
-    # Quadratic and cubic in one batched solve: the quadratic's system padded to 4x4 with a
-    # decoupled identity row (its 4th coefficient comes out 0).
-    grams = np.zeros((2, 4, 4))
-    grams[0, :3, :3], grams[0, 3, 3], grams[1] = gram[:3, :3], 1.0, gram
-    rhss = np.stack([rhs, rhs])
-    rhss[0, 3] = 0.0
-    quad, cubic = _solve(grams, rhss)  # (4, 2) each
+    d = np.empty((6, n))
+    d[0] = 1.0
+    np.multiply(y - center, 1.0 / scale, out=d[1])
+    np.multiply(d[1], d[1], out=d[2])
+    np.multiply(d[2], d[1], out=d[3])
+    shift = np.array([xyz_m[0, 0], xyz_m[2, 0]])
+    np.subtract(xyz_m[0], shift[0], out=d[4])
+    np.subtract(xyz_m[2], shift[1], out=d[5])
+    m = d[:4] @ d.T  # (4, 6); a different operand shape keeps numpy off its slower syrk path
+    ps = m[:, :4].ravel().tolist()  # Σu^(i+j) at [4 i + j]
+    ps = [ps[0], ps[1], ps[2], ps[3], ps[7], ps[11], ps[15]]  # Σu^0..Σu^6
+    mean = m[0, 4:] / n
+    rhs = m[:, 4:] - np.outer(m[0, :4], mean)  # Σu^k (v - v̄)
+    tss = np.array([d[4] @ d[4], d[5] @ d[5]]) - n * mean * mean
+    grams, rhss = np.zeros((3, 4, 4)), np.zeros((3, 4, 2))
+    grams[1] = [ps[0:4], ps[1:5], ps[2:6], ps[3:7]]
+    grams[0, :3, :3], grams[0, 3, 3], rhss[0, :3], rhss[1] = grams[1, :3, :3], 1.0, rhs[:3], rhs
+    has_tip = _tip_system(d, scale, tip_window_m, tip_min_points, grams[2], rhss[2])
+    sol = _solve(grams if has_tip else grams[:2], rhss if has_tip else rhss[:2])
+    quad, cubic = sol[0], sol[1]  # (4, 2) each
     rss_q = np.maximum(tss - (quad * rhs).sum(axis=0), 0.0)
     rss_c = np.maximum(tss - (cubic * rhs).sum(axis=0), 0.0)
+    offset = mean + shift
     return TwoPlaneFit(
         center_m=center,
         scale_m=scale,
-        coef_x=quad[:3, 0] + np.array([mean[0], 0.0, 0.0]),
-        coef_z=quad[:3, 1] + np.array([mean[1], 0.0, 0.0]),
+        coef_x=np.array([quad[0, 0] + offset[0], quad[1, 0], quad[2, 0]]),
+        coef_z=np.array([quad[0, 1] + offset[1], quad[1, 1], quad[2, 1]]),
         rms_x_m=math.sqrt(rss_q[0] / n),
         rms_z_m=math.sqrt(rss_q[1] / n),
         cubic_rms_x_m=math.sqrt(rss_c[0] / n),
         cubic_rms_z_m=math.sqrt(rss_c[1] / n),
         inflection_x_u=_inflection_u(cubic[2, 0], cubic[3, 0]),
         inflection_z_u=_inflection_u(cubic[2, 1], cubic[3, 1]),
+        tip_local=_tip_local(sol[2], shift, tip_window_m) if has_tip else None,
+    )
+
+
+def _tip_system(d, scale_m, window_m, min_points, gram_out, rhs_out) -> bool:
+    """The tip's normal equations in v = (u + 1) / h, h = window / scale (the points with
+    v <= 1), into gram_out (4, 4; the 4th row decoupled) and rhs_out (4, 2); False when the
+    window is 0 or holds fewer than ``min_points`` points."""
+    if window_m <= 0:
+        return False
+    h = window_m / scale_m
+    near = d[1] <= h - 1.0
+    if int(np.count_nonzero(near)) < min_points:
+        return False
+    mu = (d[:3] * near) @ d.T  # (3, 6): Σ u^(i+j) (j <= 3) and Σ u^i x, Σ u^i z near the tip
+    b = np.array([[1.0, 0.0, 0.0], [1.0 / h, 1.0 / h, 0.0], [1.0 / h**2, 2.0 / h**2, 1.0 / h**2]])
+    gram_out[:3, :3] = b @ mu[:, :3] @ b.T  # [1, v, v²] = b [1, u, u²] with u = -1 + h v
+    gram_out[3, 3] = 1.0
+    rhs_out[:3] = b @ mu[:, 4:]
+    return True
+
+
+def _tip_local(c: np.ndarray, shift: np.ndarray, window_m: float) -> tuple | None:
+    """((x, dx/dy), (z, dz/dy)) at the smallest y from the tip's coefficients (4, 2) in v."""
+    if not np.isfinite(c).all():
+        return None
+    c = c.tolist()
+    return (
+        (c[0][0] + float(shift[0]), c[1][0] / window_m),
+        (c[0][1] + float(shift[1]), c[1][1] / window_m),
     )
 
 

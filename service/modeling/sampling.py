@@ -9,11 +9,11 @@ import numpy as np
 from service.modeling.polyfit import TwoPlaneFit
 
 
-def sample_along_y(fit: TwoPlaneFit, y_lo_m: float, y_hi_m: float, count: int) -> np.ndarray:
-    """(count, 3) points of the model at ``count`` y values spaced uniformly over the observed
-    extent [y_lo_m, y_hi_m], ordered from the tip: p1 is at y_lo_m (the wall's side, the end the
-    plug is on), p_N at y_hi_m."""
-    return fit.evaluate(np.linspace(y_lo_m, y_hi_m, count))
+def sample_along_y(fit: TwoPlaneFit, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """((count, 3) points of the model at ``count`` y values spaced uniformly over the observed
+    extent (the fit's), ordered from the tip: p1 at the smallest y (the wall's side, the end the
+    plug is on), p_N at the largest; (count, 3) the unit tangents there, towards the tip)."""
+    return fit.samples_and_tangents(count)
 
 
 def arc_lengths_m(samples_m: np.ndarray, plug_length_m: float) -> np.ndarray:

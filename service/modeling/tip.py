@@ -22,43 +22,22 @@ from service.modeling.config import CableProfile, ModelingConfig
 from service.modeling.polyfit import TwoPlaneFit
 
 
-def tip_point_and_direction(
-    xyz_m: np.ndarray, fit: TwoPlaneFit, y_lo_m: float, cfg: ModelingConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """(p1, unit tangent at p1 pointing out of the cable, towards smaller y)."""
-    local = _quadratic_near_tip(xyz_m, y_lo_m, cfg.tip_window_m, max(cfg.min_points, 8))
-    if local is None:
+def tip_point_and_direction(fit: TwoPlaneFit, y_lo_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(p1, unit tangent at p1 pointing out of the cable, towards smaller y): from the fit's
+    refit near the tip (``TwoPlaneFit.tip_local``, made with ``tip_window_m``), else from the
+    whole-cloud quadratics."""
+    if fit.tip_local is None:
         y = np.array([y_lo_m])
         p1, d = fit.evaluate(y)[0], -fit.derivative(y)[0]
     else:
-        (x0, dx), (z0, dz) = local
-        p1, d = np.array([x0, y_lo_m, z0]), -np.array([dx, 1.0, dz])
+        (x0, dx), (z0, dz) = fit.tip_local
+        p1, d = np.array([x0, y_lo_m, z0]), np.array([-dx, -1.0, -dz])
     return p1, d / np.linalg.norm(d)
 
 
-def _quadratic_near_tip(xyz_m: np.ndarray, y_lo_m: float, window_m: float, min_points: int):
-    """((x(y_lo), dx/dy), (z(y_lo), dz/dy)) of x, z = c0 + c1 u + c2 u², u = (y - y_lo) / window,
-    fitted by least squares to the points within ``window_m`` of y_lo; None when there are too
-    few or the window is 0."""
-    if window_m <= 0:
-        return None
-    near = np.compress(xyz_m[1] <= y_lo_m + window_m, xyz_m, axis=1)
-    if near.shape[1] < min_points:
-        return None
-    powers = np.empty((3, near.shape[1]))
-    powers[0] = 1.0
-    np.multiply(near[1] - y_lo_m, 1.0 / window_m, out=powers[1])
-    np.multiply(powers[1], powers[1], out=powers[2])
-    m = powers @ powers[1:].T  # Σu^(i + j + 1): Hankel sums without numpy's slow A @ A.T
-    s = [float(near.shape[1]), m[0, 0], m[1, 0], m[2, 0], m[2, 1]]
-    gram = np.array([s[0:3], s[1:4], s[2:5]])
-    try:
-        c = np.linalg.solve(gram, powers @ near[::2].T)  # (3, 2): x and z
-    except np.linalg.LinAlgError:
-        return None
-    if not np.isfinite(c).all():
-        return None
-    return (c[0, 0], c[1, 0] / window_m), (c[0, 1], c[1, 1] / window_m)
+def tip_min_points(cfg: ModelingConfig) -> int:
+    """Points the tip's refit needs within its window (else the whole-cloud fit is used)."""
+    return max(cfg.min_points, 8)
 
 
 def plug_extension_m(
