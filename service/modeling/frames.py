@@ -14,7 +14,6 @@ import numpy as np
 from schemas.geometry import frame_from_x_axis
 
 
-
 def tip_frame(p1_m: np.ndarray, out_direction: np.ndarray, plug_length_m: float) -> np.ndarray:
     """T_world_tip: the ``cable_tip`` frame.
 
@@ -52,9 +51,11 @@ def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
     n = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
     z0, z1, z2 = z0 / n, z1 / n, z2 / n
     p = np.asarray(p_m, dtype=float).reshape(3)
-    return np.array([
-        [x0, z1 * x2 - z2 * x1, z0, p[0]],
-        [x1, z2 * x0 - z0 * x2, z1, p[1]],
-        [x2, z0 * x1 - z1 * x0, z2, p[2]],
-        [0.0, 0.0, 0.0, 1.0],
-    ])  # y = z × x
+    return np.array(
+        [
+            [x0, z1 * x2 - z2 * x1, z0, p[0]],
+            [x1, z2 * x0 - z0 * x2, z1, p[1]],
+            [x2, z0 * x1 - z1 * x0, z2, p[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )  # y = z × x

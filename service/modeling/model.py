@@ -95,7 +95,7 @@ def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint) -> tuple[np.ndarray, st
 
 def _frames(out: CableFit, xyz, fit, cfg: ModelingConfig, prof, hint, camera) -> list[str]:
     """Samples, arc lengths, the tip, the grasp into ``out``; returns notes."""
-    y_lo, y_hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
+    y_lo = fit.center_m - fit.scale_m
     samples, dirs = sample_along_y(fit, cfg.sample_count)
     if cfg.tangent == "chord":
         dirs = _chord_directions(samples)

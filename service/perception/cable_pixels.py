@@ -58,7 +58,10 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        link, 8, cv2.CV_32S, cv2.CCL_GRANA  # 3x faster than the default here
+        link,
+        8,
+        cv2.CV_32S,
+        cv2.CCL_GRANA,  # 3x faster than the default here
     )
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
