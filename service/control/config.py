@@ -103,6 +103,10 @@ class IkConfig(Section):
     damping: float = Field(default=1e-3, ge=0.0)
     step_max: float = Field(default=0.5, gt=0.0)
     random_seeds: int = Field(default=12, ge=0)
+    #: A planned move prefers solutions with every joint at least this far inside its limits
+    #: [rad]: the lines and the alignment after it (descent, pull, ~25 cm of alignment) move
+    #: single joints by up to ~0.4 rad.
+    headroom_rad: float = Field(default=0.5, ge=0.0)
     seed: int = 0
     position_tolerance_m: float = Field(default=1e-4, gt=0.0)
     rotation_tolerance_rad: float = Field(default=1e-3, gt=0.0)

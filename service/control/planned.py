@@ -8,7 +8,8 @@ A pose has several IK solutions (the JACO's elbow and wrist branches, the contin
 turns). The joints nearest the current ones are not the fastest to reach: the move's duration
 is set by the slowest joint against its own limit (the wrist joints are faster than 1–3). So
 :func:`fastest_solution` descends from every seed of the IK and keeps the solution whose Ruckig
-trajectory from the current joints is shortest.
+trajectory from the current joints is shortest, among those that leave the joints room to move
+on (a pre-grasp with a wrist joint at its limit cannot descend).
 """
 
 from __future__ import annotations
@@ -73,28 +74,51 @@ def unwrap_towards(q: np.ndarray, q_ref: np.ndarray, ik: PoseIk) -> np.ndarray:
     return q
 
 
+def turn_variants(q: np.ndarray, q_ref: np.ndarray, ik: PoseIk) -> list[np.ndarray]:
+    """The same pose: ``q`` unwrapped towards ``q_ref``, then each continuous joint one turn
+    either way where the limits allow."""
+    base = unwrap_towards(q, q_ref, ik)
+    out = [base]
+    for i in np.flatnonzero(ik.continuous):
+        for turn in (-2 * np.pi, 2 * np.pi):
+            if ik.lo[i] <= base[i] + turn <= ik.hi[i]:
+                out.append(base.copy())
+                out[-1][i] += turn
+    return out
+
+
+def headroom_rad(q: np.ndarray, ik: PoseIk) -> float:
+    """The smallest distance of any joint to its limit (the IK's, margin included) [rad]."""
+    return float(np.min(np.minimum(q - ik.lo, ik.hi - q)))
+
+
 def fastest_solution(
     T: np.ndarray, q_now: np.ndarray, ik: PoseIk, model: ArmModel, cfg: TrajectoryConfig
 ) -> IkResult:
-    """The IK solution reached soonest from ``q_now``: each seed of ``ik`` descends alone; among
-    the solutions within tolerance, the one with the shortest Ruckig trajectory (ties: fewer
-    radians). Without any, ``ik.solve``'s answer (its failure and best residual)."""
+    """The IK solution reached soonest from ``q_now`` that leaves every joint
+    ``ik.cfg.headroom_rad`` inside its limits (room for the lines and the alignment that
+    follow; the continuous joints' ±2π of the model are limits to the controller too).
+
+    Each seed of ``ik`` descends alone; each solution within tolerance is tried with its
+    continuous joints' turns (:func:`turn_variants`). Order: enough headroom first, then the
+    shortest Ruckig trajectory, then fewer radians. Without any, ``ik.solve``'s answer (its
+    failure and best residual)."""
     single = _FromSeedIk(ik.arm, ik.cfg)
-    best: tuple[float, float, IkResult] | None = None
+    best: tuple[tuple[bool, float, float], IkResult] | None = None
     for seed in ik.seeds(q_now):
         r = single.solve(T, seed)
         if not r.success:
             continue
-        q = unwrap_towards(r.q_rad, q_now, ik)
-        try:
-            duration = JointTrajectory(q_now, q, model.velocity_limits_radps, cfg).duration_s
-        except TrajectoryError:
-            continue
-        key = (round(duration, 3), float(np.sum(np.abs(q - q_now))))
-        if best is None or key < best[:2]:
-            cand = IkResult(True, q, r.position_error_m, r.rotation_error_rad, r.seeds_tried)
-            best = (*key, cand)
-    return best[2] if best is not None else ik.solve(T, q_now)
+        for q in turn_variants(r.q_rad, q_now, ik):
+            try:
+                duration = JointTrajectory(q_now, q, model.velocity_limits_radps, cfg).duration_s
+            except TrajectoryError:
+                continue
+            cramped = headroom_rad(q, ik) < ik.cfg.headroom_rad
+            key = (cramped, round(duration, 3), float(np.sum(np.abs(q - q_now))))
+            if best is None or key < best[0]:
+                best = (key, IkResult(True, q, r.position_error_m, r.rotation_error_rad, 1))
+    return best[1] if best is not None else ik.solve(T, q_now)
 
 
 class PoseGoalMotion(Motion):
