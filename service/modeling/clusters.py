@@ -19,6 +19,8 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from service.modeling.cells import Cells, integer_ratio
+
 _NEIGHBOURS = np.ones((3, 3, 3), dtype=bool)  # 26-connectivity
 _MAX_CELLS = 2_000_000
 
@@ -40,17 +42,28 @@ def _tip_cluster(point_label: np.ndarray, y_m: np.ndarray, n: int) -> int:
 
 
 def cable_cluster(
-    xyz_m: np.ndarray, cell_m: float, plug_position_m: np.ndarray | None = None
+    xyz_m: np.ndarray,
+    cell_m: float,
+    plug_position_m: np.ndarray | None = None,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    fine: Cells | None = None,
 ) -> tuple[np.ndarray, str]:
     """(kept points (3, M), note): the cable's cluster; note says what was dropped ("" if
-    nothing)."""
-    lo = xyz_m.min(axis=1)
-    dims = ((xyz_m.max(axis=1) - lo) * (1.0 / cell_m)).astype(np.int64) + 1
-    if int(np.prod(dims)) > _MAX_CELLS:  # a cloud metres wide: coarser cubes
-        return cable_cluster(xyz_m, cell_m * math.cbrt(np.prod(dims) / _MAX_CELLS), plug_position_m)
-    idx = ((xyz_m - lo[:, None]) * (1.0 / cell_m)).astype(np.int64)
-    key = (idx[0] * dims[1] + idx[1]) * dims[2] + idx[2]
-    occupied = np.bincount(key, minlength=int(np.prod(dims))).reshape(dims) > 0
+    nothing). ``bounds``: the points' (3,) lowest and highest coordinates, if known; ``fine``:
+    their cells, if known and ``cell_m`` is a whole multiple of their size."""
+    k = 0 if fine is None else integer_ratio(cell_m, fine.cell_m)
+    if k:
+        q, dims = fine.coarser(k)
+    else:
+        lo, hi = (xyz_m.min(axis=1), xyz_m.max(axis=1)) if bounds is None else bounds
+        c = Cells.of(xyz_m, cell_m, lo, hi)
+        q, dims = c.q, c.dims
+    cells = dims[0] * dims[1] * dims[2]
+    if cells > _MAX_CELLS:  # a cloud metres wide: coarser cubes
+        return cable_cluster(xyz_m, cell_m * math.cbrt(cells / _MAX_CELLS), plug_position_m)
+    # the cube key (i_x dims_y + i_y) dims_z + i_z by one product of the cell coordinates
+    key = (np.array([dims[1] * dims[2], dims[2], 1.0]) @ q).astype(np.intp)
+    occupied = np.bincount(key, minlength=cells).reshape(dims) > 0
     labels, n = ndimage.label(occupied, structure=_NEIGHBOURS)
     if n <= 1:
         return xyz_m, ""

@@ -23,11 +23,14 @@ import math
 
 import numpy as np
 
+from service.modeling.cells import Cells
+
 _MAX_CELLS = 4_000_000
 
 
-def _column_index(y_m: np.ndarray, cell_m: float) -> np.ndarray:
-    return ((y_m - y_m.min()) * (1.0 / cell_m)).astype(np.intp)
+def _column_index(y_m: np.ndarray, cell_m: float, y_min_m: float | None = None) -> np.ndarray:
+    y0 = y_m.min() if y_min_m is None else y_min_m
+    return ((y_m - y0) * (1.0 / cell_m)).astype(np.intp)
 
 
 def column_profile(
@@ -41,21 +44,43 @@ def column_profile(
 
 
 def column_profiles(
-    y_m: np.ndarray, v_m: np.ndarray, cell_m: float, gap_m: float, iy: np.ndarray | None = None
+    y_m: np.ndarray,
+    v_m: np.ndarray,
+    cell_m: float,
+    gap_m: float,
+    iy: np.ndarray | None = None,
+    v_min_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`column_profile` of each row of ``v_m`` ((k, N), e.g. the z and x rows) at once:
     (folded, span_m), each (k, n_columns). The k projections are rasterised into one grid of
-    k × n_columns rows of v cells, so each numpy step runs once for all of them."""
+    k × n_columns rows of v cells, so each numpy step runs once for all of them. ``v_min_m``:
+    (k,) the rows' minima if the caller has them."""
     iy = _column_index(y_m, cell_m) if iy is None else iy
     k = v_m.shape[0]
-    lo = v_m.min(axis=1, keepdims=True)
+    lo = v_m.min(axis=1, keepdims=True) if v_min_m is None else v_min_m[:, None]
     iv = ((v_m - lo) * (1.0 / cell_m)).astype(np.intp)  # (k, N)
     ny, nv = int(iy.max()) + 1, int(iv.max()) + 1
     if k * ny * nv > _MAX_CELLS:  # only for clouds metres wide; the box check rejects most first
         coarse = cell_m * math.sqrt(k * ny * nv / _MAX_CELLS)
         return column_profiles(y_m, v_m, coarse, max(gap_m, coarse))
     key = (iy + (np.arange(k) * ny)[:, None]) * nv + iv  # row r = axis * ny + column
-    occupied = np.bincount(key.ravel(), minlength=k * ny * nv).reshape(k * ny, nv) > 0
+    return _profiles(key.ravel(), k, ny, nv, cell_m, gap_m)
+
+
+def profiles_from_cells(cells: Cells, gap_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`column_profiles` of the z and x rows (in that order) from the cloud's cells:
+    the two grid keys by one (2, 3) @ (3, N) product of the cell coordinates."""
+    _, ny, _ = cells.dims
+    nv = max(cells.dims[0], cells.dims[2])
+    w = np.array([[0.0, nv, 1.0], [1.0, nv, 0.0]])  # rows z: iy nv + iz, x: iy nv + ix
+    key = w @ cells.q
+    key[1] += ny * nv
+    return _profiles(key.astype(np.intp).ravel(), 2, ny, nv, cells.cell_m, gap_m)
+
+
+def _profiles(key: np.ndarray, k: int, ny: int, nv: int, cell_m: float, gap_m: float):
+    """(folded, span_m), each (k, ny), from the points' keys into a (k ny, nv) grid."""
+    occupied = np.bincount(key, minlength=k * ny * nv).reshape(k * ny, nv) > 0
     cols, rows = np.nonzero(occupied)  # row-major: sorted by grid row, then by v
     gap_cells = max(1, math.ceil(gap_m / cell_m - 1e-9))
     same = cols[1:] == cols[:-1]
@@ -95,8 +120,11 @@ def apply_fold_rule(
     gap_m: float,
     overlap_m: float,
     plug_position_m: np.ndarray | None = None,
+    cells: Cells | None = None,
 ) -> tuple[np.ndarray, str, str, dict[int, np.ndarray] | None]:
-    """The ⊃ rule on the y-z then the y-x projection of ``xyz_m`` ((3, N) rows x, y, z).
+    """The ⊃ rule on the y-z then the y-x projection of ``xyz_m`` ((3, N) rows x, y, z);
+    ``cells``: the points' cells (``service.modeling.cells``) if the caller has them at
+    ``cell_m``.
 
     Returns (kept points (3, M), note, reason, spans): note names the folds that were
     resolved (empty if none); reason is non-empty when the cloud still folds afterwards (the
@@ -104,8 +132,10 @@ def apply_fold_rule(
     nothing was dropped, for the steep cut to reuse (None otherwise).
     """
     notes = []
-    iy = _column_index(xyz_m[1], cell_m)
-    both = column_profiles(xyz_m[1], xyz_m[2::-2], cell_m, gap_m, iy)  # rows z, x
+    if cells is not None and abs(cells.cell_m - cell_m) < 1e-12:
+        both = profiles_from_cells(cells, gap_m)  # rows z, x
+    else:
+        both = column_profiles(xyz_m[1], xyz_m[2::-2], cell_m, gap_m)
     spans: dict[int, np.ndarray] = {2: both[1][0], 0: both[1][1]}
     for axis, name in ((2, "y-z"), (0, "y-x")):
         y, v = xyz_m[1], xyz_m[axis]

@@ -13,6 +13,7 @@ import numpy as np
 
 from schemas.base import Header, Pose
 from schemas.messages import CableModel
+from service.modeling.cells import Cells
 from service.modeling.clusters import cable_cluster
 from service.modeling.config import ModelingConfig
 from service.modeling.fold import apply_fold_rule
@@ -78,11 +79,17 @@ def _thin(xyz: np.ndarray, count: int) -> np.ndarray:
     return np.concatenate([xyz[:, ::stride], xyz[:, ends]], axis=1)
 
 
-def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint) -> tuple[np.ndarray, str, str]:
+def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint, bounds) -> tuple[np.ndarray, str, str]:
     """The cluster filter, the ⊃ rule and the steep cut: (points, notes, reason)."""
-    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint)
+    cells = None if bounds is None else Cells.of(xyz, cfg.fold_cell_m, *bounds)
+    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint, bounds, cells)
     xyz, fold_note, reason, spans = apply_fold_rule(
-        xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.fold_min_overlap_m, hint
+        xyz,
+        cfg.fold_cell_m,
+        cfg.fold_gap_m,
+        cfg.fold_min_overlap_m,
+        hint,
+        None if cluster_note else cells,  # the cells of the points that are left
     )
     cut_note = ""
     if not reason:
@@ -131,14 +138,14 @@ def fit_cable(
         reason = f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}"
         return CableFit(False, reason, name)
     prof = cfg.profiles[name]
-    xyz, reason = screen_points(points_m, cfg)
+    xyz, reason, bounds = screen_points(points_m, cfg)
     if reason:
         return CableFit(False, reason, name)
     if cfg.max_fit_points and xyz.shape[1] > cfg.max_fit_points:
-        xyz = _thin(xyz, cfg.max_fit_points)
+        xyz, bounds = _thin(xyz, cfg.max_fit_points), None
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
     camera = None if camera_position_m is None else np.asarray(camera_position_m, dtype=float)
-    xyz, note, reason = _prepare(xyz, cfg, hint)
+    xyz, note, reason = _prepare(xyz, cfg, hint, bounds)
     if reason:
         return CableFit(False, reason, name, point_count=xyz.shape[1])
     fit = fit_two_planes(

@@ -146,82 +146,79 @@ def fit_two_planes(
 
     xyz_m: (3, N) finite world points as rows x, y, z, with at least 4 distinct y (the caller
     checks). Minimises Σ (x_i - x(y_i))² and Σ (z_i - z(y_i))² separately: the projections onto
-    the y-x and y-z planes. One design matrix D (rows 1, u, u², u³, x - x₀, z - z₀, the values
-    shifted by the cloud's first point against cancellation) and one product D[:4] Dᵀ give every
-    sum the normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z; the residual sums of
-    squares follow from them, RSS = |v - v̄|² - c·(Vᵀ(v - v̄)). The tip's sums are the same
-    product over its points, moved to the tip's own variable v = (y - y_min) / tip_window_m
-    (well conditioned whatever the cloud's extent); the three systems are solved in one batch.
+    the y-x and y-z planes. One design matrix D (rows 1, u, u², u³, x, y, z) and one product
+    D[:4] Dᵀ give every sum the normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z;
+    the residual sums of squares follow from them, RSS = |v - v̄|² - c·(Vᵀ(v - v̄)). The tip's
+    sums are the same product over its points, moved to the tip's own variable
+    v = (y - y_min) / tip_window_m (well conditioned whatever the cloud's extent); the three
+    systems are solved in one batch.
     """
     y = xyz_m[1]
     lo, hi = float(y.min()), float(y.max())
     center, scale = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
     n = len(y)
-    d = np.empty((6, n))
+    d = np.empty((7, n))  # rows 1, u, u², u³, then x, y, z
     d[0] = 1.0
     np.multiply(y - center, 1.0 / scale, out=d[1])
     np.multiply(d[1], d[1], out=d[2])
     np.multiply(d[2], d[1], out=d[3])
-    shift = np.array([xyz_m[0, 0], xyz_m[2, 0]])
-    np.subtract(xyz_m[0], shift[0], out=d[4])
-    np.subtract(xyz_m[2], shift[1], out=d[5])
-    m = d[:4] @ d.T  # (4, 6); a different operand shape keeps numpy off its slower syrk path
-    ps = m[:, :4].ravel().tolist()  # Σu^(i+j) at [4 i + j]
-    ps = [ps[0], ps[1], ps[2], ps[3], ps[7], ps[11], ps[15]]  # Σu^0..Σu^6
-    mean = m[0, 4:] / n
-    rhs = m[:, 4:] - np.outer(m[0, :4], mean)  # Σu^k (v - v̄)
-    tss = np.array([d[4] @ d[4], d[5] @ d[5]]) - n * mean * mean
-    grams, rhss = np.zeros((3, 4, 4)), np.zeros((3, 4, 2))
-    grams[1] = [ps[0:4], ps[1:5], ps[2:6], ps[3:7]]
-    grams[0, :3, :3], grams[0, 3, 3], rhss[0, :3], rhss[1] = grams[1, :3, :3], 1.0, rhs[:3], rhs
-    has_tip = _tip_system(d, scale, tip_window_m, tip_min_points, grams[2], rhss[2])
-    sol = _solve(grams if has_tip else grams[:2], rhss if has_tip else rhss[:2])
-    quad, cubic = sol[0], sol[1]  # (4, 2) each
-    rss_q = np.maximum(tss - (quad * rhs).sum(axis=0), 0.0)
-    rss_c = np.maximum(tss - (cubic * rhs).sum(axis=0), 0.0)
-    offset = mean + shift
+    d[4:] = xyz_m
+    sx = sz = 0.0  # world metres need no shift: Σx² ~ 1e3 against RSS ~ 1e-2, float64 keeps 1e-11
+    # (4, 7); a different operand shape keeps numpy off its slower syrk path. Plain floats from
+    # here: numpy's per-call overhead dominates on 4x4 systems.
+    m = (d[:4] @ d.T).tolist()
+    ps = [*m[0][:4], m[1][3], m[2][3], m[3][3]]  # Σu^0..Σu^6
+    mx, mz = m[0][4] / n, m[0][6] / n
+    rhs = [[r[4] - r[0] * mx, r[6] - r[0] * mz] for r in m]  # Σu^k (v - v̄)
+    sq = np.einsum("ij,ij->i", xyz_m[::2], xyz_m[::2]).tolist()
+    tss = (sq[0] - n * mx * mx, sq[1] - n * mz * mz)
+    cubic_gram = [ps[0:4], ps[1:5], ps[2:6], ps[3:7]]
+    quad_gram = [ps[0:3] + [0.0], ps[1:4] + [0.0], ps[2:5] + [0.0], [0.0, 0.0, 0.0, 1.0]]
+    grams, rhss = [quad_gram, cubic_gram], [rhs[:3] + [[0.0, 0.0]], rhs]
+    tip = _tip_system(d, scale, tip_window_m, tip_min_points)
+    if tip is not None:
+        grams.append(tip[0]), rhss.append(tip[1])
+    sol = _solve(np.array(grams), np.array(rhss)).tolist()
+    quad, cubic = sol[0], sol[1]  # [4][2] each
+    rss_q = [max(tss[j] - sum(quad[k][j] * rhs[k][j] for k in range(3)), 0.0) for j in (0, 1)]
+    rss_c = [max(tss[j] - sum(cubic[k][j] * rhs[k][j] for k in range(4)), 0.0) for j in (0, 1)]
     return TwoPlaneFit(
         center_m=center,
         scale_m=scale,
-        coef_x=np.array([quad[0, 0] + offset[0], quad[1, 0], quad[2, 0]]),
-        coef_z=np.array([quad[0, 1] + offset[1], quad[1, 1], quad[2, 1]]),
+        coef_x=np.array([quad[0][0] + mx + sx, quad[1][0], quad[2][0]]),
+        coef_z=np.array([quad[0][1] + mz + sz, quad[1][1], quad[2][1]]),
         rms_x_m=math.sqrt(rss_q[0] / n),
         rms_z_m=math.sqrt(rss_q[1] / n),
         cubic_rms_x_m=math.sqrt(rss_c[0] / n),
         cubic_rms_z_m=math.sqrt(rss_c[1] / n),
-        inflection_x_u=_inflection_u(cubic[2, 0], cubic[3, 0]),
-        inflection_z_u=_inflection_u(cubic[2, 1], cubic[3, 1]),
-        tip_local=_tip_local(sol[2], shift, tip_window_m) if has_tip else None,
+        inflection_x_u=_inflection_u(cubic[2][0], cubic[3][0]),
+        inflection_z_u=_inflection_u(cubic[2][1], cubic[3][1]),
+        tip_local=_tip_local(sol[2], sx, sz, tip_window_m) if tip is not None else None,
     )
 
 
-def _tip_system(d, scale_m, window_m, min_points, gram_out, rhs_out) -> bool:
-    """The tip's normal equations in v = (u + 1) / h, h = window / scale (the points with
-    v <= 1), into gram_out (4, 4; the 4th row decoupled) and rhs_out (4, 2); False when the
+def _tip_system(d, scale_m, window_m, min_points) -> tuple[list, list] | None:
+    """The tip's normal equations (gram (4, 4) with the 4th row decoupled, rhs (4, 2), nested
+    lists) in v = (u + 1) / h, h = window / scale, over the points with v <= 1; None when the
     window is 0 or holds fewer than ``min_points`` points."""
     if window_m <= 0:
-        return False
+        return None
     h = window_m / scale_m
     near = d[1] <= h - 1.0
     if int(np.count_nonzero(near)) < min_points:
-        return False
-    mu = (d[:3] * near) @ d.T  # (3, 6): Σ u^(i+j) (j <= 3) and Σ u^i x, Σ u^i z near the tip
-    b = np.array([[1.0, 0.0, 0.0], [1.0 / h, 1.0 / h, 0.0], [1.0 / h**2, 2.0 / h**2, 1.0 / h**2]])
-    gram_out[:3, :3] = b @ mu[:, :3] @ b.T  # [1, v, v²] = b [1, u, u²] with u = -1 + h v
-    gram_out[3, 3] = 1.0
-    rhs_out[:3] = b @ mu[:, 4:]
-    return True
-
-
-def _tip_local(c: np.ndarray, shift: np.ndarray, window_m: float) -> tuple | None:
-    """((x, dx/dy), (z, dz/dy)) at the smallest y from the tip's coefficients (4, 2) in v."""
-    if not np.isfinite(c).all():
         return None
-    c = c.tolist()
-    return (
-        (c[0][0] + float(shift[0]), c[1][0] / window_m),
-        (c[0][1] + float(shift[1]), c[1][1] / window_m),
-    )
+    mu = (d[:3] * near) @ d.T  # (3, 7): Σ u^(i+j) (j <= 3) and Σ u^i x, y, z near the tip
+    b = np.array([[1.0, 0.0, 0.0], [1.0 / h, 1.0 / h, 0.0], [1.0 / h**2, 2.0 / h**2, 1.0 / h**2]])
+    g = (b @ mu[:, :3] @ b.T).tolist()  # [1, v, v²] = b [1, u, u²] with u = -1 + h v
+    r = (b @ mu[:, 4::2]).tolist()
+    return [g[0] + [0.0], g[1] + [0.0], g[2] + [0.0], [0.0, 0.0, 0.0, 1.0]], r + [[0.0, 0.0]]
+
+
+def _tip_local(c: list, sx: float, sz: float, window_m: float) -> tuple | None:
+    """((x, dx/dy), (z, dz/dy)) at the smallest y from the tip's coefficients [4][2] in v."""
+    if not all(math.isfinite(v) for row in c for v in row):
+        return None
+    return (c[0][0] + sx, c[1][0] / window_m), (c[0][1] + sz, c[1][1] / window_m)
 
 
 def _inflection_u(c2: float, c3: float) -> float:

@@ -29,7 +29,7 @@ def steep_cut(
     where the cut was made (empty when nothing was cut). ``spans``: the column spans per axis
     (2: z, 0: x) when the fold test already has them for these points."""
     y = xyz_m[1]
-    iy = _column_index(y, cell_m)
+    iy = None if spans else _column_index(y, cell_m)
     steep = None
     for axis in (2, 0):
         span = spans[axis] if spans else column_profile(y, xyz_m[axis], cell_m, gap_m, iy)[1]
@@ -38,6 +38,7 @@ def steep_cut(
             steep = int(cols[0]) if steep is None else min(steep, int(cols[0]))
     if steep is None:
         return xyz_m, ""
+    iy = _column_index(y, cell_m) if iy is None else iy
     keep = iy < steep
     y_cut = float(y.min()) + steep * cell_m
     note = f"cut where the cable turns steep, at y = {y_cut:.3f} m ({int(keep.sum())} points kept)"

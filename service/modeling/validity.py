@@ -23,44 +23,61 @@ from service.modeling.config import ModelingConfig
 from service.modeling.polyfit import TwoPlaneFit
 
 
-def screen_points(points_m: np.ndarray, cfg: ModelingConfig) -> tuple[np.ndarray, str]:
-    """(xyz_m, reason): the usable points as a (3, N) float64 array of rows x, y, z (contiguous
-    rows are what every later step reads), empty when reason is not."""
+def screen_points(
+    points_m: np.ndarray, cfg: ModelingConfig
+) -> tuple[np.ndarray, str, tuple[np.ndarray, np.ndarray] | None]:
+    """(xyz_m, reason, bounds): the usable points as a (3, N) float64 array of rows x, y, z
+    (contiguous rows are what every later step reads), empty when reason is not; bounds: their
+    (3,) lowest and highest x, y, z when no point was dropped (None otherwise)."""
     pts = np.asarray(points_m)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.dtype.kind not in "fiu":
-        return np.empty(
-            (3, 0)
-        ), f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}"
+        return (
+            np.empty((3, 0)),
+            f"expected an (N, 3) array of numbers, got shape {pts.shape} of {pts.dtype}",
+            None,
+        )
     if len(pts) < cfg.min_points:
-        return np.empty((3, 0)), f"{len(pts)} points, a fit needs at least {cfg.min_points}"
+        return np.empty((3, 0)), f"{len(pts)} points, a fit needs at least {cfg.min_points}", None
     xyz = np.array(pts.T, dtype=float, order="C")
     lo, hi = xyz.min(axis=1), xyz.max(axis=1)  # NaN propagates into both
-    if not ((lo >= cfg.box_min_m) & (hi <= cfg.box_max_m)).all():
+    if not (_inside(lo.tolist(), hi.tolist(), cfg)):
         bad = int(np.count_nonzero(~np.isfinite(xyz).all(axis=0)))
         if bad:
-            return np.empty((3, 0)), f"{bad} of {len(pts)} points are NaN or inf"
+            return np.empty((3, 0)), f"{bad} of {len(pts)} points are NaN or inf", None
         inside = np.ones(xyz.shape[1], dtype=bool)
         for row, a, b in zip(xyz, cfg.box_min_m, cfg.box_max_m, strict=True):
             inside &= (row >= a) & (row <= b)
         outside = len(inside) - int(np.count_nonzero(inside))
         if outside > cfg.max_outside_fraction * len(inside):
-            return np.empty((3, 0)), (
-                f"{outside} of {len(inside)} points are outside the workspace box "
-                f"{cfg.box_min_m}..{cfg.box_max_m} m "
-                f"(at most {cfg.max_outside_fraction:.0%} allowed)"
+            return (
+                np.empty((3, 0)),
+                (
+                    f"{outside} of {len(inside)} points are outside the workspace box "
+                    f"{cfg.box_min_m}..{cfg.box_max_m} m "
+                    f"(at most {cfg.max_outside_fraction:.0%} allowed)"
+                ),
+                None,
             )
         xyz = np.compress(inside, xyz, axis=1)
-    return xyz, _extent_reason(xyz[1], cfg)
+        return xyz, _extent_reason(xyz[1], cfg), None
+    return xyz, _extent_reason(xyz[1], cfg, float(hi[1] - lo[1])), (lo, hi)
 
 
-def _extent_reason(y_m: np.ndarray, cfg: ModelingConfig) -> str:
+def _inside(lo: list[float], hi: list[float], cfg: ModelingConfig) -> bool:
+    """All bounds inside the box (False for NaN: comparisons with NaN fail)."""
+    return all(a >= b for a, b in zip(lo, cfg.box_min_m, strict=True)) and all(
+        a <= b for a, b in zip(hi, cfg.box_max_m, strict=True)
+    )
+
+
+def _extent_reason(y_m: np.ndarray, cfg: ModelingConfig, extent_m: float | None = None) -> str:
     if _distinct_y_count(y_m, cfg.min_points) < cfg.min_points:
         distinct = int(np.unique(y_m).size)
         return (
             f"{distinct} distinct y values among {len(y_m)} points, "
             f"a fit needs at least {cfg.min_points}"
         )
-    extent = float(y_m.max() - y_m.min())
+    extent = float(y_m.max() - y_m.min()) if extent_m is None else extent_m
     if extent < cfg.min_y_extent_m:
         return (
             f"the points span {extent * 1000:.1f} mm of y, at least "
@@ -78,7 +95,7 @@ def _distinct_y_count(y_m: np.ndarray, enough: int) -> int:
     """Distinct y values (duplicates add nothing along the model's variable). A strided subset
     answers first: if it already holds ``enough`` distinct values, so does the whole cloud."""
     if len(y_m) > 8 * enough:
-        sub = int(np.unique(y_m[:: max(1, len(y_m) // (8 * enough))]).size)
+        sub = len(set(y_m[:: max(1, len(y_m) // (8 * enough))].tolist()))  # 3x np.unique's speed
         if sub >= enough:
             return sub
     return int(np.unique(y_m).size)
