@@ -67,6 +67,10 @@ class TaskConfig(Section):
     #: Pre-insert: stand-off of the `pre_insert` frame in front of the target socket: 3 cm
     #: leaves 2 cm of clearance to the face at the alignment's 1 cm tolerance.
     pre_insert_stand_off_m: float = Field(default=0.03, gt=0, le=0.2)
+    #: After the alignment: the tip's offset across the socket axis (model) is removed by a
+    #: line when above ``center_min_m``; above ``center_max_m`` the phase re-aligns.
+    center_min_m: float = Field(default=0.002, ge=0)
+    center_max_m: float = Field(default=0.02, gt=0)
     #: Insert: travel beyond the stand-off along cable_tip x, speed (3 cm/s: a realistic push
     #: into a socket, slow enough for the contact detection to stop within a few mm), and the
     #: verdict tolerance (model tip to socket centre) before and after the gripper lets go.

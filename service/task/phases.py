@@ -11,7 +11,8 @@ truth.
   passes within ``grasp_check_distance_m`` of the jaws.
 - Unplug: pull along world +y; out when the model's tip is ``unplugged_distance_m`` in front
   of the wall plane (the cable moved with the gripper).
-- Pre-insert: the pose-alignment servo of the `cable_tip` frame onto `pre_insert`.
+- Pre-insert: the pose-alignment servo of the `cable_tip` frame onto `pre_insert`, then a
+  short line across the socket axis that removes the servo's residual offset.
 - Insert: a line along the `cable_tip` x axis that stops on contact; seated when the model's tip
   is at the socket centre, and still there after the gripper let go and the arm retreated.
 """
@@ -206,9 +207,43 @@ async def pre_insert(ctx: TaskContext) -> Result:
     )
     if st.state != GoalState.DONE:
         return retry(f"alignment did not converge: {st.reason}")
-    model = ctx.inputs.fresh_model()
+    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s, after_ns=st.header.stamp_ns)
+    model = model or ctx.inputs.fresh_model()
     tip_x = _tip(model)[:3, 0] if model is not None else ctx.T_world_pre[:3, 0]
     ctx.insert_direction = tip_x / np.linalg.norm(tip_x)
+    if model is not None:
+        return await _center_on_axis(ctx, _tip(model)[:3, 3])
+    return ok()
+
+
+async def _center_on_axis(ctx: TaskContext, p_tip: np.ndarray) -> Result:
+    """Close the alignment's residual across the socket axis with a short line of the hand.
+
+    The servo stops at the first frames inside the paper's 1 cm (per axis), so the tip ends
+    ~0.9 cm off the axis; with the model's own error that can put the true tip outside the
+    socket's capture (the insertion then presses on the face beside the hole and retries).
+    The lateral residual e⊥ = (p_pre − p_tip) − ((p_pre − p_tip)·n) n, with n the socket's
+    normal, is removed when it is above ``center_min_m``; one beyond ``center_max_m`` means the
+    estimate disagrees with the servo's, and the phase re-aligns instead."""
+    cfg = ctx.cfg
+    assert ctx.T_world_pre is not None and ctx.T_world_socket is not None
+    n = ctx.T_world_socket[:3, 0]
+    e = ctx.T_world_pre[:3, 3] - p_tip
+    e_lat = e - float(e @ n) * n
+    d = float(np.linalg.norm(e_lat))
+    if d > cfg.center_max_m:
+        return retry(f"the tip is {d * 100:.1f} cm off the socket axis after the alignment")
+    if d < cfg.center_min_m:
+        return ok()
+    st = await ctx.control.run_goal(
+        GoalKind.LINE,
+        direction=tuple(e_lat / d),
+        distance_m=d,
+        speed_mps=cfg.insert_speed_mps,
+        timeout_s=5.0,
+    )
+    if st.state != GoalState.DONE:
+        return retry(f"centring on the socket axis failed: {st.reason}")
     return ok()
 
 

@@ -3,7 +3,9 @@ machine alone: a rigid plug that moves with the goals the task sends.
 
 Its own truth is simple kinematics: the plug tip starts seated in the source socket; a pull line
 moves it out along +y while the fingers hold it; an align goal puts the tip at T_world_pre; an
-insert line carries it to the target socket. ``fail_kinds`` makes goals of those kinds fail,
+insert line carries it to the target socket (``align_offset``: where an align leaves the tip
+from the goal, like a servo that stops inside its tolerance). ``fail_kinds`` makes goals of
+those kinds fail,
 ``stall`` delays goals so a test can act while one runs.
 """
 
@@ -39,6 +41,8 @@ class FakeRobot:
         self.tip = SOURCE.copy()
         self.closed = False
         self.goals: list[ControlGoal] = []
+        self.align_offset = np.zeros(3)  # where an align goal leaves the tip, from T_world_pre
+        self.tips: dict[int, np.ndarray] = {}  # goal id -> the tip after that goal
         self._status = bus.publisher("control/status", ControlStatus)
         self._model = bus.publisher("model/cable", CableModel)
         self._socket = bus.publisher("perception/socket", SocketPose)
@@ -117,4 +121,5 @@ class FakeRobot:
             if np.linalg.norm(self.tip - TARGET) < 0.02:
                 self.tip = TARGET.copy()
         elif goal.kind == GoalKind.ALIGN:
-            self.tip = np.asarray(goal.T_world_pre.position_m)
+            self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
+        self.tips[goal.goal_id] = self.tip.copy()

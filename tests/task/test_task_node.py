@@ -155,3 +155,27 @@ async def test_an_unknown_target_socket_is_refused_and_nothing_moves(rig):
     with pytest.raises(QueryError, match="unknown target socket 'kitchen'"):
         await client.query("task/run", req, TaskResult, timeout_s=10)
     assert robot.goals == []
+
+
+async def test_the_alignment_residual_across_the_socket_axis_is_removed_before_insertion(rig):
+    node, robot, client, _ = rig
+    robot.align_offset = np.array([0.008, 0.004, -0.006])  # 1 cm off the axis, 4 mm along it
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    i_align = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.ALIGN)
+    centring, push = robot.goals[i_align + 1], robot.goals[i_align + 2]
+    assert centring.kind == GoalKind.LINE and not centring.stop_on_contact
+    assert abs(centring.direction[1]) < 1e-9  # across the socket axis (world y) only
+    assert centring.distance_m == pytest.approx(0.01, abs=1e-6)
+    assert push.kind == GoalKind.LINE and push.stop_on_contact
+    assert not np.allclose(robot.tips[robot.goals[i_align].goal_id][[0, 2]], TARGET[[0, 2]])
+    assert np.allclose(robot.tips[centring.goal_id][[0, 2]], TARGET[[0, 2]], atol=1e-6)
+
+
+async def test_a_residual_beyond_center_max_realigns_instead_of_moving(rig):
+    node, robot, client, _ = rig
+    robot.align_offset = np.array([0.03, 0.0, 0.0])  # the estimate disagrees with the servo
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert not result.success and result.failed_phase == Phase.PRE_INSERT
+    assert "off the socket axis" in result.failure_reason
+    assert [g.kind for g in robot.goals].count(GoalKind.ALIGN) == 1 + node.cfg.retries.pre_insert
