@@ -76,3 +76,37 @@ def test_curvature_against_finite_differences(a, b):
     np.testing.assert_allclose(fit.curvature_per_m(y)[5:-5], kappa_fd[5:-5], rtol=1e-4)
     dense = fit.curvature_per_m(y).max()  # checked against the differences just above
     assert fit.max_curvature_per_m(-0.55, -0.15) == pytest.approx(dense, rel=1e-6)
+
+
+def test_the_fit_matches_lstsq_far_from_the_origin():
+    # world rows are used unshifted: a cloud near the box's corner keeps millimetre residuals
+    pts = quadratic_cloud(a=[1.4, 0.1, 0.2], b=[1.8, -0.6, -0.8], noise_m=0.001, seed=4)
+    pts = pts.astype(float)
+    fit = _fit(pts)
+    V = np.vander(pts[:, 1], 3, increasing=True)
+    for k, (coef, rms) in enumerate(
+        ((fit.paper_coefficients()[0], fit.rms_x_m), (fit.paper_coefficients()[1], fit.rms_z_m))
+    ):
+        v = pts[:, 2 * k]
+        c = np.linalg.lstsq(V, v, rcond=None)[0]
+        np.testing.assert_allclose(coef, c, rtol=1e-6, atol=1e-9)
+        assert rms == pytest.approx(np.sqrt(np.mean((v - V @ c) ** 2)), rel=1e-6)
+
+
+@pytest.mark.parametrize("window", [0.05, 0.15, 0.3])
+def test_the_tip_refit_is_the_least_squares_quadratic_of_the_window(window):
+    pts = quadratic_cloud(noise_m=0.002, n=3000, seed=5).astype(float)
+    fit = fit_two_planes(np.ascontiguousarray(pts.T), tip_window_m=window, tip_min_points=8)
+    y0 = pts[:, 1].min()
+    near = pts[pts[:, 1] <= y0 + window]
+    (x0, dx), (z0, dz) = fit.tip_local
+    for v, value, slope in ((near[:, 0], x0, dx), (near[:, 2], z0, dz)):
+        c = np.polynomial.polynomial.polyfit(near[:, 1] - y0, v, 2)  # an independent solver
+        assert value == pytest.approx(c[0], abs=1e-9)
+        assert slope == pytest.approx(c[1], abs=1e-7)
+
+
+def test_no_tip_refit_without_a_window_or_points():
+    pts = np.ascontiguousarray(quadratic_cloud(n=500).astype(float).T)
+    assert fit_two_planes(pts).tip_local is None
+    assert fit_two_planes(pts, tip_window_m=0.0001, tip_min_points=50).tip_local is None
