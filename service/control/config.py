@@ -184,8 +184,8 @@ class ControlConfig(Section):
     """The `[control]` section. Units in every name.
 
     ``rate_hz``: the loop rate (100 Hz: the JACO consumes a velocity point every 10 ms).
-    ``input_deadline_s``: what the loop servoes on (the arm state; for align the CableModel by
-    its cloud stamp) older than this commands zero velocity. ``status_rate_hz``: control/status
+    ``input_deadline_s``: an arm state older than this commands zero velocity (the align's
+    CableModel has its own, ``[control.align] model_deadline_s``, by its cloud stamp). ``status_rate_hz``: control/status
     is published on change and at this rate. ``log_interval_s``: rate limit of repeated warnings.
     """
 
