@@ -102,9 +102,10 @@ class CableConfig(Section):
     ``plug_nose_radius_m``: the plug's round front beyond the point it seats with (the tip); when
     the nose is seen free (not inside a socket) its silhouette reaches R sin θ beyond the tip and
     is removed (``cable_plug``; 0: a flat-faced plug). 0.008: the simulator's plugs are capsules,
-    the power plug's nose 9 mm, the HDMI face plate's 10 mm; the 2nd-furthest point the
-    estimator takes lies 1-2 mm short of the silhouette (calibrated on held scenes of seeds
-    20-24, not the benchmark's 0-9). Calibrate for a real plug.
+    the power plug's nose 9 mm, the HDMI face plate's 10 mm, and the 2nd-furthest point the
+    estimator takes lies a little short of the silhouette (checked on held scenes of seeds
+    20-24, not the benchmark's 0-9: along-axis error -0.6 mm power, -1.0 mm HDMI, mean).
+    Calibrate for a real plug (its front beyond the face that seats).
     """
 
     dark_max_gray: int = Field(default=24, ge=0, le=255)
