@@ -185,8 +185,9 @@ class ControlConfig(Section):
 
     ``rate_hz``: the loop rate (100 Hz: the JACO consumes a velocity point every 10 ms).
     ``input_deadline_s``: an arm state older than this commands zero velocity (the align's
-    CableModel has its own, ``[control.align] model_deadline_s``, by its cloud stamp). ``status_rate_hz``: control/status
-    is published on change and at this rate. ``log_interval_s``: rate limit of repeated warnings.
+    CableModel has its own, ``[control.align] model_deadline_s``, by its cloud stamp).
+    ``status_rate_hz``: control/status is published on change and at this rate.
+    ``log_interval_s``: rate limit of repeated warnings.
     """
 
     rate_hz: float = Field(default=100.0, gt=0.0, le=1000.0)
