@@ -49,7 +49,7 @@ def _start_task(svc: Service) -> asyncio.Task:
     return asyncio.create_task(svc.bus.query("task/run", req, TaskResult, timeout_s=130.0))
 
 
-async def test_cancel_during_alignment_stops_the_arm_within_one_period():
+async def test_cancel_during_alignment_stops_the_arm_in_the_period_the_hold_arrives():
     async with Service(_config(1, "power", "middle")) as svc:
         run = _start_task(svc)
         await _until_phase(svc, Phase.PRE_INSERT)
@@ -58,40 +58,51 @@ async def test_cancel_during_alignment_stops_the_arm_within_one_period():
                 await asyncio.sleep(0.005)
         from schemas.messages import CancelRequest
 
-        # Count in control periods, not milliseconds (this machine is shared): note the period
-        # in which the task asks control to hold, and the period whose command is all zero.
+        # Counted in control periods, not milliseconds (this machine is shared): the period in
+        # which the task puts the hold goal, the period in which control takes it from the bus,
+        # and the period whose command to the arm is all zero.
         ctrl, client = svc.nodes["control"], svc.nodes["task"].control
-        hold_period: list[int] = []
+        hold_ids: list[int] = []
+        put_period: list[int] = []
+        taken_period: list[int] = []
         zero_period: list[int] = []
-        hold, send = client.hold, ctrl.arm.send_velocity
+        hold, take, send = client.hold, ctrl._take_goals, ctrl.arm.send_velocity
 
         def hold_spy() -> int:
-            hold_period.append(ctrl.periods)
-            return hold()
+            put_period.append(ctrl.periods)
+            hold_ids.append(hold())
+            return hold_ids[-1]
+
+        def take_spy(now: int) -> None:
+            take(now)
+            if hold_ids and not taken_period and hold_ids[0] in ctrl._seen_goal_ids:
+                taken_period.append(ctrl.periods)  # (a later goal may have replaced it at once)
 
         async def send_spy(qdot):
-            if hold_period and not zero_period and not np.any(qdot):
+            if taken_period and not zero_period and not np.any(qdot):
                 zero_period.append(ctrl.periods)
             return await send(qdot)
 
-        client.hold, ctrl.arm.send_velocity = hold_spy, send_spy
+        client.hold, ctrl._take_goals, ctrl.arm.send_velocity = hold_spy, take_spy, send_spy
         t_send = svc.clock.now_ns()
         cancel = CancelRequest(header=Header(stamp_ns=0), reason="test")
         st = await svc.bus.query("task/cancel", cancel, TaskStatus, timeout_s=5.0)
         received = svc.nodes["task"].last_cancel_ns
         assert received is not None and received >= t_send
-        assert hold_period
+        assert put_period
         p0 = ctrl.periods
         while not zero_period and ctrl.periods < p0 + 50:  # the reply can overtake the hold goal
             await asyncio.sleep(0.002)
-        assert zero_period, "no zero command within 50 periods of the cancel"
-        periods = zero_period[0] - hold_period[0]
-        print(f"cancel: sent -> received {(received - t_send) / 1e6:.1f} ms, zero after {periods} period(s)")
-        # the hold goal crosses the bus (a Zenoh thread hands it to the loop) and is taken at
-        # the start of the next period: one period, two when it lands just after a period began
-        # taking goals, three or more when the shared machine delays the Zenoh thread (seen: 1-3
-        # in four runs at load 3 on 2 cores; the bound leaves room for CI's load)
-        assert 1 <= periods <= 5, periods
+        assert taken_period and zero_period, "the hold goal did not stop the arm in 50 periods"
+        hop = taken_period[0] - put_period[0]
+        print(f"cancel: sent -> received {(received - t_send) / 1e6:.1f} ms, hold goal over the "
+              f"bus in {hop} period(s), zero command in the period it arrived")
+        # control stops the arm in the very period the hold goal reaches it ...
+        assert zero_period[0] == taken_period[0]
+        # ... and the goal's hop across Zenoh (a Zenoh thread hands it to the loop) lands it at
+        # the next period's start, or a few later when the shared machine delays that thread
+        # (1-3 seen at load 3 on 2 cores; the bound leaves room for CI's load)
+        assert 1 <= hop <= 5, hop
         await svc.clock.sleep(0.1)
         assert not np.any(svc.world.arm._cmd)  # and it stays stopped
         result = await run
