@@ -144,12 +144,16 @@ async def run_sync_trial(
     mass_at_s: float = 0.5,
     timeout_s: float = 15.0,
     min_slack_m: float | None = None,
+    stand_off_m: float | None = None,
 ) -> AlignResult:
     """One alignment on the simulator, stepped synchronously (module docstring). ``bus``: an
     open Bus for the node's publishers (one per trial or shared). With ``min_slack_m``, a
-    trial whose cable slack (``cable_slack_m``) is below it is not run: state "infeasible"."""
+    trial whose cable slack (``cable_slack_m``) is below it is not run: state "infeasible".
+    ``stand_off_m``: of ``pre_insert`` in front of the target socket; default the task's
+    (``[task] pre_insert_stand_off_m``), so that this measures the alignment the task runs."""
     from drivers.jaco.model import ArmModel
     from service.control.node import ControlNode
+    from service.task.config import TaskConfig
     from sim.drivers import SimArm
 
     if cfg is None:
@@ -161,7 +165,9 @@ async def run_sync_trial(
     clock = StepClock(world.time_ns)
     arm = SimArm(world)
     feed = TruthFeed()
-    T_world_pre = pre_insert_pose(world.truth().T_world_target, cfg.align.stand_off_m)
+    if stand_off_m is None:
+        stand_off_m = TaskConfig().pre_insert_stand_off_m
+    T_world_pre = pre_insert_pose(world.truth().T_world_target, stand_off_m)
     counters0 = world.truth().counters
     slack = cable_slack_m(world, scenario, T_world_pre)
     if min_slack_m is not None and slack < min_slack_m:

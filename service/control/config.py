@@ -40,7 +40,6 @@ class AlignConfig(Section):
     one noisy model frame cannot end the loop. ``tip_filter_s``: the low-pass on T_ee_ct across
     model frames (see ``AlignMotion._smooth``); with 0.5 s the HDMI cable's tip direction, whose
     frame-to-frame noise (~2°) exceeds the paper's 0.02 rad threshold, settles inside it.
-    ``stand_off_m``: distance of ``pre_insert`` in front of the target socket along its x.
     ``model_deadline_s``: the oldest cable model (by its cloud stamp) the servo still acts on.
     The servo pairs each model with the end effector's pose at the cloud's stamp, so a late
     model does not bias the command; what ages is only the tip's pose in the hand, which
@@ -66,7 +65,6 @@ class AlignConfig(Section):
     #: Time constant [s] of the low-pass on the tip's pose in the hand (T_ee_ct) across model
     #: frames; 0 uses each frame as it comes (the paper).
     tip_filter_s: float = Field(default=0.5, ge=0.0, le=2.0)
-    stand_off_m: float = Field(default=0.05, ge=0.0)
     model_deadline_s: float = Field(default=0.3, gt=0.0, le=1.0)
 
 
