@@ -11,6 +11,13 @@ pieces they touch: a depth sensor drops returns along a thin cable's silhouette,
 a 7 mm cable is 3-4 pixels wide, so the dropouts cut it into fragments that each look small
 (the simulator's HDMI cable lost the 5 cm behind its plug that way, and with it the plug's
 thickness step). A deeper pixel cut at a depth edge has a return, so it links nothing.
+
+A piece seen through its surroundings is a recess, not the cable (:func:`is_recess`): the cable
+hangs in front of the wall, so just outside its silhouette the scene is farther than the cable
+(by at least its radius, even lying on the wall); a socket's hole is dark and returns the depth
+of its bore, behind the face around it. Such pieces are dropped before the size test (the
+target socket's hole, 3-5 cm ahead of the held plug, held 10-20 % of the plug's pixels and was
+kept as a second piece: the plug's end, and the model's tip, jumped to the hole).
 """
 
 from __future__ import annotations
@@ -23,6 +30,9 @@ import numpy as np
 from service.perception.config import CableConfig
 
 _WINDOW_3 = np.ones((3, 3), np.uint8)
+_WINDOW_5 = np.ones((5, 5), np.uint8)
+RING_PX = 2  # the surroundings: non-dark pixels with depth within 2 px of the piece
+MIN_RING_PIXELS = 10  # fewer surroundings with depth: no evidence, the piece is kept
 
 
 @dataclass(frozen=True)
@@ -45,6 +55,38 @@ def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray
     return cv2.bitwise_and(cv2.compare(step, float(jump_m), cv2.CMP_GT), mask)
 
 
+def is_recess(piece: np.ndarray, dark: np.ndarray, ranged: np.ndarray, z: np.ndarray,
+              margin_m: float) -> bool:
+    """True when the piece (uint8 0/255, the same shape as the others: a window around it) is
+    seen behind its surroundings: the median over its ring (non-dark pixels with depth within
+    RING_PX) of (ring depth - the deepest piece pixel within RING_PX of it) is below
+    ``-margin_m``. Along a cable's silhouette that difference is >= the cable's radius."""
+    ring = cv2.bitwise_and(cv2.dilate(piece, _WINDOW_5), cv2.bitwise_and(ranged, ~dark))
+    if cv2.countNonZero(ring) < MIN_RING_PIXELS:
+        return False
+    z_piece = np.full(z.shape, -np.inf, np.float32)
+    cv2.copyTo(z, cv2.bitwise_and(piece, ranged), z_piece)
+    deepest = cv2.dilate(z_piece, _WINDOW_5)
+    on = ring > 0
+    diff = z[on] - deepest[on]
+    diff = diff[np.isfinite(diff)]
+    return bool(diff.size >= MIN_RING_PIXELS and np.median(diff) < -margin_m)
+
+
+def drop_recesses(labels: np.ndarray, stats: np.ndarray, area: np.ndarray, candidates: np.ndarray,
+                  dark: np.ndarray, ranged: np.ndarray, z: np.ndarray, margin_m: float) -> None:
+    """Set ``area`` to 0 for the candidate pieces (label indices) that are recesses."""
+    h, w = labels.shape
+    pad = RING_PX + 1
+    for i in candidates:
+        x, y, bw, bh = stats[i, :4]
+        v0, v1, u0, u1 = max(y - pad, 0), min(y + bh + pad, h), max(x - pad, 0), min(x + bw + pad, w)
+        piece = cv2.compare(labels[v0:v1, u0:u1], int(i), cv2.CMP_EQ)
+        win = (slice(v0, v1), slice(u0, u1))
+        if is_recess(piece, dark[win], ranged[win], z[win], margin_m):
+            area[i] = 0
+
+
 def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePixels:
     """The cable's pixels of a box by the module's rule."""
     # uint8 0/255 masks and OpenCV calls throughout: numpy's bool temporaries cost more here
@@ -65,7 +107,11 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
     )
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
+    if n > 1 and cfg.recess_margin_m is not None:
+        cand = np.flatnonzero(area >= cfg.min_component_fraction * area.max())
+        drop_recesses(labels, stats, area, cand, dark, ranged, z, cfg.recess_margin_m)
     keep = area >= cfg.min_component_fraction * area.max() if n > 1 else area > 0
+    keep &= area > 0
     if keep[1:].all():
         return CablePixels(uu, vv, dark)
     ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box

@@ -106,6 +106,11 @@ class CableConfig(Section):
     estimator takes lies a little short of the silhouette (checked on held scenes of seeds
     20-24, not the benchmark's 0-9: along-axis error -0.6 mm power, -1.0 mm HDMI, mean).
     Calibrate for a real plug (its front beyond the face that seats).
+    ``recess_margin_m``: a dark piece whose surroundings are nearer than it by more than this
+    (median along its outline) is a recess, e.g. a socket's hole, and is not cable
+    (``cable_pixels``; None turns the test off). 0.002: around the simulator's holes the
+    median is -6 to -12 mm (seeds 0-5, the plug 1-10 cm in front of the target socket),
+    around the cable >= +13 mm, and lying on the wall it would still be about +radius.
     """
 
     dark_max_gray: int = Field(default=24, ge=0, le=255)
@@ -121,6 +126,7 @@ class CableConfig(Section):
     plug_width_ratio: float = Field(default=1.5, ge=0.0)
     axis_offset_m: float = Field(default=0.004, ge=0.0, le=0.05)
     plug_nose_radius_m: float = Field(default=0.008, ge=0.0, le=0.05)
+    recess_margin_m: float | None = Field(default=0.002, ge=0.0)
 
     @model_validator(mode="after")
     def _ranges(self) -> CableConfig:
