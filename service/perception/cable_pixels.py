@@ -55,8 +55,9 @@ def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray
     return cv2.bitwise_and(cv2.compare(step, float(jump_m), cv2.CMP_GT), mask)
 
 
-def is_recess(piece: np.ndarray, dark: np.ndarray, ranged: np.ndarray, z: np.ndarray,
-              margin_m: float) -> bool:
+def is_recess(
+    piece: np.ndarray, dark: np.ndarray, ranged: np.ndarray, z: np.ndarray, margin_m: float
+) -> bool:
     """True when the piece (uint8 0/255, the same shape as the others: a window around it) is
     seen behind its surroundings: the median over its ring (non-dark pixels with depth within
     RING_PX) of (ring depth - the deepest piece pixel within RING_PX of it) is below
@@ -73,16 +74,26 @@ def is_recess(piece: np.ndarray, dark: np.ndarray, ranged: np.ndarray, z: np.nda
     return bool(diff.size >= MIN_RING_PIXELS and np.median(diff) < -margin_m)
 
 
-def drop_recesses(labels: np.ndarray, stats: np.ndarray, area: np.ndarray, candidates: np.ndarray,
-                  dark: np.ndarray, ranged: np.ndarray, z: np.ndarray, margin_m: float) -> None:
+def drop_recesses(
+    labels: np.ndarray,
+    stats: np.ndarray,
+    area: np.ndarray,
+    candidates: np.ndarray,
+    dark: np.ndarray,
+    ranged: np.ndarray,
+    z: np.ndarray,
+    margin_m: float,
+) -> None:
     """Set ``area`` to 0 for the candidate pieces (label indices) that are recesses."""
     h, w = labels.shape
     pad = RING_PX + 1
     for i in candidates:
         x, y, bw, bh = stats[i, :4]
-        v0, v1, u0, u1 = max(y - pad, 0), min(y + bh + pad, h), max(x - pad, 0), min(x + bw + pad, w)
-        piece = cv2.compare(labels[v0:v1, u0:u1], int(i), cv2.CMP_EQ)
-        win = (slice(v0, v1), slice(u0, u1))
+        win = (
+            slice(max(y - pad, 0), min(y + bh + pad, h)),
+            slice(max(x - pad, 0), min(x + bw + pad, w)),
+        )
+        piece = cv2.compare(labels[win], int(i), cv2.CMP_EQ)
         if is_recess(piece, dark[win], ranged[win], z[win], margin_m):
             area[i] = 0
 

@@ -77,7 +77,8 @@ class PerceptionNode:
         depth[mask] = 0.0
         if state.gripper.holding:
             off = behind_the_jaws(color, depth, frame.intrinsics, frame.T_world_camera,
-                                  state.T_world_ee.matrix(), self.cfg.cable.dark_max_gray, HELD_AHEAD_M)
+                                  state.T_world_ee.matrix(), self.cfg.cable.dark_max_gray,
+                                  HELD_AHEAD_M)
             color[off] = 255
             depth[off] = 0.0
         self.counters["self_filtered_frames"] += 1

@@ -32,7 +32,8 @@ def test_mask_covers_the_rendered_arm_and_spares_the_cable(seed):
         if arm_px.sum() < 50:
             continue
         assert mask[arm_px].mean() > 0.995
-        far = [c for c in cable_caps if _distance_to_arm(scene, arm_caps, scene.capsules_p0[c]) > 0.2]
+        far = [c for c in cable_caps
+               if _distance_to_arm(scene, arm_caps, scene.capsules_p0[c]) > 0.2]
         cable_px = np.isin(label, far)
         # cable 20 cm from any link must not be eaten by the mask in the wrist camera (the one
         # the cable is seen with; the mask is 2-D, so in the head camera's view cable passing
@@ -75,7 +76,8 @@ def test_the_mask_covers_the_closed_fingers_but_not_the_held_cable_beside_them()
     arm_caps = np.flatnonzero(np.all(scene.capsules_color == LINK_COLOR, axis=1)
                               | np.all(scene.capsules_color == FINGER_COLOR, axis=1))
     _, _, label = render_with_labels(scene, sc.wrist)
-    mask = SelfFilter().mask(world.arm.q_rad, sc.wrist.intrinsics, sc.wrist.T_world_camera, closed=True)
+    mask = SelfFilter().mask(world.arm.q_rad, sc.wrist.intrinsics, sc.wrist.T_world_camera,
+                             closed=True)
     arm_px = np.isin(label, arm_caps)
     assert mask[arm_px].mean() > 0.995
     T = world.T_world_ee

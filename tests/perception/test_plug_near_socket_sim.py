@@ -1,0 +1,80 @@
+"""The held plug a few cm in front of the target socket, through the service's perception and
+model, against the simulator's truth: the socket's dark hole (its bore returns depth behind the
+face) must not be taken for the cable's end (it was: seed 3, 3 cm out, the model's tip 87 mm
+off, towards the hole)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drivers.protocol import RGBDFrame
+from service.bench.align_world import prepare_world
+from service.modeling.config import ModelingConfig
+from service.modeling.model import fit_cable
+from service.perception.cable_cloud import extract_cable_cloud
+from service.perception.config import PerceptionConfig
+from service.perception.detectors import make_detector
+from service.perception.node import HELD_AHEAD_M
+from service.perception.self_filter import SelfFilter, behind_the_jaws
+from sim.render_sensor import CameraSensor
+from sim.scripted import run_for, tip_servo
+
+PCFG = PerceptionConfig()
+MCFG = ModelingConfig()
+TIP_TOLERANCE_M = 0.008  # the model's tip vs the true tip (the failure was 40-90 mm)
+
+
+def held_frame(world, scenario) -> RGBDFrame:
+    """The wrist frame as the perception node sees it while holding: the arm's pixels and the
+    dark pixels off the held stretch removed (``PerceptionNode.arm_mask_frame``)."""
+    cam, truth = scenario.wrist, world.truth()
+    cap = CameraSensor(cam).capture(world.scene_geometry())
+    color, depth = cap.color.copy(), cap.depth_m.copy()
+    arm = SelfFilter().mask(truth.q_rad, cam.intrinsics, cam.T_world_camera, closed=True)
+    color[arm], depth[arm] = 255, 0.0
+    off = behind_the_jaws(
+        color,
+        depth,
+        cam.intrinsics,
+        cam.T_world_camera,
+        truth.T_world_ee,
+        PCFG.cable.dark_max_gray,
+        HELD_AHEAD_M,
+    )
+    color[off], depth[off] = 255, 0.0
+    return RGBDFrame(
+        color=color,
+        depth_m=depth,
+        intrinsics=cam.intrinsics,
+        T_world_camera=cam.T_world_camera.copy(),
+        stamp_ns=0,
+        seq=1,
+        frame_id=cam.frame_id,
+    )
+
+
+def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
+    """(|model tip - true tip|, plug identified) for the current world."""
+    est = extract_cable_cloud(held_frame(world, scenario), make_detector(PCFG.detector), PCFG.cable)
+    assert est.found, est.reason
+    hint = None if est.plug is None else est.plug.tip_m
+    fit = fit_cable(est.points_m, MCFG, cable, hint, None)
+    assert fit.valid, fit.reason
+    err = float(np.linalg.norm(fit.T_world_tip[:3, 3] - world.truth().plug_tip_m))
+    return err, est.plug is not None
+
+
+@pytest.mark.parametrize("seed,cable", [(3, "hdmi"), (0, "hdmi"), (3, "power")])
+def test_the_model_tip_stays_on_the_plug_in_front_of_the_target_socket(seed, cable):
+    world, scenario = prepare_world(seed, cable)
+    T_target = world.truth().T_world_target
+    for stand_off_m, travel_s in ((0.04, 6.0), (0.03, 2.0), (0.02, 2.0)):
+        goal = T_target[:3, 3] + stand_off_m * T_target[:3, 0]
+        run_for(world, travel_s, twist=tip_servo(goal, -T_target[:3, 0]))
+        run_for(world, 0.2)
+        true_gap = float(np.linalg.norm(world.truth().plug_tip_m - goal))
+        assert true_gap < 0.01, f"set-up: the true tip is {true_gap * 1e3:.1f} mm off its goal"
+        err, plug = model_tip_error_m(world, scenario, cable)
+        assert plug, f"{stand_off_m * 100:.0f} cm out: no plug identified"
+        assert err < TIP_TOLERANCE_M, f"{stand_off_m * 100:.0f} cm out: tip {err * 1e3:.1f} mm off"
