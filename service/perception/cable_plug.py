@@ -31,6 +31,11 @@ The plug's tip, along its axis line (through its points' centroid; :func:`front_
    decided from the depth image (:func:`nose_occluded`): the pixel of the point R beyond the
    front along a shows a surface nearer than that point (the socket's face, 12-33 mm nearer in
    the simulator's seated scenes) or farther (the wall behind a held plug, >= 15 cm).
+8. the plug is thicker than the cable: perception moved its points onto the cable's axis depth
+   (``axis_offset_m``, the cable's radius), so before steps 5-7 they go the rest of the way
+   along their rays, to the plug's measured radius w_p (:func:`onto_plug_axis`), and step 6
+   undoes w_p. Without it the tip sat (w_p - axis_offset_m) and more towards the camera: 4-5 mm
+   of lateral error on the simulator's HDMI plug (radius 7 mm), 1-3 mm after.
 """
 
 from __future__ import annotations
@@ -108,10 +113,16 @@ def nose_occluded(front_m: np.ndarray, axis: np.ndarray, radius_m: float, view: 
 
 
 def front_of_plug(
-    s: np.ndarray, c: np.ndarray, a: np.ndarray, cfg: CableConfig, view: PlugView | None
+    s: np.ndarray,
+    c: np.ndarray,
+    a: np.ndarray,
+    cfg: CableConfig,
+    view: PlugView | None,
+    offset_m: float | None = None,
 ) -> tuple[np.ndarray, bool | None]:
     """(tip, nose occluded): steps 5-7 of the module docstring; ``s``: the plug points'
-    coordinates along the unit axis ``a`` from their centroid ``c``."""
+    coordinates along the unit axis ``a`` from their centroid ``c``; ``offset_m``: how far the
+    points were moved along their rays (``axis_offset_m`` when None)."""
     n = len(s)
     ranked = np.partition(s, [n - min(FRONT_RANK_CUT, n), n - min(FRONT_RANK, n)])
     front = c + a * float(ranked[n - min(FRONT_RANK, n)])
@@ -123,7 +134,7 @@ def front_of_plug(
         front = c + a * float(ranked[n - min(FRONT_RANK_CUT, n)])
     ray = front - view.camera_position_m
     cos = float(ray @ a) / max(float(np.linalg.norm(ray)), 1e-9)
-    tip = front - a * (cfg.axis_offset_m * cos)
+    tip = front - a * ((cfg.axis_offset_m if offset_m is None else offset_m) * cos)
     if not occluded and R > 0:
         tip = tip - a * (R * (np.sqrt(max(0.0, 1.0 - cos * cos)) if cos > 0 else 1.0))
     return tip, occluded
@@ -189,19 +200,34 @@ def _median(x: np.ndarray) -> float:
 
 def _plug_length(
     prof: np.ndarray, L: float, b: float, cfg: CableConfig
-) -> tuple[float, float] | None:
-    """(length, width ratio) from the thickness profile, or None when there is no plug."""
+) -> tuple[float, float, float] | None:
+    """(length, width ratio, the plug's radius w_p [m]) from the thickness profile, or None when
+    there is no plug (w_p nan without a profile)."""
     d_mid = (np.arange(len(prof)) + 0.5) * b
     w_p = _median(prof[(d_mid >= 0.1 * L) & (d_mid <= 0.7 * L)])
     w_c = _median(prof[(d_mid >= 1.5 * L) & (d_mid <= 2.5 * L)])
     if not (np.isfinite(w_p) and np.isfinite(w_c) and w_c > 0):
-        return (L, float("nan")) if cfg.plug_width_ratio <= 0 else None
+        return (L, float("nan"), float("nan")) if cfg.plug_width_ratio <= 0 else None
     ratio = float(w_p / w_c)
     if ratio < cfg.plug_width_ratio:
         return None
     below = np.nonzero((d_mid > 0.5 * L) & (prof < 0.5 * (w_p + w_c)))[0]
     length = float(np.clip(below[0] * b, 0.5 * L, 1.5 * L)) if len(below) else L
-    return length, ratio
+    return length, ratio, w_p
+
+
+def onto_plug_axis(
+    points_m: np.ndarray, radius_m: float, cfg: CableConfig, view: PlugView | None
+) -> np.ndarray:
+    """The plug's points moved from the cable's axis depth to the plug's (step 8): perception
+    moved every point ``axis_offset_m`` (the cable's radius) along its viewing ray, the plug
+    is thicker, so its points go the rest of its measured radius (unchanged without a view or
+    a radius)."""
+    extra = radius_m - cfg.axis_offset_m if cfg.axis_offset_m > 0 else 0.0
+    if view is None or not np.isfinite(extra) or extra <= 0:
+        return points_m
+    ray = points_m - view.camera_position_m
+    return points_m + ray * (extra / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9))
 
 
 def split_plug(
@@ -224,12 +250,14 @@ def split_plug(
     got = _plug_length(prof, L, b, cfg)
     if got is None:
         return points_m, None
-    length, ratio = got
+    length, ratio, w_p = got
     is_plug = d < length
     if is_plug.sum() < MIN_SEGMENT_POINTS:
         return points_m, None
-    c, a_plug = principal_axis(p[is_plug])
+    q = onto_plug_axis(p[is_plug], w_p, cfg, view)
+    c, a_plug = principal_axis(q)
     a_plug = a_plug if a_plug @ a >= 0 else -a_plug
-    tip, occluded = front_of_plug((p[is_plug] - c) @ a_plug, c, a_plug, cfg, view)
+    offset = max(cfg.axis_offset_m, w_p) if np.isfinite(w_p) and view is not None else None
+    tip, occluded = front_of_plug((q - c) @ a_plug, c, a_plug, cfg, view, offset)
     plug = PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()), occluded)
     return points_m[~is_plug], plug
