@@ -68,7 +68,9 @@ class ModelingConfig(Section):
       within this much y of the tip (0: the whole-cloud fit); see ``service.modeling.tip``.
     - use_plug_tip / plug_length_tolerance_m: when perception identified the plug, the
       ``cable_tip`` origin is placed at its measured distance beyond p1 (within the tolerance of
-      the profile's plug length) instead of the nominal length.
+      the profile's plug length) instead of the nominal length; and at the measured tip itself
+      when that lies within plug_tip_offset_max_m of the tangent's line through p1
+      (``service.modeling.tip.tip_origin_m``).
     - tangent: ``derivative`` takes the frames' x from the fitted curve's derivative at the
       sample; ``chord`` is the paper's l_i (p_i to p_i+1).
     - max_fit_points: a larger cloud is thinned by a uniform stride before everything else
@@ -94,6 +96,7 @@ class ModelingConfig(Section):
     tip_window_m: float = Field(default=0.15, ge=0.0)
     use_plug_tip: bool = True
     plug_length_tolerance_m: float = Field(default=0.03, ge=0.0)
+    plug_tip_offset_max_m: float = Field(default=0.015, ge=0.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)

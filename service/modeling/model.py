@@ -23,7 +23,7 @@ from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
 from service.modeling.steep import steep_cut
 from service.modeling.surface import surface_to_axis
-from service.modeling.tip import plug_extension_m, tip_min_points, tip_point_and_direction
+from service.modeling.tip import tip_min_points, tip_origin_m, tip_point_and_direction
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
 
@@ -60,15 +60,16 @@ def _chord_directions(samples_m: np.ndarray) -> np.ndarray:
 
 
 def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera) -> np.ndarray:
-    """T_world_tip: from the tip's own refit (``service.modeling.tip``), or with the paper's
-    chord l_1 when ``tangent`` is ``chord``; moved to the axis when the camera is known."""
+    """T_world_tip: x from the tip's own refit (``service.modeling.tip``), or the paper's
+    chord l_1 when ``tangent`` is ``chord``; p1 moved to the axis when the camera is known; the
+    origin at the plug's tip (``tip_origin_m``)."""
     if cfg.tangent == "chord":
         p1, out_dir = samples[0], dirs[0]
     else:
         p1, out_dir = tip_point_and_direction(fit, y_lo)
     if camera is not None and prof.cable_radius_m > 0:
         p1 = surface_to_axis(p1[None], out_dir[None], camera, prof.cable_radius_m)[0]
-    return tip_frame(p1, out_dir, plug_extension_m(p1, out_dir, prof, cfg, hint))
+    return tip_frame(tip_origin_m(p1, out_dir, prof, cfg, hint), out_dir, 0.0)
 
 
 def _thin(xyz: np.ndarray, count: int) -> np.ndarray:

@@ -12,6 +12,14 @@ when perception did not identify the plug. When it did, its measured tip tells h
 cable perception removed with the plug (its plug split can take a centimetre of cable too): the
 extension is then the distance from p1 to that tip along the tangent, kept within
 ``plug_length_tolerance_m`` of the profile's length.
+
+Where the tip is (:func:`tip_origin_m`): the measured plug tip itself when perception identified
+the plug and it lies within those bounds beyond p1 and within ``plug_tip_offset_max_m`` of the
+tangent's line; else p1 extended along the tangent. The plug is rigid but the cable behind it is
+not: pressed into a socket (or let go there) the held cable bows right behind the plug, the
+tangent at p1 from the tip window then misses the plug's axis by 7-11° (HDMI), and p1 + L x
+missed the seated tip by 6-11 mm across the axis, while perception's tip, from the plug's own
+points, was 1-3 mm off.
 """
 
 from __future__ import annotations
@@ -54,3 +62,25 @@ def plug_extension_m(
     measured = float((np.asarray(plug_position_m, dtype=float) - p1_m) @ out_direction)
     tol = cfg.plug_length_tolerance_m
     return float(np.clip(measured, max(0.0, length - tol), length + tol))
+
+
+def tip_origin_m(
+    p1_m: np.ndarray,
+    out_direction: np.ndarray,
+    profile: CableProfile,
+    cfg: ModelingConfig,
+    plug_position_m: np.ndarray | None,
+) -> np.ndarray:
+    """The ``cable_tip`` origin [m] (module docstring): the measured plug tip when it is
+    consistent with p1 and the tangent, else p1 + extension along the tangent."""
+    x = np.asarray(out_direction, dtype=float)
+    ext = plug_extension_m(p1_m, x, profile, cfg, plug_position_m)
+    if plug_position_m is None or not cfg.use_plug_tip:
+        return p1_m + ext * x
+    tip = np.asarray(plug_position_m, dtype=float)
+    rel = tip - p1_m
+    along = float(rel @ x)
+    across = float(np.linalg.norm(rel - along * x))
+    if abs(along - ext) > 1e-9 or across > cfg.plug_tip_offset_max_m:
+        return p1_m + ext * x  # the measured extension was clipped, or the tip is off the line
+    return tip

@@ -58,3 +58,20 @@ def test_the_measured_plug_tip_sets_the_extension_within_the_tolerance():
         plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]),
     )
     assert off.T_world_tip[1, 3] == pytest.approx(p1_y - plug, abs=0.002)
+
+
+def test_a_plug_tip_near_the_tangent_line_is_the_origin_one_far_from_it_is_not():
+    """The cable's end leaves along -y at (0, -0.54, 0.30): a measured plug tip 6 mm beside the
+    line p1 + L(-y) is taken as it is (a bowed cable's tangent misses the rigid plug's axis);
+    one 3 cm beside it is not believed, the origin stays on the line."""
+    pts = polyline_cloud(_bend(), n=3000, noise_m=0.001)
+    p1_y = float(pts[:, 1].min())
+    plug = CFG.profiles["power"].plug_length_m
+    near = np.array([0.006, p1_y - plug, 0.30])
+    fit = fit_cable(pts, CFG, plug_position_m=near)
+    assert np.linalg.norm(fit.T_world_tip[:3, 3] - near) < 1e-9
+    assert CFG.plug_tip_offset_max_m < 0.03
+    far = np.array([0.03, p1_y - plug, 0.30])
+    fit = fit_cable(pts, CFG, plug_position_m=far)
+    on_line = np.array([0.0, p1_y - plug, 0.30])
+    assert np.linalg.norm(fit.T_world_tip[:3, 3] - on_line) < 0.004

@@ -1,7 +1,9 @@
-"""The held plug a few cm in front of the target socket, through the service's perception and
-model, against the simulator's truth: the socket's dark hole (its bore returns depth behind the
-face) must not be taken for the cable's end (it was: seed 3, 3 cm out, the model's tip 87 mm
-off, towards the hole)."""
+"""The held plug a few cm in front of the target socket, then pressed into it and let go,
+through the service's perception and model, against the simulator's truth. In front: the
+socket's dark hole (its bore returns depth behind the face) must not be taken for the cable's
+end (it was: seed 3, 3 cm out, the model's tip 87 mm off, towards the hole). Seated: the cable
+bows behind the pressed plug, and the tip must come from the plug, not from the cable's tangent
+(p1 + L x was 6-11 mm off across the axis, the seated verdict's tolerance is 12 mm)."""
 
 from __future__ import annotations
 
@@ -18,21 +20,25 @@ from service.perception.detectors import make_detector
 from service.perception.node import HELD_AHEAD_M
 from service.perception.self_filter import SelfFilter, behind_the_jaws
 from sim.render_sensor import CameraSensor
-from sim.scripted import run_for, tip_servo
+from sim.scripted import constant, run_for, tip_servo
 
 PCFG = PerceptionConfig()
 MCFG = ModelingConfig()
-TIP_TOLERANCE_M = 0.008  # the model's tip vs the true tip (the failure was 40-90 mm)
+TIP_TOLERANCE_M = 0.008  # the model's tip vs the true tip in front (the failure was 40-90 mm)
+SEATED_TOLERANCE_M = 0.005  # ... seated, pressed or let go (it was 6-11 mm)
 
 
-def held_frame(world, scenario) -> RGBDFrame:
-    """The wrist frame as the perception node sees it while holding: the arm's pixels and the
-    dark pixels off the held stretch removed (``PerceptionNode.arm_mask_frame``)."""
+def node_frame(world, scenario) -> RGBDFrame:
+    """The wrist frame as the perception node sees it: the arm's pixels removed, and while
+    holding the dark pixels off the held stretch too (``PerceptionNode.arm_mask_frame``)."""
     cam, truth = scenario.wrist, world.truth()
     cap = CameraSensor(cam).capture(world.scene_geometry())
     color, depth = cap.color.copy(), cap.depth_m.copy()
-    arm = SelfFilter().mask(truth.q_rad, cam.intrinsics, cam.T_world_camera, closed=True)
+    held = truth.gripper_holding
+    arm = SelfFilter().mask(truth.q_rad, cam.intrinsics, cam.T_world_camera, closed=held)
     color[arm], depth[arm] = 255, 0.0
+    if not held:
+        return _frame(color, depth, cam)
     off = behind_the_jaws(
         color,
         depth,
@@ -43,6 +49,10 @@ def held_frame(world, scenario) -> RGBDFrame:
         HELD_AHEAD_M,
     )
     color[off], depth[off] = 255, 0.0
+    return _frame(color, depth, cam)
+
+
+def _frame(color, depth, cam) -> RGBDFrame:
     return RGBDFrame(
         color=color,
         depth_m=depth,
@@ -56,7 +66,7 @@ def held_frame(world, scenario) -> RGBDFrame:
 
 def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
     """(|model tip - true tip|, plug identified) for the current world."""
-    est = extract_cable_cloud(held_frame(world, scenario), make_detector(PCFG.detector), PCFG.cable)
+    est = extract_cable_cloud(node_frame(world, scenario), make_detector(PCFG.detector), PCFG.cable)
     assert est.found, est.reason
     hint = None if est.plug is None else est.plug.tip_m
     fit = fit_cable(est.points_m, MCFG, cable, hint, None)
@@ -66,7 +76,7 @@ def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
 
 
 @pytest.mark.parametrize("seed,cable", [(3, "hdmi"), (0, "hdmi"), (3, "power")])
-def test_the_model_tip_stays_on_the_plug_in_front_of_the_target_socket(seed, cable):
+def test_the_model_tip_stays_on_the_plug_in_front_of_and_in_the_target_socket(seed, cable):
     world, scenario = prepare_world(seed, cable)
     T_target = world.truth().T_world_target
     for stand_off_m, travel_s in ((0.04, 6.0), (0.03, 2.0), (0.02, 2.0)):
@@ -78,3 +88,13 @@ def test_the_model_tip_stays_on_the_plug_in_front_of_the_target_socket(seed, cab
         err, plug = model_tip_error_m(world, scenario, cable)
         assert plug, f"{stand_off_m * 100:.0f} cm out: no plug identified"
         assert err < TIP_TOLERANCE_M, f"{stand_off_m * 100:.0f} cm out: tip {err * 1e3:.1f} mm off"
+    run_for(world, 1.5, twist=constant(-0.03 * T_target[:3, 0]))  # pressed in at 3 cm/s
+    run_for(world, 0.3)
+    assert world.truth().seated_in == "target", "set-up: the plug did not seat"
+    err, plug = model_tip_error_m(world, scenario, cable)
+    assert plug and err < SEATED_TOLERANCE_M, f"pressed in: tip {err * 1e3:.1f} mm off"
+    world.command_gripper(False)
+    run_for(world, 1.0)
+    assert world.truth().seated_in == "target" and not world.truth().gripper_holding
+    err, plug = model_tip_error_m(world, scenario, cable)
+    assert plug and err < SEATED_TOLERANCE_M, f"let go: tip {err * 1e3:.1f} mm off"
