@@ -73,10 +73,17 @@ class TaskConfig(Section):
     center_max_m: float = Field(default=0.02, gt=0)
     #: Insert: travel beyond the stand-off along cable_tip x, speed (3 cm/s: a realistic push
     #: into a socket, slow enough for the contact detection to stop within a few mm), and the
-    #: verdict tolerance (model tip to socket centre) before and after the gripper lets go.
+    #: verdict tolerances (model tip to socket centre). Before the gripper lets go,
+    #: ``seated_tolerance_m``: a seated plug sits at the socket centre (the model's tip error is
+    #: 3.8 mm p95 on seated plugs, `cableplug bench model`) while a missed one rests against
+    #: the face at least the mouth's capture radius away (12 mm in the simulator); a gap in
+    #: between withdraws and re-inserts instead of letting go of an unseated plug. After the
+    #: release and the retreat, ``released_tolerance_m``: the plug either stays seated or drops
+    #: away by centimetres, so the looser bound only absorbs the farther view.
     insert_overtravel_m: float = Field(default=0.015, ge=0, le=0.05)
     insert_speed_mps: float = Field(default=0.03, gt=0, le=0.1)
-    seated_tolerance_m: float = Field(default=0.012, gt=0)
+    seated_tolerance_m: float = Field(default=0.008, gt=0)
+    released_tolerance_m: float = Field(default=0.015, gt=0)
     #: After release: rise this far along -approach at this speed (also the back-off's speed
     #: after a failed grasp), so the hand no longer supports the plug.
     retreat_distance_m: float = Field(default=0.05, gt=0)

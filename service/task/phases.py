@@ -282,7 +282,7 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
     )
     await ctx.inputs.clock.sleep(cfg.settle_s)
     gap = await _tip_to_socket_m(ctx)
-    if gap is None or gap > cfg.seated_tolerance_m:
+    if gap is None or gap > cfg.released_tolerance_m:
         return fail(
             f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}"
         )

@@ -43,6 +43,9 @@ class FakeRobot:
         self.goals: list[ControlGoal] = []
         self.align_offset = np.zeros(3)  # where an align goal leaves the tip, from T_world_pre
         self.tips: dict[int, np.ndarray] = {}  # goal id -> the tip after that goal
+        # the next ``insert_misses`` insertions stop at TARGET + ``miss_offset`` (on the face)
+        self.insert_misses = 0
+        self.miss_offset = np.zeros(3)
         self._status = bus.publisher("control/status", ControlStatus)
         self._model = bus.publisher("model/cable", CableModel)
         self._socket = bus.publisher("perception/socket", SocketPose)
@@ -120,6 +123,9 @@ class FakeRobot:
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
             if np.linalg.norm(self.tip - TARGET) < 0.02:
                 self.tip = TARGET.copy()
+                if self.insert_misses > 0:
+                    self.insert_misses -= 1
+                    self.tip = TARGET + self.miss_offset
         elif goal.kind == GoalKind.ALIGN:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
         self.tips[goal.goal_id] = self.tip.copy()

@@ -179,3 +179,19 @@ async def test_a_residual_beyond_center_max_realigns_instead_of_moving(rig):
     assert not result.success and result.failed_phase == Phase.PRE_INSERT
     assert "off the socket axis" in result.failure_reason
     assert [g.kind for g in robot.goals].count(GoalKind.ALIGN) == 1 + node.cfg.retries.pre_insert
+
+
+@pytest.mark.parametrize(("offset_m", "reinserts"), [(0.010, 1), (0.005, 0)])
+async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(rig, offset_m, reinserts):
+    """10 mm off the socket centre after the push (on the face, beyond the 8 mm tolerance):
+    withdraw and push again, never open the fingers there; 5 mm (a seated plug seen with the
+    model's error): let go."""
+    node, robot, client, _ = rig
+    robot.insert_misses, robot.miss_offset = 1, np.array([offset_m, 0.0, 0.0])
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert result.retries.get("insert", 0) == reinserts
+    i_push = next(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact)
+    opens = [g for g in robot.goals[i_push:] if g.kind == GoalKind.GRIPPER and not g.close]
+    first_open_tip = robot.tips[opens[0].goal_id]
+    assert np.linalg.norm(first_open_tip - TARGET) == pytest.approx(0.0 if reinserts else offset_m, abs=1e-9)
