@@ -25,10 +25,10 @@ def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
     return trial_config(base, seed, cable, initial, speed=1.0)
 
 
-# The HDMI cable's end-to-end rate is not yet reliable enough for a pass/fail test (its tip
-# direction estimate is noisier than the paper's 0.02 rad stop threshold); it is measured by
-# `cableplug bench plug --cable hdmi` instead.
-@pytest.mark.parametrize(("cable", "initial"), [("power", "left"), ("power", "middle"), ("power", "right")])
+@pytest.mark.parametrize(
+    ("cable", "initial"),
+    [(cable, initial) for cable in ("power", "hdmi") for initial in ("left", "middle", "right")],
+)
 async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
     trial = await run_trial(_config(0, cable, initial), timeout_s=150.0)
     assert trial.success, trial.failure_reason
