@@ -15,9 +15,11 @@ thickness step). A deeper pixel cut at a depth edge has a return, so it links no
 A piece seen through its surroundings is a recess, not the cable (:func:`is_recess`): the cable
 hangs in front of the wall, so just outside its silhouette the scene is farther than the cable
 (by at least its radius, even lying on the wall); a socket's hole is dark and returns the depth
-of its bore, behind the face around it. Such pieces are dropped before the size test (the
-target socket's hole, 3-5 cm ahead of the held plug, held 10-20 % of the plug's pixels and was
-kept as a second piece: the plug's end, and the model's tip, jumped to the hole).
+of its bore, behind the face around it. Such pieces, among the second and later ones the size
+test would keep, are dropped (the target socket's hole, 3-5 cm ahead of the held plug, held
+10-20 % of the plug's pixels and was kept as a second piece: the plug's end, and the model's
+tip, jumped to the hole). The largest piece is the one the detector boxed and is not tested
+(testing it cost 0.6 ms a frame, 60 % of this stage).
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
     area[0] = 0
     if n > 1 and cfg.recess_margin_m is not None:
         cand = np.flatnonzero(area >= cfg.min_component_fraction * area.max())
+        cand = cand[cand != int(np.argmax(area))]  # the largest: the box's cable (and the cost)
         drop_recesses(labels, stats, area, cand, dark, ranged, z, cfg.recess_margin_m)
     keep = area >= cfg.min_component_fraction * area.max() if n > 1 else area > 0
     keep &= area > 0
