@@ -269,24 +269,30 @@ async def insert(ctx: TaskContext) -> Result:
 
 
 async def _release_and_verify(ctx: TaskContext) -> Result:
+    """Let go, rise along -approach and look: the plug must still be at the socket centre. The
+    open hand just above the plug can hide most of the cable behind it (too few points for a
+    model), so a look that does not confirm is repeated once from ``retreat_distance_m``
+    higher before the verdict is a failure."""
     cfg = ctx.cfg
     st = await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
     arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
     up = -arm.T_world_ee.matrix()[:3, 2] if arm is not None else np.array([0.0, 0.0, 1.0])
-    await ctx.control.run_goal(
-        GoalKind.LINE,
-        direction=tuple(up),
-        distance_m=cfg.retreat_distance_m,
-        speed_mps=cfg.retreat_speed_mps,
-        timeout_s=10.0,
-    )
-    await ctx.inputs.clock.sleep(cfg.settle_s)
-    gap = await _tip_to_socket_m(ctx)
-    if gap is None or gap > cfg.released_tolerance_m:
-        return fail(
-            f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}"
+    gap = None
+    for _ in range(2):
+        await ctx.control.run_goal(
+            GoalKind.LINE,
+            direction=tuple(up),
+            distance_m=cfg.retreat_distance_m,
+            speed_mps=cfg.retreat_speed_mps,
+            timeout_s=10.0,
         )
-    return ok()
+        await ctx.inputs.clock.sleep(cfg.settle_s)
+        gap = await _tip_to_socket_m(ctx)
+        if gap is not None and gap <= cfg.released_tolerance_m:
+            return ok()
+    return fail(
+        f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}"
+    )
 
 
 def _gap_text(when: str, gap: float | None) -> str:

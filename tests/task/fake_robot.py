@@ -46,6 +46,11 @@ class FakeRobot:
         # the next ``insert_misses`` insertions stop at TARGET + ``miss_offset`` (on the face)
         self.insert_misses = 0
         self.miss_offset = np.zeros(3)
+        # the next ``hidden_retreats`` moves of the open hand leave the cable out of view (the
+        # raised hand hides it): models are invalid until the hand moves again
+        self.hidden_retreats = 0
+        self.model_visible = True
+        self.released = False
         self._status = bus.publisher("control/status", ControlStatus)
         self._model = bus.publisher("model/cable", CableModel)
         self._socket = bus.publisher("perception/socket", SocketPose)
@@ -67,11 +72,17 @@ class FakeRobot:
         T_ee_grasp = np.eye(4)
         T_ee_grasp[:3, 0], T_ee_grasp[:3, 1], T_ee_grasp[:3, 2] = [0, -1, 0], [-1, 0, 0], [0, 0, -1]
         T_ee_grasp[:3, 3] = grasp
-        self._model.put(CableModel(
-            header=self._hdr(), valid=True, cloud_stamp_ns=now, samples_m=samples,
-            arc_lengths_m=np.linspace(0.0, 0.3, 10), T_world_tip=Pose.from_matrix(T_tip),
-            grasp_index=8, T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
-            T_world_grasp=Pose.from_matrix(T_ee_grasp)))
+        if not self.model_visible:
+            self._model.put(CableModel(
+                header=self._hdr(), valid=False, cloud_stamp_ns=now,
+                samples_m=np.zeros((0, 3)), arc_lengths_m=np.zeros(0),
+                reason="36 cable points after the pass-through filter"))
+        else:
+            self._model.put(CableModel(
+                header=self._hdr(), valid=True, cloud_stamp_ns=now, samples_m=samples,
+                arc_lengths_m=np.linspace(0.0, 0.3, 10), T_world_tip=Pose.from_matrix(T_tip),
+                grasp_index=8, T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
+                T_world_grasp=Pose.from_matrix(T_ee_grasp)))
         T_ee = np.eye(4)
         T_ee[:3, 3] = grasp
         self._arm.put(ArmState(
@@ -118,6 +129,7 @@ class FakeRobot:
 
     def _apply(self, goal: ControlGoal) -> None:
         if goal.kind == GoalKind.GRIPPER:
+            self.released = self.released or (self.closed and not goal.close)
             self.closed = bool(goal.close)
         elif goal.kind == GoalKind.LINE and self.closed:
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
@@ -126,6 +138,9 @@ class FakeRobot:
                 if self.insert_misses > 0:
                     self.insert_misses -= 1
                     self.tip = TARGET + self.miss_offset
+        elif goal.kind == GoalKind.LINE and self.released:  # the open hand moves after release
+            self.model_visible = self.hidden_retreats <= 0
+            self.hidden_retreats -= 1
         elif goal.kind == GoalKind.ALIGN:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
         self.tips[goal.goal_id] = self.tip.copy()

@@ -195,3 +195,26 @@ async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(rig
     opens = [g for g in robot.goals[i_push:] if g.kind == GoalKind.GRIPPER and not g.close]
     first_open_tip = robot.tips[opens[0].goal_id]
     assert np.linalg.norm(first_open_tip - TARGET) == pytest.approx(0.0 if reinserts else offset_m, abs=1e-9)
+
+
+async def test_a_hidden_cable_after_release_gets_a_second_look_from_higher_up(rig):
+    """The raised open hand hides the cable (invalid models) after the first retreat: the task
+    rises once more and confirms the seated plug from there instead of failing."""
+    node, robot, client, _ = rig
+    robot.hidden_retreats = 1
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
+    after = [g.kind for g in robot.goals[i_open + 1:] if g.kind != GoalKind.HOLD]
+    assert after == [GoalKind.LINE, GoalKind.LINE]  # two retreats, two looks
+
+
+async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
+    node, robot, client, _ = rig
+    robot.hidden_retreats = 5  # never seen again
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert not result.success and result.failed_phase == Phase.INSERT
+    assert "after release" in result.failure_reason
+    i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
+    after = [g.kind for g in robot.goals[i_open + 1:] if g.kind != GoalKind.HOLD]
+    assert after == [GoalKind.LINE, GoalKind.LINE]
