@@ -31,7 +31,8 @@ def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
 )
 async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
     trial = await run_trial(_config(0, cable, initial), timeout_s=150.0)
-    assert trial.success, trial.failure_reason
+    truth = f"simulator truth: plug {trial.plug_state}, seated {trial.truth_success}"
+    assert trial.success, f"{trial.failure_reason} ({truth})"
     assert trial.truth_success and trial.plug_state == "target"  # the simulator agrees
     assert trial.velocity_limit_hits == 0 and trial.position_limit_hits == 0
     assert list(trial.phase_durations_s)[:5] == ["initialize", "grasp", "unplug", "pre_insert", "insert"]
