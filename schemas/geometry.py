@@ -25,16 +25,24 @@ def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
     t = np.trace(R)
     if t > 0:
         s = 2.0 * np.sqrt(t + 1.0)
-        q = np.array([(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4])
+        q = np.array(
+            [(R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, s / 4]
+        )
     elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
         s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = np.array([s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s])
+        q = np.array(
+            [s / 4, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s, (R[2, 1] - R[1, 2]) / s]
+        )
     elif R[1, 1] > R[2, 2]:
         s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = np.array([(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s])
+        q = np.array(
+            [(R[0, 1] + R[1, 0]) / s, s / 4, (R[1, 2] + R[2, 1]) / s, (R[0, 2] - R[2, 0]) / s]
+        )
     else:
         s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = np.array([(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s])
+        q = np.array(
+            [(R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, s / 4, (R[1, 0] - R[0, 1]) / s]
+        )
     q /= np.linalg.norm(q)
     return q if q[3] >= 0 else -q
 
@@ -54,9 +62,11 @@ def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     n = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     y0, y1, y2 = y0 / n, y1 / n, y2 / n
     o = np.asarray(origin, dtype=float).reshape(3)
-    return np.array([
-        [x0, y0, x1 * y2 - x2 * y1, o[0]],
-        [x1, y1, x2 * y0 - x0 * y2, o[1]],
-        [x2, y2, x0 * y1 - x1 * y0, o[2]],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [x0, y0, x1 * y2 - x2 * y1, o[0]],
+            [x1, y1, x2 * y0 - x0 * y2, o[1]],
+            [x2, y2, x0 * y1 - x1 * y0, o[2]],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )

@@ -30,10 +30,15 @@ class CantileverDeflection:
     tip_rotation_rad: float
 
 
-def cantilever_with_plug(flexible_length_m: float, ei_nm2: float, weight_per_m_n: float,
-                         plug_length_m: float = 0.0, plug_weight_n: float = 0.0,
-                         tip_weight_n: float = 0.0, clamp_pitch_rad: float = 0.0
-                         ) -> CantileverDeflection:
+def cantilever_with_plug(
+    flexible_length_m: float,
+    ei_nm2: float,
+    weight_per_m_n: float,
+    plug_length_m: float = 0.0,
+    plug_weight_n: float = 0.0,
+    tip_weight_n: float = 0.0,
+    clamp_pitch_rad: float = 0.0,
+) -> CantileverDeflection:
     """The superposition of the module docstring."""
     a, c, cos_psi = flexible_length_m, plug_length_m, math.cos(clamp_pitch_rad)
     w = weight_per_m_n * cos_psi

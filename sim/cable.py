@@ -58,11 +58,15 @@ class CableProfile:
             ok = ok and (value >= 0 if may_be_zero else value > 0)
             if not ok:
                 bound = ">= 0" if may_be_zero else "> 0"
-                raise ValueError(f"cable profile {self.name!r}: expected a finite {f.name} "
-                                 f"{bound}, got {value!r}")
+                raise ValueError(
+                    f"cable profile {self.name!r}: expected a finite {f.name} "
+                    f"{bound}, got {value!r}"
+                )
         if self.plug_mass_kg > 0 and self.plug_length_m == 0:
-            raise ValueError(f"cable profile {self.name!r}: a plug mass "
-                             f"({self.plug_mass_kg} kg) needs a plug length > 0")
+            raise ValueError(
+                f"cable profile {self.name!r}: a plug mass "
+                f"({self.plug_mass_kg} kg) needs a plug length > 0"
+            )
 
     @property
     def total_length_m(self) -> float:
@@ -89,8 +93,15 @@ class CableProfile:
 #: - EA 1e5 N: the copper alone gives ~4e5 N; stranding and the jacket lower the effective value.
 #:   Strain under a 20 N pull: 2e-4, far inside the 1 % the simulator promises.
 POWER = CableProfile(
-    name="power", length_m=1.0, ei_nm2=0.04, mass_per_m_kg=0.075, radius_m=0.004,
-    plug_length_m=0.05, plug_mass_kg=0.020, plug_radius_m=0.009, axial_stiffness_n=1.0e5,
+    name="power",
+    length_m=1.0,
+    ei_nm2=0.04,
+    mass_per_m_kg=0.075,
+    radius_m=0.004,
+    plug_length_m=0.05,
+    plug_mass_kg=0.020,
+    plug_radius_m=0.009,
+    axial_stiffness_n=1.0e5,
 )
 
 #: The paper's HDMI cable (Experiment 2), more compliant:
@@ -100,8 +111,15 @@ POWER = CableProfile(
 #: - plug: the overmoulded type-A connector, 4 cm, 12 g, radius 7 mm (as a round body).
 #: - EA 5e4 N: many thin stranded conductors; strain 4e-4 under 20 N.
 HDMI = CableProfile(
-    name="hdmi", length_m=1.0, ei_nm2=0.01, mass_per_m_kg=0.050, radius_m=0.0035,
-    plug_length_m=0.04, plug_mass_kg=0.012, plug_radius_m=0.007, axial_stiffness_n=5.0e4,
+    name="hdmi",
+    length_m=1.0,
+    ei_nm2=0.01,
+    mass_per_m_kg=0.050,
+    radius_m=0.0035,
+    plug_length_m=0.04,
+    plug_mass_kg=0.012,
+    plug_radius_m=0.007,
+    axial_stiffness_n=5.0e4,
 )
 
 PROFILES: dict[str, CableProfile] = {"power": POWER, "hdmi": HDMI}
@@ -112,5 +130,6 @@ def profile(name: str) -> CableProfile:
     try:
         return PROFILES[name]
     except KeyError:
-        raise ValueError(f"unknown cable profile {name!r}, expected one of "
-                         f"{sorted(PROFILES)}") from None
+        raise ValueError(
+            f"unknown cable profile {name!r}, expected one of {sorted(PROFILES)}"
+        ) from None

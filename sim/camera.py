@@ -95,7 +95,10 @@ KINECT_NOISE = DepthNoise(
 D435_NOISE = DepthNoise()
 #: No noise at all (ideal depth, no dropouts, no rounding): for tests of geometry.
 NO_NOISE = DepthNoise(
-    sigma0_m=0.0, k_per_m=0.0, edge_dropout_probability=0.0, random_dropout_probability=0.0,
+    sigma0_m=0.0,
+    k_per_m=0.0,
+    edge_dropout_probability=0.0,
+    random_dropout_probability=0.0,
     quantum_m=0.0,
 )
 
@@ -123,10 +126,16 @@ class CameraFaults:
         _require(0.0 <= self.latency_s <= 10.0, "latency_s in [0, 10] s", self.latency_s)
         if self.occluder_px is not None:
             u0, v0, u1, v1 = self.occluder_px
-            _require(0 <= u0 < u1 and 0 <= v0 < v1, "occluder_px (u0, v0, u1, v1), u0<u1, v0<v1",
-                     self.occluder_px)
-        _require(all(0 <= c <= 255 for c in self.occluder_color), "occluder_color RGB 0..255",
-                 self.occluder_color)
+            _require(
+                0 <= u0 < u1 and 0 <= v0 < v1,
+                "occluder_px (u0, v0, u1, v1), u0<u1, v0<v1",
+                self.occluder_px,
+            )
+        _require(
+            all(0 <= c <= 255 for c in self.occluder_color),
+            "occluder_color RGB 0..255",
+            self.occluder_color,
+        )
 
     @property
     def latency_ns(self) -> int:
@@ -159,14 +168,23 @@ class CameraModel:
         _require(k.fx > 0 and k.fy > 0, "fx, fy > 0", k)
         T = np.array(self.T_world_camera, dtype=float)  # a private, read-only copy: renderers
         T.flags.writeable = False  # cache per camera, so a pose change is a new CameraModel
-        _require(T.shape == (4, 4) and np.all(np.isfinite(T)), "T_world_camera finite (4, 4)",
-                 T.shape)
+        _require(
+            T.shape == (4, 4) and np.all(np.isfinite(T)), "T_world_camera finite (4, 4)", T.shape
+        )
         R = T[:3, :3]
-        _require(np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0
-                 and np.allclose(T[3], [0, 0, 0, 1]), "T_world_camera a rigid transform", T)
+        _require(
+            np.allclose(R.T @ R, np.eye(3), atol=1e-6)
+            and np.linalg.det(R) > 0
+            and np.allclose(T[3], [0, 0, 0, 1]),
+            "T_world_camera a rigid transform",
+            T,
+        )
         object.__setattr__(self, "T_world_camera", T)
-        _require(0 < self.min_depth_m < self.max_depth_m, "0 < min_depth_m < max_depth_m",
-                 (self.min_depth_m, self.max_depth_m))
+        _require(
+            0 < self.min_depth_m < self.max_depth_m,
+            "0 < min_depth_m < max_depth_m",
+            (self.min_depth_m, self.max_depth_m),
+        )
         _require(0 < self.rate_hz <= 1000, "rate_hz in (0, 1000]", self.rate_hz)
 
     @property
@@ -228,8 +246,12 @@ def wrist_camera(
     return CameraModel(
         name="wrist",
         intrinsics=Intrinsics(width=640, height=480, fx=615.0, fy=615.0, cx=319.5, cy=239.5),
-        T_world_camera=T, min_depth_m=0.2, max_depth_m=3.0, noise=noise,
-        faults=faults or CameraFaults(), rate_hz=30.0,
+        T_world_camera=T,
+        min_depth_m=0.2,
+        max_depth_m=3.0,
+        noise=noise,
+        faults=faults or CameraFaults(),
+        rate_hz=30.0,
     )
 
 
@@ -245,6 +267,10 @@ def head_camera(
     return CameraModel(
         name="head",
         intrinsics=Intrinsics(width=640, height=480, fx=525.0, fy=525.0, cx=319.5, cy=239.5),
-        T_world_camera=T, min_depth_m=0.5, max_depth_m=4.0, noise=noise,
-        faults=faults or CameraFaults(), rate_hz=30.0,
+        T_world_camera=T,
+        min_depth_m=0.5,
+        max_depth_m=4.0,
+        noise=noise,
+        faults=faults or CameraFaults(),
+        rate_hz=30.0,
     )

@@ -41,8 +41,10 @@ class SimCameraConfig(Section):
     @model_validator(mode="after")
     def _pose_pair(self) -> "SimCameraConfig":
         if (self.eye_m is None) != (self.target_m is None):
-            raise ValueError(f"give both eye_m and target_m or neither, got eye_m={self.eye_m}, "
-                             f"target_m={self.target_m}")
+            raise ValueError(
+                f"give both eye_m and target_m or neither, got eye_m={self.eye_m}, "
+                f"target_m={self.target_m}"
+            )
         return self
 
 

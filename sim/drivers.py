@@ -62,8 +62,10 @@ class SimArm:
         self._check("send_velocity")
         qd = np.asarray(qdot_radps, dtype=float)
         if qd.shape != (6,) or not np.all(np.isfinite(qd)):
-            raise DriverError(f"sim arm: expected 6 finite joint velocities [rad/s], got "
-                              f"{np.asarray(qdot_radps)!r}")
+            raise DriverError(
+                f"sim arm: expected 6 finite joint velocities [rad/s], got "
+                f"{np.asarray(qdot_radps)!r}"
+            )
         self._world.command_velocity(qd, self._world.time_ns)
 
     async def stop(self) -> None:
@@ -88,7 +90,8 @@ class SimCamera:
         self._world, self._clock = world, clock
         keep = 2 + int(np.ceil(camera.faults.latency_s * camera.rate_hz))
         self._snaps: collections.deque[tuple[int, int, SceneGeometry]] = collections.deque(
-            maxlen=keep)
+            maxlen=keep
+        )
         self._new = asyncio.Event()
         self._task: asyncio.Task | None = None
         self._last_k = 0
@@ -128,9 +131,15 @@ class SimCamera:
                 continue
             self._seq += 1
             cam = self.camera
-            return RGBDFrame(color=capture.color, depth_m=capture.depth_m,
-                             intrinsics=cam.intrinsics, T_world_camera=cam.T_world_camera.copy(),
-                             stamp_ns=stamp_ns, seq=self._seq, frame_id=cam.frame_id)
+            return RGBDFrame(
+                color=capture.color,
+                depth_m=capture.depth_m,
+                intrinsics=cam.intrinsics,
+                T_world_camera=cam.T_world_camera.copy(),
+                stamp_ns=stamp_ns,
+                seq=self._seq,
+                frame_id=cam.frame_id,
+            )
 
     async def _next_snapshot(self) -> tuple[int, SceneGeometry]:
         """(stamp_ns, scene) of the newest undelivered snapshot whose latency has passed."""
@@ -156,5 +165,8 @@ class SimCamera:
 
 def sim_drivers(world, scenario, clock: Clock) -> tuple[SimArm, SimCamera, SimCamera]:
     """The arm and the two cameras (wrist, head) of a scenario's world."""
-    return (SimArm(world), SimCamera(world, scenario.wrist, clock),
-            SimCamera(world, scenario.head, clock))
+    return (
+        SimArm(world),
+        SimCamera(world, scenario.wrist, clock),
+        SimCamera(world, scenario.head, clock),
+    )

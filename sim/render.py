@@ -44,8 +44,17 @@ from sim.render_static import (
 )
 
 __all__ = [
-    "LABEL_FLOOR", "LABEL_HOLE", "LABEL_NONE", "LABEL_SOCKET_FACE", "LABEL_WALL", "Renderer",
-    "SceneGeometry", "SceneGeometryError", "SocketGeometry", "apply_depth_noise", "render",
+    "LABEL_FLOOR",
+    "LABEL_HOLE",
+    "LABEL_NONE",
+    "LABEL_SOCKET_FACE",
+    "LABEL_WALL",
+    "Renderer",
+    "SceneGeometry",
+    "SceneGeometryError",
+    "SocketGeometry",
+    "apply_depth_noise",
+    "render",
     "render_with_labels",
 ]
 
@@ -63,8 +72,9 @@ class Renderer:
         self._lock = threading.Lock()
         self.static_builds = 0
 
-    def render(self, scene: SceneGeometry, camera: CameraModel,
-               labels: bool = False) -> tuple[np.ndarray, ...]:
+    def render(
+        self, scene: SceneGeometry, camera: CameraModel, labels: bool = False
+    ) -> tuple[np.ndarray, ...]:
         """(color, depth_m) or, with ``labels``, (color, depth_m, label): label (H, W) int16 is
         the capsule index where a capsule is seen, else one of the LABEL_* constants."""
         rays = self._rays_of(camera)

@@ -56,8 +56,15 @@ def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         u = rays.fx * pc[..., 0] / z + rays.cx
         v = rays.fy * pc[..., 1] / z + rays.cy
-    boxes = np.stack([np.floor(v.min(1)) - 1, np.ceil(v.max(1)) + 2,
-                      np.floor(u.min(1)) - 1, np.ceil(u.max(1)) + 2], axis=1)
+    boxes = np.stack(
+        [
+            np.floor(v.min(1)) - 1,
+            np.ceil(v.max(1)) + 2,
+            np.floor(u.min(1)) - 1,
+            np.ceil(u.max(1)) + 2,
+        ],
+        axis=1,
+    )
     boxes[(z <= 1e-6).any(1)] = [0, h, 0, w]  # a corner at or behind the lens: the whole image
     boxes[(z <= 1e-6).all(1)] = [0, 0, 0, 0]  # wholly behind the camera
     boxes = np.clip(np.nan_to_num(boxes), [0, 0, 0, 0], [h, h, w, w])
@@ -113,9 +120,20 @@ def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
     y = rays.y_v[v]
     c = k[owner]
     shift = lo - start  # candidate i of a row is at column i + shift
-    per_row = np.stack([c[:, 0], c[:, 1] * y + c[:, 2], c[:, 3], c[:, 4] * y + c[:, 5],
-                        y**2 + 1.0, c[:, 6], c[:, 7], c[:, 8], owner,
-                        (shift - rays.cx) / rays.fx])
+    per_row = np.stack(
+        [
+            c[:, 0],
+            c[:, 1] * y + c[:, 2],
+            c[:, 3],
+            c[:, 4] * y + c[:, 5],
+            y**2 + 1.0,
+            c[:, 6],
+            c[:, 7],
+            c[:, 8],
+            owner,
+            (shift - rays.cx) / rays.fx,
+        ]
+    )
     consts = np.repeat(per_row.astype(np.float32), n, axis=1)
     index = np.arange(total)
     flat = np.repeat(v * rays.x_u.size + shift, n) + index
@@ -147,8 +165,14 @@ def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.n
     return t, root
 
 
-def draw_capsules(scene: SceneGeometry, rays: CameraRays, color: np.ndarray,
-                  depth_m: np.ndarray, zbuf_m: np.ndarray, label: np.ndarray | None = None):
+def draw_capsules(
+    scene: SceneGeometry,
+    rays: CameraRays,
+    color: np.ndarray,
+    depth_m: np.ndarray,
+    zbuf_m: np.ndarray,
+    label: np.ndarray | None = None,
+):
     """Ray cast every capsule of ``scene`` into ``color`` (H, W, 3) uint8 and ``depth_m`` (H, W)
     float32 (0 = empty), in place, where it is nearer than what ``zbuf_m`` (H, W) float32
     (inf = empty, the static layer's depth; used as scratch) holds; also ``label``."""

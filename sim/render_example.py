@@ -20,8 +20,9 @@ CABLE_COLOR = (28, 28, 30)
 LINK_COLOR = (55, 55, 60)
 
 
-def example_scene(cable_segments: int = 50, sway_m: float = 0.0,
-                  floor_z: float | None = 0.0) -> SceneGeometry:
+def example_scene(
+    cable_segments: int = 50, sway_m: float = 0.0, floor_z: float | None = 0.0
+) -> SceneGeometry:
     """The scene above; ``sway_m`` shifts the cable's middle sideways (x) to animate it."""
     plug_p0 = np.array(SOURCE_SOCKET_M)
     plug_p1 = plug_p0 + [0.0, 0.05, 0.0]
@@ -29,24 +30,32 @@ def example_scene(cable_segments: int = 50, sway_m: float = 0.0,
     anchor = np.array([0.10, -0.12, 0.12])
     bump = 4.0 * s * (1.0 - s)
     pts = plug_p1 + s * (anchor - plug_p1) + bump * np.array([sway_m, 0.0, -0.18])
-    links = np.array([
-        [[0.0, 0.0, 0.0], [0.0, 0.0, 0.28], [0.05, 0.0, 0.0]],
-        [[0.0, 0.0, 0.28], [0.06, -0.28, 0.58], [0.045, 0.0, 0.0]],
-        [[0.06, -0.28, 0.58], [0.02, -0.36, 0.36], [0.04, 0.0, 0.0]],
-        [[0.02, -0.36, 0.36], [0.0, -0.37, 0.27], [0.035, 0.0, 0.0]],
-    ])
+    links = np.array(
+        [
+            [[0.0, 0.0, 0.0], [0.0, 0.0, 0.28], [0.05, 0.0, 0.0]],
+            [[0.0, 0.0, 0.28], [0.06, -0.28, 0.58], [0.045, 0.0, 0.0]],
+            [[0.06, -0.28, 0.58], [0.02, -0.36, 0.36], [0.04, 0.0, 0.0]],
+            [[0.02, -0.36, 0.36], [0.0, -0.37, 0.27], [0.035, 0.0, 0.0]],
+        ]
+    )
     tip = np.array([0.0, -0.37, 0.27])
-    fingers = [(tip + off, tip + off + [0.0, 0.0, -0.06]) for off in
-               ([0.02, 0.0, 0.0], [-0.01, 0.017, 0.0], [-0.01, -0.017, 0.0])]
+    fingers = [
+        (tip + off, tip + off + [0.0, 0.0, -0.06])
+        for off in ([0.02, 0.0, 0.0], [-0.01, 0.017, 0.0], [-0.01, -0.017, 0.0])
+    ]
     p0 = [plug_p0, *pts[:-1], *links[:, 0], *(f[0] for f in fingers)]
     p1 = [plug_p1, *pts[1:], *links[:, 1], *(f[1] for f in fingers)]
     radius = [0.012] + [CABLE_RADIUS_M] * cable_segments + list(links[:, 2, 0]) + [0.008] * 3
     color = [CABLE_COLOR] * (1 + cable_segments) + [LINK_COLOR] * 7
     return SceneGeometry(
         wall_y=WALL_Y,
-        sockets=[SocketGeometry(np.array(SOURCE_SOCKET_M)), SocketGeometry(
-            np.array(TARGET_SOCKET_M))],
-        capsules_p0=np.array(p0), capsules_p1=np.array(p1),
-        capsules_radius_m=np.array(radius), capsules_color=np.array(color, dtype=np.uint8),
+        sockets=[
+            SocketGeometry(np.array(SOURCE_SOCKET_M)),
+            SocketGeometry(np.array(TARGET_SOCKET_M)),
+        ],
+        capsules_p0=np.array(p0),
+        capsules_p1=np.array(p1),
+        capsules_radius_m=np.array(radius),
+        capsules_color=np.array(color, dtype=np.uint8),
         floor_z=floor_z,
     )

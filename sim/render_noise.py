@@ -18,8 +18,9 @@ import numpy as np
 from sim.camera import CameraFaults, CameraModel
 
 
-def apply_depth_noise(depth_m: np.ndarray, camera: CameraModel,
-                      rng: np.random.Generator) -> np.ndarray:
+def apply_depth_noise(
+    depth_m: np.ndarray, camera: CameraModel, rng: np.random.Generator
+) -> np.ndarray:
     """A noisy copy of the ideal ``depth_m`` (H, W) float32 [m] (0 = no return) as
     ``camera.noise`` describes it:
 
@@ -78,15 +79,16 @@ class _Bank:
 
 
 _gauss_bank = _Bank(lambda n: gaussian_image((n, 1), np.random.default_rng(20240601)).ravel())
-_uniform_bank = _Bank(lambda n: np.random.default_rng(20240602).integers(
-    0, 65536, size=n, dtype=np.uint16))
+_uniform_bank = _Bank(
+    lambda n: np.random.default_rng(20240602).integers(0, 65536, size=n, dtype=np.uint16)
+)
 
 
 def _window(bank: _Bank, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     n = int(np.prod(shape))
     data = bank.get(n)
     offset = int(rng.integers(0, data.size - n))
-    return data[offset:offset + n].reshape(shape)
+    return data[offset : offset + n].reshape(shape)
 
 
 def gaussian_from_bank(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
@@ -129,8 +131,9 @@ def _chance(probability: float, shape: tuple[int, int], rng: np.random.Generator
     return cv2.compare(u, float(round(probability * 65536.0)), cv2.CMP_LT)
 
 
-def apply_faults(color: np.ndarray, depth_m: np.ndarray, faults: CameraFaults,
-                 rng: np.random.Generator) -> bool:
+def apply_faults(
+    color: np.ndarray, depth_m: np.ndarray, faults: CameraFaults, rng: np.random.Generator
+) -> bool:
     """Inject ``faults`` into one frame in place; False when the frame is dropped (its images
     are then left untouched). Extra noise: N(0, extra_noise_m^2) on valid depth. Occluder: the
     patch becomes ``occluder_color`` with no depth return. Latency is the caller's to apply

@@ -41,8 +41,9 @@ class CameraRays:
         dd = x_u[None, :] ** 2 + y_v[:, None] ** 2 + 1.0
         T = camera.T_world_camera
         inv_norm = (1.0 / np.sqrt(dd)).astype(np.float32).ravel()
-        return cls(x_u, y_v, dd, T[:3, :3].copy(), T[:3, 3].copy(), k.fx, k.fy, k.cx, k.cy,
-                   inv_norm)
+        return cls(
+            x_u, y_v, dd, T[:3, :3].copy(), T[:3, 3].copy(), k.fx, k.fy, k.cx, k.cy, inv_norm
+        )
 
     def dot(self, c_world: np.ndarray, rows: slice = slice(None), cols: slice = slice(None)):
         """c . d(u, v) for a world vector c, over the pixel block [rows, cols], shape (h, w)."""
@@ -54,5 +55,13 @@ class CameraRays:
         return np.stack([self.dot(e) for e in np.eye(3)], axis=-1)
 
     def key(self) -> tuple:
-        return (self.x_u.size, self.y_v.size, self.fx, self.fy, self.cx, self.cy,
-                self.R.tobytes(), self.origin_m.tobytes())
+        return (
+            self.x_u.size,
+            self.y_v.size,
+            self.fx,
+            self.fy,
+            self.cx,
+            self.cy,
+            self.R.tobytes(),
+            self.origin_m.tobytes(),
+        )

@@ -38,15 +38,22 @@ class SocketGeometry:
         c = np.asarray(self.center_m, dtype=float).reshape(-1)
         _require(c.shape == (3,) and np.all(np.isfinite(c)), "center_m finite (3,)", c)
         object.__setattr__(self, "center_m", c)
-        _require(0 < self.hole_radius_m < self.face_radius_m <= 0.5,
-                 "0 < hole_radius_m < face_radius_m <= 0.5", (self.hole_radius_m,
-                                                              self.face_radius_m))
+        _require(
+            0 < self.hole_radius_m < self.face_radius_m <= 0.5,
+            "0 < hole_radius_m < face_radius_m <= 0.5",
+            (self.hole_radius_m, self.face_radius_m),
+        )
         _require(0 <= self.hole_depth_m <= 0.2, "hole_depth_m in [0, 0.2]", self.hole_depth_m)
         _require(0 <= self.protrusion_m <= 0.2, "protrusion_m in [0, 0.2]", self.protrusion_m)
 
     def key(self) -> tuple:
-        return (tuple(self.center_m.tolist()), self.face_radius_m, self.hole_radius_m,
-                self.hole_depth_m, self.protrusion_m)
+        return (
+            tuple(self.center_m.tolist()),
+            self.face_radius_m,
+            self.hole_radius_m,
+            self.hole_depth_m,
+            self.protrusion_m,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,25 +84,44 @@ class SceneGeometry:
         r = np.asarray(self.capsules_radius_m, dtype=float).reshape(-1)
         col = np.asarray(self.capsules_color).reshape(-1, 3)
         m = len(p0)
-        _require(p1.shape == (m, 3) and r.shape == (m,) and col.shape == (m, 3),
-                 f"{m} capsules: p1 ({m}, 3), radius ({m},), color ({m}, 3)",
-                 (p1.shape, r.shape, col.shape))
-        _require(bool(np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))),
-                 "finite capsule end points", "NaN/inf")
+        _require(
+            p1.shape == (m, 3) and r.shape == (m,) and col.shape == (m, 3),
+            f"{m} capsules: p1 ({m}, 3), radius ({m},), color ({m}, 3)",
+            (p1.shape, r.shape, col.shape),
+        )
+        _require(
+            bool(np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))),
+            "finite capsule end points",
+            "NaN/inf",
+        )
         _require(bool(np.all((r > 0) & (r < 1.0))), "capsule radii in (0, 1) m", r)
         _require(bool(np.all((col >= 0) & (col <= 255))), "capsule colors 0..255", col)
         _require(np.isfinite(self.wall_y), "finite wall_y", self.wall_y)
-        _require(self.floor_z is None or np.isfinite(self.floor_z), "finite floor_z or None",
-                 self.floor_z)
-        for name, v in (("capsules_p0", p0), ("capsules_p1", p1), ("capsules_radius_m", r),
-                        ("capsules_color", col.astype(np.uint8))):
+        _require(
+            self.floor_z is None or np.isfinite(self.floor_z),
+            "finite floor_z or None",
+            self.floor_z,
+        )
+        for name, v in (
+            ("capsules_p0", p0),
+            ("capsules_p1", p1),
+            ("capsules_radius_m", r),
+            ("capsules_color", col.astype(np.uint8)),
+        ):
             object.__setattr__(self, name, v)
         object.__setattr__(self, "socket_keys", tuple(s.key() for s in self.sockets))
 
     def static_key(self) -> tuple:
         """What the cached static image depends on (everything but the capsules)."""
-        return (float(self.wall_y), self.socket_keys, self.floor_z, self.wall_color,
-                self.socket_face_color, self.hole_color, self.floor_color)
+        return (
+            float(self.wall_y),
+            self.socket_keys,
+            self.floor_z,
+            self.wall_color,
+            self.socket_face_color,
+            self.hole_color,
+            self.floor_color,
+        )
 
 
 def _require(ok: bool, expected: str, got: object) -> None:

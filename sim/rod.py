@@ -70,15 +70,15 @@ DEFAULT_NODES = 41
 PLUG_AXIAL_FACTOR = 1.0
 
 
-def discretize(profile: CableProfile, n_nodes: int
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, set[int]]:
+def discretize(
+    profile: CableProfile, n_nodes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, set[int]]:
     """Rest lengths and axial stiffnesses of the segments, lumped node masses (half of each
     segment at either end) and the rigid segments ({0}, the plug, when it has a length)."""
     has_plug = profile.plug_length_m > 0
     smallest = 3 if has_plug else 2
     if not isinstance(n_nodes, numbers.Integral) or not smallest <= n_nodes <= 2000:
-        raise ValueError(f"rod: expected n_nodes an integer in [{smallest}, 2000], got "
-                         f"{n_nodes!r}")
+        raise ValueError(f"rod: expected n_nodes an integer in [{smallest}, 2000], got {n_nodes!r}")
     n = int(n_nodes)
     L = np.full(n - 1, profile.length_m / (n - 1 - int(has_plug)))
     EA = np.full(n - 1, profile.axial_stiffness_n)
@@ -96,8 +96,13 @@ def discretize(profile: CableProfile, n_nodes: int
 class Rod:
     """The cable as an elastic rod; see the module docstring."""
 
-    def __init__(self, profile: CableProfile, n_nodes: int = DEFAULT_NODES, *,
-                 gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81)) -> None:
+    def __init__(
+        self,
+        profile: CableProfile,
+        n_nodes: int = DEFAULT_NODES,
+        *,
+        gravity_mps2: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    ) -> None:
         g = np.asarray(gravity_mps2, dtype=float).reshape(-1)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ValueError(f"rod: expected a finite (3,) gravity_mps2, got {gravity_mps2!r}")
@@ -126,18 +131,24 @@ class Rod:
     def set_clamp(self, name: str, clamp: Clamp) -> None:
         """Add or replace the clamp ``name``. Raises if its nodes overlap another clamp's."""
         if not isinstance(clamp, Clamp) or not 0 <= clamp.node < self.n_nodes:
-            raise ValueError(f"rod: expected a Clamp on a node in [0, {self.n_nodes - 1}], "
-                             f"got {clamp!r}")
+            raise ValueError(
+                f"rod: expected a Clamp on a node in [0, {self.n_nodes - 1}], got {clamp!r}"
+            )
         mine = set(self._held_nodes(clamp))
         for other_name, other in self._clamps.items():
             if other_name != name and mine & set(self._held_nodes(other)):
-                raise ValueError(f"rod: clamp {name!r} on node {clamp.node} overlaps clamp "
-                                 f"{other_name!r} on node {other.node}; remove one first")
+                raise ValueError(
+                    f"rod: clamp {name!r} on node {clamp.node} overlaps clamp "
+                    f"{other_name!r} on node {other.node}; remove one first"
+                )
         old = self._clamps.get(name)
         self._clamps[name] = clamp
-        same_kind = (old is not None and old.node == clamp.node
-                     and (old.tangent is None) == (clamp.tangent is None))
-        if same_kind and self._problem is not None:   # a moved clamp: new targets only
+        same_kind = (
+            old is not None
+            and old.node == clamp.node
+            and (old.tangent is None) == (clamp.tangent is None)
+        )
+        if same_kind and self._problem is not None:  # a moved clamp: new targets only
             if clamp.tangent is not None:
                 self._problem.bending.set_tangents({clamp.node: clamp.tangent})
         else:
@@ -164,8 +175,10 @@ class Rod:
     def add_point_mass(self, name: str, node: int, mass_kg: float) -> None:
         """Attach (or replace) a point mass at a node (the paper's Experiment 3: tip weights)."""
         if not 0 <= node < self.n_nodes or not (np.isfinite(mass_kg) and mass_kg >= 0):
-            raise ValueError(f"rod: expected node in [0, {self.n_nodes - 1}] and a finite "
-                             f"mass_kg >= 0, got node={node!r}, mass_kg={mass_kg!r}")
+            raise ValueError(
+                f"rod: expected node in [0, {self.n_nodes - 1}] and a finite "
+                f"mass_kg >= 0, got node={node!r}, mass_kg={mass_kg!r}"
+            )
         self._point_masses[name] = (int(node), float(mass_kg))
         self._problem = None
 
@@ -174,12 +187,14 @@ class Rod:
             self._problem = None
 
     # ----- solving ------------------------------------------------------------------------
-    def solve_static(self, max_iterations: int = 2000, tolerance_n: float | None = None
-                     ) -> RodStatus:
+    def solve_static(
+        self, max_iterations: int = 2000, tolerance_n: float | None = None
+    ) -> RodStatus:
         """Iterate to the static equilibrium of the current clamps, wall and loads. Default
         tolerance: 1e-7 of the rod's weight (or the stiff springs' rounding, if larger)."""
-        return self.update(max_iterations, self._tolerance_n(1e-7) if tolerance_n is None
-                           else tolerance_n)
+        return self.update(
+            max_iterations, self._tolerance_n(1e-7) if tolerance_n is None else tolerance_n
+        )
 
     def update(self, max_iterations: int = 8, tolerance_n: float | None = None) -> RodStatus:
         """A warm-started relaxation towards the equilibrium; call once per world step.
@@ -189,8 +204,9 @@ class Rod:
         X = self._X.copy()
         for nodes, targets in self._held_positions():
             X[nodes] = targets
-        warm = self._last.stretch if self._last is not None and self._last_problem is problem \
-            else None
+        warm = (
+            self._last.stretch if self._last is not None and self._last_problem is problem else None
+        )
         result = minimize(problem, self._X, X, max_iterations, tol, warm)
         self._last_problem = problem
         if np.all(np.isfinite(result.X)):
@@ -232,8 +248,9 @@ class Rod:
 
     @property
     def max_strain(self) -> float:
-        return float(np.max(np.abs(np.linalg.norm(np.diff(self._X, axis=0), axis=1) / self._L
-                                   - 1.0)))
+        return float(
+            np.max(np.abs(np.linalg.norm(np.diff(self._X, axis=0), axis=1) / self._L - 1.0))
+        )
 
     @property
     def segment_tension_n(self) -> np.ndarray:
@@ -275,7 +292,7 @@ class Rod:
         nodes, _ = self._held(clamp)
         g, X, p = self._gradient(), self._X, clamp.position_m
         torque = np.cross(X[nodes] - p, g[nodes]).sum(axis=0)
-        if clamp.tangent is not None:   # the jaws' bending couple on the flexible neighbours
+        if clamp.tangent is not None:  # the jaws' bending couple on the flexible neighbours
             for j in (clamp.node - 1, clamp.node):
                 if 0 <= j < self.n_nodes - 1 and j not in self._rigid:
                     k = 2.0 * self.profile.ei_nm2 / self._L[j]
@@ -285,8 +302,11 @@ class Rod:
 
     @property
     def wall_contact_nodes(self) -> np.ndarray:
-        return np.array([], dtype=int) if self._last is None else np.flatnonzero(
-            self._last.wall_active)
+        return (
+            np.array([], dtype=int)
+            if self._last is None
+            else np.flatnonzero(self._last.wall_active)
+        )
 
     @property
     def wall_contact_force_n(self) -> float:
@@ -305,8 +325,10 @@ class Rod:
         """Nodes a clamp holds and where: its node, and the far end of a rigid neighbour."""
         nodes, targets = [clamp.node], [clamp.position_m]
         if clamp.tangent is not None:
-            for j, other, sign in ((clamp.node - 1, clamp.node - 1, -1.0),
-                                   (clamp.node, clamp.node + 1, 1.0)):
+            for j, other, sign in (
+                (clamp.node - 1, clamp.node - 1, -1.0),
+                (clamp.node, clamp.node + 1, 1.0),
+            ):
                 if j in self._rigid and 0 <= j < self.n_nodes - 1:
                     nodes.append(other)
                     targets.append(clamp.position_m + sign * self._L[j] * clamp.tangent)
@@ -341,9 +363,14 @@ class Rod:
         wall_nodes = ~fixed[:, 0]
         wall_nodes[list(self._wall_exempt & set(range(self.n_nodes)))] = False
         self._problem = Problem(
-            stretch=Stretch(self._L, self._EA), bending=bending, hessian=self._hessian,
+            stretch=Stretch(self._L, self._EA),
+            bending=bending,
+            hessian=self._hessian,
             ab_constant=self._hessian.constant_part(bending.hessian_nodes),
             gravity_gradient=-self.node_masses_kg[:, None] * self._gravity[None, :],
-            fixed=fixed.ravel(), wall_y_m=self._wall_y, wall_nodes=wall_nodes,
-            max_step_m=0.5 * float(np.min(self._L)))
+            fixed=fixed.ravel(),
+            wall_y_m=self._wall_y,
+            wall_nodes=wall_nodes,
+            max_step_m=0.5 * float(np.min(self._L)),
+        )
         return self._problem

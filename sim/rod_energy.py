@@ -45,15 +45,21 @@ class Bending:
     tangents are ``clamp_rows[node]``; their targets change with ``set_tangents`` without a
     rebuild (the Hessian does not depend on them)."""
 
-    def __init__(self, D: np.ndarray, k: np.ndarray, tau: np.ndarray,
-                 clamp_rows: dict[int, list[int]]) -> None:
+    def __init__(
+        self, D: np.ndarray, k: np.ndarray, tau: np.ndarray, clamp_rows: dict[int, list[int]]
+    ) -> None:
         self.D, self.k, self.tau, self.clamp_rows = D, k, tau, clamp_rows
-        self.DtK = D.T * k                       # (n, R)
-        self.hessian_nodes = self.DtK @ D        # (n, n), same for x, y and z
+        self.DtK = D.T * k  # (n, R)
+        self.hessian_nodes = self.DtK @ D  # (n, n), same for x, y and z
 
     @classmethod
-    def build(cls, rest_lengths_m: np.ndarray, ei_nm2: float, rigid_segments: set[int],
-              tangent_clamps: dict[int, np.ndarray]) -> Bending:
+    def build(
+        cls,
+        rest_lengths_m: np.ndarray,
+        ei_nm2: float,
+        rigid_segments: set[int],
+        tangent_clamps: dict[int, np.ndarray],
+    ) -> Bending:
         """Rows for every interior node and clamp tangent. ``rigid_segments``: segments that do
         not bend (the plug); the bending at a flexible/rigid junction uses the flexible half
         segment only. ``tangent_clamps``: node -> unit tangent held there."""
@@ -111,7 +117,7 @@ class Stretch:
         e = X[1:] - X[:-1]
         length = np.maximum(np.sqrt(np.einsum("ij,ij->i", e, e)), 1e-12)  # coincident nodes
         dl = length - self.L
-        f = (self.k * dl / length)[:, None] * e                # dE/de_j
+        f = (self.k * dl / length)[:, None] * e  # dE/de_j
         g = np.empty_like(X)
         g[0] = -f[0]
         g[1:-1] = f[:-1] - f[1:]
@@ -123,10 +129,10 @@ class Stretch:
 @dataclass(frozen=True)
 class StretchEval:
     energy_j: float
-    gradient: np.ndarray     # (n, 3)
-    k: np.ndarray            # (n-1,) EA / L
-    geometric: np.ndarray    # (n-1,) 1 - L / |e|, < 0 in compression
-    u: np.ndarray            # (n-1, 3) unit segment directions
+    gradient: np.ndarray  # (n, 3)
+    k: np.ndarray  # (n-1,) EA / L
+    geometric: np.ndarray  # (n-1,) 1 - L / |e|, < 0 in compression
+    u: np.ndarray  # (n-1, 3) unit segment directions
 
     def block_coefficients(self, exact: bool) -> tuple[np.ndarray, np.ndarray]:
         """(a, b) with K_j = a_j u u^T + b_j I: the exact Hessian, or the Gauss-Newton one whose
@@ -143,7 +149,7 @@ class BandedHessian:
         N = 3 * n_nodes
         self.N = N
         band_rows, cols = np.meshgrid(np.arange(KD + 1), np.arange(N), indexing="ij")
-        self.row_of = np.clip(cols - KD + band_rows, 0, N - 1)   # H row of each ab entry
+        self.row_of = np.clip(cols - KD + band_rows, 0, N - 1)  # H row of each ab entry
         self.col_of = cols
         self.outside = (cols - KD + band_rows) < 0
         # Stretch contributions: per segment 6 + 6 upper entries of the two diagonal blocks and
@@ -168,16 +174,19 @@ class BandedHessian:
         ab[self.outside] = 0.0
         return ab
 
-    def assemble(self, ab_constant: np.ndarray, stretch: StretchEval, exact: bool,
-                 regularization: float) -> np.ndarray:
+    def assemble(
+        self, ab_constant: np.ndarray, stretch: StretchEval, exact: bool, regularization: float
+    ) -> np.ndarray:
         """Bending + stretch blocks (exact or Gauss-Newton, see ``StretchEval``) +
         ``regularization`` on the diagonal, in band storage."""
         u = stretch.u
         a, b = stretch.block_coefficients(exact)
-        vals = (a[:, None] * u[:, self.entry_a] * u[:, self.entry_b]
-                + b[:, None] * self.entry_delta) * self.sign
-        ab = ab_constant.ravel() + np.bincount(self.flat, weights=vals.ravel(),
-                                               minlength=ab_constant.size)
+        vals = (
+            a[:, None] * u[:, self.entry_a] * u[:, self.entry_b] + b[:, None] * self.entry_delta
+        ) * self.sign
+        ab = ab_constant.ravel() + np.bincount(
+            self.flat, weights=vals.ravel(), minlength=ab_constant.size
+        )
         ab = ab.reshape(ab_constant.shape)
         ab[KD] += regularization
         return ab

@@ -48,10 +48,10 @@ class Problem:
     bending: Bending
     hessian: BandedHessian
     ab_constant: np.ndarray
-    gravity_gradient: np.ndarray      # -m_i g, shape (n, 3) [N]
-    fixed: np.ndarray                 # (3n,) clamped dofs
+    gravity_gradient: np.ndarray  # -m_i g, shape (n, 3) [N]
+    fixed: np.ndarray  # (3n,) clamped dofs
     wall_y_m: float | None
-    wall_nodes: np.ndarray            # (n,) bool: nodes the wall acts on
+    wall_nodes: np.ndarray  # (n,) bool: nodes the wall acts on
     max_step_m: float
 
     def evaluate(self, X: np.ndarray, stretch: StretchEval | None = None) -> Evaluation:
@@ -70,8 +70,9 @@ class Problem:
         y[1:] += f
         return y
 
-    def energy_change_j(self, X: np.ndarray, old: Evaluation, X_new: np.ndarray,
-                        new: Evaluation) -> float:
+    def energy_change_j(
+        self, X: np.ndarray, old: Evaluation, X_new: np.ndarray, new: Evaluation
+    ) -> float:
         """E(X_new) - E(X), gravity computed from the difference (no cancellation of the large
         potential energies)."""
         return new.energy_j - old.energy_j + float(np.sum(self.gravity_gradient * (X_new - X)))
@@ -91,16 +92,17 @@ class Problem:
 @dataclass(frozen=True)
 class SolveResult:
     X: np.ndarray
-    gradient: np.ndarray       # dE/dX at X, all dofs (n, 3) [N]
-    wall_active: np.ndarray    # (n,) bool
+    gradient: np.ndarray  # dE/dX at X, all dofs (n, 3) [N]
+    wall_active: np.ndarray  # (n,) bool
     iterations: int
     residual_n: float
     converged: bool
-    stretch: StretchEval       # the stretch terms at X (a warm start for the next solve)
+    stretch: StretchEval  # the stretch terms at X (a warm start for the next solve)
 
 
-def _free_gradient(problem: Problem, X: np.ndarray, g: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _free_gradient(
+    problem: Problem, X: np.ndarray, g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     active = problem.wall_active(X, g)
     fixed = problem.fixed
     if active.any():
@@ -111,8 +113,13 @@ def _free_gradient(problem: Problem, X: np.ndarray, g: np.ndarray
     return gf, fixed, active
 
 
-def _solve(problem: Problem, ev: Evaluation, rhs: np.ndarray, fixed: np.ndarray,
-           lift: np.ndarray | None = None) -> np.ndarray | None:
+def _solve(
+    problem: Problem,
+    ev: Evaluation,
+    rhs: np.ndarray,
+    fixed: np.ndarray,
+    lift: np.ndarray | None = None,
+) -> np.ndarray | None:
     """dx with H dx = rhs on the free dofs (dx = 0 on the fixed ones), H the exact Hessian or,
     when that is not positive definite, its Gauss-Newton form, regularised if need be. With
     ``lift`` (prescribed moves of the fixed dofs, (n, 3)) the rhs becomes rhs - H lift. None
@@ -131,8 +138,9 @@ def _solve(problem: Problem, ev: Evaluation, rhs: np.ndarray, fixed: np.ndarray,
     return None
 
 
-def predict(problem: Problem, X_old: np.ndarray, X_held: np.ndarray,
-            old_stretch: StretchEval | None = None) -> np.ndarray:
+def predict(
+    problem: Problem, X_old: np.ndarray, X_held: np.ndarray, old_stretch: StretchEval | None = None
+) -> np.ndarray:
     """A warm start after the clamps moved from their places in ``X_old`` to those in
     ``X_held``: the free nodes follow by the linearised response at X_old,
     dx_free = -H_ff^-1 (g_f + H_fc dx_c). X_held (the clamped nodes simply moved) when the
@@ -150,8 +158,9 @@ def predict(problem: Problem, X_old: np.ndarray, X_held: np.ndarray,
     return problem.project(X_held + dx)
 
 
-def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
-                 ) -> tuple[np.ndarray, Evaluation] | None:
+def _line_search(
+    problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
+) -> tuple[np.ndarray, Evaluation] | None:
     longest = float(np.sqrt(np.einsum("ij,ij->i", dx, dx).max()))
     if longest > problem.max_step_m:
         dx = dx * (problem.max_step_m / longest)
@@ -163,7 +172,7 @@ def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
         change = problem.energy_change_j(X, ev, X_new, new)
         if change <= 1e-4 * slope:
             return X_new, new
-        if abs(change) < ENERGY_NOISE_J * (1.0 + abs(ev.energy_j)):   # below rounding: forces
+        if abs(change) < ENERGY_NOISE_J * (1.0 + abs(ev.energy_j)):  # below rounding: forces
             if residual is None:
                 residual = np.abs(_free_gradient(problem, X, ev.gradient)[0]).max()
             if np.abs(_free_gradient(problem, X_new, new.gradient)[0]).max() < residual:
@@ -172,8 +181,14 @@ def _line_search(problem: Problem, X: np.ndarray, ev: Evaluation, dx: np.ndarray
     return None
 
 
-def minimize(problem: Problem, X_old: np.ndarray, X_held: np.ndarray, max_iterations: int,
-             tolerance_n: float, old_stretch: StretchEval | None = None) -> SolveResult:
+def minimize(
+    problem: Problem,
+    X_old: np.ndarray,
+    X_held: np.ndarray,
+    max_iterations: int,
+    tolerance_n: float,
+    old_stretch: StretchEval | None = None,
+) -> SolveResult:
     """Iterate from the last state ``X_old`` whose clamped nodes are moved to where ``X_held``
     has them (see ``predict``) until converged or ``max_iterations``; never raises."""
     X = problem.project(np.array(X_held, dtype=float))
@@ -195,5 +210,6 @@ def minimize(problem: Problem, X_old: np.ndarray, X_held: np.ndarray, max_iterat
         residual = float(np.abs(gf).max())
         if step < 1e-13:
             break
-    return SolveResult(X, ev.gradient, active, iterations, residual, residual <= tolerance_n,
-                       ev.stretch)
+    return SolveResult(
+        X, ev.gradient, active, iterations, residual, residual <= tolerance_n, ev.stretch
+    )

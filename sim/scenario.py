@@ -123,8 +123,13 @@ class Scenario:
     config: SimConfig = field(default_factory=SimConfig)
 
     @classmethod
-    def from_seed(cls, seed: int, cable: str = "power", initial: str = "random",
-                  config: SimConfig | None = None) -> Scenario:
+    def from_seed(
+        cls,
+        seed: int,
+        cable: str = "power",
+        initial: str = "random",
+        config: SimConfig | None = None,
+    ) -> Scenario:
         """The scenario of ``seed`` (module docstring); ``config`` adds its knobs and overrides."""
         if cable not in CABLES:
             raise ScenarioError(f"expected cable in {CABLES}, got {cable!r}")
@@ -132,8 +137,9 @@ class Scenario:
             raise ScenarioError(f"expected initial in {INITIALS}, got {initial!r}")
         if not isinstance(seed, int) or seed < 0:
             raise ScenarioError(f"expected a seed int >= 0, got {seed!r}")
-        cfg = (config or SimConfig()).model_copy(update={"seed": seed, "cable": cable,
-                                                         "initial": initial})
+        cfg = (config or SimConfig()).model_copy(
+            update={"seed": seed, "cable": cable, "initial": initial}
+        )
         rng = np.random.default_rng(seed)
         wall_y = cfg.wall_y_m
         face_y = wall_y + SOCKET_PROTRUSION_M
@@ -144,19 +150,32 @@ class Scenario:
             source = np.array([src_xz[0], face_y, src_xz[1]])
             target = np.array([tgt_xz[0], face_y, tgt_xz[1]])
             dx = float(rng.uniform(*INITIAL_DX_M[initial]))
-            anchor = np.array([source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M),
-                               source[2] - ANCHOR_DROP_M])
+            anchor = np.array(
+                [source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M), source[2] - ANCHOR_DROP_M]
+            )
             if plug_in_slack_m(cable, target, anchor) >= MIN_SLACK_M:
                 break
         else:
-            raise ScenarioError(f"seed {seed}: no feasible scene in {MAX_DRAWS} draws (the cable "
-                                "cannot reach the target socket from its anchor)")
+            raise ScenarioError(
+                f"seed {seed}: no feasible scene in {MAX_DRAWS} draws (the cable "
+                "cannot reach the target socket from its anchor)"
+            )
         seeds = rng.integers(0, 2**31 - 1, size=2)
         wrist = _camera(cfg.wrist, wrist_camera, WRIST_EYE_M, WRIST_TARGET_M, D435_NOISE, seeds[0])
         head = _camera(cfg.head, head_camera, HEAD_EYE_M, HEAD_TARGET_M, KINECT_NOISE, seeds[1])
-        return cls(seed=seed, cable=cable, initial=initial, wall_y_m=wall_y, source_m=source,
-                   target_m=target, anchor_m=anchor, anchor_dx_m=dx, wrist=wrist, head=head,
-                   config=cfg)
+        return cls(
+            seed=seed,
+            cable=cable,
+            initial=initial,
+            wall_y_m=wall_y,
+            source_m=source,
+            target_m=target,
+            anchor_m=anchor,
+            anchor_dx_m=dx,
+            wrist=wrist,
+            head=head,
+            config=cfg,
+        )
 
     @classmethod
     def from_config(cls, config: SimConfig) -> Scenario:
@@ -171,10 +190,13 @@ class Scenario:
     def sockets(self) -> tuple[Socket, Socket]:
         """(source, target) with the config's magnet and capture knobs."""
         c = self.config
-        kw = dict(protrusion_m=SOCKET_PROTRUSION_M, magnet_force_n=c.magnet_force_n,
-                  capture_radius_m=c.capture_radius_m,
-                  capture_angle_rad=math.radians(c.capture_angle_deg),
-                  capture_distance_m=c.capture_distance_m)
+        kw = dict(
+            protrusion_m=SOCKET_PROTRUSION_M,
+            magnet_force_n=c.magnet_force_n,
+            capture_radius_m=c.capture_radius_m,
+            capture_angle_rad=math.radians(c.capture_angle_deg),
+            capture_distance_m=c.capture_distance_m,
+        )
         return Socket("source", self.source_m, **kw), Socket("target", self.target_m, **kw)
 
 
@@ -189,15 +211,25 @@ def _socket_positions(rng: np.random.Generator) -> tuple[tuple[float, float], tu
 
 def _camera(cfg: SimCameraConfig, make, eye, target, noise, seed) -> CameraModel:
     T = look_at(cfg.eye_m or eye, cfg.target_m or target)
-    faults = CameraFaults(drop_probability=cfg.drop_probability, extra_noise_m=cfg.extra_noise_m,
-                          occluder_px=cfg.occluder_px, latency_s=cfg.latency_s)
+    faults = CameraFaults(
+        drop_probability=cfg.drop_probability,
+        extra_noise_m=cfg.extra_noise_m,
+        occluder_px=cfg.occluder_px,
+        latency_s=cfg.latency_s,
+    )
     base = noise if cfg.noise else NO_NOISE
     cam = make(T_world_camera=T, noise=_reseed(base, int(seed)), faults=faults)
     if cfg.rate_hz != cam.rate_hz:
-        cam = CameraModel(name=cam.name, intrinsics=cam.intrinsics,
-                          T_world_camera=cam.T_world_camera,
-                          min_depth_m=cam.min_depth_m, max_depth_m=cam.max_depth_m,
-                          noise=cam.noise, faults=cam.faults, rate_hz=cfg.rate_hz)
+        cam = CameraModel(
+            name=cam.name,
+            intrinsics=cam.intrinsics,
+            T_world_camera=cam.T_world_camera,
+            min_depth_m=cam.min_depth_m,
+            max_depth_m=cam.max_depth_m,
+            noise=cam.noise,
+            faults=cam.faults,
+            rate_hz=cfg.rate_hz,
+        )
     return cam
 
 
@@ -205,8 +237,9 @@ def _reseed(noise, seed: int):
     return replace(noise, seed=seed)
 
 
-def initial_polyline(tip_m: np.ndarray, plug_length_m: float, anchor_m: np.ndarray,
-                     length_m: float) -> np.ndarray:
+def initial_polyline(
+    tip_m: np.ndarray, plug_length_m: float, anchor_m: np.ndarray, length_m: float
+) -> np.ndarray:
     """A first guess of the cable for the static solve: tip, plug end (along +y), a point
     below the middle of plug end and anchor, anchor, with the cable's length (the depth of the
     middle point found by bisection)."""
@@ -235,14 +268,24 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
     prof = profile(scenario.cable)
     rod = Rod(prof)
     source, target = scenario.sockets()
-    rod.set_shape(initial_polyline(source.face_center_m, prof.plug_length_m, scenario.anchor_m,
-                                   prof.length_m))
-    world = World(profile=prof, rod=rod, arm=KinematicArm(q_rad=scenario.q0_rad),
-                  gripper=Gripper(travel_s=cfg.gripper_travel_s), source=source, target=target,
-                  wall_y_m=scenario.wall_y_m, anchor_m=scenario.anchor_m,
-                  anchor_tangent=scenario.anchor_tangent, clock=clock,
-                  rate_hz=cfg.world_rate_hz, rod_every=cfg.rod_every,
-                  stall_force_n=cfg.stall_force_n)
+    rod.set_shape(
+        initial_polyline(source.face_center_m, prof.plug_length_m, scenario.anchor_m, prof.length_m)
+    )
+    world = World(
+        profile=prof,
+        rod=rod,
+        arm=KinematicArm(q_rad=scenario.q0_rad),
+        gripper=Gripper(travel_s=cfg.gripper_travel_s),
+        source=source,
+        target=target,
+        wall_y_m=scenario.wall_y_m,
+        anchor_m=scenario.anchor_m,
+        anchor_tangent=scenario.anchor_tangent,
+        clock=clock,
+        rate_hz=cfg.world_rate_hz,
+        rod_every=cfg.rod_every,
+        stall_force_n=cfg.stall_force_n,
+    )
     world.cameras = {"wrist": scenario.wrist, "head": scenario.head}
     world.seat("source")
     if cfg.tip_mass_kg > 0:
@@ -250,7 +293,9 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
     status = rod.solve_static()
     world._read_forces()
     if not status.converged:
-        raise ScenarioError(f"seed {scenario.seed}: the cable's initial static solve did not "
-                            f"converge (residual {status.residual_n:.2e} N after "
-                            f"{status.iterations} iterations)")
+        raise ScenarioError(
+            f"seed {scenario.seed}: the cable's initial static solve did not "
+            f"converge (residual {status.residual_n:.2e} N after "
+            f"{status.iterations} iterations)"
+        )
     return world

@@ -19,12 +19,14 @@ from sim.world import World
 CONTROL_PERIOD_S = 0.01
 
 
-def qdot_for_twist(world: World, v_mps: np.ndarray, w_radps: np.ndarray | None = None
-                   ) -> np.ndarray:
+def qdot_for_twist(
+    world: World, v_mps: np.ndarray, w_radps: np.ndarray | None = None
+) -> np.ndarray:
     """Joint velocities [rad/s] giving the end effector the world twist (v, ω)."""
     J = world.arm.model.jacobian_world(world.arm.q_rad)
-    twist = np.concatenate([np.asarray(v_mps, float), np.zeros(3) if w_radps is None
-                            else np.asarray(w_radps, float)])
+    twist = np.concatenate(
+        [np.asarray(v_mps, float), np.zeros(3) if w_radps is None else np.asarray(w_radps, float)]
+    )
     return J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), twist)
 
 
@@ -41,8 +43,13 @@ def place_at_grasp(world: World, arc_m: float, offset_m: np.ndarray = (0.0, 0.0,
     return ok
 
 
-def run_for(world: World, duration_s: float, twist: Callable[[World], np.ndarray] | None = None,
-            dt_s: float = 0.005, on_step: Callable[[World], bool | None] | None = None) -> int:
+def run_for(
+    world: World,
+    duration_s: float,
+    twist: Callable[[World], np.ndarray] | None = None,
+    dt_s: float = 0.005,
+    on_step: Callable[[World], bool | None] | None = None,
+) -> int:
     """Step the world for ``duration_s``; when ``twist(world) -> (6,)`` is given, a new command
     from it every control period. ``on_step(world)`` returning True stops early. Returns the
     number of steps taken."""
@@ -64,9 +71,13 @@ def constant(v_mps, w_radps=(0.0, 0.0, 0.0)) -> Callable[[World], np.ndarray]:
     return lambda world: t
 
 
-def tip_servo(target_tip_m: np.ndarray, insert_dir: np.ndarray, gain_per_s: float = 3.0,
-              max_speed_mps: float = 0.05, max_rate_radps: float = 0.5
-              ) -> Callable[[World], np.ndarray]:
+def tip_servo(
+    target_tip_m: np.ndarray,
+    insert_dir: np.ndarray,
+    gain_per_s: float = 3.0,
+    max_speed_mps: float = 0.05,
+    max_rate_radps: float = 0.5,
+) -> Callable[[World], np.ndarray]:
     """A twist function driving the TRUE plug tip to ``target_tip_m`` with its insertion
     direction along ``insert_dir`` (a test stand-in for the service's alignment servo):
 

@@ -18,7 +18,8 @@ Magnets (the paper's neodymium discs glued to plug and socket, DRC rules):
   within ``capture_angle_rad`` (8°) of the axis pointing into the wall, is pulled in and seated.
   12 mm: neodymium disc magnets pull a plug in from about a centimetre off the axis, which is
   what lets the paper stop its alignment at 0.01 m (a tolerance tighter than the stop threshold
-  would make the paper's own method fail by construction). Outside that, the tip meets the face or the wall and the arm stalls (see ``sim.world``).
+  would make the paper's own method fail by construction). Outside that, the tip meets the face
+  or the wall and the arm stalls (see ``sim.world``).
 """
 
 from __future__ import annotations
@@ -60,11 +61,16 @@ class Socket:
         c = np.asarray(self.face_center_m, dtype=float).reshape(-1)
         if c.shape != (3,) or not np.all(np.isfinite(c)):
             raise ValueError(f"socket {self.name}: expected a finite (3,) face centre, got {c!r}")
-        if not (self.magnet_force_n > 0 and self.capture_radius_m > 0
-                and self.capture_distance_m > 0
-                and 0 < self.capture_angle_rad < math.pi / 2):
-            raise ValueError(f"socket {self.name}: expected positive magnet force and capture "
-                             f"tolerances (angle < 90°), got {self!r}")
+        if not (
+            self.magnet_force_n > 0
+            and self.capture_radius_m > 0
+            and self.capture_distance_m > 0
+            and 0 < self.capture_angle_rad < math.pi / 2
+        ):
+            raise ValueError(
+                f"socket {self.name}: expected positive magnet force and capture "
+                f"tolerances (angle < 90°), got {self!r}"
+            )
         object.__setattr__(self, "face_center_m", c)
         object.__setattr__(self, "_T", frame_from_x_axis(AXIS, c))
 
@@ -81,8 +87,10 @@ class Socket:
     def geometry(self) -> SocketGeometry:
         """What the renderer draws."""
         return SocketGeometry(
-            center_m=self.face_center_m.copy(), face_radius_m=self.face_radius_m,
-            hole_radius_m=self.hole_radius_m, hole_depth_m=self.hole_depth_m,
+            center_m=self.face_center_m.copy(),
+            face_radius_m=self.face_radius_m,
+            hole_radius_m=self.hole_radius_m,
+            hole_depth_m=self.hole_depth_m,
             protrusion_m=self.protrusion_m,
         )
 
@@ -94,9 +102,11 @@ class Socket:
         axial_m = float(rel @ AXIS)
         radial_m = float(np.linalg.norm(rel - axial_m * AXIS))
         cos_angle = float(-(np.asarray(insert_dir, dtype=float) @ AXIS))
-        return (-CAPTURE_BEHIND_M <= axial_m <= self.capture_distance_m
-                and radial_m <= self.capture_radius_m
-                and cos_angle >= math.cos(self.capture_angle_rad))
+        return (
+            -CAPTURE_BEHIND_M <= axial_m <= self.capture_distance_m
+            and radial_m <= self.capture_radius_m
+            and cos_angle >= math.cos(self.capture_angle_rad)
+        )
 
     def away(self, tip_m: np.ndarray) -> bool:
         """True when a tip is clearly out of the capture zone (twice the capture distance in

@@ -75,11 +75,23 @@ RECEDING_MPS = 1e-4
 class World:
     """Arm, gripper, cable and sockets under one clock (module docstring)."""
 
-    def __init__(self, *, profile: CableProfile, rod: Rod, arm: KinematicArm,
-                 gripper: Gripper, source: Socket, target: Socket, wall_y_m: float,
-                 anchor_m: np.ndarray, anchor_tangent: np.ndarray | None,
-                 clock: Clock | None = None, rate_hz: float = 200.0, rod_every: int = 1,
-                 stall_force_n: float = 15.0) -> None:
+    def __init__(
+        self,
+        *,
+        profile: CableProfile,
+        rod: Rod,
+        arm: KinematicArm,
+        gripper: Gripper,
+        source: Socket,
+        target: Socket,
+        wall_y_m: float,
+        anchor_m: np.ndarray,
+        anchor_tangent: np.ndarray | None,
+        clock: Clock | None = None,
+        rate_hz: float = 200.0,
+        rod_every: int = 1,
+        stall_force_n: float = 15.0,
+    ) -> None:
         if rate_hz < 200.0:
             raise ValueError(f"the world must step at >= 200 Hz, got {rate_hz!r}")
         self.profile, self.rod, self.arm, self.gripper = profile, rod, arm, gripper
@@ -138,7 +150,7 @@ class World:
             for _ in range(int(min(max(behind, 1), max_steps))):
                 self.step(dt_ns / NS_PER_S)
             if self.clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
-                self.time_ns = self.clock.now_ns()   # hopelessly behind: drop the backlog
+                self.time_ns = self.clock.now_ns()  # hopelessly behind: drop the backlog
 
     # ------------------------------------------------------------------- the drivers' view
     def command_velocity(self, qdot_radps: np.ndarray, stamp_ns: int) -> None:
@@ -149,8 +161,11 @@ class World:
         self.arm.stop()
 
     def joint_state(self) -> JointState:
-        return JointState(stamp_ns=self.time_ns, position_rad=self.arm.q_rad.copy(),
-                          velocity_radps=self.arm.qdot_radps.copy())
+        return JointState(
+            stamp_ns=self.time_ns,
+            position_rad=self.arm.q_rad.copy(),
+            velocity_radps=self.arm.qdot_radps.copy(),
+        )
 
     def command_gripper(self, closed: bool) -> None:
         if self.gripper.command(closed):
@@ -158,8 +173,9 @@ class World:
 
     def gripper_state(self) -> GripperState:
         g = self.gripper
-        return GripperState(stamp_ns=self.time_ns, closed=g.closing, holding=g.holding,
-                            moving=g.moving)
+        return GripperState(
+            stamp_ns=self.time_ns, closed=g.closing, holding=g.holding, moving=g.moving
+        )
 
     def set_tip_mass(self, mass_kg: float) -> None:
         """Add (or change, or with 0 remove) an extra point mass at the plug tip [kg]."""
@@ -203,10 +219,12 @@ class World:
     def _read_forces(self) -> None:
         """The clamps' reactions on the rod after its update [N]."""
         clamps = self.rod.clamps
-        self.grip_force_n = (self.rod.reaction_force_n("gripper") if "gripper" in clamps
-                             else np.zeros(3))
-        self.socket_force_n = (self.rod.reaction_force_n("socket") if "socket" in clamps
-                               else np.zeros(3))
+        self.grip_force_n = (
+            self.rod.reaction_force_n("gripper") if "gripper" in clamps else np.zeros(3)
+        )
+        self.socket_force_n = (
+            self.rod.reaction_force_n("socket") if "socket" in clamps else np.zeros(3)
+        )
 
     def _release(self) -> None:
         self.grasp_node, self._grasp_ee = None, None
@@ -260,8 +278,11 @@ class World:
         if self.seated_in is not None:
             sock = self.sockets[self.seated_in]
             if sock.releases(self.socket_force_n) and self._hand_receding():
-                self.events.append(WorldEvent(self.time_ns, "unseated", self.seated_in,
-                                              sock.pull_n(self.socket_force_n)))
+                self.events.append(
+                    WorldEvent(
+                        self.time_ns, "unseated", self.seated_in, sock.pull_n(self.socket_force_n)
+                    )
+                )
                 self._rearmed[self.seated_in] = False
                 self.seated_in = None
                 self.rod.remove_clamp("socket")
@@ -273,7 +294,7 @@ class World:
                 # a plug just pulled out is not recaptured until it has left the capture zone
                 self._rearmed[name] = sock.away(X[0])
             elif sock.captures(X[0], insert_dir):
-                self.seat(name)                 # the magnets pull it in: solve at the seat
+                self.seat(name)  # the magnets pull it in: solve at the seat
                 self.rod_status = self.rod.update()
                 self._read_forces()
                 return
@@ -308,17 +329,24 @@ class World:
         grip_f = self.grip_force_n if holding else np.zeros(3)
         arcs = self.rod.arc_length_m
         return WorldTruth(
-            time_ns=self.time_ns, centerline_m=X,
+            time_ns=self.time_ns,
+            centerline_m=X,
             T_world_plug_tip=frame_from_x_axis(insert_dir, X[0]),
-            plug_state=state, seated_in=self.seated_in,
+            plug_state=state,
+            seated_in=self.seated_in,
             T_world_source=self.sockets["source"].T_world_socket(),
             T_world_target=self.sockets["target"].T_world_socket(),
-            gripper_holding=holding, grasp_node=self.grasp_node,
+            gripper_holding=holding,
+            grasp_node=self.grasp_node,
             grasp_arc_m=float(arcs[self.grasp_node]) if holding else None,
-            q_rad=self.arm.q_rad.copy(), qdot_radps=self.arm.qdot_radps.copy(),
-            T_world_ee=self.T_world_ee.copy(), counters=_copy(self.arm.counters),
-            socket_pull_n=pull, grip_force_n=np.asarray(grip_f, dtype=float).copy(),
-            tip_mass_kg=self._tip_mass_kg, arm_wall_contacts=self.arm_wall_contacts,
+            q_rad=self.arm.q_rad.copy(),
+            qdot_radps=self.arm.qdot_radps.copy(),
+            T_world_ee=self.T_world_ee.copy(),
+            counters=_copy(self.arm.counters),
+            socket_pull_n=pull,
+            grip_force_n=np.asarray(grip_f, dtype=float).copy(),
+            tip_mass_kg=self._tip_mass_kg,
+            arm_wall_contacts=self.arm_wall_contacts,
         )
 
 

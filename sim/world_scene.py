@@ -62,6 +62,8 @@ def build_scene(world: World) -> SceneGeometry:
     return SceneGeometry(
         wall_y=world.wall_y_m,
         sockets=[s.geometry() for s in world.sockets.values()],
-        capsules_p0=np.concatenate(p0), capsules_p1=np.concatenate(p1),
-        capsules_radius_m=np.concatenate(r), capsules_color=np.concatenate(col),
+        capsules_p0=np.concatenate(p0),
+        capsules_p1=np.concatenate(p1),
+        capsules_radius_m=np.concatenate(r),
+        capsules_color=np.concatenate(col),
     )

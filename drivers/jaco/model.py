@@ -27,16 +27,51 @@ EE_FRAME = PREFIX + "end_effector"
 #: (name, parent, child, xyz [m], rpy [rad], lower [rad], upper [rad]) of the six moving joints.
 _JOINTS = (
     ("joint_1", "link_base", "link_1", (0, 0, 0.15675), (0, math.pi, 0), -2 * math.pi, 2 * math.pi),
-    ("joint_2", "link_1", "link_2", (0, 0.0016, -0.11875), (-math.pi / 2, 0, math.pi),
-     math.radians(47), math.radians(313)),
-    ("joint_3", "link_2", "link_3", (0, -0.410, 0), (0, math.pi, 0),
-     math.radians(19), math.radians(341)),
-    ("joint_4", "link_3", "link_4", (0, 0.2073, -0.0114), (-math.pi / 2, 0, math.pi),
-     -2 * math.pi, 2 * math.pi),
-    ("joint_5", "link_4", "link_5", (0, -0.03703, -0.06414), (math.pi / 3, 0, math.pi),
-     -2 * math.pi, 2 * math.pi),
-    ("joint_6", "link_5", "link_6", (0, -0.03703, -0.06414), (math.pi / 3, 0, math.pi),
-     -2 * math.pi, 2 * math.pi),
+    (
+        "joint_2",
+        "link_1",
+        "link_2",
+        (0, 0.0016, -0.11875),
+        (-math.pi / 2, 0, math.pi),
+        math.radians(47),
+        math.radians(313),
+    ),
+    (
+        "joint_3",
+        "link_2",
+        "link_3",
+        (0, -0.410, 0),
+        (0, math.pi, 0),
+        math.radians(19),
+        math.radians(341),
+    ),
+    (
+        "joint_4",
+        "link_3",
+        "link_4",
+        (0, 0.2073, -0.0114),
+        (-math.pi / 2, 0, math.pi),
+        -2 * math.pi,
+        2 * math.pi,
+    ),
+    (
+        "joint_5",
+        "link_4",
+        "link_5",
+        (0, -0.03703, -0.06414),
+        (math.pi / 3, 0, math.pi),
+        -2 * math.pi,
+        2 * math.pi,
+    ),
+    (
+        "joint_6",
+        "link_5",
+        "link_6",
+        (0, -0.03703, -0.06414),
+        (math.pi / 3, 0, math.pi),
+        -2 * math.pi,
+        2 * math.pi,
+    ),
 )
 _EE_ORIGIN = ((0, 0, -0.16), (math.pi, 0, math.pi / 2))
 
@@ -65,7 +100,8 @@ def urdf_string() -> str:
             f'  <joint name="{PREFIX}{name}" type="revolute">'
             f'<parent link="{PREFIX}{parent}"/><child link="{PREFIX}{child}"/>'
             f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/><axis xyz="0 0 1"/>'
-            f'<limit lower="{lo:.10g}" upper="{hi:.10g}" velocity="{vmax:.10g}" effort="{effort:g}"/>'
+            f'<limit lower="{lo:.10g}" upper="{hi:.10g}" velocity="{vmax:.10g}" '
+            f'effort="{effort:g}"/>'
             "</joint>"
         )
     xyz, rpy = _EE_ORIGIN
@@ -89,7 +125,9 @@ class ArmModel:
         self.ee_frame_id = self.model.getFrameId(EE_FRAME)
         self.link_frame_ids = [self.model.getFrameId(PREFIX + j[2]) for j in _JOINTS]
         if self.model.nq != 6 or self.model.nv != 6:
-            raise RuntimeError(f"JACO model must have nq = nv = 6, got {self.model.nq}, {self.model.nv}")
+            raise RuntimeError(
+                f"JACO model must have nq = nv = 6, got {self.model.nq}, {self.model.nv}"
+            )
 
     @cached_property
     def lower_rad(self) -> np.ndarray:
@@ -132,7 +170,9 @@ class ArmModel:
     def within_limits(self, q_rad: np.ndarray, margin_rad: float = 0.0) -> bool:
         """True when every joint is inside its position limits by at least ``margin_rad``."""
         q = np.asarray(q_rad, dtype=float)
-        return bool(np.all(q >= self.lower_rad + margin_rad) and np.all(q <= self.upper_rad - margin_rad))
+        return bool(
+            np.all(q >= self.lower_rad + margin_rad) and np.all(q <= self.upper_rad - margin_rad)
+        )
 
 
 def _check_q(q_rad: np.ndarray) -> np.ndarray:

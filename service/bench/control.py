@@ -3,7 +3,8 @@
 The ControlNode runs on the real clock (``MonotonicClock``) against the simulated world (stepped
 by its own coroutine at 200 Hz) in one event loop, holding, then running a joint move, with the
 bus publishing arm/state, control/twist and control/status. Perception and modelling are NOT in
-the process unless ``--service``, which measures inside the whole service running a plug task. Reported: |period − 10 ms| p50 / p99 / max and
+the process unless ``--service``, which measures inside the whole service running a plug task.
+Reported: |period − 10 ms| p50 / p99 / max and
 overruns from ``service.clock.Rate``.
 """
 
@@ -64,7 +65,9 @@ async def _measure_service(seconds: float) -> dict:
     svc = Service(ServiceConfig(bus=loopback_config()))
     async with svc:
         req = TaskRequest(header=Header(stamp_ns=0), timeout_s=seconds + 60.0)
-        task = asyncio.create_task(svc.bus.query("task/run", req, TaskResult, timeout_s=seconds + 70))
+        task = asyncio.create_task(
+            svc.bus.query("task/run", req, TaskResult, timeout_s=seconds + 70)
+        )
         rate = svc.nodes["control"].rate
         rate.stats.jitter_s.clear()
         rate.stats.ticks = rate.stats.overruns = 0
@@ -79,8 +82,10 @@ async def _measure_service(seconds: float) -> dict:
 def run(args: argparse.Namespace) -> int:
     if args.service:
         s = asyncio.run(_measure_service(args.seconds))
-        print("control loop at 100 Hz, clock speed 1, inside the whole service running a plug "
-              "task (sim cameras rendering, perception, modelling, task in the same process)")
+        print(
+            "control loop at 100 Hz, clock speed 1, inside the whole service running a plug "
+            "task (sim cameras rendering, perception, modelling, task in the same process)"
+        )
     else:
         s = asyncio.run(_measure(args.seconds))
         print(
@@ -108,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("control", help="period jitter of the 100 Hz control loop")
     p.add_argument("--seconds", type=float, default=10.0, help="duration (default 10)")
-    p.add_argument("--service", action="store_true",
-                   help="measure inside the whole service (perception and modelling in the process)")
+    p.add_argument(
+        "--service",
+        action="store_true",
+        help="measure inside the whole service (perception and modelling in the process)",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)

@@ -47,31 +47,40 @@ def add_weight_at(phase: str, mass_kg: float):
 def align_row(t: Trial | dict[str, Any], weight_g: float) -> dict[str, Any]:
     r = t.to_dict() if isinstance(t, Trial) else t
     tt = r["truth_trace"]
-    return {"seed": r["seed"], "cable": r["cable"], "weight_g": weight_g,
-            "converged": r["success"], "truth_success": r["truth_success"],
-            "false_success": r["false_success"],
-            "align_s": r["phase_durations_s"].get("pre_insert"),
-            "attempts": 1 + r["retries"].get("pre_insert", 0),
-            "failed_phase": r["failed_phase"], "failure_reason": r["failure_reason"],
-            "true_final_position_error_m": tt[-1][1] if tt else None,
-            "true_final_rotation_error_rad": tt[-1][2] if tt else None,
-            "true_tip_radial_m": r["true_tip_radial_m"],
-            "tip_mass_kg": r["tip_mass_kg"],
-            # the truth's tip mass at the end is the weight asked for (the hook ran)
-            "weight_applied": abs(r["tip_mass_kg"] - weight_g / 1000.0) < 1e-9}
+    return {
+        "seed": r["seed"],
+        "cable": r["cable"],
+        "weight_g": weight_g,
+        "converged": r["success"],
+        "truth_success": r["truth_success"],
+        "false_success": r["false_success"],
+        "align_s": r["phase_durations_s"].get("pre_insert"),
+        "attempts": 1 + r["retries"].get("pre_insert", 0),
+        "failed_phase": r["failed_phase"],
+        "failure_reason": r["failure_reason"],
+        "true_final_position_error_m": tt[-1][1] if tt else None,
+        "true_final_rotation_error_rad": tt[-1][2] if tt else None,
+        "true_tip_radial_m": r["true_tip_radial_m"],
+        "tip_mass_kg": r["tip_mass_kg"],
+        # the truth's tip mass at the end is the weight asked for (the hook ran)
+        "weight_applied": abs(r["tip_mass_kg"] - weight_g / 1000.0) < 1e-9,
+    }
 
 
 def group_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Converged count, false successes, mean / max alignment time of the converged."""
     ok = [r["align_s"] for r in rows if r["converged"] and r["align_s"] is not None]
     reached = [r for r in rows if r["failed_phase"] in (None, "pre_insert")]
-    return {"trials": len(rows), "converged": sum(r["converged"] for r in rows),
-            "reached_pre_insert": len(reached),
-            "truth_successes": sum(bool(r["truth_success"]) for r in rows),
-            "weight_not_applied": sum(not r.get("weight_applied", True) for r in rows),
-            "false_successes": sum(r["false_success"] for r in rows),
-            "align_mean_s": float(np.mean(ok)) if ok else None,
-            "align_max_s": float(np.max(ok)) if ok else None}
+    return {
+        "trials": len(rows),
+        "converged": sum(r["converged"] for r in rows),
+        "reached_pre_insert": len(reached),
+        "truth_successes": sum(bool(r["truth_success"]) for r in rows),
+        "weight_not_applied": sum(not r.get("weight_applied", True) for r in rows),
+        "false_successes": sum(r["false_success"] for r in rows),
+        "align_mean_s": float(np.mean(ok)) if ok else None,
+        "align_max_s": float(np.max(ok)) if ok else None,
+    }
 
 
 async def _weights(args, cfg, weights_g) -> list[tuple[float, Trial]]:
@@ -97,14 +106,34 @@ def weight_table(rows: list[dict[str, Any]]) -> str:
     def f(v, fmt):
         return "-" if v is None else fmt.format(v)
 
-    return table(["weight [g]", "seed", "converged", "truth", "align [s]", "attempts",
-                  "true pos err [mm]", "why not"],
-                 [[f"{r['weight_g']:g}", r["seed"], "yes" if r["converged"] else "NO",
-                   {True: "ok", False: "FAIL", None: "-"}[r["truth_success"]],
-                   f(r["align_s"], "{:.2f}"), r["attempts"],
-                   f(r["true_final_position_error_m"] and r["true_final_position_error_m"] * 1e3,
-                     "{:.1f}"), "" if r["converged"] else r["failure_reason"][:60]]
-                  for r in rows])
+    return table(
+        [
+            "weight [g]",
+            "seed",
+            "converged",
+            "truth",
+            "align [s]",
+            "attempts",
+            "true pos err [mm]",
+            "why not",
+        ],
+        [
+            [
+                f"{r['weight_g']:g}",
+                r["seed"],
+                "yes" if r["converged"] else "NO",
+                {True: "ok", False: "FAIL", None: "-"}[r["truth_success"]],
+                f(r["align_s"], "{:.2f}"),
+                r["attempts"],
+                f(
+                    r["true_final_position_error_m"] and r["true_final_position_error_m"] * 1e3,
+                    "{:.1f}",
+                ),
+                "" if r["converged"] else r["failure_reason"][:60],
+            ]
+            for r in rows
+        ],
+    )
 
 
 def summary_table(by: dict[str, dict[str, Any]], cable: str) -> str:
@@ -112,11 +141,29 @@ def summary_table(by: dict[str, dict[str, Any]], cable: str) -> str:
         return "-" if v is None else f"{v:.2f}"
 
     paper = PAPER_ALIGN_MEAN_S[cable]
-    return table(["weight [g]", "converged", "truth ok", "false successes", "mean [s]",
-                  "max [s]", "paper mean [s]"],
-                 [[w, f"{g['converged']}/{g['trials']}", g["truth_successes"],
-                   g["false_successes"], f(g["align_mean_s"]), f(g["align_max_s"]),
-                   f"{paper:.2f}" if w == "0" else "-"] for w, g in by.items()])
+    return table(
+        [
+            "weight [g]",
+            "converged",
+            "truth ok",
+            "false successes",
+            "mean [s]",
+            "max [s]",
+            "paper mean [s]",
+        ],
+        [
+            [
+                w,
+                f"{g['converged']}/{g['trials']}",
+                g["truth_successes"],
+                g["false_successes"],
+                f(g["align_mean_s"]),
+                f(g["align_max_s"]),
+                f"{paper:.2f}" if w == "0" else "-",
+            ]
+            for w, g in by.items()
+        ],
+    )
 
 
 def experiment(args, cfg) -> dict[str, Any]:
@@ -124,9 +171,12 @@ def experiment(args, cfg) -> dict[str, Any]:
     pairs = asyncio.run(_weights(args, cfg, weights))
     rows = [align_row(t, w) for w, t in pairs]
     by = {f"{w:g}": group_summary([r for r in rows if r["weight_g"] == w]) for w in weights}
-    return {"rows": rows, "by_weight_g": by,
-            "limit_violations": sum(t.limit_violations for _, t in pairs),
-            "trials": [t.to_dict() for _, t in pairs]}
+    return {
+        "rows": rows,
+        "by_weight_g": by,
+        "limit_violations": sum(t.limit_violations for _, t in pairs),
+        "trials": [t.to_dict() for _, t in pairs],
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,22 +188,39 @@ def run(args: argparse.Namespace) -> int:
     print(weight_table(res["rows"]))
     print()
     print(summary_table(res["by_weight_g"], args.cable))
-    write_json(args.json, {**finish(meta, time.perf_counter() - wall0), "cable": args.cable,
-                           "seed": args.seed, **res})
+    write_json(
+        args.json,
+        {
+            **finish(meta, time.perf_counter() - wall0),
+            "cable": args.cable,
+            "seed": args.seed,
+            **res,
+        },
+    )
     return 0 if all(r["converged"] and not r["false_success"] for r in res["rows"]) else 1
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("disturb",
-                              help="Experiment 3: 20/50/100 g at the tip during alignment")
+    p = subparsers.add_parser(
+        "disturb", help="Experiment 3: 20/50/100 g at the tip during alignment"
+    )
     p.add_argument("--cable", choices=["power", "hdmi"], default="power")
     p.add_argument("--seeds", type=int, default=2, help="scenes per weight (default 2)")
-    p.add_argument("--weights", type=float, nargs="+", default=list(WEIGHTS_G), metavar="G",
-                   help="weights to add [g] (default 20 50 100; 0 = Experiment 2 through the "
-                        "service, e.g. --weights 0 --seeds 10)")
-    p.add_argument("--initial", default="middle",
-                   choices=["random", "cycle", "left", "middle", "right"],
-                   help="initial cable state (default middle)")
+    p.add_argument(
+        "--weights",
+        type=float,
+        nargs="+",
+        default=list(WEIGHTS_G),
+        metavar="G",
+        help="weights to add [g] (default 20 50 100; 0 = Experiment 2 through the "
+        "service, e.g. --weights 0 --seeds 10)",
+    )
+    p.add_argument(
+        "--initial",
+        default="middle",
+        choices=["random", "cycle", "left", "middle", "right"],
+        help="initial cable state (default middle)",
+    )
     add_common_args(p, timeout_s=60.0)
     add_json_arg(p)
     p.set_defaults(func=run)

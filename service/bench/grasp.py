@@ -37,12 +37,19 @@ def model_row(t: Trial | dict[str, Any]) -> dict[str, Any]:
     coeffs = None
     if m is not None and m.get("valid"):
         coeffs = [float(v) for v in (*m["a"], *m["b"])]
-    return {"seed": r["seed"], "initial": r["initial"], "success": r["success"],
-            "truth_success": r["truth_success"], "false_success": r["false_success"],
-            "grasp_s": r["phase_durations_s"].get("grasp"), "retries": r["retries"].get("grasp", 0),
-            "failure_reason": r["failure_reason"], "model_valid": coeffs is not None,
-            "coefficients": coeffs,
-            "grasp_arc_length_m": m.get("grasp_arc_length_m") if m else None}
+    return {
+        "seed": r["seed"],
+        "initial": r["initial"],
+        "success": r["success"],
+        "truth_success": r["truth_success"],
+        "false_success": r["false_success"],
+        "grasp_s": r["phase_durations_s"].get("grasp"),
+        "retries": r["retries"].get("grasp", 0),
+        "failure_reason": r["failure_reason"],
+        "model_valid": coeffs is not None,
+        "coefficients": coeffs,
+        "grasp_arc_length_m": m.get("grasp_arc_length_m") if m else None,
+    }
 
 
 def table_i(rows: list[dict[str, Any]]) -> str:
@@ -60,10 +67,20 @@ def success_table(rows: list[dict[str, Any]]) -> str:
     def yn(v: bool | None) -> str:
         return {True: "yes", False: "NO", None: "-"}[v]
 
-    return table(["state", "seed", "grasped (service)", "holding (truth)", "grasp [s]", "retries"],
-                 [[r["initial"], r["seed"], yn(r["success"]), yn(r["truth_success"]),
-                   "-" if r["grasp_s"] is None else f"{r['grasp_s']:.2f}", r["retries"]]
-                  for r in rows])
+    return table(
+        ["state", "seed", "grasped (service)", "holding (truth)", "grasp [s]", "retries"],
+        [
+            [
+                r["initial"],
+                r["seed"],
+                yn(r["success"]),
+                yn(r["truth_success"]),
+                "-" if r["grasp_s"] is None else f"{r['grasp_s']:.2f}",
+                r["retries"],
+            ]
+            for r in rows
+        ],
+    )
 
 
 async def _all(args: argparse.Namespace, cfg) -> list[Trial]:
@@ -77,12 +94,15 @@ def experiment(args: argparse.Namespace, cfg) -> dict[str, Any]:
     """Run the experiment; the figures (no metadata)."""
     trials = asyncio.run(_all(args, cfg))
     rows = [model_row(t) for t in trials]
-    return {"rows": rows, "paper_table_i": PAPER_TABLE_I,
-            "grasp_successes": sum(r["success"] for r in rows),
-            "truth_successes": sum(bool(r["truth_success"]) for r in rows),
-            "false_successes": sum(r["false_success"] for r in rows),
-            "limit_violations": sum(t.limit_violations for t in trials),
-            "trials": [t.to_dict() for t in trials]}
+    return {
+        "rows": rows,
+        "paper_table_i": PAPER_TABLE_I,
+        "grasp_successes": sum(r["success"] for r in rows),
+        "truth_successes": sum(bool(r["truth_success"]) for r in rows),
+        "false_successes": sum(r["false_success"] for r in rows),
+        "limit_violations": sum(t.limit_violations for t in trials),
+        "trials": [t.to_dict() for t in trials],
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,8 +115,15 @@ def run(args: argparse.Namespace) -> int:
     print()
     print("Table I: the model at Initialize (x = a0 + a1 y + a2 y^2, z = b0 + b1 y + b2 y^2)")
     print(table_i(res["rows"]))
-    write_json(args.json, {**finish(meta, time.perf_counter() - wall0), "cable": args.cable,
-                           "seed": args.seed, **res})
+    write_json(
+        args.json,
+        {
+            **finish(meta, time.perf_counter() - wall0),
+            "cable": args.cable,
+            "seed": args.seed,
+            **res,
+        },
+    )
     n = len(res["rows"])
     return 0 if res["grasp_successes"] == n and res["false_successes"] == 0 else 1
 

@@ -42,7 +42,8 @@ class SpeedPolicy:
             self.speed = AUTO_START if self.auto else float(text)
         except ValueError:
             raise SystemExit(
-                f"cableplug bench: --speed expects a number or 'auto', got {text!r}") from None
+                f"cableplug bench: --speed expects a number or 'auto', got {text!r}"
+            ) from None
         if not 0 < self.speed <= 100:
             raise SystemExit(f"cableplug bench: --speed must be in (0, 100], got {text}")
 
@@ -66,10 +67,18 @@ def version() -> dict[str, str]:
     root = Path(__file__).resolve().parents[2]
     commit = ""
     try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
-                                capture_output=True, text=True, timeout=5).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "."],
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "."],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        ).stdout.strip()
         commit += "+dirty" if dirty else ""
     except (OSError, subprocess.SubprocessError):
         pass
@@ -107,11 +116,19 @@ def add_common_args(p: argparse.ArgumentParser, timeout_s: float) -> None:
 
     add_config_arg(p)
     p.add_argument("--seed", type=int, default=0, help="first scenario seed (trial i: seed + i)")
-    p.add_argument("--speed", default="auto",
-                   help="clock speed factor, simulated / wall time, or 'auto' (default: adapted "
-                        "per trial to what the machine keeps up with)")
-    p.add_argument("--timeout", type=float, default=timeout_s, metavar="S",
-                   help=f"per-trial task timeout [simulated s] (default {timeout_s:g})")
+    p.add_argument(
+        "--speed",
+        default="auto",
+        help="clock speed factor, simulated / wall time, or 'auto' (default: adapted "
+        "per trial to what the machine keeps up with)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=timeout_s,
+        metavar="S",
+        help=f"per-trial task timeout [simulated s] (default {timeout_s:g})",
+    )
 
 
 def base_config(args: argparse.Namespace) -> ServiceConfig:
@@ -120,7 +137,9 @@ def base_config(args: argparse.Namespace) -> ServiceConfig:
 
     cfg = load_or_exit(getattr(args, "config", None))
     if cfg.arm.driver != "sim":
-        raise SystemExit("cableplug bench: the experiments run on the simulator; "
-                         f"expected arm.driver = 'sim', got {cfg.arm.driver!r}")
+        raise SystemExit(
+            "cableplug bench: the experiments run on the simulator; "
+            f"expected arm.driver = 'sim', got {cfg.arm.driver!r}"
+        )
     SpeedPolicy(args.speed)  # checks the text
     return cfg

@@ -35,8 +35,13 @@ from service.bench.meta import SpeedPolicy, add_common_args, base_config, finish
 from service.bench.trials import Trial, run_trial, trial_config
 from service.cli.output import add_json_arg, progress, table, write_json
 
-PAPER = {"trials": 20, "success_rate": 1.0, "completion_min_s": 29.38,
-         "completion_max_s": 33.97, "completion_mean_s": 31.53}
+PAPER = {
+    "trials": 20,
+    "success_rate": 1.0,
+    "completion_min_s": 29.38,
+    "completion_max_s": 33.97,
+    "completion_mean_s": 31.53,
+}
 INITIALS = ("left", "middle", "right")
 PHASES = ("initialize", "grasp", "unplug", "pre_insert", "insert")
 
@@ -50,8 +55,12 @@ def _stats(xs: list[float]) -> dict[str, float | None]:
     if not xs:
         return {"min": None, "max": None, "mean": None, "p50": None}
     a = np.asarray(xs, dtype=float)
-    return {"min": float(a.min()), "max": float(a.max()), "mean": float(a.mean()),
-            "p50": float(np.median(a))}
+    return {
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "mean": float(a.mean()),
+        "p50": float(np.median(a)),
+    }
 
 
 def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
@@ -60,8 +69,10 @@ def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if r["success"]]
     n = len(rows)
     completion = _stats([r["total_s"] for r in ok])
-    phases = {p: _stats([r["phase_durations_s"][p] for r in ok if p in r["phase_durations_s"]])
-              for p in PHASES}
+    phases = {
+        p: _stats([r["phase_durations_s"][p] for r in ok if p in r["phase_durations_s"]])
+        for p in PHASES
+    }
     retries: dict[str, int] = {}
     for r in rows:
         for k, v in r["retries"].items():
@@ -90,8 +101,13 @@ def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
         "wall_per_trial_s": _stats([r["wall_s"] for r in rows]),
         "speed": _stats([r["speed"] for r in rows]),
         "keep_up": _stats([r["keep_up"] for r in rows if r.get("keep_up") is not None]),
-        "cpu_s_per_sim_s": _stats([r["timing"]["cpu_ms"] / 1000 / r["total_s"] for r in rows
-                                   if "cpu_ms" in r["timing"] and r["total_s"] > 0]),
+        "cpu_s_per_sim_s": _stats(
+            [
+                r["timing"]["cpu_ms"] / 1000 / r["total_s"]
+                for r in rows
+                if "cpu_ms" in r["timing"] and r["total_s"] > 0
+            ]
+        ),
         "starved_reruns": sum(len(r["extra"].get("starved_attempts", [])) for r in rows),
     }
 
@@ -103,22 +119,32 @@ def paper_table(s: dict[str, Any]) -> str:
     def f(v: float | None) -> str:
         return "-" if v is None else f"{v:.2f}"
 
-    return table(["", "this run (simulator)", "paper (hardware)"], [
-        ["trials", s["trials"], PAPER["trials"]],
-        ["success (service)", f"{s['successes']}/{s['trials']}", "20/20"],
-        ["success (truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
-        ["false successes", s["false_successes"], "-"],
-        ["completion min [s]", f(c["min"]), f(PAPER["completion_min_s"])],
-        ["completion max [s]", f(c["max"]), f(PAPER["completion_max_s"])],
-        ["completion mean [s]", f(c["mean"]), f(PAPER["completion_mean_s"])],
-        ["limit violations", s["limit_violations"], "-"],
-        ["re-run (machine starved)", s["starved_reruns"], "-"],
-    ])
+    return table(
+        ["", "this run (simulator)", "paper (hardware)"],
+        [
+            ["trials", s["trials"], PAPER["trials"]],
+            ["success (service)", f"{s['successes']}/{s['trials']}", "20/20"],
+            ["success (truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
+            ["false successes", s["false_successes"], "-"],
+            ["completion min [s]", f(c["min"]), f(PAPER["completion_min_s"])],
+            ["completion max [s]", f(c["max"]), f(PAPER["completion_max_s"])],
+            ["completion mean [s]", f(c["mean"]), f(PAPER["completion_mean_s"])],
+            ["limit violations", s["limit_violations"], "-"],
+            ["re-run (machine starved)", s["starved_reruns"], "-"],
+        ],
+    )
 
 
 def phase_table(s: dict[str, Any]) -> str:
-    rows = [[p, "-" if s["phase_mean_s"][p] is None else f"{s['phase_mean_s'][p]:.2f}",
-             s["retries"].get(p, 0), s["failures_by_phase"].get(p, 0)] for p in PHASES]
+    rows = [
+        [
+            p,
+            "-" if s["phase_mean_s"][p] is None else f"{s['phase_mean_s'][p]:.2f}",
+            s["retries"].get(p, 0),
+            s["failures_by_phase"].get(p, 0),
+        ]
+        for p in PHASES
+    ]
     return table(["phase", "mean [s]", "retries", "failed in"], rows)
 
 
@@ -136,13 +162,23 @@ def progress_line(i: int, n: int, t: Trial) -> str:
     extra = f": {t.failure_reason}" if not t.success else ""
     keep = "-" if t.keep_up is None else f"{t.keep_up:.2f}"
     weight = f" +{t.tip_mass_kg * 1000:g} g" if t.tip_mass_kg > 0 else ""
-    return (f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}{weight}: {verdict}, {truth}, "
-            f"{t.total_s:.1f} s sim, {t.wall_s:.1f} s wall at x{t.speed:g} (keep-up {keep}), "
-            f"plug {t.plug_state}{extra}")
+    return (
+        f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}{weight}: {verdict}, {truth}, "
+        f"{t.total_s:.1f} s sim, {t.wall_s:.1f} s wall at x{t.speed:g} (keep-up {keep}), "
+        f"plug {t.plug_state}{extra}"
+    )
 
 
-async def run_trials(args: argparse.Namespace, cfg, cable: str, n: int, stop_after=None,
-                     on_phase=None, initial: str | None = None, tip_mass_kg=None) -> list[Trial]:
+async def run_trials(
+    args: argparse.Namespace,
+    cfg,
+    cable: str,
+    n: int,
+    stop_after=None,
+    on_phase=None,
+    initial: str | None = None,
+    tip_mass_kg=None,
+) -> list[Trial]:
     """n trials (seed + i), one after the other, with a progress line each."""
     out = []
     speed = getattr(args, "speed_policy", None) or SpeedPolicy(str(args.speed))
@@ -153,10 +189,22 @@ async def run_trials(args: argparse.Namespace, cfg, cable: str, n: int, stop_aft
         t = await run_trial(c, args.timeout, stop_after, on_phase)
         speed.update(t.keep_up)
         if speed.starved(t.keep_up):
-            progress(f"trial {i + 1}/{n} seed {t.seed}: the loops ran {t.keep_up:.0%} of their "
-                     f"periods at x{t.speed:g} (a loaded machine): once more at x{speed.speed:g}")
-            first = {k: getattr(t, k) for k in ("speed", "keep_up", "success", "truth_success",
-                                                "failure_reason", "total_s", "wall_s")}
+            progress(
+                f"trial {i + 1}/{n} seed {t.seed}: the loops ran {t.keep_up:.0%} of their "
+                f"periods at x{t.speed:g} (a loaded machine): once more at x{speed.speed:g}"
+            )
+            first = {
+                k: getattr(t, k)
+                for k in (
+                    "speed",
+                    "keep_up",
+                    "success",
+                    "truth_success",
+                    "failure_reason",
+                    "total_s",
+                    "wall_s",
+                )
+            }
             c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
             t = await run_trial(c, args.timeout, stop_after, on_phase)
             t.extra["starved_attempts"] = [first]
@@ -172,27 +220,42 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"cableplug bench plug: --trials must be >= 1, got {args.trials}")
     meta = metadata("plug", cfg, args)
     wall0 = time.perf_counter()
-    progress(f"bench plug: {args.trials} trials, cable {args.cable}, seeds {args.seed}.."
-             f"{args.seed + args.trials - 1}, initial {args.initial}, clock {args.speed}")
+    progress(
+        f"bench plug: {args.trials} trials, cable {args.cable}, seeds {args.seed}.."
+        f"{args.seed + args.trials - 1}, initial {args.initial}, clock {args.speed}"
+    )
     trials = asyncio.run(run_trials(args, cfg, args.cable, args.trials))
     s = summarize(trials)
     wall = time.perf_counter() - wall0
-    print(f"DRC plug task, cable {args.cable}, {args.trials} trials, clock {speed_text(s)}, "
-          f"wall {wall:.0f} s")
+    print(
+        f"DRC plug task, cable {args.cable}, {args.trials} trials, clock {speed_text(s)}, "
+        f"wall {wall:.0f} s"
+    )
     print(paper_table(s))
     print()
     print(phase_table(s))
     cpu = s["cpu_s_per_sim_s"]["p50"]
     if cpu is not None:
-        print(f"CPU: {cpu:.2f} s of process time per simulated second (median over trials; "
-              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
+        print(
+            f"CPU: {cpu:.2f} s of process time per simulated second (median over trials; "
+            f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)"
+        )
     if s["keep_up"]["min"] is not None and s["keep_up"]["min"] < 0.9:
-        print(f"note: the world and the 100 Hz loop ran {s['keep_up']['min']:.0%} of their "
-              "periods in the worst trial (a loaded machine): missed periods are stale commands "
-              "(zero velocity), so times are those of a slower computer; see keep_up per trial")
-    data = {**finish(meta, wall), "speed": args.speed, "cable": args.cable, "seed": args.seed,
-            "initial_policy": args.initial, "summary": s, "paper": PAPER,
-            "trials": [t.to_dict() for t in trials]}
+        print(
+            f"note: the world and the 100 Hz loop ran {s['keep_up']['min']:.0%} of their "
+            "periods in the worst trial (a loaded machine): missed periods are stale commands "
+            "(zero velocity), so times are those of a slower computer; see keep_up per trial"
+        )
+    data = {
+        **finish(meta, wall),
+        "speed": args.speed,
+        "cable": args.cable,
+        "seed": args.seed,
+        "initial_policy": args.initial,
+        "summary": s,
+        "paper": PAPER,
+        "trials": [t.to_dict() for t in trials],
+    }
     write_json(args.json, data)
     if args.report:
         from service.bench.report import write_plug_report
@@ -205,8 +268,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("plug", help="the whole plug task over N seeded scenes (paper IV)")
     p.add_argument("--trials", type=int, default=20, help="number of trials (default 20)")
     p.add_argument("--cable", choices=["power", "hdmi"], default="power")
-    p.add_argument("--initial", choices=["random", "cycle", *INITIALS], default="random",
-                   help="initial cable state per trial (default random; cycle: left/middle/right)")
+    p.add_argument(
+        "--initial",
+        choices=["random", "cycle", *INITIALS],
+        default="random",
+        help="initial cable state per trial (default random; cycle: left/middle/right)",
+    )
     add_common_args(p, timeout_s=45.0)
     add_json_arg(p)
     p.add_argument("--report", metavar="DIR", help="also write report.md, report.html, figures")

@@ -33,8 +33,13 @@ BUDGET_PAIR_MS = 15.0
 def stats_ms(samples_s: Sequence[float]) -> dict[str, float]:
     """Median, p99, mean, min and max [ms] of durations in seconds."""
     a = np.asarray(samples_s, dtype=float) * 1e3
-    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
-            "mean_ms": float(a.mean()), "min_ms": float(a.min()), "max_ms": float(a.max())}
+    return {
+        "median_ms": float(np.median(a)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "mean_ms": float(a.mean()),
+        "min_ms": float(a.min()),
+        "max_ms": float(a.max()),
+    }
 
 
 def contention(samples: int = 60) -> dict[str, float]:
@@ -48,12 +53,20 @@ def contention(samples: int = 60) -> dict[str, float]:
             np.multiply(a, a)
         times.append(time.perf_counter() - t)
     st = stats_ms(times)
-    return {"reference_median_ms": st["median_ms"], "reference_min_ms": st["min_ms"],
-            "slowdown": st["median_ms"] / st["min_ms"], "load_average_1min": os.getloadavg()[0]}
+    return {
+        "reference_median_ms": st["median_ms"],
+        "reference_min_ms": st["min_ms"],
+        "slowdown": st["median_ms"] / st["min_ms"],
+        "load_average_1min": os.getloadavg()[0],
+    }
 
 
-def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[CameraSensor],
-                 frames: int, warmup: int = 3) -> dict[str, dict]:
+def time_cameras(
+    scene_at: Callable[[int], SceneGeometry],
+    sensors: Sequence[CameraSensor],
+    frames: int,
+    warmup: int = 3,
+) -> dict[str, dict]:
     """Capture ``frames`` frames of ``scene_at(i)`` with every sensor (after ``warmup`` untimed
     frames, which build the static layers). Returns ``{"pair": {"wall": stats, "cpu": stats},
     <camera name>: {"wall", "cpu", "render_wall", "noise_wall"}}``, stats as `stats_ms`; the
@@ -80,13 +93,18 @@ def time_cameras(scene_at: Callable[[int], SceneGeometry], sensors: Sequence[Cam
         pair_cpu.append(time.process_time() - c0)
     out: dict[str, dict] = {"pair": {"wall": stats_ms(pair_wall), "cpu": stats_ms(pair_cpu)}}
     for name in wall:
-        out[name] = {"wall": stats_ms(wall[name]), "cpu": stats_ms(cpu[name]),
-                     "render_wall": stats_ms(render[name]), "noise_wall": stats_ms(noise[name])}
+        out[name] = {
+            "wall": stats_ms(wall[name]),
+            "cpu": stats_ms(cpu[name]),
+            "render_wall": stats_ms(render[name]),
+            "noise_wall": stats_ms(noise[name]),
+        }
     return out
 
 
-def time_parallel_pairs(scene_at: Callable[[int], SceneGeometry],
-                        sensors: Sequence[CameraSensor], frames: int) -> dict[str, float]:
+def time_parallel_pairs(
+    scene_at: Callable[[int], SceneGeometry], sensors: Sequence[CameraSensor], frames: int
+) -> dict[str, float]:
     """Wall time of a frame pair when each camera renders in its own worker thread, as the sim
     drivers do (`asyncio.to_thread`); numpy and OpenCV release the GIL in their loops."""
     times = []
@@ -106,8 +124,10 @@ def run(args: argparse.Namespace) -> int:
     def scene_at(i: int) -> SceneGeometry:
         return example_scene(cable_segments=args.segments, sway_m=0.08 * np.sin(0.2 * i))
 
-    progress(f"rendering {args.frames} frame pairs of {args.segments + 8} capsules "
-             f"(load average {os.getloadavg()[0]:.2f})")
+    progress(
+        f"rendering {args.frames} frame pairs of {args.segments + 8} capsules "
+        f"(load average {os.getloadavg()[0]:.2f})"
+    )
     t0 = time.perf_counter()
     before = contention()
     result = time_cameras(scene_at, sensors, args.frames)
@@ -119,20 +139,27 @@ def run(args: argparse.Namespace) -> int:
     result["capsules"] = args.segments + 8
     result["budget_pair_ms"] = BUDGET_PAIR_MS
     progress(f"done in {time.perf_counter() - t0:.1f} s")
-    rows = [["pair (wall)", *_row(result["pair"]["wall"])],
-            ["pair (cpu)", *_row(result["pair"]["cpu"])],
-            ["pair, 2 threads (wall)", *_row(result["pair_threads"]["wall"])]]
+    rows = [
+        ["pair (wall)", *_row(result["pair"]["wall"])],
+        ["pair (cpu)", *_row(result["pair"]["cpu"])],
+        ["pair, 2 threads (wall)", *_row(result["pair_threads"]["wall"])],
+    ]
     for s in sensors:
         r = result[s.camera.name]
-        rows += [[f"{s.camera.name} (wall)", *_row(r["wall"])],
-                 ["  render", *_row(r["render_wall"])], ["  noise+faults", *_row(r["noise_wall"])]]
+        rows += [
+            [f"{s.camera.name} (wall)", *_row(r["wall"])],
+            ["  render", *_row(r["render_wall"])],
+            ["  noise+faults", *_row(r["noise_wall"])],
+        ]
     print(table(["frames [ms]", "median", "p99", "min", "max"], rows))
     median = result["pair"]["wall"]["median_ms"]
     verdict = "within" if median <= BUDGET_PAIR_MS else "OVER"
     slowdown = 0.5 * (before["slowdown"] + after["slowdown"])
-    print(f"pair median {median:.1f} ms: {verdict} the {BUDGET_PAIR_MS:.0f} ms budget "
-          f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores; a fixed "
-          f"numpy workload ran {slowdown:.1f}x slower at its median than at its best)")
+    print(
+        f"pair median {median:.1f} ms: {verdict} the {BUDGET_PAIR_MS:.0f} ms budget "
+        f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores; a fixed "
+        f"numpy workload ran {slowdown:.1f}x slower at its median than at its best)"
+    )
     write_json(args.json, result)
     return 0
 
@@ -145,7 +172,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("render", help="time the simulated RGB-D cameras (frame pairs)")
     p.add_argument("--frames", type=int, default=200, help="timed frame pairs (default 200)")
     p.add_argument("--segments", type=int, default=50, help="cable segments (default 50)")
-    p.add_argument("--no-noise", dest="noise", action="store_false",
-                   help="ideal images only (no sensor noise)")
+    p.add_argument(
+        "--no-noise", dest="noise", action="store_false", help="ideal images only (no sensor noise)"
+    )
     add_json_arg(p)
     p.set_defaults(func=run)

@@ -46,7 +46,8 @@ def scene_figures(d: Path, cfg: Any, seed: int, cable: str) -> str:
     names = {
         "wrist camera: detection and cloud (Fig. 5)": figs.fig_wrist(snap, d / "fig5_wrist.png"),
         "head camera: hole and socket frame (Fig. 6)": figs.fig_head(snap, d / "fig6_head.png"),
-        "cable model over the cloud (Fig. 9)": figs.fig_model(snap, d / "fig9_model.png")}
+        "cable model over the cloud (Fig. 9)": figs.fig_model(snap, d / "fig9_model.png"),
+    }
     return perception_section(names, snap)
 
 
@@ -69,19 +70,28 @@ def _experiments(args: argparse.Namespace, cfg: Any) -> dict[str, Any]:
 
     progress(f"report: plug task, {args.trials} trials")
     trials = asyncio.run(plug.run_trials(args, cfg, args.cable, args.trials))
-    out: dict[str, Any] = {"plug": {"summary": plug.summarize(trials), "paper": plug.PAPER,
-                                    "trials": [t.to_dict() for t in trials]}}
+    out: dict[str, Any] = {
+        "plug": {
+            "summary": plug.summarize(trials),
+            "paper": plug.PAPER,
+            "trials": [t.to_dict() for t in trials],
+        }
+    }
     progress("report: Experiment 1 (grasp), one scene per initial state")
     out["grasp"] = grasp.experiment(argparse.Namespace(**{**vars(args), "seeds": 1}), cfg)
     out["align"] = {}
     for cable in ("power", "hdmi"):
         progress(f"report: Experiment 2 (alignment), {cable}, {args.trials} trials")
         rows, tr = disturb.alignment_rows(args, cfg, cable, args.trials)
-        out["align"][cable] = {"summary": disturb.group_summary(rows), "rows": rows,
-                               "trials": [t.to_dict() for t in tr]}
+        out["align"][cable] = {
+            "summary": disturb.group_summary(rows),
+            "rows": rows,
+            "trials": [t.to_dict() for t in tr],
+        }
     progress("report: Experiment 3 (weights at the tip), one scene per weight")
-    dargs = argparse.Namespace(**{**vars(args), "seeds": 1, "weights": list(disturb.WEIGHTS_G),
-                                  "initial": "middle"})
+    dargs = argparse.Namespace(
+        **{**vars(args), "seeds": 1, "weights": list(disturb.WEIGHTS_G), "initial": "middle"}
+    )
     out["disturb"] = disturb.experiment(dargs, cfg)
     return out
 
@@ -105,26 +115,37 @@ def load_results(paths: list[str]) -> dict[str, Any]:
         if kind is None and data.get("model_source") == "truth":  # `bench align`'s JSON
             res.setdefault("align_controller", {})[data["cable"]] = data["summary"]
         elif kind == "disturb" and all(r["weight_g"] == 0 for r in data["rows"]):
-            res["align"][data["cable"]] = {"summary": data["by_weight_g"]["0"],
-                                           "rows": data["rows"], "trials": data["trials"]}
+            res["align"][data["cable"]] = {
+                "summary": data["by_weight_g"]["0"],
+                "rows": data["rows"],
+                "trials": data["trials"],
+            }
         elif kind in ("plug", "grasp", "disturb"):
             res[kind] = data
         else:
-            raise SystemExit(f"cableplug bench report: {path}: expected the JSON of bench plug, "
-                             f"grasp or disturb, got bench = {kind!r}")
+            raise SystemExit(
+                f"cableplug bench report: {path}: expected the JSON of bench plug, "
+                f"grasp or disturb, got bench = {kind!r}"
+            )
     return res
 
 
-def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: int,
-          cable: str) -> list[str]:
+def build(
+    d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: int, cable: str
+) -> list[str]:
     """The report's sections (and their figures in ``d``) for the results present."""
     from service.bench.plug import PAPER
 
     sections = []
     if "plug" in res:
-        plug_data = {"command": meta["command"], "cable": cable, "seed": seed,
-                     "initial_policy": "random", "wall_s": meta.get("wall_s", 0.0),
-                     **res["plug"]}
+        plug_data = {
+            "command": meta["command"],
+            "cable": cable,
+            "seed": seed,
+            "initial_policy": "random",
+            "wall_s": meta.get("wall_s", 0.0),
+            **res["plug"],
+        }
         completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
         sections.append(plug_section(plug_data, completion))
     if "grasp" in res:
@@ -133,8 +154,11 @@ def build(d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: in
     if res.get("align") or res.get("align_controller"):
         traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
         fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
-        sections.append(align_section({c: a["summary"] for c, a in res["align"].items()}, fig,
-                                      res.get("align_controller")))
+        sections.append(
+            align_section(
+                {c: a["summary"] for c, a in res["align"].items()}, fig, res.get("align_controller")
+            )
+        )
     if "disturb" in res:
         by_weight: dict[str, list] = {}
         for t in res["disturb"]["trials"]:
@@ -166,12 +190,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("report", help="every experiment at small N, report.md + figures")
     p.add_argument("--trials", type=int, default=3, help="plug and alignment trials (default 3)")
     p.add_argument("--dir", required=True, metavar="DIR", help="where report.md goes")
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power",
-                   help="cable of the plug task (alignment runs both)")
-    p.add_argument("--initial", choices=["random", "cycle", "left", "middle", "right"],
-                   default="random", help="initial state of the plug trials")
-    p.add_argument("--from", dest="inputs", nargs="+", metavar="FILE",
-                   help="build the report from saved --json files of bench plug, grasp, "
-                        "disturb (--weights 0: alignment) and align, instead of running them")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        default="power",
+        help="cable of the plug task (alignment runs both)",
+    )
+    p.add_argument(
+        "--initial",
+        choices=["random", "cycle", "left", "middle", "right"],
+        default="random",
+        help="initial state of the plug trials",
+    )
+    p.add_argument(
+        "--from",
+        dest="inputs",
+        nargs="+",
+        metavar="FILE",
+        help="build the report from saved --json files of bench plug, grasp, "
+        "disturb (--weights 0: alignment) and align, instead of running them",
+    )
     add_common_args(p, timeout_s=60.0)
     p.set_defaults(func=run)

@@ -49,9 +49,15 @@ def _frame(cam: Any, world: Any):
     from sim.render_sensor import CameraSensor
 
     cap = CameraSensor(cam).capture(world.scene_geometry())
-    return RGBDFrame(color=cap.color, depth_m=cap.depth_m, intrinsics=cam.intrinsics,
-                     T_world_camera=cam.T_world_camera.copy(), stamp_ns=0, seq=1,
-                     frame_id=cam.frame_id)
+    return RGBDFrame(
+        color=cap.color,
+        depth_m=cap.depth_m,
+        intrinsics=cam.intrinsics,
+        T_world_camera=cam.T_world_camera.copy(),
+        stamp_ns=0,
+        seq=1,
+        frame_id=cam.frame_id,
+    )
 
 
 def scene_snapshot(seed: int, cable: str, initial: str, cfg: Any) -> Snapshot:
@@ -74,15 +80,29 @@ def scene_snapshot(seed: int, cable: str, initial: str, cfg: Any) -> Snapshot:
     mask = SelfFilter().mask(truth.q_rad, wrist.intrinsics, wrist.T_world_camera)
     color, depth = wrist.color.copy(), wrist.depth_m.copy()
     color[mask], depth[mask] = 255, 0.0
-    est = extract_cable_cloud(replace(wrist, color=color, depth_m=depth),
-                              make_detector(cfg.perception.detector), cfg.perception.cable)
+    est = extract_cable_cloud(
+        replace(wrist, color=color, depth_m=depth),
+        make_detector(cfg.perception.detector),
+        cfg.perception.cable,
+    )
     cloud = cloud_message(est, 1)
     node = ModelingNode(cfg.modeling, None, MonotonicClock())
     node.profile = cable
     model = asyncio.run(node.step(cloud))
     sock = estimate_socket_pose(head, cfg.perception.socket)
-    return Snapshot(seed, cable, initial, scenario.wrist, scenario.head, wrist.color, head.color,
-                    cloud, model, sock, truth)
+    return Snapshot(
+        seed,
+        cable,
+        initial,
+        scenario.wrist,
+        scenario.head,
+        wrist.color,
+        head.color,
+        cloud,
+        model,
+        sock,
+        truth,
+    )
 
 
 def _save(fig: Any, path: Path) -> str:
@@ -104,8 +124,17 @@ def fig_wrist(s: Snapshot, path: Path) -> str:
     c = s.cloud
     if c.found and c.box_uv is not None:
         u0, v0, u1, v1 = c.box_uv
-        ax.add_patch(plt.Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec="yellow", lw=1.5,
-                                   label=f"detection (score {c.box_score:.2f})"))
+        ax.add_patch(
+            plt.Rectangle(
+                (u0, v0),
+                u1 - u0,
+                v1 - v0,
+                fill=False,
+                ec="yellow",
+                lw=1.5,
+                label=f"detection (score {c.box_score:.2f})",
+            )
+        )
         uv, z = s.wrist.project(np.asarray(c.points_m, dtype=float))
         keep = _inside(uv, z, s.wrist)
         ax.scatter(uv[keep, 0], uv[keep, 1], s=1, c="cyan", label=f"cloud ({len(c.points_m)} pts)")
@@ -114,8 +143,11 @@ def fig_wrist(s: Snapshot, path: Path) -> str:
     if s.model.valid:
         uv, z = s.wrist.project(np.asarray(s.model.samples_m))
         ax.plot(uv[:, 0], uv[:, 1], "r.-", ms=4, lw=1, label="model samples")
-    ax.set_title(f"wrist camera, seed {s.seed} ({s.cable}, {s.initial}): "
-                 + ("cable found" if c.found else f"not found: {c.reason[:50]}"), fontsize=9)
+    ax.set_title(
+        f"wrist camera, seed {s.seed} ({s.cable}, {s.initial}): "
+        + ("cable found" if c.found else f"not found: {c.reason[:50]}"),
+        fontsize=9,
+    )
     ax.legend(loc="lower right", fontsize=7)
     ax.axis("off")
     return _save(fig, path)
@@ -136,11 +168,18 @@ def fig_head(s: Snapshot, path: Path) -> str:
         ax.add_patch(plt.Circle((u, v), e.radius_px, fill=False, ec="yellow", lw=1.5))
         o, ends = _axes_uv(s.head, e.T_world_socket, 0.05)
         for i, end in enumerate(ends):
-            ax.plot([o[0], end[0]], [o[1], end[1]], color=AXIS_COLORS[i], lw=2,
-                    label=f"target_socket {'xyz'[i]}")
+            ax.plot(
+                [o[0], end[0]],
+                [o[1], end[1]],
+                color=AXIS_COLORS[i],
+                lw=2,
+                label=f"target_socket {'xyz'[i]}",
+            )
         err_mm = 1e3 * np.linalg.norm(e.T_world_socket[:3, 3] - s.truth.T_world_target[:3, 3])
-        title = (f"head camera: hole found (confidence {e.confidence:.2f}, "
-                 f"{err_mm:.1f} mm from the true centre)")
+        title = (
+            f"head camera: hole found (confidence {e.confidence:.2f}, "
+            f"{err_mm:.1f} mm from the true centre)"
+        )
     else:
         title = f"head camera: socket not found: {e.reason[:60]}"
     tu, _ = s.head.project(s.truth.T_world_target[:3, 3][None])
@@ -253,10 +292,20 @@ def fig_completion(plug: dict[str, Any], path: Path, paper: dict[str, float]) ->
     bad = [r["total_s"] for r in rows if not r["success"]]
     fig, ax = plt.subplots(figsize=(7, 3.6))
     bins = np.linspace(0, max([*ok, *bad, paper["completion_max_s"]]) * 1.05, 30)
-    ax.hist([ok, bad], bins=bins, stacked=True, color=["tab:green", "tab:red"],
-            label=[f"success ({len(ok)})", f"failure ({len(bad)}, time to failure)"])
-    ax.axvspan(paper["completion_min_s"], paper["completion_max_s"], color="0.85", zorder=0,
-               label="paper: min..max on hardware")
+    ax.hist(
+        [ok, bad],
+        bins=bins,
+        stacked=True,
+        color=["tab:green", "tab:red"],
+        label=[f"success ({len(ok)})", f"failure ({len(bad)}, time to failure)"],
+    )
+    ax.axvspan(
+        paper["completion_min_s"],
+        paper["completion_max_s"],
+        color="0.85",
+        zorder=0,
+        label="paper: min..max on hardware",
+    )
     ax.axvline(paper["completion_mean_s"], color="0.4", ls="--", lw=1, label="paper mean")
     ax.set_xlabel("completion time [s, simulated]")
     ax.set_ylabel("trials")
@@ -268,8 +317,9 @@ def fig_completion(plug: dict[str, Any], path: Path, paper: dict[str, float]) ->
 def fig_grasp_models(trials: list[dict[str, Any]], path: Path) -> str:
     """Experiment 1: per initial state, the cloud and the model the service held when the grasp
     phase began, on the model's two planes (x-y above, z-y below), the grasp point marked."""
-    fig, axes = plt.subplots(2, max(1, len(trials)), figsize=(4 * max(1, len(trials)), 6),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        2, max(1, len(trials)), figsize=(4 * max(1, len(trials)), 6), squeeze=False
+    )
     for k, tr in enumerate(trials):
         m = tr["extra"].get("model_at_grasp") or {}
         cloud = np.asarray(tr["extra"].get("cloud_at_grasp_m", []), dtype=float).reshape(-1, 3)
@@ -287,7 +337,8 @@ def fig_grasp_models(trials: list[dict[str, Any]], path: Path) -> str:
             ax.set_ylabel(f"{'xz'[row]} [m]")
         ok = "grasped" if tr["success"] else "not grasped"
         axes[0][k].set_title(f"{tr['initial']} (seed {tr['seed']}): {ok}", fontsize=9)
-    fig.suptitle("the model at Initialize (red), its grasp sample (blue), the cloud (grey)",
-                 fontsize=10)
+    fig.suptitle(
+        "the model at Initialize (red), its grasp sample (blue), the cloud (grey)", fontsize=10
+    )
     fig.tight_layout()
     return _save(fig, path)

@@ -25,8 +25,9 @@ def md_to_html(md: str) -> str:
 
     def inline(t: str) -> str:
         t = html.escape(t)
-        t = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)",
-                   r'<img alt="\1" src="\2" style="max-width:100%">', t)
+        t = re.sub(
+            r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2" style="max-width:100%">', t
+        )
         return re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
 
     def flush() -> None:
@@ -36,10 +37,12 @@ def md_to_html(md: str) -> str:
             html_rows = []
             for i, row in enumerate(cells):
                 tag = "th" if i == 0 else "td"
-                html_rows.append("<tr>" + "".join(f"<{tag}>{inline(c)}</{tag}>" for c in row)
-                                 + "</tr>")
-            out.append("<table border=1 cellspacing=0 cellpadding=3>" + "".join(html_rows)
-                       + "</table>")
+                html_rows.append(
+                    "<tr>" + "".join(f"<{tag}>{inline(c)}</{tag}>" for c in row) + "</tr>"
+                )
+            out.append(
+                "<table border=1 cellspacing=0 cellpadding=3>" + "".join(html_rows) + "</table>"
+            )
             rows.clear()
 
     for line in md.splitlines():
@@ -54,5 +57,7 @@ def md_to_html(md: str) -> str:
         elif line.strip():
             out.append(f"<p>{inline(line)}</p>")
     flush()
-    return ("<!doctype html><meta charset=utf-8><title>cableplug report</title>"
-            "<body style='font-family:sans-serif;max-width:60em'>" + "\n".join(out) + "</body>")
+    return (
+        "<!doctype html><meta charset=utf-8><title>cableplug report</title>"
+        "<body style='font-family:sans-serif;max-width:60em'>" + "\n".join(out) + "</body>"
+    )

@@ -38,8 +38,17 @@ BUDGET_MS = 1.0
 def seated_rod(profile_name: str, n_nodes: int) -> Rod:
     p = PROFILES[profile_name]
     rod = Rod(p, n_nodes)
-    rod.set_shape(np.array([FACE_M, FACE_M + [0, p.plug_length_m, 0], FACE_M + [0.05, 0.2, -0.1],
-                            [0.3, -0.3, -0.2], ANCHOR_M]))
+    rod.set_shape(
+        np.array(
+            [
+                FACE_M,
+                FACE_M + [0, p.plug_length_m, 0],
+                FACE_M + [0.05, 0.2, -0.1],
+                [0.3, -0.3, -0.2],
+                ANCHOR_M,
+            ]
+        )
+    )
     rod.set_clamp("socket", Clamp(0, FACE_M, tangent=[0.0, 1.0, 0.0]))
     rod.set_clamp("anchor", Clamp(n_nodes - 1, ANCHOR_M))
     rod.set_wall(-0.60)
@@ -50,12 +59,13 @@ def gripper_path(t_s: float, start_m: np.ndarray, tangent: np.ndarray, pull_end_
     """Gripper position and cable direction at time t: the pull, then the circle."""
     if t_s < pull_end_s:
         return start_m + [0.0, 0.1 * t_s, 0.0], tangent
-    a = 2.5 * (t_s - pull_end_s)                          # 0.15 m/s on a 6 cm radius
+    a = 2.5 * (t_s - pull_end_s)  # 0.15 m/s on a 6 cm radius
     centre = start_m + [0.0, 0.1 * pull_end_s, 0.0]
-    turn = 0.12 * math.sin(a)                             # <= 0.3 rad/s
+    turn = 0.12 * math.sin(a)  # <= 0.3 rad/s
     c, s = math.cos(turn), math.sin(turn)
-    direction = np.array([c * tangent[0] - s * tangent[1], s * tangent[0] + c * tangent[1],
-                          tangent[2]])
+    direction = np.array(
+        [c * tangent[0] - s * tangent[1], s * tangent[0] + c * tangent[1], tangent[2]]
+    )
     return centre + 0.06 * np.array([math.sin(a), 0.0, 1.0 - math.cos(a)]), direction
 
 
@@ -87,13 +97,21 @@ def run_profile(profile_name: str, n_nodes: int, steps: int) -> dict:
             rod.remove_clamp("socket")
             unplug_s, settle_until = t, i + 20
     steady = ~np.array(settling)
-    return {"profile": profile_name, "nodes": n_nodes, "steps": steps,
-            "initial_solve": {"ms": initial_ms, "iterations": initial.iterations,
-                              "converged": initial.converged},
-            "unplugged_at_s": unplug_s, "max_strain": rod.max_strain,
-            "all": _stats(wall, cpu, iterations, converged, np.ones(steps, bool)),
-            "steady": _stats(wall, cpu, iterations, converged, steady),
-            "settling": _stats(wall, cpu, iterations, converged, ~steady)}
+    return {
+        "profile": profile_name,
+        "nodes": n_nodes,
+        "steps": steps,
+        "initial_solve": {
+            "ms": initial_ms,
+            "iterations": initial.iterations,
+            "converged": initial.converged,
+        },
+        "unplugged_at_s": unplug_s,
+        "max_strain": rod.max_strain,
+        "all": _stats(wall, cpu, iterations, converged, np.ones(steps, bool)),
+        "steady": _stats(wall, cpu, iterations, converged, steady),
+        "settling": _stats(wall, cpu, iterations, converged, ~steady),
+    }
 
 
 def _stats(wall, cpu, iterations, converged, mask) -> dict:
@@ -101,18 +119,26 @@ def _stats(wall, cpu, iterations, converged, mask) -> dict:
         return {}
     w, c = np.asarray(wall)[mask] * 1e3, np.asarray(cpu)[mask] * 1e3
     it = np.asarray(iterations)[mask]
-    return {"wall_median_ms": float(np.median(w)), "wall_p99_ms": float(np.percentile(w, 99)),
-            "wall_max_ms": float(w.max()), "cpu_median_ms": float(np.median(c)),
-            "cpu_p99_ms": float(np.percentile(c, 99)), "iterations_median": float(np.median(it)),
-            "iterations_max": int(it.max()),
-            "converged_share": float(np.mean(np.asarray(converged)[mask])),
-            "updates": int(mask.sum())}
+    return {
+        "wall_median_ms": float(np.median(w)),
+        "wall_p99_ms": float(np.percentile(w, 99)),
+        "wall_max_ms": float(w.max()),
+        "cpu_median_ms": float(np.median(c)),
+        "cpu_p99_ms": float(np.percentile(c, 99)),
+        "iterations_median": float(np.median(it)),
+        "iterations_max": int(it.max()),
+        "converged_share": float(np.mean(np.asarray(converged)[mask])),
+        "updates": int(mask.sum()),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
     if args.steps < 400 or not 3 <= args.nodes <= 400:
-        print(f"cableplug bench rod: expected --steps >= 400 and --nodes in [3, 400], got "
-              f"{args.steps} and {args.nodes}", file=sys.stderr)
+        print(
+            f"cableplug bench rod: expected --steps >= 400 and --nodes in [3, 400], got "
+            f"{args.steps} and {args.nodes}",
+            file=sys.stderr,
+        )
         return 2
     results = []
     for name in args.profile or sorted(PROFILES):
@@ -123,32 +149,62 @@ def run(args: argparse.Namespace) -> int:
         for phase in ("steady", "settling", "all"):
             s = r[phase]
             if s:
-                times = [s[key] for key in ("wall_median_ms", "wall_p99_ms", "cpu_median_ms",
-                                            "cpu_p99_ms")]
-                rows.append([f"{r['profile']} {phase}", *(f"{t:.3f}" for t in times),
-                             f"{s['iterations_median']:.0f}", s["iterations_max"],
-                             f"{100 * s['converged_share']:.1f} %"])
-    print(table(["update [ms]", "wall med", "wall p99", "cpu med", "cpu p99", "iter med",
-                 "iter max", "converged"], rows))
+                times = [
+                    s[key]
+                    for key in ("wall_median_ms", "wall_p99_ms", "cpu_median_ms", "cpu_p99_ms")
+                ]
+                rows.append(
+                    [
+                        f"{r['profile']} {phase}",
+                        *(f"{t:.3f}" for t in times),
+                        f"{s['iterations_median']:.0f}",
+                        s["iterations_max"],
+                        f"{100 * s['converged_share']:.1f} %",
+                    ]
+                )
+    print(
+        table(
+            [
+                "update [ms]",
+                "wall med",
+                "wall p99",
+                "cpu med",
+                "cpu p99",
+                "iter med",
+                "iter max",
+                "converged",
+            ],
+            rows,
+        )
+    )
     for r in results:
-        print(f"{r['profile']}: initial solve {r['initial_solve']['ms']:.1f} ms "
-              f"({r['initial_solve']['iterations']} iterations), unplugged at "
-              f"{r['unplugged_at_s']} s, max strain {r['max_strain']:.1e}")
+        print(
+            f"{r['profile']}: initial solve {r['initial_solve']['ms']:.1f} ms "
+            f"({r['initial_solve']['iterations']} iterations), unplugged at "
+            f"{r['unplugged_at_s']} s, max strain {r['max_strain']:.1e}"
+        )
     load = os.getloadavg()[0]
     worst = max(r["steady"]["cpu_median_ms"] for r in results)
-    print(f"steady update cpu median {worst:.3f} ms: "
-          f"{'within' if worst <= BUDGET_MS else 'OVER'} the {BUDGET_MS:.0f} ms budget "
-          f"(load average {load:.1f} on {os.cpu_count()} cores)")
+    print(
+        f"steady update cpu median {worst:.3f} ms: "
+        f"{'within' if worst <= BUDGET_MS else 'OVER'} the {BUDGET_MS:.0f} ms budget "
+        f"(load average {load:.1f} on {os.cpu_count()} cores)"
+    )
     write_json(args.json, {"results": results, "load_average": load, "budget_ms": BUDGET_MS})
     return 0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("rod", help="the cable rod's update step in a task-like run")
-    p.add_argument("--profile", action="append", choices=sorted(PROFILES),
-                   help="profile (repeatable; default: all)")
-    p.add_argument("--nodes", type=int, default=DEFAULT_NODES,
-                   help=f"rod nodes (default {DEFAULT_NODES})")
+    p.add_argument(
+        "--profile",
+        action="append",
+        choices=sorted(PROFILES),
+        help="profile (repeatable; default: all)",
+    )
+    p.add_argument(
+        "--nodes", type=int, default=DEFAULT_NODES, help=f"rod nodes (default {DEFAULT_NODES})"
+    )
     p.add_argument("--steps", type=int, default=2000, help="world steps of 5 ms (default 2000)")
     add_json_arg(p)
     p.set_defaults(func=run)

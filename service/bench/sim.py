@@ -48,8 +48,9 @@ def held_world(seed: int, cable: str, clock=None):
 
 def swing(t_s: float) -> np.ndarray:
     """The benchmark's end-effector twist at time t: out of the socket, then side to side."""
-    return np.array([0.03 * np.sin(1.5 * t_s), 0.02 if t_s < 2.0 else 0.0,
-                     0.01 * np.cos(1.5 * t_s), 0, 0, 0])
+    return np.array(
+        [0.03 * np.sin(1.5 * t_s), 0.02 if t_s < 2.0 else 0.0, 0.01 * np.cos(1.5 * t_s), 0, 0, 0]
+    )
 
 
 def time_steps(world, steps: int) -> list[float]:
@@ -89,8 +90,10 @@ async def _keeps_up(seed: int, cable: str, speed: float, seconds: float, cameras
     world.time_ns = clock.now_ns()
     tasks = [asyncio.create_task(world.run()), asyncio.create_task(command())]
     if cameras:
-        tasks += [asyncio.create_task(read(scenario.wrist)),
-                  asyncio.create_task(read(scenario.head))]
+        tasks += [
+            asyncio.create_task(read(scenario.wrist)),
+            asyncio.create_task(read(scenario.head)),
+        ]
     t0_ns, steps0 = clock.now_ns(), world.steps
     await asyncio.sleep(seconds)
     sim_s = (clock.now_ns() - t0_ns) / 1e9
@@ -100,8 +103,13 @@ async def _keeps_up(seed: int, cable: str, speed: float, seconds: float, cameras
     step_hz = (world.steps - steps0) / sim_s
     cam_hz = min(frames.values()) / sim_s if cameras else None
     ok = step_hz >= 0.95 * world.rate_hz and (cam_hz is None or cam_hz >= 0.9 * 30.0)
-    return {"speed": speed, "sim_s": sim_s, "step_hz": step_hz, "camera_hz": cam_hz,
-            "keeps_up": bool(ok)}
+    return {
+        "speed": speed,
+        "sim_s": sim_s,
+        "step_hz": step_hz,
+        "camera_hz": cam_hz,
+        "keeps_up": bool(ok),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -112,13 +120,20 @@ def run(args: argparse.Namespace) -> int:
     sensors = [CameraSensor(scenario.wrist), CameraSensor(scenario.head)]
 
     def scene_at(i: int):
-        time_steps(world, 7)                 # ~30 Hz of world time between frames
+        time_steps(world, 7)  # ~30 Hz of world time between frames
         return world.scene_geometry()
 
     cams = time_cameras(scene_at, sensors, args.frames)
-    result = {"seed": args.seed, "cable": args.cable, "load_average_1min": load0,
-              "world_step": stats_ms(steps), "pair": cams["pair"]["wall"],
-              "wrist": cams["wrist"]["wall"], "head": cams["head"]["wall"], "speeds": []}
+    result = {
+        "seed": args.seed,
+        "cable": args.cable,
+        "load_average_1min": load0,
+        "world_step": stats_ms(steps),
+        "pair": cams["pair"]["wall"],
+        "wrist": cams["wrist"]["wall"],
+        "head": cams["head"]["wall"],
+        "speeds": [],
+    }
     for speed in args.speeds:
         progress(f"clock speed {speed:g}x for {args.seconds:g} s")
         r = asyncio.run(_keeps_up(args.seed, args.cable, speed, args.seconds, args.cameras))
@@ -131,30 +146,54 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print(r: dict) -> None:
-    rows = [[name, r[key]["median_ms"], r[key]["p99_ms"], r[key]["max_ms"], budget]
-            for name, key, budget in (("world step", "world_step", BUDGET_STEP_MS),
-                                      ("camera pair", "pair", BUDGET_PAIR_MS),
-                                      ("  wrist", "wrist", ""), ("  head", "head", ""))]
+    rows = [
+        [name, r[key]["median_ms"], r[key]["p99_ms"], r[key]["max_ms"], budget]
+        for name, key, budget in (
+            ("world step", "world_step", BUDGET_STEP_MS),
+            ("camera pair", "pair", BUDGET_PAIR_MS),
+            ("  wrist", "wrist", ""),
+            ("  head", "head", ""),
+        )
+    ]
     print(table(["[ms]", "median", "p99", "max", "budget"], rows))
-    rows = [[s["speed"], s["step_hz"], s["camera_hz"] if s["camera_hz"] is not None else "-",
-             "yes" if s["keeps_up"] else "no"] for s in r["speeds"]]
+    rows = [
+        [
+            s["speed"],
+            s["step_hz"],
+            s["camera_hz"] if s["camera_hz"] is not None else "-",
+            "yes" if s["keeps_up"] else "no",
+        ]
+        for s in r["speeds"]
+    ]
     print(table(["clock speed", "world steps [Hz, sim]", "camera [Hz, sim]", "keeps up"], rows))
-    print(f"largest speed keeping up: {r['max_speed_keeping_up']} "
-          f"(load average {r['load_average_1min']:.2f} on {os.cpu_count()} cores)")
+    print(
+        f"largest speed keeping up: {r['max_speed_keeping_up']} "
+        f"(load average {r['load_average_1min']:.2f} on {os.cpu_count()} cores)"
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("sim", help="time the simulator: world step, camera pairs, "
-                                          "largest clock speed it keeps up with")
+    p = subparsers.add_parser(
+        "sim",
+        help="time the simulator: world step, camera pairs, largest clock speed it keeps up with",
+    )
     p.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     p.add_argument("--cable", choices=("power", "hdmi"), default="power")
     p.add_argument("--steps", type=int, default=1000, help="timed world steps (default 1000)")
     p.add_argument("--frames", type=int, default=60, help="timed frame pairs (default 60)")
-    p.add_argument("--speeds", type=float, nargs="+", default=[1, 2, 4, 8],
-                   help="clock speed factors to try (default 1 2 4 8)")
-    p.add_argument("--seconds", type=float, default=2.0,
-                   help="real seconds per speed (default 2)")
-    p.add_argument("--no-cameras", dest="cameras", action="store_false",
-                   help="speed test of the world alone (no camera reads)")
+    p.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=[1, 2, 4, 8],
+        help="clock speed factors to try (default 1 2 4 8)",
+    )
+    p.add_argument("--seconds", type=float, default=2.0, help="real seconds per speed (default 2)")
+    p.add_argument(
+        "--no-cameras",
+        dest="cameras",
+        action="store_false",
+        help="speed test of the world alone (no camera reads)",
+    )
     add_json_arg(p)
     p.set_defaults(func=run)

@@ -104,9 +104,12 @@ class Trial:
     def keep_up(self) -> float | None:
         """The fraction of its periods the slower of the world (200 Hz) and the control loop
         (100 Hz) ran on the scaled clock (1: kept up; missed periods are overruns)."""
-        fr = [self.timing[f"{n}_ticks"] / max(1, self.timing[f"{n}_ticks"]
-                                              + self.timing[f"{n}_overruns"])
-              for n in ("world", "control") if f"{n}_ticks" in self.timing]
+        fr = [
+            self.timing[f"{n}_ticks"]
+            / max(1, self.timing[f"{n}_ticks"] + self.timing[f"{n}_overruns"])
+            for n in ("world", "control")
+            if f"{n}_ticks" in self.timing
+        ]
         return min(fr) if fr else None
 
     def to_dict(self) -> dict[str, Any]:
@@ -116,8 +119,14 @@ class Trial:
         return d
 
 
-def trial_config(base: ServiceConfig, seed: int, cable: str, initial: str, speed: float,
-                 tip_mass_kg: float | None = None) -> ServiceConfig:
+def trial_config(
+    base: ServiceConfig,
+    seed: int,
+    cable: str,
+    initial: str,
+    speed: float,
+    tip_mass_kg: float | None = None,
+) -> ServiceConfig:
     """``base`` with the scene (seed, cable, initial), the clock speed and a fresh loopback bus
     (its own free port, multicast off: nothing leaves the machine, trials never meet)."""
     from service.bus.loopback import loopback_config
@@ -125,11 +134,13 @@ def trial_config(base: ServiceConfig, seed: int, cable: str, initial: str, speed
     sim_update: dict[str, Any] = {"seed": seed, "cable": cable, "initial": initial}
     if tip_mass_kg is not None:
         sim_update["tip_mass_kg"] = tip_mass_kg
-    return base.model_copy(update={
-        "sim": base.sim.model_copy(update=sim_update),
-        "clock": base.clock.model_copy(update={"speed": speed}),
-        "bus": loopback_config(),
-    })
+    return base.model_copy(
+        update={
+            "sim": base.sim.model_copy(update=sim_update),
+            "clock": base.clock.model_copy(update={"speed": speed}),
+            "bus": loopback_config(),
+        }
+    )
 
 
 class _Recorder:
@@ -175,8 +186,9 @@ class _Recorder:
         async for cs in self.control:
             if cs.kind == GoalKind.ALIGN and cs.position_error_m is not None:
                 t_s = (cs.header.stamp_ns - self.t0_ns) * 1e-9
-                self.align_trace.append((cs.goal_id, t_s, cs.position_error_m,
-                                         cs.rotation_error_rad or 0.0))
+                self.align_trace.append(
+                    (cs.goal_id, t_s, cs.position_error_m, cs.rotation_error_rad or 0.0)
+                )
 
     async def follow_truth(self) -> None:
         clock, world = self.service.clock, self.service.world
@@ -189,8 +201,12 @@ class _Recorder:
             self.truth_trace.append(((clock.now_ns() - self.t0_ns) * 1e-9, pos, rot))
 
 
-async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: str | None = None,
-                    on_phase: Callable[[str, Any], None] | None = None) -> Trial:
+async def run_trial(
+    cfg: ServiceConfig,
+    timeout_s: float = 120.0,
+    stop_after: str | None = None,
+    on_phase: Callable[[str, Any], None] | None = None,
+) -> Trial:
     """Run one task on a fresh world and service; never raises for a failing task or service.
     ``on_phase(phase, world)`` is called at every phase transition (the disturbance experiment
     adds tip mass there)."""
@@ -203,14 +219,20 @@ async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: st
     try:
         async with service:
             rec = _Recorder(service, cfg, on_phase)
-            followers = [asyncio.create_task(f()) for f in
-                         (rec.follow_status, rec.follow_control, rec.follow_truth)]
-            request = TaskRequest(header=Header(stamp_ns=service.clock.now_ns()),
-                                  cable_profile=cfg.sim.cable, timeout_s=timeout_s,
-                                  stop_after=stop_after)
+            followers = [
+                asyncio.create_task(f())
+                for f in (rec.follow_status, rec.follow_control, rec.follow_truth)
+            ]
+            request = TaskRequest(
+                header=Header(stamp_ns=service.clock.now_ns()),
+                cable_profile=cfg.sim.cable,
+                timeout_s=timeout_s,
+                stop_after=stop_after,
+            )
             try:
-                result = await service.bus.query("task/run", request, TaskResult,
-                                                 timeout_s=timeout_s + 10.0)
+                result = await service.bus.query(
+                    "task/run", request, TaskResult, timeout_s=timeout_s + 10.0
+                )
             except QueryError as e:
                 result = _failed_result(f"bench: task/run failed: {e}")
             finally:
@@ -229,50 +251,87 @@ async def run_trial(cfg: ServiceConfig, timeout_s: float = 120.0, stop_after: st
 
 
 def _failed_result(reason: str) -> TaskResult:
-    return TaskResult(header=Header(stamp_ns=0), task_id=0, success=False,
-                      final_phase="failed", failure_reason=reason)
+    return TaskResult(
+        header=Header(stamp_ns=0),
+        task_id=0,
+        success=False,
+        final_phase="failed",
+        failure_reason=reason,
+    )
 
 
 def _timing(service: Any) -> dict[str, int]:
     """Did the world and the control loop keep up with the scaled clock?"""
     out = {}
-    for name, rate in (("world", getattr(service.world, "rate", None)),
-                       ("control", getattr(service.nodes.get("control"), "rate", None))):
+    for name, rate in (
+        ("world", getattr(service.world, "rate", None)),
+        ("control", getattr(service.nodes.get("control"), "rate", None)),
+    ):
         if rate is not None:
             out[f"{name}_ticks"] = int(rate.stats.ticks)
             out[f"{name}_overruns"] = int(rate.stats.overruns)
     return out
 
 
-def make_trial(cfg: ServiceConfig, stop_after: str | None, result: TaskResult, truth: Any,
-               rec: _Recorder | None, wall_s: float, timing: dict[str, int]) -> Trial:
+def make_trial(
+    cfg: ServiceConfig,
+    stop_after: str | None,
+    result: TaskResult,
+    truth: Any,
+    rec: _Recorder | None,
+    wall_s: float,
+    timing: dict[str, int],
+) -> Trial:
     """The Trial record of a finished run (``truth`` None: the world never existed)."""
-    plug_state = "unknown" if truth is None else getattr(truth.plug_state, "value",
-                                                         str(truth.plug_state))
+    plug_state = (
+        "unknown" if truth is None else getattr(truth.plug_state, "value", str(truth.plug_state))
+    )
     holding = bool(truth.gripper_holding) if truth is not None else False
     radial = angle = None
     if truth is not None:
         radial, angle = true_capture_offsets(truth)
     sim = cfg.sim
-    verdict = None if truth is None else truth_verdict(
-        stop_after, plug_state, holding, radial, angle, sim.capture_radius_m,
-        sim.capture_angle_deg)
+    verdict = (
+        None
+        if truth is None
+        else truth_verdict(
+            stop_after,
+            plug_state,
+            holding,
+            radial,
+            angle,
+            sim.capture_radius_m,
+            sim.capture_angle_deg,
+        )
+    )
     c = truth.counters if truth is not None else None
     return Trial(
-        seed=sim.seed, cable=sim.cable, initial=sim.initial, stop_after=stop_after,
-        success=result.success, truth_success=verdict,
+        seed=sim.seed,
+        cable=sim.cable,
+        initial=sim.initial,
+        stop_after=stop_after,
+        success=result.success,
+        truth_success=verdict,
         false_success=is_false_success(result.success, verdict),
         final_phase=result.final_phase.value,
         failed_phase=result.failed_phase.value if result.failed_phase else None,
-        failure_reason=result.failure_reason, total_s=result.total_s,
+        failure_reason=result.failure_reason,
+        total_s=result.total_s,
         phase_durations_s=dict(result.phase_durations_s),
-        phase_start_s=dict(rec.phase_start_s) if rec else {}, retries=dict(result.retries),
+        phase_start_s=dict(rec.phase_start_s) if rec else {},
+        retries=dict(result.retries),
         velocity_limit_hits=c.velocity_limit_hits if c else 0,
         position_limit_hits=c.position_limit_hits if c else 0,
-        stale_steps=c.stale_steps if c else 0, plug_state=plug_state, gripper_holding=holding,
+        stale_steps=c.stale_steps if c else 0,
+        plug_state=plug_state,
+        gripper_holding=holding,
         tip_mass_kg=float(truth.tip_mass_kg) if truth is not None else 0.0,
-        true_tip_radial_m=radial, true_tip_angle_deg=angle, wall_s=wall_s,
-        speed=cfg.clock.speed, timing=timing,
-        align_trace=rec.align_trace if rec else [], truth_trace=rec.truth_trace if rec else [],
+        true_tip_radial_m=radial,
+        true_tip_angle_deg=angle,
+        wall_s=wall_s,
+        speed=cfg.clock.speed,
+        timing=timing,
+        align_trace=rec.align_trace if rec else [],
+        truth_trace=rec.truth_trace if rec else [],
         extra=rec.extra if rec else {},
     )

@@ -10,9 +10,15 @@ from typing import Any
 import numpy as np
 
 
-def truth_verdict(stop_after: str | None, plug_state: str, gripper_holding: bool,
-                  radial_m: float | None = None, angle_deg: float | None = None,
-                  capture_radius_m: float = 0.005, capture_angle_deg: float = 8.0) -> bool | None:
+def truth_verdict(
+    stop_after: str | None,
+    plug_state: str,
+    gripper_holding: bool,
+    radial_m: float | None = None,
+    angle_deg: float | None = None,
+    capture_radius_m: float = 0.005,
+    capture_angle_deg: float = 8.0,
+) -> bool | None:
     """What the simulator says about the phases asked for (``service.bench.trials``)."""
     if stop_after in (None, "insert"):
         return plug_state == "target"
@@ -21,8 +27,13 @@ def truth_verdict(stop_after: str | None, plug_state: str, gripper_holding: bool
     if stop_after == "unplug":
         return plug_state == "held"
     if stop_after == "pre_insert":
-        return (plug_state == "held" and radial_m is not None and angle_deg is not None
-                and radial_m <= capture_radius_m and angle_deg <= capture_angle_deg)
+        return (
+            plug_state == "held"
+            and radial_m is not None
+            and angle_deg is not None
+            and radial_m <= capture_radius_m
+            and angle_deg <= capture_angle_deg
+        )
     return None
 
 

@@ -124,7 +124,8 @@ def main(args: argparse.Namespace) -> int:
     cfg = _config(args)
     if not args.quiet:
         print(
-            f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable}, initial {cfg.sim.initial}, "
+            f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable}, "
+            f"initial {cfg.sim.initial}, "
             f"clock x{cfg.clock.speed:g}",
             flush=True,
         )

@@ -85,8 +85,9 @@ def profile_from_args(args: argparse.Namespace) -> CableProfile:
     return p
 
 
-def cable_shape(profile: CableProfile, tip_mass_kg: float, clamp_pitch_deg: float,
-                n_nodes: int) -> tuple[Rod, RodStatus, dict]:
+def cable_shape(
+    profile: CableProfile, tip_mass_kg: float, clamp_pitch_deg: float, n_nodes: int
+) -> tuple[Rod, RodStatus, dict]:
     """The static shape in the clamp frame: the solved rod, its status, the ``--json``
     document."""
     pitch = math.radians(clamp_pitch_deg)
@@ -98,32 +99,46 @@ def cable_shape(profile: CableProfile, tip_mass_kg: float, clamp_pitch_deg: floa
         rod.add_point_mass("tip", 0, tip_mass_kg)
     status = rod.solve_static()
     axis = rod.tip_axis
-    doc = {"points_m": rod.positions_m[::-1].tolist(),
-           "tip_position_m": rod.tip_position_m.tolist(),
-           "tip_angle_rad": math.atan2(axis[2], math.hypot(axis[0], axis[1]))}
+    doc = {
+        "points_m": rod.positions_m[::-1].tolist(),
+        "tip_position_m": rod.tip_position_m.tolist(),
+        "tip_angle_rad": math.atan2(axis[2], math.hypot(axis[0], axis[1])),
+    }
     return rod, status, doc
 
 
-def summary(rod: Rod, st: RodStatus, doc: dict, tip_mass_kg: float,
-            clamp_pitch_deg: float) -> str:
+def summary(rod: Rod, st: RodStatus, doc: dict, tip_mass_kg: float, clamp_pitch_deg: float) -> str:
     p = rod.profile
     pitch = math.radians(clamp_pitch_deg)
     up_normal = np.array([-math.sin(pitch), 0.0, math.cos(pitch)])
     deflection_m = -float(np.asarray(doc["tip_position_m"]) @ up_normal)
     rotation_rad = pitch - doc["tip_angle_rad"]
-    beam = cantilever_with_plug(p.length_m, p.ei_nm2, p.mass_per_m_kg * G, p.plug_length_m,
-                                p.plug_mass_kg * G, tip_mass_kg * G, pitch)
+    beam = cantilever_with_plug(
+        p.length_m,
+        p.ei_nm2,
+        p.mass_per_m_kg * G,
+        p.plug_length_m,
+        p.plug_mass_kg * G,
+        tip_mass_kg * G,
+        pitch,
+    )
     force = rod.reaction_force_n("clamp")
     torque = rod.reaction_torque_nm("clamp")
-    plug = (f"plug {p.plug_length_m * 100:.1f} cm {p.plug_mass_kg * 1e3:.0f} g"
-            if p.plug_length_m > 0 else "no plug")
+    plug = (
+        f"plug {p.plug_length_m * 100:.1f} cm {p.plug_mass_kg * 1e3:.0f} g"
+        if p.plug_length_m > 0
+        else "no plug"
+    )
     x, _, z = doc["tip_position_m"]
     lines = [
         f"cable {p.name}: {p.length_m:.3f} m of cable, {plug}, EI {p.ei_nm2:g} N m^2, "
         f"{p.mass_per_m_kg * 1e3:.0f} g/m, tip mass {tip_mass_kg * 1e3:.0f} g",
         f"clamp pitch {clamp_pitch_deg:+.1f} deg, {rod.n_nodes} nodes: "
-        + (f"converged in {st.iterations} iterations" if st.converged else
-           f"NOT converged after {st.iterations} iterations")
+        + (
+            f"converged in {st.iterations} iterations"
+            if st.converged
+            else f"NOT converged after {st.iterations} iterations"
+        )
         + f" (residual {st.residual_n:.1e} N, max strain {st.max_strain:.1e})",
         f"tip position      x {x * 100:8.2f} cm   z {z * 100:8.2f} cm",
         f"tip deflection    {deflection_m * 1e3:8.2f} mm across the clamp axis;  "
@@ -155,8 +170,7 @@ def run_cable_shape(args: argparse.Namespace) -> int:
     else:
         print(summary(rod, status, doc, args.tip_mass_kg, args.clamp_pitch_deg))
     if not status.converged:
-        print(f"cableplug sim cable-shape: the rod did not converge ({status})",
-              file=sys.stderr)
+        print(f"cableplug sim cable-shape: the rod did not converge ({status})", file=sys.stderr)
         return 1
     return 0
 
@@ -165,23 +179,43 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim = subparsers.add_parser("sim", help="simulator tools (cableplug sim -h)")
     commands = sim.add_subparsers(dest="sim_command", metavar="SUBCOMMAND", required=True)
     p = commands.add_parser(
-        "cable-shape", help="static shape of a clamped cable under gravity (check a profile)",
-        description=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--profile", choices=sorted(PROFILES), default="power",
-                   help="cable profile to start from (default power)")
-    p.add_argument("--length-m", type=_positive, default=DEFAULT_LENGTH_M,
-                   help=f"cable from the clamp to the plug [m] (default {DEFAULT_LENGTH_M})")
+        "cable-shape",
+        help="static shape of a clamped cable under gravity (check a profile)",
+        description=__doc__.split("\n\n", 1)[1],
+        formatter_class=argparse.RawTextHelpFormatter,
+    )
+    p.add_argument(
+        "--profile",
+        choices=sorted(PROFILES),
+        default="power",
+        help="cable profile to start from (default power)",
+    )
+    p.add_argument(
+        "--length-m",
+        type=_positive,
+        default=DEFAULT_LENGTH_M,
+        help=f"cable from the clamp to the plug [m] (default {DEFAULT_LENGTH_M})",
+    )
     p.add_argument("--ei-nm2", type=_positive, help="bending stiffness EI [N m^2] (override)")
     p.add_argument("--mass-per-m-kg", type=_positive, help="cable mass per length [kg/m]")
-    p.add_argument("--tip-mass-kg", type=_non_negative, default=0.0,
-                   help="point mass at the tip [kg] (default 0)")
-    p.add_argument("--clamp-pitch-deg", type=_pitch, default=0.0,
-                   help="clamp direction above the horizontal [deg] (default 0)")
-    p.add_argument("--nodes", type=_nodes, default=DEFAULT_NODES,
-                   help=f"rod nodes (default {DEFAULT_NODES})")
+    p.add_argument(
+        "--tip-mass-kg",
+        type=_non_negative,
+        default=0.0,
+        help="point mass at the tip [kg] (default 0)",
+    )
+    p.add_argument(
+        "--clamp-pitch-deg",
+        type=_pitch,
+        default=0.0,
+        help="clamp direction above the horizontal [deg] (default 0)",
+    )
+    p.add_argument(
+        "--nodes", type=_nodes, default=DEFAULT_NODES, help=f"rod nodes (default {DEFAULT_NODES})"
+    )
     p.add_argument("--no-plug", action="store_true", help="a bare cable end, no plug")
     p.add_argument("--json", action="store_true", help="print the shape as JSON")
     p.set_defaults(func=run_cable_shape)
-    from service.cli.sim_scene import add_parser as add_scene_parser   # `cableplug sim scene`
+    from service.cli.sim_scene import add_parser as add_scene_parser  # `cableplug sim scene`
 
     add_scene_parser(commands)

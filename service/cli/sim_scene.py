@@ -48,11 +48,19 @@ def run_scene(args: argparse.Namespace) -> int:
         depth_mm = np.nan_to_num(cap.depth_m * 1000.0).clip(0, 65535).astype(np.uint16)
         cv2.imwrite(str(out / f"{cam.name}_depth.png"), depth_mm)
     truth = world.truth()
-    info = {"seed": scenario.seed, "cable": scenario.cable, "initial": scenario.initial,
-            "wall_y_m": scenario.wall_y_m, "source_m": scenario.source_m.tolist(),
-            "target_m": scenario.target_m.tolist(), "anchor_m": scenario.anchor_m.tolist(),
-            "centerline_m": truth.centerline_m.tolist(), "plug_tip_m": truth.plug_tip_m.tolist()}
+    info = {
+        "seed": scenario.seed,
+        "cable": scenario.cable,
+        "initial": scenario.initial,
+        "wall_y_m": scenario.wall_y_m,
+        "source_m": scenario.source_m.tolist(),
+        "target_m": scenario.target_m.tolist(),
+        "anchor_m": scenario.anchor_m.tolist(),
+        "centerline_m": truth.centerline_m.tolist(),
+        "plug_tip_m": truth.plug_tip_m.tolist(),
+    }
     (out / "scene.json").write_text(json.dumps(info, indent=1))
-    print(f"wrote {out}/wrist_color.png, wrist_depth.png, head_color.png, head_depth.png, "
-          f"scene.json")
+    print(
+        f"wrote {out}/wrist_color.png, wrist_depth.png, head_color.png, head_depth.png, scene.json"
+    )
     return 0

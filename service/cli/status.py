@@ -47,7 +47,8 @@ async def follow(args: argparse.Namespace) -> int:
 
 def format_status(st: TaskStatus) -> str:
     retries = " ".join(f"{k}:{v}" for k, v in st.retries.items())
-    s = f"task {st.task_id} {st.phase.value:<11} {'running' if st.running else 'idle':<7} {st.elapsed_s:7.2f} s"
+    running = "running" if st.running else "idle"
+    s = f"task {st.task_id} {st.phase.value:<11} {running:<7} {st.elapsed_s:7.2f} s"
     if retries:
         s += f"  retries {retries}"
     if st.last_error:

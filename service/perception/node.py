@@ -46,7 +46,12 @@ class PerceptionNode:
     """
 
     def __init__(
-        self, cfg: PerceptionConfig, bus, clock: Clock, wrist: RGBDCamera, head: RGBDCamera,
+        self,
+        cfg: PerceptionConfig,
+        bus,
+        clock: Clock,
+        wrist: RGBDCamera,
+        head: RGBDCamera,
         detector: CableDetector | None = None,
     ) -> None:
         self.cfg, self.bus, self.clock = cfg, bus, clock
@@ -68,17 +73,24 @@ class PerceptionNode:
         state = self._arm.get() if self._arm is not None else None
         if state is None or abs(frame.stamp_ns - state.header.stamp_ns) > ARM_STATE_MAX_SKEW_NS:
             return frame
-        mask = self.self_filter.mask(state.position_rad, frame.intrinsics, frame.T_world_camera,
-                                     closed=state.gripper.closed)
+        mask = self.self_filter.mask(
+            state.position_rad, frame.intrinsics, frame.T_world_camera, closed=state.gripper.closed
+        )
         if mask.shape != frame.depth_m.shape:
             return frame
         color, depth = frame.color.copy(), frame.depth_m.copy()
         color[mask] = 255
         depth[mask] = 0.0
         if state.gripper.holding:
-            off = behind_the_jaws(color, depth, frame.intrinsics, frame.T_world_camera,
-                                  state.T_world_ee.matrix(), self.cfg.cable.dark_max_gray,
-                                  HELD_AHEAD_M)
+            off = behind_the_jaws(
+                color,
+                depth,
+                frame.intrinsics,
+                frame.T_world_camera,
+                state.T_world_ee.matrix(),
+                self.cfg.cable.dark_max_gray,
+                HELD_AHEAD_M,
+            )
             color[off] = 255
             depth[off] = 0.0
         self.counters["self_filtered_frames"] += 1

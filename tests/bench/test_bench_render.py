@@ -33,8 +33,21 @@ def test_time_cameras_reports_every_camera_and_the_pair():
 def test_cli_writes_json(tmp_path):
     path = tmp_path / "render.json"
     done = subprocess.run(
-        [sys.executable, "-m", "service.cli.main", "bench", "render", "--frames", "3",
-         "--json", str(path)], capture_output=True, text=True, timeout=120)
+        [
+            sys.executable,
+            "-m",
+            "service.cli.main",
+            "bench",
+            "render",
+            "--frames",
+            "3",
+            "--json",
+            str(path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     data = json.loads(path.read_text())
     assert data["frames"] == 3 and data["pair"]["wall"]["median_ms"] > 0

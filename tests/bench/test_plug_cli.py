@@ -21,8 +21,23 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory) -> tuple[dict, Path, subprocess.CompletedProcess]:
     out = tmp_path_factory.mktemp("bench")
-    cmd = [str(CLI), "bench", "plug", "--trials", "2", "--seed", "3", "--timeout", "20",
-           "--speed", "2", "--json", str(out / "plug.json"), "--report", str(out / "report")]
+    cmd = [
+        str(CLI),
+        "bench",
+        "plug",
+        "--trials",
+        "2",
+        "--seed",
+        "3",
+        "--timeout",
+        "20",
+        "--speed",
+        "2",
+        "--json",
+        str(out / "plug.json"),
+        "--report",
+        str(out / "report"),
+    ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=150)
     assert proc.returncode in (0, 1), proc.stderr[-3000:]  # 1: some trial failed (data)
     return json.loads((out / "plug.json").read_text()), out, proc
@@ -63,11 +78,13 @@ def test_summary_agrees_with_a_recount_from_truth(bench):
     truth_ok = [t["plug_state"] == "target" for t in trials]  # whole task: seated in target
     assert [t["truth_success"] for t in trials] == truth_ok
     assert s["truth_successes"] == sum(truth_ok)
-    assert s["false_successes"] == sum(t["success"] and not ok for t, ok in
-                                     zip(trials, truth_ok, strict=True))
+    assert s["false_successes"] == sum(
+        t["success"] and not ok for t, ok in zip(trials, truth_ok, strict=True)
+    )
     assert s["successes"] == sum(t["success"] for t in trials)
-    assert s["limit_violations"] == sum(t["velocity_limit_hits"] + t["position_limit_hits"]
-                                        for t in trials)
+    assert s["limit_violations"] == sum(
+        t["velocity_limit_hits"] + t["position_limit_hits"] for t in trials
+    )
     ok_times = [t["total_s"] for t in trials if t["success"]]
     if ok_times:
         assert s["completion_s"]["min"] == pytest.approx(min(ok_times))

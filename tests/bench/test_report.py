@@ -31,8 +31,12 @@ def test_markdown_table_to_html():
 def test_alignment_figure_takes_the_last_attempt():
     """Two ALIGN goals in task time: the last one's samples from its own start, and the truth
     samples of the same span (not those of the first attempt)."""
-    align = [(7, 10.0, 0.2, 0.1), (7, 11.5, 0.1, 0.05),
-             (9, 20.0, 0.08, 0.04), (9, 22.0, 0.005, 0.01)]
+    align = [
+        (7, 10.0, 0.2, 0.1),
+        (7, 11.5, 0.1, 0.05),
+        (9, 20.0, 0.08, 0.04),
+        (9, 22.0, 0.005, 0.01),
+    ]
     truth = [(10.0, 0.21, 0.1), (11.0, 0.15, 0.06), (20.0, 0.09, 0.04), (22.0, 0.004, 0.01)]
     a, tt = figs.last_attempt(align, truth)
     assert a.tolist() == [[0.0, 0.08, 0.04], [2.0, 0.005, 0.01]]
@@ -42,8 +46,10 @@ def test_alignment_figure_takes_the_last_attempt():
 
 
 def test_figures_are_pngs(tmp_path):
-    tr = {"align_trace": [(1, 0.1 * k, 0.2 * 0.8**k, 0.1 * 0.8**k) for k in range(30)],
-          "truth_trace": [(0.1 * k, 0.21 * 0.8**k, 0.11 * 0.8**k) for k in range(30)]}
+    tr = {
+        "align_trace": [(1, 0.1 * k, 0.2 * 0.8**k, 0.1 * 0.8**k) for k in range(30)],
+        "truth_trace": [(0.1 * k, 0.21 * 0.8**k, 0.11 * 0.8**k) for k in range(30)],
+    }
     figs.fig_alignment({"power": tr, "hdmi": tr}, tmp_path / "a.png")
     plug = {"trials": [{"success": True, "total_s": 12.0}, {"success": False, "total_s": 60.0}]}
     figs.fig_completion(plug, tmp_path / "c.png", PAPER)
@@ -66,17 +72,30 @@ def test_weight_hook_sets_the_mass_in_every_trial():
 
 
 def _record(success, truth, align_s, retries=0, model=None, failed_phase=None):
-    return {"seed": 1, "cable": "power", "initial": "left", "success": success,
-            "truth_success": truth, "false_success": success and truth is False,
-            "phase_durations_s": {"pre_insert": align_s, "grasp": 2.0},
-            "retries": {"pre_insert": retries}, "failed_phase": failed_phase,
-            "failure_reason": "", "truth_trace": [(0.0, 0.2, 0.1), (1.0, 0.004, 0.01)],
-            "true_tip_radial_m": 0.002, "tip_mass_kg": 0.02, "extra": {"model_at_grasp": model}}
+    return {
+        "seed": 1,
+        "cable": "power",
+        "initial": "left",
+        "success": success,
+        "truth_success": truth,
+        "false_success": success and truth is False,
+        "phase_durations_s": {"pre_insert": align_s, "grasp": 2.0},
+        "retries": {"pre_insert": retries},
+        "failed_phase": failed_phase,
+        "failure_reason": "",
+        "truth_trace": [(0.0, 0.2, 0.1), (1.0, 0.004, 0.01)],
+        "true_tip_radial_m": 0.002,
+        "tip_mass_kg": 0.02,
+        "extra": {"model_at_grasp": model},
+    }
 
 
 def test_alignment_group_summary():
-    rows = [align_row(_record(True, True, 3.0), 20), align_row(_record(True, False, 5.0, 1), 20),
-            align_row(_record(False, False, 9.0, 2, failed_phase="pre_insert"), 20)]
+    rows = [
+        align_row(_record(True, True, 3.0), 20),
+        align_row(_record(True, False, 5.0, 1), 20),
+        align_row(_record(False, False, 9.0, 2, failed_phase="pre_insert"), 20),
+    ]
     assert rows[1]["attempts"] == 2 and rows[0]["true_final_position_error_m"] == 0.004
     g = group_summary(rows)
     assert g["converged"] == 2 and g["false_successes"] == 1 and g["truth_successes"] == 1
@@ -86,8 +105,12 @@ def test_alignment_group_summary():
 
 
 def test_table_i_row_from_the_model_at_grasp():
-    model = {"valid": True, "a": [0.1, 0.2, 0.3], "b": [-1.0, -2.0, -3.0],
-             "grasp_arc_length_m": 0.24}
+    model = {
+        "valid": True,
+        "a": [0.1, 0.2, 0.3],
+        "b": [-1.0, -2.0, -3.0],
+        "grasp_arc_length_m": 0.24,
+    }
     row = model_row(_record(True, True, 1.0, model=model))
     assert row["coefficients"] == [0.1, 0.2, 0.3, -1.0, -2.0, -3.0]
     assert model_row(_record(True, True, 1.0, model={"valid": False}))["coefficients"] is None
@@ -100,10 +123,20 @@ def test_load_results_sorts_the_saved_files(tmp_path):
     from service.bench.report import load_results
 
     files = {
-        "a.json": {"bench": "disturb", "cable": "hdmi", "rows": [{"weight_g": 0.0}],
-                   "by_weight_g": {"0": {"trials": 1}}, "trials": []},
-        "b.json": {"bench": "disturb", "cable": "power", "rows": [{"weight_g": 20.0}],
-                   "by_weight_g": {}, "trials": []},
+        "a.json": {
+            "bench": "disturb",
+            "cable": "hdmi",
+            "rows": [{"weight_g": 0.0}],
+            "by_weight_g": {"0": {"trials": 1}},
+            "trials": [],
+        },
+        "b.json": {
+            "bench": "disturb",
+            "cable": "power",
+            "rows": [{"weight_g": 20.0}],
+            "by_weight_g": {},
+            "trials": [],
+        },
         "c.json": {"cable": "power", "model_source": "truth", "summary": {"trials": 10}},
         "d.json": {"bench": "grasp", "rows": []},
     }

@@ -37,17 +37,27 @@ def _target() -> np.ndarray:
 def _truth(plug_state="held", holding=True, tip=None, vel=0, pos=0, stale=0):
     T_t = _target()
     tip = frame_from_x_axis(-T_t[:3, 0], T_t[:3, 3]) if tip is None else tip
-    counters = SimpleNamespace(velocity_limit_hits=vel, position_limit_hits=pos,
-                               stale_steps=stale)
-    return SimpleNamespace(plug_state=SimpleNamespace(value=plug_state), gripper_holding=holding,
-                           T_world_target=T_t, T_world_plug_tip=tip, counters=counters,
-                           tip_mass_kg=0.0)
+    counters = SimpleNamespace(velocity_limit_hits=vel, position_limit_hits=pos, stale_steps=stale)
+    return SimpleNamespace(
+        plug_state=SimpleNamespace(value=plug_state),
+        gripper_holding=holding,
+        T_world_target=T_t,
+        T_world_plug_tip=tip,
+        counters=counters,
+        tip_mass_kg=0.0,
+    )
 
 
 def _result(success: bool, phase="done") -> TaskResult:
-    return TaskResult(header=Header(stamp_ns=1), task_id=1, success=success, final_phase=phase,
-                      total_s=12.5 if success else 30.0,
-                      phase_durations_s={"grasp": 3.0}, retries={"grasp": 1})
+    return TaskResult(
+        header=Header(stamp_ns=1),
+        task_id=1,
+        success=success,
+        final_phase=phase,
+        total_s=12.5 if success else 30.0,
+        phase_durations_s={"grasp": 3.0},
+        retries={"grasp": 1},
+    )
 
 
 def test_truth_verdict_per_stop_after():
@@ -103,23 +113,47 @@ def test_make_trial_counts_a_false_success():
 
 def _trial(seed, success, plug_state, vel=0, pos=0, total_s=10.0, failed_phase=None):
     verdict = truth_verdict(None, plug_state, False)
-    return Trial(seed=seed, cable="power", initial="middle", stop_after=None, success=success,
-                 truth_success=verdict, false_success=is_false_success(success, verdict),
-                 final_phase="done" if success else "failed", failed_phase=failed_phase,
-                 failure_reason="" if success else "x", total_s=total_s,
-                 phase_durations_s={"grasp": total_s / 2}, phase_start_s={},
-                 retries={"grasp": 1} if seed % 2 else {}, velocity_limit_hits=vel,
-                 position_limit_hits=pos, stale_steps=0, plug_state=plug_state,
-                 gripper_holding=False, tip_mass_kg=0.0, true_tip_radial_m=None,
-                 true_tip_angle_deg=None, wall_s=1.0, speed=2.0,
-                 timing={"world_ticks": 90, "world_overruns": 10, "control_ticks": 80,
-                         "control_overruns": 20})
+    return Trial(
+        seed=seed,
+        cable="power",
+        initial="middle",
+        stop_after=None,
+        success=success,
+        truth_success=verdict,
+        false_success=is_false_success(success, verdict),
+        final_phase="done" if success else "failed",
+        failed_phase=failed_phase,
+        failure_reason="" if success else "x",
+        total_s=total_s,
+        phase_durations_s={"grasp": total_s / 2},
+        phase_start_s={},
+        retries={"grasp": 1} if seed % 2 else {},
+        velocity_limit_hits=vel,
+        position_limit_hits=pos,
+        stale_steps=0,
+        plug_state=plug_state,
+        gripper_holding=False,
+        tip_mass_kg=0.0,
+        true_tip_radial_m=None,
+        true_tip_angle_deg=None,
+        wall_s=1.0,
+        speed=2.0,
+        timing={
+            "world_ticks": 90,
+            "world_overruns": 10,
+            "control_ticks": 80,
+            "control_overruns": 20,
+        },
+    )
 
 
 def test_summary_of_constructed_trials():
-    trials = [_trial(0, True, "target", total_s=10.0), _trial(1, True, "held", vel=2, total_s=14.0),
-              _trial(2, False, "held", pos=1, total_s=30.0, failed_phase="insert"),
-              _trial(3, False, "target", total_s=40.0, failed_phase="insert")]
+    trials = [
+        _trial(0, True, "target", total_s=10.0),
+        _trial(1, True, "held", vel=2, total_s=14.0),
+        _trial(2, False, "held", pos=1, total_s=30.0, failed_phase="insert"),
+        _trial(3, False, "target", total_s=40.0, failed_phase="insert"),
+    ]
     s = summarize(trials)
     assert s["trials"] == 4 and s["successes"] == 2
     assert s["truth_successes"] == 2 and s["false_successes"] == 1

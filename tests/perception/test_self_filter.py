@@ -17,12 +17,15 @@ def test_mask_covers_the_rendered_arm_and_spares_the_cable(seed):
     sc = Scenario.from_seed(seed, "power", "middle")
     world = make_world(sc)
     rng = np.random.default_rng(seed)
-    world.arm.q_rad = np.clip(HOME_RAD + rng.normal(0, 0.15, 6), world.arm.model.lower_rad,
-                              world.arm.model.upper_rad)
+    world.arm.q_rad = np.clip(
+        HOME_RAD + rng.normal(0, 0.15, 6), world.arm.model.lower_rad, world.arm.model.upper_rad
+    )
     world.step(0.005)  # no command: the arm stays; the world's cached poses follow the joints
     scene = build_scene(world)
-    arm_caps = np.flatnonzero(np.all(scene.capsules_color == LINK_COLOR, axis=1)
-                              | np.all(scene.capsules_color == FINGER_COLOR, axis=1))
+    arm_caps = np.flatnonzero(
+        np.all(scene.capsules_color == LINK_COLOR, axis=1)
+        | np.all(scene.capsules_color == FINGER_COLOR, axis=1)
+    )
     cable_caps = np.arange(len(world.rod.positions_m) - 2)
     sf = SelfFilter()
     for cam in (sc.wrist, sc.head):
@@ -32,8 +35,9 @@ def test_mask_covers_the_rendered_arm_and_spares_the_cable(seed):
         if arm_px.sum() < 50:
             continue
         assert mask[arm_px].mean() > 0.995
-        far = [c for c in cable_caps
-               if _distance_to_arm(scene, arm_caps, scene.capsules_p0[c]) > 0.2]
+        far = [
+            c for c in cable_caps if _distance_to_arm(scene, arm_caps, scene.capsules_p0[c]) > 0.2
+        ]
         cable_px = np.isin(label, far)
         # cable 20 cm from any link must not be eaten by the mask in the wrist camera (the one
         # the cable is seen with; the mask is 2-D, so in the head camera's view cable passing
@@ -73,11 +77,14 @@ def test_the_mask_covers_the_closed_fingers_but_not_the_held_cable_beside_them()
         world.step(0.005)
     assert world.gripper_state().holding
     scene = build_scene(world)
-    arm_caps = np.flatnonzero(np.all(scene.capsules_color == LINK_COLOR, axis=1)
-                              | np.all(scene.capsules_color == FINGER_COLOR, axis=1))
+    arm_caps = np.flatnonzero(
+        np.all(scene.capsules_color == LINK_COLOR, axis=1)
+        | np.all(scene.capsules_color == FINGER_COLOR, axis=1)
+    )
     _, _, label = render_with_labels(scene, sc.wrist)
-    mask = SelfFilter().mask(world.arm.q_rad, sc.wrist.intrinsics, sc.wrist.T_world_camera,
-                             closed=True)
+    mask = SelfFilter().mask(
+        world.arm.q_rad, sc.wrist.intrinsics, sc.wrist.T_world_camera, closed=True
+    )
     arm_px = np.isin(label, arm_caps)
     assert mask[arm_px].mean() > 0.995
     T = world.T_world_ee

@@ -14,7 +14,7 @@ def test_stale_command_stops_the_arm_after_two_control_periods():
     arm.command([0.1, 0, 0, 0, 0, 0], stamp_ns=0)
     q0 = arm.q_rad[0]
     t = 0
-    for _ in range(10):          # 50 ms of steps, the command never renewed
+    for _ in range(10):  # 50 ms of steps, the command never renewed
         arm.step(DT, t)
         t += int(DT * 1e9)
     # applied at t = 0, 5, 10, 15, 20 ms (age <= 20 ms), zero from 25 ms on
@@ -40,7 +40,7 @@ def test_velocity_limit_clamps_and_counts_each_command():
     np.testing.assert_allclose(qd, VELOCITY_LIMITS_RADPS)
     arm.step(DT, 5_000_000)
     arm.command(-ask, 10_000_000)
-    arm.command(0.5 * VELOCITY_LIMITS_RADPS, 20_000_000)   # within limits: not counted
+    arm.command(0.5 * VELOCITY_LIMITS_RADPS, 20_000_000)  # within limits: not counted
     assert arm.counters.velocity_limit_hits == 2
     assert arm.counters.commands == 3
 
@@ -51,7 +51,7 @@ def test_position_limit_stops_the_joint_and_counts_once_per_command():
     q = HOME_RAD.copy()
     q[1] = upper - 0.001
     arm.q_rad = q
-    for k in range(3):                              # one command, three steps into the limit
+    for k in range(3):  # one command, three steps into the limit
         if k == 0:
             arm.command([0, 0.5, 0, 0, 0, 0], 0)
         arm.step(DT, k * 5_000_000)
@@ -61,7 +61,7 @@ def test_position_limit_stops_the_joint_and_counts_once_per_command():
     arm.command([0, 0.5, 0, 0, 0, 0], 15_000_000)
     arm.step(DT, 15_000_000)
     assert arm.counters.position_limit_hits == 2
-    arm.command([0, -0.5, 0, 0, 0, 0], 20_000_000)   # away from the limit: free
+    arm.command([0, -0.5, 0, 0, 0, 0], 20_000_000)  # away from the limit: free
     arm.step(DT, 20_000_000)
     assert arm.q_rad[1] == pytest.approx(upper - 0.5 * DT)
     assert arm.counters.position_limit_hits == 2
@@ -70,15 +70,15 @@ def test_position_limit_stops_the_joint_and_counts_once_per_command():
 def test_stall_direction_removes_motion_into_the_obstacle_only():
     arm = KinematicArm()
     J = arm.model.jacobian_world(arm.q_rad)
-    v_cmd = np.array([0.02, -0.03, 0.0])           # sideways and into the wall (-y)
+    v_cmd = np.array([0.02, -0.03, 0.0])  # sideways and into the wall (-y)
     qd = np.linalg.lstsq(J, np.concatenate([v_cmd, np.zeros(3)]), rcond=None)[0]
     arm.command(qd, 0)
     applied = arm.step(DT, 0, [np.array([0.0, -1.0, 0.0])])
     v = J[:3] @ applied
-    assert v[1] == pytest.approx(0.0, abs=1e-9)     # no advance along -y
-    assert v[0] > 0.01                              # the sideways motion survives
+    assert v[1] == pytest.approx(0.0, abs=1e-9)  # no advance along -y
+    assert v[0] > 0.01  # the sideways motion survives
     assert arm.counters.stall_steps == 1
-    arm.command(-qd, 5_000_000)                     # away from the obstacle: unaffected
+    arm.command(-qd, 5_000_000)  # away from the obstacle: unaffected
     np.testing.assert_allclose(arm.step(DT, 5_000_000, [np.array([0.0, -1.0, 0.0])]), -qd)
 
 

@@ -20,21 +20,35 @@ SCRIPT = Path(sys.executable).with_name("cableplug")
 
 def cableplug(*args: str) -> subprocess.CompletedProcess:
     command = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, "-m", "service.cli.main"]
-    return subprocess.run([*command, "sim", "cable-shape", *args], capture_output=True,
-                          text=True, timeout=60)
+    return subprocess.run(
+        [*command, "sim", "cable-shape", *args], capture_output=True, text=True, timeout=60
+    )
 
 
 def test_json_shape_is_the_small_deflection_cantilever():
     L, ei, m, tip, pitch_deg, nodes = 0.5, 5.0, 0.1, 0.05, 30.0, 41
-    out = cableplug("--no-plug", "--length-m", str(L), "--ei-nm2", str(ei), "--mass-per-m-kg",
-                    str(m), "--tip-mass-kg", str(tip), "--clamp-pitch-deg", str(pitch_deg),
-                    "--nodes", str(nodes), "--json")
+    out = cableplug(
+        "--no-plug",
+        "--length-m",
+        str(L),
+        "--ei-nm2",
+        str(ei),
+        "--mass-per-m-kg",
+        str(m),
+        "--tip-mass-kg",
+        str(tip),
+        "--clamp-pitch-deg",
+        str(pitch_deg),
+        "--nodes",
+        str(nodes),
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
     points = np.array(doc["points_m"])
     assert points.shape == (nodes, 3)
-    assert points[0] == pytest.approx([0, 0, 0], abs=1e-12)            # the clamp
-    assert np.all(np.abs(points[:, 1]) < 1e-12)                        # in the x-z plane
+    assert points[0] == pytest.approx([0, 0, 0], abs=1e-12)  # the clamp
+    assert np.all(np.abs(points[:, 1]) < 1e-12)  # in the x-z plane
     assert doc["tip_position_m"] == pytest.approx(points[-1].tolist(), abs=1e-12)
     spacing = np.linalg.norm(np.diff(points, axis=0), axis=1)
     assert spacing == pytest.approx(np.full(nodes - 1, L / (nodes - 1)), rel=1e-3)
@@ -43,8 +57,10 @@ def test_json_shape_is_the_small_deflection_cantilever():
     w, P, c = m * G, tip * G, math.cos(pitch)
     delta = c * (w * L**4 / (8 * ei) + P * L**3 / (3 * ei))
     theta = c * (w * L**3 / (6 * ei) + P * L**2 / (2 * ei))
-    axis, up = np.array([math.cos(pitch), 0, math.sin(pitch)]), np.array([-math.sin(pitch), 0,
-                                                                         math.cos(pitch)])
+    axis, up = (
+        np.array([math.cos(pitch), 0, math.sin(pitch)]),
+        np.array([-math.sin(pitch), 0, math.cos(pitch)]),
+    )
     tip = np.array(doc["tip_position_m"])
     assert -(tip @ up) == pytest.approx(delta, rel=0.05)
     assert tip @ axis == pytest.approx(L, rel=1e-3)
@@ -56,7 +72,7 @@ def test_summary_of_a_profile_compares_with_the_formula():
     assert out.returncode == 0, out.stderr
     assert "small-deflection formula" in out.stdout and "converged" in out.stdout
     deflection_mm = float(out.stdout.split("tip deflection")[1].split("mm")[0])
-    assert 10.0 < deflection_mm < 40.0        # the power cable sags visibly but moderately
+    assert 10.0 < deflection_mm < 40.0  # the power cable sags visibly but moderately
 
 
 def test_bad_option_exits_2_with_a_reason():
@@ -65,8 +81,16 @@ def test_bad_option_exits_2_with_a_reason():
     assert "expected a node count in [3, 2000], got '2'" in out.stderr
 
 
-@pytest.mark.parametrize("bad", [["--length-m", "-0.1"], ["--profile", "usb"], ["--ei-nm2", "nan"],
-                                 ["--clamp-pitch-deg", "120"], ["--tip-mass-kg", "x"]])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ["--length-m", "-0.1"],
+        ["--profile", "usb"],
+        ["--ei-nm2", "nan"],
+        ["--clamp-pitch-deg", "120"],
+        ["--tip-mass-kg", "x"],
+    ],
+)
 def test_bad_options_are_rejected_by_the_parser(bad, capsys):
     """The same parser in-process (a subprocess each would cost seconds)."""
     parser = argparse.ArgumentParser(prog="cableplug")

@@ -36,15 +36,15 @@ async def test_arm_driver_moves_stops_on_stale_and_on_exit(running):
     world, _, clock = running
     async with SimArm(world) as arm:
         s0 = await arm.read_state()
-        for _ in range(10):                               # 100 ms of renewed commands
+        for _ in range(10):  # 100 ms of renewed commands
             await arm.send_velocity(np.array([0.2, 0, 0, 0, 0, 0]))
             await clock.sleep(0.01)
         s1 = await arm.read_state()
         assert s1.stamp_ns > s0.stamp_ns
         moved = s1.position_rad[0] - s0.position_rad[0]
         elapsed_s = (s1.stamp_ns - s0.stamp_ns) / 1e9
-        assert 0.5 * 0.2 * 0.1 <= moved <= 0.2 * (elapsed_s + 0.02) + 1e-9   # v * time moving
-        await clock.sleep(0.05)                           # not renewed: stale after 20 ms
+        assert 0.5 * 0.2 * 0.1 <= moved <= 0.2 * (elapsed_s + 0.02) + 1e-9  # v * time moving
+        await clock.sleep(0.05)  # not renewed: stale after 20 ms
         s2 = await arm.read_state()
         assert np.all(s2.velocity_radps == 0)
         assert s2.position_rad[0] - s1.position_rad[0] < 0.2 * 0.035
@@ -54,7 +54,7 @@ async def test_arm_driver_moves_stops_on_stale_and_on_exit(running):
         await arm.set_gripper(True)
     q_exit = world.arm.q_rad.copy()
     await clock.sleep(0.005)
-    assert np.all(world.arm.qdot_radps == 0)              # leaving the block stopped it
+    assert np.all(world.arm.qdot_radps == 0)  # leaving the block stopped it
     assert abs(world.arm.q_rad[0] - q_exit[0]) < 1e-3
     assert world.gripper.closing
     with pytest.raises(DriverError, match="outside"):
@@ -71,11 +71,11 @@ async def test_camera_frames_have_protocol_dtypes_shapes_stamps_and_drops(runnin
         assert f.depth_m.dtype == np.float32 and f.depth_m.shape == (k.height, k.width)
         assert f.frame_id == "wrist_camera" and f.intrinsics == k
         np.testing.assert_array_equal(f.T_world_camera, scenario.wrist.T_world_camera)
-        assert np.nanmax(f.depth_m) > 0.2                 # something in view
+        assert np.nanmax(f.depth_m) > 0.2  # something in view
     stamps = [f.stamp_ns for f in frames]
     assert np.all(np.diff(stamps) > 0) and stamps[-1] <= clock.now_ns()
     assert [f.seq for f in frames] == [1, 2, 3, 4]
-    assert cam.frames_dropped >= 1                        # 50 % drop probability, seeded
+    assert cam.frames_dropped >= 1  # 50 % drop probability, seeded
     with pytest.raises(DriverError, match="not running"):
         await cam.next_frame()
 

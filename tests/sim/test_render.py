@@ -56,10 +56,13 @@ def scene_with(capsules=(), sockets=None, floor_z=None, color=(20, 20, 20)):
     """A scene of the example's wall and sockets and the given (p0, p1, radius) capsules."""
     caps = list(capsules)
     if sockets is None:
-        sockets = [SocketGeometry(np.array(SOURCE_SOCKET_M)),
-                   SocketGeometry(np.array(TARGET_SOCKET_M))]
+        sockets = [
+            SocketGeometry(np.array(SOURCE_SOCKET_M)),
+            SocketGeometry(np.array(TARGET_SOCKET_M)),
+        ]
     return SceneGeometry(
-        wall_y=WALL_Y, sockets=sockets,
+        wall_y=WALL_Y,
+        sockets=sockets,
         capsules_p0=np.array([c[0] for c in caps]).reshape(-1, 3),
         capsules_p1=np.array([c[1] for c in caps]).reshape(-1, 3),
         capsules_radius_m=np.array([c[2] for c in caps], dtype=float),
@@ -119,10 +122,16 @@ def test_every_socket_face_pixel_lies_on_the_face_or_the_body(camera):
     assert v.size > 100
     p = deproject(camera, u, v, depth[v, u].astype(float))
     rho = np.hypot(p[:, 0] - s.center_m[0], p[:, 2] - s.center_m[2])
-    on_face = (np.abs(p[:, 1] - s.center_m[1]) < MM) & (rho > s.hole_radius_m - MM) & (
-        rho < s.face_radius_m + MM)
-    on_body = (np.abs(rho - s.face_radius_m) < MM) & (p[:, 1] > s.center_m[1] - 0.02 - MM) & (
-        p[:, 1] < s.center_m[1] + MM)
+    on_face = (
+        (np.abs(p[:, 1] - s.center_m[1]) < MM)
+        & (rho > s.hole_radius_m - MM)
+        & (rho < s.face_radius_m + MM)
+    )
+    on_body = (
+        (np.abs(rho - s.face_radius_m) < MM)
+        & (p[:, 1] > s.center_m[1] - 0.02 - MM)
+        & (p[:, 1] < s.center_m[1] + MM)
+    )
     assert np.all(on_face | on_body)
     assert color[v, u].mean() > 150  # light
 
@@ -184,8 +193,10 @@ def test_nearer_capsule_occludes_the_farther(camera):
     side = np.cross(ray, [0.0, 0.0, 1.0])
     side /= np.linalg.norm(side)
     near_c, far_c = target - 0.1 * ray, target + 0.05 * ray
-    caps = [(far_c - 0.05 * side, far_c + 0.05 * side, 0.02),
-            (near_c - 0.05 * side, near_c + 0.05 * side, 0.01)]
+    caps = [
+        (far_c - 0.05 * side, far_c + 0.05 * side, 0.02),
+        (near_c - 0.05 * side, near_c + 0.05 * side, 0.01),
+    ]
     _, depth, label = render_with_labels(scene_with(caps), camera)
     u, v, z_near_axis = project(camera, near_c)
     u, v = int(round(u)), int(round(v))
@@ -219,8 +230,10 @@ def test_capsule_behind_the_camera_or_around_it_is_safe():
     camera = wrist_camera(noise=NO_NOISE)
     eye = camera.T_world_camera[:3, 3]
     behind = eye - camera.T_world_camera[:3, 2] * 0.3
-    caps = [(behind, behind + [0.05, 0, 0], 0.02),  # wholly behind
-            (eye - [0.2, 0, 0], eye + [0.2, 0, 0], 0.05)]  # the lens inside a capsule
+    caps = [
+        (behind, behind + [0.05, 0, 0], 0.02),  # wholly behind
+        (eye - [0.2, 0, 0], eye + [0.2, 0, 0], 0.05),
+    ]  # the lens inside a capsule
     color, depth = render(scene_with(caps), camera)
     assert np.all(np.isfinite(depth)) and np.all(depth >= 0)
 
@@ -298,12 +311,12 @@ def test_random_scenes_and_cameras_never_give_invalid_depth():
     renderer = Renderer()
     for _ in range(6):
         eye = rng.uniform([-1.0, -0.5, 0.0], [1.0, 1.0, 1.5])
-        camera = wrist_camera(look_at(eye, rng.uniform([-0.3, -0.6, 0.0], [0.3, 0.0, 0.6])),
-                              noise=NO_NOISE)
+        camera = wrist_camera(
+            look_at(eye, rng.uniform([-0.3, -0.6, 0.0], [0.3, 0.0, 0.6])), noise=NO_NOISE
+        )
         p0 = np.vstack([rng.uniform([-1, -0.6, -0.2], [1, 1, 1.5], size=(30, 3)), eye])
         p1 = p0 + rng.normal(scale=0.3, size=p0.shape)
-        caps = [(a, b, r) for a, b, r in zip(p0, p1, rng.uniform(0.002, 0.1, len(p0)),
-                                              strict=True)]
+        caps = [(a, b, r) for a, b, r in zip(p0, p1, rng.uniform(0.002, 0.1, len(p0)), strict=True)]
         color, depth, label = renderer.render(scene_with(caps, floor_z=0.0), camera, labels=True)
         assert np.all(np.isfinite(depth)) and np.all(depth >= 0)
         seen = label >= 0
@@ -321,8 +334,10 @@ def test_two_cameras_rendered_in_threads_equal_serial_renders():
     scene, cams = example_scene(), [wrist_camera(noise=NO_NOISE), head_camera(noise=NO_NOISE)]
     serial = [render(scene, c) for c in cams]
     out: dict[int, tuple] = {}
-    threads = [threading.Thread(target=lambda i=i: out.__setitem__(i, Renderer().render(
-        scene, cams[i]))) for i in range(2)]
+    threads = [
+        threading.Thread(target=lambda i=i: out.__setitem__(i, Renderer().render(scene, cams[i])))
+        for i in range(2)
+    ]
     for t in threads:
         t.start()
     for t in threads:

@@ -23,12 +23,27 @@ from sim.render_example import example_scene
 from sim.render_noise import apply_depth_noise, apply_faults
 from sim.render_sensor import CameraSensor, CaptureStatus
 
-PURE_GAUSS = DepthNoise(sigma0_m=0.0005, k_per_m=0.004, edge_dropout_probability=0.0,
-                        random_dropout_probability=0.0, quantum_m=0.0)
+PURE_GAUSS = DepthNoise(
+    sigma0_m=0.0005,
+    k_per_m=0.004,
+    edge_dropout_probability=0.0,
+    random_dropout_probability=0.0,
+    quantum_m=0.0,
+)
 
 
-@pytest.mark.parametrize("noise", [PURE_GAUSS, replace(
-    KINECT_NOISE, edge_dropout_probability=0.0, random_dropout_probability=0.0, quantum_m=0.0)])
+@pytest.mark.parametrize(
+    "noise",
+    [
+        PURE_GAUSS,
+        replace(
+            KINECT_NOISE,
+            edge_dropout_probability=0.0,
+            random_dropout_probability=0.0,
+            quantum_m=0.0,
+        ),
+    ],
+)
 def test_sigma_grows_with_depth_squared(noise):
     camera = head_camera(noise=noise)
     camera = replace(camera, min_depth_m=0.1, max_depth_m=10.0)
@@ -46,7 +61,8 @@ def test_sigma_grows_with_depth_squared(noise):
     assert k == pytest.approx(noise.k_per_m, rel=0.02)
     assert sigma0 == pytest.approx(noise.sigma0_m, abs=0.0001)
     assert sigmas[-1] / sigmas[1] == pytest.approx(
-        (noise.sigma0_m + 9 * noise.k_per_m) / (noise.sigma0_m + noise.k_per_m), rel=0.02)
+        (noise.sigma0_m + 9 * noise.k_per_m) / (noise.sigma0_m + noise.k_per_m), rel=0.02
+    )
 
 
 def test_noise_on_a_rendered_frame_matches_the_model_per_depth():
@@ -70,8 +86,14 @@ def test_out_of_range_and_missing_returns_are_zero():
 
 
 def test_edges_lose_returns_on_their_far_side():
-    noise = DepthNoise(sigma0_m=0.0, k_per_m=0.0, edge_width_px=0, edge_dropout_probability=1.0,
-                       random_dropout_probability=0.0, quantum_m=0.0)
+    noise = DepthNoise(
+        sigma0_m=0.0,
+        k_per_m=0.0,
+        edge_width_px=0,
+        edge_dropout_probability=1.0,
+        random_dropout_probability=0.0,
+        quantum_m=0.0,
+    )
     camera = wrist_camera(noise=noise)
     depth = np.full((40, 60), 1.0, np.float32)
     depth[:, :30] = 0.5  # a near object on the left
@@ -80,16 +102,34 @@ def test_edges_lose_returns_on_their_far_side():
     assert np.all(out[:, 30] == 0)  # far side of the silhouette
     assert np.all(out[:, 29] == 0.5)  # near side keeps its return
     assert np.all(out[:, 31:] > 0)
-    wide = apply_depth_noise(depth, wrist_camera(noise=DepthNoise(
-        sigma0_m=0.0, k_per_m=0.0, edge_width_px=2, edge_dropout_probability=1.0,
-        random_dropout_probability=0.0, quantum_m=0.0)), np.random.default_rng(0))
+    wide = apply_depth_noise(
+        depth,
+        wrist_camera(
+            noise=DepthNoise(
+                sigma0_m=0.0,
+                k_per_m=0.0,
+                edge_width_px=2,
+                edge_dropout_probability=1.0,
+                random_dropout_probability=0.0,
+                quantum_m=0.0,
+            )
+        ),
+        np.random.default_rng(0),
+    )
     assert np.all(wide[:, 28:33] == 0) and np.all(wide[:, 33:] > 0) and np.all(wide[:, :28] > 0)
 
 
 def test_edge_dropout_probability_and_random_dropouts():
-    camera = wrist_camera(noise=DepthNoise(sigma0_m=0.0, k_per_m=0.0, edge_width_px=0,
-                                           edge_dropout_probability=0.5,
-                                           random_dropout_probability=0.01, quantum_m=0.0))
+    camera = wrist_camera(
+        noise=DepthNoise(
+            sigma0_m=0.0,
+            k_per_m=0.0,
+            edge_width_px=0,
+            edge_dropout_probability=0.5,
+            random_dropout_probability=0.01,
+            quantum_m=0.0,
+        )
+    )
     depth = np.full((480, 640), 1.0, np.float32)
     depth[:, ::2] = 0.5  # every odd column is the far side of an edge
     out = apply_depth_noise(depth, camera, np.random.default_rng(0))
@@ -155,15 +195,20 @@ def test_occluder_hides_the_cable():
     v, u = np.nonzero((label >= 1) & (label <= 50))  # cable segments
     vc, uc = int(np.median(v)), int(np.median(u))
     box = (uc - 40, vc - 30, uc + 40, vc + 30)
-    assert np.sum((label[box[1]:box[3], box[0]:box[2]] >= 1)
-                  & (label[box[1]:box[3], box[0]:box[2]] <= 50)) > 50  # cable there before
+    assert (
+        np.sum(
+            (label[box[1] : box[3], box[0] : box[2]] >= 1)
+            & (label[box[1] : box[3], box[0] : box[2]] <= 50)
+        )
+        > 50
+    )  # cable there before
     sensor = CameraSensor(camera)
     sensor.faults = CameraFaults(occluder_px=box)
     capture = sensor.capture(scene)
-    patch_color = capture.color[box[1]:box[3], box[0]:box[2]]
+    patch_color = capture.color[box[1] : box[3], box[0] : box[2]]
     assert np.all(patch_color == CameraFaults().occluder_color)  # no dark cable pixel
-    assert np.all(capture.depth_m[box[1]:box[3], box[0]:box[2]] == 0)
-    assert np.any(capture.depth_m[:box[1]] > 0)
+    assert np.all(capture.depth_m[box[1] : box[3], box[0] : box[2]] == 0)
+    assert np.any(capture.depth_m[: box[1]] > 0)
 
 
 def test_dropped_frames_are_reported_and_counted():

@@ -16,9 +16,17 @@ G = 9.81
 
 def bare(length_m=1.0, ei_nm2=100.0, mass_per_m_kg=0.1, ea_n=1e5) -> CableProfile:
     """A uniform rod without a plug."""
-    return CableProfile(name="bare", length_m=length_m, ei_nm2=ei_nm2,
-                        mass_per_m_kg=mass_per_m_kg, radius_m=0.003, plug_length_m=0.0,
-                        plug_mass_kg=0.0, plug_radius_m=0.0, axial_stiffness_n=ea_n)
+    return CableProfile(
+        name="bare",
+        length_m=length_m,
+        ei_nm2=ei_nm2,
+        mass_per_m_kg=mass_per_m_kg,
+        radius_m=0.003,
+        plug_length_m=0.0,
+        plug_mass_kg=0.0,
+        plug_radius_m=0.0,
+        axial_stiffness_n=ea_n,
+    )
 
 
 def horizontal_cantilever(profile: CableProfile, n_nodes: int, pitch_rad: float = 0.0) -> Rod:
@@ -58,7 +66,7 @@ def test_error_against_euler_bernoulli_decreases_with_nodes():
     errors = [abs(tip_drop_m(horizontal_cantilever(p, n)) / expected - 1) for n in (6, 11, 21, 41)]
     assert all(a > b for a, b in zip(errors, errors[1:], strict=False)), errors
     assert errors[-1] < 0.01
-    assert errors[0] / errors[-1] > 20        # second order: h^2 gives 8^2 = 64
+    assert errors[0] / errors[-1] > 20  # second order: h^2 gives 8^2 = 64
 
 
 def test_rigid_plug_and_tip_mass_follow_the_superposed_cantilever():
@@ -66,7 +74,8 @@ def test_rigid_plug_and_tip_mass_follow_the_superposed_cantilever():
     tip: the textbook cases superposed (the plug is rigid and turns with the beam's end)."""
     a, c, ei, w_kg = 0.5, 0.05, 200.0, 0.1
     p = bare(length_m=a, ei_nm2=ei, mass_per_m_kg=w_kg).with_changes(
-        plug_length_m=c, plug_mass_kg=0.03, plug_radius_m=0.01)
+        plug_length_m=c, plug_mass_kg=0.03, plug_radius_m=0.01
+    )
     rod = horizontal_cantilever(p, 42)
     rod.add_point_mass("tip", 0, 0.04)
     w, F = w_kg * G, (0.03 + 0.04) * G
@@ -103,7 +112,7 @@ def elastica_tip(length_m: float, ei_nm2: float, w_npm: float, steps: int = 400)
             z += h / 6 * (a[3] + 2 * b[3] + 2 * c[3] + d[3])
         return k, x, z
 
-    lo, hi = -w_npm * length_m**2 / ei_nm2, 0.0     # the root lies between: bisection
+    lo, hi = -w_npm * length_m**2 / ei_nm2, 0.0  # the root lies between: bisection
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         if shoot(mid)[0] > 0:
@@ -120,7 +129,7 @@ def test_large_deflection_matches_the_elastica(ei_nm2):
     rod = horizontal_cantilever(p, 61)
     assert rod.solve_static().converged
     x, z = elastica_tip(0.6, ei_nm2, 0.075 * G)
-    assert z < -0.1                                        # large: not a small deflection
+    assert z < -0.1  # large: not a small deflection
     assert np.linalg.norm(rod.tip_position_m[[0, 2]] - [x, z]) < 0.01 * 0.6
 
 
@@ -140,7 +149,7 @@ def test_inextensible_within_1_percent_under_a_20_n_pull(name):
     rod.set_clamp("tip", Clamp(0, np.zeros(3)))
     rod.set_clamp("far", Clamp(rod.n_nodes - 1, [rod.total_length_m, 0.0, 0.0]))
     assert rod.solve_static().converged
-    for stretch_m in np.linspace(0.0, 2e-3, 41):             # pull until 20 N
+    for stretch_m in np.linspace(0.0, 2e-3, 41):  # pull until 20 N
         rod.set_clamp("far", Clamp(rod.n_nodes - 1, [rod.total_length_m + stretch_m, 0, 0]))
         assert rod.update().converged
         pull_n = rod.reaction_force_n("far")[0]
@@ -173,8 +182,9 @@ def test_cantilever_clamp_torque_balances_the_weight_moment():
     rod = horizontal_cantilever(p, 41)
     assert rod.solve_static().converged
     w = p.mass_per_m_kg * G
-    assert rod.reaction_force_n("clamp") == pytest.approx([0, 0, w * p.length_m], rel=1e-6,
-                                                          abs=1e-8)
+    assert rod.reaction_force_n("clamp") == pytest.approx(
+        [0, 0, w * p.length_m], rel=1e-6, abs=1e-8
+    )
     torque = rod.reaction_torque_nm("clamp")
     assert torque == pytest.approx([0, -w * p.length_m**2 / 2, 0], rel=1e-3, abs=1e-6)
 
@@ -201,7 +211,7 @@ def test_wall_is_respected_and_its_force_balances():
 
 def test_exempt_node_may_pass_the_wall_and_geometry_queries():
     """The plug tip entering a socket's hole is exempt; distances to a straight rod are exact."""
-    rod = Rod(bare(ei_nm2=1e4), 11)            # a stiff 1 m rod clamped 0.95 m from the wall
+    rod = Rod(bare(ei_nm2=1e4), 11)  # a stiff 1 m rod clamped 0.95 m from the wall
     rod.set_shape(np.array([[0.0, -0.05, 0.0], [0.0, 0.95, 0.0]]))
     rod.set_wall(0.0, exempt_nodes=(0,))
     rod.set_clamp("clamp", Clamp(10, [0.0, 0.95, 0.0], tangent=[0.0, 1.0, 0.0]))
@@ -211,7 +221,7 @@ def test_exempt_node_may_pass_the_wall_and_geometry_queries():
     straight = horizontal_cantilever(bare(ei_nm2=1e6), 11)
     straight.solve_static()
     assert straight.distance_m([0.55, 0.0, 0.03]) == pytest.approx(0.03, abs=1e-6)
-    assert straight.nearest_node([0.52, 0.2, 0.0]) == 10 - 5     # nodes run tip (x=1) to clamp
+    assert straight.nearest_node([0.52, 0.2, 0.0]) == 10 - 5  # nodes run tip (x=1) to clamp
     assert straight.segment_tension_n == pytest.approx(np.zeros(10), abs=1e-6)
 
 
@@ -237,7 +247,7 @@ def test_socket_holds_the_plug_and_the_gripper_the_cable_direction():
 
     def angles_deg(rod, k):
         """Of the two segments beside the gripper, from the gripper's direction."""
-        e = np.diff(rod.positions_m[k - 1:k + 2], axis=0)
+        e = np.diff(rod.positions_m[k - 1 : k + 2], axis=0)
         e /= np.linalg.norm(e, axis=1)[:, None]
         return np.degrees(np.arccos(np.clip(e @ t_grip, -1, 1)))
 
@@ -246,7 +256,7 @@ def test_socket_holds_the_plug_and_the_gripper_the_cable_direction():
     fine, k_fine, _, _ = socket_gripper_anchor(81)
     assert np.all(angles_deg(rod, k) > 1.6 * angles_deg(fine, k_fine))
     with pytest.raises(ValueError, match="overlaps"):
-        rod.set_clamp("other", Clamp(1, face))   # node 1 is held by the socket (rigid plug)
+        rod.set_clamp("other", Clamp(1, face))  # node 1 is held by the socket (rigid plug)
 
 
 def test_moved_clamps_warm_updates_reach_the_static_equilibrium():
@@ -259,16 +269,17 @@ def test_moved_clamps_warm_updates_reach_the_static_equilibrium():
     rod.set_clamp("gripper", Clamp(k, start, tangent=[0, 1, 0]))
     assert rod.solve_static().converged
     iterations = []
-    for i in range(1, 101):                         # 0.1 m/s, 1 deg/step turns, 200 Hz
+    for i in range(1, 101):  # 0.1 m/s, 1 deg/step turns, 200 Hz
         a = math.radians(0.3 * i)
-        rod.set_clamp("gripper", Clamp(k, start + [0, 0.0005 * i, 0],
-                                       tangent=[math.sin(a), math.cos(a), 0]))
+        rod.set_clamp(
+            "gripper", Clamp(k, start + [0, 0.0005 * i, 0], tangent=[math.sin(a), math.cos(a), 0])
+        )
         status = rod.update()
         assert status.converged
         iterations.append(status.iterations)
     assert np.median(iterations) <= 3
     fresh = Rod(p, 41)
-    fresh.set_shape(rod.positions_m + [0.0, 0.0, 0.02])      # from elsewhere
+    fresh.set_shape(rod.positions_m + [0.0, 0.0, 0.02])  # from elsewhere
     for name, clamp in rod.clamps.items():
         fresh.set_clamp(name, clamp)
     assert fresh.solve_static().converged
@@ -333,7 +344,7 @@ def test_exact_hessian_matches_finite_differences_of_the_gradient():
     rod.set_shape(np.array([[0, 0, 0], [0.1, 0.05, -0.1], [0.3, 0.0, 0.05]]))
     rod.set_clamp("g", Clamp(3, rod.positions_m[3], tangent=[1, 0.2, 0]))
     problem = rod._build_problem()
-    X = rod.positions_m + rng.normal(0, 3e-3, (8, 3))     # stretched and compressed segments
+    X = rod.positions_m + rng.normal(0, 3e-3, (8, 3))  # stretched and compressed segments
     ev = problem.evaluate(X)
     ab = problem.hessian.assemble(problem.ab_constant, ev.stretch, True, 0.0)
     H = np.zeros((24, 24))
@@ -346,25 +357,29 @@ def test_exact_hessian_matches_finite_differences_of_the_gradient():
         dX = np.zeros(24)
         dX[d] = h
         dX = dX.reshape(8, 3)
-        fd[:, d] = ((problem.evaluate(X + dX).gradient - problem.evaluate(X - dX).gradient)
-                    / (2 * h)).ravel()
+        fd[:, d] = (
+            (problem.evaluate(X + dX).gradient - problem.evaluate(X - dX).gradient) / (2 * h)
+        ).ravel()
     assert np.abs(H - fd).max() < 1e-7 * np.abs(fd).max()
     V = rng.normal(size=(8, 3))
     assert problem.hessian_times(ev.stretch, True, V).ravel() == pytest.approx(H @ V.ravel())
 
 
 # ----- bad input --------------------------------------------------------------------------------
-@pytest.mark.parametrize("make", [
-    lambda: Clamp(0, [np.nan, 0, 0]),
-    lambda: Clamp(0, [0, 0]),
-    lambda: Clamp(0, [0, 0, 0], tangent=[0, 0, 0]),
-    lambda: Rod(PROFILES["power"], 2),
-    lambda: Rod(PROFILES["power"]).set_clamp("x", Clamp(41, [0, 0, 0])),
-    lambda: Rod(PROFILES["power"]).add_point_mass("x", 0, -1.0),
-    lambda: Rod(PROFILES["power"]).set_shape(np.zeros((1, 3))),
-    lambda: PROFILES["power"].with_changes(ei_nm2=-1.0),
-    lambda: Rod(PROFILES["power"]).reaction_force_n("nobody"),
-])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: Clamp(0, [np.nan, 0, 0]),
+        lambda: Clamp(0, [0, 0]),
+        lambda: Clamp(0, [0, 0, 0], tangent=[0, 0, 0]),
+        lambda: Rod(PROFILES["power"], 2),
+        lambda: Rod(PROFILES["power"]).set_clamp("x", Clamp(41, [0, 0, 0])),
+        lambda: Rod(PROFILES["power"]).add_point_mass("x", 0, -1.0),
+        lambda: Rod(PROFILES["power"]).set_shape(np.zeros((1, 3))),
+        lambda: PROFILES["power"].with_changes(ei_nm2=-1.0),
+        lambda: Rod(PROFILES["power"]).reaction_force_n("nobody"),
+    ],
+)
 def test_bad_input_is_a_clear_value_error(make):
     with pytest.raises(ValueError, match="expected|no clamp"):
         make()
@@ -425,10 +440,11 @@ def test_seeded_task_like_manipulation_converges_and_keeps_the_invariants():
     for trial in range(4):
         p = PROFILES["power" if trial % 2 else "hdmi"]
         for i, (rod, status, since_event, where) in enumerate(
-                random_run(rng, p, 50, 0.001, 0.01, 0.01)):
+            random_run(rng, p, 50, 0.001, 0.01, 0.01)
+        ):
             check_invariants(rod, status, *where)
             assert status.max_strain < 0.01
-            if i >= 10 and since_event >= 8:     # not settling after an unplug, jump, load
+            if i >= 10 and since_event >= 8:  # not settling after an unplug, jump, load
                 steady.append(status.converged)
     assert len(steady) > 50 and np.mean(steady) > 0.95
 

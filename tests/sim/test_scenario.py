@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from drivers.jaco.model import ArmModel
-from sim.config import SimConfig
 from service.control.config import ControlConfig
 from service.control.ik import PoseIk
+from sim.config import SimConfig
 from sim.reach import grasp_pose
 from sim.scenario import (
     SOCKET_SPACING_RANGE_M,
@@ -54,8 +54,8 @@ def test_initial_cable_is_seated_one_bend_and_graspable_from_above(cable, initia
     X, arc = tr.centerline_m, w.rod.arc_length_m
     np.testing.assert_allclose(X[0], s.source_m, atol=1e-9)
     first = X[arc <= 0.40]
-    assert np.all(np.diff(first[:, 1]) > 0.005)               # y increasing away from the wall
-    assert np.all(np.diff(first[:, 2]) < 1e-3)                # sagging: no hump
+    assert np.all(np.diff(first[:, 1]) > 0.005)  # y increasing away from the wall
+    assert np.all(np.diff(first[:, 2]) < 1e-3)  # sagging: no hump
     side = X[np.argmin(np.abs(arc - 0.45)), 0] - X[0, 0]
     if initial == "left":
         assert side > 0.01
@@ -71,14 +71,19 @@ def test_initial_cable_is_seated_one_bend_and_graspable_from_above(cable, initia
         r = PoseIk(model, ControlConfig().ik).solve(grasp_pose(X[k], -w.rod.tangent(k)), s.q0_rad)
         q, ok = r.q_rad, r.success
         assert ok, f"grasp at {d} m from the tip not reachable"
-        hand = model.link_origins_m(q)[5:]                    # link_5, link_6, end effector
+        hand = model.link_origins_m(q)[5:]  # link_5, link_6, end effector
         assert np.all(hand[:, 1] - 0.05 > s.wall_y_m), "the hand would touch the wall"
 
 
 def test_config_maps_to_scenario_and_overrides_apply():
-    cfg = SimConfig(seed=9, cable="hdmi", initial="left", source_socket_xz_m=(0.1, 0.3),
-                    magnet_force_n=5.0,
-                    wrist={"eye_m": (0.0, 0.0, 1.0), "target_m": (0, -0.5, 0.3)})
+    cfg = SimConfig(
+        seed=9,
+        cable="hdmi",
+        initial="left",
+        source_socket_xz_m=(0.1, 0.3),
+        magnet_force_n=5.0,
+        wrist={"eye_m": (0.0, 0.0, 1.0), "target_m": (0, -0.5, 0.3)},
+    )
     s = Scenario.from_config(cfg)
     assert (s.seed, s.cable, s.initial) == (9, "hdmi", "left")
     np.testing.assert_allclose(s.source_m[[0, 2]], (0.1, 0.3))
@@ -99,8 +104,9 @@ def test_socket_capture_tolerance_geometry():
     s = Socket("t", np.array([0.0, -0.59, 0.3]))
     face, into = s.face_center_m, np.array([0.0, -1.0, 0.0])
     assert s.captures(face + [0.011, 0.009, 0], into)
-    assert not s.captures(face + [0.013, 0.0, 0], into)          # 13 mm off the axis
-    assert not s.captures(face + [0.0, 0.011, 0], into)          # 11 mm in front of the face
+    assert not s.captures(face + [0.013, 0.0, 0], into)  # 13 mm off the axis
+    assert not s.captures(face + [0.0, 0.011, 0], into)  # 11 mm in front of the face
+
     def tilt(deg):
         return np.array([0.0, -math.cos(math.radians(deg)), math.sin(math.radians(deg))])
 
@@ -108,6 +114,6 @@ def test_socket_capture_tolerance_geometry():
     assert not s.captures(face + [0, 0.005, 0], tilt(8.5))
     assert s.pull_n([0.0, -9.0, 0.0]) == pytest.approx(9.0) and s.releases([0.0, -9.0, 0.0])
     assert not s.releases([0.0, -7.0, 5.0])
-    T = s.T_world_socket()                                       # target_socket frame
+    T = s.T_world_socket()  # target_socket frame
     np.testing.assert_allclose(T[:3, 0], [0, 1, 0])
     assert abs(T[2, 1]) < 1e-12 and T[2, 2] > 0.99

@@ -27,8 +27,9 @@ def grasped_world(cable="power", seed=2, **cfg):
 def unplugged_world(cable="power"):
     w = grasped_world(cable)
     face_y = w.sockets["source"].face_center_m[1]
-    run_for(w, 3.0, constant([0, 0.02, 0]),
-            on_step=lambda w: w.rod.tip_position_m[1] > face_y + 0.04)
+    run_for(
+        w, 3.0, constant([0, 0.02, 0]), on_step=lambda w: w.rod.tip_position_m[1] > face_y + 0.04
+    )
     assert w.truth().plug_state is PlugState.HELD
     return w
 
@@ -85,8 +86,9 @@ def test_unplug_the_plug_stays_until_the_magnet_force_then_comes_out(cable):
 
     run_for(w, 3.0, constant([0, 0.005, 0]), on_step=watch)
     assert max(seated_pulls) <= sock.magnet_force_n
-    np.testing.assert_allclose(np.array(seated_tips), sock.face_center_m[None].repeat(
-        len(seated_tips), 0), atol=1e-9)     # held at the seat while seated
+    np.testing.assert_allclose(
+        np.array(seated_tips), sock.face_center_m[None].repeat(len(seated_tips), 0), atol=1e-9
+    )  # held at the seat while seated
     (event,) = [e for e in w.events if e.kind == "unseated"]
     assert event.pull_n > sock.magnet_force_n
     # an inextensible cable transmits a pull only once straight between jaws and plug
@@ -104,9 +106,9 @@ def test_a_magnet_stronger_than_the_arm_stalls_it():
     tr = w.truth()
     assert tr.plug_state is PlugState.SOURCE
     assert tr.counters.stall_steps > 50
-    assert w.T_world_ee[1, 3] - y0 < 0.001            # 5 mm commanded, < 1 mm achieved
+    assert w.T_world_ee[1, 3] - y0 < 0.001  # 5 mm commanded, < 1 mm achieved
     v_y = (w.arm.model.jacobian_world(w.arm.q_rad)[:3] @ w.arm.qdot_radps)[1]
-    assert v_y < 0.2 * 0.01                            # measured velocity falls short
+    assert v_y < 0.2 * 0.01  # measured velocity falls short
     assert np.linalg.norm(tr.grip_force_n) < 2 * w.stall_force_n
 
 
@@ -114,11 +116,19 @@ def test_insert_within_capture_tolerance_seats_in_the_target():
     w = unplugged_world()
     face = w.sockets["target"].face_center_m
     goal = face + [0, 0.02, 0]
-    run_for(w, 8.0, tip_servo(goal, [0, -1, 0]),
-            on_step=lambda w: np.linalg.norm(w.rod.tip_position_m - goal) < 1e-3)
+    run_for(
+        w,
+        8.0,
+        tip_servo(goal, [0, -1, 0]),
+        on_step=lambda w: np.linalg.norm(w.rod.tip_position_m - goal) < 1e-3,
+    )
     assert np.linalg.norm(w.rod.tip_position_m - goal) < 2e-3
-    run_for(w, 3.0, tip_servo(face - [0, 0.01, 0], [0, -1, 0], max_speed_mps=0.01),
-            on_step=lambda w: w.seated_in is not None)
+    run_for(
+        w,
+        3.0,
+        tip_servo(face - [0, 0.01, 0], [0, -1, 0], max_speed_mps=0.01),
+        on_step=lambda w: w.seated_in is not None,
+    )
     tr = w.truth()
     assert tr.plug_state is PlugState.TARGET
     np.testing.assert_allclose(tr.plug_tip_m, tr.T_world_target[:3, 3], atol=1e-9)
@@ -128,18 +138,22 @@ def test_insert_within_capture_tolerance_seats_in_the_target():
 def test_insert_outside_capture_tolerance_is_blocked_by_the_face_and_the_arm_stalls():
     w = unplugged_world()
     sock = w.sockets["target"]
-    off = sock.face_center_m + [0.015, 0, 0]           # 1.5 cm beside the hole, on the face
-    run_for(w, 8.0, tip_servo(off + [0, 0.02, 0], [0, -1, 0]),
-            on_step=lambda w: np.linalg.norm(w.rod.tip_position_m - off - [0, 0.02, 0]) < 1e-3)
+    off = sock.face_center_m + [0.015, 0, 0]  # 1.5 cm beside the hole, on the face
+    run_for(
+        w,
+        8.0,
+        tip_servo(off + [0, 0.02, 0], [0, -1, 0]),
+        on_step=lambda w: np.linalg.norm(w.rod.tip_position_m - off - [0, 0.02, 0]) < 1e-3,
+    )
     stalls0 = w.arm.counters.stall_steps
     ee_y0 = w.T_world_ee[1, 3]
-    run_for(w, 3.0, constant([0, -0.01, 0]))           # 2 cm to the face, then 1 cm into it
+    run_for(w, 3.0, constant([0, -0.01, 0]))  # 2 cm to the face, then 1 cm into it
     tr = w.truth()
     assert tr.plug_state is PlugState.HELD
     assert tr.plug_tip_m[1] >= sock.face_center_m[1] - 5e-4
-    assert tr.plug_tip_m[1] < sock.face_center_m[1] + 3e-3    # it got there, then stopped
-    assert ee_y0 - tr.T_world_ee[1, 3] < 0.0215             # the hand stopped with the tip
-    assert tr.counters.stall_steps - stalls0 > 150           # ~1 s of 200 Hz steps stalled
+    assert tr.plug_tip_m[1] < sock.face_center_m[1] + 3e-3  # it got there, then stopped
+    assert ee_y0 - tr.T_world_ee[1, 3] < 0.0215  # the hand stopped with the tip
+    assert tr.counters.stall_steps - stalls0 > 150  # ~1 s of 200 Hz steps stalled
 
 
 def test_tip_mass_bends_the_held_cable_down_more_with_more_mass():

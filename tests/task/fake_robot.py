@@ -64,8 +64,16 @@ class FakeRobot:
     def publish_inputs(self) -> None:
         now = self.clock.now_ns()
         T_sock = frame_from_x_axis(np.array([0.0, 1.0, 0.0]), TARGET)
-        self._socket.put(SocketPose(header=self._hdr(), found=True, pose=Pose.from_matrix(T_sock),
-                                    normal=(0.0, 1.0, 0.0), confidence=0.9, inlier_ratio=0.9))
+        self._socket.put(
+            SocketPose(
+                header=self._hdr(),
+                found=True,
+                pose=Pose.from_matrix(T_sock),
+                normal=(0.0, 1.0, 0.0),
+                confidence=0.9,
+                inlier_ratio=0.9,
+            )
+        )
         T_tip = frame_from_x_axis(np.array([0.0, -1.0, 0.0]), self.tip)
         samples = self.tip + np.outer(np.linspace(0.0, 0.3, 10), [0.0, 1.0, 0.0])
         grasp = samples[8]
@@ -73,22 +81,42 @@ class FakeRobot:
         T_ee_grasp[:3, 0], T_ee_grasp[:3, 1], T_ee_grasp[:3, 2] = [0, -1, 0], [-1, 0, 0], [0, 0, -1]
         T_ee_grasp[:3, 3] = grasp
         if not self.model_visible:
-            self._model.put(CableModel(
-                header=self._hdr(), valid=False, cloud_stamp_ns=now,
-                samples_m=np.zeros((0, 3)), arc_lengths_m=np.zeros(0),
-                reason="36 cable points after the pass-through filter"))
+            self._model.put(
+                CableModel(
+                    header=self._hdr(),
+                    valid=False,
+                    cloud_stamp_ns=now,
+                    samples_m=np.zeros((0, 3)),
+                    arc_lengths_m=np.zeros(0),
+                    reason="36 cable points after the pass-through filter",
+                )
+            )
         else:
-            self._model.put(CableModel(
-                header=self._hdr(), valid=True, cloud_stamp_ns=now, samples_m=samples,
-                arc_lengths_m=np.linspace(0.0, 0.3, 10), T_world_tip=Pose.from_matrix(T_tip),
-                grasp_index=8, T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
-                T_world_grasp=Pose.from_matrix(T_ee_grasp)))
+            self._model.put(
+                CableModel(
+                    header=self._hdr(),
+                    valid=True,
+                    cloud_stamp_ns=now,
+                    samples_m=samples,
+                    arc_lengths_m=np.linspace(0.0, 0.3, 10),
+                    T_world_tip=Pose.from_matrix(T_tip),
+                    grasp_index=8,
+                    T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
+                    T_world_grasp=Pose.from_matrix(T_ee_grasp),
+                )
+            )
         T_ee = np.eye(4)
         T_ee[:3, 3] = grasp
-        self._arm.put(ArmState(
-            header=self._hdr(), position_rad=np.zeros(6), velocity_radps=np.zeros(6),
-            command_radps=np.zeros(6), T_world_ee=Pose.from_matrix(T_ee),
-            gripper=GripperInfo(closed=self.closed, holding=self.closed, moving=False)))
+        self._arm.put(
+            ArmState(
+                header=self._hdr(),
+                position_rad=np.zeros(6),
+                velocity_radps=np.zeros(6),
+                command_radps=np.zeros(6),
+                T_world_ee=Pose.from_matrix(T_ee),
+                gripper=GripperInfo(closed=self.closed, holding=self.closed, moving=False),
+            )
+        )
 
     async def run(self) -> None:
         async def inputs() -> None:
@@ -102,8 +130,14 @@ class FakeRobot:
                 if any(g.goal_id == goal.goal_id for g in self.goals):
                     continue  # a re-sent goal: like the control loop, run it once
                 self.goals.append(goal)
-                self._status.put(ControlStatus(header=self._hdr(), goal_id=goal.goal_id,
-                                               kind=goal.kind, state=GoalState.RUNNING))
+                self._status.put(
+                    ControlStatus(
+                        header=self._hdr(),
+                        goal_id=goal.goal_id,
+                        kind=goal.kind,
+                        state=GoalState.RUNNING,
+                    )
+                )
                 if self._current is not None and not self._current.done():
                     self._current.cancel()
                 self._current = asyncio.create_task(self._execute(goal))
@@ -124,8 +158,11 @@ class FakeRobot:
                 self._apply(goal)
         except asyncio.CancelledError:
             state, reason = GoalState.CANCELLED, "replaced"
-        self._status.put(ControlStatus(header=self._hdr(), goal_id=goal.goal_id, kind=goal.kind,
-                                       state=state, reason=reason))
+        self._status.put(
+            ControlStatus(
+                header=self._hdr(), goal_id=goal.goal_id, kind=goal.kind, state=state, reason=reason
+            )
+        )
 
     def _apply(self, goal: ControlGoal) -> None:
         if goal.kind == GoalKind.GRIPPER:

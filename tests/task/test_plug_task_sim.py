@@ -35,7 +35,13 @@ async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
     assert trial.success, f"{trial.failure_reason} ({truth})"
     assert trial.truth_success and trial.plug_state == "target"  # the simulator agrees
     assert trial.velocity_limit_hits == 0 and trial.position_limit_hits == 0
-    assert list(trial.phase_durations_s)[:5] == ["initialize", "grasp", "unplug", "pre_insert", "insert"]
+    assert list(trial.phase_durations_s)[:5] == [
+        "initialize",
+        "grasp",
+        "unplug",
+        "pre_insert",
+        "insert",
+    ]
 
 
 async def _until_phase(svc: Service, phase: Phase, timeout_s: float = 60.0) -> None:
@@ -96,8 +102,10 @@ async def test_cancel_during_alignment_stops_the_arm_in_the_period_the_hold_arri
             await asyncio.sleep(0.002)
         assert taken_period and zero_period, "the hold goal did not stop the arm in 50 periods"
         hop = taken_period[0] - put_period[0]
-        print(f"cancel: sent -> received {(received - t_send) / 1e6:.1f} ms, hold goal over the "
-              f"bus in {hop} period(s), zero command in the period it arrived")
+        print(
+            f"cancel: sent -> received {(received - t_send) / 1e6:.1f} ms, hold goal over the "
+            f"bus in {hop} period(s), zero command in the period it arrived"
+        )
         # control stops the arm in the very period the hold goal reaches it ...
         assert zero_period[0] == taken_period[0]
         # ... and the goal's hop across Zenoh (a Zenoh thread hands it to the loop) lands it at
@@ -114,10 +122,12 @@ async def test_cancel_during_alignment_stops_the_arm_in_the_period_the_hold_arri
 
 async def test_a_camera_that_dies_mid_task_stops_the_arm_and_the_task_ends_cleanly():
     cfg = _config(2, "power", "middle")
-    task = cfg.task.model_copy(update={
-        "timeouts_s": cfg.task.timeouts_s.model_copy(update={"pre_insert": 6.0}),
-        "retries": cfg.task.retries.model_copy(update={"pre_insert": 1}),
-    })
+    task = cfg.task.model_copy(
+        update={
+            "timeouts_s": cfg.task.timeouts_s.model_copy(update={"pre_insert": 6.0}),
+            "retries": cfg.task.retries.model_copy(update={"pre_insert": 1}),
+        }
+    )
     async with Service(cfg.model_copy(update={"task": task})) as svc:
         run = _start_task(svc)
         await _until_phase(svc, Phase.PRE_INSERT)

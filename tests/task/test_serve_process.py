@@ -47,8 +47,13 @@ def daemon(tmp_path):
     reader.start()
     env = dict(os.environ, NOTIFY_SOCKET=notify_path, WATCHDOG_USEC="2000000")
     log = open(tmp_path / "serve.log", "w+")  # noqa: SIM115
-    proc = subprocess.Popen([*CLI, "--log-format", "json", "serve", "--config", str(cfg)],
-                            cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [*CLI, "--log-format", "json", "serve", "--config", str(cfg)],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         yield proc, port, f"t{port}", got, log
     finally:
@@ -69,9 +74,13 @@ def _notifications(got: list[str], until: str, timeout_s: float) -> list[str]:
 
 
 def _trigger(port: int, robot: str, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([*CLI, "trigger", "--connect", f"tcp/127.0.0.1:{port}", "--robot", robot,
-                             "--json", *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    return subprocess.Popen(
+        [*CLI, "trigger", "--connect", f"tcp/127.0.0.1:{port}", "--robot", robot, "--json", *extra],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _log_lines(log) -> list[dict]:
@@ -109,10 +118,14 @@ def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
     msgs = [e["msg"] for e in lines]
     assert msgs[0].startswith("shutdown: arm stopped"), msgs  # zero velocity before anything else
     assert msgs.index("shutdown: drivers closed") < len(msgs) - 1  # then drivers, then the bus
-    assert lines[0]["ts"] - t_signal < 0.1, f"zero velocity {lines[0]['ts'] - t_signal:.3f} s after SIGTERM"
+    assert lines[0]["ts"] - t_signal < 0.1, (
+        f"zero velocity {lines[0]['ts'] - t_signal:.3f} s after SIGTERM"
+    )
     assert lines[-1]["msg"].startswith("shutdown: bus closed")
-    print(f"SIGTERM -> zero velocity {lines[0]['ts'] - t_signal:.3f} s, -> bus closed "
-          f"{lines[-1]['ts'] - t_signal:.3f} s, -> exit {t_exit - t_signal:.3f} s")
+    print(
+        f"SIGTERM -> zero velocity {lines[0]['ts'] - t_signal:.3f} s, -> bus closed "
+        f"{lines[-1]['ts'] - t_signal:.3f} s, -> exit {t_exit - t_signal:.3f} s"
+    )
     _, err = full.communicate(timeout=30)
     assert full.returncode != 0  # its task did not complete
 
@@ -120,5 +133,7 @@ def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
 def test_the_systemd_unit_verifies_without_warnings():
     unit = REPO / "deploy" / "cableplug.service"
-    r = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        ["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 0 and not r.stderr.strip() and not r.stdout.strip(), r.stdout + r.stderr

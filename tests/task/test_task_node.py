@@ -7,6 +7,7 @@ import asyncio
 
 import numpy as np
 import pytest
+from fake_robot import TARGET, FakeRobot
 
 from schemas.base import Header
 from schemas.messages import GoalKind, Phase, TaskRequest, TaskResult, TaskStatus
@@ -15,7 +16,6 @@ from service.bus.loopback import free_port, loopback_config
 from service.clock import ScaledClock
 from service.task.config import TaskConfig
 from service.task.node import TaskNode
-from fake_robot import TARGET, FakeRobot
 
 SPEED = 4.0
 
@@ -51,7 +51,13 @@ async def test_a_task_runs_all_phases_and_succeeds_from_its_own_sensing(rig):
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     assert result.final_phase == Phase.DONE
-    assert list(result.phase_durations_s) == ["initialize", "grasp", "unplug", "pre_insert", "insert"]
+    assert list(result.phase_durations_s) == [
+        "initialize",
+        "grasp",
+        "unplug",
+        "pre_insert",
+        "insert",
+    ]
     assert np.allclose(robot.tip, TARGET)  # the fake's truth: the plug ended in the target
     kinds = [g.kind for g in robot.goals]
     assert kinds.index(GoalKind.ALIGN) < max(i for i, k in enumerate(kinds) if k == GoalKind.LINE)
@@ -70,6 +76,7 @@ async def test_a_second_request_while_running_is_refused(rig):
 
 async def test_a_malformed_request_gets_an_error_reply_naming_the_problem(rig):
     node, robot, client, _ = rig
+
     def ask_raw() -> list[str]:  # a raw Zenoh query, off the loop that serves it
         replies = client.session.get(client.key("task/run"), payload=b"\x93not-a-map", timeout=5)
         return [r.err.payload.to_bytes().decode() for r in replies if r.err is not None]
@@ -182,7 +189,9 @@ async def test_a_residual_beyond_center_max_realigns_instead_of_moving(rig):
 
 
 @pytest.mark.parametrize(("offset_m", "reinserts"), [(0.010, 1), (0.005, 0)])
-async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(rig, offset_m, reinserts):
+async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(
+    rig, offset_m, reinserts
+):
     """10 mm off the socket centre after the push (on the face, beyond the 8 mm tolerance):
     withdraw and push again, never open the fingers there; 5 mm (a seated plug seen with the
     model's error): let go."""
@@ -191,10 +200,14 @@ async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(rig
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     assert result.retries.get("insert", 0) == reinserts
-    i_push = next(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact)
+    i_push = next(
+        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact
+    )
     opens = [g for g in robot.goals[i_push:] if g.kind == GoalKind.GRIPPER and not g.close]
     first_open_tip = robot.tips[opens[0].goal_id]
-    assert np.linalg.norm(first_open_tip - TARGET) == pytest.approx(0.0 if reinserts else offset_m, abs=1e-9)
+    assert np.linalg.norm(first_open_tip - TARGET) == pytest.approx(
+        0.0 if reinserts else offset_m, abs=1e-9
+    )
 
 
 async def test_a_hidden_cable_after_release_gets_a_second_look_from_higher_up(rig):
@@ -205,7 +218,7 @@ async def test_a_hidden_cable_after_release_gets_a_second_look_from_higher_up(ri
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
-    after = [g.kind for g in robot.goals[i_open + 1:] if g.kind != GoalKind.HOLD]
+    after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
     assert after == [GoalKind.LINE, GoalKind.LINE]  # two retreats, two looks
 
 
@@ -216,5 +229,5 @@ async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
     assert not result.success and result.failed_phase == Phase.INSERT
     assert "after release" in result.failure_reason
     i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
-    after = [g.kind for g in robot.goals[i_open + 1:] if g.kind != GoalKind.HOLD]
+    after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
     assert after == [GoalKind.LINE, GoalKind.LINE]
