@@ -82,10 +82,13 @@ class CableModel(Message):
     grasp_index is -1 and the grasp frames None when no sample lies in the profile's grasp
     window (the tip frame stays usable). arc_lengths_m: from the plug's tip (the ``cable_tip``
     origin) to each sample, so arc_lengths_m[0] is the plug's length.
+    plug_tip_m: perception's measured plug tip in the cloud this model came from (the plug is
+    rigid and measured on its own, `CableCloud.plug_position_m`), carried also on an invalid
+    model; None when the plug was not identified (v2).
     """
 
     SCHEMA = "cableplug.CableModel"
-    VERSION = 1
+    VERSION = 2
 
     valid: bool
     reason: str = ""
@@ -102,6 +105,7 @@ class CableModel(Message):
     T_world_ee_grasp: Pose | None = None
     residual_rms_m: float = 0.0
     point_count: int = Field(default=0, ge=0)
+    plug_tip_m: Vec3 | None = None
 
 
 class GripperInfo(Strict):

@@ -71,7 +71,10 @@ class ModelingNode:
             )
         else:
             self.counts["valid"] += 1
-        return to_message(fit, stamp_ns=self.clock.now_ns(), cloud_stamp_ns=cloud.header.stamp_ns)
+        msg = to_message(fit, stamp_ns=self.clock.now_ns(), cloud_stamp_ns=cloud.header.stamp_ns)
+        if cloud.found and cloud.plug_position_m is not None:
+            msg.plug_tip_m = cloud.plug_position_m
+        return msg
 
     async def _fit(self, cloud: CableCloud) -> CableFit:
         if not cloud.found:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from schemas.messages import ArmState, CableModel, SocketPose
 from service.clock import NS_PER_S, Clock
 
@@ -54,6 +56,26 @@ class TaskInputs:
             m = self.fresh_model(after_ns)
             if m is not None:
                 return m
+            if self.clock.now_ns() >= deadline:
+                return None
+            await self.clock.sleep(0.02)
+
+    async def wait_plug_tip(self, timeout_s: float, after_ns: int = 0) -> np.ndarray | None:
+        """Wait (service time) for a fresh model newer than ``after_ns`` that places the plug's
+        tip: perception's measured plug tip (carried by valid and invalid models alike), else
+        the tip of a valid model; None when none came."""
+        deadline = self.clock.now_ns() + int(timeout_s * NS_PER_S)
+        while True:
+            m = self.model.get()
+            if (
+                m is not None
+                and m.cloud_stamp_ns >= after_ns
+                and self.age_s(m.cloud_stamp_ns) <= self.max_age_s
+            ):
+                if m.plug_tip_m is not None:
+                    return np.asarray(m.plug_tip_m, dtype=float)
+                if m.valid and m.T_world_tip is not None:
+                    return np.asarray(m.T_world_tip.position_m, dtype=float)
             if self.clock.now_ns() >= deadline:
                 return None
             await self.clock.sleep(0.02)

@@ -270,8 +270,10 @@ async def insert(ctx: TaskContext) -> Result:
 
 async def _release_and_verify(ctx: TaskContext) -> Result:
     """Let go, rise along -approach and look: the plug must still be at the socket centre. The
-    open hand just above the plug can hide most of the cable behind it (too few points for a
-    model), so a look that does not confirm is repeated once from ``retreat_distance_m``
+    evidence is perception's measured plug tip (the plug is rigid and measured on its own; the
+    freed cable hangs from it and may bend too sharply for the model), the model's tip when
+    the plug was not identified. The open hand just above the plug can hide most of the cable
+    behind it, so a look that does not confirm is repeated once from ``retreat_distance_m``
     higher before the verdict is a failure."""
     cfg = ctx.cfg
     st = await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
@@ -287,7 +289,7 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
             timeout_s=10.0,
         )
         await ctx.inputs.clock.sleep(cfg.settle_s)
-        gap = await _tip_to_socket_m(ctx)
+        gap = await _plug_to_socket_m(ctx)
         if gap is not None and gap <= cfg.released_tolerance_m:
             return ok()
     return fail(
@@ -309,6 +311,15 @@ async def _tip_to_socket_m(ctx: TaskContext) -> float | None:
         return None
     assert ctx.T_world_socket is not None
     return float(np.linalg.norm(_tip(model)[:3, 3] - ctx.T_world_socket[:3, 3]))
+
+
+async def _plug_to_socket_m(ctx: TaskContext) -> float | None:
+    """Distance from the measured plug tip (the model's tip when the plug was not identified)
+    to the socket centre; None when no fresh model came."""
+    assert ctx.T_world_socket is not None
+    wait_s = ctx.cfg.input_max_age_s * 4
+    tip = await ctx.inputs.wait_plug_tip(wait_s, after_ns=ctx.inputs.clock.now_ns())
+    return None if tip is None else float(np.linalg.norm(tip - ctx.T_world_socket[:3, 3]))
 
 
 async def _withdraw(ctx: TaskContext, reason: str) -> Result:

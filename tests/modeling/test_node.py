@@ -72,3 +72,16 @@ async def test_step_survives_a_defect(monkeypatch):
     node = ModelingNode(ServiceConfig().modeling, bus=None, clock=MonotonicClock())
     m = await node.step(_cloud(quadratic_cloud(n=100), 5))
     assert not m.valid and "ZeroDivisionError" in m.reason and node.counts["errors"] == 1
+
+
+async def test_the_measured_plug_tip_rides_on_valid_and_invalid_models():
+    """The task's after-release verdict reads perception's plug tip from the model stream, so
+    it must be there even when the cable itself cannot be fitted."""
+    node = ModelingNode(ServiceConfig().modeling, bus=None, clock=MonotonicClock())
+    plug = (0.1, -0.55, 0.3)
+    good = _cloud(quadratic_cloud(n=2000), 5).model_copy(update={"plug_position_m": plug})
+    few = _cloud(quadratic_cloud(n=5), 6).model_copy(update={"plug_position_m": plug})
+    m_good, m_few = await node.step(good), await node.step(few)
+    assert m_good.valid and m_good.plug_tip_m == pytest.approx(plug)
+    assert not m_few.valid and m_few.plug_tip_m == pytest.approx(plug)
+    assert (await node.step(_cloud(quadratic_cloud(n=2000), 7))).plug_tip_m is None

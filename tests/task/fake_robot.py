@@ -51,6 +51,10 @@ class FakeRobot:
         self.hidden_retreats = 0
         self.model_visible = True
         self.released = False
+        # after the release the model's tip is this far off while perception's measured plug tip
+        # (``plug_tip_m``, published when ``publish_plug``) stays on the plug
+        self.model_error_after_release = np.zeros(3)
+        self.publish_plug = True
         self._status = bus.publisher("control/status", ControlStatus)
         self._model = bus.publisher("model/cable", CableModel)
         self._socket = bus.publisher("perception/socket", SocketPose)
@@ -74,7 +78,8 @@ class FakeRobot:
                 inlier_ratio=0.9,
             )
         )
-        T_tip = frame_from_x_axis(np.array([0.0, -1.0, 0.0]), self.tip)
+        model_tip = self.tip + (self.model_error_after_release if self.released else 0.0)
+        T_tip = frame_from_x_axis(np.array([0.0, -1.0, 0.0]), model_tip)
         samples = self.tip + np.outer(np.linspace(0.0, 0.3, 10), [0.0, 1.0, 0.0])
         grasp = samples[8]
         T_ee_grasp = np.eye(4)
@@ -103,6 +108,7 @@ class FakeRobot:
                     grasp_index=8,
                     T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
                     T_world_grasp=Pose.from_matrix(T_ee_grasp),
+                    plug_tip_m=tuple(self.tip) if self.publish_plug else None,
                 )
             )
         T_ee = np.eye(4)

@@ -231,3 +231,17 @@ async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
     i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
     after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
     assert after == [GoalKind.LINE, GoalKind.LINE]
+
+
+@pytest.mark.parametrize("publish_plug", [True, False])
+async def test_after_release_the_measured_plug_decides_over_a_bent_model(rig, publish_plug):
+    """After the release the freed cable hangs from the plug and its model's tip lands 9.6 cm
+    off (seen with the HDMI cable) while perception still measures the plug in the socket: the
+    measured plug decides. Without a measured plug the model's tip is all there is: failed."""
+    node, robot, client, _ = rig
+    robot.model_error_after_release = np.array([0.0, 0.04, -0.087])
+    robot.publish_plug = publish_plug
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success is publish_plug, result.failure_reason
+    if not publish_plug:
+        assert "9.6 cm from the socket centre after release" in result.failure_reason
