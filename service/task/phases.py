@@ -273,21 +273,23 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
     evidence is perception's measured plug tip (the plug is rigid and measured on its own; the
     freed cable hangs from it and may bend too sharply for the model), the model's tip when
     the plug was not identified. The open hand just above the plug can hide most of the cable
-    behind it, so a look that does not confirm is repeated once from ``retreat_distance_m``
-    higher before the verdict is a failure."""
+    behind it, so a look that does not confirm is repeated once from the observation pose (the
+    view the task started from, where a seated plug was modelled) before the verdict is a
+    failure."""
     cfg = ctx.cfg
     st = await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
     arm = await ctx.inputs.wait_arm(cfg.input_max_age_s, after_ns=st.header.stamp_ns)
     up = -arm.T_world_ee.matrix()[:3, 2] if arm is not None else np.array([0.0, 0.0, 1.0])
-    gap = None
-    for _ in range(2):
-        await ctx.control.run_goal(
-            GoalKind.LINE,
-            direction=tuple(up),
-            distance_m=cfg.retreat_distance_m,
-            speed_mps=cfg.retreat_speed_mps,
-            timeout_s=10.0,
-        )
+    await ctx.control.run_goal(
+        GoalKind.LINE,
+        direction=tuple(up),
+        distance_m=cfg.retreat_distance_m,
+        speed_mps=cfg.retreat_speed_mps,
+        timeout_s=10.0,
+    )
+    for second_look in (False, True):
+        if second_look:
+            await observe(ctx)
         await ctx.inputs.clock.sleep(cfg.settle_s)
         gap = await _plug_to_socket_m(ctx)
         if gap is not None and gap <= cfg.released_tolerance_m:

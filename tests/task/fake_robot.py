@@ -181,7 +181,8 @@ class FakeRobot:
                 if self.insert_misses > 0:
                     self.insert_misses -= 1
                     self.tip = TARGET + self.miss_offset
-        elif goal.kind == GoalKind.LINE and self.released:  # the open hand moves after release
+        elif goal.kind in (GoalKind.LINE, GoalKind.MOVE_JOINTS) and self.released:
+            # the open hand moves after the release
             self.model_visible = self.hidden_retreats <= 0
             self.hidden_retreats -= 1
         elif goal.kind == GoalKind.ALIGN:

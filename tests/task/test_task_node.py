@@ -210,16 +210,16 @@ async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(
     )
 
 
-async def test_a_hidden_cable_after_release_gets_a_second_look_from_higher_up(rig):
-    """The raised open hand hides the cable (invalid models) after the first retreat: the task
-    rises once more and confirms the seated plug from there instead of failing."""
+async def test_a_hidden_cable_after_release_gets_a_second_look_from_the_observation_pose(rig):
+    """The raised open hand hides the cable (invalid models) after the retreat: the task looks
+    again from the observation pose and confirms the seated plug from there."""
     node, robot, client, _ = rig
     robot.hidden_retreats = 1
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
     after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
-    assert after == [GoalKind.LINE, GoalKind.LINE]  # two retreats, two looks
+    assert after == [GoalKind.LINE, GoalKind.MOVE_JOINTS]  # retreat, look; observe, look
 
 
 async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
@@ -230,7 +230,7 @@ async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
     assert "after release" in result.failure_reason
     i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
     after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
-    assert after == [GoalKind.LINE, GoalKind.LINE]
+    assert after == [GoalKind.LINE, GoalKind.MOVE_JOINTS]
 
 
 @pytest.mark.parametrize("publish_plug", [True, False])
