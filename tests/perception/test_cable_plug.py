@@ -4,6 +4,7 @@ here, independently of the code), free or hidden inside a socket's face."""
 from __future__ import annotations
 
 import numpy as np
+from synthetic_scenes import look_at as _look_at
 
 from drivers.protocol import Intrinsics
 from service.perception.cable_plug import PlugView, front_of_plug, nose_occluded
@@ -11,17 +12,6 @@ from service.perception.config import CableConfig
 
 K = Intrinsics(640, 480, 600.0, 600.0, 319.5, 239.5)
 R_NOSE = 0.009
-
-
-def _look_at(eye, target) -> np.ndarray:
-    """T_world_camera, z from the eye to the target, x to the right (world z up)."""
-    z = np.asarray(target, float) - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye
-    return T
 
 
 def _cast(T_wc, tip, axis, length, radius, wall_y=None):
