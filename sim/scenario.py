@@ -220,16 +220,7 @@ def _camera(cfg: SimCameraConfig, make, eye, target, noise, seed) -> CameraModel
     base = noise if cfg.noise else NO_NOISE
     cam = make(T_world_camera=T, noise=_reseed(base, int(seed)), faults=faults)
     if cfg.rate_hz != cam.rate_hz:
-        cam = CameraModel(
-            name=cam.name,
-            intrinsics=cam.intrinsics,
-            T_world_camera=cam.T_world_camera,
-            min_depth_m=cam.min_depth_m,
-            max_depth_m=cam.max_depth_m,
-            noise=cam.noise,
-            faults=cam.faults,
-            rate_hz=cfg.rate_hz,
-        )
+        cam = replace(cam, rate_hz=cfg.rate_hz)  # validated again by CameraModel.__post_init__
     return cam
 
 
