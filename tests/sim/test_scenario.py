@@ -117,3 +117,12 @@ def test_socket_capture_tolerance_geometry():
     T = s.T_world_socket()  # target_socket frame
     np.testing.assert_allclose(T[:3, 0], [0, 1, 0])
     assert abs(T[2, 1]) < 1e-12 and T[2, 2] > 0.99
+
+
+def test_a_camera_rate_override_changes_only_the_rate():
+    base = Scenario.from_seed(3)
+    slow = Scenario.from_seed(3, config=SimConfig(wrist={"rate_hz": 15.0}))
+    assert slow.wrist.rate_hz == 15.0 and base.wrist.rate_hz != 15.0
+    assert slow.wrist.intrinsics == base.wrist.intrinsics
+    assert np.allclose(slow.wrist.T_world_camera, base.wrist.T_world_camera)
+    assert slow.head.rate_hz == base.head.rate_hz
