@@ -6,7 +6,6 @@ Each hardware driver has its own sub-section (`[arm.jaco]`, `[cameras.<name>.rea
 only when that driver is selected; files it names are checked when the configuration loads.
 """
 
-from pathlib import Path
 from typing import Literal
 
 from pydantic import Field, model_validator
@@ -53,11 +52,12 @@ class RealSenseConfig(Section):
     """`[cameras.<name>.realsense]`: an Intel RealSense (``driver = "realsense"``), live or replay.
 
     serial: the device's serial number (live: required when more than one RealSense is plugged
-    in; replay: when set, the recording's device must have it). bag: a recording (``.bag``, or
-    ``.db3`` as librealsense ≥ 2.57 records) to replay instead of a live device. realtime: replay
-    at the recording's pace (true) or as fast as the consumer reads (false). extrinsics: a TOML or
-    JSON file with ``T_parent_camera`` (see drivers/extrinsics.py). width, height [px], fps
-    [Hz]: the color and depth streams. frame_timeout_s: longest wait for a frame before a
+    in; replay: when set, the recording's device must have it). bag: a recording to replay
+    instead of a live device: a ROS 1 ``.bag`` (RealSense Viewer, librealsense 2.54) or a ROS 2
+    ``.db3`` (librealsense 2.59), played at its own resolution and rate. realtime: replay at the
+    recording's pace (true) or as fast as the consumer reads (false). extrinsics: a TOML or JSON
+    file with ``T_parent_camera`` (see drivers/extrinsics.py). width, height [px], fps [Hz]: the
+    color and depth streams of a live device. frame_timeout_s: longest wait for a frame before a
     DriverError.
     """
 
@@ -73,12 +73,16 @@ class RealSenseConfig(Section):
     def check_files(self) -> None:
         """Raise ValueError naming the file when the bag or the extrinsics file is unusable."""
         from drivers.extrinsics import load_extrinsics
+        from drivers.recording_format import recording_format
 
         if self.extrinsics is None:
             raise ValueError("extrinsics: a RealSense camera needs an extrinsics file")
         load_extrinsics(self.extrinsics)
-        if self.bag is not None and not Path(self.bag).is_file():
-            raise ValueError(f"bag: recording {self.bag} not found (expected a .bag or .db3 file)")
+        if self.bag is not None:
+            try:
+                recording_format(self.bag)
+            except ValueError as e:
+                raise ValueError(f"bag: {e}") from None
 
 
 class CameraConfig(Section):

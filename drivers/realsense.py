@@ -5,10 +5,14 @@ RealSense), color (rgb8) and depth (z16) at ``width``×``height`` and ``fps``, d
 color (``rs.align``), so one pixel (u, v) has both a color and a depth. Intrinsics are the color
 stream's, read from the device; depth is scaled to metres by the device's depth scale.
 
-Replay (``bag`` set): the same pipeline plays a recording (librealsense ≥ 2.57 records ROS 2
-``.db3`` files, older versions ROS 1 ``.bag``; both play) at its recorded pace
-(``realtime = true``) or as fast as the consumer asks (``realtime = false``). The recording's
-resolution is used as recorded. The end of the recording is a :class:`DriverError`.
+Replay (``bag`` set): the same pipeline plays a recording at its recorded pace
+(``realtime = true``) or as fast as the consumer asks (``realtime = false``): a ROS 1 ``.bag``
+(the RealSense Viewer's and librealsense 2.54's format) or a ROS 2 ``.db3`` (what librealsense
+2.59 records); pyrealsense2 2.59 plays both, 2.54 only ``.bag`` (drivers/recording_format.py
+names a file neither reads before librealsense tries). The recording's resolution and rate are
+used as recorded (``width``, ``height``, ``fps`` are for a live device). The end of the
+recording is a :class:`DriverError`. librealsense's syncer often swallows a recording's first
+frameset (measured with 2.59: always on a 2.54 ``.bag``, about half the time on a ``.db3``).
 
 ``T_world_camera`` comes from the extrinsics file (drivers/extrinsics.py). A camera whose parent
 is ``end_effector`` (on the wrist) needs ``T_world_parent(stamp_ns)``, the arm's end-effector pose
@@ -23,6 +27,7 @@ service runs without it when no camera uses this driver.
 from __future__ import annotations
 
 import asyncio
+import importlib.metadata
 import logging
 from collections.abc import Callable
 from pathlib import Path
@@ -33,12 +38,21 @@ import numpy as np
 from drivers.config import RealSenseConfig
 from drivers.extrinsics import ExtrinsicsError, load_extrinsics
 from drivers.protocol import DriverError, Intrinsics, RGBDFrame
+from drivers.recording_format import recording_format
 from drivers.stamp_mapper import StampMapper
 from service.clock import Clock
 
 log = logging.getLogger(__name__)
 
 POLL_MS = 100
+
+
+def sdk_version() -> str:
+    """The installed pyrealsense2's version (2.54 has no ``__version__``; the metadata has)."""
+    try:
+        return importlib.metadata.version("pyrealsense2")
+    except importlib.metadata.PackageNotFoundError:
+        return "(unknown version)"
 
 
 def import_pyrealsense2() -> Any:
@@ -80,6 +94,7 @@ class RealSenseCamera:
         self._stamps = StampMapper()
         self._rs: Any = None
         self._pipeline: Any = None
+        self._format: str | None = None
         self._last_color_number: int | None = None
         self.skipped = 0
         self.depth_scale_m: float | None = None
@@ -105,7 +120,7 @@ class RealSenseCamera:
         try:
             profile = pipeline.start(config)
         except RuntimeError as e:
-            raise DriverError(f"RealSense {self.name}: cannot start the pipeline: {e}") from None
+            raise DriverError(f"RealSense {self.name}: {self._start_failure(e)}") from None
         self._pipeline = pipeline
         try:
             self._read_device(rs, profile)
@@ -116,11 +131,23 @@ class RealSenseCamera:
 
     def _configure_replay(self, rs: Any, config: Any) -> None:
         bag = Path(self.cfg.bag)
-        if not bag.is_file():
-            raise DriverError(f"RealSense {self.name}: recording {bag} not found")
+        try:
+            self._format = recording_format(bag)
+        except ValueError as e:
+            raise DriverError(f"RealSense {self.name}: {e}") from None
         config.enable_device_from_file(str(bag), repeat_playback=False)
         config.enable_stream(rs.stream.depth)
         config.enable_stream(rs.stream.color)
+
+    def _start_failure(self, e: RuntimeError) -> str:
+        if self.cfg.bag is None:
+            return f"cannot start the pipeline: {e}"
+        hint = ""
+        if self._format == "rosbag2-db3":
+            hint = "; .db3 recordings need a pyrealsense2 that records .db3 (2.59 does, 2.54 not)"
+        return (
+            f"pyrealsense2 {sdk_version()} cannot play {self.cfg.bag} ({self._format}): {e}{hint}"
+        )
 
     def _configure_live(self, rs: Any, config: Any) -> None:
         if self.cfg.serial is not None:

@@ -1,8 +1,10 @@
 """Writes a RealSense recording of synthetic frames with pyrealsense2's software device.
 
 A software device with a depth and a color sensor (same intrinsics, identity extrinsics between
-them), wrapped by ``rs.recorder``. pyrealsense2 2.59's recorder only writes ROS 2 ``.db3`` files
-("Output file must have .db3 extension" for a ``.bag`` path), so that is what this writes.
+them), wrapped by ``rs.recorder``. The recorder picks the format: pyrealsense2 2.59 only writes
+ROS 2 ``.db3`` files ("Output file must have .db3 extension" for a ``.bag`` path); 2.54 writes
+ROS 1 ``.bag`` (LZ4 chunks), which is how tests/drivers/make_rs_bag.py made the committed
+``.bag`` fixture. Runs under both versions.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ def _video_frame(pixels: np.ndarray, bpp: int, stamp_ms: float, number: int, pro
 
 
 def write_recording(path: Path, s: Synthetic) -> None:
-    """Record every frame of ``s`` to ``path`` (a .db3 file), in real time.
+    """Record every frame of ``s`` to ``path`` (.db3 with 2.59, .bag with 2.54), in real time.
 
     The recorder stamps its messages with the time they were written, and real-time playback
     paces by those, so frames are fed at the pace of their own timestamps.
@@ -80,7 +82,8 @@ def write_recording(path: Path, s: Synthetic) -> None:
     for k, (color, depth, t_ms) in enumerate(zip(s.color, s.depth_units, s.stamps_ms, strict=True)):
         time.sleep(max(0.0, t0 + (t_ms - s.stamps_ms[0]) / 1000.0 - time.monotonic()))
         df = _video_frame(depth, 2, t_ms, k, dp)
-        df.depth_units = s.depth_scale_m
+        if hasattr(df, "depth_units"):  # 2.54 has no per-frame depth units: the option says it
+            df.depth_units = s.depth_scale_m
         depth_sensor.on_video_frame(df)
         color_sensor.on_video_frame(_video_frame(color, 3, t_ms, k, cp))
     for sensor in (depth_sensor, color_sensor):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sqlite3
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,8 @@ def files(tmp_path: Path) -> dict[str, Path]:
     ext = tmp_path / "head.json"
     ext.write_text(json.dumps({"parent": "world", "T_parent_camera": np.eye(4).tolist()}))
     bag = tmp_path / "head.db3"
-    bag.write_bytes(b"")  # existence is what the configuration checks
+    with sqlite3.connect(bag) as db:  # a rosbag2 file is SQLite, which the configuration checks
+        db.execute("CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT)")
     return {"ext": ext, "bag": bag, "dir": tmp_path}
 
 
