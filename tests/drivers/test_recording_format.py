@@ -17,8 +17,10 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from drivers.config import CameraConfig
+from drivers.config import CameraConfig, RealSenseConfig
+from drivers.protocol import DriverError
 from drivers.recording_format import recording_format
+from service.clock import MonotonicClock
 
 FIXTURE = Path(__file__).parent / "data" / "synthetic_106x60.bag"
 
@@ -88,3 +90,45 @@ def test_the_configuration_refuses_a_file_that_is_not_a_recording(tmp_path: Path
     with pytest.raises(ValidationError, match=r"bag: recording .*junk.bag: expected a ROS 1"):
         CameraConfig(driver="realsense", realsense={"bag": str(junk), "extrinsics": str(ext)})
     CameraConfig(driver="realsense", realsense={"bag": str(FIXTURE), "extrinsics": str(ext)})
+
+
+class _OldSdk:
+    """pyrealsense2 2.54 as far as the driver sees it opening a .db3: ``pipeline.start`` raises
+    what 2.54 raised for a rosbag2 file (measured: /tmp/rs254, pyrealsense2 2.54.2.5684)."""
+
+    class config:
+        def enable_device_from_file(self, path: str, repeat_playback: bool) -> None:
+            self.path = path
+
+        def enable_stream(self, *args) -> None:
+            pass
+
+    class pipeline:
+        def start(self, config) -> None:
+            raise RuntimeError(
+                f'Failed to resolve request. Request to enable_device_from_file("{config.path}") '
+                "was invalid, Reason: Failed to create ros reader: Error reading version line"
+            )
+
+    class stream:
+        depth, color = 1, 2
+
+
+async def test_an_sdk_that_cannot_play_a_db3_is_named(tmp_path: Path, monkeypatch) -> None:
+    import drivers.realsense as realsense
+
+    db3 = tmp_path / "rec.db3"
+    with sqlite3.connect(db3) as db:
+        db.execute("CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT)")
+    ext = tmp_path / "head.json"
+    ext.write_text(json.dumps({"parent": "world", "T_parent_camera": np.eye(4).tolist()}))
+    monkeypatch.setattr(realsense, "import_pyrealsense2", lambda: _OldSdk)
+    monkeypatch.setattr(realsense, "sdk_version", lambda: "2.54.2.5684")
+    cfg = RealSenseConfig(bag=str(db3), extrinsics=str(ext))
+    cam = realsense.RealSenseCamera("head", cfg, MonotonicClock())
+    with pytest.raises(DriverError) as e:
+        async with cam:
+            pass
+    assert "pyrealsense2 2.54.2.5684 cannot play" in str(e.value)
+    assert "(rosbag2-db3): Failed to resolve request" in str(e.value)
+    assert "need a pyrealsense2 that records .db3" in str(e.value)
