@@ -23,6 +23,7 @@ from service.bus import Bus
 from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock
 from service.modeling.config import ModelingConfig
+from service.modeling.kernels import warm_up
 from service.modeling.model import CableFit, fit_cable, to_message
 
 log = logging.getLogger("cableplug.modeling")
@@ -39,6 +40,10 @@ class ModelingNode:
         self.counts: Counter[str] = Counter()  # clouds, valid, invalid, not_found, errors
         self.last_model: CableModel | None = None
         self._ratelog = RateLimitedLog(log)
+        # The fit's compiled kernels, now: the service builds its nodes before any loop runs, so
+        # their compilation (~2 s on a fresh machine, ~0.4 s from numba's cache) never lands on
+        # the event loop, where small clouds are fitted inline.
+        warm_up()
 
     async def run(self) -> None:
         """Model every cloud until cancelled (or the bus closes)."""

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from service.modeling.kernels import power_sums, residual_sums
+
 
 @dataclass(frozen=True)
 class TwoPlaneFit:
@@ -146,79 +148,63 @@ def fit_two_planes(
 
     xyz_m: (3, N) finite world points as rows x, y, z, with at least 4 distinct y (the caller
     checks). Minimises Σ (x_i - x(y_i))² and Σ (z_i - z(y_i))² separately: the projections onto
-    the y-x and y-z planes. One design matrix D (rows 1, u, u², u³, x, y, z) and one product
-    D[:4] Dᵀ give every sum the normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z;
-    the residual sums of squares follow from them, RSS = |v - v̄|² - c·(Vᵀ(v - v̄)). The tip's
-    sums are the same product over its points, moved to the tip's own variable
-    v = (y - y_min) / tip_window_m (well conditioned whatever the cloud's extent); the three
-    systems are solved in one batch.
+    the y-x and y-z planes. One pass over the points (``kernels.power_sums``) gives every sum the
+    normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z; a second pass sums the
+    squared residuals of the four curves (``kernels.residual_sums``). The tip's sums come from the
+    same pass over its points, moved to the tip's own variable v = (y - y_min) / tip_window_m
+    (well conditioned whatever the cloud's extent); the three systems are solved in one batch.
     """
+    xyz_m = np.ascontiguousarray(xyz_m, dtype=np.float64)  # the kernel's one compiled type
     y = xyz_m[1]
     lo, hi = float(y.min()), float(y.max())
     center, scale = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
-    n = len(y)
-    d = np.empty((7, n))  # rows 1, u, u², u³, then x, y, z
-    d[0] = 1.0
-    np.multiply(y - center, 1.0 / scale, out=d[1])
-    np.multiply(d[1], d[1], out=d[2])
-    np.multiply(d[2], d[1], out=d[3])
-    d[4:] = xyz_m
-    sx = sz = 0.0  # world metres need no shift: Σx² ~ 1e3 against RSS ~ 1e-2, float64 keeps 1e-11
-    # (4, 7); a different operand shape keeps numpy off its slower syrk path. Plain floats from
-    # here: numpy's per-call overhead dominates on 4x4 systems.
-    m = (d[:4] @ d.T).tolist()
-    ps = [*m[0][:4], m[1][3], m[2][3], m[3][3]]  # Σu^0..Σu^6
-    mx, mz = m[0][4] / n, m[0][6] / n
-    rhs = [[r[4] - r[0] * mx, r[6] - r[0] * mz] for r in m]  # Σu^k (v - v̄)
-    sq = np.einsum("ij,ij->i", xyz_m[::2], xyz_m[::2]).tolist()
-    tss = (sq[0] - n * mx * mx, sq[1] - n * mz * mz)
+    h = tip_window_m / scale
+    # Plain floats from here: numpy's per-call overhead dominates on 4x4 systems.
+    s = power_sums(xyz_m, center, scale, h if tip_window_m > 0 else 0.0).tolist()
+    n, ps = s[0], s[0:7]  # Σu^0..Σu^6
+    mx, mz = s[7] / n, s[11] / n
+    rhs = [[s[7 + k] - ps[k] * mx, s[11 + k] - ps[k] * mz] for k in range(4)]  # Σu^k (v - v̄)
     cubic_gram = [ps[0:4], ps[1:5], ps[2:6], ps[3:7]]
     quad_gram = [ps[0:3] + [0.0], ps[1:4] + [0.0], ps[2:5] + [0.0], [0.0, 0.0, 0.0, 1.0]]
     grams, rhss = [quad_gram, cubic_gram], [rhs[:3] + [[0.0, 0.0]], rhs]
-    tip = _tip_system(d, scale, tip_window_m, tip_min_points)
+    tip = _tip_system(s) if tip_window_m > 0 and s[28] >= tip_min_points else None
     if tip is not None:
         grams.append(tip[0]), rhss.append(tip[1])
-    sol = _solve(np.array(grams), np.array(rhss)).tolist()
-    quad, cubic = sol[0], sol[1]  # [4][2] each
-    rss_q = [max(tss[j] - sum(quad[k][j] * rhs[k][j] for k in range(3)), 0.0) for j in (0, 1)]
-    rss_c = [max(tss[j] - sum(cubic[k][j] * rhs[k][j] for k in range(4)), 0.0) for j in (0, 1)]
+    sol = _solve(np.array(grams), np.array(rhss))
+    quad, cubic = sol[0].T[:, :3].copy(), sol[1].T.copy()  # (2, 3), (2, 4): rows x, z
+    quad[:, 0] += (mx, mz)
+    cubic[:, 0] += (mx, mz)
+    rss = residual_sums(xyz_m, center, scale, quad, cubic).tolist()
+    quad, cubic = quad.tolist(), cubic.tolist()
     return TwoPlaneFit(
         center_m=center,
         scale_m=scale,
-        coef_x=np.array([quad[0][0] + mx + sx, quad[1][0], quad[2][0]]),
-        coef_z=np.array([quad[0][1] + mz + sz, quad[1][1], quad[2][1]]),
-        rms_x_m=math.sqrt(rss_q[0] / n),
-        rms_z_m=math.sqrt(rss_q[1] / n),
-        cubic_rms_x_m=math.sqrt(rss_c[0] / n),
-        cubic_rms_z_m=math.sqrt(rss_c[1] / n),
-        inflection_x_u=_inflection_u(cubic[2][0], cubic[3][0]),
-        inflection_z_u=_inflection_u(cubic[2][1], cubic[3][1]),
-        tip_local=_tip_local(sol[2], sx, sz, tip_window_m) if tip is not None else None,
+        coef_x=np.array(quad[0]),
+        coef_z=np.array(quad[1]),
+        rms_x_m=math.sqrt(rss[0] / n),
+        rms_z_m=math.sqrt(rss[1] / n),
+        cubic_rms_x_m=math.sqrt(rss[2] / n),
+        cubic_rms_z_m=math.sqrt(rss[3] / n),
+        inflection_x_u=_inflection_u(cubic[0][2], cubic[0][3]),
+        inflection_z_u=_inflection_u(cubic[1][2], cubic[1][3]),
+        tip_local=_tip_local(sol[2].tolist(), tip_window_m) if tip is not None else None,
     )
 
 
-def _tip_system(d, scale_m, window_m, min_points) -> tuple[list, list] | None:
+def _tip_system(s: list) -> tuple[list, list]:
     """The tip's normal equations (gram (4, 4) with the 4th row decoupled, rhs (4, 2), nested
-    lists) in v = (u + 1) / h, h = window / scale, over the points with v <= 1; None when the
-    window is 0 or holds fewer than ``min_points`` points."""
-    if window_m <= 0:
-        return None
-    h = window_m / scale_m
-    near = d[1] <= h - 1.0
-    if int(np.count_nonzero(near)) < min_points:
-        return None
-    mu = (d[:3] * near) @ d.T  # (3, 7): Σ u^(i+j) (j <= 3) and Σ u^i x, y, z near the tip
-    b = np.array([[1.0, 0.0, 0.0], [1.0 / h, 1.0 / h, 0.0], [1.0 / h**2, 2.0 / h**2, 1.0 / h**2]])
-    g = (b @ mu[:, :3] @ b.T).tolist()  # [1, v, v²] = b [1, u, u²] with u = -1 + h v
-    r = (b @ mu[:, 4::2]).tolist()
-    return [g[0] + [0.0], g[1] + [0.0], g[2] + [0.0], [0.0, 0.0, 0.0, 1.0]], r + [[0.0, 0.0]]
+    lists) in v = (y - y_min) / window from the sums over its points (``kernels.power_sums``:
+    ``s[17:22]`` Σv^k (k = 0..4), ``s[22:25]`` Σv^k x, ``s[25:28]`` Σv^k z (k = 0..2))."""
+    t = s[17:22]
+    g = [t[0:3] + [0.0], t[1:4] + [0.0], t[2:5] + [0.0], [0.0, 0.0, 0.0, 1.0]]
+    return g, [[s[22 + i], s[25 + i]] for i in range(3)] + [[0.0, 0.0]]
 
 
-def _tip_local(c: list, sx: float, sz: float, window_m: float) -> tuple | None:
+def _tip_local(c: list, window_m: float) -> tuple | None:
     """((x, dx/dy), (z, dz/dy)) at the smallest y from the tip's coefficients [4][2] in v."""
     if not all(math.isfinite(v) for row in c for v in row):
         return None
-    return (c[0][0] + sx, c[1][0] / window_m), (c[0][1] + sz, c[1][1] / window_m)
+    return (c[0][0], c[1][0] / window_m), (c[0][1], c[1][1] / window_m)
 
 
 def _inflection_u(c2: float, c3: float) -> float:

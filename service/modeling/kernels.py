@@ -1,0 +1,116 @@
+"""Compiled per-point passes of the fit (numba, ``cache=True``).
+
+numpy spends the least-squares sums of a fit of 5,000 points mostly on its per-call overhead
+and on temporaries: a (7, N) design matrix, multiplied twice (whole cloud, tip window), the
+squares summed again, ~20 calls for what is one pass. Here it is one loop over the points with
+the same arithmetic, so the sums agree with the numpy form to rounding (the order of the
+additions differs); the residual sums of squares are a second pass over the residuals
+themselves. Measured on 5,000 points: 28 us against ~100 us.
+
+Compilation: numba compiles each kernel on its first call for an argument type (~1-2 s each)
+and, with ``cache=True``, writes it to ``__pycache__``; later processes load it in milliseconds.
+:func:`warm_up` compiles (or loads) every kernel for the types the service passes: the modeling
+node runs it off the event loop before its first cloud, so no compilation ever lands on the
+100 Hz loop's path.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def power_sums(xyz: np.ndarray, center_m: float, scale_m: float, h: float) -> np.ndarray:
+    """The sums of the two-plane least squares (``polyfit.fit_two_planes``) in one pass, with
+    u = (y - center_m) / scale_m, as one (25,) array:
+
+    [0:7] Σu^k (k = 0..6); [7:11] Σu^k x, [11:15] Σu^k z (k = 0..3); [15], [16] Σx², Σz²;
+    over the points with u <= h - 1 (the tip's window, h = window / scale_m; h <= 0: none), in
+    the tip's own variable v = (u + 1) / h: [17:22] Σv^k (k = 0..4), [22:25] Σv^k x,
+    [25:28] Σv^k z (k = 0..2), [28] how many they are.
+    Scalar accumulators: numba keeps them in registers (a (4, 7) array accumulated in the loop
+    ran 4x slower)."""
+    inv = 1.0 / scale_m
+    u_tip = h - 1.0 if h > 0.0 else -np.inf
+    inv_h = 1.0 / h if h > 0.0 else 0.0
+    s1 = s2 = s3 = s4 = s5 = s6 = 0.0
+    x0 = x1 = x2 = x3 = z0 = z1 = z2 = z3 = xx = zz = 0.0
+    t0 = t1 = t2 = t3 = t4 = tx0 = tx1 = tx2 = tz0 = tz1 = tz2 = 0.0
+    n = xyz.shape[1]
+    for i in range(n):
+        x, z = xyz[0, i], xyz[2, i]
+        u = (xyz[1, i] - center_m) * inv
+        u2 = u * u
+        u3 = u2 * u
+        s1 += u
+        s2 += u2
+        s3 += u3
+        s4 += u2 * u2
+        s5 += u2 * u3
+        s6 += u3 * u3
+        x0 += x
+        x1 += u * x
+        x2 += u2 * x
+        x3 += u3 * x
+        z0 += z
+        z1 += u * z
+        z2 += u2 * z
+        z3 += u3 * z
+        xx += x * x
+        zz += z * z
+        if u <= u_tip:
+            v = (u + 1.0) * inv_h
+            v2 = v * v
+            t0 += 1.0
+            t1 += v
+            t2 += v2
+            t3 += v2 * v
+            t4 += v2 * v2
+            tx0 += x
+            tx1 += v * x
+            tx2 += v2 * x
+            tz0 += z
+            tz1 += v * z
+            tz2 += v2 * z
+    out = np.empty(29)
+    vals = (float(n), s1, s2, s3, s4, s5, s6, x0, x1, x2, x3, z0, z1, z2, z3, xx, zz)
+    for k in range(17):
+        out[k] = vals[k]
+    tips = (t0, t1, t2, t3, t4, tx0, tx1, tx2, tz0, tz1, tz2)
+    for k in range(11):
+        out[17 + k] = tips[k]
+    out[28] = t0
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def residual_sums(
+    xyz: np.ndarray, center_m: float, scale_m: float, quad: np.ndarray, cubic: np.ndarray
+) -> np.ndarray:
+    """(4,) Σ (x - q_x(u))², Σ (z - q_z(u))², Σ (x - c_x(u))², Σ (z - c_z(u))² with
+    u = (y - center_m) / scale_m, ``quad`` (2, 3) and ``cubic`` (2, 4) the coefficients of
+    1, u, u²(, u³) of x (row 0) and z (row 1): the residuals themselves, not |v - v̄|² less the
+    explained part, which cancels to ~1e-12 m² in a sequential sum."""
+    inv = 1.0 / scale_m
+    qx, qz, cx, cz = 0.0, 0.0, 0.0, 0.0
+    for i in range(xyz.shape[1]):
+        u = (xyz[1, i] - center_m) * inv
+        x, z = xyz[0, i], xyz[2, i]
+        e = x - (quad[0, 0] + u * (quad[0, 1] + u * quad[0, 2]))
+        qx += e * e
+        e = z - (quad[1, 0] + u * (quad[1, 1] + u * quad[1, 2]))
+        qz += e * e
+        e = x - (cubic[0, 0] + u * (cubic[0, 1] + u * (cubic[0, 2] + u * cubic[0, 3])))
+        cx += e * e
+        e = z - (cubic[1, 0] + u * (cubic[1, 1] + u * (cubic[1, 2] + u * cubic[1, 3])))
+        cz += e * e
+    out = np.empty(4)
+    out[0], out[1], out[2], out[3] = qx, qz, cx, cz
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel for the argument types the fit uses."""
+    power_sums(np.zeros((3, 4)), 0.0, 1.0, 0.0)
+    residual_sums(np.zeros((3, 4)), 0.0, 1.0, np.zeros((2, 3)), np.zeros((2, 4)))
