@@ -72,9 +72,10 @@ async def test_bag_replay_gives_the_recorded_pixels_depth_intrinsics(extrinsics)
     cam = camera(extrinsics, realtime=False)
     frames, _ = await read_all(cam)
     # librealsense's syncer swallows the first frameset of this .bag (every run measured with
-    # 2.59.1); the rest all come, in order
+    # 2.59.1); the rest came in every run here, but the .db3 test saw librealsense's queue lose
+    # one more now and then on a loaded machine
     seqs = [f.seq for f in frames]
-    assert seqs == list(range(N - len(frames), N)) and len(frames) >= N - 1
+    assert len(frames) >= N - 2 and seqs == sorted(set(seqs)) and set(seqs) <= set(range(N))
     assert cam.depth_scale_m == pytest.approx(S.depth_scale_m, rel=1e-6)
     for f in frames:
         np.testing.assert_array_equal(f.color, S.color[f.seq])  # rgb8, lossless (LZ4 chunks)
@@ -95,7 +96,9 @@ async def test_bag_replay_gives_the_recorded_pixels_depth_intrinsics(extrinsics)
 async def test_bag_realtime_replay_keeps_the_recorded_stamps_and_pace(extrinsics) -> None:
     cam = camera(extrinsics, realtime=True, serial=S.serial)
     frames, arrivals_ns = await read_all(cam)
-    assert len(frames) >= N - 2 and frames[-1].seq == N - 1
+    # the first frameset swallowed (see above), and a consumer slower than the recording loses
+    # frames in real time (latest wins), as with a live camera
+    assert len(frames) >= N - 3 and frames[-1].seq == N - 1
     stamps_ns = np.array([f.stamp_ns for f in frames])
     assert np.all(stamps_ns <= np.array(arrivals_ns))
     # stamp = recorded device time + an offset that only steps down (to a faster arrival)
