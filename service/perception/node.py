@@ -15,6 +15,7 @@ import logging
 from collections import Counter
 from dataclasses import replace
 
+import cv2
 import numpy as np
 
 from drivers.protocol import RGBDCamera, RGBDFrame
@@ -22,7 +23,8 @@ from schemas.messages import ArmState, CableCloud, SocketPose
 from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
-from service.perception.config import PerceptionConfig
+from service.perception.camera_geometry import frame_problem
+from service.perception.config import CableConfig, PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
 from service.perception.messages import cloud_message, socket_message
 from service.perception.self_filter import SelfFilter, behind_the_jaws
@@ -66,35 +68,30 @@ class PerceptionNode:
         self.socket_prior_m: np.ndarray | None = None
         self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
 
-    def arm_mask_frame(self, frame: RGBDFrame) -> RGBDFrame:
-        """The frame with the arm's own pixels (robot self-filter, from the measured joints on
-        `arm/state`) painted white and their depth removed, so that the arm's dark links and
-        fingers are never taken for the cable. Unchanged when no fresh arm state is known."""
+    def arm_state_at(self, frame: RGBDFrame) -> ArmState | None:
+        """The latest `arm/state` when it is within ARM_STATE_MAX_SKEW_NS of the frame."""
         state = self._arm.get() if self._arm is not None else None
         if state is None or abs(frame.stamp_ns - state.header.stamp_ns) > ARM_STATE_MAX_SKEW_NS:
+            return None
+        return state
+
+    def arm_mask_frame(self, frame: RGBDFrame, state: ArmState | None = None) -> RGBDFrame:
+        """The frame with the arm's own pixels (robot self-filter, from the measured joints on
+        `arm/state`, or ``state``) painted white and their depth removed, so that the arm's dark
+        links and fingers are never taken for the cable (:func:`mask_arm`). Unchanged when no
+        fresh arm state is known."""
+        state = state or self.arm_state_at(frame)
+        if state is None or frame_problem(frame):  # extract_cable_cloud reports a bad frame
             return frame
-        mask = self.self_filter.mask(
-            state.position_rad, frame.intrinsics, frame.T_world_camera, closed=state.gripper.closed
-        )
-        if mask.shape != frame.depth_m.shape:
-            return frame
-        color, depth = frame.color.copy(), frame.depth_m.copy()
-        color[mask] = 255
-        depth[mask] = 0.0
-        if state.gripper.holding:
-            off = behind_the_jaws(
-                color,
-                depth,
-                frame.intrinsics,
-                frame.T_world_camera,
-                state.T_world_ee.matrix(),
-                self.cfg.cable.dark_max_gray,
-                HELD_AHEAD_M,
-            )
-            color[off] = 255
-            depth[off] = 0.0
         self.counters["self_filtered_frames"] += 1
-        return replace(frame, color=color, depth_m=depth)
+        return mask_arm(
+            frame,
+            self.self_filter,
+            state.position_rad,
+            state.gripper.closed,
+            state.T_world_ee.matrix() if state.gripper.holding else None,
+            self.cfg.cable.dark_max_gray,
+        )
 
     async def run(self) -> None:
         """Both stages until cancelled."""
@@ -107,7 +104,14 @@ class PerceptionNode:
     def cable_step(self, frame: RGBDFrame) -> CableCloud:
         """One wrist frame -> its CableCloud message (found or not, with the reason)."""
         try:
-            est = extract_cable_cloud(self.arm_mask_frame(frame), self.detector, self.cfg.cable)
+            state = self.arm_state_at(frame)
+            est = extract_cable_cloud(
+                self.arm_mask_frame(frame, state), self.detector, self.cfg.cable
+            )
+            if state is not None and state.gripper.holding:
+                held = held_cloud(est, self.cfg.cable)
+                self.counters["held_without_plug"] += held is not est
+                est = held
         except Exception as e:  # a bug must not stop the stream; report it as not-found
             self.counters["cable_internal_errors"] += 1
             est = CableEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
@@ -175,6 +179,50 @@ class PerceptionNode:
         self.counters[f"{stage}_{'found' if found else 'not_found'}"] += 1
         if not found:
             self._log.warning(f"{stage}:{reason.split(':')[0]}", f"{stage} not found: {reason}")
+
+
+def mask_arm(
+    frame: RGBDFrame,
+    self_filter: SelfFilter,
+    q_rad: np.ndarray,
+    closed: bool | None,
+    T_world_ee_held: np.ndarray | None,
+    dark_max_gray: int,
+) -> RGBDFrame:
+    """``frame`` (a valid one) with the arm's pixels painted white and their depth removed: the
+    self-filter's silhouette refined with the depth of the dark pixels (only they can be taken
+    for the cable); while holding (``T_world_ee_held``, the end effector's pose), also the dark
+    pixels off the held stretch (``behind_the_jaws``, ``HELD_AHEAD_M``)."""
+    dark = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY) <= dark_max_gray
+    k, T = frame.intrinsics, frame.T_world_camera
+    mask = self_filter.mask(q_rad, k, T, closed=closed, depth_m=frame.depth_m, test=dark)
+    color, depth = frame.color.copy(), frame.depth_m.copy()
+    color[mask] = 255
+    depth[mask] = 0.0
+    if T_world_ee_held is not None:
+        off = behind_the_jaws(color, depth, k, T, T_world_ee_held, dark_max_gray, HELD_AHEAD_M)
+        color[off] = 255
+        depth[off] = 0.0
+    return replace(frame, color=color, depth_m=depth)
+
+
+def held_cloud(est: CableEstimate, cfg: CableConfig) -> CableEstimate:
+    """The estimate of a frame taken while the gripper holds the cable: not found when its
+    plug was not identified. Held, the plug hangs in front of the jaws in the camera's view and
+    the held stretch's cloud must end in it; a cloud without it ends elsewhere, and the plug's
+    points kept as cable put the model's tip a plug length or more beyond the true tip (valid
+    models 45-100 mm off in the HDMI runs of issue 7, which the alignment servoed on)."""
+    if not est.found or est.plug is not None or not cfg.remove_plug:
+        return est
+    return replace(
+        est,
+        found=False,
+        points_m=None,
+        reason=(
+            f"holding the cable, but no plug identified at the end of its {len(est.points_m)} "
+            "points (the held plug must be in view)"
+        ),
+    )
 
 
 def _stamp(frame: RGBDFrame, clock: Clock) -> int:

@@ -8,6 +8,15 @@ origins of :meth:`ArmModel.link_origins_m` with its radius from ``LINK_RADII_M``
 hand's dimensions below; the held cable between the fingers stays visible). Capsules are
 projected with the camera intrinsics and drawn as thick lines; a capsule with an end behind
 the camera is clipped to the near plane.
+
+With the depth image the silhouette is refined in 3-D (as MoveIt's filter tests points against
+the padded robot): a silhouette pixel whose measured point lies outside every padded capsule is
+something seen beside or in front of the arm, not the arm, and is given back. The silhouette
+is a conservative hull: from the fixed wrist camera, behind and above the hand, the palm's
+capsule (5 cm padded radius) covered 5 cm of the held HDMI cable in front of the jaws, seen
+54-84 mm from the capsule's axis; with that stretch hidden the cable showed 30-45 mm of y and
+29-100 points, and its models were invalid or wrong (issue 7). Pixels without a return stay
+masked (no evidence that they are not the arm).
 """
 
 from __future__ import annotations
@@ -67,9 +76,14 @@ class SelfFilter:
         k: Intrinsics,
         T_world_camera: np.ndarray,
         closed: bool | None = None,
+        depth_m: np.ndarray | None = None,
+        test: np.ndarray | None = None,
     ) -> np.ndarray:
         """Pixels covered by the arm in a (k.height, k.width) image (``closed``: the fingers'
-        state from `arm/state`; None draws them open, the larger envelope)."""
+        state from `arm/state`; None draws them open, the larger envelope). With ``depth_m``
+        (metres, 0/NaN without a return), silhouette pixels whose point lies outside every
+        padded capsule are not the arm (module docstring); ``test`` (bool (H, W)) limits that
+        test to some pixels (e.g. the dark ones: only they can be taken for the cable)."""
         out = np.zeros((k.height, k.width), np.uint8)
         p0, p1, radius = self.capsules_world(q_rad, closed)
         T_cw = np.linalg.inv(T_world_camera)
@@ -85,7 +99,40 @@ class SelfFilter:
             if ua is None or ub is None:
                 continue
             _draw_cone(out, np.array(ua, float), np.array(ub, float), r * f / pa[2], r * f / pb[2])
-        return out.astype(bool)
+        mask = out.astype(bool)
+        if depth_m is not None and depth_m.shape == mask.shape:
+            mask &= ~outside_capsules(mask, depth_m, k, T_world_camera, (p0, p1, radius), test)
+        return mask
+
+
+def outside_capsules(
+    mask: np.ndarray,
+    depth_m: np.ndarray,
+    k: Intrinsics,
+    T_world_camera: np.ndarray,
+    capsules: tuple[np.ndarray, np.ndarray, np.ndarray],
+    test: np.ndarray | None = None,
+) -> np.ndarray:
+    """The pixels of ``mask`` (and ``test``) with a return whose deprojected point lies farther
+    than its radius from every capsule's segment (bool (H, W))."""
+    sel = mask & (depth_m > 0) & np.isfinite(depth_m)
+    if test is not None:
+        sel &= test
+    v, u = np.nonzero(sel)
+    out = np.zeros(mask.shape, bool)
+    if len(u) == 0:
+        return out
+    z = depth_m[v, u].astype(np.float64)
+    p_cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
+    p = p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
+    p0, p1, radius = capsules
+    d = p1 - p0  # (M, 3)
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
+    t = np.clip(((p[:, None, :] - p0[None]) * d[None]).sum(axis=2) / dd, 0.0, 1.0)  # (N, M)
+    gap = p[:, None, :] - (p0[None] + t[..., None] * d[None])
+    inside = ((gap * gap).sum(axis=2) <= radius[None] ** 2).any(axis=1)
+    out[v[~inside], u[~inside]] = True
+    return out
 
 
 def _draw_cone(out: np.ndarray, ua: np.ndarray, ub: np.ndarray, ra: float, rb: float) -> None:

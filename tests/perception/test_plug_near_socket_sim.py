@@ -17,8 +17,8 @@ from service.modeling.model import fit_cable
 from service.perception.cable_cloud import extract_cable_cloud
 from service.perception.config import PerceptionConfig
 from service.perception.detectors import make_detector
-from service.perception.node import HELD_AHEAD_M
-from service.perception.self_filter import SelfFilter, behind_the_jaws
+from service.perception.node import mask_arm
+from service.perception.self_filter import SelfFilter
 from sim.render_sensor import CameraSensor
 from sim.scripted import constant, run_for, tip_servo
 
@@ -29,39 +29,22 @@ SEATED_TOLERANCE_M = 0.005  # ... seated, pressed or let go (it was 6-11 mm)
 
 
 def node_frame(world, scenario) -> RGBDFrame:
-    """The wrist frame as the perception node sees it: the arm's pixels removed, and while
-    holding the dark pixels off the held stretch too (``PerceptionNode.arm_mask_frame``)."""
+    """The wrist frame as the perception node sees it (``node.mask_arm``, from the true joints):
+    the arm's pixels removed, and while holding the dark pixels off the held stretch too."""
     cam, truth = scenario.wrist, world.truth()
     cap = CameraSensor(cam).capture(world.scene_geometry())
-    color, depth = cap.color.copy(), cap.depth_m.copy()
-    held = truth.gripper_holding
-    arm = SelfFilter().mask(truth.q_rad, cam.intrinsics, cam.T_world_camera, closed=held)
-    color[arm], depth[arm] = 255, 0.0
-    if not held:
-        return _frame(color, depth, cam)
-    off = behind_the_jaws(
-        color,
-        depth,
-        cam.intrinsics,
-        cam.T_world_camera,
-        truth.T_world_ee,
-        PCFG.cable.dark_max_gray,
-        HELD_AHEAD_M,
-    )
-    color[off], depth[off] = 255, 0.0
-    return _frame(color, depth, cam)
-
-
-def _frame(color, depth, cam) -> RGBDFrame:
-    return RGBDFrame(
-        color=color,
-        depth_m=depth,
+    frame = RGBDFrame(
+        color=cap.color,
+        depth_m=cap.depth_m,
         intrinsics=cam.intrinsics,
         T_world_camera=cam.T_world_camera.copy(),
         stamp_ns=0,
         seq=1,
         frame_id=cam.frame_id,
     )
+    held = truth.gripper_holding
+    T_held = truth.T_world_ee if held else None
+    return mask_arm(frame, SelfFilter(), truth.q_rad, held, T_held, PCFG.cable.dark_max_gray)
 
 
 def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
