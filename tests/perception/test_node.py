@@ -101,3 +101,52 @@ def test_step_functions_never_raise(frames):
     assert not msg.found and "boom" in msg.reason
     assert node.socket_step(head).found
     assert not node.socket_step(None).found
+
+
+def _holding_node(holding: bool, stamp_ns: int) -> PerceptionNode:
+    """A node whose `arm/state` says the gripper holds (or not), the arm far from the view."""
+    from drivers.jaco.model import HOME_RAD
+    from schemas.base import Header, Pose
+    from schemas.messages import ArmState, GripperInfo
+
+    class FakeBus:
+        def publisher(self, key, schema):
+            return None
+
+    class Latest:
+        def __init__(self, msg):
+            self.msg = msg
+
+        def get(self):
+            return self.msg
+
+    state = ArmState(
+        header=Header(stamp_ns=stamp_ns),
+        position_rad=np.array(HOME_RAD),
+        velocity_radps=np.zeros(6),
+        command_radps=np.zeros(6),
+        T_world_ee=Pose.from_matrix(np.eye(4)),  # the jaws at the origin, x along world x
+        gripper=GripperInfo(closed=holding, holding=holding, moving=False),
+    )
+    node = PerceptionNode(PerceptionConfig(), FakeBus(), MonotonicClock(), None, None)
+    node._arm = Latest(state)
+    return node
+
+
+@pytest.mark.parametrize("with_plug", [True, False])
+def test_a_held_cable_without_its_plug_in_view_is_not_found(with_plug):
+    """Held, the cloud must end in the plug: without one (here: a scene with no plug) the
+    cloud's end is not the tip, and a model of it would put the tip a plug length off."""
+    frame, _ = wrist_frame(with_plug=with_plug)
+    free = _holding_node(False, frame.stamp_ns).cable_step(frame)
+    assert free.found and (free.plug_position_m is not None) == with_plug  # not held: as before
+    node = _holding_node(True, frame.stamp_ns)
+    node.arm_mask_frame = lambda f, state=None: f  # the rule, not the masks, is tested here
+    held = node.cable_step(frame)
+    assert held.found == with_plug
+    if not with_plug:
+        assert "no plug identified" in held.reason and len(held.points_m) == 0
+        assert node.counters["held_without_plug"] == 1
+    no_split = PerceptionConfig().cable.model_copy(update={"remove_plug": False})
+    node.cfg = node.cfg.model_copy(update={"cable": no_split})
+    assert node.cable_step(frame).found  # no plug split configured: nothing to require
