@@ -158,9 +158,10 @@ def run_case(
         fit = CableFit(False, f"perception: {est.reason}", cable)
     else:
         hint = None if est.plug is None else est.plug.tip_m
+        axis = None if est.plug is None else est.plug.direction
         # as the service: perception moved the points onto the cable's axis already
         # (perception.cable.axis_offset_m) and its cloud message names no camera position
-        fit = fit_cable(est.points_m, cfg, cable, hint, None)
+        fit = fit_cable(est.points_m, cfg, cable, hint, None, axis)
     return _score(cable, initial, seed, fit, truth, cfg, held)
 
 

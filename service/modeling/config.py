@@ -71,6 +71,10 @@ class ModelingConfig(Section):
       the profile's plug length) instead of the nominal length; and at the measured tip itself
       when that lies within plug_tip_offset_max_m of the tangent's line through p1
       (``service.modeling.tip.tip_origin_m``).
+    - plug_axis_weight / plug_axis_max_deg: when perception identified the plug, the
+      ``cable_tip`` x is the normalised weighted mean (1 - w) tangent + w plug axis, unless the
+      two differ by more than plug_axis_max_deg (then the tangent alone; 0: never blended);
+      ``service.modeling.tip.blend_plug_axis``.
     - tangent: ``derivative`` takes the frames' x from the fitted curve's derivative at the
       sample; ``chord`` is the paper's l_i (p_i to p_i+1).
     - max_fit_points: a larger cloud is thinned by a uniform stride before everything else
@@ -97,6 +101,8 @@ class ModelingConfig(Section):
     use_plug_tip: bool = True
     plug_length_tolerance_m: float = Field(default=0.03, ge=0.0)
     plug_tip_offset_max_m: float = Field(default=0.015, ge=0.0)
+    plug_axis_weight: float = Field(default=0.25, ge=0.0, le=1.0)
+    plug_axis_max_deg: float = Field(default=15.0, ge=0.0, le=90.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)

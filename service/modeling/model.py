@@ -23,7 +23,12 @@ from service.modeling.polyfit import fit_two_planes
 from service.modeling.sampling import arc_lengths_m, sample_along_y
 from service.modeling.steep import steep_cut
 from service.modeling.surface import surface_to_axis
-from service.modeling.tip import tip_min_points, tip_origin_m, tip_point_and_direction
+from service.modeling.tip import (
+    blend_plug_axis,
+    tip_min_points,
+    tip_origin_m,
+    tip_point_and_direction,
+)
 from service.modeling.validity import check_fit, recheck_points, screen_points
 
 
@@ -59,9 +64,10 @@ def _chord_directions(samples_m: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera) -> np.ndarray:
+def _tip(fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera, axis) -> np.ndarray:
     """T_world_tip: x from the tip's own refit (``service.modeling.tip``), or the paper's
-    chord l_1 when ``tangent`` is ``chord``; p1 moved to the axis when the camera is known; the
+    chord l_1 when ``tangent`` is ``chord``, blended with the plug's measured ``axis`` when
+    there is one (``blend_plug_axis``); p1 moved to the axis when the camera is known; the
     origin at the plug's tip (``tip_origin_m``)."""
     if cfg.tangent == "chord":
         p1, out_dir = samples[0], dirs[0]
@@ -69,6 +75,7 @@ def _tip(xyz, fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera)
         p1, out_dir = tip_point_and_direction(fit, y_lo)
     if camera is not None and prof.cable_radius_m > 0:
         p1 = surface_to_axis(p1[None], out_dir[None], camera, prof.cable_radius_m)[0]
+    out_dir = blend_plug_axis(out_dir, axis, cfg)
     return tip_frame(tip_origin_m(p1, out_dir, prof, cfg, hint), out_dir, 0.0)
 
 
@@ -101,13 +108,13 @@ def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint, bounds) -> tuple[np.nda
     return xyz, note, reason
 
 
-def _frames(out: CableFit, xyz, fit, cfg: ModelingConfig, prof, hint, camera) -> list[str]:
+def _frames(out: CableFit, fit, cfg: ModelingConfig, prof, hint, camera, axis) -> list[str]:
     """Samples, arc lengths, the tip, the grasp into ``out``; returns notes."""
     y_lo = fit.center_m - fit.scale_m
     samples, dirs = sample_along_y(fit, cfg.sample_count)
     if cfg.tangent == "chord":
         dirs = _chord_directions(samples)
-    out.T_world_tip = _tip(xyz, fit, y_lo, samples, dirs, cfg, prof, hint, camera)
+    out.T_world_tip = _tip(fit, y_lo, samples, dirs, cfg, prof, hint, camera, axis)
     if camera is not None and prof.cable_radius_m > 0:
         samples = surface_to_axis(samples, dirs, camera, prof.cable_radius_m)
     out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
@@ -129,11 +136,14 @@ def fit_cable(
     profile: str | None = None,
     plug_position_m: np.ndarray | None = None,
     camera_position_m: np.ndarray | None = None,
+    plug_direction: np.ndarray | None = None,
 ) -> CableFit:
     """The cable model of ``points_m`` ((N, 3) world points, the plug's removed) for the cable
     ``profile`` (the config's default when None). ``plug_position_m``, when perception
     identified the plug, chooses the cluster and the branch the ⊃ rule keeps and places the
-    tip; ``camera_position_m`` moves the samples from the visible surface to the axis."""
+    tip; ``camera_position_m`` moves the samples from the visible surface to the axis;
+    ``plug_direction``, the plug's measured axis (out of the cable), is blended into the tip's x
+    (``service.modeling.tip.blend_plug_axis``)."""
     name = cfg.default_profile if profile is None else profile
     if name not in cfg.profiles:
         reason = f"unknown cable profile {name!r}, expected one of {sorted(cfg.profiles)}"
@@ -157,7 +167,8 @@ def fit_cable(
     out = CableFit(False, reason, name, xyz.shape[1], a, b, residual_rms_m=fit.residual_rms_m)
     if reason:
         return out
-    notes = ([note] if note else []) + _frames(out, xyz, fit, cfg, prof, hint, camera)
+    axis = None if plug_direction is None else np.asarray(plug_direction, dtype=float)
+    notes = ([note] if note else []) + _frames(out, fit, cfg, prof, hint, camera, axis)
     frames = [
         T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None
     ]

@@ -87,7 +87,8 @@ class ModelingNode:
             return CableFit(False, f"no cable cloud: {cloud.reason or 'not found'}", self.profile)
         hint = None if cloud.plug_position_m is None else np.asarray(cloud.plug_position_m)
         cam = None if cloud.camera_position_m is None else np.asarray(cloud.camera_position_m)
-        args = (cloud.points_m, self.cfg, self.profile, hint, cam)
+        axis = None if cloud.plug_direction is None else np.asarray(cloud.plug_direction)
+        args = (cloud.points_m, self.cfg, self.profile, hint, cam, axis)
         try:
             if len(cloud.points_m) >= self.cfg.thread_min_points:
                 return await asyncio.to_thread(fit_cable, *args)

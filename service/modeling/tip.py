@@ -20,9 +20,24 @@ not: pressed into a socket (or let go there) the held cable bows right behind th
 tangent at p1 from the tip window then misses the plug's axis by 7-11° (HDMI), and p1 + L x
 missed the seated tip by 6-11 mm across the axis, while perception's tip, from the plug's own
 points, was 1-3 mm off.
+
+The direction (:func:`blend_plug_axis`): the controller aligns the plug, and perception
+measures the plug's own axis from its points (``cable_plug``), so when it identified the plug
+the x axis is the weighted mean of the two estimates, (1 - w) t + w a, normalised. They err
+differently: the tangent at p1 carries the rod's kink where the rigid plug meets the cable
+(1.1-1.8° in the simulator) and the thin cable's 2-3 mm scatter; the plug axis, the principal
+direction of 150-450 points on a 4-5 cm plug, a consistent bias of 2-3° (its cause is not
+found yet: trimming the nose or the cable end, or fitting bin centroids, did not remove it).
+Over the model bench's 120 scenes their RMS errors were 1.66° and 2.96°: the
+inverse-variance weight is 1.66² / (1.66² + 2.96²) = 0.24, w = ``plug_axis_weight`` = 0.25.
+tip direction p95 (power seated, hdmi seated, power held, hdmi held): tangent alone 2.1°,
+3.6°, 2.4°, 3.0°; blended 2.0°, 3.3°, 1.6°, 2.3°. When the two differ by more than
+``plug_axis_max_deg`` (at most 7° in those scenes) one of them is wrong, and the tangent is kept.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -84,3 +99,24 @@ def tip_origin_m(
     if abs(along - ext) > 1e-9 or across > cfg.plug_tip_offset_max_m:
         return p1_m + ext * x  # the measured extension was clipped, or the tip is off the line
     return tip
+
+
+def blend_plug_axis(
+    out_direction: np.ndarray, plug_direction: np.ndarray | None, cfg: ModelingConfig
+) -> np.ndarray:
+    """The ``cable_tip`` x axis (module docstring): the unit tangent ``out_direction`` blended
+    with perception's plug axis (pointing out of the cable) by ``plug_axis_weight``; the tangent
+    when there is no plug axis, it is not finite, or it differs by more than
+    ``plug_axis_max_deg``."""
+    w = cfg.plug_axis_weight
+    if plug_direction is None or w <= 0.0:
+        return out_direction
+    a = np.asarray(plug_direction, dtype=float).reshape(3)
+    norm = float(np.linalg.norm(a))
+    if not (math.isfinite(norm) and norm > 1e-9):
+        return out_direction
+    a = a / norm
+    if float(a @ out_direction) < math.cos(math.radians(cfg.plug_axis_max_deg)):
+        return out_direction
+    x = (1.0 - w) * out_direction + w * a
+    return x / np.linalg.norm(x)

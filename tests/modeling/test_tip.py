@@ -75,3 +75,40 @@ def test_a_plug_tip_near_the_tangent_line_is_the_origin_one_far_from_it_is_not()
     fit = fit_cable(pts, CFG, plug_position_m=far)
     on_line = np.array([0.0, p1_y - plug, 0.30])
     assert np.linalg.norm(fit.T_world_tip[:3, 3] - on_line) < 0.004
+
+
+def _rotated_about_z(v, deg):
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ v
+
+
+@pytest.mark.parametrize("tilt_deg", [2.0, 6.0])
+def test_the_plug_axis_turns_the_tip_x_by_its_weight_in_their_plane(tilt_deg):
+    """x = normalize((1 - w) t + w a): in the plane of t and a, at atan2(w sin θ, 1 - w + w cos θ)
+    from the tangent t (θ between them)."""
+    pts = polyline_cloud(_bend(), n=3000, noise_m=0.0, seed=0)
+    alone = fit_cable(pts, CFG)
+    t = alone.T_world_tip[:3, 0]
+    a = _rotated_about_z(t, tilt_deg)
+    blended = fit_cable(pts, CFG, plug_direction=a)
+    x = blended.T_world_tip[:3, 0]
+    w, th = CFG.plug_axis_weight, np.radians(_angle_deg(t, a))  # ~tilt_deg: t is not level
+    want = np.degrees(np.arctan2(w * np.sin(th), 1 - w + w * np.cos(th)))
+    assert abs(_angle_deg(x, t) - want) < 1e-6
+    assert abs(_angle_deg(x, t) + _angle_deg(x, a) - np.degrees(th)) < 1e-6  # between them
+    assert abs(np.cross(t, a) @ x) < 1e-9  # in their plane
+    assert np.allclose(blended.samples_m, alone.samples_m)  # only the tip's x moves
+
+
+@pytest.mark.parametrize(
+    "axis",
+    [None, np.array([np.nan, 1.0, 0.0]), np.zeros(3), "far"],
+)
+def test_no_far_or_bad_plug_axis_leaves_the_tangent(axis):
+    pts = polyline_cloud(_bend(), n=3000, noise_m=0.0, seed=0)
+    alone = fit_cable(pts, CFG)
+    t = alone.T_world_tip[:3, 0]
+    if isinstance(axis, str):
+        axis = _rotated_about_z(t, CFG.plug_axis_max_deg + 5.0)
+    fit = fit_cable(pts, CFG, plug_direction=axis)
+    assert fit.valid and np.allclose(fit.T_world_tip, alone.T_world_tip)
