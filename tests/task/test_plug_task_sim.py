@@ -25,11 +25,11 @@ def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
     return trial_config(base, seed, cable, initial, speed=1.0)
 
 
-# The HDMI cable is measured by `cableplug bench plug --cable hdmi` (19-20/20 by truth) but not
-# asserted here: in 1 of 4 runs of its three whole tasks one failed (the held HDMI cable at times
-# shows fewer points than perception needs, and the alignment ends on a wrong model), and the
-# suite must not fail by chance.
-@pytest.mark.parametrize(("cable", "initial"), [("power", i) for i in ("left", "middle", "right")])
+@pytest.mark.parametrize(
+    ("cable", "initial"),
+    [("power", i) for i in ("left", "middle", "right")]
+    + [("hdmi", i) for i in ("left", "middle", "right")],
+)
 async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
     trial = await run_trial(_config(0, cable, initial), timeout_s=150.0)
     truth = f"simulator truth: plug {trial.plug_state}, seated {trial.truth_success}"
