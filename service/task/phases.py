@@ -209,11 +209,11 @@ async def pre_insert(ctx: TaskContext) -> Result:
         return retry(f"alignment did not converge: {st.reason}")
     model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s, after_ns=st.header.stamp_ns)
     model = model or ctx.inputs.fresh_model()
-    tip_x = _tip(model)[:3, 0] if model is not None else ctx.T_world_pre[:3, 0]
+    if model is None:  # no look at the tip where it stopped: re-align, never insert blind
+        return retry(f"no valid cable model after the alignment ({_model_reason(ctx)})")
+    tip_x = _tip(model)[:3, 0]
     ctx.insert_direction = tip_x / np.linalg.norm(tip_x)
-    if model is not None:
-        return await _center_on_axis(ctx, _tip(model)[:3, 3])
-    return ok()
+    return await _center_on_axis(ctx, _tip(model)[:3, 3])
 
 
 async def _center_on_axis(ctx: TaskContext, p_tip: np.ndarray) -> Result:

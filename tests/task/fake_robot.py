@@ -50,6 +50,9 @@ class FakeRobot:
         # raised hand hides it): models are invalid until the hand moves again
         self.hidden_retreats = 0
         self.model_visible = True
+        # the next ``hidden_aligns`` align goals end with the cable out of view (models invalid
+        # until the next goal starts)
+        self.hidden_aligns = 0
         self.released = False
         # after the release the model's tip is this far off while perception's measured plug tip
         # (``plug_tip_m``, published when ``publish_plug``) stays on the plug
@@ -146,6 +149,8 @@ class FakeRobot:
                 )
                 if self._current is not None and not self._current.done():
                     self._current.cancel()
+                if not self.released:
+                    self.model_visible = True  # a hidden_aligns view lasts until the next goal
                 self._current = asyncio.create_task(self._execute(goal))
         finally:
             feeder.cancel()
@@ -187,4 +192,7 @@ class FakeRobot:
             self.hidden_retreats -= 1
         elif goal.kind == GoalKind.ALIGN:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
+            if self.hidden_aligns > 0:
+                self.hidden_aligns -= 1
+                self.model_visible = False
         self.tips[goal.goal_id] = self.tip.copy()

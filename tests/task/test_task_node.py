@@ -245,3 +245,24 @@ async def test_after_release_the_measured_plug_decides_over_a_bent_model(rig, pu
     assert result.success is publish_plug, result.failure_reason
     if not publish_plug:
         assert "9.6 cm from the socket centre after release" in result.failure_reason
+
+
+@pytest.mark.parametrize("hidden", [1, 3])
+async def test_no_model_after_the_alignment_realigns_and_never_inserts_blind(rig, hidden):
+    """The cable out of view where the alignment stopped (the held HDMI cable showed too few
+    points at times): the phase aligns again; it inserts only after a look at the tip."""
+    node, robot, client, _ = rig
+    robot.hidden_aligns = hidden
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    kinds = [g.kind for g in robot.goals]
+    first_align = kinds.index(GoalKind.ALIGN)
+    pushes = [i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact]
+    aligns = [i for i, k in enumerate(kinds) if k == GoalKind.ALIGN]
+    assert kinds[first_align : first_align + min(hidden, 3)] == [GoalKind.ALIGN] * min(hidden, 3)
+    if hidden <= node.cfg.retries.pre_insert:
+        assert result.success, result.failure_reason
+        assert len(aligns) == hidden + 1 and pushes and pushes[0] > aligns[-1]
+    else:
+        assert not result.success and result.failed_phase == Phase.PRE_INSERT
+        assert "no valid cable model after the alignment" in result.failure_reason
+        assert not pushes  # nothing moved towards the socket on no model
