@@ -13,15 +13,12 @@ import numpy as np
 
 from schemas.base import Header, Pose
 from schemas.messages import CableModel
-from service.modeling.cells import Cells
-from service.modeling.clusters import cable_cluster
 from service.modeling.config import ModelingConfig
-from service.modeling.fold import apply_fold_rule
 from service.modeling.frames import cable_frame, ee_grasp_frame, tip_frame
 from service.modeling.grasp import select_grasp_index
 from service.modeling.polyfit import fit_two_planes
+from service.modeling.prepare import prepare_points
 from service.modeling.sampling import arc_lengths_m, sample_along_y
-from service.modeling.steep import steep_cut
 from service.modeling.surface import surface_to_axis
 from service.modeling.tip import (
     blend_plug_axis,
@@ -29,7 +26,7 @@ from service.modeling.tip import (
     tip_origin_m,
     tip_point_and_direction,
 )
-from service.modeling.validity import check_fit, recheck_points, screen_points
+from service.modeling.validity import check_fit, screen_points
 
 
 @dataclass
@@ -87,27 +84,6 @@ def _thin(xyz: np.ndarray, count: int) -> np.ndarray:
     return np.concatenate([xyz[:, ::stride], xyz[:, ends]], axis=1)
 
 
-def _prepare(xyz: np.ndarray, cfg: ModelingConfig, hint, bounds) -> tuple[np.ndarray, str, str]:
-    """The cluster filter, the ⊃ rule and the steep cut: (points, notes, reason)."""
-    cells = None if bounds is None else Cells.of(xyz, cfg.fold_cell_m, *bounds)
-    xyz, cluster_note = cable_cluster(xyz, cfg.cluster_cell_m, hint, bounds, cells)
-    xyz, fold_note, reason, spans = apply_fold_rule(
-        xyz,
-        cfg.fold_cell_m,
-        cfg.fold_gap_m,
-        cfg.fold_min_overlap_m,
-        hint,
-        None if cluster_note else cells,  # the cells of the points that are left
-    )
-    cut_note = ""
-    if not reason:
-        xyz, cut_note = steep_cut(xyz, cfg.fold_cell_m, cfg.fold_gap_m, cfg.steep_span_m, spans)
-    note = "; ".join(n for n in (cluster_note, fold_note, cut_note) if n)
-    if note and not reason:
-        reason = recheck_points(xyz, cfg)  # what was dropped may have left too little
-    return xyz, note, reason
-
-
 def _frames(out: CableFit, fit, cfg: ModelingConfig, prof, hint, camera, axis) -> list[str]:
     """Samples, arc lengths, the tip, the grasp into ``out``; returns notes."""
     y_lo = fit.center_m - fit.scale_m
@@ -156,7 +132,7 @@ def fit_cable(
         xyz, bounds = _thin(xyz, cfg.max_fit_points), None
     hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
     camera = None if camera_position_m is None else np.asarray(camera_position_m, dtype=float)
-    xyz, note, reason = _prepare(xyz, cfg, hint, bounds)
+    xyz, note, reason = prepare_points(xyz, cfg, hint, bounds)
     if reason:
         return CableFit(False, reason, name, point_count=xyz.shape[1])
     fit = fit_two_planes(

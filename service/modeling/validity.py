@@ -21,6 +21,9 @@ import numpy as np
 
 from service.modeling.config import ModelingConfig
 from service.modeling.polyfit import TwoPlaneFit
+from service.modeling.prepare_kernels import screen_pass
+
+_COMPILED = (np.dtype(np.float32), np.dtype(np.float64))  # screen_pass's compiled input types
 
 
 def screen_points(
@@ -38,8 +41,13 @@ def screen_points(
         )
     if len(pts) < cfg.min_points:
         return np.empty((3, 0)), f"{len(pts)} points, a fit needs at least {cfg.min_points}", None
-    xyz = np.array(pts.T, dtype=float, order="C")
-    lo, hi = xyz.min(axis=1), xyz.max(axis=1)  # NaN propagates into both
+    if pts.dtype in _COMPILED and pts.flags.c_contiguous:  # one compiled pass
+        xyz, lo, hi, bad, distinct = screen_pass(pts, cfg.min_points)
+        if bad:
+            return np.empty((3, 0)), f"{bad} of {len(pts)} points are NaN or inf", None
+    else:
+        xyz = np.array(pts.T, dtype=float, order="C")
+        lo, hi, distinct = xyz.min(axis=1), xyz.max(axis=1), -1  # NaN propagates into both
     if not (_inside(lo.tolist(), hi.tolist(), cfg)):
         bad = int(np.count_nonzero(~np.isfinite(xyz).all(axis=0)))
         if bad:
@@ -60,7 +68,7 @@ def screen_points(
             )
         xyz = np.compress(inside, xyz, axis=1)
         return xyz, _extent_reason(xyz[1], cfg), None
-    return xyz, _extent_reason(xyz[1], cfg, float(hi[1] - lo[1])), (lo, hi)
+    return xyz, _extent_reason(xyz[1], cfg, float(hi[1] - lo[1]), distinct), (lo, hi)
 
 
 def _inside(lo: list[float], hi: list[float], cfg: ModelingConfig) -> bool:
@@ -70,8 +78,11 @@ def _inside(lo: list[float], hi: list[float], cfg: ModelingConfig) -> bool:
     )
 
 
-def _extent_reason(y_m: np.ndarray, cfg: ModelingConfig, extent_m: float | None = None) -> str:
-    if _distinct_y_count(y_m, cfg.min_points) < cfg.min_points:
+def _extent_reason(
+    y_m: np.ndarray, cfg: ModelingConfig, extent_m: float | None = None, sub_distinct: int = -1
+) -> str:
+    """``sub_distinct``: the strided subset's distinct count (``_distinct_y_count``) if known."""
+    if sub_distinct < cfg.min_points and _distinct_y_count(y_m, cfg.min_points) < cfg.min_points:
         distinct = int(np.unique(y_m).size)
         return (
             f"{distinct} distinct y values among {len(y_m)} points, "
