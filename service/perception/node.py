@@ -196,13 +196,12 @@ def mask_arm(
     dark = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY) <= dark_max_gray
     k, T = frame.intrinsics, frame.T_world_camera
     mask = self_filter.mask(q_rad, k, T, closed=closed, depth_m=frame.depth_m, test=dark)
+    if T_world_ee_held is not None:
+        # the arm's pixels are neither dark nor ranged once painted: test the others only
+        mask |= behind_the_jaws(dark & ~mask, frame.depth_m, k, T, T_world_ee_held, HELD_AHEAD_M)
     color, depth = frame.color.copy(), frame.depth_m.copy()
     color[mask] = 255
     depth[mask] = 0.0
-    if T_world_ee_held is not None:
-        off = behind_the_jaws(color, depth, k, T, T_world_ee_held, dark_max_gray, HELD_AHEAD_M)
-        color[off] = 255
-        depth[off] = 0.0
     return replace(frame, color=color, depth_m=depth)
 
 

@@ -172,12 +172,11 @@ def _pixel(p: np.ndarray, k: Intrinsics) -> tuple[int, int] | None:
 
 
 def behind_the_jaws(
-    color: np.ndarray,
+    dark: np.ndarray,
     depth_m: np.ndarray,
     k: Intrinsics,
     T_world_camera: np.ndarray,
     T_world_ee: np.ndarray,
-    dark_max_gray: int,
     ahead_m: tuple[float, float],
 ) -> np.ndarray:
     """Dark pixels that are not on the held stretch of cable (bool (H, W)).
@@ -188,10 +187,9 @@ def behind_the_jaws(
     pixels whose point lies outside that slab (the cable hanging behind the hand towards its
     anchor, the far wall's shadows) are returned, to be removed before detection, and so are
     dark pixels without a depth (the empty sockets' holes). Only dark pixels with a depth are
-    deprojected, so this stays cheap.
+    deprojected, so this stays cheap. ``dark``: bool (H, W), the dark pixels (gray level at most
+    ``[perception.cable] dark_max_gray``, those that can be taken for the cable).
     """
-    gray = color.mean(axis=2) if color.ndim == 3 else color
-    dark = gray <= dark_max_gray
     has_depth = (depth_m > 0) & np.isfinite(depth_m)
     out = dark & ~has_depth  # dark without a return (socket holes, edges): never the held cable
     v, u = np.nonzero(dark & has_depth)
