@@ -7,8 +7,11 @@ the same arithmetic, so the sums agree with the numpy form to rounding (the orde
 additions differs); the residual sums of squares are a second pass over the residuals
 themselves. Measured on 5,000 points: 28 us against ~100 us.
 
-Compilation: numba compiles each kernel on its first call for an argument type (~1-2 s each)
-and, with ``cache=True``, writes it to ``__pycache__``; later processes load it in milliseconds.
+Compilation: numba compiles each kernel on its first call for an argument type and, with
+``cache=True``, writes it to ``__pycache__`` (or ``$NUMBA_CACHE_DIR``: the systemd unit points it
+at its CacheDirectory, the installed modules are read-only there). Measured start-up at load
+average ~4 on the 2-core dev machine (/tmp/fit2/start.py): import numba 0.3-0.6 s; warm_up (these
+kernels and ``prepare_kernels``) 16-24 s with an empty cache, 0.3 s from the cache.
 :func:`warm_up` compiles (or loads) every kernel for the types the service passes: the modeling
 node runs it off the event loop before its first cloud, so no compilation ever lands on the
 100 Hz loop's path.
@@ -111,6 +114,10 @@ def residual_sums(
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) every kernel for the argument types the fit uses."""
+    """Compile (or load from the cache) every kernel for the argument types the fit uses,
+    those of ``prepare_kernels`` too."""
+    from service.modeling import prepare_kernels  # it needs nothing of this module
+
+    prepare_kernels.warm_up()
     power_sums(np.zeros((3, 4)), 0.0, 1.0, 0.0)
     residual_sums(np.zeros((3, 4)), 0.0, 1.0, np.zeros((2, 3)), np.zeros((2, 4)))

@@ -337,3 +337,10 @@ def screen_pass(pts, enough):
     if n > 8 * enough and bad == 0:
         distinct = np.unique(xyz[1, :: max(1, n // (8 * enough))]).size
     return xyz, lo, hi, bad, distinct
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both passes for the argument types the fit uses."""
+    pts = np.zeros((4, 3))
+    screen_pass(pts, 3), screen_pass(pts.astype(np.float32), 3)
+    prepare_pass(np.zeros((3, 4)), np.zeros(3), np.array([2.0, 1, 2, 3, 0, 1, 0.1]), pts[0], False)
