@@ -101,7 +101,7 @@ class ModelingConfig(Section):
     use_plug_tip: bool = True
     plug_length_tolerance_m: float = Field(default=0.03, ge=0.0)
     plug_tip_offset_max_m: float = Field(default=0.015, ge=0.0)
-    plug_axis_weight: float = Field(default=0.25, ge=0.0, le=1.0)
+    plug_axis_weight: float = Field(default=0.34, ge=0.0, le=1.0)
     plug_axis_max_deg: float = Field(default=15.0, ge=0.0, le=90.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)

@@ -26,12 +26,15 @@ measures the plug's own axis from its points (``cable_plug``), so when it identi
 the x axis is the weighted mean of the two estimates, (1 - w) t + w a, normalised. They err
 differently: the tangent at p1 carries the rod's kink where the rigid plug meets the cable
 (1.1-1.8° in the simulator) and the thin cable's 2-3 mm scatter; the plug axis, the principal
-direction of 150-450 points on a 4-5 cm plug, a consistent bias of 2-3° (its cause is not
-found yet: trimming the nose or the cable end, or fitting bin centroids, did not remove it).
-Over the model bench's 120 scenes their RMS errors were 1.66° and 2.96°: the
-inverse-variance weight is 1.66² / (1.66² + 2.96²) = 0.24, w = ``plug_axis_weight`` = 0.25.
-tip direction p95 (power seated, hdmi seated, power held, hdmi held): tangent alone 2.1°,
-3.6°, 2.4°, 3.0°; blended 2.0°, 3.3°, 1.6°, 2.3°. When the two differ by more than
+direction of 150-450 points on a 4-5 cm plug, their depth noise and the plug's rounded end
+(``service.perception.plug_axis``; its per-cross-section radius removed most of a 2° bias).
+The rule: the inverse-variance weight of the two RMS errors over the model bench's 120 scenes
+(``bench model --seeds 10``), w = σ_t² / (σ_t² + σ_a²), re-measured whenever either estimate
+changes. Tangent 1.66°, plug axis 2.31° (2.96° before the per-cross-section radius, w was 0.24):
+w = 1.66² / (1.66² + 2.31²) = 0.34 = ``plug_axis_weight``. Tip direction p95 (power seated,
+hdmi seated, power held, hdmi held): tangent alone 2.1°, 3.6°, 2.4°, 3.0°; blended with the
+old axis at 0.25: 2.0°, 3.3°, 1.6°, 2.3°; with the new axis at 0.34: 2.0°, 2.7°, 1.4°, 2.0°.
+When the two differ by more than
 ``plug_axis_max_deg`` (at most 7° in those scenes) one of them is wrong, and the tangent is kept.
 """
 

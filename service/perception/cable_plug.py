@@ -36,6 +36,12 @@ The plug's tip, along its axis line (through its points' centroid; :func:`front_
    along their rays, to the plug's measured radius w_p (:func:`onto_plug_axis`), and step 6
    undoes w_p. Without it the tip sat (w_p - axis_offset_m) and more towards the camera: 4-5 mm
    of lateral error on the simulator's HDMI plug (radius 7 mm), 1-3 mm after.
+
+9. the plug's direction (``PlugEstimate.direction``): with a view and a profile, each point is
+   moved onto the axis by its own cross-section's radius, (π/4) R / sin θ along its ray
+   (:func:`service.perception.plug_axis.plug_axis`: the plug's radius changes along it, and one
+   radius tilted the HDMI plug's axis by ~2° towards the camera); the tip (steps 5-8) stays on
+   the axis line of step 8's points.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ import numpy as np
 
 from drivers.protocol import Intrinsics
 from service.perception.config import CableConfig
+from service.perception.plug_axis import plug_axis, principal_axis, section_radii_m
 
 MIN_SEGMENT_POINTS = 10
 BINS_PER_LENGTH = 10
@@ -138,14 +145,6 @@ def front_of_plug(
     if not occluded and R > 0:
         tip = tip - a * (R * (np.sqrt(max(0.0, 1.0 - cos * cos)) if cos > 0 else 1.0))
     return tip, occluded
-
-
-def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centroid and unit principal direction of points (N, 3)."""
-    c = (np.ones(len(p)) @ p) / len(p)  # a matmul: faster than mean(axis=0) on (N, 3)
-    q = p - c
-    _, evecs = np.linalg.eigh(q.T @ q)  # ascending eigenvalues
-    return c, evecs[:, 2]
 
 
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
@@ -259,5 +258,8 @@ def split_plug(
     a_plug = a_plug if a_plug @ a >= 0 else -a_plug
     offset = max(cfg.axis_offset_m, w_p) if np.isfinite(w_p) and view is not None else None
     tip, occluded = front_of_plug((q - c) @ a_plug, c, a_plug, cfg, view, offset)
+    if view is not None and np.isfinite(w_p):  # step 9
+        radii = section_radii_m(d[is_plug], prof, b, w_p)
+        a_plug = plug_axis(p[is_plug], radii, a_plug, view.camera_position_m, cfg)
     plug = PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()), occluded)
     return points_m[~is_plug], plug
