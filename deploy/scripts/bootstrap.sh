@@ -29,11 +29,13 @@ fi
 
 stamp=".venv/.cableplug-installed"
 want="$(sha256sum pyproject.toml | cut -d' ' -f1) ${extras}"
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && .venv/bin/python -c 'import service' 2>/dev/null; then
-  exit 0
+if ! { [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && .venv/bin/python -c 'import service' 2>/dev/null; }; then
+  [ -x .venv/bin/python ] || "$python" -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -e ".[${extras}]"
+  echo "$want" > "$stamp"
+  echo "bootstrap: .venv ready"
 fi
-[ -x .venv/bin/python ] || "$python" -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e ".[${extras}]"
-echo "$want" > "$stamp"
-echo "bootstrap: .venv ready"
+# numba compiles the modelling kernels once into its cache (~20 s of CPU on a fresh machine,
+# ~1 s to check when cached), so that no test and no service start pays it.
+.venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null

@@ -121,3 +121,14 @@ def warm_up() -> None:
     prepare_kernels.warm_up()
     power_sums(np.zeros((3, 4)), 0.0, 1.0, 0.0)
     residual_sums(np.zeros((3, 4)), 0.0, 1.0, np.zeros((2, 3)), np.zeros((2, 4)))
+
+
+def main() -> int:
+    """Fill numba's cache (the bootstrap runs it, so the
+    first test or service start loads the kernels instead of compiling them)."""
+    import time
+
+    t0 = time.perf_counter()
+    warm_up()
+    print(f"modeling kernels ready in {time.perf_counter() - t0:.1f} s (numba cache)")
+    return 0
