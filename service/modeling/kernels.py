@@ -22,8 +22,13 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+# The sums may be reordered and multiply-adds fused, nothing else (no finite-math assumption):
+# numba then vectorises the per-point loops (SIMD lanes, each its own partial sum), ~3x faster.
+# The order of the additions already differed from numpy's; the sums agree to ~1e-14 relative.
+_REORDER = {"reassoc", "contract"}
 
-@numba.njit(cache=True, nogil=True)
+
+@numba.njit(cache=True, nogil=True, fastmath=_REORDER)
 def power_sums(xyz: np.ndarray, center_m: float, scale_m: float, h: float) -> np.ndarray:
     """The sums of the two-plane least squares (``polyfit.fit_two_planes``) in one pass, with
     u = (y - center_m) / scale_m, as one (25,) array:
@@ -87,7 +92,7 @@ def power_sums(xyz: np.ndarray, center_m: float, scale_m: float, h: float) -> np
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_REORDER)
 def residual_sums(
     xyz: np.ndarray, center_m: float, scale_m: float, quad: np.ndarray, cubic: np.ndarray
 ) -> np.ndarray:
@@ -113,6 +118,112 @@ def residual_sums(
     return out
 
 
+# fit_pass's output layout
+CENTER, SCALE, COEF_X, COEF_Z, RMS, INFLECTION = 0, 1, 2, 5, 8, 12
+TIP_OK, TIP, FIT_SIZE = 14, 15, 19
+SINGULAR_PIVOT = 1e-12  # a pivot below this times the largest |diagonal| entry: singular
+
+
+@numba.njit(cache=True, nogil=True)
+def solve_small(gram: np.ndarray, rhs: np.ndarray) -> bool:
+    """Solve ``gram`` (m, m) X = ``rhs`` (m, k) in place (X into ``rhs``) by Gaussian
+    elimination with partial pivoting, as LAPACK's dgesv does (m = 3, 4: numpy's batched solve
+    spent ~15 us on its call overhead). False, ``rhs`` left undefined, when a pivot is at most
+    ``SINGULAR_PIVOT`` times the largest |diagonal| entry: a normal-equation matrix that
+    singular (its points at fewer distinct y than coefficients, to rounding) gives no curve."""
+    m = gram.shape[0]
+    tiny = 0.0
+    for i in range(m):
+        tiny = max(tiny, abs(gram[i, i]))
+    tiny *= SINGULAR_PIVOT
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(gram[r, c]) > abs(gram[p, c]):
+                p = r
+        if not abs(gram[p, c]) > tiny:  # also False for NaN
+            return False
+        if p != c:
+            for j in range(m):
+                gram[c, j], gram[p, j] = gram[p, j], gram[c, j]
+            for j in range(rhs.shape[1]):
+                rhs[c, j], rhs[p, j] = rhs[p, j], rhs[c, j]
+        for r in range(c + 1, m):
+            f = gram[r, c] / gram[c, c]
+            for j in range(c + 1, m):
+                gram[r, j] -= f * gram[c, j]
+            for j in range(rhs.shape[1]):
+                rhs[r, j] -= f * rhs[c, j]
+    for c in range(m - 1, -1, -1):
+        for j in range(rhs.shape[1]):
+            acc = rhs[c, j]
+            for k in range(c + 1, m):
+                acc -= gram[c, k] * rhs[k, j]
+            rhs[c, j] = acc / gram[c, c]
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _hankel(sums: np.ndarray, first: int, m: int) -> np.ndarray:
+    """(m, m) matrix with entries sums[first + i + j] (the normal equations of powers)."""
+    g = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            g[i, j] = sums[first + i + j]
+    return g
+
+
+@numba.njit(cache=True, nogil=True)
+def fit_pass(xyz: np.ndarray, tip_window_m: float, tip_min_points: int) -> np.ndarray:
+    """``polyfit.fit_two_planes``'s numbers in one call, (FIT_SIZE,) at the offsets above:
+    center and scale of u = (y - center) / scale, the quadratics' coefficients of 1, u, u² in x
+    and in z (NaN when their system is singular), the RMS of the quadratics' and the cubics'
+    residuals (x, z, cubic x, cubic z), the cubics' inflections in u, and the tip's refit:
+    TIP_OK (1.0 when made) and x, dx/dy, z, dz/dy at the smallest y. The sums come from
+    :func:`power_sums` and :func:`residual_sums`; the systems (quadratic and cubic on the
+    centred x and z, the tip's in v = (y - y_min) / tip_window_m) from :func:`solve_small`."""
+    n = xyz.shape[1]
+    lo, hi = np.inf, -np.inf
+    for i in range(n):
+        lo, hi = min(lo, xyz[1, i]), max(hi, xyz[1, i])
+    center, scale = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
+    h = tip_window_m / scale if tip_window_m > 0.0 else 0.0
+    s = power_sums(xyz, center, scale, h)
+    mx, mz = s[7] / s[0], s[11] / s[0]
+    rhs = np.empty((4, 2))
+    for k in range(4):  # Σu^k (v - v̄)
+        rhs[k, 0], rhs[k, 1] = s[7 + k] - s[k] * mx, s[11 + k] - s[k] * mz
+    quad, cubic = rhs[:3].copy(), rhs.copy()
+    if not solve_small(_hankel(s, 0, 3), quad):
+        quad[:] = np.nan
+    if not solve_small(_hankel(s, 0, 4), cubic):
+        cubic[:] = np.nan
+    quad_c, cubic_c = quad.T.copy(), cubic.T.copy()  # (2, 3), (2, 4): rows x, z
+    quad_c[0, 0] += mx
+    quad_c[1, 0] += mz
+    cubic_c[0, 0] += mx
+    cubic_c[1, 0] += mz
+    rss = residual_sums(xyz, center, scale, quad_c, cubic_c)
+    out = np.full(FIT_SIZE, np.nan)
+    out[CENTER], out[SCALE] = center, scale
+    out[COEF_X : COEF_X + 3], out[COEF_Z : COEF_Z + 3] = quad_c[0], quad_c[1]
+    for k in range(4):
+        out[RMS + k] = np.sqrt(rss[k] / n)
+    for r in range(2):
+        c2, c3 = cubic_c[r, 2], cubic_c[r, 3]
+        out[INFLECTION + r] = -c2 / (3.0 * c3) if c3 != 0.0 else np.inf
+    out[TIP_OK] = 0.0
+    if tip_window_m > 0.0 and s[28] >= tip_min_points:
+        tip = np.empty((3, 2))
+        for k in range(3):
+            tip[k, 0], tip[k, 1] = s[22 + k], s[25 + k]
+        if solve_small(_hankel(s, 17, 3), tip) and np.isfinite(tip).all():
+            out[TIP_OK] = 1.0
+            out[TIP], out[TIP + 1] = tip[0, 0], tip[1, 0] / tip_window_m
+            out[TIP + 2], out[TIP + 3] = tip[0, 1], tip[1, 1] / tip_window_m
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the fit uses,
     those of ``prepare_kernels`` too."""
@@ -121,6 +232,7 @@ def warm_up() -> None:
     prepare_kernels.warm_up()
     power_sums(np.zeros((3, 4)), 0.0, 1.0, 0.0)
     residual_sums(np.zeros((3, 4)), 0.0, 1.0, np.zeros((2, 3)), np.zeros((2, 4)))
+    fit_pass(np.zeros((3, 4)), 0.1, 8)
 
 
 def main() -> int:

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from service.modeling.kernels import power_sums, residual_sums
+from service.modeling import kernels as K
+from service.modeling.kernels import fit_pass
 
 
 @dataclass(frozen=True)
@@ -132,13 +133,6 @@ def paper_coefficients(coef_u: np.ndarray, center_m: float, scale_m: float) -> n
     return np.array([c0 - c1 * c / s + c2 * c * c / s**2, c1 / s - 2.0 * c2 * c / s**2, c2 / s**2])
 
 
-def _solve(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    try:
-        return np.linalg.solve(gram, rhs)
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(gram, rhs, rcond=None)[0]
-
-
 def fit_two_planes(
     xyz_m: np.ndarray, tip_window_m: float = 0.0, tip_min_points: int = 8
 ) -> TwoPlaneFit:
@@ -148,65 +142,28 @@ def fit_two_planes(
 
     xyz_m: (3, N) finite world points as rows x, y, z, with at least 4 distinct y (the caller
     checks). Minimises Σ (x_i - x(y_i))² and Σ (z_i - z(y_i))² separately: the projections onto
-    the y-x and y-z planes. One pass over the points (``kernels.power_sums``) gives every sum the
-    normal equations need: Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z; a second pass sums the
-    squared residuals of the four curves (``kernels.residual_sums``). The tip's sums come from the
-    same pass over its points, moved to the tip's own variable v = (y - y_min) / tip_window_m
-    (well conditioned whatever the cloud's extent); the three systems are solved in one batch.
+    the y-x and y-z planes. One compiled call (``kernels.fit_pass``): one pass over the points
+    gives every sum the normal equations need, Σu^k (k = 0..6, Hankel), Σu^k x, Σu^k z; the
+    3x3 and 4x4 systems are solved there by Gaussian elimination with partial pivoting; a second
+    pass sums the squared residuals of the four curves. The tip's sums come from the same pass
+    over its points, moved to the tip's own variable v = (y - y_min) / tip_window_m (well
+    conditioned whatever the cloud's extent). A singular system (points at too few distinct y)
+    gives NaN coefficients (``validity.check_fit`` rejects them), or no tip refit.
     """
     xyz_m = np.ascontiguousarray(xyz_m, dtype=np.float64)  # the kernel's one compiled type
-    y = xyz_m[1]
-    lo, hi = float(y.min()), float(y.max())
-    center, scale = 0.5 * (lo + hi), max(0.5 * (hi - lo), 1e-9)
-    h = tip_window_m / scale
-    # Plain floats from here: numpy's per-call overhead dominates on 4x4 systems.
-    s = power_sums(xyz_m, center, scale, h if tip_window_m > 0 else 0.0).tolist()
-    n, ps = s[0], s[0:7]  # Σu^0..Σu^6
-    mx, mz = s[7] / n, s[11] / n
-    rhs = [[s[7 + k] - ps[k] * mx, s[11 + k] - ps[k] * mz] for k in range(4)]  # Σu^k (v - v̄)
-    cubic_gram = [ps[0:4], ps[1:5], ps[2:6], ps[3:7]]
-    quad_gram = [ps[0:3] + [0.0], ps[1:4] + [0.0], ps[2:5] + [0.0], [0.0, 0.0, 0.0, 1.0]]
-    grams, rhss = [quad_gram, cubic_gram], [rhs[:3] + [[0.0, 0.0]], rhs]
-    tip = _tip_system(s) if tip_window_m > 0 and s[28] >= tip_min_points else None
-    if tip is not None:
-        grams.append(tip[0]), rhss.append(tip[1])
-    sol = _solve(np.array(grams), np.array(rhss))
-    quad, cubic = sol[0].T[:, :3].copy(), sol[1].T.copy()  # (2, 3), (2, 4): rows x, z
-    quad[:, 0] += (mx, mz)
-    cubic[:, 0] += (mx, mz)
-    rss = residual_sums(xyz_m, center, scale, quad, cubic).tolist()
-    quad, cubic = quad.tolist(), cubic.tolist()
+    out = fit_pass(xyz_m, float(tip_window_m), int(tip_min_points))
+    v = out.tolist()  # plain floats from here: numpy scalars are slower
+    tip = ((v[K.TIP], v[K.TIP + 1]), (v[K.TIP + 2], v[K.TIP + 3])) if v[K.TIP_OK] else None
     return TwoPlaneFit(
-        center_m=center,
-        scale_m=scale,
-        coef_x=np.array(quad[0]),
-        coef_z=np.array(quad[1]),
-        rms_x_m=math.sqrt(rss[0] / n),
-        rms_z_m=math.sqrt(rss[1] / n),
-        cubic_rms_x_m=math.sqrt(rss[2] / n),
-        cubic_rms_z_m=math.sqrt(rss[3] / n),
-        inflection_x_u=_inflection_u(cubic[0][2], cubic[0][3]),
-        inflection_z_u=_inflection_u(cubic[1][2], cubic[1][3]),
-        tip_local=_tip_local(sol[2].tolist(), tip_window_m) if tip is not None else None,
+        center_m=v[K.CENTER],
+        scale_m=v[K.SCALE],
+        coef_x=out[K.COEF_X : K.COEF_X + 3],
+        coef_z=out[K.COEF_Z : K.COEF_Z + 3],
+        rms_x_m=v[K.RMS],
+        rms_z_m=v[K.RMS + 1],
+        cubic_rms_x_m=v[K.RMS + 2],
+        cubic_rms_z_m=v[K.RMS + 3],
+        inflection_x_u=v[K.INFLECTION],
+        inflection_z_u=v[K.INFLECTION + 1],
+        tip_local=tip,
     )
-
-
-def _tip_system(s: list) -> tuple[list, list]:
-    """The tip's normal equations (gram (4, 4) with the 4th row decoupled, rhs (4, 2), nested
-    lists) in v = (y - y_min) / window from the sums over its points (``kernels.power_sums``:
-    ``s[17:22]`` Σv^k (k = 0..4), ``s[22:25]`` Σv^k x, ``s[25:28]`` Σv^k z (k = 0..2))."""
-    t = s[17:22]
-    g = [t[0:3] + [0.0], t[1:4] + [0.0], t[2:5] + [0.0], [0.0, 0.0, 0.0, 1.0]]
-    return g, [[s[22 + i], s[25 + i]] for i in range(3)] + [[0.0, 0.0]]
-
-
-def _tip_local(c: list, window_m: float) -> tuple | None:
-    """((x, dx/dy), (z, dz/dy)) at the smallest y from the tip's coefficients [4][2] in v."""
-    if not all(math.isfinite(v) for row in c for v in row):
-        return None
-    return (c[0][0], c[1][0] / window_m), (c[0][1], c[1][1] / window_m)
-
-
-def _inflection_u(c2: float, c3: float) -> float:
-    """Where c2 u² + c3 u³ has zero second derivative (inf when c3 is 0)."""
-    return -float(c2) / (3.0 * float(c3)) if c3 != 0.0 else math.inf

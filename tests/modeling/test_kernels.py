@@ -1,8 +1,20 @@
 """The compiled sums of the fit against the definitions written out with numpy."""
 
 import numpy as np
+import pytest
 
-from service.modeling.kernels import power_sums, residual_sums
+from service.modeling.kernels import (
+    CENTER,
+    COEF_X,
+    COEF_Z,
+    RMS,
+    SCALE,
+    TIP_OK,
+    fit_pass,
+    power_sums,
+    residual_sums,
+    solve_small,
+)
 
 
 def _cloud(n=3000, seed=0):
@@ -51,3 +63,48 @@ def test_residual_sums_vanish_on_exact_curves_and_equal_the_noise_otherwise():
     assert r[3] < 1e-25  # z is the cubic exactly
     np.testing.assert_allclose(r[1], np.sum((cubic[1, 3] * u**3) ** 2), rtol=1e-9)
     np.testing.assert_allclose(r[2], np.sum((noise - cubic[0, 3] * u**3) ** 2), rtol=1e-9)
+
+
+@pytest.mark.parametrize("m", [3, 4])
+def test_solve_small_recovers_a_known_solution(m):
+    rng = np.random.default_rng(m)
+    u = rng.uniform(-1, 1, 500)
+    gram = np.array([[np.sum(u ** (i + j)) for j in range(m)] for i in range(m)])
+    x_true = rng.normal(0, 1, (m, 2))
+    rhs = gram @ x_true
+    assert solve_small(gram.copy(), rhs)
+    np.testing.assert_allclose(rhs, x_true, rtol=1e-10, atol=1e-12)
+
+
+def test_solve_small_pivots_on_a_zero_leading_entry():
+    gram = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+    rhs = np.array([[1.0, 2.0], [3.0, 4.0], [2.0, 6.0]])
+    assert solve_small(gram, rhs)
+    np.testing.assert_allclose(rhs, [[3.0, 4.0], [1.0, 2.0], [1.0, 3.0]])
+
+
+@pytest.mark.parametrize("distinct", [1, 2])
+def test_solve_small_reports_too_few_distinct_abscissae(distinct):
+    """A quadratic through points at fewer than 3 distinct u is not determined."""
+    u = np.repeat(np.linspace(0.1, 0.9, distinct), 50)
+    gram = np.array([[np.sum(u ** (i + j)) for j in range(3)] for i in range(3)])
+    assert not solve_small(gram, np.ones((3, 2)))
+
+
+def test_fit_pass_gives_no_tip_refit_when_the_window_holds_two_distinct_y():
+    """20 points at two y values in the tip's window: the window's quadratic is undetermined,
+    so there is no refit (the tip falls back to the whole-cloud curve), and the whole-cloud
+    quadratics still recover the curve the points lie on."""
+    y = np.concatenate([np.repeat([-0.50, -0.49], 10), np.linspace(-0.2, 0.0, 200)])
+    xyz = np.ascontiguousarray(np.stack([0.1 + 0.3 * y + y * y, y, 0.2 - 0.5 * y]))
+    out = fit_pass(xyz, 0.05, 8)
+    assert out[TIP_OK] == 0.0
+    center, scale = out[CENTER], out[SCALE]
+    assert center == pytest.approx(-0.25) and scale == pytest.approx(0.25)
+    # x = 0.1 + 0.3 y + y² in u = (y - c) / s: coefficients of 1, u, u²
+    want_x = [0.1 + 0.3 * center + center**2, (0.3 + 2 * center) * scale, scale**2]
+    np.testing.assert_allclose(out[COEF_X : COEF_X + 3], want_x, atol=1e-12)
+    np.testing.assert_allclose(
+        out[COEF_Z : COEF_Z + 3], [0.2 - 0.5 * center, -0.5 * scale, 0.0], atol=1e-12
+    )
+    assert out[RMS] < 1e-12 and out[RMS + 1] < 1e-12
