@@ -22,14 +22,16 @@ def tip_frame(p1_m: np.ndarray, out_direction: np.ndarray, plug_length_m: float)
     x is the tangent at p1 pointing out of the cable (from p2 towards p1, towards the wall: the
     way the plug moves when it is inserted).
     """
-    x = np.asarray(out_direction, dtype=float)
-    x = x / np.linalg.norm(x)
-    return frame_from_x_axis(x, np.asarray(p1_m, dtype=float) + plug_length_m * x)
+    x = np.asarray(out_direction, dtype=float).reshape(3).tolist()  # plain floats: 3-vectors
+    n = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    x = [x[0] / n, x[1] / n, x[2] / n]
+    p = np.asarray(p1_m, dtype=float).reshape(3).tolist()
+    return frame_from_x_axis(x, [p[k] + plug_length_m * x[k] for k in range(3)])
 
 
 def cable_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
     """T_world_grasp: the ``cable`` frame at a sample, x along the tangent towards the tip."""
-    return frame_from_x_axis(np.asarray(tip_direction, dtype=float), np.asarray(p_m, dtype=float))
+    return frame_from_x_axis(tip_direction, p_m)
 
 
 def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
@@ -42,7 +44,7 @@ def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
     world -y (towards the wall), made perpendicular to x. (Plain floats: numpy's per-call
     overhead dominates on 3-vectors.)
     """
-    x0, x1, x2 = (float(v) for v in np.asarray(tip_direction, dtype=float).reshape(3))
+    x0, x1, x2 = np.asarray(tip_direction, dtype=float).reshape(3).tolist()
     n = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     x0, x1, x2 = x0 / n, x1 / n, x2 / n
     z0, z1, z2 = x2 * x0, x2 * x1, -1.0 + x2 * x2  # down - (down·x) x
@@ -50,7 +52,7 @@ def ee_grasp_frame(p_m: np.ndarray, tip_direction: np.ndarray) -> np.ndarray:
         z0, z1, z2 = x1 * x0, -1.0 + x1 * x1, x1 * x2  # from the robot towards the wall
     n = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
     z0, z1, z2 = z0 / n, z1 / n, z2 / n
-    p = np.asarray(p_m, dtype=float).reshape(3)
+    p = np.asarray(p_m, dtype=float).reshape(3).tolist()
     return np.array(
         [
             [x0, z1 * x2 - z2 * x1, z0, p[0]],

@@ -224,6 +224,27 @@ def fit_pass(xyz: np.ndarray, tip_window_m: float, tip_min_points: int) -> np.nd
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def sample_pass(
+    coef_x: np.ndarray, coef_z: np.ndarray, center_m: float, scale_m: float, count: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``polyfit.TwoPlaneFit.samples_and_tangents``: ((count, 3) points of the quadratics at
+    u = -1 .. 1 in ``count`` equal steps, (count, 3) unit tangents -dr/du there). Compiled:
+    numpy spent ~20 us on the calls for ten samples."""
+    pts, back = np.empty((count, 3)), np.empty((count, 3))
+    step = 2.0 / (count - 1) if count > 1 else 0.0
+    for i in range(count):
+        u = 1.0 if 0 < i == count - 1 else -1.0 + i * step  # as np.linspace(-1, 1, count)
+        uu = u * u
+        pts[i, 0] = coef_x[0] + coef_x[1] * u + coef_x[2] * uu
+        pts[i, 1] = center_m + scale_m * u
+        pts[i, 2] = coef_z[0] + coef_z[1] * u + coef_z[2] * uu
+        dx, dz = -(coef_x[1] + coef_x[2] * (2.0 * u)), -(coef_z[1] + coef_z[2] * (2.0 * u))
+        n = np.sqrt(dx * dx + scale_m * scale_m + dz * dz)  # -dr/du = -s dr/dy: towards -y
+        back[i, 0], back[i, 1], back[i, 2] = dx / n, -scale_m / n, dz / n
+    return pts, back
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel for the argument types the fit uses,
     those of ``prepare_kernels`` too."""
@@ -233,6 +254,7 @@ def warm_up() -> None:
     power_sums(np.zeros((3, 4)), 0.0, 1.0, 0.0)
     residual_sums(np.zeros((3, 4)), 0.0, 1.0, np.zeros((2, 3)), np.zeros((2, 4)))
     fit_pass(np.zeros((3, 4)), 0.1, 8)
+    sample_pass(np.zeros(3), np.zeros(3), 0.0, 1.0, 10)
 
 
 def main() -> int:

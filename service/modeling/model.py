@@ -7,6 +7,7 @@ It returns a :class:`CableFit` and never raises for bad data: an unusable cloud 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -145,13 +146,21 @@ def fit_cable(
         return out
     axis = None if plug_direction is None else np.asarray(plug_direction, dtype=float)
     notes = ([note] if note else []) + _frames(out, fit, cfg, prof, hint, camera, axis)
-    frames = [
-        T for T in (out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp) if T is not None
-    ]
-    if not all(np.isfinite(T).all() for T in frames) or not np.isfinite(out.samples_m).all():
+    if not _all_finite(out.samples_m, out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp):
         return CableFit(False, "the model produced a non-finite frame", name, xyz.shape[1], a, b)
     out.valid, out.reason = True, "; ".join(notes)
     return out
+
+
+def _all_finite(*arrays: np.ndarray | None) -> bool:
+    """No NaN or inf in any of the arrays (None: absent). One pass over them all: their sum is
+    finite exactly when every entry is (the entries here are metres and unit vectors, so the
+    sum cannot overflow; if it ever did, the model would be rejected, never a NaN passed)."""
+    total = 0.0
+    for a in arrays:
+        if a is not None:
+            total += float(np.sum(a))
+    return math.isfinite(total)
 
 
 def _pose(T: np.ndarray | None) -> Pose | None:

@@ -9,14 +9,13 @@ The normal equations are solved from power sums: five times faster than ``numpy.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from service.modeling import kernels as K
-from service.modeling.kernels import fit_pass
+from service.modeling.kernels import fit_pass, sample_pass
 
 
 @dataclass(frozen=True)
@@ -45,7 +44,7 @@ class TwoPlaneFit:
     @property
     def residual_rms_m(self) -> float:
         """RMS of the 2-D residual (x and z at equal y)."""
-        return float(np.sqrt(self.rms_x_m**2 + self.rms_z_m**2))
+        return math.sqrt(self.rms_x_m**2 + self.rms_z_m**2)
 
     def evaluate(self, y_m: np.ndarray) -> np.ndarray:
         """(M, 3) model points at the given y [m]."""
@@ -57,17 +56,15 @@ class TwoPlaneFit:
 
     def samples_and_tangents(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         """((count, 3) model points at ``count`` y spaced uniformly over the fitted extent, from
-        its smallest y; (count, 3) unit tangents there pointing towards smaller y). One
-        (2, 3) @ (3, count) product each: numpy's per-call overhead dominates at ten samples."""
-        u, basis, slope = _basis(count)
-        coef = np.array([self.coef_x, self.coef_z])
-        xz, back = coef @ basis, -(coef @ slope)
-        pts = np.empty((count, 3))
-        pts[:, 0], pts[:, 1], pts[:, 2] = xz[0], self.center_m + self.scale_m * u, xz[1]
-        d = np.empty((count, 3))  # -dr/du = -s dr/dy: towards smaller y
-        d[:, 0], d[:, 1], d[:, 2] = back[0], -self.scale_m, back[1]
-        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
-        return pts, d
+        its smallest y; (count, 3) unit tangents there pointing towards smaller y). Compiled
+        (``kernels.sample_pass``): numpy's per-call overhead dominates at ten samples."""
+        return sample_pass(
+            np.asarray(self.coef_x, dtype=np.float64),
+            np.asarray(self.coef_z, dtype=np.float64),
+            float(self.center_m),
+            float(self.scale_m),
+            int(count),
+        )
 
     def derivative(self, y_m: np.ndarray) -> np.ndarray:
         """(M, 3) dr/dy = (dx/dy, 1, dz/dy) of the model curve r(y) = (x(y), y, z(y))."""
@@ -82,22 +79,24 @@ class TwoPlaneFit:
         d1 = self.derivative(y_m)
         return self._bend_norm() / np.linalg.norm(d1, axis=1) ** 3
 
+    def _coefficients(self) -> tuple[list[float], list[float]]:
+        """coef_x, coef_z as plain floats (numpy scalars are slow in scalar arithmetic)."""
+        cx = np.asarray(self.coef_x, dtype=float).tolist()
+        return cx, np.asarray(self.coef_z, dtype=float).tolist()
+
     def _bend_norm(self) -> float:
         """|r' × r''|: with r' = (x', 1, z'), r'' = (x'', 0, z''), the cross product is
         (z'', z' x'' - x' z'', -x''), and z' x'' - x' z'' is constant on a quadratic."""
-        s2 = self.scale_m**2
-        ddx, ddz = 2.0 * self.coef_x[2] / s2, 2.0 * self.coef_z[2] / s2
-        mixed = (
-            2.0
-            * (self.coef_z[1] * self.coef_x[2] - self.coef_x[1] * self.coef_z[2])
-            / (self.scale_m * s2)
-        )
+        (_, cx1, cx2), (_, cz1, cz2) = self._coefficients()
+        s, s2 = float(self.scale_m), float(self.scale_m) ** 2
+        ddx, ddz = 2.0 * cx2 / s2, 2.0 * cz2 / s2
+        mixed = 2.0 * (cz1 * cx2 - cx1 * cz2) / (s * s2)
         return math.sqrt(ddx * ddx + ddz * ddz + mixed * mixed)
 
     def max_curvature_per_m(self, y_lo_m: float, y_hi_m: float) -> float:
         """The largest κ over [y_lo_m, y_hi_m]: κ's numerator is constant on a quadratic, so the
         maximum is where |r'|² = (x')² + 1 + (z')², a quadratic in y, is smallest."""
-        cx, cz, s = self.coef_x, self.coef_z, self.scale_m
+        (cx, cz), s = self._coefficients(), float(self.scale_m)
         # in u: x' = (cx1 + 2 cx2 u) / s, and |r'|² is smallest at
         # u* = -(cx1 cx2 + cz1 cz2) / (2 (cx2² + cz2²))
         den = 2.0 * (cx[2] ** 2 + cz[2] ** 2)
@@ -115,21 +114,10 @@ class TwoPlaneFit:
         )
 
 
-@functools.lru_cache(maxsize=8)
-def _basis(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """u = linspace(-1, 1, count), the rows 1, u, u² and their derivative 0, 1, 2u (read-only)."""
-    u = np.linspace(-1.0, 1.0, count)
-    basis = np.stack([np.ones(count), u, u * u])
-    slope = np.stack([np.zeros(count), np.ones(count), 2.0 * u])
-    for a in (u, basis, slope):
-        a.flags.writeable = False
-    return u, basis, slope
-
-
 def paper_coefficients(coef_u: np.ndarray, center_m: float, scale_m: float) -> np.ndarray:
     """Coefficients of 1, y, y² from those of 1, u, u² with u = (y - c) / s."""
-    c0, c1, c2 = coef_u
-    c, s = center_m, scale_m
+    c0, c1, c2 = np.asarray(coef_u, dtype=float).tolist()  # plain floats: numpy scalars are slow
+    c, s = float(center_m), float(scale_m)
     return np.array([c0 - c1 * c / s + c2 * c * c / s**2, c1 / s - 2.0 * c2 * c / s**2, c2 / s**2])
 
 

@@ -55,15 +55,24 @@ def tip_point_and_direction(fit: TwoPlaneFit, y_lo_m: float) -> tuple[np.ndarray
     if fit.tip_local is None:
         y = np.array([y_lo_m])
         p1, d = fit.evaluate(y)[0], -fit.derivative(y)[0]
-    else:
-        (x0, dx), (z0, dz) = fit.tip_local
-        p1, d = np.array([x0, y_lo_m, z0]), np.array([-dx, -1.0, -dz])
-    return p1, d / np.linalg.norm(d)
+        return p1, d / np.linalg.norm(d)
+    (x0, dx), (z0, dz) = fit.tip_local
+    n = math.sqrt(dx * dx + 1.0 + dz * dz)  # plain floats: numpy's overhead on 3-vectors
+    return np.array([x0, y_lo_m, z0]), np.array([-dx / n, -1.0 / n, -dz / n])
 
 
 def tip_min_points(cfg: ModelingConfig) -> int:
     """Points the tip's refit needs within its window (else the whole-cloud fit is used)."""
     return max(cfg.min_points, 8)
+
+
+def _vec(v) -> list[float]:
+    """A 3-vector as plain floats (numpy's per-call overhead dominates on 3-vectors)."""
+    return np.asarray(v, dtype=float).reshape(3).tolist()
+
+
+def _dot(a: list[float], b: list[float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def plug_extension_m(
@@ -77,9 +86,10 @@ def plug_extension_m(
     length = profile.plug_length_m
     if plug_position_m is None or not cfg.use_plug_tip:
         return length
-    measured = float((np.asarray(plug_position_m, dtype=float) - p1_m) @ out_direction)
+    p, tip = _vec(p1_m), _vec(plug_position_m)
+    measured = _dot([tip[0] - p[0], tip[1] - p[1], tip[2] - p[2]], _vec(out_direction))
     tol = cfg.plug_length_tolerance_m
-    return float(np.clip(measured, max(0.0, length - tol), length + tol))
+    return min(max(measured, max(0.0, length - tol)), length + tol)  # NaN stays NaN
 
 
 def tip_origin_m(
@@ -91,17 +101,18 @@ def tip_origin_m(
 ) -> np.ndarray:
     """The ``cable_tip`` origin [m] (module docstring): the measured plug tip when it is
     consistent with p1 and the tangent, else p1 + extension along the tangent."""
-    x = np.asarray(out_direction, dtype=float)
-    ext = plug_extension_m(p1_m, x, profile, cfg, plug_position_m)
+    p, x = _vec(p1_m), _vec(out_direction)
+    ext = plug_extension_m(p1_m, out_direction, profile, cfg, plug_position_m)
+    extended = np.array([p[0] + ext * x[0], p[1] + ext * x[1], p[2] + ext * x[2]])
     if plug_position_m is None or not cfg.use_plug_tip:
-        return p1_m + ext * x
-    tip = np.asarray(plug_position_m, dtype=float)
-    rel = tip - p1_m
-    along = float(rel @ x)
-    across = float(np.linalg.norm(rel - along * x))
+        return extended
+    tip = _vec(plug_position_m)
+    rel = [tip[0] - p[0], tip[1] - p[1], tip[2] - p[2]]
+    along = _dot(rel, x)
+    across = math.sqrt(sum((r - along * xi) ** 2 for r, xi in zip(rel, x, strict=True)))
     if abs(along - ext) > 1e-9 or across > cfg.plug_tip_offset_max_m:
-        return p1_m + ext * x  # the measured extension was clipped, or the tip is off the line
-    return tip
+        return extended  # the measured extension was clipped, or the tip is off the line
+    return np.array(tip)
 
 
 def blend_plug_axis(
@@ -114,12 +125,13 @@ def blend_plug_axis(
     w = cfg.plug_axis_weight
     if plug_direction is None or w <= 0.0:
         return out_direction
-    a = np.asarray(plug_direction, dtype=float).reshape(3)
-    norm = float(np.linalg.norm(a))
+    a = _vec(plug_direction)
+    norm = math.sqrt(_dot(a, a))
     if not (math.isfinite(norm) and norm > 1e-9):
         return out_direction
-    a = a / norm
-    if float(a @ out_direction) < math.cos(math.radians(cfg.plug_axis_max_deg)):
+    a, t = [v / norm for v in a], _vec(out_direction)
+    if _dot(a, t) < math.cos(math.radians(cfg.plug_axis_max_deg)):
         return out_direction
-    x = (1.0 - w) * out_direction + w * a
-    return x / np.linalg.norm(x)
+    x = [(1.0 - w) * ti + w * ai for ti, ai in zip(t, a, strict=True)]
+    n = math.sqrt(_dot(x, x))
+    return np.array([x[0] / n, x[1] / n, x[2] / n])

@@ -17,6 +17,8 @@ The fold test and the ⊃ rule between the two are in ``service.modeling.fold``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from service.modeling.config import ModelingConfig
@@ -114,7 +116,8 @@ def _distinct_y_count(y_m: np.ndarray, enough: int) -> int:
 
 def check_fit(fit: TwoPlaneFit, y_lo_m: float, y_hi_m: float, cfg: ModelingConfig) -> str:
     """The reason the fitted curve is not a usable single-bend cable model, or ""."""
-    if not (np.isfinite(fit.coef_x).all() and np.isfinite(fit.coef_z).all()):
+    coefficients = np.asarray(fit.coef_x, dtype=float).tolist() + np.asarray(fit.coef_z).tolist()
+    if not all(math.isfinite(v) for v in coefficients):
         return "the least-squares fit is not finite"
     rms = fit.residual_rms_m
     if rms > cfg.max_residual_rms_m:

@@ -200,3 +200,20 @@ def test_invariants_on_random_single_bend_cables(a1, a2, b1, b2, y_lo, length, n
         np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
         assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-9)
     assert fit.T_world_tip[1, 0] < 0  # pointing out of the cable, towards the wall
+
+
+def test_the_finite_check_sees_any_nan_or_inf_and_skips_absent_frames():
+    from service.modeling.model import _all_finite
+
+    T = np.eye(4)
+    assert _all_finite(np.zeros((10, 3)), T, None, T)
+    for bad in (np.nan, np.inf, -np.inf):
+        broken = T.copy()
+        broken[1, 3] = bad
+        assert not _all_finite(np.zeros((10, 3)), T, broken, None)
+        samples = np.zeros((10, 3))
+        samples[4, 2] = bad
+        assert not _all_finite(samples, T, None, None)
+    plus, minus = T.copy(), T.copy()
+    plus[0, 3], minus[0, 3] = np.inf, -np.inf  # inf - inf is NaN: still not finite
+    assert not _all_finite(plus, minus)

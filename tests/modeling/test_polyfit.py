@@ -110,3 +110,17 @@ def test_no_tip_refit_without_a_window_or_points():
     pts = np.ascontiguousarray(quadratic_cloud(n=500).astype(float).T)
     assert fit_two_planes(pts).tip_local is None
     assert fit_two_planes(pts, tip_window_m=0.0001, tip_min_points=50).tip_local is None
+
+
+@pytest.mark.parametrize("count", [2, 3, 10, 41])
+def test_samples_lie_on_the_curve_and_tangents_are_its_finite_differences(count):
+    fit = _fit(quadratic_cloud(noise_m=0.002, n=2000, seed=3).astype(float))
+    pts, tangents = fit.samples_and_tangents(count)
+    lo, hi = fit.center_m - fit.scale_m, fit.center_m + fit.scale_m
+    y = np.linspace(lo, hi, count)
+    np.testing.assert_allclose(pts, fit.evaluate(y), atol=1e-12)
+    h = 1e-6  # central difference of the curve, towards smaller y
+    fd = (fit.evaluate(y - h) - fit.evaluate(y + h)) / (2 * h)
+    fd /= np.linalg.norm(fd, axis=1, keepdims=True)
+    np.testing.assert_allclose(tangents, fd, atol=1e-8)
+    assert np.all(tangents[:, 1] < 0)
