@@ -58,11 +58,12 @@ def prepare_points(
 
 def _too_large(lo: np.ndarray, hi: np.ndarray, cfg: ModelingConfig, ratio: int) -> bool:
     """True when the numpy form would coarsen its grids (a cloud metres wide)."""
-    fine = [int(v) + 1 for v in np.floor((hi - lo) * (1.0 / cfg.fold_cell_m)).tolist()]
+    span = [b - a for a, b in zip(lo.tolist(), hi.tolist(), strict=True)]  # plain floats
+    fine = [math.floor(v * (1.0 / cfg.fold_cell_m)) + 1 for v in span]
     if ratio:
         cube = [(d - 1) // ratio + 1 for d in fine]
     else:
-        cube = [int(v) + 1 for v in np.floor((hi - lo) * (1.0 / cfg.cluster_cell_m)).tolist()]
+        cube = [math.floor(v * (1.0 / cfg.cluster_cell_m)) + 1 for v in span]
     fold_cells = 2 * fine[1] * max(fine[0], fine[2])
     return cube[0] * cube[1] * cube[2] > clusters._MAX_CELLS or fold_cells > fold._MAX_CELLS
 

@@ -13,8 +13,6 @@ into the notes and reasons the numpy form writes. Grids larger than the numpy fo
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 
@@ -323,16 +321,19 @@ def screen_pass(pts, enough):
     small for it) of an (N, 3) array: one pass instead of a transposed copy, min, max."""
     n = pts.shape[0]
     xyz = np.empty((3, n))
-    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    lx = ly = lz = np.inf
+    hx = hy = hz = -np.inf
     bad = 0
-    for i in range(n):
-        finite = True
-        for r in range(3):
-            t = float(pts[i, r])
-            xyz[r, i] = t
-            finite &= math.isfinite(t)
-            lo[r], hi[r] = min(lo[r], t), max(hi[r], t)
-        bad += not finite
+    for i in range(n):  # scalar accumulators: registers, no branch (~1.5x the array form)
+        x, y, z = float(pts[i, 0]), float(pts[i, 1]), float(pts[i, 2])
+        xyz[0, i], xyz[1, i], xyz[2, i] = x, y, z
+        lx, hx = min(lx, x), max(hx, x)
+        ly, hy = min(ly, y), max(hy, y)
+        lz, hz = min(lz, z), max(hz, z)
+        e = x * 0.0 + y * 0.0 + z * 0.0  # NaN exactly when x, y or z is NaN or inf
+        bad += e != e
+    lo, hi = np.empty(3), np.empty(3)  # meaningless when bad: the caller rejects the cloud
+    lo[0], lo[1], lo[2], hi[0], hi[1], hi[2] = lx, ly, lz, hx, hy, hz
     distinct = -1
     if n > 8 * enough and bad == 0:
         distinct = np.unique(xyz[1, :: max(1, n // (8 * enough))]).size
