@@ -86,9 +86,14 @@ def test_screen_reports_nan_and_keeps_float32_values_exactly():
     xyz, reason, bounds = screen_points(pts, CFG)
     np.testing.assert_array_equal(xyz, pts.T.astype(np.float64))
     np.testing.assert_array_equal(bounds[0], pts.min(axis=0))
+    np.testing.assert_array_equal(bounds[1], pts.max(axis=0))
     pts[7, 2] = np.nan
     pts[9, 0] = np.inf
     assert screen_points(pts, CFG)[1] == "2 of 500 points are NaN or inf"
+    pts[11, 1], pts[11, 2] = np.inf, -np.inf  # one point, two bad values (inf - inf is NaN)
+    pts[13, 1] = -np.inf
+    assert screen_points(pts, CFG)[1] == "4 of 500 points are NaN or inf"
+    assert screen_points(pts.astype(np.float64), CFG)[1] == "4 of 500 points are NaN or inf"
 
 
 def test_the_unit_caches_the_compiled_kernels_where_it_may_write():
