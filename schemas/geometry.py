@@ -53,7 +53,7 @@ def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
     close to 1) y is taken as world y projected, to stay defined."""
     # In plain floats: numpy's per-call overhead (np.cross ~30 µs) dominates on 3-vectors, and
     # this runs in the modelling hot path.
-    x0, x1, x2 = (float(v) for v in np.asarray(x_axis, dtype=float).reshape(3))
+    x0, x1, x2 = np.asarray(x_axis, dtype=float).reshape(3).tolist()
     n = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
     x0, x1, x2 = x0 / n, x1 / n, x2 / n
     y0, y1, y2 = -x1, x0, 0.0  # z_world × x
@@ -61,12 +61,12 @@ def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
         y0, y1, y2 = 0.0, x2, -x1  # x × x_world
     n = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     y0, y1, y2 = y0 / n, y1 / n, y2 / n
-    o = np.asarray(origin, dtype=float).reshape(3)
+    o0, o1, o2 = np.asarray(origin, dtype=float).reshape(3).tolist()
     return np.array(
         [
-            [x0, y0, x1 * y2 - x2 * y1, o[0]],
-            [x1, y1, x2 * y0 - x0 * y2, o[1]],
-            [x2, y2, x0 * y1 - x1 * y0, o[2]],
+            [x0, y0, x1 * y2 - x2 * y1, o0],
+            [x1, y1, x2 * y0 - x0 * y2, o1],
+            [x2, y2, x0 * y1 - x1 * y0, o2],
             [0.0, 0.0, 0.0, 1.0],
         ]
     )

@@ -159,7 +159,7 @@ def _all_finite(*arrays: np.ndarray | None) -> bool:
     total = 0.0
     for a in arrays:
         if a is not None:
-            total += float(np.sum(a))
+            total += float(a.sum())  # the method: np.sum's Python wrapper costs as much again
     return math.isfinite(total)
 
 
