@@ -5,7 +5,11 @@ and on temporaries: a (7, N) design matrix, multiplied twice (whole cloud, tip w
 squares summed again, ~20 calls for what is one pass. Here it is one loop over the points with
 the same arithmetic, so the sums agree with the numpy form to rounding (the order of the
 additions differs); the residual sums of squares are a second pass over the residuals
-themselves. Measured on 5,000 points: 28 us against ~100 us.
+themselves. :func:`fit_pass` runs both, solves the small systems and returns every number of
+the fit in one call; :func:`sample_pass` gives the samples and tangents. Measured on 5,000
+points (CPU median, /tmp/fit3/kern.py, load 0.6): power_sums 10.7 us, residual_sums 5.7 us
+(25.5 and 23.7 us before they were vectorised), fit_pass 23 us against 90 us for the numpy
+solve and Python wrap-up it replaced.
 
 Compilation: numba compiles each kernel on its first call for an argument type and, with
 ``cache=True``, writes it to ``__pycache__`` (or ``$NUMBA_CACHE_DIR``: the systemd unit points it
