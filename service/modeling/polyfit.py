@@ -58,9 +58,9 @@ class TwoPlaneFit:
         """((count, 3) model points at ``count`` y spaced uniformly over the fitted extent, from
         its smallest y; (count, 3) unit tangents there pointing towards smaller y). Compiled
         (``kernels.sample_pass``): numpy's per-call overhead dominates at ten samples."""
-        return sample_pass(
-            np.asarray(self.coef_x, dtype=np.float64),
-            np.asarray(self.coef_z, dtype=np.float64),
+        return sample_pass(  # contiguous float64: the one type warm_up compiles
+            np.ascontiguousarray(self.coef_x, dtype=np.float64),
+            np.ascontiguousarray(self.coef_z, dtype=np.float64),
             float(self.center_m),
             float(self.scale_m),
             int(count),

@@ -1,5 +1,10 @@
 """The compiled sums of the fit against the definitions written out with numpy."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -108,3 +113,37 @@ def test_fit_pass_gives_no_tip_refit_when_the_window_holds_two_distinct_y():
         out[COEF_Z : COEF_Z + 3], [0.2 - 0.5 * center, -0.5 * scale, 0.0], atol=1e-12
     )
     assert out[RMS] < 1e-12 and out[RMS + 1] < 1e-12
+
+
+_WARM_CHECK = """
+import numpy as np
+from modeling.clouds import quadratic_cloud
+from service.modeling import kernels, prepare_kernels
+from service.modeling.config import ModelingConfig
+from service.modeling.model import fit_cable
+
+kernels.warm_up()
+dispatchers = [f for m in (kernels, prepare_kernels) for f in vars(m).values()
+               if hasattr(f, "signatures") and hasattr(f, "py_func")]
+before = {f.__name__: len(f.signatures) for f in dispatchers}
+cfg = ModelingConfig()
+pts = quadratic_cloud(noise_m=0.001, n=2000)
+hint, axis = np.array([0.0, -0.6, 0.3]), np.array([0.0, -1.0, 0.0])
+for cloud in (pts, pts.astype(np.float64)):
+    assert fit_cable(cloud, cfg).valid
+    fit_cable(cloud, cfg, "hdmi", hint, None, axis)
+after = {f.__name__: len(f.signatures) for f in dispatchers}
+assert after == before, {k: (before[k], after[k]) for k in before if before[k] != after[k]}
+"""
+
+
+def test_warm_up_compiles_every_type_a_fit_uses():
+    """After warm_up no fit compiles anything (a compile on the service's loop takes seconds):
+    float32 and float64 clouds, with and without perception's plug tip and axis. In a fresh
+    interpreter, so that no other test has compiled a type warm_up forgot."""
+    tests = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tests.parent), str(tests)])}
+    run = subprocess.run(
+        [sys.executable, "-c", _WARM_CHECK], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
