@@ -4,6 +4,8 @@ velocity limit or crosses a joint limit (the simulator arm's own counters)."""
 
 from __future__ import annotations
 
+import asyncio
+
 import numpy as np
 import pytest
 from control_harness import (
@@ -132,7 +134,9 @@ async def test_move_joints_and_move_pose_reach_their_goals(rig):
         await step_periods(node, drv, 1)
         if ended(node)() and node.active.goal.goal_id == 2:
             break
-        await __import__("asyncio").sleep(0)  # let the IK thread finish
+        ik = getattr(node.active.motion, "task", None)  # the IK runs in a worker thread:
+        if ik is not None and not ik.done():  # wait for it in wall time, not in periods
+            await asyncio.wait_for(asyncio.shield(ik), timeout=30.0)
     assert node.last_status.state is GoalState.DONE, node.last_status
     T_got = MODEL.forward_kinematics(drv.arm.q_rad)
     assert np.linalg.norm(T_got[:3, 3] - T[:3, 3]) < 0.005
