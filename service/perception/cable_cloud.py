@@ -26,6 +26,7 @@ from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import deproject, frame_problem
 from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
+from service.perception.scratch import scratch
 
 MAX_BOXES = 3  # detections tried, best first
 
@@ -97,7 +98,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     if box is None:
         return CableEstimate(found=False, reason=f"box {det.box_uv} outside the image", **common)
     u0, v0, u1, v1 = box
-    gray = cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY)
+    gray = scratch("box_gray", (v1 - v0, u1 - u0), np.uint8)
+    cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY, dst=gray)
     z_box = frame.depth_m[v0:v1, u0:u1]
     px = cable_pixels(gray, z_box, cfg)
     uu, vv = px.uu, px.vv
@@ -121,7 +123,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     pts, plug = p_world[keep], None
     if cfg.remove_plug:
         # local radius of each kept pixel: distance to the dark body's edge, in metres
-        dist_px = cv2.distanceTransform(px.body, cv2.DIST_L2, 3)
+        dist_px = scratch("body_distance", px.body.shape, np.float32)
+        cv2.distanceTransform(px.body, cv2.DIST_L2, 3, dst=dist_px)
         radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
         view = PlugView(frame.depth_m, frame.intrinsics, T)
         pts, plug = split_plug(pts, radius_m, cfg, view)

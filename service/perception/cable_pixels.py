@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from service.perception.config import CableConfig
+from service.perception.scratch import scratch
 
 _WINDOW_3 = np.ones((3, 3), np.uint8)
 _WINDOW_5 = np.ones((5, 5), np.uint8)
@@ -45,16 +46,20 @@ class CablePixels:
 
     uu: np.ndarray
     vv: np.ndarray
-    body: np.ndarray  # uint8 0/255
+    body: np.ndarray  # uint8 0/255; a scratch array (service.perception.scratch)
 
 
 def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
     """The pixels of ``mask`` (uint8 0/255) deeper than a masked 8-neighbour by more than
-    ``jump_m`` (uint8 0/255)."""
-    z = np.full(mask.shape, np.inf, np.float32)
+    ``jump_m`` (uint8 0/255, a scratch array: valid until the next call)."""
+    shape = mask.shape
+    z = scratch("behind_z", shape, np.float32)
+    z.fill(np.inf)
     cv2.copyTo(z_m, mask, z)
-    step = cv2.subtract(z, cv2.erode(z, _WINDOW_3))  # inf - inf = nan: never an edge
-    return cv2.bitwise_and(cv2.compare(step, float(jump_m), cv2.CMP_GT), mask)
+    step = cv2.erode(z, _WINDOW_3, dst=scratch("behind_step", shape, np.float32))
+    cv2.subtract(z, step, dst=step)  # inf - inf = nan: never an edge
+    out = cv2.compare(step, float(jump_m), cv2.CMP_GT, dst=scratch("behind", shape, np.uint8))
+    return cv2.bitwise_and(out, mask, dst=out)
 
 
 def is_recess(
@@ -100,15 +105,29 @@ def drop_recesses(
             area[i] = 0
 
 
+def _box_depth(z_m: np.ndarray) -> np.ndarray:
+    """The box's depth as float32 for OpenCV: a view when it is already (OpenCV reads strided
+    rows), else a scratch copy."""
+    if z_m.dtype == np.float32:
+        return z_m
+    z = scratch("box_depth", z_m.shape, np.float32)
+    np.copyto(z, z_m, casting="same_kind")
+    return z
+
+
 def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePixels:
-    """The cable's pixels of a box by the module's rule."""
-    # uint8 0/255 masks and OpenCV calls throughout: numpy's bool temporaries cost more here
-    z = np.ascontiguousarray(z_m, dtype=np.float32)
-    dark = cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE)
-    ranged = cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m)  # NaN: out
-    cut = cv2.bitwise_and(dark, ranged)
-    cut = cv2.subtract(cut, behind_edges(cut, z, cfg.depth_jump_m))
-    link = cv2.bitwise_or(cut, cv2.subtract(dark, ranged))  # + dark pixels without a return
+    """The cable's pixels of a box by the module's rule (``body`` is a scratch array: valid until
+    the next call on this thread)."""
+    # uint8 0/255 masks and OpenCV calls into scratch arrays throughout: numpy's bool temporaries
+    # and freshly mapped outputs cost more than the work here
+    z, shape = _box_depth(z_m), gray.shape
+    dark = cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=scratch("dark", shape, np.uint8))
+    ranged = scratch("ranged", shape, np.uint8)
+    cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m, dst=ranged)
+    cut = cv2.bitwise_and(dark, ranged, dst=scratch("cut", shape, np.uint8))  # NaN: not ranged
+    cv2.subtract(cut, behind_edges(cut, z, cfg.depth_jump_m), dst=cut)
+    link = cv2.subtract(dark, ranged, dst=scratch("link", shape, np.uint8))
+    cv2.bitwise_or(cut, link, dst=link)  # the cut + dark pixels without a return
     nz = cv2.findNonZero(cut)  # (u, v) row-major like np.nonzero, 10x faster
     nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
     uu, vv = nz[:, 0], nz[:, 1]
@@ -117,6 +136,7 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
         8,
         cv2.CV_32S,
         cv2.CCL_GRANA,  # 3x faster than the default here
+        labels=scratch("labels", shape, np.int32),
     )
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
@@ -129,6 +149,5 @@ def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePi
     if keep[1:].all():
         return CablePixels(uu, vv, dark)
     ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box
-    body = dark.copy()
-    body[vv[~ok], uu[~ok]] = 0
-    return CablePixels(uu[ok], vv[ok], body)
+    dark[vv[~ok], uu[~ok]] = 0  # dark is not needed any more: it becomes the body
+    return CablePixels(uu[ok], vv[ok], dark)

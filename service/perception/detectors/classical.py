@@ -17,6 +17,7 @@ import numpy as np
 
 from service.perception.config import DetectorConfig
 from service.perception.detectors.protocol import Detection
+from service.perception.scratch import scratch
 
 _KERNEL = np.ones((3, 3), np.uint8)
 
@@ -32,7 +33,9 @@ class ClassicalCableDetector:
             return []
         c, s = self.cfg, self.cfg.downscale
         h, w = color.shape[:2]
-        gray = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY)[::s, ::s]
+        gray = scratch("detector_gray", (h, w), np.uint8)  # kept mapped: service.perception.scratch
+        cv2.cvtColor(color, cv2.COLOR_RGB2GRAY, dst=gray)
+        gray = gray[::s, ::s]
         dark = np.ascontiguousarray(gray <= c.dark_max_gray).view(np.uint8)
         mask = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, _KERNEL)
         _, _, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
@@ -40,6 +43,7 @@ class ClassicalCableDetector:
             8,
             cv2.CV_32S,
             cv2.CCL_GRANA,  # 3x faster than the default here
+            labels=scratch("detector_labels", mask.shape, np.int32),
         )
         found = []
         for x, y, bw, bh, area in stats[1:]:
