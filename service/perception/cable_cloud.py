@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from drivers.protocol import RGBDFrame
+from drivers.protocol import Intrinsics, RGBDFrame
 from service.perception.cable_pixels import cable_pixels
 from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
-from service.perception.camera_geometry import deproject, frame_problem
+from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig
 from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.scratch import scratch
@@ -57,13 +57,33 @@ def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | N
     return (iu0, iv0, iu1, iv1) if iu1 > iu0 and iv1 > iv0 else None
 
 
-def to_axis(p_cam: np.ndarray, radius_m: float) -> np.ndarray:
-    """Surface points of a tube moved onto its axis: a camera sees the near side of the cable,
-    ``radius_m`` in front of the axis along each pixel's viewing ray (exact at the silhouette's
-    centre line, within radius·(1 - cos) elsewhere), so every point moves that far away from the
-    camera along its ray. Without this the model sits a radius too near the camera."""
-    r = np.linalg.norm(p_cam, axis=1, keepdims=True)
-    return p_cam * (1.0 + radius_m / np.maximum(r, 1e-9))
+def axis_points_world(
+    u: np.ndarray, v: np.ndarray, z_m: np.ndarray, k: Intrinsics, T: np.ndarray, radius_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """((3, N) world points, (N,) their camera depths) of pixels (u, v) at depths z [m], each
+    moved onto the axis of a tube of radius ``radius_m``.
+
+    Deprojection (eq. 1 inverted): the pixel's ray d = ((u - cx) / fx, (v - cy) / fy, 1), the
+    point Z d. A camera sees the near side of the cable, ``radius_m`` in front of the axis along
+    each pixel's viewing ray (exact at the silhouette's centre line, within radius·(1 - cos)
+    elsewhere), so every point moves that far on along its ray: Z d (1 + radius / (Z |d|)) =
+    (Z + radius / |d|) d; without this the model sits a radius too near the camera. World:
+    R p + t. Computed per coordinate row (an (N, 3) @ (3, 3) matmul costs 3x more).
+    """
+    x = (u - k.cx) / k.fx
+    y = (v - k.cy) / k.fy
+    z = np.asarray(z_m, dtype=np.float64)
+    s = z + radius_m / np.sqrt(x * x + y * y + 1.0) if radius_m > 0 else z
+    R, t = T[:3, :3], T[:3, 3]
+    p = np.empty((3, len(s)))
+    for i in range(3):
+        row = p[i]
+        np.multiply(x, R[i, 0], out=row)
+        row += R[i, 1] * y
+        row += R[i, 2]
+        row *= s
+        row += t[i]
+    return p, s
 
 
 def center_index(n: int) -> int:
@@ -111,21 +131,21 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
             **common,
         )
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
-    p_cam = deproject(uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics)
-    if cfg.axis_offset_m > 0:
-        p_cam = to_axis(p_cam, cfg.axis_offset_m)
-    p_world = p_cam @ T[:3, :3].T + T[:3, 3]
+    p, z_axis = axis_points_world(
+        uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics, T, cfg.axis_offset_m
+    )
     m = center_index(len(vv))
-    center = p_world[m]
-    off = np.abs(p_world - center)
-    hx, hy, hz = cfg.passthrough_half_m  # column tests: all(axis=1) over 3 values is slow
-    keep = (off[:, 0] <= hx) & (off[:, 1] <= hy) & (off[:, 2] <= hz)
-    pts, plug = p_world[keep], None
+    center = p[:, m].copy()
+    hx, hy, hz = cfg.passthrough_half_m  # per coordinate row: contiguous, no (N, 3) temporaries
+    keep = (np.abs(p[0] - center[0]) <= hx) & (np.abs(p[1] - center[1]) <= hy)
+    keep &= np.abs(p[2] - center[2]) <= hz
+    idx = np.flatnonzero(keep)  # take by index: boolean row selection is 3x slower
+    pts, plug = np.ascontiguousarray(p.take(idx, axis=1).T), None
     if cfg.remove_plug:
         # local radius of each kept pixel: distance to the dark body's edge, in metres
         dist_px = scratch("body_distance", px.body.shape, np.float32)
         cv2.distanceTransform(px.body, cv2.DIST_L2, 3, dst=dist_px)
-        radius_m = dist_px[vv[keep], uu[keep]] * p_cam[keep, 2] / frame.intrinsics.fx
+        radius_m = dist_px[vv.take(idx), uu.take(idx)] * z_axis.take(idx) / frame.intrinsics.fx
         view = PlugView(frame.depth_m, frame.intrinsics, T)
         pts, plug = split_plug(pts, radius_m, cfg, view)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)

@@ -22,8 +22,8 @@ The plug's tip, along its axis line (through its points' centroid; :func:`front_
    not the front), the ``FRONT_RANK_CUT``-th when the nose is hidden (step 7: a socket's face
    cuts the plug along a whole edge of points);
 6. perception moved every point ``axis_offset_m`` away from the camera along its ray
-   (``cable_cloud.to_axis``); the front point moved by axis_offset_m · cos θ along a (θ between
-   the ray and a): undone;
+   (``cable_cloud.axis_points_world``); the front point moved by axis_offset_m · cos θ along a
+   (θ between the ray and a): undone;
 7. a round nose (radius R = ``plug_nose_radius_m``) seen from behind at θ shows its silhouette
    R sin θ beyond the point the plug seats with (the frame's origin): removed when the nose is
    free. Seated in a socket, the nose is inside it and the socket's face, which stands in front

@@ -48,7 +48,7 @@ def _cast(T_wc, tip, axis, length, radius, wall_y=None):
 
 
 def _tip_estimate(pts, axis, view, cfg):
-    # perception's points were moved axis_offset_m along their rays (cable_cloud.to_axis)
+    # perception's points were moved axis_offset_m along their rays (cable_cloud.axis_points_world)
     ray = pts - view.camera_position_m
     pts = pts + cfg.axis_offset_m * ray / np.linalg.norm(ray, axis=1, keepdims=True)
     c = pts.mean(axis=0)
