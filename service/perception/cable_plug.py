@@ -108,8 +108,7 @@ class PlugView:
         if not (0 <= u < w and 0 <= v < h):
             return float("nan"), float(pc[2])
         patch = self.depth_m[max(v - 2, 0) : v + 3, max(u - 2, 0) : u + 3].ravel()
-        patch = patch[np.isfinite(patch) & (patch > 0)]
-        return (float(np.median(patch)) if patch.size else float("nan")), float(pc[2])
+        return _median(np.where(patch > 0, patch, np.nan)), float(pc[2])
 
 
 def nose_occluded(front_m: np.ndarray, axis: np.ndarray, radius_m: float, view: PlugView) -> bool:
@@ -178,7 +177,7 @@ def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | N
         return None
     q = p - end
     gap = (q * q) @ _ONES  # squared distance from the end
-    near = p[(p[:, 1] <= end[1] + L) & (gap <= (2 * L) ** 2)]
+    near = p.take(np.flatnonzero((p[:, 1] <= end[1] + L) & (gap <= (2 * L) ** 2)), axis=0)
     if len(near) < MIN_SEGMENT_POINTS:
         return None
     c, a = principal_axis(near)
@@ -226,7 +225,8 @@ def onto_plug_axis(
     if view is None or not np.isfinite(extra) or extra <= 0:
         return points_m
     ray = points_m - view.camera_position_m
-    return points_m + ray * (extra / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9))
+    norm = np.sqrt((ray * ray) @ _ONES)  # a matmul: np.linalg.norm over an axis of 3 is slow
+    return points_m + ray * (extra / np.maximum(norm, 1e-9))[:, None]
 
 
 def split_plug(
@@ -251,15 +251,17 @@ def split_plug(
         return points_m, None
     length, ratio, w_p = got
     is_plug = d < length
-    if is_plug.sum() < MIN_SEGMENT_POINTS:
+    on_plug = np.flatnonzero(is_plug)  # rows taken by index: boolean selection is 3x slower
+    if len(on_plug) < MIN_SEGMENT_POINTS:
         return points_m, None
-    q = onto_plug_axis(p[is_plug], w_p, cfg, view)
+    p_plug = p.take(on_plug, axis=0)
+    q = onto_plug_axis(p_plug, w_p, cfg, view)
     c, a_plug = principal_axis(q)
     a_plug = a_plug if a_plug @ a >= 0 else -a_plug
     offset = max(cfg.axis_offset_m, w_p) if np.isfinite(w_p) and view is not None else None
     tip, occluded = front_of_plug((q - c) @ a_plug, c, a_plug, cfg, view, offset)
     if view is not None and np.isfinite(w_p):  # step 9
-        radii = section_radii_m(d[is_plug], prof, b, w_p)
-        a_plug = plug_axis(p[is_plug], radii, a_plug, view.camera_position_m, cfg)
-    plug = PlugEstimate(tip, a_plug, length, ratio, int(is_plug.sum()), occluded)
-    return points_m[~is_plug], plug
+        radii = section_radii_m(d.take(on_plug), prof, b, w_p)
+        a_plug = plug_axis(p_plug, radii, a_plug, view.camera_position_m, cfg)
+    plug = PlugEstimate(tip, a_plug, length, ratio, len(on_plug), occluded)
+    return points_m.take(np.flatnonzero(~is_plug), axis=0), plug

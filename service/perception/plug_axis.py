@@ -64,7 +64,8 @@ def plug_axis(
     rays from ``camera_m``), ``radii_m`` (N,) each point's cross-section radius."""
     a = np.asarray(first_axis, dtype=float)
     ray = points_m - camera_m
-    u = ray / np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-9)
+    norm = np.sqrt((ray * ray) @ np.ones(3))  # a matmul: np.linalg.norm over axis 1 is slower
+    u = ray / np.maximum(norm, 1e-9)[:, None]
     mean_depth = (np.pi / 4) * np.asarray(radii_m, dtype=float)
     for _ in range(AXIS_PASSES):
         sin = np.sqrt(np.clip(1.0 - (u @ a) ** 2, MIN_SIN**2, 1.0))
