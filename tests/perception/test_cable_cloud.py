@@ -155,3 +155,32 @@ def test_dark_wall_pixels_touching_the_cable_are_not_cable(scene):
     assert est.found and est.plug is not None
     d = distance_to_polyline(est.points_m.astype(float), truth.centerline_m)
     assert d.max() < 0.02
+
+
+def test_axis_points_world_lie_a_radius_beyond_the_surface_on_the_pixels_ray():
+    """Projected back, each point lands on its pixel; it is |Z d| + radius from the camera."""
+    from drivers.protocol import Intrinsics
+    from service.perception.cable_cloud import axis_points_world
+
+    rng = np.random.default_rng(3)
+    k = Intrinsics(640, 480, 610.0, 605.0, 318.5, 241.25)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    x = a / np.linalg.norm(a)
+    y = np.cross(x, b)
+    y /= np.linalg.norm(y)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, y, np.cross(x, y)], axis=1)
+    T[:3, 3] = (0.3, -0.2, 1.1)
+    u, v = rng.integers(0, 640, 200), rng.integers(0, 480, 200)
+    z = rng.uniform(0.2, 2.0, 200)
+    p_world, z_axis = axis_points_world(u, v, z, k, T, 0.004)
+    p_cam = (p_world.T - T[:3, 3]) @ T[:3, :3]  # world -> camera
+    np.testing.assert_allclose(p_cam[:, 2], z_axis, atol=1e-12)
+    np.testing.assert_allclose(k.fx * p_cam[:, 0] / p_cam[:, 2] + k.cx, u, atol=1e-9)
+    np.testing.assert_allclose(k.fy * p_cam[:, 1] / p_cam[:, 2] + k.cy, v, atol=1e-9)
+    surface = np.stack([(u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z], axis=1)
+    np.testing.assert_allclose(
+        np.linalg.norm(p_cam, axis=1), np.linalg.norm(surface, axis=1) + 0.004, atol=1e-12
+    )
+    same, z_same = axis_points_world(u, v, z, k, T, 0.0)
+    np.testing.assert_allclose(z_same, z, atol=0)
