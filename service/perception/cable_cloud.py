@@ -29,6 +29,8 @@ from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.scratch import scratch
 
 MAX_BOXES = 3  # detections tried, best first
+CROP_MARGIN_PX = 48  # exact for local radii below 0.955 x 48 = 45.8 px (distance_at)
+CHAMFER_A_3 = 0.955  # OpenCV's 3x3 DIST_L2 step along a row or column
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,39 @@ def axis_points_world(
         row *= s
         row += t[i]
     return p, s
+
+
+def distance_at(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``cv2.distanceTransform(mask, DIST_L2, 3)`` at pixels (u, v) (float32), computed on their
+    bounding rectangle widened by CROP_MARGIN_PX (clipped to the mask) only.
+
+    Exact: OpenCV treats the image's outside as far (not as zero), and the 3x3 mask's distance
+    is the chamfer distance a·(max - min) + b·min of |du|, |dv| (a = 0.955, b = 1.3693) to the
+    nearest zero, >= a·max(|du|, |dv|). A value below a·margin in the crop is therefore the
+    distance to a zero within the margin, which the crop holds along with its shortest path, so
+    the whole mask's value is the same (to float rounding); a larger value anywhere: the whole
+    mask is transformed. The profile needs the pixels near the cable's end: a third of the box.
+    """
+    h, w = mask.shape
+    m = CROP_MARGIN_PX
+    if len(u) == 0:
+        return np.zeros(0, np.float32)
+    x0, y0 = max(int(u.min()) - m, 0), max(int(v.min()) - m, 0)
+    x1, y1 = min(int(u.max()) + m + 1, w), min(int(v.max()) + m + 1, h)
+    crop = mask[y0:y1, x0:x1]
+    dist = scratch("body_distance", crop.shape, np.float32)
+    cv2.distanceTransform(crop, cv2.DIST_L2, 3, dst=dist)
+    r = dist[v - y0, u - x0]
+    if r.max() >= CHAMFER_A_3 * m and crop.shape != mask.shape:
+        return distance_at_whole(mask, u, v)
+    return r
+
+
+def distance_at_whole(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``cv2.distanceTransform(mask, DIST_L2, 3)`` at pixels (u, v), over the whole mask."""
+    dist = scratch("body_distance", mask.shape, np.float32)
+    cv2.distanceTransform(mask, cv2.DIST_L2, 3, dst=dist)
+    return dist[v, u]
 
 
 def center_index(n: int) -> int:
@@ -142,10 +177,12 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     idx = np.flatnonzero(keep)  # take by index: boolean row selection is 3x slower
     pts, plug = np.ascontiguousarray(p.take(idx, axis=1).T), None
     if cfg.remove_plug:
-        # local radius of each kept pixel: distance to the dark body's edge, in metres
-        dist_px = scratch("body_distance", px.body.shape, np.float32)
-        cv2.distanceTransform(px.body, cv2.DIST_L2, 3, dst=dist_px)
-        radius_m = dist_px[vv.take(idx), uu.take(idx)] * z_axis.take(idx) / frame.intrinsics.fx
+        # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f)
+        uk, vk, scale = uu.take(idx), vv.take(idx), z_axis.take(idx) / frame.intrinsics.fx
+
+        def radius_m(i: np.ndarray) -> np.ndarray:
+            return distance_at(px.body, uk.take(i), vk.take(i)) * scale.take(i)
+
         view = PlugView(frame.depth_m, frame.intrinsics, T)
         pts, plug = split_plug(pts, radius_m, cfg, view)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)

@@ -46,6 +46,7 @@ The plug's tip, along its axis line (through its points' centroid; :func:`front_
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -230,10 +231,15 @@ def onto_plug_axis(
 
 
 def split_plug(
-    points_m: np.ndarray, radius_m: np.ndarray, cfg: CableConfig, view: PlugView | None = None
+    points_m: np.ndarray,
+    radius_m: np.ndarray | Callable[[np.ndarray], np.ndarray],
+    cfg: CableConfig,
+    view: PlugView | None = None,
 ) -> tuple[np.ndarray, PlugEstimate | None]:
     """(cable points, plug) by the module's rule; ``radius_m`` (N,): each point's local radius
-    (distance transform of the dark mask, in metres); ``view``: the frame, for the tip's
+    (distance transform of the dark mask, in metres), or a function giving the radii of the
+    points at given indices (only those near the end are needed; ``cable_cloud`` computes them
+    there only); ``view``: the frame, for the tip's
     corrections (steps 6, 7; without it the tip is the front point). The plug is None when not
     identified (then every point is returned as cable)."""
     L = cfg.plug_length_m
@@ -245,7 +251,10 @@ def split_plug(
         return points_m, None
     a, d = found
     b = L / BINS_PER_LENGTH
-    prof = thickness_profile(np.asarray(radius_m, np.float64), d, b, int(2.5 * BINS_PER_LENGTH) + 1)
+    n_bins = int(2.5 * BINS_PER_LENGTH) + 1
+    near = np.flatnonzero(d < n_bins * b)  # the profile's points
+    radii = radius_m(near) if callable(radius_m) else np.asarray(radius_m).take(near)
+    prof = thickness_profile(np.asarray(radii, np.float64), d.take(near), b, n_bins)
     got = _plug_length(prof, L, b, cfg)
     if got is None:
         return points_m, None

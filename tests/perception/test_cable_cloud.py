@@ -184,3 +184,33 @@ def test_axis_points_world_lie_a_radius_beyond_the_surface_on_the_pixels_ray():
     )
     same, z_same = axis_points_world(u, v, z, k, T, 0.0)
     np.testing.assert_allclose(z_same, z, atol=0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_distance_at_equals_the_whole_masks_transform(seed):
+    """The cropped transform at the query pixels against the whole mask's, on random tubes
+    (the query pixels in part of the mask: the crop cuts through tubes)."""
+    from service.perception.cable_cloud import distance_at
+
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((300, 420), np.uint8)
+    for _ in range(6):
+        (x0, x1), (y0, y1) = rng.integers(0, 420, 2), rng.integers(0, 300, 2)
+        cv2.line(mask, (int(x0), int(y0)), (int(x1), int(y1)), 255, int(rng.integers(2, 40)))
+    vv, uu = np.nonzero(mask)
+    part = np.flatnonzero((uu < 200) & (vv > 100))
+    pick = rng.choice(part, min(400, len(part)), replace=False)
+    u, v = uu[pick], vv[pick]
+    whole = cv2.distanceTransform(mask, cv2.DIST_L2, 3)[v, u]
+    np.testing.assert_allclose(distance_at(mask, u, v), whole, rtol=1e-6, atol=1e-5)
+
+
+def test_distance_at_a_blob_wider_than_the_margin_uses_the_whole_mask():
+    from service.perception.cable_cloud import CROP_MARGIN_PX, distance_at
+
+    mask = np.zeros((300, 420), np.uint8)
+    mask[10:290, 10:410] = 255
+    v, u = np.mgrid[145:155, 205:215].reshape(2, -1)  # ~140 px inside: beyond any crop's edge
+    whole = cv2.distanceTransform(mask, cv2.DIST_L2, 3)[v, u]
+    assert whole.min() > 2 * CROP_MARGIN_PX
+    np.testing.assert_allclose(distance_at(mask, u, v), whole, rtol=1e-6)
