@@ -165,7 +165,7 @@ def cable_end(p: np.ndarray) -> np.ndarray | None:
     y = p[:, 1]
     low = np.argpartition(y, END_CANDIDATES)[:END_CANDIDATES] if len(p) > END_CANDIDATES else None
     cand = p[low[np.argsort(y[low])]] if low is not None else p[np.argsort(y)]
-    pool = p[y <= cand[-1, 1] + DENSE_RADIUS_M]
+    pool = p.take(np.flatnonzero(y <= cand[-1, 1] + DENSE_RADIUS_M), axis=0)
     # |c - q|² = |c|² + |q|² - 2 c·q, by matmul (reductions over an axis of 3 are slow)
     d2 = (cand * cand) @ _ONES[:, None] + ((pool * pool) @ _ONES)[None, :] - 2.0 * cand @ pool.T
     dense = np.count_nonzero(d2 <= DENSE_RADIUS_M**2, axis=1) >= DENSE_NEIGHBOURS
