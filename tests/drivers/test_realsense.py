@@ -26,15 +26,15 @@ T_WORLD_CAMERA = np.array(
 )
 
 
-def synthetic() -> rs_recording.Synthetic:
+def synthetic(n: int = N) -> rs_recording.Synthetic:
     rng = np.random.default_rng(7)
     u = np.arange(W)[None, :].repeat(H, 0)
     scale = 0.0005  # not the D4xx default (0.001): the driver must read it from the device
-    depth_m = [0.8 + 0.0003 * u + 0.01 * k for k in range(N)]  # a tilted plane, moving away
+    depth_m = [0.8 + 0.0003 * u + 0.01 * k for k in range(n)]  # a tilted plane, moving away
     return rs_recording.Synthetic(
-        color=[rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(N)],
+        color=[rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(n)],
         depth_units=[np.round(d / scale).astype(np.uint16) for d in depth_m],
-        stamps_ms=[5000.0 + k * PERIOD_MS for k in range(N)],
+        stamps_ms=[5000.0 + k * PERIOD_MS for k in range(n)],
         depth_scale_m=scale,
         fx=612.5,
         fy=611.0,
@@ -139,8 +139,10 @@ async def test_realtime_replay_keeps_the_recorded_pace_and_stamps(recording, ext
     assert elapsed_s > 0.7 * (written_s[-1] - written_s[0])  # paced, not as fast as possible
 
 
-async def test_non_realtime_replay_waits_for_a_slow_consumer(recording, extrinsics) -> None:
-    path, _ = recording
+async def test_non_realtime_replay_waits_for_a_slow_consumer(tmp_path, extrinsics) -> None:
+    n = 18  # long enough that librealsense's occasional lost frameset (1-2 seen) cannot blur
+    path = tmp_path / "long.db3"  # "all but a few" with "every third"
+    rs_recording.write_recording(path, synthetic(n))
     cam = camera(path, extrinsics, realtime=False)
     frames = []
     async with cam:
@@ -148,8 +150,8 @@ async def test_non_realtime_replay_waits_for_a_slow_consumer(recording, extrinsi
             while True:
                 frames.append(await cam.next_frame())
                 await asyncio.sleep(0.1)  # 3x slower than the recording
-    # in real time this consumer would see every third frame; here it sees (nearly) all
-    assert len(frames) >= N - 1
+    # in real time this consumer would see about every third frame (6 of 18); here nearly all
+    assert len(frames) >= n - 4
     assert np.all(np.diff([f.stamp_ns for f in frames]) > 0)
 
 
