@@ -92,8 +92,8 @@ async def test_replay_gives_the_recorded_pixels_depth_intrinsics(recording, extr
     frames = await read_all(cam)
     # as fast as possible still loses a frame now and then on a loaded machine (librealsense's
     # pipeline queue; measured: 2 runs in 10 lost one of six; a CI run of the next test lost
-    # two): the frames that
-    # come are checked pixel by pixel; that a slow reader gets nearly all is the next test's
+    # two): the frames that come are checked pixel by pixel; that a slow reader gets nearly
+    # all of them is the next test's
     seqs = [f.seq for f in frames]
     assert len(frames) >= N - 2 and seqs == sorted(set(seqs)) and set(seqs) <= set(range(N))
     for f in frames:
