@@ -37,5 +37,5 @@ if ! { [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && .venv/bin/python -c
   echo "bootstrap: .venv ready"
 fi
 # numba compiles the modelling kernels once into its cache (~20 s of CPU on a fresh machine,
-# ~1 s to check when cached), so that no test and no service start pays it.
+# a few seconds to check when cached), so that no test and no service start pays it.
 .venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null
