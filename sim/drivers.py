@@ -130,16 +130,7 @@ class SimCamera:
             if capture.status is CaptureStatus.DROPPED:
                 continue
             self._seq += 1
-            cam = self.camera
-            return RGBDFrame(
-                color=capture.color,
-                depth_m=capture.depth_m,
-                intrinsics=cam.intrinsics,
-                T_world_camera=cam.T_world_camera.copy(),
-                stamp_ns=stamp_ns,
-                seq=self._seq,
-                frame_id=cam.frame_id,
-            )
+            return frame_of(capture, self.camera, stamp_ns, self._seq)
 
     async def _next_snapshot(self) -> tuple[int, SceneGeometry]:
         """(stamp_ns, scene) of the newest undelivered snapshot whose latency has passed."""
@@ -170,3 +161,26 @@ def sim_drivers(world, scenario, clock: Clock) -> tuple[SimArm, SimCamera, SimCa
         SimCamera(world, scenario.wrist, clock),
         SimCamera(world, scenario.head, clock),
     )
+
+
+def frame_of(capture, camera: CameraModel, stamp_ns: int, seq: int) -> RGBDFrame:
+    """The driver protocol's frame of a delivered ``capture`` by ``camera``."""
+    return RGBDFrame(
+        color=capture.color,
+        depth_m=capture.depth_m,
+        intrinsics=camera.intrinsics,
+        T_world_camera=camera.T_world_camera.copy(),
+        stamp_ns=stamp_ns,
+        seq=seq,
+        frame_id=camera.frame_id,
+    )
+
+
+def still_frame(camera: CameraModel, world, stamp_ns: int = 0, seq: int = 1) -> RGBDFrame:
+    """One frame of ``world`` as it is now, seen by ``camera`` with its noise and faults (tests
+    and benchmarks: what the sim camera driver would deliver, without its clock and thread).
+    DriverError when the camera's faults drop it."""
+    capture = CameraSensor(camera).capture(world.scene_geometry())
+    if capture.status is CaptureStatus.DROPPED:
+        raise DriverError(f"sim camera {camera.name}: frame dropped (fault knobs)")
+    return frame_of(capture, camera, stamp_ns, seq)

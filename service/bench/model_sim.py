@@ -119,10 +119,9 @@ def run_case(
 ) -> SimCase:
     """One seeded scenario through rendering, perception and the model (module docstring);
     ``held``: after grasping in the middle of the grasp window and unplugging."""
-    from drivers.protocol import RGBDFrame
     from service.perception.cable_cloud import extract_cable_cloud
     from service.perception.config import PerceptionConfig
-    from sim.render_sensor import CameraSensor
+    from sim.drivers import still_frame
     from sim.scenario import Scenario, make_world
 
     scenario = Scenario.from_seed(seed, cable, initial)
@@ -141,16 +140,7 @@ def run_case(
             )
     truth = world.truth()
     cam = scenario.wrist
-    capture = CameraSensor(cam).capture(world.scene_geometry())
-    frame = RGBDFrame(
-        color=capture.color,
-        depth_m=capture.depth_m,
-        intrinsics=cam.intrinsics,
-        T_world_camera=cam.T_world_camera.copy(),
-        stamp_ns=0,
-        seq=1,
-        frame_id=cam.frame_id,
-    )
+    frame = still_frame(cam, world)
     uv, _ = cam.project(truth.centerline_m)
     detector = TruthBoxDetector(np.asarray(uv), cam.intrinsics.width, cam.intrinsics.height)
     est = extract_cable_cloud(frame, detector, PerceptionConfig().cable)

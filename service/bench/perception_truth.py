@@ -31,24 +31,15 @@ class Scene:
 def make_scene(seed: int) -> Scene:
     """The initial state of seed ``seed``'s scenario, seen by the head and the wrist camera."""
     from sim.cable import profile
-    from sim.render_sensor import CameraSensor
+    from sim.drivers import still_frame
     from sim.scenario import Scenario, make_world
 
     sc = Scenario.from_seed(seed)
     world = make_world(sc)
-    geometry, truth = world.scene_geometry(), world.truth()
+    truth = world.truth()
     frames = {}
     for cam in (sc.head, sc.wrist):
-        cap = CameraSensor(cam).capture(geometry)
-        frames[cam.name] = RGBDFrame(
-            cap.color,
-            cap.depth_m,
-            cam.intrinsics,
-            cam.T_world_camera.copy(),
-            truth.time_ns,
-            0,
-            cam.frame_id,
-        )
+        frames[cam.name] = still_frame(cam, world, truth.time_ns, 0)
     prof = profile(sc.cable)
     return Scene(
         seed,

@@ -45,19 +45,9 @@ class Snapshot:
 
 
 def _frame(cam: Any, world: Any):
-    from drivers.protocol import RGBDFrame
-    from sim.render_sensor import CameraSensor
+    from sim.drivers import still_frame
 
-    cap = CameraSensor(cam).capture(world.scene_geometry())
-    return RGBDFrame(
-        color=cap.color,
-        depth_m=cap.depth_m,
-        intrinsics=cam.intrinsics,
-        T_world_camera=cam.T_world_camera.copy(),
-        stamp_ns=0,
-        seq=1,
-        frame_id=cam.frame_id,
-    )
+    return still_frame(cam, world)
 
 
 def scene_snapshot(seed: int, cable: str, initial: str, cfg: Any) -> Snapshot:

@@ -22,8 +22,8 @@ from service.perception.config import PerceptionConfig
 from service.perception.detectors import make_detector
 from service.perception.node import mask_arm
 from service.perception.self_filter import SelfFilter
+from sim.drivers import still_frame
 from sim.render import render_with_labels
-from sim.render_sensor import CameraSensor
 from sim.scenario import Scenario, make_world
 from sim.scripted import constant, place_at_grasp, run_for, tip_servo
 from sim.world_scene import FINGER_COLOR, LINK_COLOR, build_scene
@@ -57,10 +57,7 @@ def held_at_pre_insert():
 def node_frame(world, sc) -> RGBDFrame:
     """The wrist frame as the perception node sees it while holding (``node.mask_arm``)."""
     cam, truth = sc.wrist, world.truth()
-    cap = CameraSensor(cam).capture(world.scene_geometry())
-    frame = RGBDFrame(
-        cap.color, cap.depth_m, cam.intrinsics, cam.T_world_camera.copy(), 0, 1, cam.frame_id
-    )
+    frame = still_frame(cam, world)
     dark = PCFG.cable.dark_max_gray
     return mask_arm(frame, SelfFilter(), truth.q_rad, True, truth.T_world_ee, dark)
 

@@ -9,11 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.protocol import RGBDFrame
 from service.bench.model_sim import TruthBoxDetector
 from service.perception.cable_cloud import extract_cable_cloud
 from service.perception.config import PerceptionConfig
-from sim.render_sensor import CameraSensor
+from sim.drivers import still_frame
 from sim.scenario import Scenario, make_world
 
 
@@ -21,10 +20,7 @@ def _plug_axis_error_deg(seed: int) -> float:
     scenario = Scenario.from_seed(seed, "hdmi", "middle")
     world = make_world(scenario)
     truth, cam = world.truth(), scenario.wrist
-    cap = CameraSensor(cam).capture(world.scene_geometry())
-    frame = RGBDFrame(
-        cap.color, cap.depth_m, cam.intrinsics, cam.T_world_camera.copy(), 0, 1, cam.frame_id
-    )
+    frame = still_frame(cam, world)
     uv, _ = cam.project(truth.centerline_m)
     det = TruthBoxDetector(np.asarray(uv), cam.intrinsics.width, cam.intrinsics.height)
     est = extract_cable_cloud(frame, det, PerceptionConfig().cable)

@@ -19,7 +19,7 @@ from service.perception.config import PerceptionConfig
 from service.perception.detectors import make_detector
 from service.perception.node import mask_arm
 from service.perception.self_filter import SelfFilter
-from sim.render_sensor import CameraSensor
+from sim.drivers import still_frame
 from sim.scripted import constant, run_for, tip_servo
 
 PCFG = PerceptionConfig()
@@ -32,16 +32,7 @@ def node_frame(world, scenario) -> RGBDFrame:
     """The wrist frame as the perception node sees it (``node.mask_arm``, from the true joints):
     the arm's pixels removed, and while holding the dark pixels off the held stretch too."""
     cam, truth = scenario.wrist, world.truth()
-    cap = CameraSensor(cam).capture(world.scene_geometry())
-    frame = RGBDFrame(
-        color=cap.color,
-        depth_m=cap.depth_m,
-        intrinsics=cam.intrinsics,
-        T_world_camera=cam.T_world_camera.copy(),
-        stamp_ns=0,
-        seq=1,
-        frame_id=cam.frame_id,
-    )
+    frame = still_frame(cam, world)
     held = truth.gripper_holding
     T_held = truth.T_world_ee if held else None
     return mask_arm(frame, SelfFilter(), truth.q_rad, held, T_held, PCFG.cable.dark_max_gray)
