@@ -16,8 +16,8 @@ from service.config_base import Section
 class JacoConfig(Section):
     """`[arm.jaco]`: the JACO v2 through Kinova's SDK (``driver = "jaco"``).
 
-    sdk_lib: path of ``Kinova.API.USBCommandLayerUbuntu.so``; unset: ``$KINOVA_SDK_LIB``, else
-    ``/opt/JACO-SDK/API/Kinova.API.USBCommandLayerUbuntu.so``. serial: the arm's serial number
+    sdk_lib: path of Kinova's command layer ``USBCommandLayerUbuntu.so``; unset:
+    ``$KINOVA_SDK_LIB``, else ``/usr/lib/USBCommandLayerUbuntu.so``. serial: the arm's serial number
     (unset: the first arm found). joint_speed_scale: fraction of the JACO's joint velocity limits
     (36 °/s joints 1–3, 48 °/s joints 4–6) that commands are clipped to; use 0.2 for a first run.
     init_fingers: run InitFingers at start-up (the fingers open fully; takes a few seconds).

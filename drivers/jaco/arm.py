@@ -3,8 +3,12 @@
 Start-up follows kinova-ros: InitAPI, RefresDevicesList, GetDevices, SetActiveDevice (the arm
 with the configured serial, else the first), StartControlAPI, a zero-velocity point, InitFingers;
 then the 100 Hz velocity sender starts (drivers/jaco/sender.py). Leaving ``async with`` (normally,
-by an exception or by cancellation) and every failed start-up run the stop sequence: zero
-velocity, EraseAllTrajectories, StopControlAPI, CloseAPI; each step is tried even if one fails.
+by an exception or by cancellation) and every failed start-up run the stop sequence, but only
+the steps that undo what the start-up reached: zero velocity, EraseAllTrajectories and
+StopControlAPI once StartControlAPI succeeded, then CloseAPI once InitAPI was called; each step
+is tried even if one fails. After a failed InitAPI, CloseAPI is the only call: the library's
+other functions dereference the comm layer InitAPI did not load (a segfault), while its CloseAPI
+touches the comm layer only when InitAPI had loaded it.
 
 Every SDK call holds one lock and runs in a worker thread, never on the event loop.
 ``send_velocity`` makes no SDK call: it validates, clips to the joint velocity limits (uniform
@@ -28,12 +32,20 @@ from drivers.jaco.convert import actuators, clip_velocity, positions_rad, veloci
 from drivers.jaco.fingers import FingerTracker
 from drivers.jaco.sdk import KinovaDevice, KinovaSDK, resolve_library_path
 from drivers.jaco.sender import VelocitySender, velocity_point
+from drivers.jaco.usb import usb_verdict
 from drivers.protocol import DriverError, GripperState, JointState
 from service.clock import Clock
 
 log = logging.getLogger(__name__)
 
 STOP_SEQUENCE = ("zero velocity", "EraseAllTrajectories", "StopControlAPI", "CloseAPI")
+#: The start-up stage each step of the stop sequence needs to have been reached.
+NEEDS = {
+    "zero velocity": "control",
+    "EraseAllTrajectories": "control",
+    "StopControlAPI": "control",
+    "CloseAPI": "api",
+}
 
 
 class JacoArm:
@@ -58,6 +70,8 @@ class JacoArm:
         )
         self.clipped = 0
         self.device: KinovaDevice | None = None
+        #: Start-up stages reached: "api" (InitAPI called), "control" (StartControlAPI done).
+        self.reached: set[str] = set()
 
     # -- connection -------------------------------------------------------------------------
 
@@ -73,6 +87,7 @@ class JacoArm:
             log.error("JACO stop sequence while handling %r: %s", exc, e)
 
     def _connect(self) -> None:
+        self.reached = set()
         self._sdk = self._sdk_factory(str(resolve_library_path(self.cfg.sdk_lib)))
         try:
             self._start_up(self._sdk)
@@ -83,6 +98,7 @@ class JacoArm:
 
     def _start_up(self, sdk: KinovaSDK) -> None:
         with self._sdk_lock:
+            self.reached.add("api")
             sdk.call("InitAPI")
             code = sdk.lib.RefresDevicesList()
             if code != 1:  # kinova-ros ignores this result; so do we, but say it
@@ -92,6 +108,7 @@ class JacoArm:
             self.device = self._choose(sdk.get_devices())
             sdk.call("SetActiveDevice", self.device)
             sdk.call("StartControlAPI")
+            self.reached.add("control")
             sdk.send_advance_trajectory(velocity_point(np.zeros(6)))
             if self.cfg.init_fingers:
                 sdk.call("InitFingers")
@@ -104,7 +121,7 @@ class JacoArm:
     def _choose(self, devices: list[KinovaDevice]) -> KinovaDevice:
         serials = [d.SerialNumber.decode(errors="replace") for d in devices]
         if not devices:
-            raise DriverError("JACO: no arm found on USB (GetDevices found 0 devices)")
+            raise DriverError(f"JACO: GetDevices found no arm: {usb_verdict()}")
         if self.cfg.serial is None:
             return devices[0]
         for device, serial in zip(devices, serials, strict=True):
@@ -126,12 +143,14 @@ class JacoArm:
             "CloseAPI": lambda: sdk.call("CloseAPI"),
         }
         for name in STOP_SEQUENCE:
+            if NEEDS[name] not in self.reached:
+                continue
             try:
                 with self._sdk_lock:
                     steps[name]()
             except DriverError as e:
                 errors.append(e)
-        self._sdk = None
+        self._sdk, self.reached = None, set()
         return errors
 
     def _on_fault(self, error: DriverError) -> None:

@@ -1,16 +1,18 @@
-"""Kinova's USB command layer (``Kinova.API.USBCommandLayerUbuntu.so``) through ctypes.
+"""Kinova's USB command layer (``USBCommandLayerUbuntu.so``) through ctypes.
 
 Structures and enums follow ``KinovaTypes.h`` and ``Kinova.API.USBCommLayerUbuntu.h`` of
 kinova-ros field by field (C enums are 4-byte ints, ``int &`` parameters are pointers at the C
 ABI). Only the functions the driver uses are declared, each with its argument and return types.
 
 Every function returns an int; anything other than ``NO_ERROR_KINOVA`` (1) raises
-:class:`~drivers.protocol.DriverError` naming the function and the code. The exception is
-``GetDevices``, whose return value is the device count and whose status comes back through its
-``int &result`` argument.
+:class:`SdkError` naming the function, the code, its meaning and, for the usual ones, the fix
+(drivers/jaco/errors.py). The exception is ``GetDevices``, whose return value is the device
+count and whose status comes back through its ``int &result`` argument.
 
 The library path: ``sdk_lib`` from the configuration if set, else the environment variable
-``KINOVA_SDK_LIB``, else :data:`DEFAULT_SDK_LIB` (where Kinova's SDK installer puts it).
+``KINOVA_SDK_LIB``, else :data:`DEFAULT_SDK_LIB` (where kinova-ros's install puts it). The
+command layer loads its comm layer ``USBCommLayerUbuntu.so`` by name, through the dynamic
+linker's search path (``LD_LIBRARY_PATH``, then the system folders such as /usr/lib).
 """
 
 from __future__ import annotations
@@ -20,36 +22,14 @@ import enum
 import os
 from pathlib import Path
 
+from drivers.jaco.errors import NO_ERROR_KINOVA, explain
 from drivers.protocol import DriverError
 
-DEFAULT_SDK_LIB = "/opt/JACO-SDK/API/Kinova.API.USBCommandLayerUbuntu.so"
+DEFAULT_SDK_LIB = "/usr/lib/USBCommandLayerUbuntu.so"
 SDK_LIB_ENV = "KINOVA_SDK_LIB"
 
-NO_ERROR_KINOVA = 1
 MAX_KINOVA_DEVICE = 20
 SERIAL_LENGTH = 20
-
-#: Error codes of Kinova.API.USBCommandLayerUbuntu.h, for messages.
-ERROR_NAMES = {
-    2001: "ERROR_INIT_API",
-    2002: "ERROR_LOAD_COMM_DLL",
-    2003: "JACO_NACK_FIRST",
-    2004: "JACO_COMM_FAILED",
-    2005: "JACO_NACK_NORMAL",
-    2006: "ERROR_INIT_COMM_METHOD",
-    2007: "ERROR_CLOSE_METHOD",
-    2008: "ERROR_GET_DEVICE_COUNT_METHOD",
-    2009: "ERROR_SEND_PACKET_METHOD",
-    2010: "ERROR_SET_ACTIVE_DEVICE_METHOD",
-    2011: "ERROR_GET_DEVICES_LIST_METHOD",
-    2012: "ERROR_SEMAPHORE_FAILED",
-    2013: "ERROR_SCAN_FOR_NEW_DEVICE",
-    2014: "ERROR_GET_ACTIVE_DEVICE_METHOD",
-    2015: "ERROR_OPEN_RS485_ACTIVATE",
-    2100: "ERROR_INVALID_PARAM",
-    2101: "ERROR_API_NOT_INITIALIZED",
-    2102: "ERROR_INIT_DATA_STRUCTURES_METHOD",
-}
 
 
 class PositionType(enum.IntEnum):
@@ -180,10 +160,12 @@ def resolve_library_path(configured: str | None) -> Path:
     return Path(configured or os.environ.get(SDK_LIB_ENV) or DEFAULT_SDK_LIB)
 
 
-def describe_code(code: int) -> str:
-    """``2101 (ERROR_API_NOT_INITIALIZED)``."""
-    name = ERROR_NAMES.get(code)
-    return f"{code} ({name})" if name else str(code)
+class SdkError(DriverError):
+    """An SDK function returned an error code: ``function``, ``code``."""
+
+    def __init__(self, message: str, function: str, code: int) -> None:
+        super().__init__(message)
+        self.function, self.code = function, code
 
 
 class KinovaSDK:
@@ -194,8 +176,9 @@ class KinovaSDK:
         self.path = Path(path)
         if not self.path.is_file():
             raise DriverError(
-                f"JACO: Kinova SDK library {self.path} not found; expected the file "
-                f"Kinova.API.USBCommandLayerUbuntu.so (set [arm.jaco] sdk_lib or ${SDK_LIB_ENV})"
+                f"JACO: Kinova SDK library {self.path} not found: install Kinova's SDK (the "
+                f"command layer USBCommandLayerUbuntu.so) and set [arm.jaco] sdk_lib or "
+                f"${SDK_LIB_ENV} to its path"
             )
         try:
             # RTLD_GLOBAL: the command layer dlopens its USB comm layer, as kinova-ros does.
@@ -213,12 +196,10 @@ class KinovaSDK:
             fn.restype = restype
 
     def call(self, name: str, *args: object) -> None:
-        """Call ``name``; raise DriverError unless it returns NO_ERROR_KINOVA."""
+        """Call ``name``; raise SdkError unless it returns NO_ERROR_KINOVA."""
         code = getattr(self.lib, name)(*args)
         if code != NO_ERROR_KINOVA:
-            raise DriverError(
-                f"JACO: {name} returned {describe_code(code)}, expected NO_ERROR_KINOVA (1)"
-            )
+            raise SdkError(explain(name, code, self.path), name, code)
 
     def get_devices(self) -> list[KinovaDevice]:
         """``GetDevices``: the devices on the bus (its return value is the count)."""
@@ -226,9 +207,8 @@ class KinovaSDK:
         result = _i(0)
         count = self.lib.GetDevices(devices, ctypes.byref(result))
         if result.value != NO_ERROR_KINOVA:
-            raise DriverError(
-                f"JACO: GetDevices reported {describe_code(result.value)}, expected "
-                "NO_ERROR_KINOVA (1)"
+            raise SdkError(
+                explain("GetDevices", result.value, self.path), "GetDevices", result.value
             )
         if not 0 <= count <= MAX_KINOVA_DEVICE:
             raise DriverError(f"JACO: GetDevices returned count {count}, expected 0..20")

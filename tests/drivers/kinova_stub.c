@@ -6,9 +6,22 @@
  * devices passed by value, their fields. Tests read the records back with stub_count/stub_get
  * and steer it with stub_set_result (return codes), stub_add_device and stub_set_readings.
  * Built by tests/drivers/test_jaco.py with gcc into a temporary folder.
+ *
+ * Like the real command layer, InitAPI loads the comm layer only on the way to success: when it
+ * returns one of the codes of a failed load (ERROR_LOAD_COMM_DLL 2002, a missing comm layer
+ * function 2006-2015 or 2102, ERROR_INIT_API 2001, ERROR_SEMAPHORE_FAILED 2012) the comm layer is
+ * not loaded, and every later call but CloseAPI would dereference its null function pointers
+ * (the real library segfaults there). The stub counts those calls instead (stub_unsafe_calls).
+ * Codes of the comm layer itself (e.g. ERROR_NO_DEVICE_FOUND 1015) leave it loaded.
+ *
+ * For a whole process (`cableplug serve` in a subprocess) the stub is steered by environment:
+ * KINOVA_STUB_RESULTS="InitAPI=2002,GetDevices=1015" sets return codes at load time, and with
+ * KINOVA_STUB_SEGFAULT=1 an unsafe call raises SIGSEGV, as the real library does.
  */
 #define _GNU_SOURCE
 #include <pthread.h>
+#include <signal.h>
+#include <stdlib.h>
 #include <stddef.h>
 #include <string.h>
 #include <sys/syscall.h>
@@ -59,6 +72,10 @@ static KinovaDevice devices[MAX_DEVICES];
 static int n_devices = 0;
 static AngularPosition position_reading, velocity_reading;
 static pthread_mutex_t mutex = PTHREAD_MUTEX_INITIALIZER;
+static int comm_loaded = 0;
+static int unsafe_calls = 0;
+static int segfault_on_unsafe = 0;
+void stub_set_result(const char *name, int code);
 
 static long long now_ns(void) {
     struct timespec ts;
@@ -87,9 +104,44 @@ static int result_of(const char *name) {
     return 1; /* NO_ERROR_KINOVA */
 }
 
-static int plain(const char *name) { Record r = start(name); commit(&r); return result_of(name); }
+/* A call that needs the comm layer: counted as unsafe when InitAPI did not load it. */
+static void needs_comm(void) {
+    pthread_mutex_lock(&mutex);
+    if (!comm_loaded) unsafe_calls++;
+    pthread_mutex_unlock(&mutex);
+    if (!comm_loaded && segfault_on_unsafe) raise(SIGSEGV);
+}
+
+/* KINOVA_STUB_RESULTS="Name=code,..." and KINOVA_STUB_SEGFAULT, read when the library loads. */
+__attribute__((constructor)) static void from_environment(void) {
+    const char *spec = getenv("KINOVA_STUB_RESULTS");
+    const char *crash = getenv("KINOVA_STUB_SEGFAULT");
+    segfault_on_unsafe = crash != NULL && crash[0] == '1';
+    if (spec == NULL) return;
+    char buf[512];
+    strncpy(buf, spec, sizeof buf - 1);
+    buf[sizeof buf - 1] = 0;
+    for (char *item = strtok(buf, ","); item != NULL; item = strtok(NULL, ",")) {
+        char *eq = strchr(item, '=');
+        if (eq == NULL) continue;
+        *eq = 0;
+        stub_set_result(item, atoi(eq + 1));
+    }
+}
+
+static int load_failed(int code) {
+    return code == 2001 || code == 2002 || (code >= 2006 && code <= 2015) || code == 2102;
+}
+
+static int plain(const char *name) {
+    needs_comm();
+    Record r = start(name);
+    commit(&r);
+    return result_of(name);
+}
 
 static int point(const char *name, TrajectoryPoint p) {
+    needs_comm();
     Record r = start(name);
     r.pos_type = p.Position.Type;
     r.delay = p.Position.Delay;
@@ -103,8 +155,20 @@ static int point(const char *name, TrajectoryPoint p) {
 }
 
 /* ---- the SDK's functions ---- */
-int InitAPI(void) { return plain("InitAPI"); }
-int CloseAPI(void) { return plain("CloseAPI"); }
+int InitAPI(void) {
+    Record r = start("InitAPI");
+    commit(&r);
+    int code = result_of("InitAPI");
+    comm_loaded = !load_failed(code);
+    return code;
+}
+
+int CloseAPI(void) { /* safe in any state: it closes the comm layer only when loaded */
+    Record r = start("CloseAPI");
+    commit(&r);
+    comm_loaded = 0;
+    return result_of("CloseAPI");
+}
 int RefresDevicesList(void) { return plain("RefresDevicesList"); }
 int StartControlAPI(void) { return plain("StartControlAPI"); }
 int StopControlAPI(void) { return plain("StopControlAPI"); }
@@ -114,6 +178,7 @@ int SendAdvanceTrajectory(TrajectoryPoint p) { return point("SendAdvanceTrajecto
 int SendBasicTrajectory(TrajectoryPoint p) { return point("SendBasicTrajectory", p); }
 
 int GetDevices(KinovaDevice list[MAX_DEVICES], int *result) {
+    needs_comm();
     Record r = start("GetDevices");
     commit(&r);
     memcpy(list, devices, sizeof(KinovaDevice) * n_devices);
@@ -122,6 +187,7 @@ int GetDevices(KinovaDevice list[MAX_DEVICES], int *result) {
 }
 
 int SetActiveDevice(KinovaDevice device) {
+    needs_comm();
     Record r = start("SetActiveDevice");
     memcpy(r.serial, device.SerialNumber, sizeof r.serial);
     r.synchro_type = device.DeviceID; /* reused field: the device id came through by value */
@@ -130,6 +196,7 @@ int SetActiveDevice(KinovaDevice device) {
 }
 
 int GetAngularPosition(AngularPosition *out) {
+    needs_comm();
     Record r = start("GetAngularPosition");
     commit(&r);
     *out = position_reading;
@@ -137,6 +204,7 @@ int GetAngularPosition(AngularPosition *out) {
 }
 
 int GetAngularVelocity(AngularPosition *out) {
+    needs_comm();
     Record r = start("GetAngularVelocity");
     commit(&r);
     *out = velocity_reading;
@@ -147,6 +215,7 @@ int GetAngularVelocity(AngularPosition *out) {
 void stub_reset(void) {
     pthread_mutex_lock(&mutex);
     n_records = n_results = n_devices = 0;
+    comm_loaded = unsafe_calls = 0;
     memset(&position_reading, 0, sizeof position_reading);
     memset(&velocity_reading, 0, sizeof velocity_reading);
     pthread_mutex_unlock(&mutex);
@@ -175,6 +244,13 @@ void stub_set_readings(const float angles_deg[7], const float speeds_degps[7],
     memcpy(position_reading.Actuators.a, angles_deg, sizeof(float) * 7);
     memcpy(position_reading.Fingers.f, fingers, sizeof(float) * 3);
     memcpy(velocity_reading.Actuators.a, speeds_degps, sizeof(float) * 7);
+}
+
+int stub_unsafe_calls(void) {
+    pthread_mutex_lock(&mutex);
+    int n = unsafe_calls;
+    pthread_mutex_unlock(&mutex);
+    return n;
 }
 
 int stub_count(void) {

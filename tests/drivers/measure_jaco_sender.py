@@ -51,7 +51,7 @@ async def measure(stub: Stub, seconds: float, rt_priority: int) -> None:
 def main() -> None:
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 5.0
     rt_priority = int(sys.argv[2]) if len(sys.argv) > 2 else 0
-    out = Path(tempfile.mkdtemp()) / "Kinova.API.USBCommandLayerUbuntu.so"
+    out = Path(tempfile.mkdtemp()) / "USBCommandLayerUbuntu.so"
     subprocess.run(
         ["gcc", "-shared", "-fPIC", "-O1", "-o", str(out), str(STUB_C), "-lpthread"], check=True
     )

@@ -9,14 +9,13 @@ from __future__ import annotations
 import asyncio
 import ctypes
 import math
-import shutil
-import subprocess
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from kinova_stub_build import build_stub
 
 from drivers.config import JacoConfig
 from drivers.jaco import JacoArm
@@ -24,7 +23,6 @@ from drivers.jaco import sdk as K
 from drivers.protocol import Arm, DriverError
 from service.clock import MonotonicClock, ScaledClock
 
-STUB_C = Path(__file__).with_name("kinova_stub.c")
 SEND = "SendAdvanceTrajectory"
 START_UP = [
     "InitAPI",
@@ -67,6 +65,7 @@ class Stub:
         self.lib.stub_get.argtypes = [ctypes.c_int, ctypes.POINTER(Record)]
         f7, f3 = ctypes.c_float * 7, ctypes.c_float * 3
         self.lib.stub_set_readings.argtypes = [f7, f7, f3]
+        self.lib.stub_unsafe_calls.restype = ctypes.c_int
 
     def reset(self) -> None:
         self.lib.stub_reset()
@@ -96,16 +95,7 @@ class Stub:
 
 @pytest.fixture(scope="module")
 def stub_lib(tmp_path_factory: pytest.TempPathFactory) -> Stub:
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc not found: cannot build the Kinova SDK stub")
-    out = tmp_path_factory.mktemp("kinova") / "Kinova.API.USBCommandLayerUbuntu.so"
-    subprocess.run(
-        [gcc, "-shared", "-fPIC", "-O1", "-Wall", "-o", str(out), str(STUB_C), "-lpthread"],
-        check=True,
-        capture_output=True,
-    )
-    return Stub(out)
+    return Stub(build_stub(tmp_path_factory.mktemp("kinova")))
 
 
 @pytest.fixture
@@ -235,18 +225,54 @@ async def test_cancellation_runs_the_stop_sequence(stub: Stub) -> None:
 
 
 @pytest.mark.parametrize(
-    "failing", ["InitAPI", "SetActiveDevice", "StartControlAPI", "InitFingers"]
+    ("failing", "then"),
+    [
+        ("SetActiveDevice", ["CloseAPI"]),  # API up, control not started: close only
+        ("StartControlAPI", ["CloseAPI"]),
+        ("InitFingers", STOP),  # control started: the whole stop sequence
+    ],
 )
-async def test_error_code_raises_driver_error_naming_the_function(stub: Stub, failing: str) -> None:
-    stub.set_result(failing, 2101)
-    with pytest.raises(
-        DriverError, match=rf"{failing} returned 2101 \(ERROR_API_NOT_INITIALIZED\)"
-    ):
+async def test_a_failed_start_up_undoes_only_what_it_reached(
+    stub: Stub, failing: str, then: list[str]
+) -> None:
+    stub.set_result(failing, 2004)
+    with pytest.raises(DriverError, match=rf"{failing} returned 2004 \(JACO_COMM_FAILED"):
         async with make_arm(stub):
             pass
     names = stub.names()
-    assert names[-len(STOP) :] == STOP  # a failed start-up still stops and closes
-    assert names.count(failing) == 1
+    assert names[names.index(failing) + 1 :] == then
+    assert names.count(failing) == 1 and stub.lib.stub_unsafe_calls() == 0
+
+
+@pytest.mark.parametrize(
+    ("code", "name"),
+    [
+        (2002, "ERROR_LOAD_COMM_DLL"),
+        (2001, "ERROR_INIT_API"),
+        (2006, "ERROR_INIT_COMM_METHOD"),
+        (1015, "ERROR_NO_DEVICE_FOUND"),
+        (2101, "ERROR_API_NOT_INITIALIZED"),
+    ],
+)
+async def test_after_a_failed_init_api_close_api_is_the_only_call(
+    stub: Stub, code: int, name: str
+) -> None:
+    stub.set_result("InitAPI", code)
+    with pytest.raises(K.SdkError, match=rf"InitAPI returned {code} \({name}: ") as info:
+        async with make_arm(stub):
+            pass
+    assert (info.value.function, info.value.code) == ("InitAPI", code)
+    # the real library segfaults on any other call when InitAPI did not load its comm layer
+    assert stub.names() == ["InitAPI", "CloseAPI"]
+    assert stub.lib.stub_unsafe_calls() == 0
+
+
+async def test_no_device_found_by_get_devices_says_what_to_check(stub: Stub) -> None:
+    stub.lib.stub_reset()  # no device on the bus
+    with pytest.raises(DriverError, match=r"GetDevices found no arm: .*(USB cable|udev)"):
+        async with make_arm(stub):
+            pass
+    assert stub.names()[-1] == "CloseAPI" and "StopControlAPI" not in stub.names()
 
 
 async def test_unknown_serial_lists_the_arms_found(stub: Stub) -> None:
@@ -404,7 +430,7 @@ async def test_read_error_names_the_function(stub: Stub) -> None:
     async with make_arm(stub) as arm:
         stub.set_result("GetAngularVelocity", 2004)
         with pytest.raises(
-            DriverError, match=r"GetAngularVelocity returned 2004 \(JACO_COMM_FAILED\)"
+            DriverError, match=r"GetAngularVelocity returned 2004 \(JACO_COMM_FAILED: "
         ):
             await arm.read_state()
         stub.set_result("GetAngularVelocity", 1)
