@@ -8,6 +8,12 @@ the event loop is doing; the controller only replaces the command it sends.
 
 A command older than ``stale_after_ns`` (two periods) is replaced by zero velocity, so a
 controller that stops renewing its command stops the arm within 20 ms plus the FIFO's one point.
+
+Under load the thread wakes late. The promise holds whatever the lateness: two consecutive points
+reach the SDK at least ``min_spacing_ns`` (half a period) apart, measured from the end of the
+previous send to the start of the next one (both inside the SDK lock, so a read holding the
+lock cannot squeeze them together); a tick that would come closer is skipped, not sent, and the
+schedule stays drift-free (ticks missed by more than a period are skipped and counted too).
 """
 
 from __future__ import annotations
@@ -49,12 +55,16 @@ def velocity_point(
 
 @dataclass
 class SenderStats:
-    """What the sender did: points sent, of which stale zeros, missed periods, failed sends."""
+    """What the sender did: points sent, of which stale zeros, missed periods, failed sends,
+    ticks skipped because they came too close to the previous point, and the smallest spacing
+    between two consecutive points [ns] (start of one send to the start of the next)."""
 
     sent: int = 0
     stale_zeros: int = 0
     overruns: int = 0
     errors: int = 0
+    too_close: int = 0
+    min_spacing_ns: int | None = None
 
 
 class VelocitySender:
@@ -73,10 +83,12 @@ class VelocitySender:
         on_fault: Callable[[DriverError], None] | None = None,
         period_ns: int = PERIOD_NS,
         rt_priority: int = 0,
+        sleep: Callable[[float], object] | None = None,
     ) -> None:
         self._sdk, self._sdk_lock, self._clock = sdk, sdk_lock, clock
         self._on_fault = on_fault
         self.period_ns = period_ns
+        self.min_spacing_ns = period_ns // 2
         self.rt_priority = rt_priority
         self.stale_after_ns = 2 * period_ns
         self.stats = SenderStats()
@@ -85,7 +97,11 @@ class VelocitySender:
         self._cmd_stamp_ns: int | None = None
         self._hand_mode, self._finger_ups = HandMode.HAND_NOMOVEMENT, 0.0
         self._stop = threading.Event()
+        #: How the thread waits [s of real time]; returns early when stopped (tests inject one).
+        self._sleep = sleep or self._stop.wait
         self._thread: threading.Thread | None = None
+        self._last_start_ns: int | None = None
+        self._last_end_ns: int | None = None
 
     def command(self, qdot_degps: np.ndarray) -> None:
         """Replace the command [deg/s], valid for ``stale_after_ns`` from now."""
@@ -131,11 +147,22 @@ class VelocitySender:
             return velocity_point(qdot, self._hand_mode, self._finger_ups)
 
     def _send_once(self, now_ns: int) -> bool:
-        """Send one point; False when the sender must give up."""
+        """Send one point unless it would follow the previous one too closely; False when the
+        sender must give up."""
         try:
             point = self.current_point(now_ns)
             with self._sdk_lock:
-                self._sdk.send_advance_trajectory(point)
+                start = self._clock.now_ns()
+                if (
+                    self._last_end_ns is not None
+                    and start - self._last_end_ns < self.min_spacing_ns
+                ):
+                    self.stats.too_close += 1  # a late tick: skipped, not doubled
+                    return True
+                try:
+                    self._sdk.send_advance_trajectory(point)
+                finally:
+                    self._note_send(start, self._clock.now_ns())
         except DriverError as e:
             self.stats.errors += 1
             self._consecutive_errors += 1
@@ -148,6 +175,13 @@ class VelocitySender:
         self._consecutive_errors = 0
         self.stats.sent += 1
         return True
+
+    def _note_send(self, start_ns: int, end_ns: int) -> None:
+        if self._last_start_ns is not None:
+            spacing = start_ns - self._last_start_ns
+            if self.stats.min_spacing_ns is None or spacing < self.stats.min_spacing_ns:
+                self.stats.min_spacing_ns = spacing
+        self._last_start_ns, self._last_end_ns = start_ns, end_ns
 
     def _raise_priority(self) -> None:
         """SCHED_FIFO at ``rt_priority`` for this thread (Linux; needs CAP_SYS_NICE or an
@@ -174,4 +208,4 @@ class VelocitySender:
             next_ns += self.period_ns
             delay_s = (next_ns - self._clock.now_ns()) / NS_PER_S / self._clock.speed
             if delay_s > 0:
-                self._stop.wait(delay_s)
+                self._sleep(delay_s)
