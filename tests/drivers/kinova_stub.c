@@ -16,7 +16,9 @@
  *
  * For a whole process (`cableplug serve` in a subprocess) the stub is steered by environment:
  * KINOVA_STUB_RESULTS="InitAPI=2002,GetDevices=1015" sets return codes at load time, and with
- * KINOVA_STUB_SEGFAULT=1 an unsafe call raises SIGSEGV, as the real library does.
+ * KINOVA_STUB_SEGFAULT=1 an unsafe call raises SIGSEGV, as the real library does;
+ * KINOVA_STUB_COMM_MISSING=1 leaves the comm layer unloaded whatever InitAPI returns (a broken
+ * SDK, to test that a crash inside it is contained).
  */
 #define _GNU_SOURCE
 #include <pthread.h>
@@ -75,6 +77,7 @@ static pthread_mutex_t mutex = PTHREAD_MUTEX_INITIALIZER;
 static int comm_loaded = 0;
 static int unsafe_calls = 0;
 static int segfault_on_unsafe = 0;
+static int comm_missing = 0;
 void stub_set_result(const char *name, int code);
 
 static long long now_ns(void) {
@@ -116,7 +119,9 @@ static void needs_comm(void) {
 __attribute__((constructor)) static void from_environment(void) {
     const char *spec = getenv("KINOVA_STUB_RESULTS");
     const char *crash = getenv("KINOVA_STUB_SEGFAULT");
+    const char *missing = getenv("KINOVA_STUB_COMM_MISSING");
     segfault_on_unsafe = crash != NULL && crash[0] == '1';
+    comm_missing = missing != NULL && missing[0] == '1';
     if (spec == NULL) return;
     char buf[512];
     strncpy(buf, spec, sizeof buf - 1);
@@ -159,7 +164,7 @@ int InitAPI(void) {
     Record r = start("InitAPI");
     commit(&r);
     int code = result_of("InitAPI");
-    comm_loaded = !load_failed(code);
+    comm_loaded = !load_failed(code) && !comm_missing;
     return code;
 }
 
