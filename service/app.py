@@ -25,6 +25,7 @@ import logging
 from collections.abc import Awaitable, Callable
 from typing import Any
 
+from service import realtime
 from service.bus import Bus
 from service.clock import NS_PER_S, Clock, MonotonicClock, ScaledClock
 from service.config import ServiceConfig
@@ -73,6 +74,7 @@ class Service:
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self._world_task: asyncio.Task[None] | None = None
         self._stopped = False
+        self._realtime: realtime.Applied | None = None
         self.ready = asyncio.Event()
 
     # -- start ---------------------------------------------------------------------------------
@@ -82,6 +84,7 @@ class Service:
         from drivers.factory import make_arm, make_camera
 
         cfg = self.cfg
+        self._realtime = realtime.prepare(cfg.realtime)
         self.bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
         if self.world is None and uses_sim(cfg):
             from sim.scenario import Scenario, make_world
@@ -98,6 +101,8 @@ class Service:
             make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at)
         )
         self._build_nodes(wrist, head)
+        # the loop's thread at its priority now: the bus's and drivers' threads keep theirs
+        self._realtime = realtime.apply(cfg.realtime, asyncio.get_running_loop(), self._realtime)
         for name, node in self.nodes.items():
             self.bus.liveliness(name)
             self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
@@ -211,6 +216,8 @@ class Service:
             await asyncio.gather(self._world_task, return_exceptions=True)
         if self.bus is not None:
             self.bus.close()
+        if self._realtime is not None:
+            realtime.restore(self._realtime)
         log.info("shutdown: bus closed; service stopped")
 
     async def run(self, stop: asyncio.Event) -> None:

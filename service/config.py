@@ -16,6 +16,7 @@ from service.config_base import Section
 from service.control.config import ControlConfig
 from service.modeling.config import ModelingConfig
 from service.perception.config import PerceptionConfig
+from service.realtime import RealtimeConfig
 from service.task.config import TaskConfig
 from sim.config import SimConfig
 
@@ -56,6 +57,7 @@ class ServiceConfig(Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+    realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
 
 
 def load_config(path: str | Path | None) -> ServiceConfig:

@@ -33,6 +33,7 @@ return snapshots (copies) that worker threads may use freely.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from dataclasses import dataclass
 
@@ -147,7 +148,9 @@ class World:
         while True:
             await rate.tick()
             behind = (self.clock.now_ns() - self.time_ns) // dt_ns
-            for _ in range(int(min(max(behind, 1), max_steps))):
+            for k in range(int(min(max(behind, 1), max_steps))):
+                if k:  # catching up: let the control loop and the rest run between steps
+                    await asyncio.sleep(0)
                 self.step(dt_ns / NS_PER_S)
             if self.clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
                 self.time_ns = self.clock.now_ns()  # hopelessly behind: drop the backlog

@@ -1,0 +1,239 @@
+"""`cableplug bench loop`: does the 100 Hz loop hold on a loaded machine?
+
+The whole service runs in this process on the simulator at clock speed 1 (cameras rendering,
+perception, modelling, control, task), plug tasks run back to back, and ``--load N`` busy
+processes (``while True: pass``, each ending by itself after the run) load the CPUs beside it.
+Measured:
+
+- ``arm/state`` as a subscriber on the bus receives it: the rate, and from the stamps the loop
+  put on it, the period's jitter |period - 10 ms| (p50, p99), the longest gap, and the messages
+  lost on the way (``header.seq``);
+- the JACO velocity sender (``drivers/jaco/sender.py``, its own thread) fed with the control
+  loop's commands and sending into a recording stand-in for the SDK: its smallest spacing
+  between two points, and how many ticks it skipped.
+
+The load average (1 min) is read at the end: note it next to the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import os
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from schemas.base import Header
+from schemas.messages import ArmState, TaskRequest, TaskResult
+from service.cli.output import add_json_arg, progress, table, write_json
+from service.realtime import RealtimeConfig
+
+PERIOD_NS = 10_000_000
+
+
+class RecordingSdk:
+    """Stands in for Kinova's library behind the velocity sender: records each point's time."""
+
+    def __init__(self) -> None:
+        self.sent_ns: list[int] = []
+
+    def send_advance_trajectory(self, point: object) -> None:
+        self.sent_ns.append(time.monotonic_ns())
+
+
+def busy_processes(n: int, seconds: float) -> list[subprocess.Popen[bytes]]:
+    """``n`` processes spinning a CPU for ``seconds`` (they end by themselves)."""
+    code = f"import time\nt = time.monotonic() + {seconds}\nwhile time.monotonic() < t: pass\n"
+    return [subprocess.Popen([sys.executable, "-c", code]) for _ in range(n)]
+
+
+def stamp_figures(stamps_ns: list[int], seqs: list[int]) -> dict[str, Any]:
+    """Rate, period jitter p50/p99, max gap and lost messages from received arm/state stamps."""
+    t = np.sort(np.asarray(stamps_ns, dtype=np.int64))
+    if len(t) < 3:
+        return {"received": len(t)}
+    period = np.diff(t)
+    jitter = np.abs(period - PERIOD_NS)
+    s = np.sort(np.asarray(seqs, dtype=np.int64))
+    return {
+        "received": int(len(t)),
+        "rate_hz": float((len(t) - 1) / ((t[-1] - t[0]) * 1e-9)),
+        "jitter_p50_ms": float(np.percentile(jitter, 50) * 1e-6),
+        "jitter_p99_ms": float(np.percentile(jitter, 99) * 1e-6),
+        "max_gap_ms": float(period.max() * 1e-6),
+        "gaps_over_30ms": int(np.sum(period > 30_000_000)),
+        "lost": int(s[-1] - s[0] + 1 - len(np.unique(s))),
+    }
+
+
+def spacing_figures(sent_ns: list[int]) -> dict[str, Any]:
+    d = np.diff(np.asarray(sent_ns, dtype=np.int64))
+    if len(d) == 0:
+        return {"points": len(sent_ns)}
+    return {
+        "points": len(sent_ns),
+        "min_spacing_ms": float(d.min() * 1e-6),
+        "under_5ms": int(np.sum(d < 5_000_000)),
+        "spacing_p50_ms": float(np.percentile(d, 50) * 1e-6),
+    }
+
+
+async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) -> None:
+    while not stop.is_set():
+        req = TaskRequest(header=Header(stamp_ns=svc.clock.now_ns()), timeout_s=60.0)
+        try:
+            res = await svc.bus.query("task/run", req, TaskResult, timeout_s=70.0)
+            done.append(str(getattr(res, "outcome", res)))
+        except asyncio.CancelledError:
+            raise
+        except Exception as e:  # noqa: BLE001 - a failed task still loaded the machine
+            done.append(f"error: {e}")
+            await asyncio.sleep(0.5)
+
+
+async def measure(
+    seconds: float, load: int, rt: RealtimeConfig, warmup_s: float = 3.0
+) -> dict[str, Any]:
+    from drivers.jaco.sender import VelocitySender
+    from service.app import Service
+    from service.bus.loopback import loopback_config
+    from service.config import ServiceConfig
+
+    svc = Service(ServiceConfig(bus=loopback_config(), realtime=rt))
+    procs = busy_processes(load, seconds + warmup_s + 60.0)
+    try:
+        async with svc:
+            sdk = RecordingSdk()
+            sender = VelocitySender(sdk, threading.Lock(), svc.clock)
+            arm_send = svc.arm.send_velocity
+
+            async def send_and_feed(qdot_radps: np.ndarray) -> None:
+                await arm_send(qdot_radps)
+                sender.command(np.degrees(qdot_radps))
+
+            svc.arm.send_velocity = send_and_feed
+            sub = svc.bus.subscribe("arm/state", ArmState, maxsize=100_000)
+            stop, tasks_done = asyncio.Event(), []
+            runner = asyncio.create_task(_tasks_back_to_back(svc, stop, tasks_done))
+            await asyncio.sleep(warmup_s)
+            while sub.get_nowait() is not None:
+                pass
+            sender.start()
+            stamps, seqs = [], []
+            t_end = time.monotonic() + seconds
+            while time.monotonic() < t_end:
+                await asyncio.sleep(0.05)
+                while (msg := sub.get_nowait()) is not None:
+                    stamps.append(msg.header.stamp_ns)
+                    seqs.append(msg.header.seq)
+            sender.stop()
+            stop.set()
+            runner.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await runner
+            load_avg = os.getloadavg()
+            control = svc.nodes["control"]
+            out = {
+                "seconds": seconds,
+                "load_processes": load,
+                "realtime": rt.model_dump(),
+                "load_average_1m": load_avg[0],
+                "tasks": tasks_done,
+                "arm_state": stamp_figures(stamps, seqs),
+                "sender": spacing_figures(sdk.sent_ns)
+                | {"too_close": sender.stats.too_close, "overruns": sender.stats.overruns},
+                "loop": control.rate.stats.summary(),
+                "stale_periods": control.stale_periods,
+            }
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    progress(f"bench loop: {args.seconds:g} s with {args.load} busy processes beside the service")
+    switch = None if args.switch_interval_ms <= 0 else args.switch_interval_ms * 1e-3
+    rt = RealtimeConfig(
+        priority=args.priority, worker_priority=args.worker_priority, switch_interval_s=switch
+    )
+    r = asyncio.run(measure(args.seconds, args.load, rt))
+    a, s = r["arm_state"], r["sender"]
+    print(
+        f"arm/state and the JACO sender, service on the simulator running plug tasks, "
+        f"{args.load} busy processes, load average {r['load_average_1m']:.2f}; "
+        f"[realtime] priority {rt.priority}, switch interval "
+        f"{'5 ms (CPython)' if switch is None else f'{switch * 1e3:g} ms'}"
+    )
+    print(
+        table(
+            ["rate Hz", "jitter p50 ms", "p99 ms", "max gap ms", "gaps>30ms", "lost"],
+            [
+                [
+                    f"{a.get('rate_hz', 0):.2f}",
+                    f"{a.get('jitter_p50_ms', float('nan')):.3f}",
+                    f"{a.get('jitter_p99_ms', float('nan')):.3f}",
+                    f"{a.get('max_gap_ms', float('nan')):.1f}",
+                    a.get("gaps_over_30ms", 0),
+                    a.get("lost", 0),
+                ]
+            ],
+        )
+    )
+    print(
+        table(
+            ["sender points", "min spacing ms", "<5 ms", "skipped late", "overruns"],
+            [
+                [
+                    s["points"],
+                    f"{s.get('min_spacing_ms', float('nan')):.2f}",
+                    s.get("under_5ms", 0),
+                    s["too_close"],
+                    s["overruns"],
+                ]
+            ],
+        )
+    )
+    print(
+        f"tasks: {len(r['tasks'])} ({', '.join(r['tasks'][:6])}); stale periods: "
+        f"{r['stale_periods']}"
+    )
+    write_json(args.json, r)
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("loop", help="the 100 Hz loop's rate and jitter on a loaded machine")
+    p.add_argument("--seconds", type=float, default=30.0, help="measured duration (default 30)")
+    p.add_argument("--load", type=int, default=2, help="busy processes beside it (default 2)")
+    defaults = RealtimeConfig()
+    p.add_argument(
+        "--priority",
+        type=int,
+        default=defaults.priority,
+        help="[realtime] priority: SCHED_FIFO of the loop's thread, 0 = normal (default "
+        f"{defaults.priority})",
+    )
+    p.add_argument(
+        "--worker-priority",
+        type=int,
+        default=defaults.worker_priority,
+        help="[realtime] worker_priority: SCHED_RR of the worker threads, 0 = normal",
+    )
+    p.add_argument(
+        "--switch-interval-ms",
+        type=float,
+        default=(defaults.switch_interval_s or 0.0) * 1e3,
+        help="[realtime] switch_interval_s in ms, 0 = CPython's 5 ms "
+        f"(default {(defaults.switch_interval_s or 0) * 1e3:g})",
+    )
+    add_json_arg(p)
+    p.set_defaults(func=run)
