@@ -1,7 +1,8 @@
 """Configuration of the drivers: `[arm]` and `[cameras.wrist]` / `[cameras.head]`.
 
-``driver`` selects the implementation: the simulator's (``sim``) or hardware (``jaco``,
-``realsense``), per device, so that a mixed set-up (recorded cameras, simulated arm) works.
+``driver`` selects the implementation: the simulator's (``sim``), hardware (``jaco``,
+``realsense``) or, for a camera, frames from the bus (``bus``: a replayed recording), per
+device, so that a mixed set-up (recorded cameras, simulated arm) works.
 Each hardware driver has its own sub-section (`[arm.jaco]`, `[cameras.<name>.realsense]`), read
 only when that driver is selected; files it names are checked when the configuration loads.
 """
@@ -85,11 +86,24 @@ class RealSenseConfig(Section):
                 raise ValueError(f"bag: {e}") from None
 
 
+class BusCameraConfig(Section):
+    """`[cameras.<name>.bus]`: frames read from the bus (``driver = "bus"``), e.g. those of a
+    recording put back by ``cableplug replay``. key: the bus key (default
+    ``camera/<name>/frame``, where perception publishes with ``[record] camera_frames``);
+    queue_frames: frames kept when perception falls behind (the oldest is dropped);
+    frame_timeout_s: longest wait for a frame before a DriverError."""
+
+    key: str | None = Field(default=None, min_length=1)
+    queue_frames: int = Field(default=30, ge=1, le=1000)
+    frame_timeout_s: float = Field(default=5.0, gt=0.0, le=3600.0)
+
+
 class CameraConfig(Section):
     """`[cameras.<name>]`."""
 
-    driver: Literal["sim", "realsense"] = "sim"
+    driver: Literal["sim", "realsense", "bus"] = "sim"
     realsense: RealSenseConfig = Field(default_factory=RealSenseConfig)
+    bus: BusCameraConfig = Field(default_factory=BusCameraConfig)
 
     @model_validator(mode="after")
     def _hardware_files(self) -> "CameraConfig":

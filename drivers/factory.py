@@ -1,4 +1,4 @@
-"""Drivers by configuration: ``driver = "sim" | "jaco" | "realsense"`` per device.
+"""Drivers by configuration: ``driver = "sim" | "jaco" | "realsense" | "bus"`` per device.
 
 ::
 
@@ -41,12 +41,18 @@ def make_camera(
     clock: Clock,
     world: Any = None,
     T_world_parent: Callable[[int], np.ndarray | None] | None = None,
+    bus: Any = None,
 ) -> RGBDCamera:
     """Camera ``name`` (wrist or head) of `[cameras.<name>]`.
 
     ``T_world_parent(stamp_ns)``: the end-effector pose at a time, for a RealSense whose
-    extrinsics are relative to ``end_effector`` (a wrist camera on the real arm).
+    extrinsics are relative to ``end_effector`` (a wrist camera on the real arm). ``bus``: for
+    ``driver = "bus"`` (frames read from `camera/<name>/frame`).
     """
+    if cfg.driver == "bus":
+        from drivers.bus_camera import BusCamera
+
+        return BusCamera(name, cfg.bus, bus, clock)
     if cfg.driver == "realsense":
         from drivers.realsense import RealSenseCamera
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Pose, Strict, Vec3
 
@@ -287,6 +287,51 @@ class CableProfileSelect(Message):
     profile: Literal["power", "hdmi"]
 
 
+class CameraIntrinsics(Strict):
+    """Pinhole intrinsics [px] of a camera frame: u = fx X / Z + cx, v = fy Y / Z + cy."""
+
+    width: int = Field(gt=0, le=8192)
+    height: int = Field(gt=0, le=8192)
+    fx: float = Field(gt=0.0)
+    fy: float = Field(gt=0.0)
+    cx: float
+    cy: float
+
+
+class CameraFrame(Message):
+    """`camera/{name}/frame` (debug key, ``[record] camera_frames``): a camera frame perception
+    took as input, so that a recording can feed perception again (the ``bus`` camera driver).
+
+    color: (H, W, 3) uint8 RGB; depth_m: (H, W) float32 metres along the optical axis, 0 or
+    NaN where there is no return; T_world_camera: the optical frame's pose in world (x right,
+    y down, z forward), carried as the matrix so a replay sees the same bits;
+    header.frame_id: the camera's frame id; camera_seq: the camera's own frame counter.
+    """
+
+    SCHEMA = "cableplug.CameraFrame"
+    VERSION = 1
+
+    camera: str = Field(min_length=1)
+    camera_seq: int = Field(default=0, ge=0)
+    intrinsics: CameraIntrinsics
+    T_world_camera: Array("float64", 4, 4)
+    color: Array("uint8", None, None, 3)
+    depth_m: Array("float32", None, None, finite=False)
+
+    @model_validator(mode="after")
+    def _sizes(self) -> CameraFrame:
+        k = self.intrinsics
+        if self.color.shape[:2] != (k.height, k.width):
+            raise ValueError(
+                f"color is {self.color.shape[:2]}, intrinsics say {(k.height, k.width)}"
+            )
+        if self.depth_m.shape != (k.height, k.width):
+            raise ValueError(
+                f"depth_m is {self.depth_m.shape}, intrinsics say {(k.height, k.width)}"
+            )
+        return self
+
+
 ALL_MESSAGES: tuple[type[Message], ...] = (
     SocketPose,
     CableCloud,
@@ -300,4 +345,5 @@ ALL_MESSAGES: tuple[type[Message], ...] = (
     TaskStatus,
     CancelRequest,
     CableProfileSelect,
+    CameraFrame,
 )

@@ -66,6 +66,7 @@ class Service:
         self.world = world
         self.notifier = notifier or Notifier({})
         self.bus: Bus | None = None
+        self.recorder: Any = None  # [record] / [viewer] (service.record)
         self.arm: Any = None
         self.nodes: dict[str, Any] = {}
         self.crashes: dict[str, int] = {}
@@ -80,9 +81,11 @@ class Service:
     async def start(self) -> None:
         """Open everything and start the coroutines; returns when the service can take a task."""
         from drivers.factory import make_arm, make_camera
+        from service.record.live import start_in_service
 
         cfg = self.cfg
         self.bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
+        self.recorder = start_in_service(cfg, self.bus, self.clock)
         if self.world is None and uses_sim(cfg):
             from sim.scenario import Scenario, make_world
 
@@ -92,10 +95,14 @@ class Service:
             self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
-            make_camera("wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at)
+            make_camera(
+                "wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at, self.bus
+            )
         )
         head = await self._stack.enter_async_context(
-            make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at)
+            make_camera(
+                "head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at, self.bus
+            )
         )
         self._build_nodes(wrist, head)
         for name, node in self.nodes.items():
@@ -134,6 +141,9 @@ class Service:
             "modeling": ModelingNode(cfg.modeling, bus, clock),
             "task": TaskNode(cfg.task, bus, clock),
         }
+        from service.record.live import frame_cameras
+
+        self.nodes["perception"].publish_frames(frame_cameras(cfg))
 
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
         from schemas.messages import ArmState
@@ -209,6 +219,8 @@ class Service:
         if self._world_task is not None:
             self._world_task.cancel()
             await asyncio.gather(self._world_task, return_exceptions=True)
+        if self.recorder is not None:
+            self.recorder.close()  # after the nodes: every message they published is in it
         if self.bus is not None:
             self.bus.close()
         log.info("shutdown: bus closed; service stopped")

@@ -16,6 +16,7 @@ from service.config_base import Section
 from service.control.config import ControlConfig
 from service.modeling.config import ModelingConfig
 from service.perception.config import PerceptionConfig
+from service.record.config import RecordConfig, ViewerConfig
 from service.task.config import TaskConfig
 from sim.config import SimConfig
 
@@ -56,6 +57,8 @@ class ServiceConfig(Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+    record: RecordConfig = Field(default_factory=RecordConfig)
+    viewer: ViewerConfig = Field(default_factory=ViewerConfig)
 
 
 def load_config(path: str | Path | None) -> ServiceConfig:

@@ -67,6 +67,27 @@ class PerceptionNode:
         # where the target socket was last found (world): settles "two empty sockets" later on
         self.socket_prior_m: np.ndarray | None = None
         self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
+        self._frame_pubs: dict[str, object] = {}  # camera name -> `camera/{name}/frame`
+
+    def publish_frames(self, cameras: list[str]) -> None:
+        """Publish every input frame of these cameras (``wrist``, ``head``) on
+        `camera/{name}/frame` (`[record] camera_frames`: a recording can feed perception again)."""
+        from schemas.messages import CameraFrame
+
+        for name in cameras:
+            self._frame_pubs[name] = self.bus.publisher(f"camera/{name}/frame", CameraFrame)
+
+    def _publish_frame(self, name: str, frame: RGBDFrame) -> None:
+        """In the worker thread: encoding ~2 MB must not hold the event loop."""
+        pub = self._frame_pubs.get(name)
+        if pub is None or frame_problem(frame):
+            return
+        from drivers.bus_camera import frame_message
+
+        try:
+            pub.put(frame_message(name, frame))
+        except Exception as e:  # a debug stream never stops perception
+            self._log.warning(f"{name}-frame", f"{name} frame not published: {e}")
 
     def arm_state_at(self, frame: RGBDFrame) -> ArmState | None:
         """The latest `arm/state` when it is within ARM_STATE_MAX_SKEW_NS of the frame."""
@@ -103,6 +124,7 @@ class PerceptionNode:
 
     def cable_step(self, frame: RGBDFrame) -> CableCloud:
         """One wrist frame -> its CableCloud message (found or not, with the reason)."""
+        self._publish_frame("wrist", frame)
         try:
             state = self.arm_state_at(frame)
             est = extract_cable_cloud(
@@ -119,6 +141,7 @@ class PerceptionNode:
 
     def socket_step(self, frame: RGBDFrame) -> SocketPose:
         """One head frame -> its SocketPose message (found or not, with the reason)."""
+        self._publish_frame("head", frame)
         try:
             est = estimate_socket_pose(frame, self.cfg.socket, prior_m=self.socket_prior_m)
         except Exception as e:

@@ -56,10 +56,47 @@ def ints(meta: list) -> st.SearchStrategy[int]:
     return st.integers(lo, 2**63 - 1)
 
 
-def arrays(spec: ArraySpec) -> st.SearchStrategy[np.ndarray]:
+def arrays(spec: ArraySpec, shape: tuple[int, ...] | None = None) -> st.SearchStrategy[np.ndarray]:
     dims = [st.integers(0, 8) if s is None else st.just(s) for s in spec.shape]
-    elems = st.floats(-1e6, 1e6, width=spec.dtype.itemsize * 8, allow_nan=False)
-    return hnp.arrays(spec.dtype, st.tuples(*dims), elements=elems)
+    if spec.dtype.kind == "f":
+        elems = st.floats(-1e6, 1e6, width=spec.dtype.itemsize * 8, allow_nan=False)
+    else:
+        info = np.iinfo(spec.dtype)
+        elems = st.integers(int(info.min), int(info.max))
+    return hnp.arrays(spec.dtype, shape or st.tuples(*dims), elements=elems)
+
+
+def camera_frames() -> st.SearchStrategy[BaseModel]:
+    """CameraFrame: its image arrays must have the intrinsics' size."""
+    from schemas.messages import CameraFrame, CameraIntrinsics
+
+    def build(w: int, h: int) -> st.SearchStrategy[BaseModel]:
+        f = CameraFrame.model_fields
+        spec = {
+            n: next(m for m in f[n].metadata if isinstance(m, ArraySpec))
+            for n in ("T_world_camera", "color", "depth_m")
+        }
+        k = st.builds(
+            CameraIntrinsics,
+            width=st.just(w),
+            height=st.just(h),
+            fx=st.floats(1, 1e3),
+            fy=st.floats(1, 1e3),
+            cx=floats([]),
+            cy=floats([]),
+        )
+        return st.builds(
+            CameraFrame,
+            header=models(Header),
+            camera=st.text(min_size=1, max_size=8),
+            camera_seq=st.integers(0, 2**63 - 1),
+            intrinsics=k,
+            T_world_camera=arrays(spec["T_world_camera"]),
+            color=arrays(spec["color"], (h, w, 3)),
+            depth_m=arrays(spec["depth_m"], (h, w)),
+        )
+
+    return st.tuples(st.integers(1, 6), st.integers(1, 6)).flatmap(lambda wh: build(*wh))
 
 
 def for_type(tp: typing.Any, meta: list) -> st.SearchStrategy[typing.Any]:
@@ -104,6 +141,8 @@ def for_type(tp: typing.Any, meta: list) -> st.SearchStrategy[typing.Any]:
 
 
 def models(cls: type[BaseModel]) -> st.SearchStrategy[BaseModel]:
+    if cls.__name__ == "CameraFrame":
+        return camera_frames()
     fields = {
         name: for_type(f.annotation, list(f.metadata)) for name, f in cls.model_fields.items()
     }

@@ -1,0 +1,99 @@
+"""A camera that reads its frames from the bus: ``[cameras.<name>] driver = "bus"``.
+
+With ``[record] camera_frames = true`` perception publishes every frame it takes as input on
+`camera/{name}/frame` (a :class:`schemas.messages.CameraFrame`); ``cableplug replay`` puts a
+recording of them back on the bus, and this driver hands them to perception as if they came
+from the device, so perception and modelling run again on a recorded run. Frames are delivered
+in order, oldest first; a bounded queue (``queue_frames``) drops the oldest when perception falls
+behind (counted in ``frames_dropped``). No frame within ``frame_timeout_s`` is a DriverError.
+
+:func:`frame_message` and :func:`frame_from_message` convert between the driver protocol's
+:class:`drivers.protocol.RGBDFrame` and the bus message, bit for bit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+
+from drivers.config import BusCameraConfig
+from drivers.protocol import DriverError, Intrinsics, RGBDFrame
+from schemas.base import Header
+from schemas.messages import CameraFrame, CameraIntrinsics
+
+
+def frame_key(name: str) -> str:
+    """The bus key of camera ``name``'s frames."""
+    return f"camera/{name}/frame"
+
+
+def frame_message(name: str, frame: RGBDFrame) -> CameraFrame:
+    """The bus message of a driver frame (arrays carried as they are, no copy)."""
+    k = frame.intrinsics
+    return CameraFrame(
+        header=Header(stamp_ns=int(frame.stamp_ns), frame_id=frame.frame_id),
+        camera=name,
+        camera_seq=max(0, int(frame.seq)),
+        intrinsics=CameraIntrinsics(
+            width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy
+        ),
+        T_world_camera=np.asarray(frame.T_world_camera, dtype=np.float64),
+        color=frame.color,
+        depth_m=frame.depth_m,
+    )
+
+
+def frame_from_message(msg: CameraFrame) -> RGBDFrame:
+    """The driver frame of a bus message."""
+    k = msg.intrinsics
+    return RGBDFrame(
+        color=msg.color,
+        depth_m=msg.depth_m,
+        intrinsics=Intrinsics(width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy),
+        T_world_camera=msg.T_world_camera,
+        stamp_ns=msg.header.stamp_ns,
+        seq=msg.camera_seq,
+        frame_id=msg.header.frame_id,
+    )
+
+
+class BusCamera:
+    """``drivers.protocol.RGBDCamera`` over `camera/{name}/frame` (or ``cfg.key``)."""
+
+    def __init__(self, name: str, cfg: BusCameraConfig, bus, clock) -> None:
+        if bus is None:
+            raise DriverError(f"camera {name}: driver 'bus' needs the bus; none was given")
+        self.name = name
+        self.key = cfg.key or frame_key(name)
+        self.cfg = cfg
+        self._bus, self._clock = bus, clock
+        self._sub = None
+
+    @property
+    def frames_dropped(self) -> int:
+        return self._sub.drops if self._sub is not None else 0
+
+    async def __aenter__(self) -> BusCamera:
+        self._sub = self._bus.subscribe(self.key, CameraFrame, maxsize=self.cfg.queue_frames)
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        sub, self._sub = self._sub, None
+        if sub is not None:
+            sub.close()
+
+    async def next_frame(self) -> RGBDFrame:
+        if self._sub is None:
+            raise DriverError(f"bus camera {self.name}: not open (use `async with`)")
+        timeout_s = self.cfg.frame_timeout_s / self._clock.speed
+        try:
+            msg = await asyncio.wait_for(self._sub.recv(), timeout_s)
+        except TimeoutError:
+            raise DriverError(
+                f"bus camera {self.name}: no frame on {self.key} within "
+                f"{self.cfg.frame_timeout_s:g} s"
+            ) from None
+        except Exception as e:  # BusClosed
+            raise DriverError(f"bus camera {self.name}: {e}") from None
+        return frame_from_message(msg)
