@@ -40,7 +40,7 @@ class RecordConfig(Section):
     queue_mb: float = Field(default=256.0, gt=0.0, le=65536.0)
     camera_frames: bool = False
     compression: Literal["none", "lz4", "zstd"] = "none"
-    image_rate_hz: float = Field(default=10.0, gt=0.0, le=1000.0)
+    image_rate_hz: float = Field(default=5.0, gt=0.0, le=1000.0)
 
     _keys = field_validator("keys")(classmethod(lambda cls, v: _check_keys(v)))
 

@@ -189,7 +189,7 @@ class Views:
     """Converts bus messages (raw bytes of a key) and logs them on Foxglove channels of
     ``context``. ``handle`` is called from one thread (the recorder's writer)."""
 
-    def __init__(self, context: Context, image_rate_hz: float = 10.0) -> None:
+    def __init__(self, context: Context, image_rate_hz: float = 5.0) -> None:
         self.context = context
         self.image_period_ns = int(1e9 / image_rate_hz)
         self.counts: Counter[str] = Counter()  # messages logged per Foxglove topic
