@@ -186,7 +186,8 @@ async def run_trials(
     for i in range(n):
         state = initial or initial_for(args.initial, i)
         c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
-        t = await run_trial(c, args.timeout, stop_after, on_phase)
+        record = recording_path(args, i, args.seed + i, cable)
+        t = await run_trial(c, args.timeout, stop_after, on_phase, record)
         speed.update(t.keep_up)
         if speed.starved(t.keep_up):
             progress(
@@ -206,12 +207,21 @@ async def run_trials(
                 )
             }
             c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
-            t = await run_trial(c, args.timeout, stop_after, on_phase)
+            t = await run_trial(c, args.timeout, stop_after, on_phase, record)
             t.extra["starved_attempts"] = [first]
             speed.update(t.keep_up)
         out.append(t)
         progress(progress_line(i, n, t))
     return out
+
+
+def recording_path(args: argparse.Namespace, i: int, seed: int, cable: str) -> str | None:
+    """Trial i's MCAP file under ``--record DIR`` (None without it)."""
+    folder = getattr(args, "record", None)
+    if not folder:
+        return None
+    os.makedirs(folder, exist_ok=True)
+    return os.path.join(folder, f"trial-{i + 1:03d}-{cable}-seed{seed}.mcap")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -246,6 +256,9 @@ def run(args: argparse.Namespace) -> int:
             "periods in the worst trial (a loaded machine): missed periods are stale commands "
             "(zero velocity), so times are those of a slower computer; see keep_up per trial"
         )
+    for t in trials:
+        if not t.success and "recording" in t.extra:
+            print(f"recording of failed trial seed {t.seed}: {t.extra['recording']}")
     data = {
         **finish(meta, wall),
         "speed": args.speed,
@@ -277,4 +290,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_common_args(p, timeout_s=45.0)
     add_json_arg(p)
     p.add_argument("--report", metavar="DIR", help="also write report.md, report.html, figures")
+    p.add_argument(
+        "--record",
+        metavar="DIR",
+        help="keep each trial's bus (camera frames included) as DIR/trial-NNN-CABLE-seedS.mcap",
+    )
     p.set_defaults(func=run)

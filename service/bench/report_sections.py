@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 from service.bench.report_markdown import md_table
@@ -81,12 +82,19 @@ def plug_section(data: dict[str, Any], fig: str | None) -> str:
         out += ["Failures (the service's reason):", ""]
         out += [
             f"- seed {t['seed']} ({t['initial']}): {t['failure_reason']}{_align_end(t)}"
+            f"{_recording_link(t)}"
             for t in fails
         ]
         out.append("")
     if fig:
         out += [f"![completion times]({fig})", ""]
     return "\n".join(out)
+
+
+def _recording_link(trial: dict[str, Any]) -> str:
+    """` (recording: [FILE](FILE))` when the trial was recorded (`bench plug --record`)."""
+    path = trial.get("extra", {}).get("recording")
+    return f" (recording: [{Path(path).name}]({path}))" if path else ""
 
 
 def grasp_section(res: dict[str, Any], fig: str | None = None) -> str:

@@ -206,12 +206,20 @@ async def run_trial(
     timeout_s: float = 120.0,
     stop_after: str | None = None,
     on_phase: Callable[[str, Any], None] | None = None,
+    record_path: str | None = None,
 ) -> Trial:
     """Run one task on a fresh world and service; never raises for a failing task or service.
     ``on_phase(phase, world)`` is called at every phase transition (the disturbance experiment
-    adds tip mass there)."""
+    adds tip mass there). ``record_path``: the trial's bus, camera frames included, into this
+    MCAP file (`[record]`; ``Trial.extra["recording"]``)."""
     from service.app import Service
     from service.bus import QueryError
+
+    if record_path is not None:
+        rec = cfg.record.model_copy(
+            update={"enabled": True, "path": str(record_path), "camera_frames": True}
+        )
+        cfg = cfg.model_copy(update={"record": rec})
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     service = Service(cfg)
@@ -247,7 +255,10 @@ async def run_trial(
         if truth is None and service.world is not None:
             truth = service.world.truth()
     timing["cpu_ms"] = int(1000 * (time.process_time() - cpu0))  # all threads of the process
-    return make_trial(cfg, stop_after, result, truth, rec, time.perf_counter() - wall0, timing)
+    trial = make_trial(cfg, stop_after, result, truth, rec, time.perf_counter() - wall0, timing)
+    if record_path is not None:
+        trial.extra["recording"] = str(record_path)
+    return trial
 
 
 def _failed_result(reason: str) -> TaskResult:

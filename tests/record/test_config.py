@@ -18,7 +18,7 @@ def test_the_sections_load_and_bad_values_are_named(tmp_path) -> None:
     good = tmp_path / "good.toml"
     good.write_text(
         '[record]\nenabled = true\npath = "r/{time}.mcap"\nkeys = ["perception/**", "arm/state"]'
-        '\ncamera_frames = true\nmax_size_mb = 10\n[viewer]\nenabled = true\nport = 0\n'
+        "\ncamera_frames = true\nmax_size_mb = 10\n[viewer]\nenabled = true\nport = 0\n"
     )
     cfg = load_config(good)
     assert cfg.record.keys == ["perception/**", "arm/state"] and cfg.viewer.port == 0

@@ -32,8 +32,16 @@ def test_every_key_and_every_message_the_publishers_sent(recorded_task) -> None:
     }
     sent = {k: n for k, n in recorded_task.sent.items() if n > 0}
     assert recorded_task.result.success, recorded_task.result.failure_reason
-    for key in ("arm/state", "camera/wrist/frame", "camera/head/frame", "model/cable",
-                "perception/cable_cloud", "perception/socket", "control/goal", "task/status"):
+    for key in (
+        "arm/state",
+        "camera/wrist/frame",
+        "camera/head/frame",
+        "model/cable",
+        "perception/cable_cloud",
+        "perception/socket",
+        "control/goal",
+        "task/status",
+    ):
         assert key in sent, f"the task published nothing on {key}"
     assert recorded == sent
     assert recorded_task.stats["dropped_queue"] == 0 and recorded_task.stats["dropped_size"] == 0

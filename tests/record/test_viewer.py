@@ -38,8 +38,14 @@ async def test_a_client_is_advertised_the_channels_and_receives_messages(bus) ->
     async def publish() -> None:
         i = 0
         while True:
-            pub.put(TaskStatus(header=Header(stamp_ns=bus.clock.now_ns()), task_id=i,
-                               phase=Phase.GRASP, running=True))
+            pub.put(
+                TaskStatus(
+                    header=Header(stamp_ns=bus.clock.now_ns()),
+                    task_id=i,
+                    phase=Phase.GRASP,
+                    running=True,
+                )
+            )
             i += 1
             await asyncio.sleep(0.05)
 

@@ -40,10 +40,12 @@ def test_an_align_goal_gives_the_pre_insert_frame(tmp_path) -> None:
     T[:3, 3] = (0.1, -0.4, 0.3)
     T[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]  # 90 deg about z
     goal = ControlGoal(
-        header=Header(stamp_ns=5_000_000_123), goal_id=3, kind=GoalKind.ALIGN,
+        header=Header(stamp_ns=5_000_000_123),
+        goal_id=3,
+        kind=GoalKind.ALIGN,
         T_world_pre=Pose.from_matrix(T),
     )
-    (topic, tfs), = _view(tmp_path, "control/goal", goal)
+    ((topic, tfs),) = _view(tmp_path, "control/goal", goal)
     (tf,) = tfs.transforms
     assert topic == "/tf" and tf.parent_frame_id == "world" and tf.child_frame_id == "pre_insert"
     assert (tf.timestamp.seconds, tf.timestamp.nanos) == (5, 123)
@@ -56,8 +58,13 @@ def test_a_model_is_a_line_through_its_samples_with_its_frames(tmp_path) -> None
     samples = np.array([[0.0, -0.3, 0.2], [0.01, -0.25, 0.19], [0.02, -0.2, 0.17]])
     tip = Pose(position_m=(0.0, -0.33, 0.2), quat_xyzw=(0.0, 0.0, 0.0, 1.0))
     model = CableModel(
-        header=Header(stamp_ns=1), valid=True, cloud_stamp_ns=1, samples_m=samples,
-        arc_lengths_m=np.array([0.05, 0.1, 0.15]), T_world_tip=tip, plug_tip_m=(0.0, -0.33, 0.2),
+        header=Header(stamp_ns=1),
+        valid=True,
+        cloud_stamp_ns=1,
+        samples_m=samples,
+        arc_lengths_m=np.array([0.05, 0.1, 0.15]),
+        T_world_tip=tip,
+        plug_tip_m=(0.0, -0.33, 0.2),
     )
     out = dict(_view(tmp_path, "model/cable", model))
     (entity,) = out["/scene/model"].entities
