@@ -33,8 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 async def _replay(args: argparse.Namespace) -> dict:
     from service.bus import Bus
     from service.record.keys import parse_keys
-    from service.record.replay import replay
+    from service.record.replay import recorded_keys, replay
 
+    recorded_keys(args.file)  # a file that is not a recording: say so before connecting
     bus_cfg, robot = client_bus_config(args)
     with Bus.open(bus_cfg, robot=robot) as bus:
         if args.rerun:

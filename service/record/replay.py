@@ -60,7 +60,7 @@ def recorded_keys(path: str | Path) -> dict[str, int]:
     with _open(path) as f:
         try:
             summary = make_reader(f).get_summary()
-        except (McapError, ValueError, OSError) as e:
+        except Exception as e:  # the reader raises McapError, struct.error, ValueError ...
             raise RecordingError(f"{path}: not a readable MCAP file: {e}") from None
         if summary is None or summary.statistics is None:
             raise RecordingError(f"{path}: no summary (an unfinished recording?)")
