@@ -17,6 +17,7 @@ from service.control.config import ControlConfig
 from service.modeling.config import ModelingConfig
 from service.perception.config import PerceptionConfig
 from service.realtime import RealtimeConfig
+from service.record.config import RecordConfig, ViewerConfig
 from service.task.config import TaskConfig
 from sim.config import SimConfig
 
@@ -58,6 +59,8 @@ class ServiceConfig(Section):
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
+    record: RecordConfig = Field(default_factory=RecordConfig)
+    viewer: ViewerConfig = Field(default_factory=ViewerConfig)
 
 
 def load_config(path: str | Path | None) -> ServiceConfig:
