@@ -14,6 +14,11 @@ the byte length must equal the shape's, scalars must be of their field's kind (a
 number goes, never a string; see :mod:`schemas.wire_types`), and the message is then validated by
 its pydantic model (bounds, lengths, NaN, extra and missing fields). Whatever is wrong raises one
 :class:`DecodeError` carrying the key and the reason.
+
+The hot path: a valid message is checked and built by its class's compiled validator
+(:mod:`schemas.compiled`, the same checks without pydantic's machinery); a map that validator
+refuses goes through the pydantic path above, which gives the verdict and the reason. Encoding
+builds the wire map with the class's compiled dumper (what ``model_dump`` gives).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from schemas.base import WIRE_CONTEXT, Message
+from schemas.compiled import Reject, dumper, validator
 from schemas.wire_types import wrong_kinds
 
 M = TypeVar("M", bound=Message)
@@ -57,17 +63,37 @@ class _WireError(Exception):
     """Raised inside the msgpack hooks; turned into DecodeError with the key."""
 
 
+_HEADS: dict[Any, bytes] = {}  # (dtype, shape) -> the ext header of a little-endian array
+_SHAPES: dict[bytes, tuple[np.dtype, tuple[int, ...], int, int]] = {}  # header -> its parse
+_CACHE_MAX = 1024  # bounded: point clouds change length every frame
+_SMALL_BYTES = 1024  # below this a copy via tobytes is cheaper than a join over a view
+_ExtType = msgpack.ExtType
+
+
+def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
+    if len(cache) >= _CACHE_MAX:
+        cache.clear()
+    cache[key] = value
+
+
 def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
-    if arr.dtype.byteorder == ">" or (arr.dtype.byteorder == "=" and not _LITTLE):
-        arr = arr.astype(arr.dtype.newbyteorder("<"))
-    dtype = arr.dtype.str
-    if dtype not in WIRE_DTYPES:
-        raise TypeError(
-            f"cannot encode an array of dtype {arr.dtype}: expected one of {sorted(WIRE_DTYPES)}"
-        )
-    head = bytes([len(dtype)]) + dtype.encode() + bytes([arr.ndim])
-    head += struct.pack(f"<{arr.ndim}Q", *arr.shape)
-    return msgpack.ExtType(NDARRAY_EXT, b"".join((head, np.ascontiguousarray(arr).data)))
+    key = (arr.dtype, arr.shape)
+    head = _HEADS.get(key)
+    if head is None:
+        if arr.dtype.byteorder == ">" or (arr.dtype.byteorder == "=" and not _LITTLE):
+            return _pack_array(arr.astype(arr.dtype.newbyteorder("<")))
+        dtype = arr.dtype.str
+        if dtype not in WIRE_DTYPES:
+            raise TypeError(
+                f"cannot encode an array of dtype {arr.dtype}: "
+                f"expected one of {sorted(WIRE_DTYPES)}"
+            )
+        head = bytes([len(dtype)]) + dtype.encode() + bytes([arr.ndim])
+        head += struct.pack(f"<{arr.ndim}Q", *arr.shape)
+        _remember(_HEADS, key, head)
+    if arr.nbytes < _SMALL_BYTES:
+        return tuple.__new__(_ExtType, (NDARRAY_EXT, head + arr.tobytes()))
+    return tuple.__new__(_ExtType, (NDARRAY_EXT, b"".join((head, np.ascontiguousarray(arr).data))))
 
 
 def _default(obj: Any) -> Any:
@@ -79,6 +105,16 @@ def _default(obj: Any) -> Any:
 
 
 def _unpack_array(code: int, data: bytes) -> Any:
+    if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
+        end = 2 + data[0] + 8 * data[1 + data[0]]
+        known = _SHAPES.get(data[:end])
+        if known is not None and len(data) - end == known[3]:
+            dt, shape, count, _ = known
+            return np.frombuffer(data, dtype=dt, count=count, offset=end).copy().reshape(shape)
+    return _unpack_array_checked(code, data)
+
+
+def _unpack_array_checked(code: int, data: bytes) -> Any:
     if code != NDARRAY_EXT:
         raise _WireError(f"unknown msgpack extension type {code}, expected {NDARRAY_EXT}")
     try:
@@ -103,13 +139,14 @@ def _unpack_array(code: int, data: bytes) -> Any:
         raise _WireError(
             f"array of shape {shape} and dtype {dtype} needs {want} bytes, got {len(data) - off}"
         )
-    return np.frombuffer(data, dtype=dt, count=count, offset=off).reshape(shape).copy()
+    _remember(_SHAPES, bytes(data[:off]), (dt, shape, count, want))
+    return np.frombuffer(data, dtype=dt, count=count, offset=off).copy().reshape(shape)
 
 
 def encode_dict(msg: Message) -> dict[str, Any]:
     """The map that goes on the wire, before packing (the publisher sets ``header.seq`` in it)."""
-    body = msg.model_dump(mode="python", round_trip=True)
-    return {"schema": msg.SCHEMA, "version": msg.VERSION, **body}
+    cls = type(msg)
+    return {"schema": cls.SCHEMA, "version": cls.VERSION, **dumper(cls, _pack_array)(msg)}
 
 
 def pack(body: dict[str, Any]) -> bytes:
@@ -154,6 +191,17 @@ def _validate(body: dict[str, Any], schema: type[M], key: str) -> M:
         raise DecodeError(
             key, f"expected {schema.SCHEMA} version {schema.VERSION}, got {version!r}"
         )
+    fast = validator(schema)
+    if fast is not None:
+        try:
+            return fast(body)
+        except Reject:
+            pass  # the pydantic path decides, and says why
+    return _validate_slow(body, schema, key)
+
+
+def _validate_slow(body: dict[str, Any], schema: type[M], key: str) -> M:
+    """The kinds (:mod:`schemas.wire_types`), then the pydantic model, with the reasons."""
     wrong = wrong_kinds(schema, body)
     if wrong:
         raise DecodeError(key, wrong)

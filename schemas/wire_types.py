@@ -85,7 +85,12 @@ def _floats(v: Any) -> _Wrong | None:
     for x in v:
         t = type(x)
         if t is not float and t is not int:
-            return _FLOAT(x).at(v.index(x))  # type: ignore[union-attr]
+            break
+    else:
+        return None
+    for i, x in enumerate(v):  # where (not list.index: it compares, and arrays refuse to)
+        if (err := _FLOAT(x)) is not None:
+            return err.at(i)
     return None
 
 

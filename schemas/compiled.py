@@ -1,0 +1,505 @@
+"""Per-schema decoders and dumpers compiled once from a model's fields: the codec's fast path.
+
+Pydantic's generic machinery costs tens of microseconds per message; a message class's fields
+are known once it is defined. :func:`validator` builds, from ``model_fields`` (annotations,
+``Field`` bounds, :class:`~schemas.base.ArraySpec`, defaults) and the model's after-validators,
+one function per class that checks a decoded wire map and builds the model without pydantic
+(as ``model_construct`` would). It is strict where the wire is strict (:mod:`schemas.wire_types`)
+and deliberately narrow: it accepts only what it knows pydantic accepts, and raises
+:class:`Reject` (no reason) for everything else, bad input and unusual-but-valid input alike.
+The codec then runs the full pydantic path on that map, which gives the verdict and the reason:
+a payload the fast path refuses is judged exactly as before, one it accepts must be one pydantic
+accepts with the same value (tests/schemas/test_compiled.py checks this on mutated payloads).
+
+A model using something this module does not know (other constraints, aliases, model
+validators, unions of several models, ...) gets no compiled validator: :func:`validator` returns
+None and the codec always validates it with pydantic.
+
+:func:`dumper` is the encoder's counterpart of ``model_dump(mode="python")``: the wire map of a
+message, nested models as maps, arrays packed by ``pack_array``.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+import inspect
+import math
+import types
+import typing
+from collections.abc import Callable
+from typing import Any
+
+import annotated_types as at
+import numpy as np
+from pydantic import BaseModel
+from pydantic_core import PydanticUndefined
+
+from schemas.base import ArraySpec
+
+Convert = Callable[[Any], Any]
+"""convert(wire value) -> model value; raises Reject when it cannot vouch for the value."""
+
+_setattr = object.__setattr__
+_isfinite = math.isfinite
+_MAX_EXACT_INT = 2**53  # ints beyond this go to pydantic when a float is expected
+
+
+class Reject(Exception):
+    """The fast path cannot accept this value (the pydantic path decides and says why)."""
+
+
+class Unsupported(Exception):
+    """A model construct the compiler does not know: the model keeps the pydantic path."""
+
+
+_REJECT = Reject()  # one instance: raising it costs no allocation
+_MISSING = object()
+
+
+# -- scalars ----------------------------------------------------------------------------------
+
+
+def _bounds(meta: tuple[Any, ...]) -> list[Callable[[Any], bool]]:
+    tests: list[Callable[[Any], bool]] = []
+    for m in meta:
+        if isinstance(m, at.Ge):
+            tests.append(lambda x, b=m.ge: x >= b)
+        elif isinstance(m, at.Gt):
+            tests.append(lambda x, b=m.gt: x > b)
+        elif isinstance(m, at.Le):
+            tests.append(lambda x, b=m.le: x <= b)
+        elif isinstance(m, at.Lt):
+            tests.append(lambda x, b=m.lt: x < b)
+        else:
+            raise Unsupported(f"constraint {m!r}")
+    return tests
+
+
+def _bounded(conv: Convert, tests: list[Callable[[Any], bool]]) -> Convert:
+    if not tests:
+        return conv
+
+    def check(v: Any) -> Any:
+        x = conv(v)
+        for t in tests:
+            if not t(x):
+                raise _REJECT
+        return x
+
+    return check
+
+
+def _float(v: Any) -> float:
+    t = type(v)
+    if t is float:
+        if _isfinite(v):
+            return v
+    elif t is int and -_MAX_EXACT_INT <= v <= _MAX_EXACT_INT:
+        return float(v)
+    raise _REJECT
+
+
+def _int(v: Any) -> int:
+    if type(v) is int:
+        return v
+    raise _REJECT
+
+
+def _bool(v: Any) -> bool:
+    if v is True or v is False:
+        return v
+    raise _REJECT
+
+
+def _str(v: Any) -> str:
+    if type(v) is str:
+        return v
+    raise _REJECT
+
+
+def _choice(values: dict[str, Any]) -> Convert:
+    """A string that must be one of ``values``' keys; the model holds the mapped value."""
+
+    def check(v: Any) -> Any:
+        if type(v) is str:
+            x = values.get(v, _REJECT)
+            if x is not _REJECT:
+                return x
+        raise _REJECT
+
+    return check
+
+
+# -- containers -------------------------------------------------------------------------------
+
+
+def _floats(n: int) -> Convert:
+    """A tuple of ``n`` finite floats (positions, quaternions): the common case in one loop."""
+
+    def check(v: Any) -> tuple[float, ...]:
+        if type(v) is not list or len(v) != n:
+            raise _REJECT
+        for x in v:
+            if type(x) is not float or not _isfinite(x):
+                return tuple(map(_float, v))  # ints (or a reject) on the general path
+        return tuple(v)
+
+    return check
+
+
+def _tuple(items: list[Convert]) -> Convert:
+    n = len(items)
+
+    def check(v: Any) -> tuple[Any, ...]:
+        if type(v) is not list or len(v) != n:
+            raise _REJECT
+        return tuple([c(x) for c, x in zip(items, v, strict=True)])
+
+    return check
+
+
+def _list(item: Convert) -> Convert:
+    def check(v: Any) -> list[Any]:
+        if type(v) is not list:
+            raise _REJECT
+        return [item(x) for x in v]
+
+    return check
+
+
+def _dict(value: Convert) -> Convert:
+    def check(v: Any) -> dict[str, Any]:
+        if type(v) is not dict:
+            raise _REJECT
+        out = {}
+        for k, x in v.items():
+            if type(k) is not str:
+                raise _REJECT
+            out[k] = value(x)
+        return out
+
+    return check
+
+
+def _optional(conv: Convert) -> Convert:
+    def check(v: Any) -> Any:
+        return None if v is None else conv(v)
+
+    return check
+
+
+def _array(spec: ArraySpec) -> Convert:
+    dtype, shape, ndim = spec.dtype, spec.shape, len(spec.shape)
+    fixed = [(i, n) for i, n in enumerate(shape) if n is not None]
+    finite = spec.finite and dtype.kind == "f"
+
+    def check(v: Any) -> np.ndarray:
+        if type(v) is not np.ndarray or v.dtype != dtype or v.ndim != ndim:
+            raise _REJECT
+        s = v.shape
+        for i, n in fixed:
+            if s[i] != n:
+                raise _REJECT
+        if finite and not _finite(v):
+            raise _REJECT
+        return v
+
+    return check
+
+
+def _finite(arr: np.ndarray) -> bool:
+    """No NaN, no inf. Small arrays: a sum in Python floats; large ones: a dot product with
+    zeros (x * 0 is 0 for finite x, NaN for NaN and inf, and NaN propagates through the sum).
+    A non-finite sum of finite values (overflow) is then checked element by element."""
+    if arr.size <= 16:
+        if _isfinite(sum(arr.ravel().tolist())):
+            return True
+    elif arr.dtype.kind == "f" and arr.dtype.itemsize >= 4:
+        flat = arr.reshape(-1)
+        if _isfinite(float(np.dot(flat, _zeros(arr.dtype, flat.size)))):
+            return True
+    return bool(np.isfinite(arr).all())
+
+
+_ZEROS: dict[np.dtype, np.ndarray] = {}
+
+
+def _zeros(dtype: np.dtype, n: int) -> np.ndarray:
+    """n zeros of ``dtype`` (a view of one read-only buffer grown as needed)."""
+    z = _ZEROS.get(dtype)
+    if z is None or z.size < n:
+        z = np.zeros(max(n, 1024), dtype=dtype)
+        z.flags.writeable = False
+        _ZEROS[dtype] = z
+    return z[:n]
+
+
+# -- annotations ------------------------------------------------------------------------------
+
+
+def _convert(tp: Any, meta: tuple[Any, ...] = ()) -> Convert:
+    """The converter of a field's annotation and metadata (Unsupported if unknown)."""
+    specs = [m for m in meta if isinstance(m, ArraySpec)]
+    if specs:
+        if len(meta) != 1:
+            raise Unsupported("an array with more metadata")
+        return _array(specs[0])
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated:
+        return _convert(args[0], (*meta, *args[1:]))
+    if origin in (typing.Union, types.UnionType):
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) != 1 or len(rest) == len(args):
+            raise Unsupported(f"union {tp!r}")
+        return _optional(_convert(rest[0], meta))
+    if tp is float:
+        return _bounded(_float, _bounds(meta))
+    if tp is int:
+        return _bounded(_int, _bounds(meta))
+    if meta:
+        raise Unsupported(f"constraints on {tp!r}")
+    if tp is bool:
+        return _bool
+    if tp is str:
+        return _str
+    if origin is typing.Literal:
+        if not all(type(a) is str for a in args):
+            raise Unsupported(f"literal {tp!r}")
+        return _choice({a: a for a in args})
+    if origin is tuple:
+        if not args or (len(args) == 2 and args[1] is ...):
+            raise Unsupported(f"variable tuple {tp!r}")
+        if all(a is float for a in args):
+            return _floats(len(args))
+        return _tuple([_convert(a) for a in args])
+    if origin is list and args:
+        return _list(_convert(args[0]))
+    if origin is dict and len(args) == 2 and args[0] is str:
+        return _dict(_convert(args[1]))
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        v = validator(tp)
+        if v is None:
+            raise Unsupported(f"model {tp.__name__}")
+        return v
+    if isinstance(tp, type) and issubclass(tp, enum.Enum) and issubclass(tp, str):
+        return _choice({m.value: m for m in tp})
+    raise Unsupported(f"type {tp!r}")
+
+
+def _after_validators(cls: type[BaseModel]) -> dict[str, list[Callable[[Any], Any]]]:
+    """The model's ``mode="after"`` field validators taking the value alone, by field."""
+    decorators = cls.__pydantic_decorators__
+    if (
+        decorators.validators
+        or decorators.root_validators
+        or decorators.model_validators
+        or decorators.field_serializers
+        or decorators.model_serializers
+        or decorators.computed_fields
+    ):
+        raise Unsupported(f"{cls.__name__}: model-level validators or serializers")
+    found: dict[str, list[Callable[[Any], Any]]] = {}
+    for dec in decorators.field_validators.values():
+        if dec.info.mode != "after" or len(inspect.signature(dec.func).parameters) != 1:
+            raise Unsupported(f"{cls.__name__}: validator {dec.cls_var_name}")
+        for name in dec.info.fields:
+            found.setdefault(name, []).append(dec.func)
+    return found
+
+
+def _with_validators(conv: Convert, funcs: list[Callable[[Any], Any]]) -> Convert:
+    def check(v: Any) -> Any:
+        x = conv(v)
+        try:
+            for f in funcs:
+                x = f(x)
+        except (ValueError, AssertionError):
+            raise _REJECT from None
+        return x
+
+    return check
+
+
+def _default(field: Any) -> tuple[Any, Callable[[], Any] | None]:
+    """(a default used as is, None) or (None, a factory called per message), as pydantic does
+    (hashable defaults shared, others copied)."""
+    if field.default_factory is not None:
+        if field.default_factory_takes_validated_data:
+            raise Unsupported("a default factory that reads the validated data")
+        return None, field.default_factory
+    try:
+        hash(field.default)
+    except TypeError:
+        return None, functools.partial(field.get_default, call_default_factory=True)
+    return field.default, None
+
+
+@functools.cache
+def validator(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any] | None:
+    """The compiled validator of ``cls``: ``check(wire map) -> instance`` (Reject if it cannot
+    vouch for the map); None when ``cls`` uses something the compiler does not know."""
+    try:
+        return _compile(cls)
+    except Unsupported:
+        return None
+
+
+def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
+    config = cls.model_config
+    if config.get("extra") != "forbid" or cls.__private_attributes__:
+        raise Unsupported(f"{cls.__name__}: extra fields or private attributes")
+    if cls.model_post_init is not BaseModel.model_post_init:
+        raise Unsupported(f"{cls.__name__}: model_post_init")
+    if config.get("strict") or config.get("allow_inf_nan", True):
+        raise Unsupported(f"{cls.__name__}: strict mode or inf/NaN allowed")
+    validators = _after_validators(cls)
+    env: dict[str, Any] = {
+        "R": _REJECT,
+        "M": _MISSING,
+        "new": cls.__new__,
+        "cls": cls,
+        "isfinite": _isfinite,
+        "setattr": _setattr,
+        "MAXI": _MAX_EXACT_INT,
+    }
+    lines = ["def check(body):", "    if type(body) is not dict:", "        raise R", "    n = 0"]
+    names = []
+    for i, (name, f) in enumerate(cls.model_fields.items()):
+        if f.alias not in (None, name) or f.validation_alias not in (None, name):
+            raise Unsupported(f"{cls.__name__}.{name}: alias")
+        var = f"f{i}"
+        names.append((name, var))
+        lines.append(f"    {var} = body.get({name!r}, M)")
+        lines.append(f"    if {var} is not M:")
+        lines.append("        n += 1")
+        lines += ["        " + ln for ln in _field_code(f, var, env, validators.pop(name, []))]
+        if f.default is PydanticUndefined and f.default_factory is None:
+            lines += ["    else:", "        raise R"]
+        else:
+            default, factory = _default(f)
+            env[f"d{i}"] = default if factory is None else factory
+            lines += ["    else:", f"        {var} = d{i}" + ("()" if factory else "")]
+    if validators:
+        raise Unsupported(f"{cls.__name__}: validators of unknown fields {sorted(validators)}")
+    values = ", ".join(f"{name!r}: {var}" for name, var in names)
+    lines += [
+        "    if n != len(body):",
+        "        raise R",  # a key that is not a field
+        "    obj = new(cls)",
+        f"    setattr(obj, '__dict__', {{{values}}})",
+        "    setattr(obj, '__pydantic_fields_set__', set(body))",
+        "    setattr(obj, '__pydantic_extra__', None)",
+        "    setattr(obj, '__pydantic_private__', None)",
+        "    return obj",
+    ]
+    exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
+    return env["check"]
+
+
+def _field_code(f: Any, var: str, env: dict[str, Any], funcs: list[Any]) -> list[str]:
+    """Statements that check and convert ``var`` in place (raise R when they cannot vouch)."""
+    code = _inline(f.annotation, tuple(f.metadata), var, env)
+    if funcs:
+        env[f"v_{var}"] = _with_validators(lambda x: x, funcs)
+        code.append(f"{var} = v_{var}({var})")
+    return code
+
+
+def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> list[str]:
+    """Scalars (and optional scalars) inline; everything else by its converter."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated and not any(isinstance(m, ArraySpec) for m in args[1:]):
+        return _inline(args[0], (*meta, *args[1:]), var, env)
+    if origin in (typing.Union, types.UnionType) and not any(
+        isinstance(m, ArraySpec) for m in meta
+    ):
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) == 1 and len(args) == 2:
+            inner = _inline(rest[0], meta, var, env)
+            return [f"if {var} is not None:", *("    " + ln for ln in inner)]
+    if tp is bool and not meta:
+        return [f"if {var} is not True and {var} is not False:", "    raise R"]
+    if tp is str and not meta:
+        return [f"if type({var}) is not str:", "    raise R"]
+    if tp is int:
+        return [f"if type({var}) is not int:", "    raise R", *_inline_bounds(meta, var, env)]
+    if tp is float:
+        return [
+            f"if type({var}) is float:",
+            f"    if not isfinite({var}):",
+            "        raise R",
+            f"elif type({var}) is int and -MAXI <= {var} <= MAXI:",
+            f"    {var} = float({var})",
+            "else:",
+            "    raise R",
+            *_inline_bounds(meta, var, env),
+        ]
+    env[f"c_{var}"] = _convert(tp, meta)
+    return [f"{var} = c_{var}({var})"]
+
+
+_OPS = {at.Ge: (">=", "ge"), at.Gt: (">", "gt"), at.Le: ("<=", "le"), at.Lt: ("<", "lt")}
+
+
+def _inline_bounds(meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> list[str]:
+    lines = []
+    for k, m in enumerate(meta):
+        op, attr = _OPS.get(type(m), (None, None))
+        if op is None:
+            raise Unsupported(f"constraint {m!r}")
+        bound = getattr(m, attr)
+        if type(bound) not in (int, float):
+            raise Unsupported(f"bound {bound!r}")
+        env[f"b_{var}_{k}"] = bound
+        lines += [f"if not {var} {op} b_{var}_{k}:", "    raise R"]
+    return lines
+
+
+# -- the encoder's side -----------------------------------------------------------------------
+
+
+def _dump_for(tp: Any, meta: tuple[Any, ...], pack_array: Convert) -> Convert | None:
+    """How a field's value becomes its wire value (None: as it is)."""
+    if any(isinstance(m, ArraySpec) for m in meta):
+        return lambda v: pack_array(v) if type(v) is np.ndarray else v
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated:
+        return _dump_for(args[0], (*meta, *args[1:]), pack_array)
+    if origin in (typing.Union, types.UnionType, list, tuple, dict):
+        inner = [_dump_for(a, (), pack_array) for a in args if a is not ...]
+        if all(c is None for c in inner):
+            return None
+        return functools.partial(_dump_any, pack_array=pack_array)
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return functools.partial(_dump_any, pack_array=pack_array)
+    return None
+
+
+def _dump_any(v: Any, pack_array: Convert) -> Any:
+    """A value of unknown shape, by its runtime type (nested models, containers of them)."""
+    if isinstance(v, BaseModel):
+        return dumper(type(v), pack_array)(v)
+    t = type(v)
+    if t is list or t is tuple:
+        return [_dump_any(x, pack_array) for x in v]
+    if t is dict:
+        return {k: _dump_any(x, pack_array) for k, x in v.items()}
+    if t is np.ndarray:
+        return pack_array(v)
+    return v
+
+
+@functools.cache
+def dumper(cls: type[BaseModel], pack_array: Convert) -> Callable[[BaseModel], dict[str, Any]]:
+    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed."""
+    fields = [
+        (name, _dump_for(f.annotation, tuple(f.metadata), pack_array))
+        for name, f in cls.model_fields.items()
+    ]
+
+    def dump(m: BaseModel) -> dict[str, Any]:
+        d = m.__dict__
+        return {name: (d[name] if c is None else c(d[name])) for name, c in fields}
+
+    return dump
