@@ -217,8 +217,9 @@ def _finite(arr: np.ndarray) -> bool:
             return True
     elif arr.dtype.kind == "f" and arr.dtype.itemsize >= 4:
         flat = arr.reshape(-1)
-        if _isfinite(float(np.dot(flat, _zeros(arr.dtype, flat.size)))):
-            return True
+        with np.errstate(invalid="ignore"):
+            if _isfinite(float(np.dot(flat, _zeros(arr.dtype, flat.size)))):
+                return True
     return bool(np.isfinite(arr).all())
 
 

@@ -27,8 +27,10 @@ class ConfigError(ValueError):
 class BusConfig(Section):
     """`[bus]`: the Zenoh session. ``zenoh_config``: a json5 Zenoh config file (relative paths are
     taken from the config file's folder); ``listen`` / ``connect``: endpoints added on top of it;
-    ``mode``: peer, client or router."""
+    ``mode``: peer, client or router. ``backend``: "zenoh", or "memory" for an in-process bus
+    (one-process tests: every bus of the process meets on one in-memory network, no Zenoh)."""
 
+    backend: str = Field(default="zenoh", pattern="^(zenoh|memory)$")
     zenoh_config: str | None = None
     mode: str = Field(default="peer", pattern="^(peer|client|router)$")
     listen: list[str] = Field(default_factory=list)

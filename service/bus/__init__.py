@@ -1,7 +1,10 @@
 """The Zenoh bus in asyncio: one session per process, typed publishers, subscriptions,
-latest-value readers, queryables, queries and liveliness tokens (see ``session.Bus``)."""
+latest-value readers, queryables, queries, liveliness tokens and their watchers (see
+``session.Bus``); ``memory.MemoryBus`` is the same Bus over an in-process transport."""
 
 from service.bus.errors import BusClosed, BusConfigError, QueryError
+from service.bus.health import Health
+from service.bus.memory import MemoryBus, MemoryNetwork
 from service.bus.publisher import Publisher
 from service.bus.query import Served
 from service.bus.session import Bus
@@ -11,7 +14,10 @@ __all__ = [
     "Bus",
     "BusClosed",
     "BusConfigError",
+    "Health",
     "Latest",
+    "MemoryBus",
+    "MemoryNetwork",
     "Publisher",
     "QueryError",
     "Served",

@@ -30,6 +30,10 @@ log = logging.getLogger("cableplug.bus")
 
 Handler = Callable[[Any], Awaitable[Message]]
 
+ZENOH_TIMEOUT = "Timeout"
+"""The error reply Zenoh itself gives when a queryable did not answer within the timeout (a
+handler's own errors are ``"Type: message"``)."""
+
 
 class Served(Generic[M]):
     """A declared queryable: ``key``, the request schema, counters of answers and errors."""
@@ -158,6 +162,8 @@ async def ask(
         kind, value = "end", None
     if kind == "end":
         raise QueryError(key, f"no reply within {timeout_s:g} s (is a service running?)")
+    if kind == "err" and value == ZENOH_TIMEOUT:
+        raise QueryError(key, f"no reply within {timeout_s:g} s (the service did not answer)")
     if kind == "err":
         raise QueryError(key, value)
     try:

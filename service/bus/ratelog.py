@@ -31,3 +31,9 @@ class RateLimitedLog:
         extra = f" ({n} more since the last report)" if n else ""
         self._logger.warning("%s%s", msg, extra)
         return True
+
+    def reset(self) -> None:
+        """Forget what was logged (the next warning of every key is logged)."""
+        with self._lock:
+            self._last.clear()
+            self._suppressed.clear()

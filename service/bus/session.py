@@ -16,6 +16,7 @@ import zenoh
 
 from schemas.base import Message
 from service.bus.errors import BusClosed, BusConfigError
+from service.bus.health import Health
 from service.bus.publisher import ENCODING, Publisher
 from service.bus.query import Handler, Served, ask
 from service.bus.subscription import Latest, Subscription
@@ -45,8 +46,13 @@ class Bus:
     def open(
         cls, config: BusConfig | None = None, robot: str = "jaco", clock: Clock | None = None
     ) -> Bus:
-        """Open the session from ``[bus]`` (defaults: peer, multicast scouting off)."""
+        """Open the session from ``[bus]`` (defaults: peer, multicast scouting off);
+        ``backend = "memory"`` gives a :class:`~service.bus.memory.MemoryBus` instead."""
         config = config or BusConfig()
+        if config.backend == "memory":
+            from service.bus.memory import MemoryBus
+
+            return MemoryBus.open(config, robot, clock)
         try:
             session = zenoh.open(zenoh_config(config))
         except zenoh.ZError as e:
@@ -140,11 +146,23 @@ class Bus:
         )
 
     def liveliness(self, node: str) -> zenoh.LivelinessToken:
-        """Declare ``health/{node}`` alive until :meth:`close`."""
+        """Declare ``health/{node}`` alive until :meth:`close` (or ``token.undeclare()``)."""
         self._check_open()
         token = self.session.liveliness().declare_token(self.key(f"health/{node}"))
         self._tokens.append(token)
         return token
+
+    def health(self, node: str = "*") -> Health:
+        """Which nodes' ``health/{node}`` tokens are alive (any process), and their loss."""
+        self._check_open()
+        watch = Health(
+            self.key(f"health/{node}"), f"{self.prefix}/health/", self._loop(), self.clock.speed
+        )
+        watch._attach(
+            self.session.liveliness().declare_subscriber(watch.key, watch.on_sample, history=True)
+        )
+        self._entities.append(watch)
+        return watch
 
     # -- shutdown -----------------------------------------------------------------------------
 

@@ -1,11 +1,13 @@
 """Subscriptions bridged from Zenoh's threads into asyncio.
 
 The Zenoh callback runs on a Zenoh-python thread: it copies the payload, decodes it there (so the
-event loop never pays for decoding), and hands the message to the loop with
-``loop.call_soon_threadsafe``. It never blocks and never calls Zenoh. On the loop, a bounded
-deque keeps the newest ``maxsize`` messages (the oldest is dropped and counted). A payload that
-does not decode is dropped, counted (``errors``) and logged with the key and the reason, the first
-time and then at most once per 5 s per key; it never reaches the consumer.
+event loop never pays for decoding) and puts the message in the receiver's inbox. The loop is
+woken (``loop.call_soon_threadsafe``) only when the inbox goes from empty to non-empty: a burst
+that arrives while the loop is busy costs one wake-up, and the loop drains the whole inbox in
+one call. The callback never blocks and never calls Zenoh. On the loop, a bounded deque keeps
+the newest ``maxsize`` messages (the oldest is dropped and counted). A payload that does not
+decode is dropped, counted (``errors``) and logged with the key and the reason, the first time
+and then at most once per 5 s per key; it never reaches the consumer.
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ class _Receiver(Generic[M]):
         self._clock = clock
         self._zsub: zenoh.Subscriber | None = None
         self._closed = False
+        self._inbox: collections.deque[tuple[M, int]] = collections.deque()
+        self._wake_pending = False
 
     def _attach(self, zsub: zenoh.Subscriber) -> None:
         self._zsub = zsub
@@ -51,21 +55,34 @@ class _Receiver(Generic[M]):
     def on_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh thread: copy, decode, hand over. Never raises, never blocks."""
         try:
-            if sample.kind != zenoh.SampleKind.PUT:
-                return
-            data = sample.payload.to_bytes()
-            try:
-                msg = decode(data, self.schema, self.key)
-            except DecodeError as e:
-                self.errors += 1
-                _ratelog.warning(self.key, f"dropped a bad payload on {self.key}: {e.reason}")
-                return
-            arrived_ns = self._clock.now_ns()
-            self._loop.call_soon_threadsafe(self._deliver, msg, arrived_ns)
-        except RuntimeError:
-            pass  # the event loop is closed: the process is shutting down
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.on_payload(sample.payload.to_bytes())
         except Exception:  # never into Zenoh's thread
             log.exception("subscription %s: unexpected error in the Zenoh callback", self.key)
+
+    def on_payload(self, data: bytes) -> None:
+        """Any thread: decode ``data`` and hand the message to the loop (bad ones counted)."""
+        try:
+            msg = decode(data, self.schema, self.key)
+        except DecodeError as e:
+            self.errors += 1
+            _ratelog.warning(self.key, f"dropped a bad payload on {self.key}: {e.reason}")
+            return
+        self._inbox.append((msg, self._clock.now_ns()))
+        if not self._wake_pending:
+            self._wake_pending = True
+            try:
+                self._loop.call_soon_threadsafe(self._drain)
+            except RuntimeError:
+                pass  # the event loop is closed: the process is shutting down
+
+    def _drain(self) -> None:
+        """Loop: deliver everything in the inbox (flag first: a message appended meanwhile
+        either is drained here or schedules another drain)."""
+        self._wake_pending = False
+        inbox = self._inbox
+        while inbox:
+            self._deliver(*inbox.popleft())
 
     def _deliver(self, msg: M, arrived_ns: int) -> None:
         raise NotImplementedError
@@ -104,6 +121,7 @@ def _call_on_loop(loop: asyncio.AbstractEventLoop, fn: Callable[[], None]) -> No
 
 class Subscription(_Receiver[M]):
     """An async iterator over the messages of one key: bounded, oldest dropped (``drops``).
+    ``arrived_ns``: service time at which the last message taken had left Zenoh's callback.
 
     ``async for msg in sub`` ends when the bus closes; ``await sub.recv()`` raises
     :class:`BusClosed` then.
@@ -122,7 +140,8 @@ class Subscription(_Receiver[M]):
         super().__init__(key, schema, loop, clock)
         self.maxsize = maxsize
         self.drops = 0
-        self._queue: collections.deque[M] = collections.deque(maxlen=maxsize)
+        self.arrived_ns: int | None = None
+        self._queue: collections.deque[tuple[M, int]] = collections.deque(maxlen=maxsize)
         self._waiter: asyncio.Future[None] | None = None
 
     def _deliver(self, msg: M, arrived_ns: int) -> None:
@@ -130,7 +149,7 @@ class Subscription(_Receiver[M]):
             return
         if len(self._queue) == self.maxsize:
             self.drops += 1
-        self._queue.append(msg)
+        self._queue.append((msg, arrived_ns))
         self.received += 1
         self._wake()
 
@@ -147,7 +166,11 @@ class Subscription(_Receiver[M]):
 
     def get_nowait(self) -> M | None:
         """The oldest waiting message, or None."""
-        return self._queue.popleft() if self._queue else None
+        return self._pop() if self._queue else None
+
+    def _pop(self) -> M:
+        msg, self.arrived_ns = self._queue.popleft()
+        return msg
 
     async def recv(self) -> M:
         """The next message (oldest first); :class:`BusClosed` once the bus is closed."""
@@ -157,7 +180,7 @@ class Subscription(_Receiver[M]):
             if self._waiter is None or self._waiter.done():
                 self._waiter = self._loop.create_future()
             await asyncio.shield(self._waiter)
-        return self._queue.popleft()
+        return self._pop()
 
     def __aiter__(self) -> Subscription[M]:
         return self

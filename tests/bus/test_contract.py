@@ -1,0 +1,278 @@
+"""The bus's contract, run against both transports: two Zenoh sessions in this process (over
+loopback TCP) and two memory buses on one network. Bounded queues and drops, latest values and
+wait_new, bad payloads counted and dropped, queries with replies, error replies and timeouts,
+liveliness tokens and their loss, close. The memory bus is a fake only as long as it passes
+the same tests as the real one."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import AsyncIterator
+
+import pytest
+
+from schemas.base import Header
+from schemas.messages import Phase, TaskRequest, TaskResult, TaskStatus
+from service.bus import Bus, BusClosed, MemoryBus, MemoryNetwork, QueryError, subscription
+from service.bus.loopback import free_port, loopback_config
+
+
+@pytest.fixture(params=["zenoh", "memory"])
+async def pair(request) -> AsyncIterator[tuple[Bus, Bus]]:
+    """Two buses that see each other (two sessions), on the parametrised transport."""
+    if request.param == "memory":
+        net = MemoryNetwork()
+        a, b = MemoryBus.open(robot="test", network=net), MemoryBus.open(robot="test", network=net)
+    else:
+        port = free_port()
+        a = Bus.open(loopback_config(port), robot="test")
+        b = Bus.open(loopback_config(connect_ports=[port]), robot="test")
+    subscription._ratelog.reset()  # each transport's first bad payload is logged
+    try:
+        yield a, b
+    finally:
+        b.close()
+        a.close()
+
+
+def status(i: int) -> TaskStatus:
+    return TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.GRASP, running=True)
+
+
+async def linked(pub, sub, timeout_s: float = 5.0) -> None:
+    """Until a probe from ``pub`` reaches ``sub`` (Zenoh can lose the first samples after a
+    declaration even when ``matched`` is already True), then empty the queue and counters."""
+    async with asyncio.timeout(timeout_s):
+        while sub.received == 0:
+            pub.put(status(1000))
+            await asyncio.sleep(0.02)
+    await asyncio.sleep(0.05)
+    while sub.get_nowait() is not None:
+        pass
+    sub.received = sub.drops = 0
+
+
+async def settle(cond, timeout_s: float = 5.0) -> None:
+    async with asyncio.timeout(timeout_s):
+        while not cond():
+            await asyncio.sleep(0.01)
+
+
+async def served(bus: Bus, key: str, timeout_s: float = 5.0) -> None:
+    """Until a queryable on ``key`` answers (Zenoh needs a moment to route a new one)."""
+    async with asyncio.timeout(timeout_s):
+        while True:
+            try:
+                await bus.query(key, None, TaskStatus, timeout_s=0.5)
+                return
+            except QueryError as e:
+                if "no reply" not in e.reason:
+                    return
+            await asyncio.sleep(0.05)
+
+
+async def test_messages_arrive_in_order_with_their_sequence(pair) -> None:
+    a, b = pair
+    sub = b.subscribe("s", TaskStatus, maxsize=64)
+    pub = a.publisher("s", TaskStatus, block=True)
+    await linked(pub, sub)
+    assert pub.matched
+    for i in range(20):
+        assert pub.put(status(i))
+    got = [await asyncio.wait_for(sub.recv(), 5) for _ in range(20)]
+    assert [m.task_id for m in got] == list(range(20))
+    seqs = [m.header.seq for m in got]
+    assert seqs == list(range(seqs[0], seqs[0] + 20))  # the publisher's counter, on the wire
+    assert sub.arrived_ns is not None and sub.arrived_ns <= b.clock.now_ns()
+
+
+async def test_bounded_queue_drops_the_oldest(pair) -> None:
+    a, b = pair
+    sub = b.subscribe("s", TaskStatus, maxsize=3)
+    # BLOCK: this test is about our queue, not about Zenoh dropping a burst on a loaded machine
+    pub = a.publisher("s", TaskStatus, block=True)
+    await linked(pub, sub)
+    for i in range(10):
+        assert pub.put(status(i))
+    await settle(lambda: sub.received == 10)
+    assert sub.drops == 7
+    assert [(await sub.recv()).task_id for _ in range(3)] == [7, 8, 9]
+    assert sub.pending() == 0
+
+
+async def test_malformed_payload_is_counted_logged_and_dropped(pair, caplog) -> None:
+    a, b = pair
+    sub = b.subscribe("s", TaskStatus)
+    latest = b.latest("s", TaskStatus)
+    pub = a.publisher("s", TaskStatus)
+    await linked(pub, sub)
+    await settle(lambda: latest.received > 0)
+    latest.received = 0
+    caplog.set_level(logging.WARNING, logger="cableplug.bus")
+    for _ in range(3):
+        a.session.put(a.key("s"), b"\x92\x01\x02")  # valid msgpack, not a message
+    a.session.put(a.key("s"), b"\xc1")  # not msgpack
+    pub.put(status(5))
+    msg = await asyncio.wait_for(sub.recv(), 5)
+    assert msg.task_id == 5
+    await settle(lambda: latest.received == 1)
+    assert sub.errors == 4 and latest.errors == 4
+    assert latest.get().task_id == 5
+    warnings = [r.getMessage() for r in caplog.records if "bad payload" in r.getMessage()]
+    # rate limited per key (first one only within 5 s), naming the key and the reason
+    assert len(warnings) == 1
+    assert "cableplug/test/s" in warnings[0] and "expected a msgpack map" in warnings[0]
+
+
+async def test_latest_value_and_wait_new(pair) -> None:
+    a, b = pair
+    latest = b.latest("s", TaskStatus)
+    assert latest.get() is None and latest.received_ns is None and latest.age_ns() is None
+    assert await latest.wait_new(0.05) is None  # timeout: nothing came
+    pub = a.publisher("s", TaskStatus)
+    probe = b.subscribe("s", TaskStatus)
+    await linked(pub, probe)
+    await settle(lambda: latest.received > 0)
+    before = b.clock.now_ns()
+    waiter = asyncio.create_task(latest.wait_new(5.0))
+    await asyncio.sleep(0.01)
+    pub.put(status(1))
+    got = await waiter
+    assert got is not None and got.task_id == 1
+    assert before <= latest.received_ns <= b.clock.now_ns()
+    pub.put(status(2))
+    await settle(lambda: latest.get().task_id == 2)
+
+
+async def test_query_is_answered_by_the_handler(pair) -> None:
+    a, b = pair
+    seen = []
+
+    async def handler(req):
+        seen.append(req)
+        return TaskResult(
+            header=Header(stamp_ns=1), task_id=7, success=True, final_phase=Phase.DONE
+        )
+
+    a.queryable("q", TaskRequest, handler)
+    await served(b, "q")
+    seen.clear()
+    reply = await b.query("q", TaskRequest(header=Header(stamp_ns=0)), TaskResult, timeout_s=5)
+    assert reply.task_id == 7 and reply.success
+    assert len(seen) == 1 and seen[0].target_socket == "target"
+    assert await b.query("q", None, TaskResult, timeout_s=5) and seen[-1] is None
+
+
+async def test_query_timeout_and_handler_errors(pair) -> None:
+    a, b = pair
+
+    async def bad_reply(req):
+        return "not a message"
+
+    async def raises(req):
+        raise RuntimeError("arm not ready")
+
+    served_bad = a.queryable("q", TaskRequest, bad_reply)
+    a.queryable("r", TaskRequest, raises)
+    await served(b, "q")
+    await served(b, "r")
+    with pytest.raises(QueryError) as err:
+        await b.query("q", TaskRequest(header=Header(stamp_ns=0)), TaskResult, timeout_s=5)
+    assert "not a Message" in err.value.reason
+    with pytest.raises(QueryError) as err:
+        await b.query("r", None, TaskResult, timeout_s=5)
+    assert err.value.reason == "RuntimeError: arm not ready" and err.value.key.endswith("/r")
+    with pytest.raises(QueryError) as err:  # a request of another schema: an error reply
+        await b.query("q", status(1), TaskResult, timeout_s=5)
+    assert err.value.reason.startswith("bad request: expected schema 'cableplug.TaskRequest'")
+    assert served_bad.errors >= 2
+
+    with pytest.raises(QueryError) as err:
+        await b.query("nobody", None, TaskResult, timeout_s=0.2)
+    assert "no reply within 0.2 s" in err.value.reason
+
+
+async def test_a_slow_handler_times_out(pair) -> None:
+    a, b = pair
+    release = asyncio.Event()
+
+    async def slow(req):
+        await release.wait()
+        return status(1)
+
+    a.queryable("slow", TaskRequest, slow)
+    await asyncio.sleep(0.2)
+    with pytest.raises(QueryError, match="no reply within 0.3 s"):
+        await b.query("slow", None, TaskStatus, timeout_s=0.3)
+    release.set()
+
+
+async def test_reply_of_the_wrong_schema_is_a_query_error(pair) -> None:
+    a, b = pair
+
+    async def handler(req):
+        return status(1)
+
+    a.queryable("q", TaskRequest, handler)
+    await served(b, "q")
+    with pytest.raises(QueryError) as err:
+        await b.query("q", None, TaskResult, timeout_s=5)
+    assert err.value.reason.startswith("bad reply: expected schema 'cableplug.TaskResult'")
+
+
+async def test_liveliness_tokens_and_their_loss(pair) -> None:
+    a, b = pair
+    health = b.health()
+    token = a.liveliness("perception")
+    a.liveliness("control")
+    assert await health.wait_alive("perception", 5.0) and await health.wait_alive("control", 5.0)
+    assert health.alive == {"perception", "control"}
+    token.undeclare()
+    assert await health.wait_lost("perception", 5.0)
+    assert health.alive == {"control"} and health.lost == 1
+    late = b.health("control")  # declared after the token: sees it (history)
+    assert await late.wait_alive("control", 5.0)
+    a.close()  # the process's bus goes: every token it held is lost
+    assert await health.wait_lost("control", 5.0) and health.alive == set()
+    assert not await late.wait_alive("perception", 0.05)
+
+
+async def test_close_ends_iteration_and_puts(pair) -> None:
+    bus, _ = pair
+    sub = bus.subscribe("s", TaskStatus)
+    pub = bus.publisher("s", TaskStatus)
+
+    async def consume():
+        return [m async for m in sub]
+
+    consumer = asyncio.create_task(consume())
+    await asyncio.sleep(0.05)
+    bus.close()
+    assert await asyncio.wait_for(consumer, 2) == []
+    assert bus.session.is_closed() and bus.closed
+    assert pub.put(status(1)) is False and pub.failures == 1
+    with pytest.raises(BusClosed):
+        await sub.recv()
+    with pytest.raises(BusClosed):
+        bus.publisher("t", TaskStatus)
+    with pytest.raises(BusClosed):
+        await bus.query("q", None, TaskResult)
+    bus.close()  # idempotent
+
+
+async def test_bad_keys_and_types_are_rejected(pair) -> None:
+    bus, _ = pair
+    with pytest.raises(ValueError, match="relative key"):
+        bus.publisher("/abs", TaskStatus)
+    with pytest.raises(ValueError, match="not a valid key"):
+        bus.subscribe("a//b", TaskStatus)
+    pub = bus.publisher("s", TaskStatus)
+    with pytest.raises(TypeError, match="sends TaskStatus, got TaskRequest"):
+        pub.put(TaskRequest(header=Header(stamp_ns=0)))
+    with pytest.raises(ValueError, match="maxsize"):
+        bus.subscribe("s", TaskStatus, maxsize=0)
+    with pytest.raises(ValueError, match="timeout_s must be > 0"):
+        await bus.query("q", None, TaskResult, timeout_s=0)
+    with pytest.raises(TypeError, match="handler must be an async callable"):
+        bus.queryable("q", TaskRequest, None)  # type: ignore[arg-type]
