@@ -11,7 +11,8 @@ The codec then runs the full pydantic path on that map, which gives the verdict 
 a payload the fast path refuses is judged exactly as before, one it accepts must be one pydantic
 accepts with the same value (tests/schemas/test_compiled.py checks this on mutated payloads).
 
-A model using something this module does not know (other constraints, aliases, model
+Model validators of ``mode="after"`` run on the built instance (a ValueError: Reject). A model
+using something this module does not know (other constraints, aliases, other model
 validators, unions of several models, ...) gets no compiled validator: :func:`validator` returns
 None and the codec always validates it with pydantic.
 
@@ -71,6 +72,18 @@ def _bounds(meta: tuple[Any, ...]) -> list[Callable[[Any], bool]]:
             tests.append(lambda x, b=m.le: x <= b)
         elif isinstance(m, at.Lt):
             tests.append(lambda x, b=m.lt: x < b)
+        else:
+            raise Unsupported(f"constraint {m!r}")
+    return tests
+
+
+def _lengths(meta: tuple[Any, ...]) -> list[Callable[[Any], bool]]:
+    tests: list[Callable[[Any], bool]] = []
+    for m in meta:
+        if isinstance(m, at.MinLen):
+            tests.append(lambda x, b=m.min_length: len(x) >= b)
+        elif isinstance(m, at.MaxLen):
+            tests.append(lambda x, b=m.max_length: len(x) <= b)
         else:
             raise Unsupported(f"constraint {m!r}")
     return tests
@@ -258,6 +271,8 @@ def _convert(tp: Any, meta: tuple[Any, ...] = ()) -> Convert:
         return _bounded(_float, _bounds(meta))
     if tp is int:
         return _bounded(_int, _bounds(meta))
+    if tp is str and meta:
+        return _bounded(_str, _lengths(meta))
     if meta:
         raise Unsupported(f"constraints on {tp!r}")
     if tp is bool:
@@ -294,7 +309,7 @@ def _after_validators(cls: type[BaseModel]) -> dict[str, list[Callable[[Any], An
     if (
         decorators.validators
         or decorators.root_validators
-        or decorators.model_validators
+        or any(d.info.mode != "after" for d in decorators.model_validators.values())
         or decorators.field_serializers
         or decorators.model_serializers
         or decorators.computed_fields
@@ -355,7 +370,10 @@ def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
     if config.get("strict") or config.get("allow_inf_nan", True):
         raise Unsupported(f"{cls.__name__}: strict mode or inf/NaN allowed")
     validators = _after_validators(cls)
+    # mode="after" model validators (self -> self) run on the built instance, as pydantic does
+    model_checks = [d.func for d in cls.__pydantic_decorators__.model_validators.values()]
     env: dict[str, Any] = {
+        "MV": model_checks,
         "R": _REJECT,
         "M": _MISSING,
         "new": cls.__new__,
@@ -392,8 +410,16 @@ def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
         "    setattr(obj, '__pydantic_fields_set__', set(body))",
         "    setattr(obj, '__pydantic_extra__', None)",
         "    setattr(obj, '__pydantic_private__', None)",
-        "    return obj",
     ]
+    if model_checks:
+        lines += [
+            "    try:",
+            "        for mv in MV:",
+            "            obj = mv(obj)",
+            "    except (ValueError, AssertionError):",
+            "        raise R from None",
+        ]
+    lines.append("    return obj")
     exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
     return env["check"]
 
