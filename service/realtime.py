@@ -6,10 +6,12 @@ Two things delay it:
 
 - the CPU: other runnable threads and processes get the cores first. With ``priority`` > 0 the
   event loop's thread runs under SCHED_FIFO at that priority, ahead of every normal thread;
-  the worker threads are kept at normal scheduling (threads inherit their creator's policy,
-  so the loop's default executor resets its threads to SCHED_OTHER), so only the loop's own
-  short periods run at a real-time priority. Needs CAP_SYS_NICE or an RLIMIT_RTPRIO (systemd's
-  ``LimitRTPRIO=``); when refused, a warning and normal scheduling.
+  the other threads stay under normal scheduling at ``worker_nice`` (threads inherit their
+  creator's policy, so the loop's default executor resets its threads), so only the loop's own
+  short periods run at a real-time priority: CPU-bound real-time workers would exhaust the
+  kernel's real-time budget (95 % of each second), and the throttling that follows stops the
+  loop's thread too, for tens of milliseconds. Needs CAP_SYS_NICE or an RLIMIT_RTPRIO
+  (systemd's ``LimitRTPRIO=``, ``Nice=`` or ``LimitNICE=``); when refused, a warning.
 - the GIL: each time the loop's thread gives it up (a numpy or SDK call, a wait), a CPU-bound
   worker may keep it for up to the switch interval (5 ms by default in CPython) before the loop
   thread's request is granted; a period makes many such hand-overs. ``switch_interval_s`` sets
@@ -28,10 +30,11 @@ import asyncio
 import logging
 import os
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from service.config_base import Section
 
@@ -40,53 +43,84 @@ log = logging.getLogger("cableplug.realtime")
 
 class RealtimeConfig(Section):
     """`[realtime]`: priority: SCHED_FIFO priority of the event loop's thread (the 100 Hz
-    control loop), 1-99, 0 = normal scheduling. switch_interval_s: CPython's GIL switch
-    interval for the process (``sys.setswitchinterval``); None leaves CPython's 5 ms.
-    worker_priority: SCHED_RR priority of the default executor's threads (perception,
-    modelling, drivers' calls), below ``priority``; 0 = normal scheduling.
-    workers: threads of the loop's default executor."""
+    control loop), 1-99, 0 = normal scheduling (and nothing else here changes). worker_nice:
+    the nice value of every other thread of the service (the default executor's workers:
+    perception, modelling, drivers' calls; the bus's threads), normal scheduling: below 0 they
+    win the CPU over ordinary processes, so one of them holding the GIL the loop waits for is
+    not held up by them, yet they stay outside the real-time budget the kernel throttles
+    (sched_rt_runtime_us). switch_interval_s: CPython's GIL switch interval for the process
+    (``sys.setswitchinterval``); None leaves CPython's 5 ms. worker_priority: instead, those
+    threads under SCHED_RR at this priority (below ``priority``): no normal process can
+    preempt them, at the risk of the kernel's throttling when they keep the CPUs busy.
+    workers: threads of the loop's default executor (fewer threads, fewer GIL contenders)."""
+
+    @model_validator(mode="after")
+    def _workers_below_the_loop(self) -> RealtimeConfig:
+        if self.worker_priority and self.worker_priority >= self.priority:
+            raise ValueError(
+                f"worker_priority {self.worker_priority} must be below priority {self.priority}"
+            )
+        return self
 
     priority: int = Field(default=0, ge=0, le=99)
-    worker_priority: int = Field(default=0, ge=0, le=99)
+    worker_priority: int = Field(default=0, ge=0, le=98)
+    worker_nice: int = Field(default=0, ge=-20, le=19)
     switch_interval_s: float | None = Field(default=0.0005, gt=0.0, le=0.1)
     workers: int = Field(default=6, ge=2, le=32)
 
 
 @dataclass
 class Applied:
-    """What :func:`apply` changed, for :func:`restore`."""
+    """What :func:`prepare` / :func:`apply` changed, for :func:`restore`."""
 
     policy: int
     param: int
+    nice: int
     switch_interval_s: float
-    fifo: bool
+    fifo: bool = False
 
 
-def worker_scheduling(priority: int) -> None:
-    """Run this worker thread under SCHED_RR at ``priority``, or SCHED_OTHER when 0 (threads
-    inherit the real-time policy of the thread that creates them)."""
+def _tid() -> int:
+    return threading.get_native_id()
+
+
+def set_nice(nice: int) -> None:
+    """This thread's nice value (Linux: per thread); a refusal is logged."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, _tid(), nice)
+    except OSError as e:
+        log.warning("realtime: cannot set nice %d: %s (CAP_SYS_NICE, or systemd Nice=)", nice, e)
+
+
+def worker_scheduling(priority: int, nice: int) -> None:
+    """Run this worker thread under SCHED_RR at ``priority``, or SCHED_OTHER at ``nice`` when
+    0 (threads inherit the real-time policy of the thread that creates them)."""
     policy = os.SCHED_RR if priority > 0 else os.SCHED_OTHER
     try:
         os.sched_setscheduler(0, policy, os.sched_param(priority))
     except (AttributeError, OSError) as e:
         log.warning("realtime: cannot set a worker's scheduling: %s", e)
-
-
-def _worker_priority(cfg: RealtimeConfig) -> int:
-    return min(cfg.worker_priority, max(cfg.priority - 1, 0))
+    if priority == 0:
+        set_nice(nice)
 
 
 def prepare(cfg: RealtimeConfig) -> Applied:
     """Call on the event loop's thread before the bus and drivers open: the threads created
-    from now on inherit the workers' scheduling."""
-    policy, param = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
-    before = Applied(policy, param, sys.getswitchinterval(), False)
-    if cfg.priority > 0 and _worker_priority(cfg) > 0:
+    from now on inherit the workers' nice value."""
+    before = Applied(
+        os.sched_getscheduler(0),
+        os.sched_getparam(0).sched_priority,
+        os.getpriority(os.PRIO_PROCESS, _tid()),
+        sys.getswitchinterval(),
+    )
+    if cfg.priority > 0 and cfg.worker_priority > 0:
         try:
-            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(_worker_priority(cfg)))
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(cfg.worker_priority))
             before.fifo = True
         except (AttributeError, OSError) as e:
-            log.warning("realtime: cannot use SCHED_RR %d: %s", _worker_priority(cfg), e)
+            log.warning("realtime: cannot use SCHED_RR %d: %s", cfg.worker_priority, e)
+    elif cfg.priority > 0 and cfg.worker_nice != before.nice:
+        set_nice(cfg.worker_nice)
     return before
 
 
@@ -95,39 +129,40 @@ def apply(
 ) -> Applied:
     """Call on the event loop's thread: the switch interval, the executor, the loop's priority."""
     if before is None:
-        before = prepare(RealtimeConfig(priority=0))
+        before = prepare(RealtimeConfig())
     if cfg.switch_interval_s is not None:
         sys.setswitchinterval(cfg.switch_interval_s)
-    if cfg.priority > 0:  # else the workers keep the process's policy (systemd may set one)
-        worker = _worker_priority(cfg)
-        loop.set_default_executor(
-            ThreadPoolExecutor(
-                cfg.workers,
-                thread_name_prefix="cableplug-worker",
-                initializer=worker_scheduling,
-                initargs=(worker,),
-            )
+    if cfg.priority <= 0:
+        return before
+    loop.set_default_executor(
+        ThreadPoolExecutor(
+            cfg.workers,
+            thread_name_prefix="cableplug-worker",
+            initializer=worker_scheduling,
+            initargs=(cfg.worker_priority, cfg.worker_nice),
         )
-    if cfg.priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.priority))
-            before.fifo = True
-            log.info("realtime: event loop thread at SCHED_FIFO %d", cfg.priority)
-        except (AttributeError, OSError) as e:
-            log.warning(
-                "realtime: cannot use SCHED_FIFO %d (%s): normal scheduling; grant "
-                "CAP_SYS_NICE or LimitRTPRIO= (systemd) to the service",
-                cfg.priority,
-                e,
-            )
+    )
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(cfg.priority))
+        before.fifo = True
+        log.info("realtime: event loop thread at SCHED_FIFO %d", cfg.priority)
+    except (AttributeError, OSError) as e:
+        log.warning(
+            "realtime: cannot use SCHED_FIFO %d (%s): normal scheduling; grant "
+            "CAP_SYS_NICE or LimitRTPRIO= (systemd) to the service",
+            cfg.priority,
+            e,
+        )
     return before
 
 
 def restore(applied: Applied) -> None:
     """Undo :func:`apply` on the event loop's thread (the process may go on: tests, benches)."""
     sys.setswitchinterval(applied.switch_interval_s)
-    if applied.fifo:
-        try:
+    try:
+        if applied.fifo:
             os.sched_setscheduler(0, applied.policy, os.sched_param(applied.param))
-        except OSError as e:
-            log.warning("realtime: cannot restore the loop thread's scheduling: %s", e)
+        if os.getpriority(os.PRIO_PROCESS, _tid()) != applied.nice:
+            os.setpriority(os.PRIO_PROCESS, _tid(), applied.nice)
+    except OSError as e:
+        log.warning("realtime: cannot restore the loop thread's scheduling: %s", e)

@@ -1,10 +1,12 @@
-"""service.realtime: the loop's thread under SCHED_FIFO, workers below it, everything undone."""
+"""service.realtime: the loop's thread under SCHED_FIFO, the other threads at normal
+scheduling with the workers' nice value, everything undone at the end."""
 
 from __future__ import annotations
 
 import asyncio
 import os
 import sys
+import threading
 
 import pytest
 
@@ -15,14 +17,20 @@ from service.realtime import RealtimeConfig
 def rt_allowed() -> bool:
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice - 1)
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), nice)
     except (AttributeError, OSError):
         return False
-    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    finally:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     return True
 
 
-def policy() -> tuple[int, int]:
-    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+def scheduling() -> tuple[int, int, int]:
+    """This thread's policy, real-time priority and nice value."""
+    nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, nice
 
 
 async def test_switch_interval_is_set_and_restored() -> None:
@@ -35,36 +43,47 @@ async def test_switch_interval_is_set_and_restored() -> None:
 
 
 @pytest.mark.skipif(not rt_allowed(), reason="no permission for real-time scheduling here")
-async def test_loop_thread_fifo_workers_rr_below_and_restored() -> None:
+async def test_loop_thread_fifo_other_threads_normal_at_worker_nice_then_restored() -> None:
     loop = asyncio.get_running_loop()
-    before = policy()
-    cfg = RealtimeConfig(priority=7, worker_priority=3)
+    before = scheduling()
+    cfg = RealtimeConfig(priority=7, worker_nice=before[2] - 3)
     prepared = realtime.prepare(cfg)
-    assert policy() == (os.SCHED_RR, 3)  # threads created now (the bus's) inherit this
+    born: list[tuple[int, int, int]] = []
+    t = threading.Thread(target=lambda: born.append(scheduling()))  # a thread the bus creates
+    t.start()
+    t.join()
     applied = realtime.apply(cfg, loop, prepared)
     try:
-        assert policy() == (os.SCHED_FIFO, 7)
-        worker = await asyncio.to_thread(policy)
-        assert worker == (os.SCHED_RR, 3)
+        assert scheduling()[:2] == (os.SCHED_FIFO, 7)
+        assert await asyncio.to_thread(scheduling) == (os.SCHED_OTHER, 0, before[2] - 3)
+        assert born == [(os.SCHED_OTHER, 0, before[2] - 3)]
     finally:
         realtime.restore(applied)
-    assert policy() == before
-
-
-@pytest.mark.skipif(not rt_allowed(), reason="no permission for real-time scheduling here")
-async def test_workers_never_reach_the_loops_priority() -> None:
-    loop = asyncio.get_running_loop()
-    cfg = RealtimeConfig(priority=2, worker_priority=50)
-    applied = realtime.apply(cfg, loop, realtime.prepare(cfg))
-    try:
-        assert await asyncio.to_thread(policy) == (os.SCHED_RR, 1)
-    finally:
-        realtime.restore(applied)
+    assert scheduling() == before
 
 
 async def test_priority_zero_changes_no_scheduling() -> None:
-    before = policy()
-    cfg = RealtimeConfig(priority=0, worker_priority=5)
+    before = scheduling()
+    cfg = RealtimeConfig(priority=0, worker_nice=5)
     applied = realtime.apply(cfg, asyncio.get_running_loop(), realtime.prepare(cfg))
-    assert policy() == before and await asyncio.to_thread(policy) == before
+    assert scheduling() == before and await asyncio.to_thread(scheduling) == before
     realtime.restore(applied)
+
+
+@pytest.mark.skipif(not rt_allowed(), reason="no permission for real-time scheduling here")
+async def test_worker_priority_puts_the_other_threads_under_rr_below_the_loop() -> None:
+    loop = asyncio.get_running_loop()
+    before = scheduling()
+    cfg = RealtimeConfig(priority=6, worker_priority=2)
+    applied = realtime.apply(cfg, loop, realtime.prepare(cfg))
+    try:
+        assert scheduling()[:2] == (os.SCHED_FIFO, 6)
+        assert (await asyncio.to_thread(scheduling))[:2] == (os.SCHED_RR, 2)
+    finally:
+        realtime.restore(applied)
+    assert scheduling() == before
+
+
+def test_workers_must_stay_below_the_loop() -> None:
+    with pytest.raises(ValueError, match="must be below priority"):
+        RealtimeConfig(priority=3, worker_priority=3)

@@ -89,7 +89,7 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
         req = TaskRequest(header=Header(stamp_ns=svc.clock.now_ns()), timeout_s=60.0)
         try:
             res = await svc.bus.query("task/run", req, TaskResult, timeout_s=70.0)
-            done.append(str(getattr(res, "outcome", res)))
+            done.append("ok" if res.success else f"failed in {res.failed_phase}")
         except asyncio.CancelledError:
             raise
         except Exception as e:  # noqa: BLE001 - a failed task still loaded the machine
@@ -150,6 +150,7 @@ async def measure(
                 | {"too_close": sender.stats.too_close, "overruns": sender.stats.overruns},
                 "loop": control.rate.stats.summary(),
                 "stale_periods": control.stale_periods,
+                "stale_arm_periods": control.stale_arm_periods,
             }
     finally:
         for p in procs:
@@ -163,14 +164,20 @@ def run(args: argparse.Namespace) -> int:
     progress(f"bench loop: {args.seconds:g} s with {args.load} busy processes beside the service")
     switch = None if args.switch_interval_ms <= 0 else args.switch_interval_ms * 1e-3
     rt = RealtimeConfig(
-        priority=args.priority, worker_priority=args.worker_priority, switch_interval_s=switch
+        priority=args.priority,
+        worker_priority=args.worker_priority,
+        worker_nice=args.worker_nice,
+        switch_interval_s=switch,
+        workers=args.workers,
     )
     r = asyncio.run(measure(args.seconds, args.load, rt))
     a, s = r["arm_state"], r["sender"]
     print(
         f"arm/state and the JACO sender, service on the simulator running plug tasks, "
         f"{args.load} busy processes, load average {r['load_average_1m']:.2f}; "
-        f"[realtime] priority {rt.priority}, switch interval "
+        f"[realtime] priority {rt.priority}, workers {rt.workers} at "
+        f"{f'RR {rt.worker_priority}' if rt.worker_priority else f'nice {rt.worker_nice}'}, "
+        "switch interval "
         f"{'5 ms (CPython)' if switch is None else f'{switch * 1e3:g} ms'}"
     )
     print(
@@ -226,7 +233,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--worker-priority",
         type=int,
         default=defaults.worker_priority,
-        help="[realtime] worker_priority: SCHED_RR of the worker threads, 0 = normal",
+        help="[realtime] worker_priority: SCHED_RR of the other threads, 0 = normal "
+        f"(default {defaults.worker_priority})",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=defaults.workers,
+        help=f"[realtime] workers: threads of the executor (default {defaults.workers})",
+    )
+    p.add_argument(
+        "--worker-nice",
+        type=int,
+        default=defaults.worker_nice,
+        help=f"[realtime] worker_nice: nice of the other threads (default {defaults.worker_nice})",
     )
     p.add_argument(
         "--switch-interval-ms",

@@ -71,6 +71,7 @@ class ControlNode:
         self._status_due_ns = 0
         self.periods = 0
         self.stale_periods = 0
+        self.stale_arm_periods = 0  # of which the arm state itself was too old
         self.errors = 0
         self.last_qdot = np.zeros(6)
         self.last_tick_ns: int | None = None
@@ -141,6 +142,7 @@ class ControlNode:
         self.history.append(state.stamp_ns, T_world_ee)
         if age_s > self.cfg.input_deadline_s:
             self.stale_periods += 1
+            self.stale_arm_periods += 1
             self._ratelog.warning("arm", f"control: arm state {age_s:.3f} s old: zero velocity")
             return (
                 _ZERO,
