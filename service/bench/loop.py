@@ -210,8 +210,8 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     print(
-        f"tasks: {len(r['tasks'])} ({', '.join(r['tasks'][:6])}); stale periods: "
-        f"{r['stale_periods']}"
+        f"tasks: {len(r['tasks'])} ({', '.join(r['tasks'][:6])}); periods with stale input: "
+        f"{r['stale_periods']}, of which the arm state: {r['stale_arm_periods']}"
     )
     write_json(args.json, r)
     return 0
