@@ -318,16 +318,17 @@ async def test_sender_runs_at_100_hz(stub: Stub) -> None:
     async with make_arm(stub) as arm:
         await asyncio.sleep(0.05)
         stats = arm.sender.stats
-        t0, sent0, missed0 = time.monotonic_ns(), stats.sent, stats.overruns
+        t0, sent0, missed0 = time.monotonic_ns(), stats.sent, stats.overruns + stats.too_close
         while time.monotonic_ns() - t0 < 1_000_000_000:
             await arm.send_velocity(np.full(6, 0.05))
             await asyncio.sleep(0.005)
-        t1, sent1, missed1 = time.monotonic_ns(), stats.sent, stats.overruns
+        t1, sent1, missed1 = time.monotonic_ns(), stats.sent, stats.overruns + stats.too_close
     stamps = np.array([r.t_ns for r in stub.sends() if t0 <= r.t_ns < t1])
     # Never more than one point per 10 ms (the FIFO must not fill) ...
     assert len(stamps) <= 102
-    # ... and the schedule is 100 per second: points a loaded machine made the thread miss are
-    # skipped and counted, not sent in a burst (2 cores shared by several test runs).
+    # ... and the schedule is 100 per second: points a loaded machine made the thread miss (or
+    # that would follow a late one within half a period) are skipped and counted, not sent in
+    # a burst (2 cores shared by several test runs).
     assert 97 <= (sent1 - sent0) + (missed1 - missed0) <= 103
     assert len(stamps) >= 70
     intervals_ms = np.diff(stamps) / 1e6
