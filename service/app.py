@@ -101,7 +101,8 @@ class Service:
             make_camera("head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at)
         )
         self._build_nodes(wrist, head)
-        # the loop's thread at its priority now: the bus's and drivers' threads keep theirs
+        # the loop's thread at its priority now (the bus's and drivers' threads, created after
+        # prepare, have the workers' scheduling)
         self._realtime = realtime.apply(cfg.realtime, asyncio.get_running_loop(), self._realtime)
         for name, node in self.nodes.items():
             self.bus.liveliness(name)
