@@ -108,7 +108,8 @@ class Service:
             )
         )
         self._build_nodes(wrist, head)
-        # the loop's thread at its priority now: the bus's and drivers' threads keep theirs
+        # the loop's thread at its priority now (the bus's and drivers' threads, created after
+        # prepare, have the workers' scheduling)
         self._realtime = realtime.apply(cfg.realtime, asyncio.get_running_loop(), self._realtime)
         for name, node in self.nodes.items():
             self.bus.liveliness(name)
