@@ -178,6 +178,7 @@ class Recorder:
                 self._write(key, data, t_ns)
             except Exception as e:  # a bad message must not stop the recording
                 self._ratelog.warning(f"write:{key}", f"record: {key}: {type(e).__name__}: {e}")
+            time.sleep(0)  # hand the GIL over between messages: the event loop waits least
             if time.monotonic() >= next_check:
                 next_check = time.monotonic() + _SIZE_CHECK_S
                 self._check_size()
