@@ -31,16 +31,19 @@ class RecordConfig(Section):
     compression: of the file's chunks (``none`` costs least CPU; ``lz4`` ~4x smaller for ~3x the
     writer's CPU; ``zstd`` smaller and slower). image_rate_hz: the Foxglove image channels carry
     at most this many frames per second per camera (the raw frame channel keeps every frame).
+    writer_nice: the writer thread's nice value above the service's (the 100 Hz loop goes
+    first when the CPUs are busy; 0 keeps it equal).
     """
 
     enabled: bool = False
     path: str = "recordings/cableplug-{time}.mcap"
     keys: list[str] = Field(default_factory=lambda: ["**"], min_length=1)
     max_size_mb: float = Field(default=4096.0, gt=0.0)
-    queue_mb: float = Field(default=256.0, gt=0.0, le=65536.0)
+    queue_mb: float = Field(default=512.0, gt=0.0, le=65536.0)
     camera_frames: bool = False
     compression: Literal["none", "lz4", "zstd"] = "none"
     image_rate_hz: float = Field(default=5.0, gt=0.0, le=1000.0)
+    writer_nice: int = Field(default=10, ge=0, le=19)
 
     _keys = field_validator("keys")(classmethod(lambda cls, v: _check_keys(v)))
 

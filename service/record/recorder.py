@@ -70,6 +70,18 @@ def write_options(compression: str) -> MCAPWriteOptions:
     )
 
 
+def _lower_priority(nice: int) -> None:
+    """This thread's nice value +``nice`` (Linux: per thread), so that on a busy machine the
+    scheduler runs the event loop's thread before the writer's."""
+    if nice <= 0:
+        return
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+    except (OSError, AttributeError) as e:
+        log.debug("record: cannot lower the writer's priority: %s", e)
+
+
 class Recorder:
     """Records ``keys`` of ``bus`` into ``path`` (None: no file) and/or serves them live
     (``viewer``). See the module docstring."""
@@ -165,6 +177,7 @@ class Recorder:
     # -- writer thread -------------------------------------------------------------------------
 
     def _drain(self) -> None:
+        _lower_priority(self.options.writer_nice)
         cpu0 = time.thread_time()
         next_check = time.monotonic() + _SIZE_CHECK_S
         while True:
