@@ -14,7 +14,7 @@ from service.bus.loopback import loopback_config
 from service.bus.publisher import Publisher
 from service.config import ServiceConfig
 
-STILL_S = 1.5  # the arm holds still first: perception and modelling run on a steady scene
+STILL_S = 3.0  # the arm holds still first: perception and modelling run on a steady scene
 
 
 @dataclass

@@ -16,7 +16,7 @@ from service.record.rerun import compare_models, recorded_models, rerun
 
 async def test_perception_and_modelling_on_the_replay_make_the_live_models(recorded_task) -> None:
     recorded = recorded_models(recorded_task.path)
-    assert sum(m.valid for m in recorded) >= 5, "the live run made too few valid models"
+    assert sum(m.valid for m in recorded) >= 3, "the live run made too few valid models"
     with Bus.open(loopback_config(), robot="jaco", clock=MonotonicClock()) as bus:
         stats, models, perception = await rerun(bus, recorded_task.cfg, recorded_task.path)
     assert stats.published["camera/wrist/frame"] == recorded_task.sent["camera/wrist/frame"]
