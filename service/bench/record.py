@@ -132,6 +132,80 @@ async def _phase(
     }
 
 
+def unit_costs(
+    frames: dict[str, Any],
+    out_dir: Path,
+    hz: dict[str, float],
+    image_hz: float,
+    view_hz: float,
+) -> dict[str, Any]:
+    """The writer's CPU time per message of each kind (lossless channel + Foxglove view), in this
+    thread alone, and what they add up to at the service's rates: the budget without the
+    machine's other load."""
+    from foxglove import Context, open_mcap
+
+    from schemas.codec import encode
+    from schemas.messages import ControlStatus, GoalKind, GoalState, TaskStatus, Twist
+    from service.record.config import RecordConfig
+    from service.record.raw import RawChannels
+    from service.record.recorder import write_options
+    from service.record.views import Views
+
+    cloud, model = _cloud_and_model(1)
+    h = Header(stamp_ns=1)
+    kinds = {
+        "camera/wrist/frame": (frames["wrist"], hz["wrist"], min(hz["wrist"], image_hz)),
+        "camera/head/frame": (frames["head"], hz["head"], min(hz["head"], image_hz)),
+        "arm/state": (_arm_state(1), LOOP_HZ, min(LOOP_HZ, view_hz)),
+        "control/twist": (
+            Twist(
+                header=h, linear_mps=(0, 0, 0), angular_radps=(0, 0, 0), command_radps=np.zeros(6)
+            ),
+            LOOP_HZ,
+            min(LOOP_HZ, view_hz),
+        ),
+        "perception/cable_cloud": (cloud, hz["wrist"], hz["wrist"]),
+        "model/cable": (model, hz["wrist"], hz["wrist"]),
+        "control/status": (
+            ControlStatus(header=h, goal_id=1, kind=GoalKind.ALIGN, state=GoalState.RUNNING),
+            10.0,
+            10.0,
+        ),
+        "task/status": (TaskStatus(header=h, task_id=1, phase="grasp", running=True), 10.0, 10.0),
+    }
+    ctx = Context()
+    path = out_dir / "unit.mcap"
+    writer = open_mcap(
+        path, context=ctx, allow_overwrite=True, writer_options=write_options("none")
+    )
+    raw, views = RawChannels(ctx), Views(ctx, 1e9, 1e9, RecordConfig().depth_images)
+    rows, total = {}, 0.0
+    for key, (msg, rate_hz, view_hz) in kinds.items():
+        data = encode(msg)
+        n = 20 if key.startswith("camera/") else 200
+        t0 = time.thread_time()
+        for i in range(n):
+            raw.log(key, data, i)
+        t1 = time.thread_time()
+        for i in range(n):
+            views.handle(key, data, i)
+        t2 = time.thread_time()
+        raw_ms, view_ms = 1e3 * (t1 - t0) / n, 1e3 * (t2 - t1) / n
+        share = (raw_ms * rate_hz + view_ms * view_hz) / 1e3
+        rows[key] = {
+            "bytes": len(data),
+            "raw_ms": raw_ms,
+            "view_ms": view_ms,
+            "rate_hz": rate_hz,
+            "view_hz": view_hz,
+            "core_share": share,
+        }
+        total += share
+    writer.close()
+    path.unlink()
+    return {"per_key": rows, "core_share": total}
+
+
 async def _bench(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
     from service.bus import Bus
     from service.bus.loopback import loopback_config
@@ -141,6 +215,9 @@ async def _bench(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
 
     frames = _frames()
     hz = {"wrist": args.wrist_hz, "head": args.head_hz}
+    progress("bench record: the writer's cost per message, alone")
+    defaults = RecordConfig()
+    units = unit_costs(frames, out_dir, hz, defaults.image_rate_hz, defaults.view_rate_hz)
     with Bus.open(loopback_config(), robot="bench", clock=MonotonicClock()) as bus:
         progress(f"bench record: {args.duration:g} s without recording")
         base = await _phase(bus, None, args.duration, hz)
@@ -156,6 +233,7 @@ async def _bench(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
     if not args.keep:
         path.unlink()
     return {
+        "unit_costs": units,
         "without": base,
         "recording": recording,
         "writer_cpu_per_s": stats["cpu_s"] / recording["wall_s"],
@@ -220,6 +298,24 @@ def run(args: argparse.Namespace) -> int:
         f"{r['written']} messages ({r['frames_written']} frames), {r['mb_per_s']:.0f} MB/s, "
         f"dropped {r['dropped_queue']} (queue) {r['dropped_size']} (size)"
     )
+    u = r["unit_costs"]
+    print(
+        table(
+            ["key", "bytes", "lossless [ms]", "view [ms]", "rate / view [Hz]", "% of a core"],
+            [
+                [
+                    k,
+                    v["bytes"],
+                    f"{v['raw_ms']:.3f}",
+                    f"{v['view_ms']:.3f}",
+                    f"{v['rate_hz']:g} / {v['view_hz']:g}",
+                    pct(v["core_share"]),
+                ]
+                for k, v in u["per_key"].items()
+            ],
+        )
+    )
+    print(f"writer thread at these rates, from the costs alone: {pct(u['core_share'])} of a core")
     write_json(args.json, {**finish(meta, time.perf_counter() - wall0), "result": r})
     return 0
 

@@ -118,7 +118,8 @@ class Recorder:
         self._subs: list[zenoh.Subscriber] = []
         self._thread: threading.Thread | None = None
         self._ratelog = RateLimitedLog(log)
-        self._views = Views(self.context, self.options.image_rate_hz)
+        o = self.options
+        self._views = Views(self.context, o.image_rate_hz, o.view_rate_hz, o.depth_images)
         self._raw = RawChannels(self.context)
         self._prefix_len = len(bus.prefix) + 1
         self._closed = False

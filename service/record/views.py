@@ -108,12 +108,17 @@ def transform(stamp_ns: int, child: str, pose: Pose, parent: str = WORLD) -> Fra
     )
 
 
-def fox_pose(position_m: Any, quat_xyzw: Any = (0.0, 0.0, 0.0, 1.0)) -> FoxPose:
-    p, q = [float(v) for v in position_m], [float(v) for v in quat_xyzw]
-    return FoxPose(
-        position=Vector3(x=p[0], y=p[1], z=p[2]),
-        orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3]),
-    )
+IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+
+
+def fox_pose(position_m: Any, quat_xyzw: Any = None) -> FoxPose:
+    p = [float(v) for v in position_m]
+    if quat_xyzw is None:
+        q = IDENTITY
+    else:
+        x, y, z, w = (float(v) for v in quat_xyzw)
+        q = Quaternion(x=x, y=y, z=z, w=w)
+    return FoxPose(position=Vector3(x=p[0], y=p[1], z=p[2]), orientation=q)
 
 
 def _json_schema(title: str, properties: dict[str, Any]) -> dict[str, Any]:
@@ -189,9 +194,17 @@ class Views:
     """Converts bus messages (raw bytes of a key) and logs them on Foxglove channels of
     ``context``. ``handle`` is called from one thread (the recorder's writer)."""
 
-    def __init__(self, context: Context, image_rate_hz: float = 5.0) -> None:
+    def __init__(
+        self,
+        context: Context,
+        image_rate_hz: float = 5.0,
+        view_rate_hz: float = 50.0,
+        depth_images: bool = True,
+    ) -> None:
         self.context = context
+        self.depth_images = depth_images
         self.image_period_ns = int(1e9 / image_rate_hz)
+        self.view_period_ns = int(1e9 / view_rate_hz)
         self.counts: Counter[str] = Counter()  # messages logged per Foxglove topic
         self.errors = 0
         self._channels: dict[str, Any] = {}
@@ -219,7 +232,8 @@ class Views:
         """Convert and log one message of ``key`` (nothing when it has no view)."""
         if not self.wants(key):
             return
-        if key.startswith("camera/") and not self._image_due(key, log_time_ns):
+        period = self.image_period_ns if key.startswith("camera/") else self.view_period_ns
+        if not self._due(key, log_time_ns, period):
             return
         try:
             msg = decode_any(data, key)
@@ -250,9 +264,11 @@ class Views:
     def _tf(self, transforms: list[FrameTransform], log_time_ns: int) -> None:
         self._log(TF_TOPIC, "tf", FrameTransforms(transforms=transforms), log_time_ns)
 
-    def _image_due(self, key: str, log_time_ns: int) -> bool:
+    def _due(self, key: str, log_time_ns: int, period_ns: int) -> bool:
+        """At most one view per period per key (the raw channel keeps every message); a small
+        slack so that a stream at exactly the view rate is not halved by jitter."""
         last = self._last_image_ns.get(key)
-        if last is not None and log_time_ns - last < self.image_period_ns:
+        if last is not None and log_time_ns - last < 0.8 * period_ns:
             return False
         self._last_image_ns[key] = log_time_ns
         return True
@@ -277,12 +293,19 @@ class Views:
             ),
             t,
         )
+        if self.depth_images:
+            self._depth(m, f"{base}/depth", t)
+        self._calibration(m, f"{base}/calibration", t)
+        self._tf([transform(s, fid, Pose.from_matrix(m.T_world_camera))], t)
+
+    def _depth(self, m: CameraFrame, topic: str, t: int) -> None:
+        k = m.intrinsics
         self._log(
-            f"{base}/depth",
+            topic,
             "image",
             RawImage(
-                timestamp=ts,
-                frame_id=fid,
+                timestamp=timestamp(m.header.stamp_ns),
+                frame_id=m.header.frame_id,
                 width=k.width,
                 height=k.height,
                 encoding="32FC1",
@@ -291,14 +314,17 @@ class Views:
             ),
             t,
         )
+
+    def _calibration(self, m: CameraFrame, topic: str, t: int) -> None:
+        k = m.intrinsics
         K = [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0]
         P = [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
         self._log(
-            f"{base}/calibration",
+            topic,
             "calibration",
             CameraCalibration(
-                timestamp=ts,
-                frame_id=fid,
+                timestamp=timestamp(m.header.stamp_ns),
+                frame_id=m.header.frame_id,
                 width=k.width,
                 height=k.height,
                 distortion_model="plumb_bob",
@@ -309,7 +335,6 @@ class Views:
             ),
             t,
         )
-        self._tf([transform(s, fid, Pose.from_matrix(m.T_world_camera))], t)
 
     def _cloud(self, m: CableCloud, t: int) -> None:
         pts = np.ascontiguousarray(m.points_m, dtype="<f4")
@@ -379,14 +404,8 @@ class Views:
             if len(pts) >= 2
             else []
         )
-        spheres = [
-            SpherePrimitive(
-                pose=fox_pose(p),
-                size=Vector3(x=0.006, y=0.006, z=0.006),
-                color=SAMPLE_COLOR,
-            )
-            for p in xyz
-        ]
+        size = Vector3(x=0.006, y=0.006, z=0.006)
+        spheres = [SpherePrimitive(pose=fox_pose(p), size=size, color=SAMPLE_COLOR) for p in xyz]
         if m.plug_tip_m is not None:
             spheres.append(
                 SpherePrimitive(

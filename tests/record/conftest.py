@@ -31,6 +31,7 @@ def recording_config(path: Path) -> ServiceConfig:
     cfg.record.enabled = True
     cfg.record.path = str(path)
     cfg.record.camera_frames = True
+    cfg.record.depth_images = True
     cfg.record.queue_mb = 2048  # nothing dropped, even on a loaded machine
     return cfg
 
