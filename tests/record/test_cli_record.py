@@ -13,6 +13,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 from schemas.base import Header
+from schemas.codec import decode
 from schemas.messages import Phase, TaskStatus
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -45,7 +46,7 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
-    pub = bus.publisher("task/status", TaskStatus)
+    pub = bus.publisher("task/status", TaskStatus, block=True)  # never dropped for congestion
     try:
         # the recorder's subscriber has reached this session (Publisher.matched is the status
         # object, always true: its .matching is the flag)
@@ -65,14 +66,14 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
             proc.kill()
     assert proc.returncode == 0, stderr.decode()[-2000:]
     stats = json.loads(stdout)
-    assert stats["per_key"] == {"task/status": n} and stats["dropped_queue"] == 0
     with open(out, "rb") as f:
         ids = [
-            json.loads(m.data)["task_id"]
+            decode(m.data, TaskStatus).task_id
             for _, c, m in make_reader(f).iter_messages()
-            if c.topic == "/task/status"
+            if c.topic == "task/status"
         ]
-    assert ids == list(range(n))
+    assert ids == list(range(n)), sorted(set(range(n)) - set(ids))
+    assert stats["per_key"] == {"task/status": n} and stats["dropped_queue"] == 0
 
 
 def test_replay_of_a_missing_or_foreign_file_is_a_clear_error(tmp_path, capsys) -> None:
