@@ -70,6 +70,18 @@ def write_options(compression: str) -> MCAPWriteOptions:
     )
 
 
+def _lower_priority(nice: int) -> None:
+    """This thread's nice value +``nice`` (Linux: per thread), so that on a busy machine the
+    scheduler runs the event loop's thread before the writer's."""
+    if nice <= 0:
+        return
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+    except (OSError, AttributeError) as e:
+        log.debug("record: cannot lower the writer's priority: %s", e)
+
+
 class Recorder:
     """Records ``keys`` of ``bus`` into ``path`` (None: no file) and/or serves them live
     (``viewer``). See the module docstring."""
@@ -106,7 +118,8 @@ class Recorder:
         self._subs: list[zenoh.Subscriber] = []
         self._thread: threading.Thread | None = None
         self._ratelog = RateLimitedLog(log)
-        self._views = Views(self.context, self.options.image_rate_hz)
+        o = self.options
+        self._views = Views(self.context, o.image_rate_hz, o.view_rate_hz, o.depth_images)
         self._raw = RawChannels(self.context)
         self._prefix_len = len(bus.prefix) + 1
         self._closed = False
@@ -165,6 +178,7 @@ class Recorder:
     # -- writer thread -------------------------------------------------------------------------
 
     def _drain(self) -> None:
+        _lower_priority(self.options.writer_nice)
         cpu0 = time.thread_time()
         next_check = time.monotonic() + _SIZE_CHECK_S
         while True:
@@ -178,6 +192,7 @@ class Recorder:
                 self._write(key, data, t_ns)
             except Exception as e:  # a bad message must not stop the recording
                 self._ratelog.warning(f"write:{key}", f"record: {key}: {type(e).__name__}: {e}")
+            time.sleep(0)  # hand the GIL over between messages: the event loop waits least
             if time.monotonic() >= next_check:
                 next_check = time.monotonic() + _SIZE_CHECK_S
                 self._check_size()
