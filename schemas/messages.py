@@ -212,15 +212,17 @@ class Twist(Message):
 class TaskRequest(Message):
     """`task/run` query payload: which socket to plug into, which cable, how long at most.
 
+    A request moves the arm, so it must be explicit: the cable profile has no default (the
+    wrong one grasps at the wrong arc length), and an empty query is refused.
     stop_after: run the phases up to and including this one, then end DONE (for experiments and
     commissioning: e.g. "grasp" grasps and holds). None runs the whole task.
     """
 
     SCHEMA = "cableplug.TaskRequest"
-    VERSION = 2
+    VERSION = 3
 
     target_socket: str = "target"
-    cable_profile: Literal["power", "hdmi"] = "power"
+    cable_profile: Literal["power", "hdmi"]
     timeout_s: float = Field(default=120.0, gt=0.0, le=3600.0)
     stop_after: Literal["initialize", "grasp", "unplug", "pre_insert", "insert"] | None = None
 

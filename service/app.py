@@ -50,6 +50,14 @@ def uses_sim(cfg: ServiceConfig) -> bool:
     return cfg.arm.driver == "sim" or "sim" in (cfg.cameras.wrist.driver, cfg.cameras.head.driver)
 
 
+def _undeclare(token: Any) -> None:
+    """Undeclare a liveliness token; an already undeclared one (or a closed bus) is fine."""
+    try:
+        token.undeclare()
+    except Exception as e:  # noqa: BLE001 - the token may be gone with the session
+        log.debug("undeclare token: %s", e)
+
+
 class Service:
     """One process of cableplug. ``world`` may be passed in (tests, benchmarks) to keep the
     ground truth at hand; otherwise it is built from ``[sim]`` when a device is simulated."""
@@ -99,7 +107,6 @@ class Service:
         )
         self._build_nodes(wrist, head)
         for name, node in self.nodes.items():
-            self.bus.liveliness(name)
             self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
         await self._wait_first_arm_state()
         self.ready.set()
@@ -145,8 +152,12 @@ class Service:
             raise RuntimeError(f"the control loop published no arm/state within {timeout_s} s")
 
     async def _supervise(self, name: str, run: Callable[[], Awaitable[None]]) -> None:
-        """Run a node; on an exception stop the arm, fail the task, restart after a back-off."""
+        """Run a node; on an exception stop the arm, fail the task, restart after a back-off.
+        The node's ``health/{name}`` token lives exactly while it runs: undeclared when it
+        crashes (a watcher sees it gone during the back-off), declared again on restart."""
+        assert self.bus is not None
         while True:
+            token = self.bus.liveliness(name)
             try:
                 await run()
                 log.warning("%s returned; restarting", name)
@@ -155,10 +166,13 @@ class Service:
             except Exception as e:
                 self.crashes[name] = self.crashes.get(name, 0) + 1
                 log.exception("%s crashed (%d): %s", name, self.crashes[name], e)
+                _undeclare(token)
                 await self._stop_arm()
                 task = self.nodes.get("task")
                 if task is not None and name != "task":
                     task.fail_running(f"{name} crashed: {type(e).__name__}: {e}")
+            finally:
+                _undeclare(token)
             await self.clock.sleep(RESTART_BACKOFF_S)
 
     # -- health --------------------------------------------------------------------------------
@@ -183,11 +197,11 @@ class Service:
 
     # -- stop ----------------------------------------------------------------------------------
 
-    async def _stop_arm(self) -> None:
+    async def _stop_arm(self, final: bool = False) -> None:
         control = self.nodes.get("control")
         try:
             if control is not None and hasattr(control, "stop"):
-                await control.stop()
+                await control.stop(final=final)
             elif self.arm is not None:
                 await self.arm.stop()
         except Exception as e:  # stopping must go on
@@ -199,7 +213,7 @@ class Service:
             return
         self._stopped = True
         self.notifier.stopping()
-        await self._stop_arm()
+        await self._stop_arm(final=True)
         log.info("shutdown: arm stopped (zero velocity)")
         for task in self._tasks.values():
             task.cancel()

@@ -62,9 +62,12 @@ async def _measure_service(seconds: float) -> dict:
     from service.app import Service
     from service.config import ServiceConfig
 
-    svc = Service(ServiceConfig(bus=loopback_config()))
+    cfg = ServiceConfig(bus=loopback_config())
+    svc = Service(cfg)
     async with svc:
-        req = TaskRequest(header=Header(stamp_ns=0), timeout_s=seconds + 60.0)
+        req = TaskRequest(
+            header=Header(stamp_ns=0), cable_profile=cfg.sim.cable, timeout_s=seconds + 60.0
+        )
         task = asyncio.create_task(
             svc.bus.query("task/run", req, TaskResult, timeout_s=seconds + 70)
         )

@@ -43,6 +43,10 @@ from service.control.pose_history import PoseHistory
 
 log = logging.getLogger(__name__)
 _ZERO = JointCommand(np.zeros(6), False, (), float("nan"))
+#: After a stop: the joint speed [rad/s] below which the arm reads at rest, and how long
+#: (service time) to wait for it before the final `arm/state` goes out anyway.
+STOPPED_RADPS = 1e-3
+STOP_SETTLE_S = 0.5
 _STATE = {MotionState.DONE: GoalState.DONE, MotionState.FAILED: GoalState.FAILED}
 
 
@@ -77,6 +81,7 @@ class ControlNode:
         self._local_goals: deque[ControlGoal] = deque()
         self._seen_goal_ids: deque[int] = deque(maxlen=256)
         self._J = np.zeros((6, 6))
+        self.halted = False  # shutting down: goals are no longer taken
 
     def submit(self, goal: ControlGoal) -> None:
         """Queue a goal from this process (same FIFO as ``control/goal``; taken next period)."""
@@ -85,27 +90,59 @@ class ControlNode:
     # -- the loop ------------------------------------------------------------------------------
 
     async def run(self) -> None:
-        """Run until cancelled; zero velocity on the way out."""
-        token = self.bus.liveliness("control")
+        """Run until cancelled; zero velocity on the way out. (The process declares the
+        node's ``health/control`` token while this runs.)"""
         try:
             while True:
                 await self.rate.tick()
                 await self.step_once()
         finally:
             await self.stop()
-            try:
-                token.undeclare()
-            except Exception:  # noqa: BLE001 - the bus may already be closed
-                pass
 
-    async def stop(self) -> None:
-        """Zero velocity now (shutdown)."""
+    async def stop(self, final: bool = False) -> None:
+        """Zero velocity now (shutdown, a crashed node): the running goal ends cancelled, the
+        loop holds, and once the arm reads back at rest (or after ``STOP_SETTLE_S``) a final
+        `arm/state` is published from that reading, so a watcher sees that the arm stopped.
+        ``final`` (shutdown): from now on the loop takes no goal, it only holds."""
+        self.halted = self.halted or final
         self.last_qdot = np.zeros(6)
+        now = self.clock.now_ns()
+        if self.active.goal is not None and self.active.state is GoalState.RUNNING:
+            self._end(now, GoalState.CANCELLED, "arm stopped", Step(MotionState.RUNNING))
+        self.active.motion = HoldMotion()
         try:
             await self.arm.send_velocity(np.zeros(6))
             await self.arm.stop()
         except Exception as e:  # noqa: BLE001
             log.error("control: could not stop the arm: %s", e)
+            return
+        await self._publish_at_rest()
+
+    async def _publish_at_rest(self) -> None:
+        """Read the arm until its joint velocities are below ``STOPPED_RADPS`` (at most
+        ``STOP_SETTLE_S`` of service time), then publish that state with a zero command."""
+        deadline = self.clock.now_ns() + int(STOP_SETTLE_S * 1e9)
+        try:
+            while True:
+                state = await self.arm.read_state()
+                at_rest = bool(np.all(np.abs(state.velocity_radps) < STOPPED_RADPS))
+                if at_rest or self.clock.now_ns() >= deadline:
+                    break
+                await self.clock.sleep(self.rate.period_s)
+            gripper = await self.arm.gripper_state()
+            q = np.asarray(state.position_rad, dtype=float)
+            T_world_ee = self.model.forward_kinematics(q)
+            self._J = self.model.jacobian_world(q)
+            self._publish(self.clock.now_ns(), state, gripper, _ZERO, T_world_ee, False)
+        except Exception as e:  # noqa: BLE001 - the bus may be closed, the driver gone
+            log.warning("control: no final arm state after the stop: %s", e)
+            return
+        if not at_rest:
+            log.warning(
+                "control: the arm still reads %.3f rad/s %.1f s after the stop",
+                float(np.max(np.abs(state.velocity_radps))),
+                STOP_SETTLE_S,
+            )
 
     async def step_once(self) -> None:
         """One period (public so tests can step the loop synchronously)."""
@@ -177,6 +214,8 @@ class ControlNode:
 
     def _take_goals(self, now: int) -> None:
         while (goal := self._next_goal()) is not None:
+            if self.halted:
+                continue  # the service stops: the arm holds whatever is asked
             if goal.goal_id in self._seen_goal_ids:
                 continue  # a re-sent goal (the task re-puts until acknowledged): run it once
             self._seen_goal_ids.append(goal.goal_id)
@@ -213,7 +252,8 @@ class ControlNode:
             if step.state in _STATE:
                 self._end(now, _STATE[step.state], step.reason, step)
                 return
-            if elapsed > goal.timeout_s:
+            # a hold lasts until a new goal replaces it (or the task cancels): no timeout
+            if goal.kind is not GoalKind.HOLD and elapsed > goal.timeout_s:
                 self._end(now, GoalState.FAILED, f"timeout after {goal.timeout_s} s", step)
                 return
             self.active.last_step = step

@@ -38,6 +38,10 @@ class TaskConfig(Section):
     socket_estimates: int = Field(default=3, ge=1, le=20)
     socket_min_confidence: float = Field(default=0.3, ge=0, le=1)
     input_max_age_s: float = Field(default=0.5, gt=0)
+    #: Initialize: the model's plug tip must be at least this far from the target socket found
+    #: (the plug sits in the source; a tip at the "target" means perception took the occupied
+    #: socket). Sockets are 15 cm or more apart; the model's tip error is under 1 cm.
+    source_target_min_m: float = Field(default=0.05, gt=0)
     #: The observation pose [rad]: where the arm waits out of the cameras' view of the cable
     #: (the JACO's home). The arm returns there before a re-detection.
     observe_joints_rad: tuple[float, float, float, float, float, float] = (

@@ -91,6 +91,7 @@ class ControlClient:
         fut: asyncio.Future[ControlStatus] = loop.create_future()
         goal_id = self._next_id
         self._waiters[goal_id] = fut
+        acker: asyncio.Task[None] | None = None
         try:
             self.put(kind, timeout_s=timeout_s, **fields)
             acker = asyncio.create_task(self._until_acked(self._last_goal))
@@ -110,7 +111,8 @@ class ControlClient:
             self.hold()
             raise
         finally:
-            acker.cancel()
+            if acker is not None:  # None when the put raised: that error is the one to see
+                acker.cancel()
             self._waiters.pop(goal_id, None)
             self._acked.pop(goal_id, None)
 

@@ -81,9 +81,10 @@ class TaskInputs:
             await self.clock.sleep(0.02)
 
     async def wait_sockets(
-        self, n: int, min_confidence: float, timeout_s: float
+        self, n: int, min_confidence: float, timeout_s: float, after_ns: int = 0
     ) -> list[SocketPose]:
-        """Collect ``n`` distinct found socket estimates (by seq) within ``timeout_s``."""
+        """Collect ``n`` distinct found socket estimates (by stamp), stamped after
+        ``after_ns``, within ``timeout_s``."""
         deadline = self.clock.now_ns() + int(timeout_s * NS_PER_S)
         seen: dict[int, SocketPose] = {}
         while len(seen) < n and self.clock.now_ns() < deadline:
@@ -91,6 +92,7 @@ class TaskInputs:
             if (
                 s is not None
                 and s.found
+                and s.header.stamp_ns >= after_ns
                 and s.pose is not None
                 and s.confidence >= min_confidence
                 and self.age_s(s.header.stamp_ns) <= max(self.max_age_s, 2.0)

@@ -1,8 +1,10 @@
 """The task coroutine: answers `task/run` and `task/cancel`, publishes `task/status`.
 
 - `task/run` (TaskRequest -> TaskResult): runs one plug task to its end and replies with the
-  verdict. A second request while one runs is refused with an error reply naming the running
-  task; a payload that does not decode gets an error reply from the bus naming the problem.
+  verdict. An empty query is refused with an error reply (a command that moves the arm must be
+  an explicit request); a payload that does not decode gets an error reply from the bus naming
+  the problem; a second request while one runs is refused with an error reply naming the
+  running task.
 - `task/cancel` (CancelRequest or empty -> TaskStatus): stops the arm (HOLD: zero velocity, the
   gripper holds) and ends the running task CANCELLED.
 - `task/status`: at ``status_rate_hz`` (≥ 10 Hz) and at every transition.
@@ -69,8 +71,12 @@ class TaskNode:
 
     async def run(self) -> None:
         """Serve queries and publish status until cancelled."""
-        self.bus.queryable("task/run", TaskRequest, self._on_run)
-        self.bus.queryable("task/cancel", CancelRequest, self._on_cancel)
+        # declared per run: a restarted node (after a crash) must not leave a second
+        # queryable answering on the same key
+        served = [
+            self.bus.queryable("task/run", TaskRequest, self._on_run),
+            self.bus.queryable("task/cancel", CancelRequest, self._on_cancel),
+        ]
         pump = asyncio.create_task(self.control.pump(), name="task-control-pump")
         rate = Rate(self.clock, self.cfg.status_rate_hz)
         try:
@@ -78,6 +84,8 @@ class TaskNode:
                 await rate.tick()
                 self._publish_status()
         finally:
+            for q in served:
+                q.close()
             pump.cancel()
             if self._running is not None:
                 self._running.cancel()
@@ -101,7 +109,11 @@ class TaskNode:
 
     async def _on_run(self, request: TaskRequest | None) -> TaskResult:
         if request is None:
-            request = TaskRequest(header=Header(stamp_ns=self.clock.now_ns()))
+            raise ValueError(
+                "empty task/run request: a task moves the arm, so it runs only on an explicit "
+                "TaskRequest (cable_profile 'power' or 'hdmi', optionally target_socket, "
+                "timeout_s, stop_after); `cableplug trigger --cable ...` sends one"
+            )
         if request.target_socket not in KNOWN_TARGETS:
             raise ValueError(
                 f"unknown target socket {request.target_socket!r}; this service knows "

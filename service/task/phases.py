@@ -5,10 +5,12 @@ recovery action, within the bounded retries), ``FAIL`` ends the task. Success is
 the service's own sensing (cable model, socket pose, what the arm felt), never from simulator
 truth.
 
-- Initialize: the target socket pose (median of a few confident estimates), a valid cable model.
-- Grasp: open, planned move to the pre-grasp pose above the model's grasp pose, descend along
-  the approach axis, close; in hand when the fingers stopped on something and the model's cable
-  passes within ``grasp_check_distance_m`` of the jaws.
+- Initialize: from the observation pose, the target socket pose (median of a few confident
+  estimates: the empty hole), a valid cable model whose plug is elsewhere (the source).
+- Grasp: from the observation pose with a fresh model; open, planned move to the pre-grasp
+  pose above the model's grasp pose, descend along the approach axis, close; in hand when the
+  fingers stopped on something and the model's cable passes within ``grasp_check_distance_m``
+  of the jaws.
 - Unplug: pull along world +y; out when the model's tip is ``unplugged_distance_m`` in front
   of the wall plane (the cable moved with the gripper).
 - Pre-insert: the pose-alignment servo of the `cable_tip` frame onto `pre_insert`, then a
@@ -57,6 +59,7 @@ class TaskContext:
     T_world_socket: np.ndarray | None = None
     T_world_pre: np.ndarray | None = None
     insert_direction: np.ndarray | None = None
+    observed_ns: int = 0  # when the arm last reached the observation pose (service time)
     notes: list[str] = field(default_factory=list)
 
 
@@ -78,10 +81,16 @@ def _tip(model: CableModel) -> np.ndarray:
 
 
 async def initialize(ctx: TaskContext) -> Result:
+    """From the observation pose (wherever the last task, cancel or failure left the arm: near
+    a socket the arm hides the head camera's view of the wall and the wrist camera sees only
+    part of the cable): the target socket from fresh estimates, then a fresh valid model."""
     cfg = ctx.cfg
     timeout = cfg.timeouts_s.initialize
+    why = await observe(ctx)
+    if why:
+        return retry(f"cannot reach the observation pose: {why}")
     sockets = await ctx.inputs.wait_sockets(
-        cfg.socket_estimates, cfg.socket_min_confidence, timeout
+        cfg.socket_estimates, cfg.socket_min_confidence, timeout, after_ns=ctx.observed_ns
     )
     if len(sockets) < cfg.socket_estimates:
         last = ctx.inputs.socket.get()
@@ -91,9 +100,17 @@ async def initialize(ctx: TaskContext) -> Result:
         )
     ctx.T_world_socket = average_socket_frames([s.pose.matrix() for s in sockets if s.pose])
     ctx.T_world_pre = pre_insert_pose(ctx.T_world_socket, cfg.pre_insert_stand_off_m)
-    model = await ctx.inputs.wait_model(timeout)
+    model = await ctx.inputs.wait_model(timeout, after_ns=ctx.observed_ns)
     if model is None:
         return retry(f"no valid cable model ({_model_reason(ctx)})")
+    # source and target from perception: the target is the empty hole the head camera found,
+    # the source is where the cable's plug is; the two must be different sockets
+    gap = float(np.linalg.norm(_tip(model)[:3, 3] - ctx.T_world_socket[:3, 3]))
+    if gap < cfg.source_target_min_m:
+        return retry(
+            f"the plug's tip is {gap * 100:.1f} cm from the target socket found: "
+            "that socket holds the plug, not an empty hole"
+        )
     return ok()
 
 
@@ -105,11 +122,17 @@ def _model_reason(ctx: TaskContext) -> str:
 
 
 async def grasp(ctx: TaskContext) -> Result:
+    """Every attempt (the first and each retry) grasps from a fresh look at the cable from the
+    observation pose: a model of a cloud captured after the fingers opened there."""
     cfg, control = ctx.cfg, ctx.control
+    why = await observe(ctx)
+    if why:
+        return retry(f"cannot reach the observation pose: {why}")
     st = await control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
     if st.state != GoalState.DONE:
         return retry(f"gripper did not open: {st.reason}")
-    model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4)
+    look_ns = max(ctx.observed_ns, st.header.stamp_ns)
+    model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4, after_ns=look_ns)
     if model is None or model.T_world_ee_grasp is None:
         return retry(f"no valid cable model to grasp ({_model_reason(ctx)})")
     T_grasp = model.T_world_ee_grasp.matrix()
@@ -168,11 +191,30 @@ async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Resu
     return retry(reason)
 
 
-async def observe(ctx: TaskContext) -> None:
-    """Move to the observation joint pose (``observe_joints_rad``), out of the cameras' way."""
-    await ctx.control.run_goal(
-        GoalKind.MOVE_JOINTS, joints_rad=tuple(ctx.cfg.observe_joints_rad), timeout_s=15.0
-    )
+async def observe(ctx: TaskContext) -> str:
+    """Move to the observation joint pose (``observe_joints_rad``), out of the cameras' way,
+    unless the arm is there already; ``ctx.observed_ns`` is then the time it was there (frames
+    captured after it show the scene from there). Returns "" or why the pose was not reached."""
+    target = np.asarray(ctx.cfg.observe_joints_rad, dtype=float)
+    arm = await ctx.inputs.wait_arm(ctx.cfg.input_max_age_s)
+    if arm is None or _joint_gap_rad(arm.position_rad, target) > OBSERVE_TOLERANCE_RAD:
+        st = await ctx.control.run_goal(
+            GoalKind.MOVE_JOINTS, joints_rad=tuple(target), timeout_s=15.0
+        )
+        if st.state != GoalState.DONE:
+            return st.reason or st.state.value
+    ctx.observed_ns = ctx.inputs.clock.now_ns()
+    return ""
+
+
+#: The arm is "at the observation pose" when every joint is this close to it [rad].
+OBSERVE_TOLERANCE_RAD = 0.01
+
+
+def _joint_gap_rad(q: np.ndarray, target: np.ndarray) -> float:
+    """The largest joint difference, continuous joints (reported in [0, 2π)) wrapped."""
+    d = np.asarray(q, dtype=float) - target
+    return float(np.max(np.abs((d + np.pi) % (2 * np.pi) - np.pi)))
 
 
 async def unplug(ctx: TaskContext) -> Result:

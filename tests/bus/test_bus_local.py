@@ -104,7 +104,12 @@ async def test_query_timeout_and_handler_errors(bus_pair) -> None:
     a.queryable("q", TaskRequest, bad_reply)
     await asyncio.sleep(0.2)
     with pytest.raises(QueryError) as err:
-        await b.query("q", TaskRequest(header=Header(stamp_ns=0)), TaskResult, timeout_s=5)
+        await b.query(
+            "q",
+            TaskRequest(header=Header(stamp_ns=0), cable_profile="power"),
+            TaskResult,
+            timeout_s=5,
+        )
     assert "not a Message" in err.value.reason
 
     with pytest.raises(QueryError) as err:
@@ -153,7 +158,7 @@ async def test_bad_keys_and_types_are_rejected(bus) -> None:
         bus.subscribe("a//b", TaskStatus)
     pub = bus.publisher("s", TaskStatus)
     with pytest.raises(TypeError, match="sends TaskStatus, got TaskRequest"):
-        pub.put(TaskRequest(header=Header(stamp_ns=0)))
+        pub.put(TaskRequest(header=Header(stamp_ns=0), cable_profile="power"))
     with pytest.raises(ValueError, match="maxsize"):
         bus.subscribe("s", TaskStatus, maxsize=0)
 

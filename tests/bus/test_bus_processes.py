@@ -32,7 +32,7 @@ def reap() -> Iterator[list[subprocess.Popen[bytes]]]:
 
 
 def request(target: str) -> TaskRequest:
-    return TaskRequest(header=Header(stamp_ns=0), target_socket=target)
+    return TaskRequest(header=Header(stamp_ns=0), target_socket=target, cable_profile="power")
 
 
 async def test_pubsub_from_another_process(bus: Bus, reap: list) -> None:

@@ -264,3 +264,16 @@ async def test_goals_over_the_bus_and_stop(rig, bus):
 def test_make_model_roundtrip():
     m = make_model(5, np.eye(4), 6)
     assert m.valid and m.cloud_stamp_ns == 5
+
+
+async def test_a_hold_goal_lasts_past_its_timeout_until_replaced(rig):
+    """A hold is not a motion that can take too long: it runs until a new goal replaces it."""
+    node, drv, clock = rig()
+    node.submit(goal(clock, 1, GoalKind.HOLD, timeout_s=0.2))
+    await step_periods(node, drv, 100)  # 1 s of service time, five times its timeout
+    assert node.active.goal.goal_id == 1 and node.active.state is GoalState.RUNNING
+    assert node.last_status.state is GoalState.RUNNING
+    assert all(not np.any(c) for c in drv.commands)
+    node.submit(goal(clock, 2, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.02))
+    await step_periods(node, drv, 2)
+    assert node.active.goal.goal_id == 2

@@ -259,7 +259,7 @@ def test_decode_any_needs_a_known_schema() -> None:
 
 def test_decode_error_is_a_value_error_and_defaults_to_no_key() -> None:
     with pytest.raises(ValueError, match="<no key>: expected schema"):
-        decode(encode(TaskRequest(header=Header(stamp_ns=0))), TaskStatus)
+        decode(encode(TaskRequest(header=Header(stamp_ns=0), cable_profile="power")), TaskStatus)
 
 
 def test_encode_rejects_what_is_not_a_message() -> None:

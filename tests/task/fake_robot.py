@@ -27,6 +27,7 @@ from schemas.messages import (
     GripperInfo,
     SocketPose,
 )
+from service.task.config import TaskConfig
 
 WALL_Y = -0.6
 SOURCE = np.array([-0.1, WALL_Y, 0.35])
@@ -58,6 +59,8 @@ class FakeRobot:
         # (``plug_tip_m``, published when ``publish_plug``) stays on the plug
         self.model_error_after_release = np.zeros(3)
         self.publish_plug = True
+        # the joints: at the observation pose until a motion goal moves the arm elsewhere
+        self.q = np.asarray(TaskConfig().observe_joints_rad, dtype=float)
         self._status = bus.publisher("control/status", ControlStatus)
         self._model = bus.publisher("model/cable", CableModel)
         self._socket = bus.publisher("perception/socket", SocketPose)
@@ -68,9 +71,13 @@ class FakeRobot:
     def _hdr(self) -> Header:
         return Header(stamp_ns=self.clock.now_ns())
 
+    def empty_socket(self) -> np.ndarray:
+        """The socket perception reports: the hole the plug is not in (the farther one)."""
+        return max((SOURCE, TARGET), key=lambda s: float(np.linalg.norm(self.tip - s)))
+
     def publish_inputs(self) -> None:
         now = self.clock.now_ns()
-        T_sock = frame_from_x_axis(np.array([0.0, 1.0, 0.0]), TARGET)
+        T_sock = frame_from_x_axis(np.array([0.0, 1.0, 0.0]), self.empty_socket())
         self._socket.put(
             SocketPose(
                 header=self._hdr(),
@@ -119,7 +126,7 @@ class FakeRobot:
         self._arm.put(
             ArmState(
                 header=self._hdr(),
-                position_rad=np.zeros(6),
+                position_rad=self.q.copy(),
                 velocity_radps=np.zeros(6),
                 command_radps=np.zeros(6),
                 T_world_ee=Pose.from_matrix(T_ee),
@@ -176,16 +183,22 @@ class FakeRobot:
         )
 
     def _apply(self, goal: ControlGoal) -> None:
+        if goal.kind == GoalKind.MOVE_JOINTS:
+            self.q = np.asarray(goal.joints_rad, dtype=float)
+        elif goal.kind in (GoalKind.MOVE_POSE, GoalKind.LINE, GoalKind.ALIGN):
+            self.q = self.q + 0.05  # anywhere but the observation pose
         if goal.kind == GoalKind.GRIPPER:
-            self.released = self.released or (self.closed and not goal.close)
+            # released once the closed fingers open; a new grasp (closing) holds the plug again
+            self.released = (self.released or (self.closed and not goal.close)) and not goal.close
             self.closed = bool(goal.close)
         elif goal.kind == GoalKind.LINE and self.closed:
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
-            if np.linalg.norm(self.tip - TARGET) < 0.02:
-                self.tip = TARGET.copy()
-                if self.insert_misses > 0:
-                    self.insert_misses -= 1
-                    self.tip = TARGET + self.miss_offset
+            for socket in (SOURCE, TARGET):
+                if np.linalg.norm(self.tip - socket) < 0.02:
+                    self.tip = socket.copy()
+                    if self.insert_misses > 0:
+                        self.insert_misses -= 1
+                        self.tip = socket + self.miss_offset
         elif goal.kind in (GoalKind.LINE, GoalKind.MOVE_JOINTS) and self.released:
             # the open hand moves after the release
             self.model_visible = self.hidden_retreats <= 0

@@ -95,10 +95,31 @@ def _log_lines(log) -> list[dict]:
     return out
 
 
+def _raw(mode: str, port: int, robot: str) -> subprocess.Popen:
+    """tests/task/raw_client.py: a client without the project's code, in its own process."""
+    return subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("raw_client.py")), mode, str(port), robot],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
 def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
     proc, port, robot, sock, log = daemon
     assert "READY=1" in _notifications(sock, "READY=1", 60), "no READY from the service"
     assert "WATCHDOG=1" in _notifications(sock, "WATCHDOG=1", 5), "no watchdog ping while healthy"
+
+    # an EMPTY task/run from a raw client is refused with the reason, and nothing moves: no
+    # goal reaches the control loop (arm/state's goal_id stays 0), no task runs
+    empty = _raw("empty-run", port, robot)
+    out, err = empty.communicate(timeout=60)
+    assert empty.returncode == 0, err
+    reply, watched = (json.loads(line) for line in out.splitlines())
+    assert reply["oks"] == 0 and len(reply["errors"]) == 1, reply
+    assert "empty task/run request" in reply["errors"][0], reply
+    assert watched["goal_ids"] == [0] and not watched["running"], watched
 
     quick = _trigger(port, robot, "--stop-after", "initialize", "--timeout", "30")
     out, err = quick.communicate(timeout=60)
@@ -106,13 +127,26 @@ def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
     result = json.loads(out)
     assert result["success"] and list(result["phase_durations_s"]) == ["initialize"]
 
-    # a second, whole task: SIGTERM while it runs
+    # a second, whole task: SIGTERM while it runs (the arm moving), watched by a raw client
+    watcher = _raw("watch", port, robot)
     full = _trigger(port, robot, "--timeout", "120")
-    time.sleep(4.0)
+    deadline = time.monotonic() + 30
+    assert watcher.stdout is not None
+    for line in watcher.stdout:  # wait until the arm moves
+        if json.loads(line)["v"] > 0.05 or time.monotonic() > deadline:
+            break
     t_signal = time.time()
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(15) == 0
     t_exit = time.time()
+    time.sleep(0.5)
+    watcher.kill()
+    seen = [json.loads(line) for line in watcher.stdout.read().splitlines() if line]
+    assert seen, "the watcher saw no arm/state after SIGTERM"
+    moving = [s for s in seen if s["v"] > 0.05]
+    assert moving or time.monotonic() <= deadline, "the arm never moved before SIGTERM"
+    # the last arm/state a watcher gets says the arm stopped: read back at rest, zero command
+    assert seen[-1]["v"] < 1e-3 and seen[-1]["c"] == 0.0, seen[-3:]
     assert "STOPPING=1" in _notifications(sock, "STOPPING=1", 2)
     lines = [e for e in _log_lines(log) if e.get("msg", "").startswith("shutdown:")]
     msgs = [e["msg"] for e in lines]

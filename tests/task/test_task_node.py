@@ -7,7 +7,7 @@ import asyncio
 
 import numpy as np
 import pytest
-from fake_robot import TARGET, FakeRobot
+from fake_robot import SOURCE, TARGET, FakeRobot
 
 from schemas.base import Header
 from schemas.messages import GoalKind, Phase, TaskRequest, TaskResult, TaskStatus
@@ -43,7 +43,7 @@ async def rig(request):
 
 
 def _request(timeout_s: float = 60.0) -> TaskRequest:
-    return TaskRequest(header=Header(stamp_ns=0), timeout_s=timeout_s)
+    return TaskRequest(header=Header(stamp_ns=0), cable_profile="power", timeout_s=timeout_s)
 
 
 async def test_a_task_runs_all_phases_and_succeeds_from_its_own_sensing(rig):
@@ -86,6 +86,52 @@ async def test_a_malformed_request_gets_an_error_reply_naming_the_problem(rig):
     # and the service still answers
     st = await client.query("task/cancel", None, TaskStatus, timeout_s=10)
     assert st.running is False
+
+
+async def test_an_empty_run_request_is_refused_with_the_reason_and_nothing_moves(rig):
+    node, robot, client, _ = rig
+
+    def ask_empty() -> tuple[list[str], int]:  # a raw Zenoh query without any payload
+        replies = list(client.session.get(client.key("task/run"), timeout=5))
+        errs = [r.err.payload.to_bytes().decode() for r in replies if r.err is not None]
+        return errs, sum(r.ok is not None for r in replies)
+
+    errs, oks = await asyncio.to_thread(ask_empty)
+    assert oks == 0 and len(errs) == 1 and "empty task/run request" in errs[0], errs
+    await asyncio.sleep(0.5)
+    assert robot.goals == [] and not node.busy  # no goal reached the (fake) control loop
+    assert node.results == []
+
+
+async def test_task_after_task_takes_the_plug_from_where_the_last_one_left_it(rig):
+    """The second task starts with the arm where the first ended (near the target) and the plug
+    seated in the target: it returns to the observation pose first, takes the empty hole (the
+    first task's source) as its target and plugs the cable back there."""
+    node, robot, client, _ = rig
+    first = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert first.success, first.failure_reason
+    assert np.allclose(robot.tip, TARGET)
+    observe = np.asarray(node.cfg.observe_joints_rad)
+    assert not np.allclose(robot.q, observe)  # the first task left the arm elsewhere
+    n_first = len(robot.goals)
+    second = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert second.success, second.failure_reason
+    assert np.allclose(robot.tip, SOURCE)  # the fake's truth: back in the first socket
+    goals = robot.goals[n_first:]
+    assert goals[0].kind == GoalKind.MOVE_JOINTS
+    assert np.allclose(goals[0].joints_rad, observe)
+
+
+async def test_a_model_with_the_plug_at_the_target_socket_is_refused(rig):
+    """Perception's target must be the empty hole: a plug tip at the socket it found means it
+    took the occupied socket, and the task does not grasp from that."""
+    node, robot, client, _ = rig
+    robot.empty_socket = lambda: robot.tip.copy()  # the "target" is where the plug sits
+    req = TaskRequest(header=Header(stamp_ns=0), cable_profile="power", timeout_s=30)
+    result = await client.query("task/run", req, TaskResult, timeout_s=40)
+    assert not result.success and result.failed_phase == Phase.INITIALIZE
+    assert "holds the plug" in result.failure_reason
+    assert GoalKind.GRIPPER not in [g.kind for g in robot.goals]
 
 
 async def test_cancel_stops_the_arm_and_ends_cancelled(rig):
@@ -132,7 +178,9 @@ async def test_status_is_published_at_10_hz_or_more_while_running(rig):
 
 async def test_stop_after_runs_only_the_phases_asked_for(rig):
     node, robot, client, _ = rig
-    req = TaskRequest(header=Header(stamp_ns=0), timeout_s=60, stop_after="grasp")
+    req = TaskRequest(
+        header=Header(stamp_ns=0), cable_profile="power", timeout_s=60, stop_after="grasp"
+    )
     result = await client.query("task/run", req, TaskResult, timeout_s=60)
     assert result.success and list(result.phase_durations_s) == ["initialize", "grasp"]
     assert robot.closed and GoalKind.ALIGN not in [g.kind for g in robot.goals]
@@ -158,7 +206,9 @@ async def test_a_lost_goal_is_sent_again_and_run_once(rig):
 
 async def test_an_unknown_target_socket_is_refused_and_nothing_moves(rig):
     node, robot, client, _ = rig
-    req = TaskRequest(header=Header(stamp_ns=0), target_socket="kitchen", timeout_s=10)
+    req = TaskRequest(
+        header=Header(stamp_ns=0), target_socket="kitchen", cable_profile="power", timeout_s=10
+    )
     with pytest.raises(QueryError, match="unknown target socket 'kitchen'"):
         await client.query("task/run", req, TaskResult, timeout_s=10)
     assert robot.goals == []
