@@ -1,0 +1,34 @@
+"""`bench series`: two tasks in a row on one service, judged by the simulator's truth (the plug
+goes to the empty socket and back), and the series' truth rule."""
+
+from __future__ import annotations
+
+import pytest
+
+from service.bench.series import run_series, series_truth
+from service.bench.trials import trial_config
+from service.bus.loopback import free_port, loopback_config
+from service.config import ServiceConfig
+
+
+def test_the_truth_of_a_series_task_is_the_other_socket():
+    assert series_truth("source", "target") and series_truth("target", "source")
+    assert not series_truth("target", "target")  # back where it started: not plugged anew
+    assert not series_truth("source", None)  # dropped or held
+    assert series_truth(None, "target")  # no socket at the start: any socket is the goal
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+async def test_two_tasks_in_a_row_on_one_service_move_the_plug_there_and_back():
+    cfg = trial_config(
+        ServiceConfig(bus=loopback_config(free_port())), 3, "power", "random", speed=1.0
+    )
+    rows = await run_series(cfg, 2, timeout_s=60.0)
+    for r in rows:
+        assert r["success"] and r["truth_success"], r
+    assert [(r["seated_before"], r["seated_after"]) for r in rows] == [
+        ("source", "target"),
+        ("target", "source"),
+    ]
+    assert rows[-1]["limit_violations"] == 0
