@@ -17,7 +17,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_client_args(p)
     p.add_argument("--target", default="target", help="target socket name (default: target)")
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power", help="cable profile")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        required=True,
+        help="the cable in the socket (its profile: plug length, grasp window); required, as a "
+        "task moves the arm only on an explicit request",
+    )
     p.add_argument(
         "--timeout",
         type=float,

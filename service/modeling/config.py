@@ -75,6 +75,10 @@ class ModelingConfig(Section):
       ``cable_tip`` x is the normalised weighted mean (1 - w) tangent + w plug axis, unless the
       two differ by more than plug_axis_max_deg (then the tangent alone; 0: never blended);
       ``service.modeling.tip.blend_plug_axis``.
+    - plug_axis_refuse_deg / plug_tip_refuse_m: beyond these the model does not explain the
+      measured plug and is refused (``service.modeling.validity.check_plug_agreement``): the
+      tangent 20° off the plug's axis (the normal disagreement is at most 7-11°), the
+      measured tip 3 cm off the tangent's line.
     - tangent: ``derivative`` takes the frames' x from the fitted curve's derivative at the
       sample; ``chord`` is the paper's l_i (p_i to p_i+1).
     - max_fit_points: a larger cloud is thinned by a uniform stride before everything else
@@ -103,6 +107,8 @@ class ModelingConfig(Section):
     plug_tip_offset_max_m: float = Field(default=0.015, ge=0.0)
     plug_axis_weight: float = Field(default=0.34, ge=0.0, le=1.0)
     plug_axis_max_deg: float = Field(default=15.0, ge=0.0, le=90.0)
+    plug_axis_refuse_deg: float = Field(default=20.0, gt=0.0, le=180.0)
+    plug_tip_refuse_m: float = Field(default=0.03, gt=0.0)
     s_shape_inner_fraction: float = Field(default=0.8, gt=0.0, le=1.0)
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)

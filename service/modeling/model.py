@@ -27,7 +27,7 @@ from service.modeling.tip import (
     tip_origin_m,
     tip_point_and_direction,
 )
-from service.modeling.validity import check_fit, screen_points
+from service.modeling.validity import check_fit, check_plug_agreement, screen_points
 
 
 @dataclass
@@ -54,6 +54,10 @@ class CableFit:
     residual_rms_m: float = 0.0
 
 
+class _Refused(Exception):
+    """The fit does not explain the measured plug (the reason is the message)."""
+
+
 def _chord_directions(samples_m: np.ndarray) -> np.ndarray:
     """The paper's l_i: the unit chord from p_i+1 to p_i is the tangent at p_i (the last
     sample takes the chord before it), pointing towards the tip (towards smaller y)."""
@@ -62,19 +66,25 @@ def _chord_directions(samples_m: np.ndarray) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def _tip(fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera, axis) -> np.ndarray:
-    """T_world_tip: x from the tip's own refit (``service.modeling.tip``), or the paper's
-    chord l_1 when ``tangent`` is ``chord``, blended with the plug's measured ``axis`` when
-    there is one (``blend_plug_axis``); p1 moved to the axis when the camera is known; the
-    origin at the plug's tip (``tip_origin_m``)."""
+def _tip(fit, y_lo, samples, dirs, cfg: ModelingConfig, prof, hint, camera, axis):
+    """(T_world_tip, "") or (None, why the model does not explain the measured plug:
+    ``validity.check_plug_agreement``). T_world_tip: x from the tip's own refit
+    (``service.modeling.tip``), or the paper's chord l_1 when ``tangent`` is ``chord``,
+    blended with the plug's measured ``axis`` when there is one (``blend_plug_axis``); p1
+    moved to the axis when the camera is known; the origin at the plug's tip
+    (``tip_origin_m``)."""
     if cfg.tangent == "chord":
         p1, out_dir = samples[0], dirs[0]
     else:
         p1, out_dir = tip_point_and_direction(fit, y_lo)
     if camera is not None and prof.cable_radius_m > 0:
         p1 = surface_to_axis(p1[None], out_dir[None], camera, prof.cable_radius_m)[0]
+    tip_hint = hint if cfg.use_plug_tip else None
+    reason = check_plug_agreement(p1, out_dir, tip_hint, axis, prof.plug_length_m, cfg)
+    if reason:
+        return None, reason
     out_dir = blend_plug_axis(out_dir, axis, cfg)
-    return tip_frame(tip_origin_m(p1, out_dir, prof, cfg, hint), out_dir, 0.0)
+    return tip_frame(tip_origin_m(p1, out_dir, prof, cfg, hint), out_dir, 0.0), ""
 
 
 def _thin(xyz: np.ndarray, count: int) -> np.ndarray:
@@ -91,7 +101,9 @@ def _frames(out: CableFit, fit, cfg: ModelingConfig, prof, hint, camera, axis) -
     samples, dirs = sample_along_y(fit, cfg.sample_count)
     if cfg.tangent == "chord":
         dirs = _chord_directions(samples)
-    out.T_world_tip = _tip(fit, y_lo, samples, dirs, cfg, prof, hint, camera, axis)
+    out.T_world_tip, reason = _tip(fit, y_lo, samples, dirs, cfg, prof, hint, camera, axis)
+    if reason:
+        raise _Refused(reason)
     if camera is not None and prof.cable_radius_m > 0:
         samples = surface_to_axis(samples, dirs, camera, prof.cable_radius_m)
     out.samples_m, out.arc_lengths_m = samples, arc_lengths_m(samples, prof.plug_length_m)
@@ -145,7 +157,10 @@ def fit_cable(
     if reason:
         return out
     axis = None if plug_direction is None else np.asarray(plug_direction, dtype=float)
-    notes = ([note] if note else []) + _frames(out, fit, cfg, prof, hint, camera, axis)
+    try:
+        notes = ([note] if note else []) + _frames(out, fit, cfg, prof, hint, camera, axis)
+    except _Refused as e:
+        return CableFit(False, str(e), name, xyz.shape[1], a, b, residual_rms_m=fit.residual_rms_m)
     if not _all_finite(out.samples_m, out.T_world_tip, out.T_world_grasp, out.T_world_ee_grasp):
         return CableFit(False, "the model produced a non-finite frame", name, xyz.shape[1], a, b)
     out.valid, out.reason = True, "; ".join(notes)

@@ -12,6 +12,13 @@ after the fit (:func:`check_fit`)
   residual RMS at most ``max_residual_rms_m`` -> sharpest bend radius at least
   ``min_bend_radius_m`` -> no S shape: a cubic must not beat the quadratic by more than
   ``s_shape_gain_m`` with its inflection inside the inner ``s_shape_inner_fraction`` of y.
+at the tip (:func:`check_plug_agreement`), when perception identified the plug
+  the model must explain it: the tangent at p1 within ``plug_axis_refuse_deg`` of the plug's
+  measured axis, and the measured plug tip within ``plug_tip_refuse_m`` of the line p1 + s t.
+  The plug is rigid and measured on its own; a single bend that misses it by that much no
+  longer describes the cable (a weight at the tip bends the held stretch out of one quadratic:
+  the curve then points the tip frame the wrong way, and acting on it aligns a plug that is
+  not where the frame says). Such a model is refused, not used.
 The fold test and the ⊃ rule between the two are in ``service.modeling.fold``.
 """
 
@@ -138,4 +145,40 @@ def check_fit(fit: TwoPlaneFit, y_lo_m: float, y_hi_m: float, cfg: ModelingConfi
                 f"S shape on the {name} projection: a cubic with an inflection inside the cloud "
                 f"fits {(rms_q - rms_c) * 1000:.1f} mm RMS better than the quadratic"
             )
+    return ""
+
+
+def check_plug_agreement(
+    p1_m: np.ndarray,
+    tangent: np.ndarray,
+    plug_tip_m: np.ndarray | None,
+    plug_axis: np.ndarray | None,
+    plug_length_m: float,
+    cfg: ModelingConfig,
+) -> str:
+    """Why the model's tip (p1, unit ``tangent`` out of the cable) does not explain the plug
+    perception measured (its tip, its axis out of the cable), or "" (also when none was)."""
+    t = np.asarray(tangent, dtype=float)
+    if plug_axis is not None:
+        a = np.asarray(plug_axis, dtype=float)
+        norm = float(np.linalg.norm(a))
+        if math.isfinite(norm) and norm > 1e-9:
+            c = max(-1.0, min(1.0, float(a @ t) / norm))
+            angle = math.degrees(math.acos(c))
+            if angle > cfg.plug_axis_refuse_deg:
+                return (
+                    f"the model no longer fits the plug: its tangent at the tip is {angle:.0f} deg "
+                    f"from the plug's measured axis (at most {cfg.plug_axis_refuse_deg:.0f})"
+                )
+    if plug_tip_m is not None:
+        rel = np.asarray(plug_tip_m, dtype=float) - np.asarray(p1_m, dtype=float)
+        if np.all(np.isfinite(rel)):
+            along = float(rel @ t)
+            across = float(np.linalg.norm(rel - along * t))
+            if across > cfg.plug_tip_refuse_m or along > plug_length_m + cfg.plug_tip_refuse_m:
+                return (
+                    f"the model no longer fits the plug: the measured plug tip is "
+                    f"{across * 1000:.0f} mm across and {along * 1000:.0f} mm along its tangent "
+                    f"line from p1 (at most {cfg.plug_tip_refuse_m * 1000:.0f} mm across)"
+                )
     return ""

@@ -88,6 +88,27 @@ class TaskConfig(Section):
     insert_speed_mps: float = Field(default=0.03, gt=0, le=0.1)
     seated_tolerance_m: float = Field(default=0.008, gt=0)
     released_tolerance_m: float = Field(default=0.015, gt=0)
+    #: The seated verdict (``service.task.seated``): after the release the tip must also be
+    #: within ``released_lateral_m`` across the socket axis (under the 12 mm a hole captures:
+    #: a plug beside the hole is farther) while ``released_tolerance_m`` bounds it along the
+    #: axis; the plug's measured axis within ``seated_max_angle_deg`` of the socket's; a valid
+    #: model's tip within ``model_agreement_m`` of the measured plug tip. Evidence must hold
+    #: for ``seated_looks`` looks in a row before the release and ``released_looks`` after
+    #: it (distinct wrist frames, 30 Hz), within ``seated_verify_s`` per verdict.
+    released_lateral_m: float = Field(default=0.010, gt=0)
+    #: After the alignment and the centring line, perception's measured plug (not only the
+    #: model) must be in front of the hole: its tip within ``aligned_lateral_m`` of the socket
+    #: axis and ``aligned_axial_m`` of the stand-off along it, its axis within
+    #: ``aligned_max_angle_deg`` of the socket's (the hole captures 12 mm and 8° in the
+    #: simulator; the measured plug errs 1-3 mm and ~2° at rest), else the phase re-aligns.
+    aligned_lateral_m: float = Field(default=0.008, gt=0)
+    aligned_axial_m: float = Field(default=0.015, gt=0)
+    aligned_max_angle_deg: float = Field(default=7.0, gt=0, le=90)
+    seated_max_angle_deg: float = Field(default=20.0, gt=0, le=90)
+    model_agreement_m: float = Field(default=0.03, gt=0)
+    seated_looks: int = Field(default=2, ge=1, le=30)
+    released_looks: int = Field(default=3, ge=1, le=30)
+    seated_verify_s: float = Field(default=2.0, gt=0)
     #: After release: rise this far along -approach at this speed (also the back-off's speed
     #: after a failed grasp), so the hand no longer supports the plug.
     retreat_distance_m: float = Field(default=0.05, gt=0)

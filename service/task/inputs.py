@@ -6,8 +6,12 @@ from typing import Any
 
 import numpy as np
 
-from schemas.messages import ArmState, CableModel, SocketPose
+from schemas.messages import ArmState, CableCloud, CableModel, SocketPose
 from service.clock import NS_PER_S, Clock
+from service.task.seated import Look
+
+#: How many recent clouds' plug axes are kept to pair with the models made from them.
+PLUG_AXES_KEPT = 64
 
 
 class TaskInputs:
@@ -19,6 +23,9 @@ class TaskInputs:
         self.socket = bus.latest("perception/socket", SocketPose)
         self.model = bus.latest("model/cable", CableModel)
         self.arm = bus.latest("arm/state", ArmState)
+        # perception's measured plug axis per cloud (the model carries only the plug's tip)
+        self._clouds = bus.subscribe("perception/cable_cloud", CableCloud, maxsize=PLUG_AXES_KEPT)
+        self._plug_axes: dict[int, np.ndarray] = {}
 
     def age_s(self, stamp_ns: int) -> float:
         return (self.clock.now_ns() - stamp_ns) / NS_PER_S
@@ -60,22 +67,42 @@ class TaskInputs:
                 return None
             await self.clock.sleep(0.02)
 
-    async def wait_plug_tip(self, timeout_s: float, after_ns: int = 0) -> np.ndarray | None:
-        """Wait (service time) for a fresh model newer than ``after_ns`` that places the plug's
-        tip: perception's measured plug tip (carried by valid and invalid models alike), else
-        the tip of a valid model; None when none came."""
+    def plug_axis(self, cloud_stamp_ns: int) -> np.ndarray | None:
+        """Perception's measured plug axis (unit, out of the cable) in the cloud stamped
+        ``cloud_stamp_ns``; None when the plug was not identified there or the cloud is gone."""
+        while (c := self._clouds.get_nowait()) is not None:
+            if c.found and c.plug_direction is not None:
+                a = np.asarray(c.plug_direction, dtype=float)
+                norm = float(np.linalg.norm(a))
+                if np.isfinite(norm) and norm > 1e-9:
+                    self._plug_axes[c.header.stamp_ns] = a / norm
+        while len(self._plug_axes) > PLUG_AXES_KEPT:
+            del self._plug_axes[min(self._plug_axes)]
+        return self._plug_axes.get(cloud_stamp_ns)
+
+    async def wait_look(self, timeout_s: float, after_ns: int) -> Look | None:
+        """Wait (service time) for a fresh model of a cloud captured after ``after_ns`` and
+        return the look at the plug it gives (:class:`service.task.seated.Look`); None when
+        none came."""
         deadline = self.clock.now_ns() + int(timeout_s * NS_PER_S)
         while True:
             m = self.model.get()
             if (
                 m is not None
-                and m.cloud_stamp_ns >= after_ns
+                and m.cloud_stamp_ns > after_ns
                 and self.age_s(m.cloud_stamp_ns) <= self.max_age_s
             ):
-                if m.plug_tip_m is not None:
-                    return np.asarray(m.plug_tip_m, dtype=float)
-                if m.valid and m.T_world_tip is not None:
-                    return np.asarray(m.T_world_tip.position_m, dtype=float)
+                valid = m.valid and m.T_world_tip is not None
+                T = m.T_world_tip.matrix() if valid and m.T_world_tip is not None else None
+                return Look(
+                    cloud_stamp_ns=m.cloud_stamp_ns,
+                    plug_tip_m=None if m.plug_tip_m is None else np.asarray(m.plug_tip_m, float),
+                    plug_axis=self.plug_axis(m.cloud_stamp_ns) if m.plug_tip_m else None,
+                    model_tip_m=None if T is None else T[:3, 3].copy(),
+                    model_axis=None if T is None else T[:3, 0].copy(),
+                    model_samples_m=np.asarray(m.samples_m, float) if valid else None,
+                    plug_length_m=float(m.arc_lengths_m[0]) if len(m.arc_lengths_m) else 0.0,
+                )
             if self.clock.now_ns() >= deadline:
                 return None
             await self.clock.sleep(0.02)

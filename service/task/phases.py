@@ -15,8 +15,10 @@ truth.
   of the wall plane (the cable moved with the gripper).
 - Pre-insert: the pose-alignment servo of the `cable_tip` frame onto `pre_insert`, then a
   short line across the socket axis that removes the servo's residual offset.
-- Insert: a line along the `cable_tip` x axis that stops on contact; seated when the model's tip
-  is at the socket centre, and still there after the gripper let go and the arm retreated.
+- Insert: a line along the `cable_tip` x axis that stops on contact; seated when looks in a row
+  show the plug in the hole (``service.task.seated``: the measured plug's tip on the socket
+  axis at the face, its axis along the socket's, the model consistent with it), before the
+  gripper lets go and again after it let go and the arm retreated.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from service.task.config import TaskConfig
 from service.task.control_client import ControlClient
 from service.task.frames import average_socket_frames, distance_from_wall_m
 from service.task.inputs import TaskInputs
+from service.task.seated import SeatedTolerance, judge
 
 
 class Outcome(enum.Enum):
@@ -255,7 +258,33 @@ async def pre_insert(ctx: TaskContext) -> Result:
         return retry(f"no valid cable model after the alignment ({_model_reason(ctx)})")
     tip_x = _tip(model)[:3, 0]
     ctx.insert_direction = tip_x / np.linalg.norm(tip_x)
-    return await _center_on_axis(ctx, _tip(model)[:3, 3])
+    centred = await _center_on_axis(ctx, _tip(model)[:3, 3])
+    if centred.outcome is not Outcome.OK:
+        return centred
+    why = await _seated(ctx, _in_front_tolerance(ctx.cfg), ctx.cfg.seated_looks, _pre_frame(ctx))
+    if why:
+        return retry(f"the measured plug is not in front of the hole after the alignment: {why}")
+    return ok()
+
+
+def _pre_frame(ctx: TaskContext) -> np.ndarray:
+    """The socket's frame moved out to the pre-insert point: where the plug's tip must be."""
+    assert ctx.T_world_socket is not None and ctx.T_world_pre is not None
+    T = ctx.T_world_socket.copy()
+    T[:3, 3] = ctx.T_world_pre[:3, 3]
+    return T
+
+
+def _in_front_tolerance(cfg: TaskConfig) -> SeatedTolerance:
+    """After the alignment: the measured plug, not only the model, must be where insertion
+    captures it (a model bent away from the plug aligns a frame, not the plug)."""
+    return SeatedTolerance(
+        cfg.aligned_lateral_m,
+        cfg.aligned_axial_m,
+        cfg.aligned_max_angle_deg,
+        cfg.model_agreement_m,
+        require_plug=True,
+    )
 
 
 async def _center_on_axis(ctx: TaskContext, p_tip: np.ndarray) -> Result:
@@ -304,10 +333,58 @@ async def insert(ctx: TaskContext) -> Result:
     if st.state != GoalState.DONE:
         return await _withdraw(ctx, f"insertion move failed: {st.reason}")
     await ctx.inputs.clock.sleep(cfg.settle_s)
-    gap = await _tip_to_socket_m(ctx)
-    if gap is None or gap > cfg.seated_tolerance_m:
-        return await _withdraw(ctx, _gap_text("before release", gap))
+    why = await _seated(ctx, _held_tolerance(cfg), cfg.seated_looks)
+    if why:
+        return await _withdraw(ctx, f"not seated before release: {why}")
     return await _release_and_verify(ctx)
+
+
+def _held_tolerance(cfg: TaskConfig) -> SeatedTolerance:
+    """Before the release: the plug held at the socket face, seen from the hand."""
+    return SeatedTolerance(
+        cfg.seated_tolerance_m,
+        cfg.seated_tolerance_m,
+        cfg.seated_max_angle_deg,
+        cfg.model_agreement_m,
+    )
+
+
+def _released_tolerance(cfg: TaskConfig) -> SeatedTolerance:
+    """After the release: the farther view (retreated hand, observation pose)."""
+    return SeatedTolerance(
+        cfg.released_lateral_m,
+        cfg.released_tolerance_m,
+        cfg.seated_max_angle_deg,
+        cfg.model_agreement_m,
+    )
+
+
+async def _seated(
+    ctx: TaskContext, tol: SeatedTolerance, looks: int, T_world_hole: np.ndarray | None = None
+) -> str:
+    """Empty once ``looks`` looks in a row (models of distinct clouds captured from now on)
+    show the plug at ``T_world_hole`` (default: seated in the target socket;
+    ``service.task.seated``); else why not: a look that contradicts restarts the count, and
+    no run of ``looks`` within ``seated_verify_s`` is a no."""
+    assert ctx.T_world_socket is not None
+    T_hole = ctx.T_world_socket if T_world_hole is None else T_world_hole
+    clock, cfg = ctx.inputs.clock, ctx.cfg
+    deadline = clock.now_ns() + int(cfg.seated_verify_s * 1e9)
+    after, streak, why = clock.now_ns(), 0, "no fresh look at the plug"
+    while streak < looks:
+        left_s = (deadline - clock.now_ns()) / 1e9
+        look = await ctx.inputs.wait_look(max(left_s, 0.0), after_ns=after) if left_s > 0 else None
+        if look is None:
+            return why
+        after = look.cloud_stamp_ns
+        verdict, reason = judge(look, T_hole, tol)
+        if verdict is True:
+            streak += 1
+        elif verdict is False:
+            streak, why = 0, reason
+        elif streak == 0:
+            why = reason
+    return ""
 
 
 async def _release_and_verify(ctx: TaskContext) -> Result:
@@ -329,41 +406,15 @@ async def _release_and_verify(ctx: TaskContext) -> Result:
         speed_mps=cfg.retreat_speed_mps,
         timeout_s=10.0,
     )
+    why = ""
     for second_look in (False, True):
         if second_look:
             await observe(ctx)
         await ctx.inputs.clock.sleep(cfg.settle_s)
-        gap = await _plug_to_socket_m(ctx)
-        if gap is not None and gap <= cfg.released_tolerance_m:
+        why = await _seated(ctx, _released_tolerance(cfg), cfg.released_looks)
+        if not why:
             return ok()
-    return fail(
-        f"the plug did not stay in the socket after release: {_gap_text('after release', gap)}"
-    )
-
-
-def _gap_text(when: str, gap: float | None) -> str:
-    if gap is None:
-        return f"no valid model {when}"
-    return f"tip {gap * 100:.1f} cm from the socket centre {when}"
-
-
-async def _tip_to_socket_m(ctx: TaskContext) -> float | None:
-    model = await ctx.inputs.wait_model(
-        ctx.cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns()
-    )
-    if model is None:
-        return None
-    assert ctx.T_world_socket is not None
-    return float(np.linalg.norm(_tip(model)[:3, 3] - ctx.T_world_socket[:3, 3]))
-
-
-async def _plug_to_socket_m(ctx: TaskContext) -> float | None:
-    """Distance from the measured plug tip (the model's tip when the plug was not identified)
-    to the socket centre; None when no fresh model came."""
-    assert ctx.T_world_socket is not None
-    wait_s = ctx.cfg.input_max_age_s * 4
-    tip = await ctx.inputs.wait_plug_tip(wait_s, after_ns=ctx.inputs.clock.now_ns())
-    return None if tip is None else float(np.linalg.norm(tip - ctx.T_world_socket[:3, 3]))
+    return fail(f"the plug did not stay in the socket after release: {why}")
 
 
 async def _withdraw(ctx: TaskContext, reason: str) -> Result:

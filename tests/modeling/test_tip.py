@@ -49,9 +49,12 @@ def test_the_measured_plug_tip_sets_the_extension_within_the_tolerance():
     plug = CFG.profiles["power"].plug_length_m
     hinted = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - plug - 0.012, 0.30]))
     assert hinted.T_world_tip[1, 3] == pytest.approx(p1_y - plug - 0.012, abs=0.002)
-    absurd = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]))
     tol = CFG.plug_length_tolerance_m
-    assert absurd.T_world_tip[1, 3] == pytest.approx(p1_y - plug - tol, abs=0.002)
+    short = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - plug + tol + 0.01, 0.30]))
+    assert short.T_world_tip[1, 3] == pytest.approx(p1_y - plug + tol, abs=0.002)
+    # a measured plug far beyond the cable's end: the curve does not lead to it, refused
+    absurd = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]))
+    assert not absurd.valid and "no longer fits the plug" in absurd.reason
     off = fit_cable(
         pts,
         CFG.model_copy(update={"use_plug_tip": False}),

@@ -118,7 +118,8 @@ class FakeRobot:
                     grasp_index=8,
                     T_world_ee_grasp=Pose.from_matrix(T_ee_grasp),
                     T_world_grasp=Pose.from_matrix(T_ee_grasp),
-                    plug_tip_m=tuple(self.tip) if self.publish_plug else None,
+                    # held, perception always identifies the plug (its held clouds need it)
+                    plug_tip_m=tuple(self.tip) if self.publish_plug or self.closed else None,
                 )
             )
         T_ee = np.eye(4)

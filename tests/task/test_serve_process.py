@@ -75,7 +75,18 @@ def _notifications(got: list[str], until: str, timeout_s: float) -> list[str]:
 
 def _trigger(port: int, robot: str, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [*CLI, "trigger", "--connect", f"tcp/127.0.0.1:{port}", "--robot", robot, "--json", *extra],
+        [
+            *CLI,
+            "trigger",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+            "--robot",
+            robot,
+            "--cable",
+            "power",
+            "--json",
+            *extra,
+        ],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -294,7 +294,7 @@ async def test_after_release_the_measured_plug_decides_over_a_bent_model(rig, pu
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success is publish_plug, result.failure_reason
     if not publish_plug:
-        assert "9.6 cm from the socket centre after release" in result.failure_reason
+        assert "after release: model: tip 87.0 mm off the socket axis" in result.failure_reason
 
 
 @pytest.mark.parametrize("hidden", [1, 3])
