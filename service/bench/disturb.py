@@ -1,7 +1,8 @@
 """`cableplug bench disturb`: Experiment 3 of the paper (IV), weights added at the cable's tip
 while the pose alignment runs; and the alignment experiment (Experiment 2) through the service.
 
-Each trial runs the whole service with ``stop_after="pre_insert"``. When the task's status
+Each trial runs the whole service with ``stop_after="pre_insert"`` (``--stop-after insert``:
+the whole task, the weight staying on through the insertion and the verdict). When the task's status
 first says ``pre_insert``, the bench adds the weight to the simulated plug
 (``World.set_tip_mass``): the cable sags further under the servo, which must see it through the
 camera and the model, and converge again. Figures per weight: converged or not (the service's
@@ -89,7 +90,8 @@ async def _weights(args, cfg, weights_g) -> list[tuple[float, Trial]]:
         if not 0 <= w <= 500:
             raise SystemExit(f"cableplug bench disturb: weights must be in [0, 500] g, got {w}")
         hook = None if w == 0 else add_weight_at("pre_insert", w / 1000.0)
-        for t in await run_trials(args, cfg, args.cable, args.seeds, "pre_insert", hook):
+        stop_after = getattr(args, "stop_after", "pre_insert")
+        for t in await run_trials(args, cfg, args.cable, args.seeds, stop_after, hook):
             out.append((w, t))
     return out
 
@@ -184,7 +186,10 @@ def run(args: argparse.Namespace) -> int:
     meta = metadata("disturb", cfg, args)
     wall0 = time.perf_counter()
     res = experiment(args, cfg)
-    print(f"Experiment 3: weight added at the tip when pre_insert begins, cable {args.cable}")
+    print(
+        f"Experiment 3: weight added at the tip when pre_insert begins, cable {args.cable}, "
+        f"up to {args.stop_after}"
+    )
     print(weight_table(res["rows"]))
     print()
     print(summary_table(res["by_weight_g"], args.cable))
@@ -214,6 +219,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="G",
         help="weights to add [g] (default 20 50 100; 0 = Experiment 2 through the "
         "service, e.g. --weights 0 --seeds 10)",
+    )
+    p.add_argument(
+        "--stop-after",
+        choices=["pre_insert", "insert"],
+        default="pre_insert",
+        help="pre_insert (default): Experiment 3, the alignment under the weight, judged by the "
+        "true tip in the capture zone; insert: the whole task with the weight on, judged by the "
+        "plug seated in the target (a success the truth contradicts is a false success)",
     )
     p.add_argument(
         "--initial",
