@@ -52,6 +52,13 @@ async def run_series(
         for i in range(tasks):
             before = world.truth()
             wall0 = time.perf_counter()
+            control = svc.nodes.get("control")
+            rates = [
+                r
+                for r in (getattr(world, "rate", None), getattr(control, "rate", None))
+                if r is not None
+            ]
+            runs0 = [(r.stats.ticks, r.stats.overruns) for r in rates]
             request = TaskRequest(
                 header=Header(stamp_ns=svc.clock.now_ns()),
                 cable_profile=cfg.sim.cable,
@@ -81,11 +88,22 @@ async def run_series(
                 "retries": result.get("retries", {}),
                 "limit_violations": c.velocity_limit_hits + c.position_limit_hits,
                 "wall_s": time.perf_counter() - wall0,
+                "keep_up": _keep_up(rates, runs0),
             }
             rows.append(row)
             if on_task is not None:
                 on_task(row)
     return rows
+
+
+def _keep_up(rates, runs0) -> float | None:
+    """The fraction of its periods the slower of the world and the control loop ran during
+    the task (as ``Trial.keep_up``)."""
+    fr = []
+    for r, (t0, o0) in zip(rates, runs0, strict=True):
+        ticks, over = r.stats.ticks - t0, r.stats.overruns - o0
+        fr.append(ticks / max(1, ticks + over))
+    return min(fr) if fr else None
 
 
 def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -99,6 +117,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "limit_violations": rows[-1]["limit_violations"] if rows else 0,  # cumulative counters
         "completion_mean_s": sum(ok) / len(ok) if ok else None,
         "completion_max_s": max(ok) if ok else None,
+        "keep_up_min": min((r["keep_up"] for r in rows if r["keep_up"] is not None), default=None),
     }
 
 
@@ -108,7 +127,7 @@ def _line(n: int, r: dict[str, Any]) -> str:
     return (
         f"task {r['task'] + 1}/{n}: {verdict}, {truth} (plug {r['seated_before']} -> "
         f"{r['seated_after'] or r['plug_state']}), {r['total_s']:.1f} s sim, "
-        f"{r['wall_s']:.1f} s wall, retries {r['retries'] or '-'}"
+        f"{r['wall_s']:.1f} s wall, keep-up {r['keep_up'] or 0:.2f}, retries {r['retries'] or '-'}"
     )
 
 
