@@ -205,13 +205,18 @@ async def observe(ctx: TaskContext) -> str:
             GoalKind.MOVE_JOINTS, joints_rad=tuple(target), timeout_s=15.0
         )
         if st.state != GoalState.DONE:
-            return st.reason or st.state.value
+            # a move that ended short but near the pose still gives the cameras its view
+            arm = await ctx.inputs.wait_arm(ctx.cfg.input_max_age_s, after_ns=st.header.stamp_ns)
+            if arm is None or _joint_gap_rad(arm.position_rad, target) > OBSERVE_NEAR_RAD:
+                return st.reason or st.state.value
     ctx.observed_ns = ctx.inputs.clock.now_ns()
     return ""
 
 
-#: The arm is "at the observation pose" when every joint is this close to it [rad].
+#: The arm is "at the observation pose" when every joint is this close to it [rad] (no move);
+#: a move to it that fails to settle still counts within ``OBSERVE_NEAR_RAD``.
 OBSERVE_TOLERANCE_RAD = 0.01
+OBSERVE_NEAR_RAD = 0.05
 
 
 def _joint_gap_rad(q: np.ndarray, target: np.ndarray) -> float:
