@@ -86,7 +86,11 @@ def spacing_figures(sent_ns: list[int]) -> dict[str, Any]:
 
 async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) -> None:
     while not stop.is_set():
-        req = TaskRequest(header=Header(stamp_ns=svc.clock.now_ns()), timeout_s=60.0)
+        req = TaskRequest(
+            header=Header(stamp_ns=svc.clock.now_ns()),
+            cable_profile=svc.cfg.sim.cable,
+            timeout_s=60.0,
+        )
         try:
             res = await svc.bus.query("task/run", req, TaskResult, timeout_s=70.0)
             done.append("ok" if res.success else f"failed in {res.failed_phase}")

@@ -158,7 +158,7 @@ async def test_query_is_answered_by_the_handler(pair) -> None:
     a.queryable("q", TaskRequest, handler)
     await served(b, "q")
     seen.clear()
-    reply = await b.query("q", TaskRequest(header=Header(stamp_ns=0)), TaskResult, timeout_s=5)
+    reply = await b.query("q", TaskRequest(header=Header(stamp_ns=0), cable_profile="power"), TaskResult, timeout_s=5)
     assert reply.task_id == 7 and reply.success
     assert len(seen) == 1 and seen[0].target_socket == "target"
     assert await b.query("q", None, TaskResult, timeout_s=5) and seen[-1] is None
@@ -178,7 +178,7 @@ async def test_query_timeout_and_handler_errors(pair) -> None:
     await served(b, "q")
     await served(b, "r")
     with pytest.raises(QueryError) as err:
-        await b.query("q", TaskRequest(header=Header(stamp_ns=0)), TaskResult, timeout_s=5)
+        await b.query("q", TaskRequest(header=Header(stamp_ns=0), cable_profile="power"), TaskResult, timeout_s=5)
     assert "not a Message" in err.value.reason
     with pytest.raises(QueryError) as err:
         await b.query("r", None, TaskResult, timeout_s=5)
@@ -269,7 +269,7 @@ async def test_bad_keys_and_types_are_rejected(pair) -> None:
         bus.subscribe("a//b", TaskStatus)
     pub = bus.publisher("s", TaskStatus)
     with pytest.raises(TypeError, match="sends TaskStatus, got TaskRequest"):
-        pub.put(TaskRequest(header=Header(stamp_ns=0)))
+        pub.put(TaskRequest(header=Header(stamp_ns=0), cable_profile="power"))
     with pytest.raises(ValueError, match="maxsize"):
         bus.subscribe("s", TaskStatus, maxsize=0)
     with pytest.raises(ValueError, match="timeout_s must be > 0"):
