@@ -90,6 +90,13 @@ class _Entity:
             self.session.network._remove(self)
 
 
+class _Matching:
+    """Zenoh's MatchingStatus: whether a subscriber matches."""
+
+    def __init__(self, matching: bool) -> None:
+        self.matching = matching
+
+
 class _Publisher(_Entity):
     """The Bus's view of a Zenoh publisher: put, matching status, undeclare."""
 
@@ -99,8 +106,8 @@ class _Publisher(_Entity):
         self.session.network._deliver(self.key, _as_bytes(payload))
 
     @property
-    def matching_status(self) -> bool:
-        return self.session.network._matched(self.ke)
+    def matching_status(self) -> _Matching:
+        return _Matching(self.session.network._matched(self.ke))
 
 
 class _Query:
@@ -166,6 +173,34 @@ def _handler_parts(handler: Any) -> tuple[Callable[[Any], None], Callable[[], No
     if callable(handler):
         return handler, None
     raise TypeError(f"memory bus: unsupported query handler {handler!r}")
+
+
+class _Channel:
+    """Replies as an iterator that blocks until the next one or the end (any thread)."""
+
+    def __init__(self) -> None:
+        self._items: list[Any] = []
+        self._ended = False
+        self._cond = threading.Condition()
+
+    def put(self, item: Any) -> None:
+        with self._cond:
+            self._items.append(item)
+            self._cond.notify_all()
+
+    def end(self) -> None:
+        with self._cond:
+            self._ended = True
+            self._cond.notify_all()
+
+    def __iter__(self) -> Any:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._items or self._ended)
+                if not self._items:
+                    return
+                item = self._items.pop(0)
+            yield item
 
 
 class _Liveliness:
@@ -316,10 +351,15 @@ class MemorySession:
     ) -> Any:
         if self.closed:
             raise zenoh.ZError("session closed")
-        if handler is None:
-            replies: list[_Reply] = []
-            self.network._get(str(selector), replies.append, _opt_bytes(payload), None)
-            return replies
+        if handler is None:  # Zenoh's default: a channel that blocks until the query ends
+            channel = _Channel()
+            self.network._get(
+                str(selector),
+                zenoh.handlers.Callback(channel.put, channel.end),
+                _opt_bytes(payload),
+                10.0 if timeout is None else timeout,
+            )
+            return channel
         self.network._get(str(selector), handler, _opt_bytes(payload), timeout)
         return None
 

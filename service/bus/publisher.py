@@ -42,7 +42,7 @@ class Publisher(Generic[M]):
     @property
     def matched(self) -> bool:
         """Whether a subscriber anywhere matches this key now."""
-        return self._zpub is not None and bool(self._zpub.matching_status)
+        return self._zpub is not None and bool(self._zpub.matching_status.matching)
 
     def put(self, msg: M) -> bool:
         """Publish ``msg``; False (counted, logged at a limited rate) if it could not be sent

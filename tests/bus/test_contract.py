@@ -74,8 +74,9 @@ async def served(bus: Bus, key: str, timeout_s: float = 5.0) -> None:
 
 async def test_messages_arrive_in_order_with_their_sequence(pair) -> None:
     a, b = pair
-    sub = b.subscribe("s", TaskStatus, maxsize=64)
     pub = a.publisher("s", TaskStatus, block=True)
+    assert not pub.matched  # nobody subscribes yet
+    sub = b.subscribe("s", TaskStatus, maxsize=64)
     await linked(pub, sub)
     assert pub.matched
     for i in range(20):
