@@ -1,11 +1,14 @@
 """`cableplug bench bus`: codec timings, and bus latency between two processes over loopback TCP.
 
 (a) an ArmState (the 100 Hz state message) at 100 Hz, (b) a CableCloud of 20,000 float32 points
-at 30 Hz. A peer process (started with ``subprocess``; it opens its Zenoh session after it
-starts) publishes each stream with ``header.stamp_ns`` = CLOCK_MONOTONIC just before ``put``;
-this process subscribes through the Bus and takes the latency when the consumer coroutine gets
-the message, so a figure includes encode, Zenoh, decode (on the Zenoh thread) and the hand-over
-to the event loop: what a node sees. CLOCK_MONOTONIC is one clock for every process of a host.
+at 30 Hz, and (c) raw zenoh-python: the same ArmState bytes at 100 Hz on the same two sessions,
+taken in Zenoh's callback (what Zenoh itself costs). A peer process (started with
+``subprocess``; it opens its Zenoh session after it starts) publishes each stream with
+``header.stamp_ns`` (raw: 8 leading bytes) = CLOCK_MONOTONIC just before ``put``; this process
+subscribes through the Bus and takes the latency when the consumer coroutine gets the message,
+so a figure includes encode, Zenoh, decode (on the Zenoh thread) and the hand-over to the event
+loop: what a node sees. ``Subscription.arrived_ns`` splits it into put -> decoded (encode, Zenoh,
+decode) and the hand-over. CLOCK_MONOTONIC is one clock for every process of a host.
 """
 
 from __future__ import annotations
@@ -13,16 +16,20 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import struct
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import zenoh
 
 from schemas.base import Header, Message, Pose
-from schemas.codec import decode, encode
+from schemas.codec import _unpack, decode, encode
+from schemas.compiled import validator
 from schemas.messages import ArmState, CableCloud, GripperInfo
 from service.bus import Bus
 from service.bus.loopback import loopback_config
@@ -30,6 +37,8 @@ from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import MonotonicClock, Rate
 
 STREAMS = {"arm": (ArmState, 100.0), "cloud": (CableCloud, 30.0)}
+RAW_HZ = 100.0
+RAW_KEY = "bench/raw"
 
 
 def arm_state(stamp_ns: int = 0) -> ArmState:
@@ -71,26 +80,47 @@ def _stats_us(samples_ns: list[int]) -> dict[str, float]:
 
 
 def time_codec(msg: Message, budget_s: float, max_n: int = 5000) -> dict[str, Any]:
-    """Encode, decode and encode+decode timings [µs] of ``msg`` within ``budget_s``."""
+    """Encode, decode (and its two steps: unpack = msgpack and arrays, validate = the compiled
+    validator) and encode+decode timings [µs] of ``msg`` within ``budget_s``; the last also in
+    this thread's CPU time (what the code costs, less what a busy machine adds by preempting)."""
     schema = type(msg)
+    check = validator(schema)
     enc: list[int] = []
     dec: list[int] = []
     both: list[int] = []
+    unpack: list[int] = []
+    valid: list[int] = []
     end = time.perf_counter() + budget_s
+    cpu: list[int] = []
     while len(both) < max_n and time.perf_counter() < end:
+        c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         wire = encode(msg)
         t1 = time.perf_counter_ns()
         decode(wire, schema)
         t2 = time.perf_counter_ns()
+        cpu.append(time.thread_time_ns() - c0)
         enc.append(t1 - t0)
         dec.append(t2 - t1)
         both.append(t2 - t0)
+        if check is not None:
+            t3 = time.perf_counter_ns()
+            body = _unpack(wire, "")
+            t4 = time.perf_counter_ns()
+            del body["schema"], body["version"]
+            t5 = time.perf_counter_ns()
+            check(body)
+            t6 = time.perf_counter_ns()
+            unpack.append(t4 - t3)
+            valid.append(t6 - t5)
     return {
         "bytes": len(encode(msg)),
         "encode_us": _stats_us(enc),
         "decode_us": _stats_us(dec),
+        "unpack_us": _stats_us(unpack),
+        "validate_us": _stats_us(valid),
         "encode_decode_us": _stats_us(both),
+        "encode_decode_cpu_us": _stats_us(cpu),
     }
 
 
@@ -116,8 +146,29 @@ async def _publish(bus: Bus, stream: str, seconds: float, points: int) -> None:
     await asyncio.sleep(0.3)
 
 
+async def _publish_raw(bus: Bus, seconds: float) -> None:
+    """The same ArmState bytes on the bare Zenoh session, 8 bytes of stamp in front."""
+    wire = encode(arm_state())
+    zpub = bus.session.declare_publisher(
+        bus.key(RAW_KEY), congestion_control=zenoh.CongestionControl.DROP, express=True
+    )
+    try:
+        async with asyncio.timeout(15):
+            while not zpub.matching_status.matching:
+                await asyncio.sleep(0.01)
+        await asyncio.sleep(0.2)
+        rate = Rate(MonotonicClock(), RAW_HZ)
+        for seq in range(int(RAW_HZ * seconds)):
+            await rate.tick()
+            zpub.put(struct.pack("<QQ", time.monotonic_ns(), seq) + wire)
+        await asyncio.sleep(0.3)
+    finally:
+        zpub.undeclare()
+
+
 async def _peer(port: int, seconds: float, points: int) -> None:
     with Bus.open(loopback_config(connect_ports=[port]), robot="bench") as bus:
+        await _publish_raw(bus, seconds)
         for stream in STREAMS:
             await _publish(bus, stream, seconds, points)
 
@@ -128,19 +179,22 @@ async def _peer(port: int, seconds: float, points: int) -> None:
 async def _receive(sub: Any, hz: float, expected: int, deadline: float) -> dict[str, Any]:
     """Until ``expected`` arrived, 1 s passed without any after the first, or the deadline."""
     lat: list[int] = []
+    decoded: list[int] = []
+    handover: list[int] = []
     seqs: set[int] = set()
-    while len(seqs) < expected:
-        left = deadline - time.monotonic()
-        if seqs:
-            left = min(left, 1.0)
-        if left <= 0:
-            break
-        try:
-            msg = await asyncio.wait_for(sub.recv(), left)
-        except TimeoutError:
-            break
-        lat.append(time.monotonic_ns() - msg.header.stamp_ns)
-        seqs.add(msg.header.seq)
+    loop = asyncio.get_running_loop()
+    try:
+        async with asyncio.timeout_at(loop.time() + deadline - time.monotonic()) as cm:
+            while len(seqs) < expected:
+                msg = await sub.recv()
+                now = time.monotonic_ns()
+                lat.append(now - msg.header.stamp_ns)
+                decoded.append(sub.arrived_ns - msg.header.stamp_ns)
+                handover.append(now - sub.arrived_ns)
+                seqs.add(msg.header.seq)
+                cm.reschedule(min(loop.time() + 1.0, loop.time() + deadline - time.monotonic()))
+    except TimeoutError:
+        pass
     sub.close()
     return {
         "rate_hz": hz,
@@ -151,31 +205,80 @@ async def _receive(sub: Any, hz: float, expected: int, deadline: float) -> dict[
         "queue_drops": sub.drops,
         "decode_errors": sub.errors,
         "latency_us": _stats_us(lat),
+        "put_to_decoded_us": _stats_us(decoded),
+        "handover_us": _stats_us(handover),
     }
 
 
+class _RawReceiver:
+    """Raw zenoh-python: the latency taken in Zenoh's callback, from the 8-byte stamp."""
+
+    def __init__(self, expected: int) -> None:
+        self.expected = expected
+        self.lat: list[int] = []
+        self.seqs: set[int] = set()
+        self.done = threading.Event()
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        data = sample.payload.to_bytes()
+        stamp, seq = struct.unpack_from("<QQ", data)
+        self.lat.append(time.monotonic_ns() - stamp)
+        self.seqs.add(seq)
+        if len(self.seqs) >= self.expected:
+            self.done.set()
+
+    def result(self) -> dict[str, Any]:
+        return {
+            "rate_hz": RAW_HZ,
+            "sent": self.expected,
+            "received": len(self.seqs),
+            "lost": self.expected - len(self.seqs),
+            "latency_us": _stats_us(self.lat),
+        }
+
+
+async def _receive_raw(raw: _RawReceiver, deadline: float) -> dict[str, Any]:
+    """Until all raw samples came, 1 s passed without any after the first, or the deadline."""
+    last, seen = time.monotonic(), 0
+    while not raw.done.is_set() and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+        if len(raw.seqs) != seen:
+            last, seen = time.monotonic(), len(raw.seqs)
+        elif seen and time.monotonic() - last > 1.0:
+            break
+    return raw.result()
+
+
 async def measure_bus(seconds: float, points: int) -> dict[str, Any]:
-    """Both streams, one after the other, from a peer process; counts and latency [µs]."""
+    """Raw Zenoh, then both streams, one after the other, from a peer process; counts and
+    latency [µs]."""
     cfg = loopback_config()
     port = int(cfg.listen[0].rsplit(":", 1)[1])
     with Bus.open(cfg, robot="bench") as bus:
+        raw = _RawReceiver(int(RAW_HZ * seconds))
+        zsub = bus.session.declare_subscriber(bus.key(RAW_KEY), raw.on_sample)
         subs = {s: bus.subscribe(f"bench/{s}", STREAMS[s][0], maxsize=64) for s in STREAMS}
         cmd = [sys.executable, "-m", "service.bench.bus", "peer", str(port), str(seconds)]
         progress(
-            f"bench bus: {', '.join(f'{t.__name__} at {hz:g} Hz' for t, hz in STREAMS.values())}, "
+            f"bench bus: raw Zenoh at {RAW_HZ:g} Hz, "
+            f"{', '.join(f'{t.__name__} at {hz:g} Hz' for t, hz in STREAMS.values())}, "
             f"{seconds:g} s each"
         )
         peer = subprocess.Popen([*cmd, str(points)])
         try:
-            deadline = time.monotonic() + 20.0 + len(STREAMS) * (seconds + 1.0)
+            deadline = time.monotonic() + 20.0 + (len(STREAMS) + 1) * (seconds + 1.0)
+            raw_name = f"raw zenoh-python ArmState bytes@{RAW_HZ:g}Hz"
+            results = {raw_name: await _receive_raw(raw, deadline)}
+            zsub.undeclare()
             names = [f"{t.__name__}@{hz:g}Hz" for t, hz in STREAMS.values()]
-            results = await asyncio.gather(
+            got = await asyncio.gather(
                 *(
                     _receive(subs[s], hz, int(hz * seconds), deadline)
                     for s, (_, hz) in STREAMS.items()
                 )
             )
-            return dict(zip(names, results, strict=True))
+            results.update(zip(names, got, strict=True))
+            return results
         finally:
             try:
                 peer.wait(timeout=5)
@@ -197,7 +300,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    stream_s = max(1.0, (args.seconds - 3.0) / 2)
+    stream_s = max(1.0, (args.seconds - 4.0) / 3)
     progress("bench bus: codec timings")
     codec = {
         "ArmState": time_codec(arm_state(), 0.4),
@@ -218,7 +321,8 @@ def run(args: argparse.Namespace) -> int:
 def print_tables(result: dict[str, Any]) -> None:
     rows = []
     for name, c in result["codec"].items():
-        for op in ("encode_us", "decode_us", "encode_decode_us"):
+        ops = ("encode_us", "decode_us", "unpack_us", "validate_us", "encode_decode_us")
+        for op in (*ops, "encode_decode_cpu_us"):
             s = c[op]
             rows.append([f"{name} {op[:-3]}", c["bytes"], s["p50"], s["p99"], s["n"]])
     print(table(["codec", "bytes", "p50 µs", "p99 µs", "n"], rows))
@@ -241,7 +345,26 @@ def print_tables(result: dict[str, Any]) -> None:
             rows,
         )
     )
+    print()
+    print(table(["ArmState hop, step by step", "p50 µs", "p99 µs"], steps(result)))
     print(f"\nhost: {result['host']['cpus']} cpus, load average {result['host']['loadavg_1m']:.2f}")
+
+
+def steps(result: dict[str, Any]) -> list[list[Any]]:
+    """The ArmState hop split into its steps (codec figures, raw Zenoh, the bus's stamps)."""
+    codec = result["codec"]["ArmState"]
+    raw = next(v for k, v in result["bus"].items() if k.startswith("raw"))
+    arm = result["bus"][f"ArmState@{STREAMS['arm'][1]:g}Hz"]
+    rows = [
+        ["encode (sender)", codec["encode_us"]],
+        ["zenoh put -> callback (raw, same bytes)", raw["latency_us"]],
+        ["unpack: msgpack + arrays (receiver)", codec["unpack_us"]],
+        ["validate: compiled (receiver)", codec["validate_us"]],
+        ["put -> decoded in the callback (bus)", arm.get("put_to_decoded_us")],
+        ["hand-over: callback -> coroutine (bus)", arm.get("handover_us")],
+        ["hop: put -> coroutine (bus)", arm["latency_us"]],
+    ]
+    return [[name, s["p50"], s["p99"]] for name, s in rows if s]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -102,10 +102,17 @@ def test_bench_bus_writes_its_figures(tmp_path) -> None:
     proc = run_cli("bench", "bus", "--seconds", "3", "--points", "2000", "--json", str(out))
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
-    assert set(data["bus"]) == {"ArmState@100Hz", "CableCloud@30Hz"}
+    raw_name = "raw zenoh-python ArmState bytes@100Hz"
+    assert set(data["bus"]) == {raw_name, "ArmState@100Hz", "CableCloud@30Hz"}
     arm = data["bus"]["ArmState@100Hz"]
     assert arm["sent"] == 100 and arm["received"] > 90 and arm["decode_errors"] == 0
     lat = arm["latency_us"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    # the hop's steps: decoded in the callback, then handed over, within the whole hop
+    assert 0 < arm["put_to_decoded_us"]["p50"] and 0 <= arm["handover_us"]["p50"]
+    assert arm["put_to_decoded_us"]["max"] <= lat["max"]
+    raw = data["bus"][raw_name]
+    assert raw["sent"] == 100 and raw["received"] > 90 and raw["latency_us"]["p50"] > 0
+    assert "hop: put -> coroutine" in proc.stdout
     assert data["codec"]["CableCloud[2000]"]["bytes"] > 2000 * 12
     assert "ArmState@100Hz" in proc.stdout
