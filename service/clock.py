@@ -6,6 +6,7 @@ Nothing in cableplug reads the wall clock or calls ``asyncio.sleep`` to keep a r
 - :class:`MonotonicClock` is real time (``time.monotonic_ns``), for hardware.
 - :class:`ScaledClock` runs ``speed`` times faster than real time, for the simulator: the world
   and the service share it, so trials fit in minutes. ``speed = 1`` is real time.
+- :class:`ManualClock` moves only when told, for tests and synchronous trials.
 
 Service-clock nanoseconds are what every message header carries in ``stamp_ns``.
 """
@@ -13,6 +14,8 @@ Service-clock nanoseconds are what every message header carries in ``stamp_ns``.
 from __future__ import annotations
 
 import asyncio
+import heapq
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -84,6 +87,69 @@ class ScaledClock(MonotonicClock):
         delay_s = (t_ns - self.now_ns()) / NS_PER_S / self.speed
         if delay_s > 0:
             await asyncio.sleep(delay_s)
+
+
+class ManualClock:
+    """Service time that moves only when told: ``advance(dt_ns)``, ``advance_s(dt_s)`` or
+    ``t_ns = ...``.
+
+    ``auto=True`` (default): sleeping moves time to the wake-up time and returns at once (the
+    sleeper is all that runs, so a loop under test runs tick after tick without waiting).
+    ``auto=False``: a sleeper waits until the test advances time to its wake-up time.
+    """
+
+    speed = 1.0
+
+    def __init__(self, start_ns: int = 0, auto: bool = True) -> None:
+        self._t_ns = int(start_ns)
+        self.auto = auto
+        self._sleepers: list[tuple[int, int, asyncio.Future[None]]] = []
+        self._order = itertools.count()
+
+    @property
+    def t_ns(self) -> int:
+        """Service time [ns]."""
+        return self._t_ns
+
+    @t_ns.setter
+    def t_ns(self, t_ns: int) -> None:
+        self._t_ns = int(t_ns)
+        self._wake()
+
+    def now_ns(self) -> int:
+        return self._t_ns
+
+    def now(self) -> float:
+        """Service time [s]."""
+        return self._t_ns / NS_PER_S
+
+    def advance(self, dt_ns: int) -> None:
+        """Move time on by ``dt_ns`` (>= 0) and wake the sleepers it reaches."""
+        if dt_ns < 0:
+            raise ValueError(f"a clock does not go back: advance({dt_ns})")
+        self.t_ns = self._t_ns + dt_ns
+
+    def advance_s(self, dt_s: float) -> None:
+        self.advance(int(round(dt_s * NS_PER_S)))
+
+    async def sleep_until(self, t_ns: int) -> None:
+        if t_ns <= self._t_ns:
+            return
+        if self.auto:
+            self._t_ns = int(t_ns)
+            return
+        fut = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._sleepers, (int(t_ns), next(self._order), fut))
+        await fut
+
+    async def sleep(self, dt_s: float) -> None:
+        await self.sleep_until(self._t_ns + int(dt_s * NS_PER_S))
+
+    def _wake(self) -> None:
+        while self._sleepers and self._sleepers[0][0] <= self._t_ns:
+            _, _, fut = heapq.heappop(self._sleepers)
+            if not fut.done():
+                fut.set_result(None)
 
 
 @dataclass

@@ -1,13 +1,15 @@
-"""Clocks and Rate on the scaled clock: speed, drift-free ticks, overruns, jitter."""
+"""Clocks and Rate: the scaled clock's speed, drift-free ticks, overruns, jitter; the manual
+clock that tests move."""
 
 from __future__ import annotations
 
+import asyncio
 import math
 import time
 
 import pytest
 
-from service.clock import NS_PER_S, MonotonicClock, Rate, ScaledClock
+from service.clock import NS_PER_S, ManualClock, MonotonicClock, Rate, ScaledClock
 
 
 async def test_scaled_clock_runs_speed_times_real_time() -> None:
@@ -70,24 +72,6 @@ async def test_late_ticks_are_counted_and_do_not_shift_the_schedule() -> None:
     assert rate.stats.ticks == 4
 
 
-class ManualClock:
-    """Service time that moves only when told to, or when someone sleeps until a time."""
-
-    speed = 1.0
-
-    def __init__(self) -> None:
-        self.t_ns = 0
-
-    def now_ns(self) -> int:
-        return self.t_ns
-
-    async def sleep_until(self, t_ns: int) -> None:
-        self.t_ns = max(self.t_ns, t_ns)
-
-    async def sleep(self, dt_s: float) -> None:
-        self.t_ns += int(dt_s * NS_PER_S)
-
-
 async def test_overrun_counts_are_exact_on_a_manual_clock() -> None:
     clock = ManualClock()
     rate = Rate(clock, hz=100.0)  # due at 0, 10, 20, ... ms
@@ -100,3 +84,33 @@ async def test_overrun_counts_are_exact_on_a_manual_clock() -> None:
     assert await rate.tick() == 0 and clock.t_ns == 60_000_000
     assert rate.stats.overruns == 2 and rate.stats.ticks == 5
     assert rate.stats.jitter_s[-1] == pytest.approx(0.0)  # 50 -> 60 ms: exactly one period
+
+
+async def test_a_manual_clock_without_auto_wakes_sleepers_when_advanced() -> None:
+    clock = ManualClock(start_ns=5, auto=False)
+    woke: list[tuple[str, int]] = []
+
+    async def sleeper(name: str, dt_s: float) -> None:
+        await clock.sleep(dt_s)
+        woke.append((name, clock.now_ns()))
+
+    tasks = [asyncio.create_task(sleeper("late", 0.02)), asyncio.create_task(sleeper("soon", 0.01))]
+    await asyncio.sleep(0)
+    assert woke == [] and clock.now_ns() == 5  # nothing moves by itself
+    clock.advance_s(0.01)
+    await asyncio.sleep(0)
+    assert woke == [("soon", 10_000_005)]
+    clock.t_ns = 10**9
+    await asyncio.gather(*tasks)
+    assert woke[-1] == ("late", 10**9)
+    await clock.sleep_until(0)  # in the past: at once
+    with pytest.raises(ValueError, match="does not go back"):
+        clock.advance(-1)
+
+
+async def test_a_manual_clock_with_auto_jumps_to_the_wake_up_time() -> None:
+    clock = ManualClock()
+    await clock.sleep(0.5)
+    assert clock.now_ns() == NS_PER_S // 2 and clock.now() == 0.5
+    await clock.sleep_until(NS_PER_S // 4)  # the past: time stays
+    assert clock.now_ns() == NS_PER_S // 2

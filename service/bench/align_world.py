@@ -19,6 +19,7 @@ import numpy as np
 
 from schemas.base import Header, Pose
 from schemas.messages import CableModel, ControlGoal, GoalKind, GoalState
+from service.clock import ManualClock
 from service.control.alignment import deviation, pre_insert_pose
 from service.control.config import ControlConfig
 from sim.scenario import Scenario, make_world
@@ -26,24 +27,6 @@ from sim.scripted import constant, place_at_grasp, run_for
 
 GRASP_ARC_M = {"power": 0.24, "hdmi": 0.18}
 PERIOD_NS = 10_000_000
-
-
-class StepClock:
-    """Service time that moves only when the trial steps it."""
-
-    speed = 1.0
-
-    def __init__(self, t_ns: int = 0) -> None:
-        self.t_ns = t_ns
-
-    def now_ns(self) -> int:
-        return self.t_ns
-
-    async def sleep_until(self, t_ns: int) -> None:
-        self.t_ns = max(self.t_ns, t_ns)
-
-    async def sleep(self, dt_s: float) -> None:
-        self.t_ns += int(dt_s * 1e9)
 
 
 def prepare_world(seed: int, cable: str, pull_s: float = 1.0):
@@ -162,7 +145,7 @@ async def run_sync_trial(
         cfg = ControlConfig()
         cfg = cfg.model_copy(update={"align": cfg.align.model_copy(update={"tip_filter_s": 0.0})})
     world, scenario = prepare_world(seed, cable)
-    clock = StepClock(world.time_ns)
+    clock = ManualClock(start_ns=world.time_ns)
     arm = SimArm(world)
     feed = TruthFeed()
     if stand_off_m is None:

@@ -18,32 +18,13 @@ from drivers.protocol import GripperState, JointState
 from schemas.base import Header, Pose
 from schemas.geometry import frame_from_x_axis
 from schemas.messages import CableModel
+from service.clock import ManualClock
 from service.control.alignment import pre_insert_pose
 from service.control.euler import matrix_from_rpy
 from sim.arm import KinematicArm
 
 PERIOD_NS = 10_000_000
-
-
-class ManualClock:
-    """Service time that moves only when told (``advance``)."""
-
-    speed = 1.0
-
-    def __init__(self, start_ns: int = 1_000_000_000) -> None:
-        self.t_ns = start_ns
-
-    def now_ns(self) -> int:
-        return self.t_ns
-
-    def advance(self, dt_ns: int) -> None:
-        self.t_ns += dt_ns
-
-    async def sleep_until(self, t_ns: int) -> None:
-        self.t_ns = max(self.t_ns, t_ns)
-
-    async def sleep(self, dt_s: float) -> None:
-        self.t_ns += int(dt_s * 1e9)
+START_NS = 1_000_000_000  # the manual clock's start: one second in
 
 
 @dataclass
