@@ -1,4 +1,6 @@
-"""Shared fixtures: free loopback ports, loopback bus configurations, buses that always close."""
+"""Shared fixtures: free loopback ports, loopback bus configurations, buses that always close
+(Zenoh: ``bus``, ``bus_pair``; in memory, for tests of what runs on the bus: ``memory_bus``,
+``memory_network``)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from service.bus import Bus
+from service.bus import Bus, MemoryBus, MemoryNetwork
 from service.bus.loopback import free_port as _free_port
 from service.bus.loopback import loopback_config as _loopback_config
 from service.clock import MonotonicClock
@@ -60,3 +62,19 @@ async def bus_pair() -> AsyncIterator[tuple[Bus, Bus]]:
     finally:
         b.close()
         a.close()
+
+
+@pytest.fixture
+def memory_network() -> MemoryNetwork:
+    """A memory network of this test alone (``MemoryBus.open(network=memory_network)``)."""
+    return MemoryNetwork()
+
+
+@pytest.fixture
+async def memory_bus(memory_network: MemoryNetwork) -> AsyncIterator[Bus]:
+    """A memory bus (the Bus over an in-process transport) on this test's network."""
+    b = MemoryBus.open(robot="test", clock=MonotonicClock(), network=memory_network)
+    try:
+        yield b
+    finally:
+        b.close()

@@ -24,10 +24,10 @@ def _check(r):
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("cable", ["power", "hdmi"])
-async def test_alignment_converges_on_20_seeded_worlds(bus, cable):
+async def test_alignment_converges_on_20_seeded_worlds(memory_bus, cable):
     done, times = 0, []
     for seed in range(40):
-        r = await run_sync_trial(seed, cable, bus=bus, timeout_s=8.0, min_slack_m=-0.05)
+        r = await run_sync_trial(seed, cable, bus=memory_bus, timeout_s=8.0, min_slack_m=-0.05)
         if r.state == "infeasible":
             continue
         _check(r)
@@ -42,11 +42,11 @@ async def test_alignment_converges_on_20_seeded_worlds(bus, cable):
 @pytest.mark.parametrize(
     "cable,mass_g", [("power", 20), ("power", 100), ("hdmi", 50), ("hdmi", 100)]
 )
-async def test_converges_with_a_weight_added_at_the_tip(bus, cable, mass_g):
+async def test_converges_with_a_weight_added_at_the_tip(memory_bus, cable, mass_g):
     r = await run_sync_trial(
         2,
         cable,
-        bus=bus,
+        bus=memory_bus,
         tip_mass_kg=mass_g / 1000,
         mass_at_s=0.4,
         timeout_s=15.0,

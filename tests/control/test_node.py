@@ -9,6 +9,7 @@ import asyncio
 import numpy as np
 import pytest
 from control_harness import (
+    START_NS,
     KinematicDriver,
     ManualClock,
     RigidCable,
@@ -31,11 +32,11 @@ MODEL = ArmModel()
 
 
 @pytest.fixture
-def rig(bus):
+def rig(memory_bus):
     def make(q0=HOME_RAD, cfg=None):
-        clock = ManualClock()
+        clock = ManualClock(start_ns=START_NS)
         drv = KinematicDriver(KinematicArm(model=ArmModel(), q_rad=np.array(q0)), clock)
-        node = ControlNode(cfg or ControlConfig(), bus, clock, drv, ArmModel())
+        node = ControlNode(cfg or ControlConfig(), memory_bus, clock, drv, ArmModel())
         return node, drv, clock
 
     return make
@@ -174,7 +175,7 @@ async def test_invalid_goal_fails_and_joint_goal_outside_limits_fails(rig):
     assert node.last_status.state is GoalState.FAILED and "limits" in node.last_status.reason
 
 
-async def test_new_goal_cancels_the_running_one(rig, bus):
+async def test_new_goal_cancels_the_running_one(rig, memory_bus):
     seen: list[ControlStatus] = []
     node, drv, clock = rig()
     node._pub_status.put = lambda st: seen.append(st) or True  # record what is published
@@ -245,11 +246,11 @@ async def test_exception_in_period_fails_goal_and_loop_goes_on(rig):
     assert node.last_status.goal_id == 2 and node.last_status.state is GoalState.DONE
 
 
-async def test_goals_over_the_bus_and_stop(rig, bus):
+async def test_goals_over_the_bus_and_stop(rig, memory_bus):
     import asyncio
 
     node, drv, clock = rig()
-    pub = bus.publisher("control/goal", ControlGoal)
+    pub = memory_bus.publisher("control/goal", ControlGoal)
     pub.put(goal(clock, 7, GoalKind.GRIPPER, close=False))
     for _ in range(200):
         await step_periods(node, drv, 1)

@@ -1,4 +1,4 @@
-"""The modelling coroutine on a loopback bus: clouds in, models out, profile switch, bad clouds."""
+"""The modelling coroutine on the memory bus: clouds in, models out, profile switch, bad clouds."""
 
 import asyncio
 
@@ -27,14 +27,14 @@ async def _next_model(latest, put, timeout_s=5.0):
 
 
 @pytest.mark.timeout(30)
-async def test_clouds_in_models_out(bus):
+async def test_clouds_in_models_out(memory_bus):
     cfg = ServiceConfig().modeling.model_copy(update={"thread_min_points": 500})
-    node = ModelingNode(cfg, bus, MonotonicClock())
+    node = ModelingNode(cfg, memory_bus, MonotonicClock())
     task = asyncio.create_task(node.run())
     try:
-        clouds = bus.publisher("perception/cable_cloud", CableCloud)
-        profile = bus.publisher("model/profile", CableProfileSelect)
-        models = bus.latest("model/cable", CableModel)
+        clouds = memory_bus.publisher("perception/cable_cloud", CableCloud)
+        profile = memory_bus.publisher("model/profile", CableProfileSelect)
+        models = memory_bus.latest("model/cable", CableModel)
         pts = quadratic_cloud(n=1000)
         m = await _next_model(models, lambda: clouds.put(_cloud(pts, 111)))
         assert m.valid and m.cloud_stamp_ns == 111 and m.profile == "power"

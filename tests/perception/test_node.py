@@ -1,4 +1,4 @@
-"""PerceptionNode on a loopback bus with scripted cameras: found and not-found messages, camera
+"""PerceptionNode on the memory bus with scripted cameras: found and not-found messages, camera
 failures and bad frames, nothing raised out of run()."""
 
 from __future__ import annotations
@@ -55,16 +55,16 @@ def frames():
     return wrist, head
 
 
-async def test_publishes_clouds_and_sockets_and_survives_bad_input(bus, frames):
+async def test_publishes_clouds_and_sockets_and_survives_bad_input(memory_bus, frames):
     wrist, head = frames
     bad = dataclasses.replace(wrist, depth_m=wrist.depth_m[:100])
     blank = dataclasses.replace(wrist, color=np.zeros_like(wrist.color))
     wrist_cam = ScriptedCamera([wrist, DriverError("wrist: USB gone"), bad, blank, "junk"], 0.03)
     head_cam = ScriptedCamera([head, DriverError("head: timeout")], 0.01)
     cfg = PerceptionConfig(socket_rate_hz=20.0)
-    clouds = bus.subscribe("perception/cable_cloud", CableCloud, maxsize=256)
-    sockets = bus.subscribe("perception/socket", SocketPose, maxsize=256)
-    node = PerceptionNode(cfg, bus, MonotonicClock(), wrist_cam, head_cam)
+    clouds = memory_bus.subscribe("perception/cable_cloud", CableCloud, maxsize=256)
+    sockets = memory_bus.subscribe("perception/socket", SocketPose, maxsize=256)
+    node = PerceptionNode(cfg, memory_bus, MonotonicClock(), wrist_cam, head_cam)
     task = asyncio.create_task(node.run())
     await asyncio.sleep(2.0)
     assert not task.done(), task.exception() if task.done() else None

@@ -1,5 +1,6 @@
-"""The phase machine against a scripted robot on a real loopback bus: transitions, verdicts,
-refusals, malformed requests, cancel, bounded retries, the status stream."""
+"""The phase machine against a scripted robot on the memory bus (the Bus's own code, the client a
+second session): transitions, verdicts, refusals, malformed requests, cancel, bounded retries,
+the status stream."""
 
 from __future__ import annotations
 
@@ -11,8 +12,7 @@ from fake_robot import TARGET, FakeRobot
 
 from schemas.base import Header
 from schemas.messages import GoalKind, Phase, TaskRequest, TaskResult, TaskStatus
-from service.bus import Bus, QueryError
-from service.bus.loopback import free_port, loopback_config
+from service.bus import MemoryBus, MemoryNetwork, QueryError
 from service.clock import ScaledClock
 from service.task.config import TaskConfig
 from service.task.node import TaskNode
@@ -24,9 +24,9 @@ SPEED = 4.0
 async def rig(request):
     fail_kinds = getattr(request, "param", ())
     clock = ScaledClock(SPEED)
-    port = free_port()
-    server = Bus.open(loopback_config(port), robot="t", clock=clock)
-    client = Bus.open(loopback_config(connect_ports=[port]), robot="t", clock=clock)
+    net = MemoryNetwork()  # the server's and the client's sessions meet on it
+    server = MemoryBus.open(robot="t", clock=clock, network=net)
+    client = MemoryBus.open(robot="t", clock=clock, network=net)
     cfg = TaskConfig(settle_s=0.05)
     node = TaskNode(cfg, server, clock)
     robot = FakeRobot(server, clock, fail_kinds=fail_kinds)
@@ -77,7 +77,7 @@ async def test_a_second_request_while_running_is_refused(rig):
 async def test_a_malformed_request_gets_an_error_reply_naming_the_problem(rig):
     node, robot, client, _ = rig
 
-    def ask_raw() -> list[str]:  # a raw Zenoh query, off the loop that serves it
+    def ask_raw() -> list[str]:  # a raw session query, off the loop that serves it
         replies = client.session.get(client.key("task/run"), payload=b"\x93not-a-map", timeout=5)
         return [r.err.payload.to_bytes().decode() for r in replies if r.err is not None]
 
