@@ -159,7 +159,9 @@ async def test_query_is_answered_by_the_handler(pair) -> None:
     a.queryable("q", TaskRequest, handler)
     await served(b, "q")
     seen.clear()
-    reply = await b.query("q", TaskRequest(header=Header(stamp_ns=0), cable_profile="power"), TaskResult, timeout_s=5)
+    reply = await b.query(
+        "q", TaskRequest(header=Header(stamp_ns=0), cable_profile="power"), TaskResult, timeout_s=5
+    )
     assert reply.task_id == 7 and reply.success
     assert len(seen) == 1 and seen[0].target_socket == "target"
     assert await b.query("q", None, TaskResult, timeout_s=5) and seen[-1] is None
@@ -179,7 +181,12 @@ async def test_query_timeout_and_handler_errors(pair) -> None:
     await served(b, "q")
     await served(b, "r")
     with pytest.raises(QueryError) as err:
-        await b.query("q", TaskRequest(header=Header(stamp_ns=0), cable_profile="power"), TaskResult, timeout_s=5)
+        await b.query(
+            "q",
+            TaskRequest(header=Header(stamp_ns=0), cable_profile="power"),
+            TaskResult,
+            timeout_s=5,
+        )
     assert "not a Message" in err.value.reason
     with pytest.raises(QueryError) as err:
         await b.query("r", None, TaskResult, timeout_s=5)
