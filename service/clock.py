@@ -116,12 +116,20 @@ class Rate:
     (no drift); when more than one whole period late, the missed ticks are skipped and counted
     as overruns. Periods measured between consecutive ticks (service time) feed the jitter
     statistics, kept for the last ``keep`` ticks.
+
+    ``phase_ns`` puts the schedule on the clock's grid: tick times k * period + phase_ns (the
+    first one at or after the first call), so that two rates sharing a thread (the control loop
+    and the simulated world) can be kept out of each other's way. None: the first tick is the
+    first call.
     """
 
-    def __init__(self, clock: Clock, hz: float, keep: int = 10_000) -> None:
+    def __init__(
+        self, clock: Clock, hz: float, keep: int = 10_000, phase_ns: int | None = None
+    ) -> None:
         if not (math.isfinite(hz) and hz > 0):
             raise ValueError(f"rate must be a finite frequency > 0 Hz, got {hz!r}")
         self.clock = clock
+        self.phase_ns = phase_ns
         self.period_ns = int(round(NS_PER_S / hz))
         self.stats = RateStats()
         self._keep = keep
@@ -132,11 +140,16 @@ class Rate:
     def period_s(self) -> float:
         return self.period_ns / NS_PER_S
 
+    def _on_grid(self, now: int) -> int:
+        """The first grid time k * period + phase at or after ``now``."""
+        k = -((self.phase_ns - now) // self.period_ns)  # ceil((now - phase) / period)
+        return k * self.period_ns + self.phase_ns
+
     async def tick(self) -> int:
         """Sleep until the next tick; return how many ticks were skipped because we were late."""
         now = self.clock.now_ns()
         if self._next_ns is None:
-            self._next_ns = now
+            self._next_ns = now if self.phase_ns is None else self._on_grid(now)
         missed = 0
         if now > self._next_ns + self.period_ns:
             missed = (now - self._next_ns) // self.period_ns

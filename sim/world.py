@@ -56,6 +56,8 @@ log = logging.getLogger(__name__)
 TIP_CONTACT_M = 0.001
 #: The longest simulated time one ``run`` tick integrates when the loop fell behind [s].
 MAX_CATCH_UP_S = 0.05
+#: Where the world's ticks fall on the clock's grid: 0.5 ms after the control loop's.
+WORLD_PHASE_NS = 500_000
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,9 @@ class World:
         missed time is integrated in whole steps (up to ``MAX_CATCH_UP_S`` per tick)."""
         if self.clock is None:
             raise RuntimeError("World.run needs a clock; construct the world with one")
-        rate = Rate(self.clock, self.rate_hz)
+        # off the control loop's grid (its ticks at multiples of its period, on the same
+        # thread): a step starts just after a control tick and half a step later
+        rate = Rate(self.clock, self.rate_hz, phase_ns=WORLD_PHASE_NS)
         self.rate = rate
         dt_ns = rate.period_ns
         max_steps = max(1, int(MAX_CATCH_UP_S * NS_PER_S) // dt_ns)

@@ -100,3 +100,16 @@ async def test_overrun_counts_are_exact_on_a_manual_clock() -> None:
     assert await rate.tick() == 0 and clock.t_ns == 60_000_000
     assert rate.stats.overruns == 2 and rate.stats.ticks == 5
     assert rate.stats.jitter_s[-1] == pytest.approx(0.0)  # 50 -> 60 ms: exactly one period
+
+
+async def test_a_phased_rate_ticks_on_the_clocks_grid() -> None:
+    clock = ManualClock()
+    clock.t_ns = 23_400_000
+    rate = Rate(clock, hz=200.0, phase_ns=500_000)  # grid: 0.5, 5.5, 10.5, ... ms
+    await rate.tick()
+    assert clock.t_ns == 25_500_000  # the first grid time at or after 23.4 ms
+    await rate.tick()
+    assert clock.t_ns == 30_500_000
+    late = Rate(clock, hz=100.0, phase_ns=0)
+    await late.tick()
+    assert clock.t_ns == 40_000_000  # 30.5 ms is off the 10 ms grid: the next one

@@ -57,7 +57,8 @@ class ControlNode:
         self.clock = clock
         self.arm = arm
         self.model = model or ArmModel()
-        self.rate = Rate(clock, cfg.rate_hz)
+        # on the clock's grid (phase 0): the simulated world ticks in between (sim/world.py)
+        self.rate = Rate(clock, cfg.rate_hz, phase_ns=0)
         self.diff_ik = DiffIk(self.model, cfg.diff_ik, self.rate.period_s)
         self.history = PoseHistory(size=int(cfg.rate_hz))
         self._ratelog = RateLimitedLog(log, cfg.log_interval_s)
