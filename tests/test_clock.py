@@ -114,3 +114,14 @@ async def test_a_manual_clock_with_auto_jumps_to_the_wake_up_time() -> None:
     assert clock.now_ns() == NS_PER_S // 2 and clock.now() == 0.5
     await clock.sleep_until(NS_PER_S // 4)  # the past: time stays
     assert clock.now_ns() == NS_PER_S // 2
+async def test_a_phased_rate_ticks_on_the_clocks_grid() -> None:
+    clock = ManualClock()
+    clock.t_ns = 23_400_000
+    rate = Rate(clock, hz=200.0, phase_ns=500_000)  # grid: 0.5, 5.5, 10.5, ... ms
+    await rate.tick()
+    assert clock.t_ns == 25_500_000  # the first grid time at or after 23.4 ms
+    await rate.tick()
+    assert clock.t_ns == 30_500_000
+    late = Rate(clock, hz=100.0, phase_ns=0)
+    await late.tick()
+    assert clock.t_ns == 40_000_000  # 30.5 ms is off the 10 ms grid: the next one
