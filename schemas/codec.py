@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from typing import Any, TypeVar
 
 import msgpack
@@ -149,9 +150,21 @@ def encode_dict(msg: Message) -> dict[str, Any]:
     return {"schema": cls.SCHEMA, "version": cls.VERSION, **dumper(cls, _pack_array)(msg)}
 
 
+_local = threading.local()  # a Packer per thread: one is not thread-safe, building one costs
+
+
 def pack(body: dict[str, Any]) -> bytes:
     """Pack a map from :func:`encode_dict`."""
-    return msgpack.packb(body, default=_default, use_bin_type=True, datetime=False)
+    packer = getattr(_local, "packer", None)
+    if packer is None:
+        packer = _local.packer = msgpack.Packer(
+            default=_default, use_bin_type=True, datetime=False, autoreset=True
+        )
+    try:
+        return packer.pack(body)
+    except BaseException:
+        packer.reset()  # a failed pack can leave bytes behind in its buffer
+        raise
 
 
 def encode(msg: Message) -> bytes:

@@ -1,7 +1,7 @@
 """Per-schema decoders and dumpers compiled once from a model's fields: the codec's fast path.
 
-Pydantic's generic machinery costs tens of microseconds per message; a message class's fields
-are known once it is defined. :func:`validator` builds, from ``model_fields`` (annotations,
+Pydantic's generic validation is the costly part of decoding a small message, and a message
+class's fields are known once it is defined. :func:`validator` builds, from ``model_fields`` (annotations,
 ``Field`` bounds, :class:`~schemas.base.ArraySpec`, defaults) and the model's after-validators,
 one function per class that checks a decoded wire map and builds the model without pydantic
 (as ``model_construct`` would). It is strict where the wire is strict (:mod:`schemas.wire_types`)

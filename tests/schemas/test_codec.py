@@ -225,3 +225,12 @@ def test_wrong_kinds_inside_nested_models_lists_and_enums() -> None:
     )
     body["retries"] = {"grasp": "2"}
     rejects(msgpack.packb(body), "retries.grasp: expected an integer, got str", TaskResult)
+
+
+def test_a_failed_encode_leaves_nothing_behind_for_the_next() -> None:
+    good = encode(cloud())
+    bad = cloud()
+    bad.points_m = np.array([[object(), 1, 2]], dtype=object)  # not a wire dtype
+    with pytest.raises(TypeError, match="cannot encode an array of dtype object"):
+        encode(bad)
+    assert encode(cloud()) == good
