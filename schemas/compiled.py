@@ -4,8 +4,9 @@ Pydantic's generic validation is the costly part of decoding a small message, an
 class's fields are known once it is defined. :func:`validator` builds, from ``model_fields``
 (annotations, ``Field`` bounds, :class:`~schemas.base.ArraySpec`, defaults) and the model's
 after-validators, one function per class that checks a decoded wire map and builds the model
-without pydantic (as ``model_construct`` would). It is strict where the wire is strict (:mod:`schemas.wire_types`)
-and deliberately narrow: it accepts only what it knows pydantic accepts, and raises
+without pydantic (as ``model_construct`` would). It is strict where the wire is strict
+(:mod:`schemas.wire_types`) and deliberately narrow: it accepts only what it knows pydantic
+accepts, and raises
 :class:`Reject` (no reason) for everything else, bad input and unusual-but-valid input alike.
 The codec then runs the full pydantic path on that map, which gives the verdict and the reason:
 a payload the fast path refuses is judged exactly as before, one it accepts must be one pydantic
