@@ -196,7 +196,9 @@ def _array(spec: ArraySpec) -> Convert:
     finite = spec.finite and dtype.kind == "f"
 
     def check(v: Any) -> np.ndarray:
-        if type(v) is not np.ndarray or v.dtype != dtype or v.ndim != ndim:
+        if type(v) is not np.ndarray or v.ndim != ndim:
+            raise _REJECT
+        if v.dtype is not dtype and v.dtype != dtype:
             raise _REJECT
         s = v.shape
         for i, n in fixed:
@@ -214,7 +216,7 @@ def _finite(arr: np.ndarray) -> bool:
     zeros (x * 0 is 0 for finite x, NaN for NaN and inf, and NaN propagates through the sum).
     A non-finite sum of finite values (overflow) is then checked element by element."""
     if arr.size <= 16:
-        if _isfinite(sum(arr.ravel().tolist())):
+        if _isfinite(sum(arr.tolist() if arr.ndim == 1 else arr.ravel().tolist())):
             return True
     elif arr.dtype.kind == "f" and arr.dtype.itemsize >= 4:
         flat = arr.reshape(-1)

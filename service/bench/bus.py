@@ -4,11 +4,12 @@
 at 30 Hz, and (c) raw zenoh-python: the same ArmState bytes at 100 Hz on the same two sessions,
 taken in Zenoh's callback (what Zenoh itself costs). A peer process (started with
 ``subprocess``; it opens its Zenoh session after it starts) publishes each stream with
-``header.stamp_ns`` (raw: 8 leading bytes) = CLOCK_MONOTONIC just before ``put``; this process
-subscribes through the Bus and takes the latency when the consumer coroutine gets the message,
-so a figure includes encode, Zenoh, decode (on the Zenoh thread) and the hand-over to the event
-loop: what a node sees. ``Subscription.arrived_ns`` splits it into put -> decoded (encode, Zenoh,
-decode) and the hand-over. CLOCK_MONOTONIC is one clock for every process of a host.
+``header.stamp_ns`` (raw: 8 leading bytes, then the sequence number) = CLOCK_MONOTONIC just
+before ``put``; this process subscribes through the Bus and takes the latency when the consumer
+coroutine gets the message, so a figure includes encode, Zenoh, decode (on the Zenoh thread)
+and the hand-over to the event loop: what a node sees. ``Subscription.arrived_ns`` splits it
+into put -> decoded (encode, Zenoh, decode) and the hand-over. CLOCK_MONOTONIC is one clock for
+every process of a host.
 """
 
 from __future__ import annotations
@@ -147,7 +148,7 @@ async def _publish(bus: Bus, stream: str, seconds: float, points: int) -> None:
 
 
 async def _publish_raw(bus: Bus, seconds: float) -> None:
-    """The same ArmState bytes on the bare Zenoh session, 8 bytes of stamp in front."""
+    """The same ArmState bytes on the bare Zenoh session, stamp and sequence number in front."""
     wire = encode(arm_state())
     zpub = bus.session.declare_publisher(
         bus.key(RAW_KEY), congestion_control=zenoh.CongestionControl.DROP, express=True
@@ -211,11 +212,14 @@ async def _receive(sub: Any, hz: float, expected: int, deadline: float) -> dict[
 
 
 class _RawReceiver:
-    """Raw zenoh-python: the latency taken in Zenoh's callback, from the 8-byte stamp."""
+    """Raw zenoh-python: the latency taken in Zenoh's callback, from the 16-byte stamp and
+    sequence number; then the payload is decoded there and timed (decoding once every 10 ms in
+    a Zenoh thread costs more than in a hot loop: caches and predictors are cold)."""
 
     def __init__(self, expected: int) -> None:
         self.expected = expected
         self.lat: list[int] = []
+        self.decode_ns: list[int] = []
         self.seqs: set[int] = set()
         self.done = threading.Event()
 
@@ -224,6 +228,10 @@ class _RawReceiver:
         stamp, seq = struct.unpack_from("<QQ", data)
         self.lat.append(time.monotonic_ns() - stamp)
         self.seqs.add(seq)
+        # after the latency is taken: what decoding costs here, once per message, cold
+        t0 = time.perf_counter_ns()
+        decode(data[16:], ArmState)
+        self.decode_ns.append(time.perf_counter_ns() - t0)
         if len(self.seqs) >= self.expected:
             self.done.set()
 
@@ -234,6 +242,7 @@ class _RawReceiver:
             "received": len(self.seqs),
             "lost": self.expected - len(self.seqs),
             "latency_us": _stats_us(self.lat),
+            "decode_in_callback_us": _stats_us(self.decode_ns),
         }
 
 
@@ -360,6 +369,7 @@ def steps(result: dict[str, Any]) -> list[list[Any]]:
         ["zenoh put -> callback (raw, same bytes)", raw["latency_us"]],
         ["unpack: msgpack + arrays (receiver)", codec["unpack_us"]],
         ["validate: compiled (receiver)", codec["validate_us"]],
+        ["decode in Zenoh's callback at 100 Hz (receiver)", raw.get("decode_in_callback_us")],
         ["put -> decoded in the callback (bus)", arm.get("put_to_decoded_us")],
         ["hand-over: callback -> coroutine (bus)", arm.get("handover_us")],
         ["hop: put -> coroutine (bus)", arm["latency_us"]],
