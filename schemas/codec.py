@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 from typing import Any, TypeVar
 
 import msgpack
@@ -109,7 +110,9 @@ def _unpack_array(code: int, data: bytes) -> Any:
         end = 2 + data[0] + 8 * data[1 + data[0]]
         known = _SHAPES.get(data[:end])
         if known is not None and len(data) - end == known[3]:
-            dt, shape, count, _ = known
+            dt, shape, count, nbytes = known
+            if nbytes < _SMALL_BYTES and len(shape) == 1:  # one numpy call: a writable copy
+                return np.frombuffer(bytearray(memoryview(data)[end:]), dtype=dt)
             return np.frombuffer(data, dtype=dt, count=count, offset=end).copy().reshape(shape)
     return _unpack_array_checked(code, data)
 
@@ -149,9 +152,21 @@ def encode_dict(msg: Message) -> dict[str, Any]:
     return {"schema": cls.SCHEMA, "version": cls.VERSION, **dumper(cls, _pack_array)(msg)}
 
 
+_local = threading.local()  # a Packer per thread: one is not thread-safe, building one costs
+
+
 def pack(body: dict[str, Any]) -> bytes:
     """Pack a map from :func:`encode_dict`."""
-    return msgpack.packb(body, default=_default, use_bin_type=True, datetime=False)
+    packer = getattr(_local, "packer", None)
+    if packer is None:
+        packer = _local.packer = msgpack.Packer(
+            default=_default, use_bin_type=True, datetime=False, autoreset=True
+        )
+    try:
+        return packer.pack(body)
+    except BaseException:
+        packer.reset()  # a failed pack can leave bytes behind in its buffer
+        raise
 
 
 def encode(msg: Message) -> bytes:

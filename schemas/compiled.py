@@ -1,11 +1,12 @@
 """Per-schema decoders and dumpers compiled once from a model's fields: the codec's fast path.
 
-Pydantic's generic machinery costs tens of microseconds per message; a message class's fields
-are known once it is defined. :func:`validator` builds, from ``model_fields`` (annotations,
-``Field`` bounds, :class:`~schemas.base.ArraySpec`, defaults) and the model's after-validators,
-one function per class that checks a decoded wire map and builds the model without pydantic
-(as ``model_construct`` would). It is strict where the wire is strict (:mod:`schemas.wire_types`)
-and deliberately narrow: it accepts only what it knows pydantic accepts, and raises
+Pydantic's generic validation is the costly part of decoding a small message, and a message
+class's fields are known once it is defined. :func:`validator` builds, from ``model_fields``
+(annotations, ``Field`` bounds, :class:`~schemas.base.ArraySpec`, defaults) and the model's
+after-validators, one function per class that checks a decoded wire map and builds the model
+without pydantic (as ``model_construct`` would). It is strict where the wire is strict
+(:mod:`schemas.wire_types`) and deliberately narrow: it accepts only what it knows pydantic
+accepts, and raises
 :class:`Reject` (no reason) for everything else, bad input and unusual-but-valid input alike.
 The codec then runs the full pydantic path on that map, which gives the verdict and the reason:
 a payload the fast path refuses is judged exactly as before, one it accepts must be one pydantic
@@ -208,7 +209,9 @@ def _array(spec: ArraySpec) -> Convert:
     finite = spec.finite and dtype.kind == "f"
 
     def check(v: Any) -> np.ndarray:
-        if type(v) is not np.ndarray or v.dtype != dtype or v.ndim != ndim:
+        if type(v) is not np.ndarray or v.ndim != ndim:
+            raise _REJECT
+        if v.dtype is not dtype and v.dtype != dtype:
             raise _REJECT
         s = v.shape
         for i, n in fixed:
@@ -226,7 +229,7 @@ def _finite(arr: np.ndarray) -> bool:
     zeros (x * 0 is 0 for finite x, NaN for NaN and inf, and NaN propagates through the sum).
     A non-finite sum of finite values (overflow) is then checked element by element."""
     if arr.size <= 16:
-        if _isfinite(sum(arr.ravel().tolist())):
+        if _isfinite(sum(arr.tolist() if arr.ndim == 1 else arr.ravel().tolist())):
             return True
     elif arr.dtype.kind == "f" and arr.dtype.itemsize >= 4:
         flat = arr.reshape(-1)
