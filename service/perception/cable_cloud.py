@@ -15,16 +15,18 @@ uniform stride.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics, RGBDFrame
+from service.perception.cable_instances import CableChoice, Candidate
 from service.perception.cable_pixels import cable_pixels
 from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig
+from service.perception.detectors.classical import ClassicalCableDetector, detections
 from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.scratch import scratch
 
@@ -48,6 +50,13 @@ class CableEstimate:
     center_m: np.ndarray | None = None
     plug: PlugEstimate | None = None
     dark_pixel_count: int = 0
+    choice: CableChoice | None = None  # the classical detector's decision (overlay, continuity)
+
+    @property
+    def cable_2d(self) -> Candidate | None:
+        """The chosen cable in the image (skeleton, polarity) when found by the classical
+        detector: the next frame's ``prior``."""
+        return self.choice.chosen if self.choice is not None and self.found else None
 
 
 def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | None:
@@ -127,18 +136,30 @@ def center_index(n: int) -> int:
 
 
 def extract_cable_cloud(
-    frame: RGBDFrame, detector: CableDetector, cfg: CableConfig
+    frame: RGBDFrame,
+    detector: CableDetector,
+    cfg: CableConfig,
+    prior: Candidate | None = None,
 ) -> CableEstimate:
-    """The cable's cloud from one frame, or not-found with the reason."""
+    """The cable's cloud from one frame, or not-found with the reason. ``prior``: the previous
+    frame's cable in the image (``CableEstimate.cable_2d``), for a detector that chooses by
+    continuity (the classical one)."""
     problem = frame_problem(frame)
     if problem:
         return CableEstimate(found=False, reason=f"bad frame: {problem}")
-    dets = detector.detect(frame.color)
+    choice = None
+    if isinstance(detector, ClassicalCableDetector):
+        choice = detector.find(frame, prior)
+        dets = detections(frame.color, choice)
+        if not dets:
+            return CableEstimate(found=False, reason=choice.reason, choice=choice)
+    else:
+        dets = detector.detect(frame.color)
     if not dets:
         return CableEstimate(found=False, reason="detector found no cable")
     first, fallback = None, None
     for det in dets[:MAX_BOXES]:
-        est = _cloud_in_box(frame, det, cfg)
+        est = replace(_cloud_in_box(frame, det, cfg), choice=choice)
         if est.found and (est.plug is not None or not cfg.remove_plug):
             return est
         first = first or est
@@ -156,7 +177,7 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     gray = scratch("box_gray", (v1 - v0, u1 - u0), np.uint8)
     cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY, dst=gray)
     z_box = frame.depth_m[v0:v1, u0:u1]
-    px = cable_pixels(gray, z_box, cfg)
+    px = cable_pixels(gray, z_box, cfg, det.mask)
     uu, vv = px.uu, px.vv
     if len(vv) < cfg.min_points:
         return CableEstimate(

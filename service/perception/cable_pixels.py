@@ -115,13 +115,20 @@ def _box_depth(z_m: np.ndarray) -> np.ndarray:
     return z
 
 
-def cable_pixels(gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig) -> CablePixels:
+def cable_pixels(
+    gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig, seen: np.ndarray | None = None
+) -> CablePixels:
     """The cable's pixels of a box by the module's rule (``body`` is a scratch array: valid until
-    the next call on this thread)."""
+    the next call on this thread). ``seen``: the detector's mask of the cable's pixels in the box
+    (uint8 0/255, whatever their colour), used in place of the dark threshold."""
     # uint8 0/255 masks and OpenCV calls into scratch arrays throughout: numpy's bool temporaries
     # and freshly mapped outputs cost more than the work here
     z, shape = _box_depth(z_m), gray.shape
-    dark = cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=scratch("dark", shape, np.uint8))
+    dark = scratch("dark", shape, np.uint8)
+    if seen is not None and seen.shape == shape:
+        np.copyto(dark, seen)
+    else:
+        cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=dark)
     ranged = scratch("ranged", shape, np.uint8)
     cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m, dst=ranged)
     cut = cv2.bitwise_and(dark, ranged, dst=scratch("cut", shape, np.uint8))  # NaN: not ranged

@@ -141,20 +141,34 @@ class DetectorConfig(Section):
     """`[perception.detector]`: the cable detector (the paper trained YOLO; the default needs no
     training data).
 
-    classical: dark mask (gray <= ``dark_max_gray``) at 1/``downscale`` resolution, morphological
-    closing, connected components; components smaller than ``min_area_px`` (full-resolution px)
-    or less elongated than ``min_elongation`` are dropped; the box is padded by ``pad_px``.
+    classical (``cable_instances``): local contrast (black-hat and top-hat per colour channel) on
+    an image area-averaged to about ``analysis_px`` on its short side, thresholds set per image
+    (Otsu, a robust MAD rule, at least ``min_contrast`` of full scale), skeleton branches linked
+    across junctions when one continues the other within ``link_max_deg``; a candidate is a
+    cable when it is at most ``max_width_frac`` of the short side wide, at least
+    ``min_length_frac`` of it long, ``min_elongation`` times longer than wide and bends by at
+    most ``max_turn_deg`` between chords two widths long. With depth: at least
+    ``min_depth_fraction`` of it has a return, within [depth_min_m, depth_max_m] (the
+    workspace), and its width matches a cable of ``cable_diameter_m`` at that depth (between
+    half and twice f d / Z, give or take the pixel blur). Relative sizes, not pixels: the same
+    rule on a 640x480 wrist frame and on a 12 MP photo.
     yolo: ``model_path`` to an ONNX export (YOLOv5 or YOLOv8 layout, ``layout`` "auto" guesses
     from the output's shape), square ``input_size_px``, ``conf`` score threshold, ``iou`` NMS
     threshold, ``class_id`` the cable's class (None: any class).
     """
 
     kind: Literal["classical", "yolo"] = "classical"
-    dark_max_gray: int = Field(default=24, ge=0, le=255)
-    downscale: int = Field(default=2, ge=1, le=8)
-    min_area_px: int = Field(default=150, ge=1)
-    min_elongation: float = Field(default=4.0, ge=1.0)
-    pad_px: int = Field(default=12, ge=0)
+    analysis_px: int = Field(default=240, ge=32, le=4096)
+    min_contrast: float = Field(default=0.08, gt=0.0, le=1.0)
+    max_width_frac: float = Field(default=0.04, gt=0.0, le=0.5)
+    min_length_frac: float = Field(default=0.2, gt=0.0, le=4.0)
+    min_elongation: float = Field(default=10.0, ge=1.0)
+    max_turn_deg: float = Field(default=60.0, gt=0.0, le=180.0)
+    link_max_deg: float = Field(default=45.0, gt=0.0, le=90.0)
+    cable_diameter_m: float = Field(default=0.008, gt=0.0, le=0.1)
+    min_depth_fraction: float = Field(default=0.2, ge=0.0, le=1.0)
+    depth_min_m: float = Field(default=0.1, ge=0.0)
+    depth_max_m: float = Field(default=2.0, gt=0.0)
     model_path: str | None = None
     input_size_px: int = Field(default=640, ge=32)
     conf: float = Field(default=0.25, gt=0.0, le=1.0)

@@ -22,6 +22,7 @@ from drivers.protocol import RGBDCamera, RGBDFrame
 from schemas.messages import ArmState, CableCloud, SocketPose
 from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
+from service.perception import skeleton
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig, PerceptionConfig
@@ -67,6 +68,8 @@ class PerceptionNode:
         # where the target socket was last found (world): settles "two empty sockets" later on
         self.socket_prior_m: np.ndarray | None = None
         self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
+        # the last chosen cable in the image: the next frame's choice prefers continuity
+        self.cable_prior = None
 
     def arm_state_at(self, frame: RGBDFrame) -> ArmState | None:
         """The latest `arm/state` when it is within ARM_STATE_MAX_SKEW_NS of the frame."""
@@ -97,6 +100,7 @@ class PerceptionNode:
         """Both stages until cancelled."""
         if self._arm is None:
             self._arm = self.bus.latest("arm/state", ArmState)
+        await asyncio.to_thread(skeleton.warm_up)  # compiled or cached kernels, off the loop
         await asyncio.gather(self._cable_loop(), self._socket_loop())
 
     # -- per-frame steps (run in a worker thread; never raise) ---------------------------------
@@ -106,8 +110,12 @@ class PerceptionNode:
         try:
             state = self.arm_state_at(frame)
             est = extract_cable_cloud(
-                self.arm_mask_frame(frame, state), self.detector, self.cfg.cable
+                self.arm_mask_frame(frame, state),
+                self.detector,
+                self.cfg.cable,
+                self.cable_prior,
             )
+            self.cable_prior = est.cable_2d
             if state is not None and state.gripper.holding:
                 held = held_cloud(est, self.cfg.cable)
                 self.counters["held_without_plug"] += held is not est

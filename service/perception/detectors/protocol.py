@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -15,11 +15,14 @@ class DetectorError(RuntimeError):
 @dataclass(frozen=True)
 class Detection:
     """box_uv: (u0, v0, u1, v1) [px] in the input image, u0 < u1, v0 < v1 (u1, v1 exclusive);
-    score in [0, 1]; class_id: the model's class (0 for the classical detector)."""
+    score in [0, 1]; class_id: the model's class (0 for the classical detector); mask: the
+    cable's pixels in the box (uint8 0/255, the box's integer size) when the detector knows
+    them (the classical one does), else None: the cable stage then takes the box's dark pixels."""
 
     box_uv: tuple[float, float, float, float]
     score: float
     class_id: int = 0
+    mask: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 @runtime_checkable

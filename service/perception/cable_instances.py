@@ -1,0 +1,462 @@
+"""Which thin curve in a color image is THE cable: local contrast, instances, a choice.
+
+Nothing here depends on absolute brightness or colour: a cable is a structure narrower than a
+few percent of the view that differs from both of its sides, dark on light or light on dark, in
+any colour channel.
+
+1. **Analysis image**: the color image area-averaged to ``analysis_px`` on its short side (a
+   factor s; a thin cable stays a dark or light line of lower contrast).
+2. **Local contrast**: per colour channel, the black-hat (closing - image: dark structures
+   narrower than the structuring element) and the top-hat (image - opening: light ones), a
+   square element a little wider than the widest cable expected (``max_width_frac`` of the
+   short side); per polarity the largest response over the channels. A step edge (a cabinet's
+   side, a box's edge, a shadow's border) is preserved by closing and opening and gives no
+   response; a wide dark region gives none inside.
+3. **Threshold per image**, per polarity: high = the largest of Otsu's threshold on the
+   response, its median + 6 robust sigmas (1.4826 MAD) and ``min_contrast`` of full scale;
+   low = high / 2, kept where connected to a high pixel (hysteresis: a thin lit cable whose
+   contrast varies along it stays one piece).
+4. **Instances**: the mask's skeleton (Zhang-Suen, ``skeleton``), cut at its junctions into
+   branches; a branch's width is twice the mask's distance transform along it. At each junction
+   (clusters joined by branches shorter than a width: the two forks of one crossing) the branch
+   ends are paired when one continues the other within ``link_max_deg`` (the best pairs first),
+   so crossing cables stay apart and a cable touching a dark object leaves the object's
+   branches behind. A chain of paired branches is a candidate.
+5. **Rejections** (the first that applies is the candidate's reason): wider than the widest
+   cable; shorter than ``min_length_frac`` of the short side; length / width below
+   ``min_elongation``; a bend sharper than ``max_turn_deg`` between successive chords two widths
+   long (texture, clutter, lettering). With depth: no depth along it, beyond the workspace, or a
+   width that does not match a cable of ``cable_diameter_m`` at its depth (f d / Z).
+6. **Choice**: the accepted candidate with the largest length x (1 + 2 x its overlap with the
+   previous frame's cable, ``prior_uv``); never the largest blob. None accepted: no cable.
+
+:meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
+around its skeleton, the pixels of its best channel on its side of the level halfway between the
+cable's value and its background's (the plug, as dark as its cable, is included).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+
+from drivers.protocol import Intrinsics
+from service.perception import skeleton as sk
+from service.perception.config import DetectorConfig
+
+MAD_SIGMAS = 6.0
+ROBUST_SIGMA = 1.4826  # MAD -> sigma for a normal distribution
+DARK, LIGHT = "dark", "light"
+_CLOSE_3 = np.ones((3, 3), np.uint8)
+_LEVELS = np.arange(256)
+BORDER_SHARE = 0.5  # a candidate with more of its skeleton than this along the image's edge
+# the pixels kept reach this many (95th-percentile) radii from the skeleton: a plug twice as
+# thick as its cable is kept whole
+CORRIDOR_RADII = 2.0
+TOLD_APART = 3  # accepted candidates whose pixels are worked out (the detector's boxes)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One chain of branches and what the rule found; pixel figures at full resolution.
+    points_uv: (N, 2) float (u, v) of its skeleton, branch after branch (``paths`` splits it into
+    its branches, each in path order); reason: "" when accepted."""
+
+    polarity: str
+    points_uv: np.ndarray
+    breaks: tuple[int, ...]
+    length_px: float
+    width_px: float
+    max_width_px: float
+    radius_p95_px: float
+    turn_deg: float
+    branches: int
+    reason: str = ""
+    score: float = 0.0
+    depth_m: float | None = None
+    expected_width_px: float | None = None
+    prior_overlap: float = 0.0
+    channel: int = 0  # the colour channel and level its pixels are told by (CableChoice.mask)
+    level: float = 0.0
+    corridor_px: float = 0.0
+
+    def paths(self) -> list[np.ndarray]:
+        """The skeleton's branches, each an (n, 2) float (u, v) path."""
+        return np.split(self.points_uv, self.breaks[1:-1]) if self.breaks else [self.points_uv]
+
+
+@dataclass
+class CableChoice:
+    """The result of :func:`find_cable`. chosen: the cable's candidate (None: no cable);
+    candidates: every candidate, accepted ones first by score, then the rejected."""
+
+    found: bool
+    reason: str
+    chosen: Candidate | None = None
+    candidates: list[Candidate] = field(default_factory=list)
+    shape: tuple[int, int] = (0, 0)
+
+    def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
+        """The integer box (u0, v0, u1, v1), u1/v1 exclusive, of a candidate's corridor."""
+        c = cand or self.chosen
+        if c is None or len(c.points_uv) == 0:
+            return None
+        h, w = self.shape
+        r = int(np.ceil(c.corridor_px)) + 1
+        u0, v0 = np.floor(c.points_uv.min(axis=0)).astype(int) - r
+        u1, v1 = np.ceil(c.points_uv.max(axis=0)).astype(int) + r + 1
+        return max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
+
+    def mask(self, color: np.ndarray, cand: Candidate | None = None) -> np.ndarray | None:
+        """uint8 0/255 of the candidate's box (:meth:`box_uv`): its pixels (module docstring)."""
+        c = cand or self.chosen
+        box = self.box_uv(c)
+        if box is None:
+            return None
+        u0, v0, u1, v1 = box
+        corridor = np.zeros((v1 - v0, u1 - u0), np.uint8)
+        paths = [np.round(p - (u0, v0)).astype(np.int32).reshape(-1, 1, 2) for p in c.paths()]
+        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper
+        cv2.polylines(corridor, paths, False, 255, 2 * int(np.ceil(c.corridor_px)) + 1)
+        chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
+        op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
+        side = cv2.compare(chan, c.level, op)
+        return cv2.bitwise_and(side, corridor)
+
+    def full_mask(self, color: np.ndarray) -> np.ndarray:
+        """The chosen cable's pixels as a uint8 0/255 image of the color image's size."""
+        out = np.zeros(color.shape[:2], np.uint8)
+        m = self.mask(color)
+        if m is not None:
+            u0, v0, u1, v1 = self.box_uv()
+            out[v0:v1, u0:u1] = m
+        return out
+
+
+def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
+    """The factor (>= 1) that brings the short side to ``analysis_px``."""
+    return max(1.0, min(shape) / cfg.analysis_px)
+
+
+def hysteresis(resp: np.ndarray, cfg: DetectorConfig, min_len: float) -> tuple[np.ndarray, float]:
+    """(uint8 0/1 mask, high threshold) of a response image by the module's rule 3; pieces that
+    cannot hold a curve ``min_len`` pixels long (fewer pixels, or a box diagonal below a quarter
+    of it: coiled tighter than a cable bends) are left out before any skeleton is made."""
+    hist = cv2.calcHist([resp], [0], None, [256], [0, 256]).ravel()
+    med = _hist_median(hist)
+    dev = np.zeros(256)  # the histogram of |x - med|
+    np.add.at(dev, np.abs(_LEVELS - int(med)), hist)
+    mad = _hist_median(dev)
+    hi = max(otsu_level(hist), med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
+    _, low = cv2.threshold(resp, 0.5 * hi - 0.5, 1, cv2.THRESH_BINARY)
+    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
+        low, 8, cv2.CV_32S, cv2.CCL_GRANA
+    )
+    seeds = cv2.findNonZero(cv2.compare(resp, hi, cv2.CMP_GE))
+    if seeds is None:
+        return np.zeros_like(low), hi
+    lut = np.zeros(n, np.uint8)
+    seeds = seeds.reshape(-1, 2)
+    lut[labels[seeds[:, 1], seeds[:, 0]]] = 1
+    bw, bh = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
+    lut[(stats[:, cv2.CC_STAT_AREA] < min_len) | (bw * bw + bh * bh < (0.25 * min_len) ** 2)] = 0
+    lut[0] = 0
+    on = cv2.findNonZero(low).reshape(-1, 2)
+    keep = lut[labels[on[:, 1], on[:, 0]]] > 0
+    low[on[~keep, 1], on[~keep, 0]] = 0
+    return low, hi
+
+
+def quantile(x: np.ndarray, q: float) -> float:
+    """The q-quantile of a non-empty array (the nearest rank; np.partition: np.percentile's
+    overhead is 10x the work for a few hundred values)."""
+    k = min(len(x) - 1, max(0, int(round(q * (len(x) - 1)))))
+    return float(np.partition(x, k)[k])
+
+
+def _hist_median(hist: np.ndarray) -> float:
+    c = np.cumsum(hist)
+    return float(np.searchsorted(c, 0.5 * c[-1]))
+
+
+def otsu_level(hist: np.ndarray) -> float:
+    """Otsu's threshold of a 256-bin histogram (the level maximising the between-class
+    variance); the value t splits x < t from x >= t."""
+    p = hist / max(hist.sum(), 1.0)
+    w0 = np.cumsum(p)
+    mu = np.cumsum(p * np.arange(256))
+    mu_t = mu[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var = (mu_t * w0 - mu) ** 2 / (w0 * (1.0 - w0))
+    var[~np.isfinite(var)] = 0.0
+    return float(np.argmax(var)) + 1.0
+
+
+class _UnionFind:
+    def __init__(self, n: int) -> None:
+        self.p = list(range(n))
+
+    def find(self, i: int) -> int:
+        while self.p[i] != i:
+            self.p[i] = self.p[self.p[i]]
+            i = self.p[i]
+        return i
+
+    def union(self, a: int, b: int) -> None:
+        self.p[self.find(a)] = self.find(b)
+
+
+def _branches(mask: np.ndarray):
+    """Skeleton branches of a 0/1 mask: (points (N, 2) row/col, offsets, end junctions, the
+    distance transform)."""
+    pad = np.zeros((mask.shape[0] + 2, mask.shape[1] + 2), np.uint8)
+    pad[1:-1, 1:-1] = mask
+    dist = cv2.distanceTransform(pad, cv2.DIST_L2, 3)
+    skel = pad.copy()
+    rr, cc = sk.thin(skel)
+    jl = sk.junction_labels(skel, rr, cc)
+    pts, off, ends = sk.trace_branches(skel, rr, cc, jl, 2)
+    return pts, off, ends, dist
+
+
+def _link(ends, tang, keep, width, length, cfg: DetectorConfig) -> _UnionFind:
+    """Union-find over branches: ends paired at junctions by straight continuation; junction
+    clusters joined by a short branch between them (one crossing seen as two forks) merge."""
+    nb = len(ends)
+    uf = _UnionFind(nb)
+    jmax = int(ends.max()) + 1 if nb else 1
+    juf = _UnionFind(jmax)
+    bridge = np.zeros(nb, bool)
+    for b in range(nb):
+        a, c = ends[b]
+        if a > 0 and c > 0 and length[b] <= max(3.0 * width[b], 3.0):
+            juf.union(a, c)
+            bridge[b] = True
+    at: dict[int, list[tuple[int, int]]] = {}
+    for b in range(nb):
+        if not keep[b] or bridge[b]:
+            continue
+        for e in range(2):
+            if ends[b, e] > 0:
+                at.setdefault(juf.find(int(ends[b, e])), []).append((b, e))
+    cos_max = np.cos(np.radians(cfg.link_max_deg))
+    for members in at.values():
+        pairs = []
+        for i in range(len(members)):
+            for j in range(i + 1, len(members)):
+                (b1, e1), (b2, e2) = members[i], members[j]
+                if b1 == b2:
+                    continue
+                c = -float(tang[b1, e1] @ tang[b2, e2])  # straight on: opposite outward tangents
+                if c >= cos_max:
+                    pairs.append((c, i, j))
+        used = set()
+        for _, i, j in sorted(pairs, reverse=True):
+            if i in used or j in used:
+                continue
+            used |= {i, j}
+            uf.union(members[i][0], members[j][0])
+    return uf
+
+
+def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px):
+    """The candidates of one polarity's response (analysis image) by rules 3-5 (without the
+    depth tests), pixel figures at full resolution."""
+    mask, _ = hysteresis(resp, cfg, min_len_px / s)
+    if not mask.any():
+        return []
+    # a highlight along a round cable, or noise, leaves pinholes: the skeleton would ring them
+    cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE_3, dst=mask)
+    pts, off, ends, dist = _branches(mask)
+    nb = len(off) - 1
+    if nb == 0:
+        return []
+    d = dist[pts[:, 0], pts[:, 1]].astype(np.float64)
+    cnt = np.diff(off)
+    width = 2.0 * np.add.reduceat(d, off[:-1]) / cnt
+    wide = np.maximum.reduceat(d, off[:-1]) * 2.0
+    step = np.maximum(2, np.round(2.0 * width)).astype(np.int64)
+    off, ends = sk.split_at_bends(pts, off, ends, step, np.radians(cfg.max_turn_deg))
+    nb = len(off) - 1
+    cnt = np.diff(off)
+    width = 2.0 * np.add.reduceat(d, off[:-1]) / cnt
+    wide = np.maximum.reduceat(d, off[:-1]) * 2.0
+    step = np.maximum(2, np.round(2.0 * width)).astype(np.int64)
+    length, turn, tang = sk.branch_shape(pts, off, step)
+    keep = width <= w_max
+    uf = _link(ends, tang, keep, width, length, cfg)
+    root = np.array([uf.find(b) for b in range(nb)])
+    _, group = np.unique(root, return_inverse=True)
+    g_len = np.bincount(group, weights=length + 1.0) - 1.0
+    # pieces far too short to be a cable are not worth a candidate (nor an overlay line)
+    worth = np.flatnonzero(g_len * s >= 0.5 * min_len_px)
+    out = []
+    order = np.argsort(group, kind="stable")
+    starts = np.searchsorted(group[order], np.arange(group.max() + 2))
+    for g in worth:
+        members = order[starts[g] : starts[g + 1]]
+        lw = length[members]
+        idx = np.concatenate([np.arange(off[b], off[b + 1]) for b in members])
+        uv = (pts[idx][:, ::-1].astype(np.float64) - 1.0 + 0.5) * s - 0.5
+        out.append(
+            Candidate(
+                polarity=polarity,
+                points_uv=uv,
+                breaks=tuple(np.concatenate([[0], np.cumsum(off[members + 1] - off[members])])),
+                length_px=float(g_len[g]) * s,
+                width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
+                max_width_px=float(wide[members].max()) * s,
+                radius_p95_px=quantile(d[idx], 0.95) * s,
+                turn_deg=float(np.degrees(turn[members].max())),
+                branches=len(members),
+            )
+        )
+    return out
+
+
+def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig) -> str:
+    short_side = min(shape)
+    if c.width_px > w_max_px:
+        return f"wide: {c.width_px:.1f} px > {w_max_px:.1f} px"
+    min_len = cfg.min_length_frac * short_side
+    if c.length_px < min_len:
+        return f"short: {c.length_px:.0f} px < {min_len:.0f} px"
+    if c.length_px < cfg.min_elongation * c.width_px:
+        return f"stubby: length/width {c.length_px / c.width_px:.1f} < {cfg.min_elongation}"
+    if c.turn_deg > cfg.max_turn_deg:
+        return f"jagged: a {c.turn_deg:.0f} deg bend over two widths (> {cfg.max_turn_deg:.0f})"
+    h, w = shape
+    m = max(c.width_px, 2.0)  # a cable enters and leaves the view; the frame's edge runs along it
+    u, v = c.points_uv[:, 0], c.points_uv[:, 1]
+    edge = (u < m) | (v < m) | (u > w - 1 - m) | (v > h - 1 - m)
+    if edge.mean() > BORDER_SHARE:
+        return f"along the image's edge ({edge.mean():.0%} of it)"
+    return ""
+
+
+def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: DetectorConfig):
+    """(reason, depth, expected width px) of the depth tests of rule 5."""
+    h, w = depth_m.shape
+    u = np.clip(np.round(c.points_uv[:, 0]).astype(int), 0, w - 1)
+    v = np.clip(np.round(c.points_uv[:, 1]).astype(int), 0, h - 1)
+    z = depth_m[v, u]
+    ok = np.isfinite(z) & (z > 0)
+    if ok.mean() < cfg.min_depth_fraction:
+        return f"no depth: {ok.mean():.0%} of it has a return", None, None
+    # the nearest quarter: a thin cable's pixels mix with the wall behind it
+    Z = quantile(z[ok], 0.25)
+    if not cfg.depth_min_m <= Z <= cfg.depth_max_m:
+        return (
+            f"outside the workspace: {Z:.2f} m not in [{cfg.depth_min_m}, {cfg.depth_max_m}] m",
+            Z,
+            None,
+        )
+    exp = k.fx * cfg.cable_diameter_m / Z
+    lo, hi = 0.5 * exp - 1.5, 2.0 * exp + 2.0
+    if not lo <= c.width_px <= hi:
+        return (
+            f"width {c.width_px:.1f} px: a {cfg.cable_diameter_m * 1e3:.0f} mm cable at "
+            f"{Z:.2f} m is {exp:.1f} px",
+            Z,
+            exp,
+        )
+    return "", Z, exp
+
+
+def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) -> float:
+    """Share of the candidate's skeleton within about ``tol_px`` of the previous cable's: both
+    on a grid of ``tol_px`` cells, the prior's cells grown by one."""
+    if prior_uv is None or len(prior_uv) == 0 or len(c.points_uv) == 0:
+        return 0.0
+    h, w = shape
+    gh, gw = int(h / tol_px) + 2, int(w / tol_px) + 2
+    grid = np.zeros((gh, gw), np.uint8)
+    pu = np.clip((prior_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
+    grid[pu[:, 1], pu[:, 0]] = 1
+    grid = cv2.dilate(grid, _CLOSE_3)
+    cu = np.clip((c.points_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
+    return float(grid[cu[:, 1], cu[:, 0]].mean())
+
+
+def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[int, float]:
+    """(best channel, level halfway between the cable's value and its background's)."""
+    h, w = small.shape[:2]
+    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int), 0, w - 1)
+    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int), 0, h - 1)
+    strength = [quantile(r[v, u], 0.5) for r in resp_by_channel]
+    ch = int(np.argmax(strength))
+    val = small[v, u, ch].astype(np.float64)
+    r = resp_by_channel[ch][v, u].astype(np.float64)
+    bg = val + r if c.polarity == DARK else val - r  # closing / opening: the local background
+    return ch, 0.5 * (quantile(val, 0.5) + quantile(bg, 0.5))
+
+
+def find_cable(
+    color: np.ndarray,
+    cfg: DetectorConfig,
+    depth_m: np.ndarray | None = None,
+    intrinsics: Intrinsics | None = None,
+    prior: Candidate | None = None,
+) -> CableChoice:
+    """THE cable of an RGB uint8 image by the module's rule (never raises for image content).
+    ``prior``: the previous frame's chosen cable: its skeleton for continuity, and its polarity
+    is analysed first (the other only when that one yields no cable: half the work at 30 Hz)."""
+    if not isinstance(color, np.ndarray) or color.ndim != 3 or color.shape[2] != 3:
+        return CableChoice(False, "not an RGB image")
+    h, w = color.shape[:2]
+    s = analysis_scale((h, w), cfg)
+    size = (max(1, round(w / s)), max(1, round(h / s)))
+    small = cv2.resize(color, size, interpolation=cv2.INTER_AREA) if s > 1 else color
+    k = int(np.ceil(cfg.max_width_frac * min(h, w) / s)) + 2
+    se = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 1 - k % 2,) * 2)
+    order = (DARK, LIGHT) if prior is None or prior.polarity == DARK else (LIGHT, DARK)
+    judged, resp_of = [], {}
+    for i, pol in enumerate(order):
+        op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
+        chans = cv2.split(cv2.morphologyEx(small, op, se))
+        resp_of[pol] = chans
+        resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
+        short = min(h, w)
+        w_max = cfg.max_width_frac * short / s
+        cands = _candidates(resp, pol, s, cfg, w_max, cfg.min_length_frac * short)
+        judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
+        if prior is not None and i == 0 and any(not c.reason for c in judged):
+            break
+    judged.sort(key=lambda c: (c.reason != "", -c.score, -c.length_px))
+    if not judged or judged[0].reason:
+        why = judged[0].reason if judged else "no thin structure with contrast"
+        reason = (
+            f"no cable: none of {len(judged)} candidates is thin, long and smooth (best: {why})"
+            if judged
+            else f"no cable: {why}"
+        )
+        return CableChoice(False, reason, candidates=_longest_first(judged), shape=(h, w))
+    for i, c in enumerate(judged[:TOLD_APART]):  # the chosen one and its runner-ups
+        if c.reason:
+            break
+        ch, level = _level(small, resp_of[c.polarity], c, s)
+        judged[i] = replace(
+            c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s
+        )
+    return CableChoice(True, "", chosen=judged[0], candidates=judged, shape=(h, w))
+
+
+def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
+    """The candidate with its reason (rule 5) and score (rule 6)."""
+    short = min(shape)
+    reason = _shape_reason(c, cfg.max_width_frac * short, shape, cfg)
+    z = exp = None
+    if not reason and depth_m is not None and intrinsics is not None:
+        reason, z, exp = _depth_check(c, depth_m, intrinsics, cfg)
+    prior_uv = prior.points_uv if prior is not None else None
+    ov = _overlap(c, prior_uv, 0.02 * short, shape) if not reason else 0.0
+    score = 0.0 if reason else c.length_px * (1.0 + 2.0 * ov)
+    return replace(
+        c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov
+    )
+
+
+def _longest_first(cands: list[Candidate]) -> list[Candidate]:
+    return sorted(cands, key=lambda c: -c.length_px)

@@ -1,0 +1,305 @@
+"""Skeletons of thin image structures, split into simple branches (numba, ``cache=True``).
+
+OpenCV's thinning lives in ``cv2.ximgproc`` (opencv-contrib), which the headless wheels the
+project installs do not carry, and scikit-image would be a large dependency for one function:
+the two passes here are short loops.
+
+- :func:`thin`: Zhang-Suen thinning (Zhang & Suen, CACM 1984) of a 0/1 mask, in place.
+- :func:`junction_labels`: the junction clusters: pixels whose 8-neighbourhood crosses from
+  background to skeleton 3 or more times (the crossing number, which a staircase step of an
+  8-connected line does not trip) with their skeleton neighbours, labelled.
+- :func:`trace_branches`: the skeleton without the clusters, as simple paths each ordered from
+  one end to the other, with the cluster each end touches.
+- :func:`branch_shape`: length, sharpest bend and end tangents of each path.
+
+All work on the skeleton's pixel list, not the whole image.
+
+:func:`warm_up` compiles (or loads from the cache) both for the types the perception stage
+passes, so that no compilation lands on a frame's path.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# the 8 neighbours in circular order P2..P9 (N, NE, E, SE, S, SW, W, NW): (drow, dcol)
+_DR = np.array([-1, -1, 0, 1, 1, 1, 0, -1], np.int64)
+_DC = np.array([0, 1, 1, 1, 0, -1, -1, -1], np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _zs_pass(img, rr, cc, n, step, dr, dc, mark) -> int:
+    """One Zhang-Suen sub-iteration over the n active pixels (rr, cc); returns how many it
+    removed."""
+    m = 0
+    p = np.zeros(8, np.uint8)
+    for i in range(n):
+        r, c = rr[i], cc[i]
+        b = 0
+        for k in range(8):
+            p[k] = img[r + dr[k], c + dc[k]]
+            b += p[k]
+        if b < 2 or b > 6:
+            continue
+        a = 0
+        for k in range(8):
+            if p[k] == 0 and p[(k + 1) % 8] == 1:
+                a += 1
+        if a != 1:
+            continue
+        if step == 0:
+            if p[0] * p[2] * p[4] != 0 or p[2] * p[4] * p[6] != 0:
+                continue
+        elif p[0] * p[2] * p[6] != 0 or p[0] * p[4] * p[6] != 0:
+            continue
+        mark[m] = i
+        m += 1
+    for j in range(m):
+        img[rr[mark[j]], cc[mark[j]]] = 0
+    return m
+
+
+@numba.njit(cache=True, nogil=True)
+def thin(img: np.ndarray):
+    """Zhang-Suen thinning of ``img`` (uint8 0/1, C-contiguous), in place; returns the
+    skeleton's pixels (rows, cols). The border rows and columns must be 0 (the caller pads).
+    Only the mask's own pixels are visited (a cable is a few percent of the image)."""
+    h, w = img.shape
+    n = 0
+    for r in range(1, h - 1):
+        for c in range(1, w - 1):
+            n += img[r, c] != 0
+    rr = np.empty(n, np.int64)
+    cc = np.empty(n, np.int64)
+    mark = np.empty(n, np.int64)
+    n = 0
+    for r in range(1, h - 1):
+        for c in range(1, w - 1):
+            if img[r, c]:
+                img[r, c] = 1
+                rr[n], cc[n] = r, c
+                n += 1
+    while True:
+        removed = _zs_pass(img, rr, cc, n, 0, _DR, _DC, mark)
+        k = 0
+        for i in range(n):  # keep the list to the pixels still on
+            if img[rr[i], cc[i]]:
+                rr[k], cc[k] = rr[i], cc[i]
+                k += 1
+        n = k
+        removed += _zs_pass(img, rr, cc, n, 1, _DR, _DC, mark)
+        k = 0
+        for i in range(n):
+            if img[rr[i], cc[i]]:
+                rr[k], cc[k] = rr[i], cc[i]
+                k += 1
+        n = k
+        if removed == 0:
+            return rr[:n].copy(), cc[:n].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _crossings(skel: np.ndarray, r: int, c: int) -> int:
+    a = 0
+    for k in range(8):
+        q0 = skel[r + _DR[k], c + _DC[k]]
+        q1 = skel[r + _DR[(k + 1) % 8], c + _DC[(k + 1) % 8]]
+        if q0 == 0 and q1 != 0:
+            a += 1
+    return a
+
+
+@numba.njit(cache=True, nogil=True)
+def junction_labels(skel: np.ndarray, rr: np.ndarray, cc: np.ndarray) -> np.ndarray:
+    """int32 image: > 0 on the junction clusters (a junction pixel, crossing number >= 3, and
+    its skeleton 8-neighbours; touching clusters share a label), 0 elsewhere."""
+    h, w = skel.shape
+    lab = np.zeros((h, w), np.int32)
+    n = len(rr)
+    mark = np.zeros((h, w), np.uint8)
+    for i in range(n):
+        r, c = rr[i], cc[i]
+        if _crossings(skel, r, c) >= 3:
+            mark[r, c] = 1
+            for k in range(8):
+                if skel[r + _DR[k], c + _DC[k]]:
+                    mark[r + _DR[k], c + _DC[k]] = 1
+    stack_r = np.empty(n + 1, np.int64)
+    stack_c = np.empty(n + 1, np.int64)
+    nl = 0
+    for i in range(n):
+        r0, c0 = rr[i], cc[i]
+        if mark[r0, c0] == 0 or lab[r0, c0] != 0:
+            continue
+        nl += 1
+        top = 0
+        stack_r[0], stack_c[0] = r0, c0
+        lab[r0, c0] = nl
+        while top >= 0:
+            r, c = stack_r[top], stack_c[top]
+            top -= 1
+            for k in range(8):
+                r2, c2 = r + _DR[k], c + _DC[k]
+                if mark[r2, c2] and lab[r2, c2] == 0:
+                    lab[r2, c2] = nl
+                    top += 1
+                    stack_r[top], stack_c[top] = r2, c2
+    return lab
+
+
+@numba.njit(cache=True, nogil=True)
+def _end_junction(r: int, c: int, jl: np.ndarray) -> int:
+    for k in range(8):
+        lab = jl[r + _DR[k], c + _DC[k]]
+        if lab > 0:
+            return lab
+    return -1
+
+
+@numba.njit(cache=True, nogil=True)
+def trace_branches(skel, rr, cc, jl, min_len: int):
+    """The branches of the skeleton ``skel`` (uint8, zero border; its pixels ``rr``, ``cc``)
+    without its junction clusters (``jl`` > 0 there, :func:`junction_labels`): (points (N, 2)
+    int32 (row, col) in path order, concatenated; offsets (B + 1,) int64; ends (B, 2) int32,
+    the junction label each end touches or -1). Branches shorter than ``min_len`` pixels are
+    left out."""
+    h, w = skel.shape
+    free = np.zeros((h, w), np.uint8)
+    total = 0
+    for i in range(len(rr)):
+        if jl[rr[i], cc[i]] == 0:
+            free[rr[i], cc[i]] = 1
+            total += 1
+    pts = np.empty((total, 2), np.int32)
+    offsets = np.zeros(total + 1, np.int64)
+    ends = np.empty((total, 2), np.int32)
+    n_pts, nb = 0, 0
+    for sweep in range(2):  # first from the ends of open paths, then what is left: loops
+        for i in range(len(rr)):
+            r0, c0 = rr[i], cc[i]
+            if free[r0, c0] == 0:
+                continue
+            if sweep == 0:
+                k_nb = 0
+                for k in range(8):
+                    k_nb += free[r0 + _DR[k], c0 + _DC[k]]
+                if k_nb > 1:
+                    continue
+            start = n_pts
+            r, c = r0, c0
+            while True:
+                free[r, c] = 0
+                pts[n_pts, 0] = r
+                pts[n_pts, 1] = c
+                n_pts += 1
+                nr, nc = -1, -1
+                for k in (0, 2, 4, 6, 1, 3, 5, 7):  # 4-neighbours first: no staircase skips
+                    r2, c2 = r + _DR[k], c + _DC[k]
+                    if free[r2, c2]:
+                        nr, nc = r2, c2
+                        break
+                if nr < 0:
+                    break
+                r, c = nr, nc
+            if n_pts - start < min_len:
+                n_pts = start
+                continue
+            ends[nb, 0] = _end_junction(pts[start, 0], pts[start, 1], jl)
+            ends[nb, 1] = _end_junction(pts[n_pts - 1, 0], pts[n_pts - 1, 1], jl)
+            nb += 1
+            offsets[nb] = n_pts
+    return pts[:n_pts].copy(), offsets[: nb + 1].copy(), ends[:nb].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def split_at_bends(pts, offsets, ends, step, max_turn_rad: float):
+    """The branches cut where they bend by more than ``max_turn_rad`` between successive chords
+    of ``step[b]`` points (a corner is where two things meet, not a cable's curve): (offsets,
+    ends) of the pieces; a cut end gets -1 (nothing to link it to)."""
+    nb = len(offsets) - 1
+    new_off = np.zeros(len(pts) + 1, np.int64)
+    new_ends = np.empty((len(pts) + 1, 2), np.int32)
+    m = 0
+    for b in range(nb):
+        o, e = offsets[b], offsets[b + 1]
+        s = max(1, step[b])
+        first_end = ends[b, 0]
+        i = o
+        while i < e - 2 * s:
+            ar, ac = pts[i + s, 0] - pts[i, 0], pts[i + s, 1] - pts[i, 1]
+            br, bc = pts[i + 2 * s, 0] - pts[i + s, 0], pts[i + 2 * s, 1] - pts[i + s, 1]
+            na, nb2 = np.sqrt(ar * ar + ac * ac), np.sqrt(br * br + bc * bc)
+            if na > 0 and nb2 > 0:
+                cs = (ar * br + ac * bc) / (na * nb2)
+                if np.arccos(min(1.0, max(-1.0, cs))) > max_turn_rad:
+                    cut = i + s
+                    new_ends[m, 0] = first_end
+                    new_ends[m, 1] = -1
+                    m += 1
+                    new_off[m] = cut
+                    first_end = -1
+                    i = cut + s
+                    continue
+            i += 1
+        new_ends[m, 0] = first_end
+        new_ends[m, 1] = ends[b, 1]
+        m += 1
+        new_off[m] = e
+    return new_off[: m + 1].copy(), new_ends[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def branch_shape(pts: np.ndarray, offsets: np.ndarray, step: np.ndarray):
+    """Per branch b (points pts[offsets[b]:offsets[b+1]]): (length [px] along the path; the
+    largest turning angle [rad] between successive chords of ``step[b]`` points; the unit
+    tangents (B, 2, 2) at its start and end, pointing out of the branch, over ``step[b]``
+    points)."""
+    nb = len(offsets) - 1
+    length = np.zeros(nb)
+    turn = np.zeros(nb)
+    tang = np.zeros((nb, 2, 2))
+    for b in range(nb):
+        o, e = offsets[b], offsets[b + 1]
+        n = e - o
+        s = max(1, min(step[b], n - 1))
+        for i in range(o + 1, e):
+            dr = pts[i, 0] - pts[i - 1, 0]
+            dc = pts[i, 1] - pts[i - 1, 1]
+            length[b] += np.sqrt(dr * dr + dc * dc)
+        best = 0.0
+        # chords wholly inside the path, its first and last s points left out: a skeleton
+        # bends into the junction or the end it reaches
+        for i in range(o + s, e - 3 * s):
+            ar, ac = pts[i + s, 0] - pts[i, 0], pts[i + s, 1] - pts[i, 1]
+            br, bc = pts[i + 2 * s, 0] - pts[i + s, 0], pts[i + 2 * s, 1] - pts[i + s, 1]
+            na, nb2 = np.sqrt(ar * ar + ac * ac), np.sqrt(br * br + bc * bc)
+            if na == 0 or nb2 == 0:
+                continue
+            cs = (ar * br + ac * bc) / (na * nb2)
+            ang = np.arccos(min(1.0, max(-1.0, cs)))
+            best = max(best, ang)
+        turn[b] = best
+        h0 = s // 2 if n > 2 * s else 0  # the last pixels bend into the junction: skip them
+        for end in range(2):
+            i0, i1 = (o + s + h0, o + h0) if end == 0 else (e - 1 - s - h0, e - 1 - h0)
+            i0 = min(max(i0, o), e - 1)
+            dr = float(pts[i1, 0] - pts[i0, 0])
+            dc = float(pts[i1, 1] - pts[i0, 1])
+            nn = np.sqrt(dr * dr + dc * dc)
+            if nn > 0:
+                tang[b, end, 0] = dr / nn
+                tang[b, end, 1] = dc / nn
+    return length, turn, tang
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels for the types the perception stage uses."""
+    img = np.zeros((8, 8), np.uint8)
+    img[2:6, 2:6] = 1
+    rr, cc = thin(img)
+    jl = junction_labels(img, rr, cc)
+    pts, off, ends = trace_branches(img, rr, cc, jl, 1)
+    step = np.ones(len(off) - 1, np.int64)
+    split_at_bends(pts, off, ends, step, 1.0)
+    branch_shape(pts, off, step)
