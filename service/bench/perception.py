@@ -182,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
     import cv2
 
     from service.config import ServiceConfig
+    from service.perception import skeleton
     from service.perception.detectors import make_detector
 
     if args.scenes < 1 or args.repeat < 1:
@@ -191,6 +192,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = ServiceConfig()
     d_max_m = cfg.modeling.profiles["power"].d_max_m
     detector = make_detector(cfg.perception.detector)
+    skeleton.warm_up()  # compiled or cached kernels, as the node does before its first frame
     acc = {
         k: []
         for k in (

@@ -25,10 +25,15 @@ any colour channel.
 5. **Rejections** (the first that applies is the candidate's reason): wider than the widest
    cable; shorter than ``min_length_frac`` of the short side; length / width below
    ``min_elongation``; a bend sharper than ``max_turn_deg`` between successive chords two widths
-   long (texture, clutter, lettering). With depth: no depth along it, beyond the workspace, or a
-   width that does not match a cable of ``cable_diameter_m`` at its depth (f d / Z).
-6. **Choice**: the accepted candidate with the largest length x (1 + 2 x its overlap with the
-   previous frame's cable, ``prior_uv``); never the largest blob. None accepted: no cable.
+   long (texture, clutter, lettering); more than half of it along the image's edge. With depth:
+   no depth along it, beyond the workspace, a width that does not match a cable of
+   ``cable_diameter_m`` at its depth (f d / Z), or flush with what is beside it (the nearer of
+   the depths a width to either side is less than half a diameter behind it: a box's edge, a
+   shadow, a painted line; a cable hangs in front of the wall or lies on it by its diameter).
+6. **Choice**: the accepted candidate with the largest length x contrast x (1 + 2 x its overlap
+   with the previous frame's cable, ``prior``): the longest, clearest curve, and the same one
+   as before; never the largest blob (a shadow beside a cable is fainter than the cable). None
+   accepted: no cable.
 
 :meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
 around its skeleton, the pixels of its best channel on its side of the level halfway between the
@@ -55,6 +60,10 @@ BORDER_SHARE = 0.5  # a candidate with more of its skeleton than this along the 
 # the pixels kept reach this many (95th-percentile) radii from the skeleton: a plug twice as
 # thick as its cable is kept whole
 CORRIDOR_RADII = 2.0
+# a cable stands in front of what is beside it by at least half its diameter (lying on a wall:
+# its whole diameter); an edge, a shadow or a painted line is flush with one side
+STANDOFF_DIAMETERS = 0.5
+STANDOFF_MIN_POINTS = 10
 TOLD_APART = 3  # accepted candidates whose pixels are worked out (the detector's boxes)
 
 
@@ -71,6 +80,7 @@ class Candidate:
     width_px: float
     max_width_px: float
     radius_p95_px: float
+    contrast: float  # the median response along the skeleton, 0..1 of full scale
     turn_deg: float
     branches: int
     reason: str = ""
@@ -97,6 +107,7 @@ class CableChoice:
     chosen: Candidate | None = None
     candidates: list[Candidate] = field(default_factory=list)
     shape: tuple[int, int] = (0, 0)
+    contrast_masks: dict = field(default_factory=dict)  # polarity -> the analysis image's mask
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
         """The integer box (u0, v0, u1, v1), u1/v1 exclusive, of a candidate's corridor."""
@@ -123,7 +134,19 @@ class CableChoice:
         chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
         op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
         side = cv2.compare(chan, c.level, op)
-        return cv2.bitwise_and(side, corridor)
+        cv2.bitwise_and(side, corridor, dst=side)
+        small = self.contrast_masks.get(c.polarity)
+        if small is not None:  # and where the local contrast is: not the flat board beside it
+            sh, sw = small.shape
+            sy, sx = sh / self.shape[0], sw / self.shape[1]
+            a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
+            b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
+            crop = small[a0:a1, b0:b1]
+            vv = np.minimum(((np.arange(v0, v1) + 0.5) * sy).astype(int) - a0, crop.shape[0] - 1)
+            uu = np.minimum(((np.arange(u0, u1) + 0.5) * sx).astype(int) - b0, crop.shape[1] - 1)
+            near = cv2.dilate(crop, _CLOSE_3)[vv[:, None], uu[None, :]]
+            side[near == 0] = 0
+        return side
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
         """The chosen cable's pixels as a uint8 0/255 image of the color image's size."""
@@ -262,17 +285,17 @@ def _link(ends, tang, keep, width, length, cfg: DetectorConfig) -> _UnionFind:
 
 
 def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px):
-    """The candidates of one polarity's response (analysis image) by rules 3-5 (without the
-    depth tests), pixel figures at full resolution."""
+    """(The candidates of one polarity's response (analysis image) by rules 3-5 without the
+    depth tests, pixel figures at full resolution; the thresholded mask.)"""
     mask, _ = hysteresis(resp, cfg, min_len_px / s)
     if not mask.any():
-        return []
+        return [], mask
     # a highlight along a round cable, or noise, leaves pinholes: the skeleton would ring them
     cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _CLOSE_3, dst=mask)
     pts, off, ends, dist = _branches(mask)
     nb = len(off) - 1
     if nb == 0:
-        return []
+        return [], mask
     d = dist[pts[:, 0], pts[:, 1]].astype(np.float64)
     cnt = np.diff(off)
     width = 2.0 * np.add.reduceat(d, off[:-1]) / cnt
@@ -309,11 +332,13 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
                 width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
                 max_width_px=float(wide[members].max()) * s,
                 radius_p95_px=quantile(d[idx], 0.95) * s,
+                contrast=quantile(resp[pts[idx, 0] - 1, pts[idx, 1] - 1].astype(np.float64), 0.5)
+                / 255.0,
                 turn_deg=float(np.degrees(turn[members].max())),
                 branches=len(members),
             )
         )
-    return out
+    return out, mask
 
 
 def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig) -> str:
@@ -362,7 +387,41 @@ def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: Detector
             Z,
             exp,
         )
+    standoff = standoff_m(c, depth_m)
+    need = STANDOFF_DIAMETERS * cfg.cable_diameter_m
+    if standoff is not None and standoff < need:
+        return (
+            f"flush: {standoff * 1e3:.1f} mm in front of its sides (a cable: >= {need * 1e3:.0f}"
+            " mm; an edge, a shadow or a marking: 0)",
+            Z,
+            exp,
+        )
     return "", Z, exp
+
+
+def standoff_m(c: Candidate, depth_m: np.ndarray) -> float | None:
+    """How far the candidate stands in front of what is beside it: the median over its skeleton
+    of (the nearer of the two depths a width to either side, along the normal) - its own depth;
+    None with fewer than STANDOFF_MIN_POINTS points where all three have a return."""
+    h, w = depth_m.shape
+    r = max(3.0, c.width_px)  # half a width to its edge, half a width beyond: its background
+    diffs = []
+    for p in c.paths():
+        if len(p) < 5:
+            continue
+        p = p[:: max(1, len(p) // 64)] if len(p) > 128 else p
+        t = np.gradient(p, axis=0)
+        n = np.column_stack([-t[:, 1], t[:, 0]]) / np.maximum(np.hypot(*t.T), 1e-9)[:, None]
+        zs = []
+        for q in (p, p + r * n, p - r * n):
+            u = np.clip(np.round(q[:, 0]).astype(int), 0, w - 1)
+            v = np.clip(np.round(q[:, 1]).astype(int), 0, h - 1)
+            zs.append(depth_m[v, u])
+        zc, za, zb = zs
+        ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(za) & np.isfinite(zb)
+        diffs.append((np.minimum(za, zb) - zc)[ok])
+    d = np.concatenate(diffs) if diffs else np.zeros(0)
+    return quantile(d, 0.5) if len(d) >= STANDOFF_MIN_POINTS else None
 
 
 def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) -> float:
@@ -412,7 +471,7 @@ def find_cable(
     k = int(np.ceil(cfg.max_width_frac * min(h, w) / s)) + 2
     se = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 1 - k % 2,) * 2)
     order = (DARK, LIGHT) if prior is None or prior.polarity == DARK else (LIGHT, DARK)
-    judged, resp_of = [], {}
+    judged, resp_of, masks = [], {}, {}
     for i, pol in enumerate(order):
         op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
         chans = cv2.split(cv2.morphologyEx(small, op, se))
@@ -420,7 +479,7 @@ def find_cable(
         resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
         short = min(h, w)
         w_max = cfg.max_width_frac * short / s
-        cands = _candidates(resp, pol, s, cfg, w_max, cfg.min_length_frac * short)
+        cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, cfg.min_length_frac * short)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
         if prior is not None and i == 0 and any(not c.reason for c in judged):
             break
@@ -440,7 +499,7 @@ def find_cable(
         judged[i] = replace(
             c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s
         )
-    return CableChoice(True, "", chosen=judged[0], candidates=judged, shape=(h, w))
+    return CableChoice(True, "", judged[0], judged, (h, w), masks)
 
 
 def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
@@ -452,7 +511,7 @@ def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
         reason, z, exp = _depth_check(c, depth_m, intrinsics, cfg)
     prior_uv = prior.points_uv if prior is not None else None
     ov = _overlap(c, prior_uv, 0.02 * short, shape) if not reason else 0.0
-    score = 0.0 if reason else c.length_px * (1.0 + 2.0 * ov)
+    score = 0.0 if reason else c.length_px * c.contrast * (1.0 + 2.0 * ov)
     return replace(
         c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov
     )
