@@ -5,9 +5,10 @@ For each seed 0..N-1: the scenario's world at its initial state (``perception_tr
 frame through the socket stage (timed once) and the wrist frame through the cable stage (timed
 ``--repeat`` times: the first without a prior, the next ones with the previous run's cable as
 the node has it from the frame before), each compared with the truth. OpenCV runs on one thread
-(``--threads``), as the service's worker thread has one core to itself at best. The Open3D route: RGBD image ->
-point cloud in world (``create_from_rgbd_image``) -> axis-aligned crop around the same centre
--> dark points by color; same frames, same box, no detector (its time is a lower bound).
+(``--threads``), as the service's worker thread has one core to itself at best. The Open3D
+route: RGBD image -> point cloud in world (``create_from_rgbd_image``) -> axis-aligned crop
+around the same centre -> dark points by color; same frames, same box, no detector (its time
+is a lower bound).
 """
 
 from __future__ import annotations
