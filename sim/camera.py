@@ -24,7 +24,7 @@ simulator's configuration can move them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -58,7 +58,29 @@ class DepthNoise:
     ``quantum_m`` (the sensors' 1 mm unit; 0 = no rounding).
 
     seed: seed of the camera's noise generator (`rng()`); same seed, same noise.
+
+    What a real sensor adds beyond that (all off by default, on in cluttered scenes:
+    ``realistic``): ``disparity_step_per_m`` q: the sensor measures disparity in steps, so depth
+    comes in steps that grow as q z^2 (z' = 1 / (q round(1 / (q z)))); ``flying_pixel_probability``:
+    a pixel on a depth edge (either side: its 3x3 neighbourhood spans more than ``edge_jump_m``)
+    takes a depth between the two surfaces (the sensor's window straddles both; a jump of
+    more than 5 % of the depth too, so that a steep wall is no edge); dark surfaces
+    (colour grey < ``dark_gray``: black plastic absorbs the projector's infrared) and shiny ones
+    (grey >= ``shiny_gray``: a specular highlight saturates the infrared image) lose their return
+    with ``dark_dropout_probability`` / ``shiny_dropout_probability``.
     """
+
+    def realistic(self, disparity_step_per_m: float) -> DepthNoise:
+        """This noise with the real sensor's extra effects on (the values of cluttered scenes):
+        the given disparity step, flying pixels at 40 % of edge pixels, 30 % of dark pixels and
+        80 % of highlights lost."""
+        return replace(
+            self,
+            disparity_step_per_m=disparity_step_per_m,
+            flying_pixel_probability=0.4,
+            dark_dropout_probability=0.3,
+            shiny_dropout_probability=0.8,
+        )
 
     sigma0_m: float = 0.0005
     k_per_m: float = 0.004
@@ -68,6 +90,12 @@ class DepthNoise:
     random_dropout_probability: float = 0.002
     quantum_m: float = 0.001
     seed: int = 0
+    disparity_step_per_m: float = 0.0
+    flying_pixel_probability: float = 0.0
+    dark_dropout_probability: float = 0.0
+    dark_gray: int = 40
+    shiny_dropout_probability: float = 0.0
+    shiny_gray: int = 245
 
     def __post_init__(self) -> None:
         _require(self.sigma0_m >= 0 and self.k_per_m >= 0, "sigma0_m, k_per_m >= 0", self)
@@ -76,6 +104,22 @@ class DepthNoise:
         for p in (self.edge_dropout_probability, self.random_dropout_probability):
             _require(0.0 <= p <= 1.0, "dropout probabilities in [0, 1]", p)
         _require(0.0 <= self.quantum_m <= 0.01, "quantum_m in [0, 0.01]", self.quantum_m)
+        _require(
+            0.0 <= self.disparity_step_per_m <= 0.05,
+            "disparity_step_per_m in [0, 0.05]",
+            self.disparity_step_per_m,
+        )
+        for p in (
+            self.flying_pixel_probability,
+            self.dark_dropout_probability,
+            self.shiny_dropout_probability,
+        ):
+            _require(0.0 <= p <= 1.0, "flying/dark/shiny probabilities in [0, 1]", p)
+        _require(
+            0 <= self.dark_gray <= self.shiny_gray <= 255,
+            "0 <= dark_gray <= shiny_gray <= 255",
+            self,
+        )
 
     def sigma_m(self, z_m: np.ndarray | float) -> np.ndarray | float:
         """Axial noise standard deviation [m] at ideal depth ``z_m`` [m]."""
@@ -93,6 +137,10 @@ KINECT_NOISE = DepthNoise(
 )
 #: RealSense D435-like noise (the `DepthNoise` defaults).
 D435_NOISE = DepthNoise()
+#: Disparity steps: D435 1/32 px at f = 385 px, b = 50 mm; Kinect v1 1/8 px at f = 580 px,
+#: b = 75 mm (q = step / (f b)): 1.6 mm and 2.9 mm depth steps at 1 m.
+D435_DISPARITY_STEP_PER_M = (1 / 32) / (385 * 0.050)
+KINECT_DISPARITY_STEP_PER_M = (1 / 8) / (580 * 0.075)
 #: No noise at all (ideal depth, no dropouts, no rounding): for tests of geometry.
 NO_NOISE = DepthNoise(
     sigma0_m=0.0,

@@ -4,6 +4,9 @@ Every number here is a default of ``sim.scenario.Scenario`` (which documents the
 validated at load. ``seed`` + ``cable`` + ``initial`` pick the world (same values, same world);
 the other keys override what the seed would choose or tune the physics:
 
+- ``scene``: ``clean`` (the paper's: a uniform wall, the sockets, the cable, the arm) or
+  ``cluttered`` (``sim.clutter``: furniture, floor, wall boxes and plates, a second cable, a
+  textured lamp-lit wall, per-seed exposure and white balance, realistic edges and depth).
 - Scene (world frame = the arm's base, z up): the wall is the plane y = ``wall_y_m``; sockets
   are drawn at z in [0.28, 0.42] m, x in [-0.25, 0.25] m, 0.15-0.35 m apart in x, unless
   ``source_socket_xz_m`` / ``target_socket_xz_m`` fix them.
@@ -52,6 +55,7 @@ class SimConfig(Section):
     """`[sim]`."""
 
     seed: int = Field(default=0, ge=0)
+    scene: Literal["clean", "cluttered"] = "clean"
     cable: Literal["power", "hdmi"] = "power"
     initial: Literal["left", "middle", "right", "random"] = "middle"
     wall_y_m: float = Field(default=-0.60, ge=-0.80, le=-0.45)

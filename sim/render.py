@@ -29,9 +29,18 @@ from collections import OrderedDict
 import numpy as np
 
 from sim.camera import CameraModel
-from sim.render_capsules import draw_capsules
+from sim.render_capsules import draw_capsules, draw_capsules_dressed
+from sim.render_dressing import (
+    DISTRACTOR_LABELS,
+    LABEL_CLUTTER_CABLE,
+    LABEL_FURNITURE,
+    LABEL_PLATE,
+    LABEL_WALL_BOX,
+    Dressing,
+)
 from sim.render_noise import apply_depth_noise
 from sim.render_rays import CameraRays
+from sim.render_room import render_room
 from sim.render_scene import SceneGeometry, SceneGeometryError, SocketGeometry
 from sim.render_static import (
     LABEL_FLOOR,
@@ -44,6 +53,12 @@ from sim.render_static import (
 )
 
 __all__ = [
+    "DISTRACTOR_LABELS",
+    "LABEL_CLUTTER_CABLE",
+    "LABEL_FURNITURE",
+    "LABEL_PLATE",
+    "LABEL_WALL_BOX",
+    "Dressing",
     "LABEL_FLOOR",
     "LABEL_HOLE",
     "LABEL_NONE",
@@ -82,7 +97,11 @@ class Renderer:
         color = layer.color.copy()
         depth = layer.depth_m.copy()
         label = layer.label.copy() if labels else None
-        draw_capsules(scene, rays, color, depth, layer.zbuf_m.copy(), label)
+        if scene.dressing is None:
+            draw_capsules(scene, rays, color, depth, layer.zbuf_m.copy(), label)
+        else:
+            zbuf = layer.zbuf_m.copy()
+            draw_capsules_dressed(scene, rays, color, depth, zbuf, label, layer.zbuf_m)
         return (color, depth, label) if labels else (color, depth)
 
     def _rays_of(self, camera: CameraModel) -> CameraRays:
@@ -102,7 +121,7 @@ class Renderer:
             if layer is not None:
                 self._static.move_to_end(key)
                 return layer
-        layer = render_static(scene, rays)
+        layer = render_static(scene, rays) if scene.dressing is None else render_room(scene, rays)
         with self._lock:
             self.static_builds += 1
             self._static[key] = layer

@@ -32,6 +32,8 @@ comes free with the cast. Per-pixel arithmetic is float32
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from sim.render_rays import CameraRays
@@ -199,3 +201,117 @@ def draw_capsules(
         pixels[:, ch][flat] = (shade * colors[ch][owner]).astype(np.uint8)
     if label is not None:
         label.reshape(-1)[flat] = owner
+
+
+def draw_capsules_dressed(
+    scene: SceneGeometry, rays: CameraRays, color, depth_m, zbuf_m, label, z_static_m=None
+):
+    """`draw_capsules` for a scene with a `Dressing`: lamp-lit, glossy, edge-covered capsules."""
+    m = len(scene.capsules_p0)
+    gloss = scene.capsules_gloss if scene.capsules_gloss is not None else np.zeros(m)
+    draw_capsule_arrays(
+        scene.capsules_p0,
+        scene.capsules_p1,
+        scene.capsules_radius_m,
+        scene.capsules_color,
+        gloss,
+        scene.dressing,
+        rays,
+        color,
+        depth_m,
+        zbuf_m,
+        label,
+        z_static_m=z_static_m,
+    )
+
+
+class _Caps:
+    """The capsule arrays `capsule_boxes` and `_capsule_constants` read."""
+
+    def __init__(self, p0, p1, r):
+        self.capsules_p0, self.capsules_p1, self.capsules_radius_m = p0, p1, r
+
+
+def draw_capsule_arrays(
+    p0,
+    p1,
+    r,
+    rgb,
+    gloss,
+    dressing,
+    rays,
+    color,
+    depth_m,
+    zbuf_m,
+    label,
+    label_of=None,
+    z_static_m=None,
+):
+    """Ray cast capsules (p0, p1 (M, 3), radius r (M,), rgb (M, 3) uint8, gloss (M,) 0..1) lit
+    by ``dressing``'s lamp into the images, in place (as `draw_capsules`; ``label_of`` (M,)
+    int16: the label of each capsule, default its index; ``z_static_m``: the static layer's
+    depth (inf = empty) when ``zbuf_m`` is a copy of it, else it is copied). ``color`` holds
+    tone-mapped colours (the camera's curve, `Dressing.tone_lut`), as the capsules' will be.
+
+    Edges: every pixel within 1.5 pixels of a capsule's silhouette is a candidate; the ray's
+    distance delta from the capsule's axis (its segment) against the pixel's footprint p at that
+    depth gives the covered fraction of a box-filtered pixel,
+    alpha = (min(delta + r, p/2) - max(delta - r, -p/2)) / p, so a cable thinner than a pixel
+    still darkens it in proportion. A pixel's colour is alpha x the nearest capsule's lit
+    colour + (1 - alpha) x what the static layer shows (alpha the largest over the capsules in
+    front of it); depth and label are written only where a ray truly hits. Light: ambient +
+    diffuse (wrapped Lambert toward the lamp, a weak headlight fill) times the albedo, plus a
+    white Blinn-Phong highlight scaled by the gloss (`sim.render_kernels`)."""
+    from sim import render_kernels
+
+    m = len(p0)
+    if m == 0:
+        return
+    z_ends = (np.stack([p0, p1]) - rays.origin_m) @ rays.R[:, 2]  # (2, M) optical depths
+    r_inf = r + np.maximum(z_ends.max(0), 0.05) * 1.5 / rays.fx
+    caps = _Caps(p0, p1, r_inf)
+    boxes = capsule_boxes(caps, rays)
+    k = _capsule_constants(caps, rays)
+    flat, x, consts = _candidates(boxes, k, rays)
+    if flat.size == 0:
+        return
+    owner = consts[8].astype(np.intp)
+    consts[6] += (r_inf**2 - r**2).astype(np.float32)[owner]  # c0 of the true radius
+    size = zbuf_m.size
+    z_static = zbuf_m.reshape(-1).copy() if z_static_m is None else z_static_m.reshape(-1)
+    best_alpha, best_owner, best_t, hit_owner = _scratch(size)
+    zb = zbuf_m.reshape(-1)
+    touched, count = render_kernels.cast(
+        flat, x, consts, r.astype(np.float32), np.float32(1.0 / rays.fx), z_static, zb,
+        best_alpha, best_owner, best_t, hit_owner,
+    )  # fmt: skip
+    axis = p1 - p0
+    length = np.linalg.norm(axis, axis=1)
+    axis = np.where(length[:, None] > 1e-12, axis / np.maximum(length, 1e-12)[:, None], 0.0)
+    labels = np.arange(m, dtype=np.int16) if label_of is None else label_of.astype(np.int16)
+    scratch_label = np.empty(size, dtype=np.int16) if label is None else label.reshape(-1)
+    render_kernels.shade(
+        touched, count, rays.x_u, rays.y_v, rays.R, rays.origin_m, p0, axis, length, r,
+        np.ascontiguousarray(rgb, dtype=np.float64), np.asarray(gloss, dtype=np.float64),
+        np.asarray(dressing.light_m, dtype=np.float64), float(dressing.ambient), zb,
+        best_alpha, best_owner, best_t, hit_owner, color.reshape(-1, 3), depth_m.reshape(-1),
+        scratch_label, labels, dressing.tone_lut()[0],
+    )  # fmt: skip
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(size: int):
+    """Per-thread per-pixel scratch of the dressed pass (best_alpha and hit_owner come back
+    reset by the shading kernel; best_owner and best_t are written before they are read)."""
+    cached = getattr(_SCRATCH, "arrays", None)
+    if cached is None or cached[0].size != size:
+        cached = (
+            np.full(size, -1.0, dtype=np.float32),
+            np.zeros(size, dtype=np.int32),
+            np.zeros(size, dtype=np.float32),
+            np.full(size, -1, dtype=np.int32),
+        )
+        _SCRATCH.arrays = cached
+    return cached

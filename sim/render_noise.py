@@ -19,7 +19,10 @@ from sim.camera import CameraFaults, CameraModel
 
 
 def apply_depth_noise(
-    depth_m: np.ndarray, camera: CameraModel, rng: np.random.Generator
+    depth_m: np.ndarray,
+    camera: CameraModel,
+    rng: np.random.Generator,
+    color: np.ndarray | None = None,
 ) -> np.ndarray:
     """A noisy copy of the ideal ``depth_m`` (H, W) float32 [m] (0 = no return) as
     ``camera.noise`` describes it:
@@ -28,17 +31,25 @@ def apply_depth_noise(
 
     rounded to the sensor's depth unit; edge pixels (the far side of a depth jump, dilated)
     and a few random pixels lose their return; returns outside [min_depth_m, max_depth_m]
-    become 0. The input is not modified. (Whole-image steps are OpenCV calls: numpy's
+    become 0. With the real sensor's extras on (`DepthNoise`: flying pixels, disparity steps,
+    dark and shiny surfaces; the last two need ``color``, the frame's RGB image) those too.
+    The input is not modified. (Whole-image steps are OpenCV calls: numpy's
     temporaries cost more than the arithmetic at 640x480.)
     """
     noise = camera.noise
     z = np.ascontiguousarray(depth_m, dtype=np.float32)
+    source = _flying_pixels(z, noise, rng) if noise.flying_pixel_probability > 0 else z
     if noise.sigma0_m > 0 or noise.k_per_m > 0:
-        sigma = cv2.multiply(z, z, scale=noise.k_per_m)
+        sigma = cv2.multiply(source, source, scale=noise.k_per_m)
         sigma += np.float32(noise.sigma0_m)
-        out = cv2.add(cv2.multiply(sigma, gaussian_from_bank(z.shape, rng)), z)
+        out = cv2.add(cv2.multiply(sigma, gaussian_from_bank(z.shape, rng)), source)
     else:
-        out = z.copy()
+        out = source.copy()
+    if noise.disparity_step_per_m > 0:  # 1 / (q z) rounded to whole steps, back to depth
+        inv_q = 1.0 / noise.disparity_step_per_m
+        steps = cv2.divide(inv_q, out)  # 0 where out is 0 (OpenCV's division by zero)
+        np.rint(steps, out=steps)
+        out = cv2.divide(inv_q, steps)
     if noise.quantum_m > 0:
         out *= np.float32(1.0 / noise.quantum_m)
         np.rint(out, out=out)
@@ -52,6 +63,17 @@ def apply_depth_noise(
     if noise.random_dropout_probability > 0:
         lost = _chance(noise.random_dropout_probability, z.shape, rng)
         cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
+    if color is not None and (
+        noise.dark_dropout_probability > 0 or noise.shiny_dropout_probability > 0
+    ):
+        g = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY)
+        for p, surface in (
+            (noise.dark_dropout_probability, cv2.compare(g, noise.dark_gray, cv2.CMP_LT)),
+            (noise.shiny_dropout_probability, cv2.compare(g, noise.shiny_gray, cv2.CMP_GE)),
+        ):
+            if p > 0:
+                lost = cv2.bitwise_and(surface, _chance(p, z.shape, rng))
+                cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
     result = np.zeros_like(out)
     cv2.copyTo(out, keep, result)
     return result
@@ -110,6 +132,35 @@ def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarr
 
 
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+_SQUARE = np.ones((3, 3), np.uint8)
+
+
+def _flying_pixels(z: np.ndarray, noise, rng: np.random.Generator) -> np.ndarray:
+    """A copy of ``z`` whose depth-edge pixels (3x3 neighbourhood spanning more than
+    ``edge_jump_m`` and 5 % of the depth between returns) take, with
+    ``flying_pixel_probability``, a depth uniform between the nearest and the farthest of their
+    neighbourhood (computed on the edge pixels only: a few percent of the image)."""
+    near = cv2.erode(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
+    far = cv2.dilate(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
+    span = cv2.subtract(far, near)
+    # a jump, not a steep surface: more than edge_jump_m and 5 % of the depth
+    threshold = cv2.scaleAdd(near, 0.05, np.full_like(near, noise.edge_jump_m))
+    mask = cv2.bitwise_and(
+        cv2.compare(span, threshold, cv2.CMP_GT), cv2.compare(near, 0.0, cv2.CMP_GT)
+    )
+    points = cv2.findNonZero(mask)  # (N, 2) x, y; much faster than np.flatnonzero here
+    if points is None:
+        return z
+    points = points.reshape(-1, 2)
+    edge = points[:, 1].astype(np.intp) * z.shape[1] + points[:, 0]
+    u = _window(_uniform_bank, (1, edge.size), rng).ravel() * (1.0 / 65536.0)
+    chosen = edge[u < noise.flying_pixel_probability]
+    mix = (u[u < noise.flying_pixel_probability] / noise.flying_pixel_probability).astype(
+        np.float32
+    )  # uniform in [0, 1) again, given the choice
+    out = z.copy()
+    out.reshape(-1)[chosen] = near.reshape(-1)[chosen] + mix * span.reshape(-1)[chosen]
+    return out
 
 
 def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarray:

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.render_dressing import Dressing
+
 
 class SceneGeometryError(ValueError):
     """Scene geometry the renderer cannot draw; the message says what was expected."""
@@ -62,7 +64,9 @@ class SceneGeometry:
 
     capsules_p0, capsules_p1: (M, 3) segment end points [m]; capsules_radius_m: (M,);
     capsules_color: (M, 3) uint8 RGB (cable and plug black-ish, gripper and last links dark).
-    M may be 0. Colors of the static surfaces are RGB uint8 triples.
+    M may be 0. Colors of the static surfaces are RGB uint8 triples. ``dressing``: the clutter
+    and light of a cluttered room (`sim.render_dressing`; None = the clean scene), with
+    ``capsules_gloss`` (M,) in [0, 1] the capsules' specular sheen (None = matte).
     """
 
     wall_y: float
@@ -76,6 +80,8 @@ class SceneGeometry:
     socket_face_color: tuple[int, int, int] = (235, 235, 228)
     hole_color: tuple[int, int, int] = (25, 22, 20)
     floor_color: tuple[int, int, int] = (150, 140, 125)
+    capsules_gloss: np.ndarray | None = None
+    dressing: Dressing | None = None
     socket_keys: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -96,6 +102,14 @@ class SceneGeometry:
         )
         _require(bool(np.all((r > 0) & (r < 1.0))), "capsule radii in (0, 1) m", r)
         _require(bool(np.all((col >= 0) & (col <= 255))), "capsule colors 0..255", col)
+        if self.capsules_gloss is not None:
+            g = np.asarray(self.capsules_gloss, dtype=float).reshape(-1)
+            _require(
+                g.shape == (m,) and bool(np.all((g >= 0) & (g <= 1))),
+                f"capsules_gloss ({m},) in [0, 1]",
+                g,
+            )
+            object.__setattr__(self, "capsules_gloss", g)
         _require(np.isfinite(self.wall_y), "finite wall_y", self.wall_y)
         _require(
             self.floor_z is None or np.isfinite(self.floor_z),
@@ -121,6 +135,7 @@ class SceneGeometry:
             self.socket_face_color,
             self.hole_color,
             self.floor_color,
+            None if self.dressing is None else self.dressing.key(),
         )
 
 

@@ -63,7 +63,7 @@ class CameraSensor:
         t0 = time.perf_counter()
         color, depth = self._renderer.render(scene, self.camera)
         t1 = time.perf_counter()
-        depth = apply_depth_noise(depth, self.camera, self._noise_rng)
+        depth = apply_depth_noise(depth, self.camera, self._noise_rng, color)
         faults = self.faults
         delivered = apply_faults(color, depth, faults, self._fault_rng)
         self.last_render_s, self.last_noise_s = t1 - t0, time.perf_counter() - t1

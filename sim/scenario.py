@@ -43,9 +43,11 @@ import numpy as np
 
 from drivers.jaco.model import HOME_RAD
 from sim.camera import (
+    D435_DISPARITY_STEP_PER_M,
     D435_NOISE,
     HEAD_EYE_M,
     HEAD_TARGET_M,
+    KINECT_DISPARITY_STEP_PER_M,
     KINECT_NOISE,
     NO_NOISE,
     WRIST_EYE_M,
@@ -161,8 +163,12 @@ class Scenario:
                 "cannot reach the target socket from its anchor)"
             )
         seeds = rng.integers(0, 2**31 - 1, size=2)
-        wrist = _camera(cfg.wrist, wrist_camera, WRIST_EYE_M, WRIST_TARGET_M, D435_NOISE, seeds[0])
-        head = _camera(cfg.head, head_camera, HEAD_EYE_M, HEAD_TARGET_M, KINECT_NOISE, seeds[1])
+        d435, kinect = D435_NOISE, KINECT_NOISE
+        if cfg.scene == "cluttered":
+            d435 = d435.realistic(D435_DISPARITY_STEP_PER_M)
+            kinect = kinect.realistic(KINECT_DISPARITY_STEP_PER_M)
+        wrist = _camera(cfg.wrist, wrist_camera, WRIST_EYE_M, WRIST_TARGET_M, d435, seeds[0])
+        head = _camera(cfg.head, head_camera, HEAD_EYE_M, HEAD_TARGET_M, kinect, seeds[1])
         return cls(
             seed=seed,
             cable=cable,
@@ -181,6 +187,21 @@ class Scenario:
     def from_config(cls, config: SimConfig) -> Scenario:
         """The scenario ``[sim]`` describes (seed, cable, initial and overrides)."""
         return cls.from_seed(config.seed, config.cable, config.initial, config)
+
+    @property
+    def scene(self) -> str:
+        """``clean`` or ``cluttered`` (``[sim] scene``)."""
+        return self.config.scene
+
+    def dressing(self, centerline_m: np.ndarray):
+        """The cluttered room of this seed around the cable's initial ``centerline_m``
+        (``sim.clutter``; its own random stream: the task's geometry is the clean scene's)."""
+        from sim.clutter import draw_dressing
+
+        eyes = np.array([self.wrist.T_world_camera[:3, 3], self.head.T_world_camera[:3, 3]])
+        return draw_dressing(
+            self.seed, self.wall_y_m, np.array([self.source_m, self.target_m]), centerline_m, eyes
+        )
 
     @property
     def anchor_tangent(self) -> np.ndarray:
@@ -289,4 +310,6 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
             f"converge (residual {status.residual_n:.2e} N after "
             f"{status.iterations} iterations)"
         )
+    if cfg.scene == "cluttered":
+        world.dressing = scenario.dressing(rod.positions_m)
     return world

@@ -117,6 +117,7 @@ class World:
         #: The camera models by name (``sim.camera``), set by ``make_world`` from the scenario;
         #: the driver factory builds a ``SimCamera`` for each.
         self.cameras: dict[str, object] = {}
+        self.dressing = None  # a cluttered scene's `sim.render_dressing.Dressing`
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:

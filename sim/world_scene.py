@@ -31,34 +31,41 @@ PLUG_COLOR = (12, 12, 12)
 LINK_COLOR = (48, 48, 54)
 FINGER_COLOR = (38, 38, 42)
 PLATE_LENGTH_M = 0.006
+#: Specular sheen of the capsules in a cluttered (lamp-lit) scene: PVC jacket, moulded plug,
+#: the arm's painted links.
+CABLE_GLOSS, PLUG_GLOSS, LINK_GLOSS = 0.35, 0.6, 0.3
 
 
 def build_scene(world: World) -> SceneGeometry:
-    """A snapshot (fresh arrays) of the world's visible geometry."""
-    p0, p1, r, col = [], [], [], []
+    """A snapshot (fresh arrays) of the world's visible geometry (with the world's dressing,
+    ``world.dressing``, in a cluttered scene)."""
+    p0, p1, r, col, gloss = [], [], [], [], []
 
-    def add(a: np.ndarray, b: np.ndarray, radius, color) -> None:
+    def add(a: np.ndarray, b: np.ndarray, radius, color, sheen: float) -> None:
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         p0.append(a), p1.append(b)
         r.append(np.broadcast_to(np.asarray(radius, dtype=float), (len(a),)))
         col.append(np.broadcast_to(np.asarray(color, dtype=np.uint8), (len(a), 3)))
+        gloss.append(np.full(len(a), sheen))
 
     X = world.rod.positions_m
     radii = world.rod.radii_m
-    add(X[1:-1], X[2:], radii[1:], CABLE_COLOR)
-    add(X[0], X[1], radii[0], PLUG_COLOR)
+    cable_color = getattr(world.profile, "color_rgb", CABLE_COLOR)
+    add(X[1:-1], X[2:], radii[1:], cable_color, CABLE_GLOSS)
+    add(X[0], X[1], radii[0], PLUG_COLOR, PLUG_GLOSS)
     hole_r = max(s.hole_radius_m for s in world.sockets.values())
     if radii[0] < hole_r + 0.002:
         axis = world.rod.tip_axis
-        add(X[0], X[0] - PLATE_LENGTH_M * axis, hole_r + 0.002, PLUG_COLOR)
+        add(X[0], X[0] - PLATE_LENGTH_M * axis, hole_r + 0.002, PLUG_COLOR, PLUG_GLOSS)
     T = world.T_world_ee
     R, p = T[:3, :3], T[:3, 3]
     links = world.arm.model.link_origins_m(world.arm.q_rad)
     palm = p + R[:, 2] * FINGER_Z_M[0]
-    add(links[:6], links[1:7], LINK_RADII_M[:6], LINK_COLOR)
-    add(links[6], palm, LINK_RADII_M[6], LINK_COLOR)
+    add(links[:6], links[1:7], LINK_RADII_M[:6], LINK_COLOR, LINK_GLOSS)
+    add(links[6], palm, LINK_RADII_M[6], LINK_COLOR, LINK_GLOSS)
     f0, f1 = world.gripper.finger_capsules_ee()
-    add(f0 @ R.T + p, f1 @ R.T + p, FINGER_RADIUS_M, FINGER_COLOR)
+    add(f0 @ R.T + p, f1 @ R.T + p, FINGER_RADIUS_M, FINGER_COLOR, LINK_GLOSS)
+    dressing = getattr(world, "dressing", None)
     return SceneGeometry(
         wall_y=world.wall_y_m,
         sockets=[s.geometry() for s in world.sockets.values()],
@@ -66,4 +73,6 @@ def build_scene(world: World) -> SceneGeometry:
         capsules_p1=np.concatenate(p1),
         capsules_radius_m=np.concatenate(r),
         capsules_color=np.concatenate(col),
+        capsules_gloss=None if dressing is None else np.concatenate(gloss),
+        dressing=dressing,
     )

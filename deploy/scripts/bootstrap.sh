@@ -39,3 +39,5 @@ fi
 # numba compiles the modelling kernels once into its cache (~20 s of CPU on a fresh machine,
 # a few seconds to check when cached), so that no test and no service start pays it.
 .venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null
+# the same for the simulator's renderer of cluttered scenes
+.venv/bin/python -c 'from sim.render_kernels import main; main()' >/dev/null

@@ -1,6 +1,7 @@
 """`cableplug bench render`: time the simulated cameras, both per frame pair and per stage.
 
-Each frame builds a new `SceneGeometry` (the cable sways, as the world's would), then every
+Each frame builds a new `SceneGeometry` (the cable sways, as the world's would; in a cluttered
+room unless ``--scene clean``), then every
 camera's `CameraSensor.capture` renders it (ideal image: cached static layer + capsules) and
 applies sensor noise and faults. Figures are milliseconds, median and p99 over the frames, both
 wall time (what a 30 Hz loop sees, inflated when other processes share the cores) and the
@@ -22,12 +23,32 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from service.cli.output import add_json_arg, progress, table, write_json
-from sim.camera import NO_NOISE, head_camera, wrist_camera
+from sim.camera import (
+    D435_DISPARITY_STEP_PER_M,
+    D435_NOISE,
+    KINECT_DISPARITY_STEP_PER_M,
+    KINECT_NOISE,
+    NO_NOISE,
+    head_camera,
+    wrist_camera,
+)
 from sim.render_example import example_scene
 from sim.render_scene import SceneGeometry
 from sim.render_sensor import CameraSensor
 
 BUDGET_PAIR_MS = 15.0
+SCENES = ("clean", "cluttered")
+
+
+def add_scene_arg(p: argparse.ArgumentParser) -> None:
+    """``--scene clean|cluttered`` (benchmarks: cluttered unless asked; clean is the paper's)."""
+    p.add_argument(
+        "--scene",
+        choices=SCENES,
+        default="cluttered",
+        help="cluttered (default: furniture, second cable, lamp, exposure, realistic depth) or "
+        "clean (the paper's uniform wall)",
+    )
 
 
 def stats_ms(samples_s: Sequence[float]) -> dict[str, float]:
@@ -117,16 +138,32 @@ def time_parallel_pairs(
     return stats_ms(times)
 
 
+def cameras_of(scene: str, noise: bool) -> list[CameraSensor]:
+    """Sensors of the default wrist and head cameras with the noise of ``scene``."""
+    if not noise:
+        return [
+            CameraSensor(wrist_camera(noise=NO_NOISE)),
+            CameraSensor(head_camera(noise=NO_NOISE)),
+        ]
+    wrist, head = D435_NOISE, KINECT_NOISE
+    if scene == "cluttered":
+        wrist = wrist.realistic(D435_DISPARITY_STEP_PER_M)
+        head = head.realistic(KINECT_DISPARITY_STEP_PER_M)
+    return [CameraSensor(wrist_camera(noise=wrist)), CameraSensor(head_camera(noise=head))]
+
+
 def run(args: argparse.Namespace) -> int:
-    noise = {} if args.noise else {"noise": NO_NOISE}
-    sensors = [CameraSensor(wrist_camera(**noise)), CameraSensor(head_camera(**noise))]
+    sensors = cameras_of(args.scene, args.noise)
+    dressed = args.scene == "cluttered"
 
     def scene_at(i: int) -> SceneGeometry:
-        return example_scene(cable_segments=args.segments, sway_m=0.08 * np.sin(0.2 * i))
+        return example_scene(
+            cable_segments=args.segments, sway_m=0.08 * np.sin(0.2 * i), dressed=dressed
+        )
 
     progress(
-        f"rendering {args.frames} frame pairs of {args.segments + 8} capsules "
-        f"(load average {os.getloadavg()[0]:.2f})"
+        f"rendering {args.frames} frame pairs of {args.segments + 8} capsules, {args.scene} "
+        f"scene (load average {os.getloadavg()[0]:.2f})"
     )
     t0 = time.perf_counter()
     before = contention()
@@ -137,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
     result["load_average_1min"] = os.getloadavg()[0]
     result["frames"] = args.frames
     result["capsules"] = args.segments + 8
+    result["scene"] = args.scene
     result["budget_pair_ms"] = BUDGET_PAIR_MS
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     rows = [
@@ -156,7 +194,8 @@ def run(args: argparse.Namespace) -> int:
     verdict = "within" if median <= BUDGET_PAIR_MS else "OVER"
     slowdown = 0.5 * (before["slowdown"] + after["slowdown"])
     print(
-        f"pair median {median:.1f} ms: {verdict} the {BUDGET_PAIR_MS:.0f} ms budget "
+        f"{args.scene} scene: pair median {median:.1f} ms: {verdict} the "
+        f"{BUDGET_PAIR_MS:.0f} ms budget "
         f"(load average {result['load_average_1min']:.2f} on {os.cpu_count()} cores; a fixed "
         f"numpy workload ran {slowdown:.1f}x slower at its median than at its best)"
     )
@@ -175,5 +214,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-noise", dest="noise", action="store_false", help="ideal images only (no sensor noise)"
     )
+    add_scene_arg(p)
     add_json_arg(p)
     p.set_defaults(func=run)

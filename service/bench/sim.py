@@ -25,9 +25,10 @@ import time
 
 import numpy as np
 
-from service.bench.render import stats_ms, time_cameras
+from service.bench.render import add_scene_arg, stats_ms, time_cameras
 from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import ScaledClock
+from sim.config import SimConfig
 from sim.render_sensor import CameraSensor
 from sim.scenario import Scenario, make_world
 from sim.scripted import place_at_grasp, qdot_for_twist, run_for
@@ -36,9 +37,9 @@ BUDGET_PAIR_MS = 15.0
 BUDGET_STEP_MS = 2.0
 
 
-def held_world(seed: int, cable: str, clock=None):
+def held_world(seed: int, cable: str, clock=None, scene: str = "cluttered"):
     """A world of ``seed`` with the cable grasped 22 cm from the tip (the arm placed by IK)."""
-    scenario = Scenario.from_seed(seed, cable, "middle")
+    scenario = Scenario.from_seed(seed, cable, "middle", SimConfig(scene=scene))
     world = make_world(scenario, clock)
     place_at_grasp(world, 0.22)
     world.command_gripper(True)
@@ -66,12 +67,14 @@ def time_steps(world, steps: int) -> list[float]:
     return out
 
 
-async def _keeps_up(seed: int, cable: str, speed: float, seconds: float, cameras: bool) -> dict:
+async def _keeps_up(
+    seed: int, cable: str, speed: float, seconds: float, cameras: bool, scene: str
+) -> dict:
     from service.clock import Rate
     from sim.drivers import SimCamera
 
     clock = ScaledClock(speed)
-    scenario, world = held_world(seed, cable, clock)
+    scenario, world = held_world(seed, cable, clock, scene)
     frames = {"wrist": 0, "head": 0}
 
     async def command() -> None:
@@ -114,8 +117,11 @@ async def _keeps_up(seed: int, cable: str, speed: float, seconds: float, cameras
 
 def run(args: argparse.Namespace) -> int:
     load0 = os.getloadavg()[0]
-    progress(f"world steps and frame pairs, seed {args.seed}, {args.cable} (load {load0:.2f})")
-    scenario, world = held_world(args.seed, args.cable)
+    progress(
+        f"world steps and frame pairs, seed {args.seed}, {args.cable}, {args.scene} scene "
+        f"(load {load0:.2f})"
+    )
+    scenario, world = held_world(args.seed, args.cable, scene=args.scene)
     steps = time_steps(world, args.steps)
     sensors = [CameraSensor(scenario.wrist), CameraSensor(scenario.head)]
 
@@ -127,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
     result = {
         "seed": args.seed,
         "cable": args.cable,
+        "scene": args.scene,
         "load_average_1min": load0,
         "world_step": stats_ms(steps),
         "pair": cams["pair"]["wall"],
@@ -136,7 +143,9 @@ def run(args: argparse.Namespace) -> int:
     }
     for speed in args.speeds:
         progress(f"clock speed {speed:g}x for {args.seconds:g} s")
-        r = asyncio.run(_keeps_up(args.seed, args.cable, speed, args.seconds, args.cameras))
+        r = asyncio.run(
+            _keeps_up(args.seed, args.cable, speed, args.seconds, args.cameras, args.scene)
+        )
         result["speeds"].append(r)
     good = [r["speed"] for r in result["speeds"] if r["keeps_up"]]
     result["max_speed_keeping_up"] = max(good) if good else None
@@ -179,6 +188,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     p.add_argument("--cable", choices=("power", "hdmi"), default="power")
+    add_scene_arg(p)
     p.add_argument("--steps", type=int, default=1000, help="timed world steps (default 1000)")
     p.add_argument("--frames", type=int, default=60, help="timed frame pairs (default 60)")
     p.add_argument(

@@ -1,4 +1,5 @@
-"""`cableplug sim scene --seed S [--cable C] [--initial I] --out DIR`: look at a scenario.
+"""`cableplug sim scene --seed S [--cable C] [--initial I] [--scene K] --out DIR`: look at a
+scenario (``--scene cluttered``: in its cluttered room).
 
 Builds the scenario's world (``sim.scenario``), renders both cameras once with their noise and
 writes ``DIR/wrist_color.png``, ``DIR/wrist_depth.png`` (uint16 millimetres, 0 = no return),
@@ -21,6 +22,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     p.add_argument("--cable", choices=("power", "hdmi"), default="power")
     p.add_argument("--initial", choices=("left", "middle", "right", "random"), default="middle")
+    p.add_argument("--scene", choices=("clean", "cluttered"), default="clean")
     p.add_argument("--out", required=True, help="output folder (created)")
     p.set_defaults(func=run_scene)
 
@@ -28,11 +30,14 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 def run_scene(args: argparse.Namespace) -> int:
     import cv2
 
+    from sim.config import SimConfig
     from sim.render_sensor import CameraSensor, CaptureStatus
     from sim.scenario import Scenario, ScenarioError, make_world
 
     try:
-        scenario = Scenario.from_seed(args.seed, args.cable, args.initial)
+        scenario = Scenario.from_seed(
+            args.seed, args.cable, args.initial, SimConfig(scene=args.scene)
+        )
         world = make_world(scenario)
     except ScenarioError as e:
         print(f"cableplug sim scene: {e}")
@@ -52,6 +57,7 @@ def run_scene(args: argparse.Namespace) -> int:
         "seed": scenario.seed,
         "cable": scenario.cable,
         "initial": scenario.initial,
+        "scene": scenario.scene,
         "wall_y_m": scenario.wall_y_m,
         "source_m": scenario.source_m.tolist(),
         "target_m": scenario.target_m.tolist(),

@@ -1,0 +1,77 @@
+"""Photometric statistics that compare simulated frames with real camera frames.
+
+The same measurement runs on both, so that the comparison does not depend on labels the real
+frames lack:
+
+- ``thin_dark_mask``: pixels of thin dark structures (cables): the morphological black-hat of
+  the grey image (closing minus image, an ellipse of ``KERNEL_PX``) at least ``CONTRAST`` grey
+  levels deep, in 8-connected components long (``MIN_LENGTH_PX``) and sparse in their bounding
+  box (``MAX_FILL``): a cable, not a blob;
+- ``frame_stats``: the median grey of those pixels, the wall's brightness (the 90th percentile of
+  the image), and the fraction of dark pixels (grey <= ``DARK_GRAY``) that are not thin
+  structures (the dark furniture, shadows, a bag: what a fixed dark threshold would take for the
+  cable). With ground truth (a simulated frame's cable mask) the same figures are computed over
+  the true cable pixels too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+KERNEL_PX = 15
+CONTRAST = 40
+MIN_LENGTH_PX = 60
+MAX_FILL = 0.3
+DARK_GRAY = 60
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """Figures of one frame (grey levels 0..255; None where there is nothing to measure)."""
+
+    cable_median_gray: float | None
+    cable_pixels: int
+    wall_p90_gray: float
+    dark_not_cable_fraction: float | None
+    true_cable_median_gray: float | None = None
+    true_dark_not_cable_fraction: float | None = None
+
+
+def gray(rgb: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+def thin_dark_mask(g: np.ndarray) -> np.ndarray:
+    """bool mask of thin dark structures of a grey image (module docstring)."""
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (KERNEL_PX, KERNEL_PX))
+    blackhat = cv2.morphologyEx(g, cv2.MORPH_BLACKHAT, kernel)
+    m = (blackhat >= CONTRAST).astype(np.uint8)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    w, h, area = st[:, 2], st[:, 3], st[:, 4]
+    keep = (np.maximum(w, h) >= MIN_LENGTH_PX) & (area < MAX_FILL * w * h)
+    keep[0] = False
+    return keep[lab]
+
+
+def frame_stats(rgb: np.ndarray, true_cable: np.ndarray | None = None) -> FrameStats:
+    """`FrameStats` of an RGB uint8 frame; ``true_cable``: bool mask of the cable(s) if known."""
+    g = gray(rgb)
+    mask = thin_dark_mask(g)
+    dark = g <= DARK_GRAY
+    out = dict(
+        cable_median_gray=float(np.median(g[mask])) if mask.any() else None,
+        cable_pixels=int(mask.sum()),
+        wall_p90_gray=float(np.percentile(g, 90)),
+        dark_not_cable_fraction=float((dark & ~mask).sum() / dark.sum()) if dark.any() else None,
+    )
+    if true_cable is not None:
+        out["true_cable_median_gray"] = (
+            float(np.median(g[true_cable])) if true_cable.any() else None
+        )
+        out["true_dark_not_cable_fraction"] = (
+            float((dark & ~true_cable).sum() / dark.sum()) if dark.any() else None
+        )
+    return FrameStats(**out)

@@ -1,0 +1,195 @@
+"""Numba kernels of the dressed capsule pass (`sim.render_capsules.draw_capsule_arrays`).
+
+``cast`` visits every candidate pixel of every capsule once (scalar code, no temporaries): the
+exact first hit of the capsule (the nearest of its cylinder, within the segment, and its two end
+spheres), the z-buffer, and the covered fraction of the pixel (see `draw_capsule_arrays`),
+keeping per pixel the nearest hit and the largest coverage in front of the static layer.
+``shade`` then lights and blends the touched pixels. ``cache=True``: compiled once per machine
+(into ``__pycache__`` or ``NUMBA_CACHE_DIR``), ``nogil``: the two cameras' worker threads run
+them in parallel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, nogil=True)
+def cast(flat, x, consts, radius, inv_fx, z_static, zb, best_alpha, best_owner, best_t, hit_owner):
+    """Returns the touched pixels (flat indices, each once) and their count."""
+    n = flat.size
+    touched = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        p = flat[i]
+        xi = x[i]
+        a0, abar, w00, w0bar = consts[0, i], consts[1, i], consts[2, i], consts[3, i]
+        e, wa, c0, length = consts[4, i], consts[5, i], consts[6, i], consts[7, i]
+        o = int(consts[8, i])
+        r = radius[o]
+        da = a0 * xi + abar
+        wd0 = w00 * xi + w0bar
+        dd = xi * xi + e
+        big_a = max(dd - da * da, 1e-12)
+        b = wd0 - wa * da
+        h = b * b - big_a * (c0 - wa * wa)
+        t = np.inf
+        if h >= 0.0:
+            tc = (-b - math.sqrt(h)) / big_a
+            s = wa + tc * da
+            if 0.0 <= s <= length and tc > 0.0:
+                t = tc
+        wd1 = wd0 - length * da
+        c1 = c0 + length * (length - 2.0 * wa)
+        h0 = wd0 * wd0 - dd * c0
+        h1 = wd1 * wd1 - dd * c1
+        if h0 >= 0.0:
+            ts = (-wd0 - math.sqrt(h0)) / dd
+            if 0.0 < ts < t:
+                t = ts
+        if h1 >= 0.0:
+            ts = (-wd1 - math.sqrt(h1)) / dd
+            if 0.0 < ts < t:
+                t = ts
+        # the ray's closest approach to the segment: its distance delta and depth t_close
+        t_close = -b / big_a
+        s_close = wa + t_close * da
+        if s_close < 0.0:
+            delta2 = r * r - h0 / dd
+            t_close = -wd0 / dd
+        elif s_close > length:
+            delta2 = r * r - h1 / dd
+            t_close = -wd1 / dd
+        else:
+            delta2 = r * r - h / big_a
+        delta = math.sqrt(max(delta2, 0.0))
+        hit = t < np.inf
+        t_front = t if hit else t_close
+        if t_front <= 0.0 or t_front >= z_static[p]:
+            continue
+        half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
+        alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
+        alpha = min(max(alpha, 0.0), 1.0)
+        if alpha <= 0.004 and not hit:
+            continue
+        if best_alpha[p] < 0.0:
+            touched[count] = p
+            count += 1
+            best_alpha[p] = 0.0
+        if alpha > best_alpha[p]:
+            best_alpha[p] = alpha
+            best_owner[p] = o
+            best_t[p] = t_front
+        if hit and t < zb[p]:
+            zb[p] = t
+            hit_owner[p] = o
+    return touched, count
+
+
+@numba.njit(cache=True, nogil=True)
+def shade(
+    touched,
+    count,
+    x_u,
+    y_v,
+    rot,
+    origin,
+    p0,
+    axis,
+    length,
+    radius,
+    rgb,
+    gloss,
+    lamp,
+    ambient,
+    zb,
+    best_alpha,
+    best_owner,
+    best_t,
+    hit_owner,
+    color,
+    depth,
+    label,
+    label_of,
+    lut,
+):
+    """Light, tone-map (``lut`` (256, 3) uint8, the camera's curve), blend and write the touched
+    pixels (see `draw_capsule_arrays`); resets the scratch entries it read (best_alpha -1,
+    hit_owner -1) so the same scratch serves the next frame."""
+    w = x_u.size
+    for k in range(count):
+        p = touched[k]
+        o = hit_owner[p]
+        if o >= 0:
+            t = zb[p]
+            depth[p] = t
+            label[p] = label_of[o]
+        else:
+            o = best_owner[p]
+            t = best_t[p]
+        alpha = best_alpha[p]
+        best_alpha[p] = -1.0
+        hit_owner[p] = -1
+        cx, cy = x_u[p % w], y_v[p // w]
+        d0 = rot[0, 0] * cx + rot[0, 1] * cy + rot[0, 2]
+        d1 = rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2]
+        d2 = rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2]
+        q0, q1, q2 = origin[0] + t * d0, origin[1] + t * d1, origin[2] + t * d2
+        s = (
+            (q0 - p0[o, 0]) * axis[o, 0]
+            + (q1 - p0[o, 1]) * axis[o, 1]
+            + (q2 - p0[o, 2]) * axis[o, 2]
+        )
+        s = min(max(s, 0.0), length[o])
+        n0 = q0 - p0[o, 0] - s * axis[o, 0]
+        n1 = q1 - p0[o, 1] - s * axis[o, 1]
+        n2 = q2 - p0[o, 2] - s * axis[o, 2]
+        nn = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
+        dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        v0, v1, v2 = -d0 / dn, -d1 / dn, -d2 / dn
+        l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
+        ln = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        l0, l1, l2 = l0 / ln, l1 / ln, l2 / ln
+        nl = n0 * l0 + n1 * l1 + n2 * l2
+        nv = abs(n0 * v0 + n1 * v1 + n2 * v2)
+        diffuse = 0.75 * min(max((nl + 0.35) / 1.35, 0.0), 1.0) + 0.25 * nv
+        lit = ambient + (1.0 - ambient) * diffuse
+        h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
+        hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-12)
+        nh = max((n0 * h0 + n1 * h1 + n2 * h2) / hn, 0.0)
+        spec = gloss[o] * 160.0 * nh**24
+        for c in range(3):
+            own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
+            value = alpha * own + (1.0 - alpha) * color[p, c]
+            color[p, c] = np.uint8(min(max(value + 0.5, 0.0), 255.0))
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) both kernels for the types the renderer passes."""
+    from dataclasses import replace
+
+    from drivers.protocol import Intrinsics
+    from sim.camera import NO_NOISE, wrist_camera
+    from sim.render import render
+    from sim.render_example import example_scene
+    from sim.render_room import render_room  # noqa: F401  (the import the renderer makes)
+
+    cam = replace(
+        wrist_camera(noise=NO_NOISE),
+        intrinsics=Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5),
+    )
+    render(example_scene(dressed=True), cam)
+
+
+def main() -> int:
+    """Fill numba's cache (the bootstrap runs it, so no test or simulator pays the compile)."""
+    import time
+
+    t0 = time.perf_counter()
+    warm_up()
+    print(f"renderer kernels ready in {time.perf_counter() - t0:.1f} s (numba cache)")
+    return 0
