@@ -39,6 +39,9 @@ class SocketConfig(Section):
     Wall plane: RANSAC (Open3D ``segment_plane``) on the valid depth pixels sampled every
     ``plane_stride_px`` within [depth_min_m, depth_max_m]; a plane whose normal is tilted more than
     ``wall_max_tilt_deg`` from horizontal (in world) is not the wall and the next plane is tried.
+    When no plane holds ``plane_min_inlier_ratio`` of the view (a room with furniture), each
+    candidate hole is scored against the plane fitted to a window ``local_window_m`` wide
+    around it (``wall_plane.local_wall_plane``).
     """
 
     hough_dp: float = Field(default=1.0, ge=1.0, le=4.0)
@@ -67,6 +70,7 @@ class SocketConfig(Section):
     plane_min_inlier_ratio: float = Field(default=0.3, gt=0.0, le=1.0)
     wall_max_tilt_deg: float = Field(default=30.0, gt=0.0, le=90.0)
     plane_seed: int = 0
+    local_window_m: float = Field(default=0.15, gt=0.0, le=2.0)
 
     @model_validator(mode="after")
     def _ranges(self) -> SocketConfig:

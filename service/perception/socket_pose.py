@@ -1,6 +1,8 @@
 """The target socket's pose from one head-camera frame (paper III-A): a pure function.
 
-Steps: validate the frame; RANSAC wall plane (``wall_plane``); Hough circles with the pixel
+Steps: validate the frame; RANSAC wall plane (``wall_plane``; when no plane covers enough of
+the view, as in a furnished room, each candidate hole gets the plane fitted around it); Hough
+circles with the pixel
 radius range derived from the metric one at the wall's depths; score every circle by the rule of
 ``socket_candidates``; the best plausible one, unless a second distinct hole is nearly as good
 (ambiguous: not found); refine its centre to sub-pixel; depth from the rim: the centre's ray
@@ -19,7 +21,7 @@ import numpy as np
 
 from drivers.protocol import RGBDFrame
 from schemas.geometry import frame_from_x_axis
-from service.perception.camera_geometry import frame_problem
+from service.perception.camera_geometry import frame_problem, valid_depth
 from service.perception.config import SocketConfig
 from service.perception.socket_candidates import (
     Candidate,
@@ -28,7 +30,7 @@ from service.perception.socket_candidates import (
     rim_point,
     score_circle,
 )
-from service.perception.wall_plane import WallPlane, fit_wall_plane
+from service.perception.wall_plane import WallPlane, fit_wall_plane, local_wall_plane
 
 
 @dataclass(frozen=True)
@@ -81,7 +83,7 @@ def estimate_socket_pose(
     k, T_wc = frame.intrinsics, np.asarray(frame.T_world_camera, dtype=float)
     plane = fit_wall_plane(depth, k, T_wc[:3, :3], cfg)
     if isinstance(plane, str):
-        return SocketEstimate(found=False, reason=plane)
+        return _local_planes(gray, depth, k, T_wc, cfg, prior_m, plane)
     circles = candidates(gray, radius_range_px(plane, k.fx, cfg), cfg)
     if len(circles) == 0:
         return SocketEstimate(
@@ -94,6 +96,40 @@ def estimate_socket_pose(
     if prior_m is not None:
         cands = _prior_first(cands, np.asarray(prior_m, float), T_wc, cfg)
     return _choose(cands, gray, k, T_wc, plane, cfg)
+
+
+def _local_planes(gray, depth, k, T_wc, cfg: SocketConfig, prior_m, why: str) -> SocketEstimate:
+    """No plane over the view (``why``): every candidate hole against the wall plane fitted
+    around it (``local_wall_plane``); the winner's plane is its frame's."""
+    ok = valid_depth(depth, cfg.depth_min_m, cfg.depth_max_m)
+    if ok.sum() < cfg.plane_min_points:
+        return SocketEstimate(found=False, reason=why)
+    z_lo, z_hi = np.percentile(depth[ok], [5, 95])
+    lo = max(int(np.floor(k.fx * cfg.hole_radius_min_m / max(z_hi, 1e-3))), 2)
+    hi = max(int(np.ceil(k.fx * cfg.hole_radius_max_m / max(z_lo, 1e-3))), lo + 1)
+    circles = candidates(gray, (lo, hi), cfg)
+    scored, planes = [], {}
+    for u, v, r in circles:
+        plane = local_wall_plane(depth, k, u, v, T_wc[:3, :3], cfg)
+        if plane is None:
+            c = Candidate((float(u), float(v)), float(r), 0.0, "no wall plane around it")
+        else:
+            c = score_circle(u, v, r, gray, depth, k, plane, cfg)
+            planes[id(c)] = plane
+        scored.append(c)
+    if not scored:
+        return SocketEstimate(found=False, reason=f"{why}; no circle found")
+    cands = sorted(scored, key=lambda c: -c.score)
+    if prior_m is not None:
+        cands = _prior_first(cands, np.asarray(prior_m, float), T_wc, cfg)
+    best_plane = planes.get(id(cands[0]))
+    if best_plane is None or cands[0].score <= 0:
+        return SocketEstimate(
+            found=False,
+            reason=f"{why}; no plausible hole against a local wall plane (best: {cands[0].reason})",
+            candidates=cands,
+        )
+    return _choose(cands, gray, k, T_wc, best_plane, cfg)
 
 
 def _prior_first(cands: list[Candidate], prior_m, T_wc, cfg: SocketConfig) -> list[Candidate]:

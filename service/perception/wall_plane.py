@@ -16,6 +16,7 @@ from service.perception.camera_geometry import deproject, valid_depth
 from service.perception.config import SocketConfig
 
 MAX_PLANE_TRIES = 3
+LOCAL_MIN_POINTS = 30
 
 
 @dataclass(frozen=True)
@@ -107,3 +108,55 @@ def _checked(n: np.ndarray, d: float, inliers: np.ndarray, total: int, cfg: Sock
         return f"wall plane: inlier ratio {ratio:.2f} below {cfg.plane_min_inlier_ratio}"
     z_lo, z_hi = np.percentile(inliers[:, 2], [5, 95])
     return WallPlane(n, d, ratio, len(inliers), (float(z_lo), float(z_hi)))
+
+
+def local_wall_plane(
+    depth_m: np.ndarray,
+    k: Intrinsics,
+    u: float,
+    v: float,
+    R_world_camera: np.ndarray,
+    cfg: SocketConfig,
+) -> WallPlane | None:
+    """The wall plane around a candidate hole at pixel (u, v): RANSAC (``segment_plane``) on the
+    valid depth of a window ``local_window_m`` wide around it (at the window's median depth),
+    least-squares refit on the inliers, oriented towards the camera; None when the window has
+    fewer than ``LOCAL_MIN_POINTS`` returns, the plane holds less than half of them, or it is
+    tilted more than ``wall_max_tilt_deg`` from vertical. For a room where no single plane
+    covers ``plane_min_inlier_ratio`` of the view: the socket's wall is the plane around it."""
+    h, w = depth_m.shape
+    iu, iv = int(round(u)), int(round(v))
+    if not (0 <= iu < w and 0 <= iv < h):
+        return None
+    r0 = 8
+    seed = depth_m[max(iv - r0, 0) : iv + r0 + 1, max(iu - r0, 0) : iu + r0 + 1]
+    ok = valid_depth(seed, cfg.depth_min_m, cfg.depth_max_m)
+    if not ok.any():
+        return None
+    z = float(np.median(seed[ok]))
+    half = max(int(0.5 * cfg.local_window_m * k.fx / z), 6)
+    v0, v1, u0, u1 = (
+        max(iv - half, 0),
+        min(iv + half + 1, h),
+        max(iu - half, 0),
+        min(iu + half + 1, w),
+    )
+    step = max(1, half // 20)
+    sub = depth_m[v0:v1:step, u0:u1:step]
+    vv, uu = np.nonzero(valid_depth(sub, cfg.depth_min_m, cfg.depth_max_m))
+    if len(vv) < LOCAL_MIN_POINTS:
+        return None
+    pts = deproject(uu * step + u0, vv * step + v0, sub[vv, uu], k)
+    o3d.utility.random.seed(cfg.plane_seed)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    _, idx = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
+    inl = pts[np.asarray(idx, dtype=np.int64)]
+    if len(inl) < max(0.5 * len(pts), 3):
+        return None
+    n, d = refit(inl)
+    if d < 0:
+        n, d = -n, -d
+    if abs(float((R_world_camera @ n)[2])) > np.sin(np.radians(cfg.wall_max_tilt_deg)):
+        return None
+    z_lo, z_hi = np.percentile(inl[:, 2], [5, 95])
+    return WallPlane(n, d, len(inl) / len(pts), len(inl), (float(z_lo), float(z_hi)))

@@ -163,3 +163,44 @@ def test_a_prior_settles_two_empty_sockets_but_never_overrides_a_clear_winner():
     est = estimate_socket_pose(frame, CFG, prior_m=np.array([0.15, -0.59, 0.40]))
     assert est.found
     assert np.linalg.norm(est.T_world_socket[:3, 3] - truth[0].center_world_m) < 0.005
+
+
+def _furnished(frame, keep_px: int):
+    """The frame with everything but a square of ``keep_px`` around the image centre hidden
+    behind furniture: boxes at 0.6-1.0 m, dark and light, tilted planes (no single plane covers
+    30 % of the view any more)."""
+    color, depth = frame.color.copy(), frame.depth_m.copy()
+    h, w = depth.shape
+    rng = np.random.default_rng(7)
+    vv, uu = np.mgrid[0:h, 0:w]
+    outside = (np.abs(uu - w / 2) > keep_px) | (np.abs(vv - h / 2) > keep_px)
+    for i in range(6):  # six slabs of furniture, each a plane at its own depth and slant
+        band = outside & (((uu * 6) // w) == i)
+        z = 0.6 + 0.07 * i + 0.0008 * (vv - h / 2) * (i % 2) + 0.0006 * (uu - w / 2) * (1 - i % 2)
+        depth[band] = z[band] + rng.normal(0, 0.002, band.sum())
+        color[band] = (40 + 50 * i) % 230
+    return dataclasses.replace(frame, color=color, depth_m=depth)
+
+
+def test_socket_in_a_furnished_room_is_found_against_its_local_wall():
+    frame, truth = head_frame(depth_sigma_m=0.003, seed=5)
+    T_cw = np.linalg.inv(frame.T_world_camera)
+    p = T_cw[:3, :3] @ truth[0].center_world_m + T_cw[:3, 3]
+    k = frame.intrinsics
+    u, v = k.fx * p[0] / p[2] + k.cx, k.fy * p[1] / p[2] + k.cy
+    keep = int(max(abs(u - k.width / 2), abs(v - k.height / 2))) + 40
+    room = _furnished(frame, keep)
+    from service.perception.wall_plane import fit_wall_plane
+
+    # the premise: the whole view's RANSAC finds no wall any more
+    assert isinstance(fit_wall_plane(room.depth_m, k, room.T_world_camera[:3, :3], CFG), str)
+    est = estimate_socket_pose(room, CFG)
+    assert est.found, est.reason
+    assert np.linalg.norm(est.T_world_socket[:3, 3] - truth[0].center_world_m) < 0.005
+    assert angle_deg(est.normal, truth[0].normal_world) < 3.0
+
+
+def test_furniture_alone_yields_no_socket():
+    frame, _ = head_frame(sockets=(), depth_sigma_m=0.003, seed=6)
+    room = _furnished(frame, 60)
+    assert not estimate_socket_pose(room, CFG).found
