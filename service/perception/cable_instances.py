@@ -298,14 +298,15 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
         return [], mask
     d = dist[pts[:, 0], pts[:, 1]].astype(np.float64)
     cnt = np.diff(off)
-    width = 2.0 * np.add.reduceat(d, off[:-1]) / cnt
-    wide = np.maximum.reduceat(d, off[:-1]) * 2.0
+    width = np.maximum(2.0 * np.add.reduceat(d, off[:-1]) / cnt - 1.0, 1.0)
     step = np.maximum(2, np.round(2.0 * width)).astype(np.int64)
     off, ends = sk.split_at_bends(pts, off, ends, step, np.radians(cfg.max_turn_deg))
     nb = len(off) - 1
     cnt = np.diff(off)
-    width = 2.0 * np.add.reduceat(d, off[:-1]) / cnt
-    wide = np.maximum.reduceat(d, off[:-1]) * 2.0
+    # a line W pixels wide has its centre W/2 + 1/2 from the background (the distance to the
+    # first pixel off it): W = 2 d - 1
+    width = np.maximum(2.0 * np.add.reduceat(d, off[:-1]) / cnt - 1.0, 1.0)
+    wide = np.maximum(np.maximum.reduceat(d, off[:-1]) * 2.0 - 1.0, 1.0)
     step = np.maximum(2, np.round(2.0 * width)).astype(np.int64)
     length, turn, tang = sk.branch_shape(pts, off, step)
     keep = width <= w_max

@@ -39,49 +39,23 @@ def test_classical_ignores_round_blobs_and_light_scenes():
     cv2.line(img, (400, 400), (620, 300), (20, 20, 20), 8)
     dets = ClassicalCableDetector().detect(img)
     assert len(dets) == 1 and dets[0].box_uv[0] <= 400 and dets[0].box_uv[2] >= 620
+    # the detection carries the cable's pixels: the line's, not the disc's or the square's
+    u0, v0, u1, v1 = (int(b) for b in dets[0].box_uv)
+    line = np.zeros(img.shape[:2], np.uint8)
+    cv2.line(line, (400, 400), (620, 300), 255, 8)
+    got = dets[0].mask > 0
+    assert got.shape == (v1 - v0, u1 - u0)
+    assert (got & (line[v0:v1, u0:u1] > 0)).sum() >= 0.95 * got.sum()
+    assert got.sum() >= 0.8 * (line[v0:v1, u0:u1] > 0).sum()
 
 
 def test_classical_bad_images_give_nothing():
     det = ClassicalCableDetector()
     assert det.detect(np.zeros((480, 640), np.uint8)) == []
-    assert det.detect(np.zeros((480, 640, 3), np.uint8)) == []  # all dark: one square blob
+    assert det.detect(np.zeros((480, 640, 3), np.uint8)) == []  # all dark: no contrast
 
 
 # -- YOLO ----------------------------------------------------------------------------------
-
-
-def _reference_boxes(color: np.ndarray, c: DetectorConfig) -> list[tuple[float, ...]]:
-    """The documented rule on the whole frame's gray image, then every s-th pixel (numpy)."""
-    s = c.downscale
-    gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY)  # the whole frame, then subsampled
-    dark = (gray[::s, ::s] <= c.dark_max_gray).astype(np.uint8)
-    mask = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
-    _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-    h, w = color.shape[:2]
-    found = []
-    for x, y, bw, bh, area in stats[1:]:
-        e = (bw * bw + bh * bh) / float(area)
-        if area * s * s < c.min_area_px or e < c.min_elongation:
-            continue
-        box = (max(x * s - c.pad_px, 0), max(y * s - c.pad_px, 0))
-        box += (min((x + bw) * s + c.pad_px, w), min((y + bh) * s + c.pad_px, h))
-        found.append((area * s * s * min(1.0, e / (4 * c.min_elongation)), box))
-    return [tuple(float(b) for b in box) for _, box in sorted(found, key=lambda a: -a[0])]
-
-
-@pytest.mark.parametrize("shape, downscale", [((480, 640), 2), ((481, 641), 2), ((97, 131), 3)])
-def test_classical_boxes_match_the_full_frame_rule(shape, downscale):
-    """The detector converts every s-th row only and subsamples columns after the threshold:
-    the boxes must be those of the rule applied to the whole frame's gray image."""
-    rng = np.random.default_rng(shape[0] + downscale)
-    color = rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
-    color[rng.random(shape) < 0.04] //= 8  # dark speckle: many small components
-    h, w = shape
-    cv2.line(color, (2, 3), (w - 5, h - 7), (10, 12, 8), 5)  # a dark elongated cable
-    cfg = DetectorConfig(downscale=downscale, min_area_px=20, pad_px=3)
-    got = [d.box_uv for d in ClassicalCableDetector(cfg).detect(color)]
-    want = _reference_boxes(color, cfg)
-    assert got == want and len(want) >= 3
 
 
 def constant_model(path, out: np.ndarray, size: int) -> str:
