@@ -115,3 +115,35 @@ def test_bad_input_exit_codes(tmp_path, capsys):
     bad[bad.index("--depth") + 1] = str(tmp_path / "missing.png")
     assert main(["perceive", "socket", *bad]) == 2
     assert "cannot read" in capsys.readouterr().err
+
+
+def test_cable_from_an_rgb_image_alone_writes_its_mask_and_overlay(tmp_path, capsys):
+    # in-process: no depth, the image stages only; the cable is known by construction
+    from service.cli.main import main
+
+    img = np.full((480, 640, 3), 200, np.uint8)
+    pts = np.array([[40, 400], [200, 250], [420, 200], [600, 90]], np.int32).reshape(-1, 1, 2)
+    cv2.polylines(img, [pts], False, (40, 40, 40), 5)
+    cv2.rectangle(img, (450, 300), (620, 460), (30, 30, 30), -1)  # a dark box beside it
+    color = tmp_path / "c.png"
+    cv2.imwrite(str(color), img)
+    mask, over = tmp_path / "m.png", tmp_path / "o.png"
+    k = ["--fx", "600", "--fy", "600", "--cx", "319.5", "--cy", "239.5"]
+    args = ["perceive", "cable", "--color", str(color), *k, "--out-mask", str(mask)]
+    assert main([*args, "--overlay", str(over), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["found"] and out["frame"] == "image" and out["cable_pixels"]["polarity"] == "dark"
+    m = cv2.imread(str(mask), cv2.IMREAD_UNCHANGED)
+    assert m.dtype == np.uint8 and m.shape == (480, 640) and set(np.unique(m)) <= {0, 255}
+    truth = np.zeros((480, 640), np.uint8)
+    cv2.polylines(truth, [pts], False, 255, 9)  # the line +- 2 px
+    assert (m > 0).sum() > 1000 and ((m > 0) & (truth > 0)).sum() >= 0.95 * (m > 0).sum()
+    o = cv2.imread(str(over))
+    assert o.shape == (480, 640, 3) and np.any(o != img)
+    assert main([*args, "--out-points", str(tmp_path / "p.npy")]) == 2  # a cloud needs depth
+    assert "needs --depth" in capsys.readouterr().err
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640, 3), 200, np.uint8))
+    assert main(["perceive", "cable", "--color", str(blank), *k, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["found"] is False and out["reason"].startswith("no cable")
