@@ -16,6 +16,7 @@ uniform stride.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from itertools import islice
 
 import cv2
 import numpy as np
@@ -26,7 +27,7 @@ from service.perception.cable_pixels import cable_pixels
 from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig
-from service.perception.detectors.classical import ClassicalCableDetector, detections
+from service.perception.detectors.classical import ClassicalCableDetector, iter_detections
 from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.scratch import scratch
 
@@ -150,15 +151,15 @@ def extract_cable_cloud(
     choice = None
     if isinstance(detector, ClassicalCableDetector):
         choice = detector.find(frame, prior)
-        dets = detections(frame.color, choice)
-        if not dets:
+        if not choice.found:
             return CableEstimate(found=False, reason=choice.reason, choice=choice)
+        dets = iter_detections(frame.color, choice)
     else:
-        dets = detector.detect(frame.color)
-    if not dets:
-        return CableEstimate(found=False, reason="detector found no cable")
+        dets = detector.detect(frame.color)[:MAX_BOXES]
+        if not dets:
+            return CableEstimate(found=False, reason="detector found no cable")
     first, fallback = None, None
-    for det in dets[:MAX_BOXES]:
+    for det in islice(dets, MAX_BOXES):
         est = replace(_cloud_in_box(frame, det, cfg), choice=choice)
         if est.found and (est.plug is not None or not cfg.remove_plug):
             return est

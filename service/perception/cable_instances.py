@@ -64,7 +64,6 @@ CORRIDOR_RADII = 2.0
 # its whole diameter); an edge, a shadow or a painted line is flush with one side
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
-TOLD_APART = 3  # accepted candidates whose pixels are worked out (the detector's boxes)
 
 
 @dataclass(frozen=True)
@@ -108,10 +107,19 @@ class CableChoice:
     candidates: list[Candidate] = field(default_factory=list)
     shape: tuple[int, int] = (0, 0)
     contrast_masks: dict = field(default_factory=dict)  # polarity -> the analysis image's mask
+    analysis: tuple | None = field(default=None, repr=False)  # (small image, responses, scale)
+
+    def told_apart(self, c: Candidate) -> Candidate:
+        """The candidate with its channel, level and corridor (what :meth:`mask` needs)."""
+        if c.corridor_px > 0 or self.analysis is None:
+            return c
+        small, resp_of, s = self.analysis
+        ch, level = _level(small, resp_of[c.polarity], c, s)
+        return replace(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
         """The integer box (u0, v0, u1, v1), u1/v1 exclusive, of a candidate's corridor."""
-        c = cand or self.chosen
+        c = self.told_apart(cand) if cand is not None else self.chosen
         if c is None or len(c.points_uv) == 0:
             return None
         h, w = self.shape
@@ -122,7 +130,7 @@ class CableChoice:
 
     def mask(self, color: np.ndarray, cand: Candidate | None = None) -> np.ndarray | None:
         """uint8 0/255 of the candidate's box (:meth:`box_uv`): its pixels (module docstring)."""
-        c = cand or self.chosen
+        c = self.told_apart(cand) if cand is not None else self.chosen
         box = self.box_uv(c)
         if box is None:
             return None
@@ -168,10 +176,13 @@ def hysteresis(resp: np.ndarray, cfg: DetectorConfig, min_len: float) -> tuple[n
     cannot hold a curve ``min_len`` pixels long (fewer pixels, or a box diagonal below a quarter
     of it: coiled tighter than a cable bends) are left out before any skeleton is made."""
     hist = cv2.calcHist([resp], [0], None, [256], [0, 256]).ravel()
-    med = _hist_median(hist)
-    dev = np.zeros(256)  # the histogram of |x - med|
-    np.add.at(dev, np.abs(_LEVELS - int(med)), hist)
-    mad = _hist_median(dev)
+    cdf = np.cumsum(hist)
+    half = 0.5 * cdf[-1]
+    med = int(np.searchsorted(cdf, half))
+    # MAD from the histogram: the count within t of the median is cdf[med + t] - cdf[med - t - 1]
+    up = cdf[np.minimum(med + _LEVELS, 255)]
+    down = np.where(med - _LEVELS - 1 >= 0, cdf[np.maximum(med - _LEVELS - 1, 0)], 0.0)
+    mad = float(np.searchsorted(up - down >= half, True))
     hi = max(otsu_level(hist), med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
     _, low = cv2.threshold(resp, 0.5 * hi - 0.5, 1, cv2.THRESH_BINARY)
     n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
@@ -186,10 +197,9 @@ def hysteresis(resp: np.ndarray, cfg: DetectorConfig, min_len: float) -> tuple[n
     bw, bh = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     lut[(stats[:, cv2.CC_STAT_AREA] < min_len) | (bw * bw + bh * bh < (0.25 * min_len) ** 2)] = 0
     lut[0] = 0
-    on = cv2.findNonZero(low).reshape(-1, 2)
-    keep = lut[labels[on[:, 1], on[:, 0]]] > 0
-    low[on[~keep, 1], on[~keep, 0]] = 0
-    return low, hi
+    if lut[1:].all():
+        return low, hi
+    return lut[labels], hi
 
 
 def quantile(x: np.ndarray, q: float) -> float:
@@ -411,14 +421,14 @@ def standoff_m(c: Candidate, depth_m: np.ndarray) -> float | None:
         if len(p) < 5:
             continue
         p = p[:: max(1, len(p) // 64)] if len(p) > 128 else p
-        t = np.gradient(p, axis=0)
+        t = np.empty_like(p)  # central differences (np.gradient's, at a tenth of its cost)
+        t[1:-1] = p[2:] - p[:-2]
+        t[0], t[-1] = p[1] - p[0], p[-1] - p[-2]
         n = np.column_stack([-t[:, 1], t[:, 0]]) / np.maximum(np.hypot(*t.T), 1e-9)[:, None]
-        zs = []
-        for q in (p, p + r * n, p - r * n):
-            u = np.clip(np.round(q[:, 0]).astype(int), 0, w - 1)
-            v = np.clip(np.round(q[:, 1]).astype(int), 0, h - 1)
-            zs.append(depth_m[v, u])
-        zc, za, zb = zs
+        q = np.concatenate([p, p + r * n, p - r * n])
+        u = np.minimum(np.maximum(np.rint(q[:, 0]), 0), w - 1).astype(np.intp)
+        v = np.minimum(np.maximum(np.rint(q[:, 1]), 0), h - 1).astype(np.intp)
+        zc, za, zb = np.split(depth_m[v, u], 3)
         ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(za) & np.isfinite(zb)
         diffs.append((np.minimum(za, zb) - zc)[ok])
     d = np.concatenate(diffs) if diffs else np.zeros(0)
@@ -493,14 +503,10 @@ def find_cable(
             else f"no cable: {why}"
         )
         return CableChoice(False, reason, candidates=_longest_first(judged), shape=(h, w))
-    for i, c in enumerate(judged[:TOLD_APART]):  # the chosen one and its runner-ups
-        if c.reason:
-            break
-        ch, level = _level(small, resp_of[c.polarity], c, s)
-        judged[i] = replace(
-            c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s
-        )
-    return CableChoice(True, "", judged[0], judged, (h, w), masks)
+    choice = CableChoice(True, "", None, judged, (h, w), masks, (small, resp_of, s))
+    judged[0] = choice.told_apart(judged[0])  # the others' pixels only when asked for
+    choice.chosen = judged[0]
+    return choice
 
 
 def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:

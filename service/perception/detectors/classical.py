@@ -40,16 +40,21 @@ class ClassicalCableDetector:
 
 def detections(color: np.ndarray, choice: CableChoice) -> list[Detection]:
     """The accepted candidates of ``choice`` as detections, best first (box, score, mask)."""
+    return list(iter_detections(color, choice))
+
+
+def iter_detections(color: np.ndarray, choice: CableChoice):
+    """:func:`detections` one at a time: each one's pixels are worked out when it is reached
+    (the cable stage stops at the first that holds the cable and its plug)."""
     if not choice.found:
-        return []
+        return
     top = choice.chosen.score
-    out = []
     for c in choice.candidates[:MAX_DETECTIONS]:
         if c.reason:
-            break
+            return
+        c = choice.told_apart(c)
         box = choice.box_uv(c)
         if box is None:
             continue
         score = float(min(1.0, c.score / top)) if top > 0 else 0.0
-        out.append(Detection(tuple(float(b) for b in box), score, 0, choice.mask(color, c)))
-    return out
+        yield Detection(tuple(float(b) for b in box), score, 0, choice.mask(color, c))
