@@ -45,7 +45,8 @@ def make_camera(
     """Camera ``name`` (wrist or head) of `[cameras.<name>]`.
 
     ``T_world_parent(stamp_ns)``: the end-effector pose at a time, for a RealSense whose
-    extrinsics are relative to ``end_effector`` (a wrist camera on the real arm).
+    extrinsics are relative to ``end_effector`` (a wrist camera on the real arm), and for a
+    simulated camera on the hand (``[sim.wrist] mount = "end_effector"``): the same path.
     """
     if cfg.driver == "realsense":
         from drivers.realsense import RealSenseCamera
@@ -55,7 +56,8 @@ def make_camera(
         raise DriverError(f"camera {name}: driver 'sim' needs the simulated world; none was given")
     from sim.drivers import SimCamera
 
-    return SimCamera(world, _sim_camera_model(world, name), clock)
+    mount = getattr(world, "camera_mounts", {}).get(name)  # T_ee_camera of a camera on the hand
+    return SimCamera(world, _sim_camera_model(world, name), clock, mount, T_world_parent)
 
 
 def _sim_camera_model(world: Any, name: str) -> Any:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, model_validator
 
 from drivers.config import ArmConfig, CamerasConfig
 from service.config_base import Section
@@ -56,6 +56,57 @@ class ServiceConfig(Section):
     arm: ArmConfig = Field(default_factory=ArmConfig)
     cameras: CamerasConfig = Field(default_factory=CamerasConfig)
     sim: SimConfig = Field(default_factory=SimConfig)
+
+    @model_validator(mode="after")
+    def _cable_described_once(self) -> ServiceConfig:
+        """A customised ``[sim.cable]`` implies its modelling profile (under the preset's name,
+        the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given."""
+        apply_cable_profile(self)
+        return self
+
+    @model_validator(mode="after")
+    def _hand_camera_observes_from_its_pose(self) -> ServiceConfig:
+        """A simulated wrist camera on the hand (``[sim.wrist] mount = "end_effector"``) makes
+        its observation pose the task's (the arm starts there), unless ``[task]
+        observe_joints_rad`` is given."""
+        apply_hand_camera(self)
+        return self
+
+
+def apply_hand_camera(cfg: ServiceConfig) -> ServiceConfig:
+    """See `ServiceConfig._hand_camera_observes_from_its_pose` (in place; returns ``cfg``)."""
+    from service.task.config import TaskConfig
+    from sim.camera import HAND_OBSERVE_RAD
+
+    on_hand = cfg.sim.wrist.mount == "end_effector" and cfg.cameras.wrist.driver == "sim"
+    default = TaskConfig().observe_joints_rad
+    if on_hand and cfg.task.observe_joints_rad == default:
+        cfg.task.observe_joints_rad = HAND_OBSERVE_RAD
+    elif not on_hand and cfg.task.observe_joints_rad == HAND_OBSERVE_RAD:
+        cfg.task.observe_joints_rad = default
+    return cfg
+
+
+def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
+    """Put the modelling profile ``cfg.sim``'s cable implies into ``cfg.modeling`` (in place;
+    see `ServiceConfig._cable_described_once`); returns ``cfg``."""
+    from service.modeling.config import _default_profiles, implied_profile
+    from sim.cable import PROFILES
+
+    cable = cfg.sim.cable_config
+    if not cable.customised:
+        return cfg
+    preset = _default_profiles()[cable.preset]
+    physical = cable.profile()
+    implied = implied_profile(
+        preset, PROFILES[cable.preset].plug_length_m, physical.plug_length_m, physical.radius_m
+    )
+    current = cfg.modeling.profiles.get(cable.preset)
+    if current is not None and current not in (preset, implied):
+        return cfg  # the user's own [modeling.profiles.<preset>]
+    if current != implied:
+        cfg.modeling.profiles = {**cfg.modeling.profiles, cable.preset: implied}
+    return cfg
 
 
 def load_config(path: str | Path | None) -> ServiceConfig:

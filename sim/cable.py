@@ -36,6 +36,7 @@ class CableProfile:
     - ``radius_m``: the cable's outer radius (rendering, grasp width).
     - ``plug_length_m``, ``plug_mass_kg``, ``plug_radius_m``: the rigid plug body.
     - ``axial_stiffness_n``: E*A [N]; strain under a pull F is F / EA.
+    - ``color_rgb``: the jacket's colour (rendering), near-black by default.
     """
 
     name: str
@@ -47,10 +48,17 @@ class CableProfile:
     plug_mass_kg: float
     plug_radius_m: float
     axial_stiffness_n: float
+    color_rgb: tuple[int, int, int] = (22, 22, 24)
 
     def __post_init__(self) -> None:
+        c = self.color_rgb
+        if not (len(c) == 3 and all(isinstance(v, int) and 0 <= v <= 255 for v in c)):
+            raise ValueError(
+                f"cable profile {self.name!r}: expected color_rgb three integers 0..255, got {c!r}"
+            )
+        object.__setattr__(self, "color_rgb", tuple(c))
         for f in fields(self):
-            if f.name == "name":
+            if f.name in ("name", "color_rgb"):
                 continue
             value = getattr(self, f.name)
             may_be_zero = f.name in ("plug_length_m", "plug_mass_kg", "plug_radius_m")

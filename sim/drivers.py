@@ -18,13 +18,20 @@ through them.
   (``CameraFaults.latency_s``) has passed, renders it in a worker thread
   (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
   time. Dropped frames (a fault knob) are counted in ``frames_dropped`` and skipped. Only
-  snapshots are rendered on demand, so an unread camera costs nothing.
+  snapshots are rendered on demand, so an unread camera costs nothing. A camera on the hand
+  (``T_parent_camera``: its pose in ``end_effector``) is rendered from the hand's true pose at
+  the snapshot; its frame carries the pose the service knows at the frame's stamp,
+  ``T_world_parent(stamp_ns) @ T_parent_camera`` (the control loop's pose history, the path of
+  a RealSense whose extrinsics' parent is ``end_effector``), or the true one without
+  ``T_world_parent``.
 """
 
 from __future__ import annotations
 
 import asyncio
 import collections
+from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -83,14 +90,23 @@ class SimArm:
 class SimCamera:
     """A simulated RGB-D camera (``drivers.protocol.RGBDCamera``), see the module docstring."""
 
-    def __init__(self, world, camera: CameraModel, clock: Clock) -> None:
+    def __init__(
+        self,
+        world,
+        camera: CameraModel,
+        clock: Clock,
+        T_parent_camera: np.ndarray | None = None,
+        T_world_parent: Callable[[int], np.ndarray | None] | None = None,
+    ) -> None:
         self.name = camera.name
         self.camera = camera
         self.sensor = CameraSensor(camera)
+        self._T_parent_camera = None if T_parent_camera is None else np.array(T_parent_camera)
+        self._T_world_parent = T_world_parent
         self._world, self._clock = world, clock
         keep = 2 + int(np.ceil(camera.faults.latency_s * camera.rate_hz))
-        self._snaps: collections.deque[tuple[int, int, SceneGeometry]] = collections.deque(
-            maxlen=keep
+        self._snaps: collections.deque[tuple[int, int, SceneGeometry, np.ndarray | None]] = (
+            collections.deque(maxlen=keep)
         )
         self._new = asyncio.Event()
         self._task: asyncio.Task | None = None
@@ -120,20 +136,43 @@ class SimCamera:
         while True:
             await rate.tick()
             self._k += 1
-            self._snaps.append((self._k, self._world.time_ns, self._world.scene_geometry()))
+            T_ee = None if self._T_parent_camera is None else self._world.T_world_ee.copy()
+            self._snaps.append((self._k, self._world.time_ns, self._world.scene_geometry(), T_ee))
             self._new.set()
 
     async def next_frame(self) -> RGBDFrame:
         while True:
-            stamp_ns, scene = await self._next_snapshot()
+            stamp_ns, scene, T_world_ee = await self._next_snapshot()
+            if T_world_ee is not None:
+                self.sensor.camera = self._posed(T_world_ee @ self._T_parent_camera)
             capture = await asyncio.to_thread(self.sensor.capture, scene)
             if capture.status is CaptureStatus.DROPPED:
                 continue
             self._seq += 1
-            return frame_of(capture, self.camera, stamp_ns, self._seq)
+            frame = frame_of(capture, self.sensor.camera, stamp_ns, self._seq)
+            if self._T_parent_camera is not None and self._T_world_parent is not None:
+                frame = replace(frame, T_world_camera=self._T_world_camera(stamp_ns))
+            return frame
 
-    async def _next_snapshot(self) -> tuple[int, SceneGeometry]:
-        """(stamp_ns, scene) of the newest undelivered snapshot whose latency has passed."""
+    def _posed(self, T_world_camera: np.ndarray) -> CameraModel:
+        """The camera model at a pose; the same object while the pose holds (the renderer caches
+        the static layer per camera)."""
+        current = self.sensor.camera
+        if np.array_equal(current.T_world_camera, T_world_camera):
+            return current
+        return replace(current, T_world_camera=T_world_camera)
+
+    def _T_world_camera(self, stamp_ns: int) -> np.ndarray:
+        """The camera's pose at ``stamp_ns`` as the service knows it: the end effector's pose
+        from its own history (the path of a RealSense on the wrist) times T_ee_camera."""
+        T_world_parent = self._T_world_parent(stamp_ns)
+        if T_world_parent is None:
+            raise DriverError(f"sim camera {self.name}: no end-effector pose at {stamp_ns} ns")
+        return np.asarray(T_world_parent, dtype=float) @ self._T_parent_camera
+
+    async def _next_snapshot(self) -> tuple[int, SceneGeometry, np.ndarray | None]:
+        """(stamp_ns, scene, T_world_ee or None) of the newest undelivered snapshot whose
+        latency has passed."""
         latency_ns = self.sensor.faults.latency_ns
         while True:
             if self._task is None or self._task.done():
@@ -143,7 +182,7 @@ class SimCamera:
             ready = [s for s in pending if s[1] + latency_ns <= now]
             if ready:
                 self._last_k = ready[-1][0]
-                return ready[-1][1], ready[-1][2]
+                return ready[-1][1], ready[-1][2], ready[-1][3]
             if pending:
                 await self._clock.sleep_until(pending[0][1] + latency_ns)
             else:
@@ -155,11 +194,12 @@ class SimCamera:
 
 
 def sim_drivers(world, scenario, clock: Clock) -> tuple[SimArm, SimCamera, SimCamera]:
-    """The arm and the two cameras (wrist, head) of a scenario's world."""
+    """The arm and the two cameras (wrist, head) of a scenario's world (a camera on the hand
+    takes its pose from the world's end effector)."""
     return (
         SimArm(world),
-        SimCamera(world, scenario.wrist, clock),
-        SimCamera(world, scenario.head, clock),
+        SimCamera(world, scenario.wrist, clock, world.camera_mounts.get("wrist")),
+        SimCamera(world, scenario.head, clock, world.camera_mounts.get("head")),
     )
 
 
@@ -176,10 +216,22 @@ def frame_of(capture, camera: CameraModel, stamp_ns: int, seq: int) -> RGBDFrame
     )
 
 
+def camera_now(world, name: str) -> CameraModel:
+    """The world's camera ``name`` at its pose now (on the hand: the end effector's now)."""
+    camera = world.cameras[name]
+    T_ee_camera = getattr(world, "camera_mounts", {}).get(name)
+    if T_ee_camera is None:
+        return camera
+    return replace(camera, T_world_camera=world.T_world_ee @ T_ee_camera)
+
+
 def still_frame(camera: CameraModel, world, stamp_ns: int = 0, seq: int = 1) -> RGBDFrame:
     """One frame of ``world`` as it is now, seen by ``camera`` with its noise and faults (tests
-    and benchmarks: what the sim camera driver would deliver, without its clock and thread).
+    and benchmarks: what the sim camera driver would deliver, without its clock and thread;
+    a camera of the world mounted on the hand is seen from the hand's pose now).
     DriverError when the camera's faults drop it."""
+    if getattr(world, "cameras", {}).get(camera.name) is camera:
+        camera = camera_now(world, camera.name)
     capture = CameraSensor(camera).capture(world.scene_geometry())
     if capture.status is CaptureStatus.DROPPED:
         raise DriverError(f"sim camera {camera.name}: frame dropped (fault knobs)")

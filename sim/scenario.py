@@ -19,7 +19,8 @@ The scene (world = the arm's base, z up, metres):
   source socket, the cable running from it towards the robot (y increasing), its far end clamped
   at the anchor, where the cable leaves the edge of the table in front of the wall and hangs
   down (anchor tangent straight down): ``ANCHOR_DY_M`` in front of the wall, ``ANCHOR_DROP_M``
-  below the source socket (so z in [-0.42, -0.28]), and ``dx`` to the side of the source socket.
+  below the source socket (so z in [-0.42, -0.28]; in proportion to the cable's length for a
+  cable of another length than 1 m, ``[sim.cable]``), and ``dx`` to the side of the source socket.
   The paper's three initial states (Experiment 1) are the cable bending LEFT (dx in
   ``INITIAL_DX_M["left"]``, +x: the left as seen from the robot and its cameras, which face the
   wall), MIDDLE, or RIGHT (-x) of the socket; ``random`` draws dx from the whole range. These
@@ -28,7 +29,9 @@ The scene (world = the arm's base, z up, metres):
   the plug tip form one bend with y increasing, the grasp region (18-30 cm from the tip) hangs
   1-8 cm below the socket and up to ~4 cm to the side (``tests/sim/test_scenario.py`` checks
   both over seeds).
-- Arm: at the SRDF home pose (end effector at about (0.21, -0.26, 0.51) m), gripper open.
+- Arm: at the SRDF home pose (end effector at about (0.21, -0.26, 0.51) m), gripper open; with
+  the wrist camera on the hand (``[sim.wrist] mount = "end_effector"``) at the observation pose
+  of that camera (``sim.camera.HAND_OBSERVE_RAD``).
 - Cameras: the defaults of ``sim.camera`` unless the config moves them; noise seeds drawn from
   the scenario's generator.
 """
@@ -45,6 +48,7 @@ from drivers.jaco.model import HOME_RAD
 from sim.camera import (
     D435_DISPARITY_STEP_PER_M,
     D435_NOISE,
+    HAND_OBSERVE_RAD,
     HEAD_EYE_M,
     HEAD_TARGET_M,
     KINECT_DISPARITY_STEP_PER_M,
@@ -58,7 +62,7 @@ from sim.camera import (
     look_at,
     wrist_camera,
 )
-from sim.config import SimCameraConfig, SimConfig
+from sim.config import SimCableConfig, SimCameraConfig, SimConfig
 from sim.sockets import Socket
 
 SOCKET_Z_RANGE_M = (0.28, 0.42)
@@ -84,12 +88,14 @@ MID_GRASP_ARC_M = {"power": 0.24, "hdmi": 0.18}
 CABLE_LENGTH_M = 1.0
 
 
-def plug_in_slack_m(cable: str, target_m: np.ndarray, anchor_m: np.ndarray) -> float:
+def plug_in_slack_m(
+    cable: str, target_m: np.ndarray, anchor_m: np.ndarray, length_m: float = CABLE_LENGTH_M
+) -> float:
     """Cable left over [m] with the plug in the target socket and the grasp at mid-range: the
     cable beyond the grasp minus the straight distance from that grasp point to the anchor."""
     arc = MID_GRASP_ARC_M[cable]
     grasp = target_m + np.array([0.0, arc, 0.0])
-    return float(CABLE_LENGTH_M - arc - np.linalg.norm(grasp - anchor_m))
+    return float(length_m - arc - np.linalg.norm(grasp - anchor_m))
 
 
 #: The anchor's tangent: straight down, the cable hanging off the table edge.
@@ -123,25 +129,32 @@ class Scenario:
     head: CameraModel
     q0_rad: np.ndarray = field(default_factory=lambda: HOME_RAD.copy())
     config: SimConfig = field(default_factory=SimConfig)
+    wrist_T_ee_camera: np.ndarray | None = None
 
     @classmethod
     def from_seed(
         cls,
         seed: int,
-        cable: str = "power",
+        cable: str | SimCableConfig | None = "power",
         initial: str = "random",
         config: SimConfig | None = None,
     ) -> Scenario:
-        """The scenario of ``seed`` (module docstring); ``config`` adds its knobs and overrides."""
-        if cable not in CABLES:
+        """The scenario of ``seed`` (module docstring); ``config`` adds its knobs and overrides.
+        ``cable``: a preset name or a `SimCableConfig` (None: ``config``'s cable)."""
+        if isinstance(cable, str) and cable not in CABLES:
             raise ScenarioError(f"expected cable in {CABLES}, got {cable!r}")
         if initial not in INITIALS:
             raise ScenarioError(f"expected initial in {INITIALS}, got {initial!r}")
         if not isinstance(seed, int) or seed < 0:
             raise ScenarioError(f"expected a seed int >= 0, got {seed!r}")
-        cfg = (config or SimConfig()).model_copy(
-            update={"seed": seed, "cable": cable, "initial": initial}
-        )
+        cfg = config or SimConfig()
+        if cable is not None:
+            cfg = cfg.with_cable(cable)
+        cfg = cfg.model_copy(update={"seed": seed, "initial": initial})
+        cable_cfg = cfg.cable_config
+        cable = cable_cfg.preset
+        length_m = cable_cfg.profile().length_m
+        drop_m = ANCHOR_DROP_M * length_m / CABLE_LENGTH_M
         rng = np.random.default_rng(seed)
         wall_y = cfg.wall_y_m
         face_y = wall_y + SOCKET_PROTRUSION_M
@@ -153,9 +166,9 @@ class Scenario:
             target = np.array([tgt_xz[0], face_y, tgt_xz[1]])
             dx = float(rng.uniform(*INITIAL_DX_M[initial]))
             anchor = np.array(
-                [source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M), source[2] - ANCHOR_DROP_M]
+                [source[0] + dx, wall_y + rng.uniform(*ANCHOR_DY_M), source[2] - drop_m]
             )
-            if plug_in_slack_m(cable, target, anchor) >= MIN_SLACK_M:
+            if plug_in_slack_m(cable, target, anchor, length_m) >= MIN_SLACK_M:
                 break
         else:
             raise ScenarioError(
@@ -169,6 +182,9 @@ class Scenario:
             kinect = kinect.realistic(KINECT_DISPARITY_STEP_PER_M)
         wrist = _camera(cfg.wrist, wrist_camera, WRIST_EYE_M, WRIST_TARGET_M, d435, seeds[0])
         head = _camera(cfg.head, head_camera, HEAD_EYE_M, HEAD_TARGET_M, kinect, seeds[1])
+        q0, T_ee_camera = HOME_RAD.copy(), None
+        if cfg.wrist.mount == "end_effector":
+            q0, T_ee_camera, wrist = _hand_mounted(cfg.wrist, wrist)
         return cls(
             seed=seed,
             cable=cable,
@@ -180,13 +196,20 @@ class Scenario:
             anchor_dx_m=dx,
             wrist=wrist,
             head=head,
+            q0_rad=q0,
             config=cfg,
+            wrist_T_ee_camera=T_ee_camera,
         )
 
     @classmethod
     def from_config(cls, config: SimConfig) -> Scenario:
         """The scenario ``[sim]`` describes (seed, cable, initial and overrides)."""
-        return cls.from_seed(config.seed, config.cable, config.initial, config)
+        return cls.from_seed(config.seed, None, config.initial, config)
+
+    @property
+    def cable_profile(self):
+        """The simulated cable's ``sim.cable.CableProfile`` (``[sim.cable]``)."""
+        return self.config.cable_config.profile()
 
     @property
     def scene(self) -> str:
@@ -245,6 +268,17 @@ def _camera(cfg: SimCameraConfig, make, eye, target, noise, seed) -> CameraModel
     return cam
 
 
+def _hand_mounted(cfg: SimCameraConfig, camera: CameraModel):
+    """(q0, T_ee_camera, camera at q0) of a wrist camera on the hand: the arm starts at the
+    observation pose of a hand camera, the camera's pose there is its first."""
+    from drivers.jaco.model import ArmModel
+
+    q0 = np.array(HAND_OBSERVE_RAD)
+    T_ee_camera = look_at(cfg.hand_eye_m, cfg.hand_target_m, cfg.hand_up)
+    T_world_ee = ArmModel().forward_kinematics(q0)
+    return q0, T_ee_camera, replace(camera, T_world_camera=T_world_ee @ T_ee_camera)
+
+
 def _reseed(noise, seed: int):
     return replace(noise, seed=seed)
 
@@ -271,13 +305,12 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
     """The world of a scenario, the cable at its static equilibrium with the plug seated in the
     source socket. Raises ScenarioError when that solve does not converge."""
     from sim.arm import KinematicArm
-    from sim.cable import profile
     from sim.gripper import Gripper
     from sim.rod import Rod
     from sim.world import World
 
     cfg = scenario.config
-    prof = profile(scenario.cable)
+    prof = scenario.cable_profile
     rod = Rod(prof)
     source, target = scenario.sockets()
     rod.set_shape(
@@ -299,6 +332,8 @@ def make_world(scenario: Scenario, clock: Clock | None = None) -> World:
         stall_force_n=cfg.stall_force_n,
     )
     world.cameras = {"wrist": scenario.wrist, "head": scenario.head}
+    if scenario.wrist_T_ee_camera is not None:
+        world.camera_mounts["wrist"] = scenario.wrist_T_ee_camera
     world.seat("source")
     if cfg.tip_mass_kg > 0:
         world.set_tip_mass(cfg.tip_mass_kg)

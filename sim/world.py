@@ -118,6 +118,7 @@ class World:
         #: the driver factory builds a ``SimCamera`` for each.
         self.cameras: dict[str, object] = {}
         self.dressing = None  # a cluttered scene's `sim.render_dressing.Dressing`
+        self.camera_mounts: dict[str, np.ndarray] = {}  # name -> T_ee_camera (on the hand)
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:

@@ -2,7 +2,8 @@
 
 Capsules (all in ``world``):
 
-- cable: one per rod segment 1..n-2, the cable's radius, near-black ``CABLE_COLOR``;
+- cable: one per rod segment 1..n-2, the cable's radius and colour (the profile's, near-black
+  ``CABLE_COLOR`` for the presets);
 - plug: rod segment 0 (tip to plug end), the plug's radius, ``PLUG_COLOR``; when the plug is
   thinner than the socket hole plus 2 mm, a short face plate (``PLATE_LENGTH_M``) of that radius at
   the tip, so that a seated plug covers the hole as a real plug's face does;
@@ -50,7 +51,7 @@ def build_scene(world: World) -> SceneGeometry:
 
     X = world.rod.positions_m
     radii = world.rod.radii_m
-    cable_color = getattr(world.profile, "color_rgb", CABLE_COLOR)
+    cable_color = world.profile.color_rgb
     add(X[1:-1], X[2:], radii[1:], cable_color, CABLE_GLOSS)
     add(X[0], X[1], radii[0], PLUG_COLOR, PLUG_GLOSS)
     hole_r = max(s.hole_radius_m for s in world.sockets.values())

@@ -204,7 +204,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "disturb", help="Experiment 3: 20/50/100 g at the tip during alignment"
     )
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        default=None,
+        help="cable preset (default: the configuration's [sim] cable / [sim.cable], power)",
+    )
     p.add_argument("--seeds", type=int, default=2, help="scenes per weight (default 2)")
     p.add_argument(
         "--weights",

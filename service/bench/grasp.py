@@ -130,7 +130,12 @@ def run(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("grasp", help="Experiment 1: grasp from left/middle/right, Table I")
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        default=None,
+        help="cable preset (default: the configuration's [sim] cable / [sim.cable], power)",
+    )
     p.add_argument("--seeds", type=int, default=1, help="scenes per initial state (default 1)")
     p.add_argument("--initial", default="cycle", help=argparse.SUPPRESS)
     add_common_args(p, timeout_s=40.0)

@@ -111,10 +111,20 @@ def finish(meta: dict[str, Any], wall_s: float) -> dict[str, Any]:
 
 
 def add_common_args(p: argparse.ArgumentParser, timeout_s: float) -> None:
-    """--config, --seed, --speed, --timeout (the JSON option is added by each bench)."""
+    """--config, --scene, --wrist-mount, --seed, --speed, --timeout (the JSON option is added
+    by each bench)."""
+    from service.bench.render import add_scene_arg
     from service.cli.common import add_config_arg
 
     add_config_arg(p)
+    add_scene_arg(p)
+    p.add_argument(
+        "--wrist-mount",
+        choices=("world", "end_effector"),
+        default=None,
+        help="where the simulated wrist camera is mounted (default: the configuration's "
+        "[sim.wrist] mount, world)",
+    )
     p.add_argument("--seed", type=int, default=0, help="first scenario seed (trial i: seed + i)")
     p.add_argument(
         "--speed",
@@ -142,4 +152,32 @@ def base_config(args: argparse.Namespace) -> ServiceConfig:
             f"expected arm.driver = 'sim', got {cfg.arm.driver!r}"
         )
     SpeedPolicy(args.speed)  # checks the text
-    return cfg
+    return bench_scene(cfg, args)
+
+
+def bench_scene(cfg: ServiceConfig, args: argparse.Namespace) -> ServiceConfig:
+    """``cfg`` with the command line's scene, wrist mount and cable (``--cable``: a preset;
+    without it, the configuration's ``[sim.cable]``, whose preset name then stands in
+    ``args.cable``)."""
+    from service.config import apply_cable_profile, apply_hand_camera
+
+    sim = cfg.sim
+    if getattr(args, "scene", None) is not None:
+        sim = sim.model_copy(update={"scene": args.scene})
+    if getattr(args, "wrist_mount", None) is not None:
+        sim = sim.model_copy(
+            update={"wrist": sim.wrist.model_copy(update={"mount": args.wrist_mount})}
+        )
+    if hasattr(args, "cable"):
+        if args.cable is None:
+            args.cable = sim.cable_name
+        elif args.cable != sim.cable_name:
+            sim = sim.with_cable(args.cable)
+    cfg = cfg.model_copy(
+        update={
+            "sim": sim,
+            "modeling": cfg.modeling.model_copy(deep=True),
+            "task": cfg.task.model_copy(deep=True),
+        }
+    )
+    return apply_hand_camera(apply_cable_profile(cfg))

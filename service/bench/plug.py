@@ -267,7 +267,12 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("plug", help="the whole plug task over N seeded scenes (paper IV)")
     p.add_argument("--trials", type=int, default=20, help="number of trials (default 20)")
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        default=None,
+        help="cable preset (default: the configuration's [sim] cable / [sim.cable], power)",
+    )
     p.add_argument(
         "--initial",
         choices=["random", "cycle", *INITIALS],

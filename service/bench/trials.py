@@ -122,25 +122,32 @@ class Trial:
 def trial_config(
     base: ServiceConfig,
     seed: int,
-    cable: str,
+    cable: str | None,
     initial: str,
     speed: float,
     tip_mass_kg: float | None = None,
 ) -> ServiceConfig:
     """``base`` with the scene (seed, cable, initial), the clock speed and a fresh loopback bus
-    (its own free port, multicast off: nothing leaves the machine, trials never meet)."""
+    (its own free port, multicast off: nothing leaves the machine, trials never meet).
+    ``cable``: a preset name; None or ``base``'s preset keep ``base``'s ``[sim.cable]`` (and the
+    modelling profile it implies)."""
     from service.bus.loopback import loopback_config
+    from service.config import apply_cable_profile
 
-    sim_update: dict[str, Any] = {"seed": seed, "cable": cable, "initial": initial}
+    sim_update: dict[str, Any] = {"seed": seed, "initial": initial}
     if tip_mass_kg is not None:
         sim_update["tip_mass_kg"] = tip_mass_kg
-    return base.model_copy(
+    keep = cable is None or cable == base.sim.cable_name
+    sim = base.sim if keep else base.sim.with_cable(cable)
+    cfg = base.model_copy(
         update={
-            "sim": base.sim.model_copy(update=sim_update),
+            "sim": sim.model_copy(update=sim_update),
             "clock": base.clock.model_copy(update={"speed": speed}),
             "bus": loopback_config(),
+            "modeling": base.modeling.model_copy(deep=True),
         }
     )
+    return apply_cable_profile(cfg)
 
 
 class _Recorder:
@@ -225,7 +232,7 @@ async def run_trial(
             ]
             request = TaskRequest(
                 header=Header(stamp_ns=service.clock.now_ns()),
-                cable_profile=cfg.sim.cable,
+                cable_profile=cfg.sim.cable_name,
                 timeout_s=timeout_s,
                 stop_after=stop_after,
             )
@@ -307,7 +314,7 @@ def make_trial(
     c = truth.counters if truth is not None else None
     return Trial(
         seed=sim.seed,
-        cable=sim.cable,
+        cable=sim.cable_name,
         initial=sim.initial,
         stop_after=stop_after,
         success=result.success,

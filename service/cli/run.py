@@ -98,7 +98,7 @@ async def run_once(
         follower = asyncio.create_task(follow())
         request = TaskRequest(
             header=Header(stamp_ns=service.clock.now_ns()),
-            cable_profile=cfg.sim.cable,
+            cable_profile=cfg.sim.cable_name,
             timeout_s=timeout_s,
         )
         try:
@@ -124,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = _config(args)
     if not args.quiet:
         print(
-            f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable}, "
+            f"cableplug run: seed {cfg.sim.seed}, cable {cfg.sim.cable_name}, "
             f"initial {cfg.sim.initial}, "
             f"clock x{cfg.clock.speed:g}",
             flush=True,

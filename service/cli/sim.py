@@ -1,6 +1,9 @@
 """`cableplug sim ...`: simulator tools. `cableplug sim cable-shape`: check and tune a cable.
 
 `cable-shape` computes the static shape of a cable clamped at the origin under gravity, as the
+simulator's cable (``--profile``/``--preset``, or ``--config FILE``'s ``[sim.cable]``, with the
+same keys as overrides: ``--ei-nm2``, ``--mass-per-m-kg``, ``--diameter-m``, ``--plug-length-m``,
+``--plug-diameter-m``, validated as the configuration is), as the
 gripper holds it in the task: the clamp's direction pitched by ``--clamp-pitch-deg`` from the
 horizontal (positive up), ``--length-m`` of cable from the clamp, then the profile's rigid plug
 (unless ``--no-plug``) and an optional point mass at the plug's tip (the paper's Experiment 3).
@@ -74,12 +77,32 @@ def _nodes(text: str) -> int:
 
 
 def profile_from_args(args: argparse.Namespace) -> CableProfile:
-    """The chosen profile with the command line's overrides (raises ValueError if invalid)."""
-    p = PROFILES[args.profile].with_changes(length_m=args.length_m)
-    if args.ei_nm2 is not None:
-        p = p.with_changes(ei_nm2=args.ei_nm2)
-    if args.mass_per_m_kg is not None:
-        p = p.with_changes(mass_per_m_kg=args.mass_per_m_kg)
+    """The cable of the command line: ``--config``'s ``[sim.cable]`` (or ``--profile``'s
+    preset) with the given keys replaced, validated as ``[sim.cable]`` is; the free length is
+    ``--length-m``. Raises ValueError with the reason."""
+    from pydantic import ValidationError
+
+    from sim.config import SimCableConfig
+
+    base = {"preset": args.profile}
+    if getattr(args, "config", None):
+        from service.config import load_config
+
+        base = load_config(args.config).sim.cable_config.model_dump(exclude_none=True)
+        if args.profile_given:
+            base["preset"] = args.profile
+    for key in ("ei_nm2", "mass_per_m_kg", "diameter_m", "plug_length_m", "plug_diameter_m"):
+        if getattr(args, key, None) is not None:
+            base[key] = getattr(args, key)
+    if getattr(args, "color_rgb", None) is not None:
+        base["color_rgb"] = tuple(args.color_rgb)
+    try:
+        cable = SimCableConfig.model_validate(base)
+    except ValidationError as e:
+        first = e.errors()[0]
+        key = ".".join(str(p) for p in first["loc"]) or "cable"
+        raise ValueError(f"[sim.cable] {key}: {first['msg']}") from None
+    p = cable.profile().with_changes(length_m=args.length_m)
     if args.no_plug:
         p = p.with_changes(plug_length_m=0.0, plug_mass_kg=0.0, plug_radius_m=0.0)
     return p
@@ -159,10 +182,13 @@ def _percent(value: float, reference: float) -> str:
 
 
 def run_cable_shape(args: argparse.Namespace) -> int:
+    args.profile_given = args.profile is not None
+    if args.profile is None:
+        args.profile = "power"
     try:
         profile = profile_from_args(args)
         rod, status, doc = cable_shape(profile, args.tip_mass_kg, args.clamp_pitch_deg, args.nodes)
-    except ValueError as e:
+    except (ValueError, OSError) as e:  # ConfigError is a ValueError
         print(f"cableplug sim cable-shape: {e}", file=sys.stderr)
         return 2
     if args.json:
@@ -186,9 +212,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--profile",
+        "--preset",
         choices=sorted(PROFILES),
-        default="power",
-        help="cable profile to start from (default power)",
+        default=None,
+        help="cable preset to start from (default: --config's [sim.cable], else power)",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help="take the cable from this configuration's [sim.cable] (the keys below override)",
+    )
+    p.add_argument("--diameter-m", type=_positive, help="cable diameter [m] (override)")
+    p.add_argument("--plug-length-m", type=_positive, help="plug body length [m] (override)")
+    p.add_argument("--plug-diameter-m", type=_positive, help="plug diameter [m] (override)")
+    p.add_argument(
+        "--color-rgb", type=int, nargs=3, metavar=("R", "G", "B"), help="colour (validated only)"
     )
     p.add_argument(
         "--length-m",

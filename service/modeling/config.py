@@ -33,6 +33,21 @@ class CableProfile(Section):
         return self
 
 
+def implied_profile(
+    preset: CableProfile, preset_plug_length_m: float, plug_length_m: float, radius_m: float
+) -> CableProfile:
+    """The modelling profile of a configured cable (``[sim.cable]``) made from its preset's:
+    its plug length and radius, and the preset's grasp window moved by the change of plug length
+    (d is measured from the plug's tip, so the stretch held behind the plug stays the same)."""
+    shift = plug_length_m - preset_plug_length_m
+    return CableProfile(
+        plug_length_m=plug_length_m,
+        cable_radius_m=radius_m,
+        d_min_m=preset.d_min_m + shift,
+        d_max_m=preset.d_max_m + shift,
+    )
+
+
 def _default_profiles() -> dict[str, CableProfile]:
     return {
         # The paper's values (IV): power 18-30 cm, HDMI 12-24 cm.

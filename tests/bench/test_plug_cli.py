@@ -33,6 +33,8 @@ def bench(tmp_path_factory) -> tuple[dict, Path, subprocess.CompletedProcess]:
         "20",
         "--speed",
         "2",
+        "--scene",
+        "clean",
         "--json",
         str(out / "plug.json"),
         "--report",
