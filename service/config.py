@@ -60,7 +60,9 @@ class ServiceConfig(Section):
     @model_validator(mode="after")
     def _cable_described_once(self) -> ServiceConfig:
         """A customised ``[sim.cable]`` implies its modelling profile (under the preset's name,
-        the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given."""
+        the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given, and
+        perception's ``[perception.cable] plug_length_m`` and ``axis_offset_m`` (the cable's
+        radius) unless they are given."""
         apply_cable_profile(self)
         return self
 
@@ -102,10 +104,17 @@ def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
         preset, PROFILES[cable.preset].plug_length_m, physical.plug_length_m, physical.radius_m
     )
     current = cfg.modeling.profiles.get(cable.preset)
-    if current is not None and current not in (preset, implied):
-        return cfg  # the user's own [modeling.profiles.<preset>]
-    if current != implied:
-        cfg.modeling.profiles = {**cfg.modeling.profiles, cable.preset: implied}
+    if current is None or current in (preset, implied):  # else the user's own profile
+        if current != implied:
+            cfg.modeling.profiles = {**cfg.modeling.profiles, cable.preset: implied}
+    # perception's plug rule and surface-to-axis offset, while they are the defaults
+    from service.perception.config import CableConfig
+
+    pc, default = cfg.perception.cable, CableConfig()
+    if pc.plug_length_m in (default.plug_length_m, physical.plug_length_m):
+        pc.plug_length_m = physical.plug_length_m
+    if pc.axis_offset_m in (default.axis_offset_m, physical.radius_m):
+        pc.axis_offset_m = physical.radius_m
     return cfg
 
 

@@ -178,6 +178,7 @@ def bench_scene(cfg: ServiceConfig, args: argparse.Namespace) -> ServiceConfig:
             "sim": sim,
             "modeling": cfg.modeling.model_copy(deep=True),
             "task": cfg.task.model_copy(deep=True),
+            "perception": cfg.perception.model_copy(deep=True),
         }
     )
     return apply_hand_camera(apply_cable_profile(cfg))

@@ -145,6 +145,7 @@ def trial_config(
             "clock": base.clock.model_copy(update={"speed": speed}),
             "bus": loopback_config(),
             "modeling": base.modeling.model_copy(deep=True),
+            "perception": base.perception.model_copy(deep=True),
         }
     )
     return apply_cable_profile(cfg)
