@@ -70,7 +70,7 @@ def draw_dressing(
         float(rng.uniform(1.8, 2.6)),
     )
     white_balance = np.array([rng.uniform(0.9, 1.1), 1.0, rng.uniform(0.9, 1.12)])
-    exposure = rng.uniform(0.6, 0.85)
+    exposure = rng.uniform(0.62, 0.78)
     return Dressing(
         boxes=tuple(boxes),
         cable_p0=cable_p0,
@@ -104,7 +104,7 @@ def draw_dressing(
         cable_gloss=float(rng.uniform(0.2, 0.5)),
         gains=tuple(float(g) for g in exposure * white_balance),
         black=float(rng.uniform(0.0, 0.03)),
-        flare=float(rng.uniform(30.0, 45.0)),
+        flare=float(rng.uniform(32.0, 40.0)),
         gamma=float(rng.uniform(0.9, 1.05)),
         grain=float(rng.uniform(1.0, 2.5)),
         seed=int(seed),

@@ -75,3 +75,37 @@ def frame_stats(rgb: np.ndarray, true_cable: np.ndarray | None = None) -> FrameS
             float((dark & ~true_cable).sum() / dark.sum()) if dark.any() else None
         )
     return FrameStats(**out)
+
+
+def sim_cable_on_wall(scene, camera, cable_labels: range) -> tuple[np.ndarray, np.ndarray]:
+    """(rgb, mask) of a simulated frame: its ideal colour image (tone and all) and the pixels
+    of the task's cable (labels ``cable_labels``) whose background is the wall (the static
+    layer's label under them; the cable over furniture or the floor is left out)."""
+    from dataclasses import replace as _replace
+
+    from sim.render import LABEL_WALL, render_with_labels
+
+    rgb, _, label = render_with_labels(scene, camera)
+    bare = _replace(
+        scene,
+        capsules_p0=scene.capsules_p0[:0],
+        capsules_p1=scene.capsules_p1[:0],
+        capsules_radius_m=scene.capsules_radius_m[:0],
+        capsules_color=scene.capsules_color[:0],
+        capsules_gloss=None,
+    )
+    _, _, under = render_with_labels(bare, camera)
+    cable = (label >= cable_labels.start) & (label < cable_labels.stop)
+    return rgb, cable & (under == LABEL_WALL)
+
+
+def real_frames_stats(folder) -> list[tuple[str, FrameStats]]:
+    """`frame_stats` of every PNG in ``folder`` (real camera frames, BGR files)."""
+    from pathlib import Path
+
+    out = []
+    for path in sorted(Path(folder).glob("*.png")):
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is not None:
+            out.append((path.name, frame_stats(bgr[:, :, ::-1].copy())))
+    return out

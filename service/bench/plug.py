@@ -214,6 +214,15 @@ async def run_trials(
     return out
 
 
+def cable_label(cfg) -> str:
+    """The cable's name, with its values when ``[sim.cable]`` customises the preset."""
+    c = cfg.sim.cable_config
+    if not c.customised:
+        return c.preset
+    keys = c.model_dump(exclude_none=True, exclude={"preset"})
+    return f"{c.preset} with " + ", ".join(f"{k} {v}" for k, v in keys.items())
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = base_config(args)
     if args.trials < 1:
@@ -228,7 +237,8 @@ def run(args: argparse.Namespace) -> int:
     s = summarize(trials)
     wall = time.perf_counter() - wall0
     print(
-        f"DRC plug task, cable {args.cable}, {args.trials} trials, clock {speed_text(s)}, "
+        f"DRC plug task, cable {cable_label(cfg)}, {cfg.sim.scene} scene, wrist camera "
+        f"mount {cfg.sim.wrist.mount}, {args.trials} trials, clock {speed_text(s)}, "
         f"wall {wall:.0f} s"
     )
     print(paper_table(s))
@@ -250,6 +260,9 @@ def run(args: argparse.Namespace) -> int:
         **finish(meta, wall),
         "speed": args.speed,
         "cable": args.cable,
+        "cable_label": cable_label(cfg),
+        "scene": cfg.sim.scene,
+        "wrist_mount": cfg.sim.wrist.mount,
         "seed": args.seed,
         "initial_policy": args.initial,
         "summary": s,

@@ -152,7 +152,55 @@ def cameras_of(scene: str, noise: bool) -> list[CameraSensor]:
     return [CameraSensor(wrist_camera(noise=wrist)), CameraSensor(head_camera(noise=head))]
 
 
+def compare_real(args: argparse.Namespace) -> int:
+    """`--compare-real DIR`: the cable's grey levels and the dark pixels that are not cable, on
+    the real frames of DIR and on ``--seeds`` cluttered (or ``--scene``) simulated scenes."""
+    from sim.config import SimConfig
+    from sim.realism import frame_stats, real_frames_stats, sim_cable_on_wall
+    from sim.scenario import Scenario, make_world
+
+    real = real_frames_stats(args.compare_real)
+    if not real:
+        print(f"cableplug bench render: no PNG frames in {args.compare_real}")
+        return 2
+    rows, sim_medians, true_medians = [], [], []
+    for name, st in real:
+        rows.append(["real " + name, st.cable_median_gray, "-", st.wall_p90_gray,
+                     st.dark_not_cable_fraction])  # fmt: skip
+    for seed in range(args.seeds):
+        sc = Scenario.from_seed(seed, "power", "random", SimConfig(scene=args.scene))
+        world = make_world(sc)
+        scene = world.scene_geometry()
+        n_cable = len(world.rod.positions_m) - 2
+        for cam in (sc.wrist, sc.head):
+            rgb, on_wall = sim_cable_on_wall(scene, cam, range(0, n_cable))
+            st = frame_stats(rgb, on_wall)
+            sim_medians.append(st.cable_median_gray)
+            true_medians.append(st.true_cable_median_gray)
+            rows.append([f"sim {args.scene} seed {seed} {cam.name}", st.cable_median_gray,
+                         st.true_cable_median_gray, st.wall_p90_gray,
+                         st.dark_not_cable_fraction])  # fmt: skip
+    print(
+        table(
+            ["frame", "thin-dark median gray", "true cable on wall", "wall p90", "dark not cable"],
+            rows,
+        )
+    )
+    real_med = [st.cable_median_gray for _, st in real if st.cable_median_gray is not None]
+    true = [m for m in true_medians if m is not None]
+    print(
+        f"real frames: cable median gray {min(real_med):.0f}-{max(real_med):.0f} "
+        f"(median {np.median(real_med):.0f}); simulated {args.scene} scenes: true cable on a "
+        f"wall {min(true):.0f}-{max(true):.0f} (median {np.median(true):.0f}) over "
+        f"{len(true)} frames"
+    )
+    write_json(args.json, {"rows": rows, "scene": args.scene, "seeds": args.seeds})
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.compare_real:
+        return compare_real(args)
     sensors = cameras_of(args.scene, args.noise)
     dressed = args.scene == "cluttered"
 
@@ -215,5 +263,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--no-noise", dest="noise", action="store_false", help="ideal images only (no sensor noise)"
     )
     add_scene_arg(p)
+    p.add_argument(
+        "--compare-real",
+        metavar="DIR",
+        help="instead of timing: compare the cable's grey levels and the dark pixels that are "
+        "not cable on the real frames of DIR (*.png) with --seeds simulated scenes",
+    )
+    p.add_argument("--seeds", type=int, default=6, help="simulated scenes to compare (default 6)")
     add_json_arg(p)
     p.set_defaults(func=run)

@@ -27,6 +27,8 @@ from service.bench.report_sections import (
     header,
     perception_section,
     plug_section,
+    scene_kinds_section,
+    scenes_section,
 )
 from service.cli.output import progress, write_json
 
@@ -48,7 +50,8 @@ def scene_figures(d: Path, cfg: Any, seed: int, cable: str) -> str:
         "head camera: hole and socket frame (Fig. 6)": figs.fig_head(snap, d / "fig6_head.png"),
         "cable model over the cloud (Fig. 9)": figs.fig_model(snap, d / "fig9_model.png"),
     }
-    return perception_section(names, snap)
+    frames = figs.fig_scene_frames(d / "scenes.png", cfg)
+    return perception_section(names, snap) + "\n" + scenes_section(frames, cfg)
 
 
 def write_plug_report(out_dir: str, data: dict[str, Any]) -> Path:
@@ -103,6 +106,15 @@ def _traced(trials: list[dict[str, Any]]) -> dict[str, Any] | None:
     return (ok or with_trace or [None])[0]
 
 
+def _scene_of(data: dict[str, Any]) -> str:
+    """A plug result's scene kind, with the wrist mount and cable when they are not the
+    defaults (results before scene kinds existed are clean)."""
+    label = data.get("scene", "clean")
+    if data.get("wrist_mount", "world") != "world":
+        label += ", eye-in-hand"
+    return f"{label}, {data.get('cable_label', data.get('cable', 'power'))}"
+
+
 def load_results(paths: list[str]) -> dict[str, Any]:
     """Saved results (`--json` files of bench plug, grasp, disturb, align) in the report's
     layout; a disturb file whose weights are all 0 is Experiment 2 for its cable."""
@@ -120,7 +132,10 @@ def load_results(paths: list[str]) -> dict[str, Any]:
                 "rows": data["rows"],
                 "trials": data["trials"],
             }
-        elif kind in ("plug", "grasp", "disturb"):
+        elif kind == "plug":
+            res.setdefault("plug_by_scene", {})[_scene_of(data)] = data
+            res.setdefault("plug", data)
+        elif kind in ("grasp", "disturb"):
             res[kind] = data
         else:
             raise SystemExit(
@@ -148,6 +163,8 @@ def build(
         }
         completion = figs.fig_completion(plug_data, d / "completion.png", PAPER)
         sections.append(plug_section(plug_data, completion))
+    if len(res.get("plug_by_scene", {})) > 1:
+        sections.append(scene_kinds_section(res["plug_by_scene"]))
     if "grasp" in res:
         fig = figs.fig_grasp_models(res["grasp"]["trials"], d / "fig8_grasp_models.png")
         sections.append(grasp_section(res["grasp"], fig))

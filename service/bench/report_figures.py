@@ -10,6 +10,8 @@
   in 3-D and on the model's two projection planes (x-y and z-y), the true centerline dashed.
 - :func:`fig_alignment` (Fig. 11): position and angle error against time during alignment.
 - :func:`fig_completion`: the completion-time distribution beside the paper's range.
+- :func:`fig_scene_frames`: rendered frames of both cameras for a few seeds of each scene kind
+  (clean, cluttered), as the sim cameras deliver them (noise included).
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ def scene_snapshot(seed: int, cable: str, initial: str, cfg: Any) -> Snapshot:
     from service.perception.socket_pose import estimate_socket_pose
     from sim.scenario import Scenario, make_world
 
-    scenario = Scenario.from_seed(seed, cable, initial)
+    cable_arg = None if cable == cfg.sim.cable_name else cable  # the configuration's [sim.cable]
+    scenario = Scenario.from_seed(seed, cable_arg, initial, cfg.sim)
     world = make_world(scenario)
     truth = world.truth()
     wrist, head = _frame(scenario.wrist, world), _frame(scenario.head, world)
@@ -332,3 +335,30 @@ def fig_grasp_models(trials: list[dict[str, Any]], path: Path) -> str:
     )
     fig.tight_layout()
     return _save(fig, path)
+
+
+def fig_scene_frames(
+    path: Path, cfg: Any, seeds: tuple[int, ...] = (0, 1, 2), kinds=("clean", "cluttered")
+) -> str:
+    """A grid: one row per (scene kind, camera), one column per seed."""
+    from sim.scenario import Scenario, make_world
+
+    rows = [(k, cam) for k in kinds for cam in ("wrist", "head")]
+    fig, axes = plt.subplots(len(rows), len(seeds), figsize=(3.2 * len(seeds), 2.5 * len(rows)))
+    axes = np.atleast_2d(axes)
+    for j, seed in enumerate(seeds):
+        for kind in kinds:
+            sim = cfg.sim.model_copy(update={"scene": kind})
+            scenario = Scenario.from_seed(seed, None, "random", sim)
+            world = make_world(scenario)
+            for i, (k, cam) in enumerate(rows):
+                if k != kind:
+                    continue
+                ax = axes[i, j]
+                ax.imshow(_frame(world.cameras[cam], world).color)
+                ax.set_title(f"{kind}, {cam}, seed {seed}", fontsize=8)
+                ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path.name

@@ -251,3 +251,47 @@ def header(meta: dict[str, Any]) -> str:
             "",
         ]
     )
+
+
+def scene_kinds_section(by_scene: dict[str, dict[str, Any]]) -> str:
+    """The plug task per scene kind (one `bench plug --json` file each)."""
+    rows = []
+    for label, data in by_scene.items():
+        s = data["summary"]
+        rows.append(
+            [
+                label,
+                s["trials"],
+                f"{s['successes']}/{s['trials']}",
+                f"{s['truth_successes']}/{s['trials']}",
+                s["false_successes"],
+                s["limit_violations"],
+                _f(s["completion_s"]["mean"]),
+            ]
+        )
+    head = ["scene, cable", "trials", "service", "truth", "false successes", "limit violations"]
+    return "\n".join(
+        [
+            "## The plug task per scene kind",
+            "",
+            md_table([*head, "completion mean [s]"], rows),
+            "",
+        ]
+    )
+
+
+def scenes_section(frames: str, cfg: Any) -> str:
+    """A few rendered frames of each scene kind."""
+    return "\n".join(
+        [
+            "## Scenes",
+            "",
+            "Both cameras' frames as the simulated sensors deliver them, three seeds of each "
+            f"scene kind (cable {cfg.sim.cable_name}; the clean scene is the paper's, the "
+            "cluttered one has furniture, a floor, wall boxes and plates, a second cable, a "
+            "lamp-lit textured wall and per-scene exposure).",
+            "",
+            f"![clean and cluttered scenes]({frames})",
+            "",
+        ]
+    )
