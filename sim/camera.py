@@ -277,19 +277,18 @@ def look_at(eye_m, target_m, up=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 #: Eye-in-hand (``[sim.wrist] mount = "end_effector"``): the D435 on the hand, in the
 #: ``end_effector`` frame (origin at the jaws' centre, approach +z, fingers closing along y):
-#: 5 cm ahead of the jaws along x and 12 cm back along the approach, looking at a point 25 cm
-#: ahead along x, image up = -z (away from the fingertips). Held, the cable's stretch 10-45 cm
-#: in front of the jaws and its plug are in view (the grasp pose points x at the plug); the
-#: hand's own capsules are behind the camera.
-HAND_EYE_M = (0.05, 0.0, -0.12)
-HAND_TARGET_M = (0.25, 0.0, 0.0)
+#: 22 cm back along the approach and 9 cm to the side (on the last link), looking at a point
+#: 20 cm ahead of the jaws along x, image up = -z. Held, the cable's stretch from the jaws to
+#: its plug (the grasp pose points x at the plug) is in view beyond the D435's 0.2 m minimum
+#: range, with a finger in a corner; the hand's own capsules are beside the camera.
+HAND_EYE_M = (0.0, -0.09, -0.22)
+HAND_TARGET_M = (0.2, 0.0, 0.03)
 HAND_UP = (0.0, 0.0, -1.0)
-#: The arm's observation pose for that camera [rad]: the camera 0.9 m above the floor of the
-#: arm's base, 5 cm in front of it and 13 cm to its right, looking down at (0, -0.45, 0.30):
-#: the sockets' region and the cable's first 50 cm in view for every scenario (checked over
-#: seeds in ``tests/sim/test_drivers.py``), the arm clear of the head camera's view of the
-#: sockets. Found with ``sim.reach.solve_ik``; joint 6 wrapped to [0, 2 pi).
-HAND_OBSERVE_RAD = (6.1230, 2.9010, 2.9710, 4.7120, 2.9740, 5.7762)
+#: The arm's observation pose for that camera [rad]: the camera 0.9 m above the arm's base,
+#: 5 cm in front of it, looking down at (0, -0.45, 0.30): the sockets' region and the cable's
+#: first 50 cm in view for every scenario (checked over seeds in ``tests/sim/test_drivers.py``),
+#: the arm clear of the head camera's view of the sockets. Found with ``sim.reach.solve_ik``.
+HAND_OBSERVE_RAD = (4.3100, 2.5620, 1.9730, 5.0680, 2.1550, 2.3610)
 
 WRIST_EYE_M = (-0.60, 0.10, 0.80)
 WRIST_TARGET_M = (0.0, -0.35, 0.25)

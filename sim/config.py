@@ -39,14 +39,14 @@ class SimCameraConfig(Section):
     ``end_effector`` frame, image up towards ``hand_up``; the camera moves with the hand and
     each frame carries its pose at the frame's stamp; the arm starts at, and the task observes
     from, ``sim.camera.HAND_OBSERVE_RAD``). The defaults (``sim.camera.HAND_EYE_M`` ...) put
-    a D435 12 cm back from the jaws along the approach and 5 cm ahead along x, looking at what
-    lies 25 cm ahead of the jaws along x: the held cable and its plug."""
+    a D435 on the last link, 22 cm back from the jaws along the approach and 9 cm to the side,
+    looking at what lies 20 cm ahead of the jaws along x: the held cable and its plug."""
 
     mount: Literal["world", "end_effector"] = "world"
     eye_m: Vec3 | None = None
     target_m: Vec3 | None = None
-    hand_eye_m: Vec3 = (0.05, 0.0, -0.12)
-    hand_target_m: Vec3 = (0.25, 0.0, 0.0)
+    hand_eye_m: Vec3 = (0.0, -0.09, -0.22)
+    hand_target_m: Vec3 = (0.2, 0.0, 0.03)
     hand_up: Vec3 = (0.0, 0.0, -1.0)
     noise: bool = True
     drop_probability: float = Field(default=0.0, ge=0.0, le=1.0)
