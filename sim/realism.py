@@ -5,8 +5,9 @@ frames lack:
 
 - ``thin_dark_mask``: pixels of thin dark structures (cables): the morphological black-hat of
   the grey image (closing minus image, an ellipse of ``KERNEL_PX``) at least ``CONTRAST`` grey
-  levels deep, in 8-connected components long (``MIN_LENGTH_PX``) and sparse in their bounding
-  box (``MAX_FILL``): a cable, not a blob;
+  levels deep, in 8-connected components long (``MIN_LENGTH_PX``) and elongated (box diagonal
+  squared over area >= ``MIN_ELONGATION``; a tube of length L and width w has ~L / w): a cable,
+  not a blob;
 - ``frame_stats``: the median grey of those pixels, the wall's brightness (the 90th percentile of
   the image), and the fraction of dark pixels (grey <= ``DARK_GRAY``) that are not thin
   structures (the dark furniture, shadows, a bag: what a fixed dark threshold would take for the
@@ -24,7 +25,7 @@ import numpy as np
 KERNEL_PX = 15
 CONTRAST = 40
 MIN_LENGTH_PX = 60
-MAX_FILL = 0.3
+MIN_ELONGATION = 8.0
 DARK_GRAY = 60
 
 
@@ -51,7 +52,8 @@ def thin_dark_mask(g: np.ndarray) -> np.ndarray:
     m = (blackhat >= CONTRAST).astype(np.uint8)
     n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     w, h, area = st[:, 2], st[:, 3], st[:, 4]
-    keep = (np.maximum(w, h) >= MIN_LENGTH_PX) & (area < MAX_FILL * w * h)
+    diagonal2 = w.astype(float) ** 2 + h.astype(float) ** 2
+    keep = (np.maximum(w, h) >= MIN_LENGTH_PX) & (diagonal2 >= MIN_ELONGATION * area)
     keep[0] = False
     return keep[lab]
 

@@ -94,3 +94,64 @@ async def test_camera_latency_delays_delivery_not_the_stamp():
         task.cancel()
         with pytest.raises(asyncio.CancelledError):
             await task
+
+
+def hand_scenario(seed: int = 4) -> Scenario:
+    return Scenario.from_seed(seed, config=SimConfig(wrist={"mount": "end_effector"}))
+
+
+async def test_a_hand_camera_moves_with_the_hand_and_is_posed_by_the_pose_history():
+    """Rendered from the hand's true pose; the frame's pose is the service's pose history at
+    the frame's stamp times T_ee_camera (the path of a RealSense on the wrist)."""
+    clock = ScaledClock(2.0)
+    scenario = hand_scenario()
+    world = make_world(scenario, clock)
+    T_ee_cam = world.camera_mounts["wrist"]
+    np.testing.assert_allclose(  # the arm starts at the hand camera's observation pose
+        scenario.wrist.T_world_camera, world.T_world_ee @ T_ee_cam, atol=1e-12
+    )
+    stamps: list[int] = []
+    given: list[np.ndarray] = []
+    offset = np.eye(4)
+    offset[2, 3] = 0.01  # a pose history 1 cm off the truth: the frame must carry it
+
+    def history(stamp_ns: int):
+        stamps.append(stamp_ns)
+        given.append(world.T_world_ee @ offset)
+        return given[-1]
+
+    task = asyncio.create_task(world.run())
+    try:
+        async with SimCamera(world, scenario.wrist, clock, T_ee_cam, history) as cam:
+            f0 = await cam.next_frame()
+            world.command_velocity(np.array([0.3, 0, 0, 0, 0, 0]), world.time_ns)
+            for _ in range(5):
+                world.command_velocity(np.array([0.3, 0, 0, 0, 0, 0]), world.time_ns)
+                await clock.sleep(0.01)
+            f1 = await cam.next_frame()
+        assert stamps[-1] == f1.stamp_ns
+        np.testing.assert_allclose(f1.T_world_camera, given[-1] @ T_ee_cam, atol=1e-12)
+        assert not np.allclose(f0.T_world_camera, f1.T_world_camera)
+        # the rendered image follows the true pose: it differs from the first
+        assert np.abs(f0.color.astype(int) - f1.color.astype(int)).mean() > 1.0
+        async with SimCamera(world, scenario.wrist, clock, T_ee_cam, lambda t: None) as cam:
+            with pytest.raises(DriverError, match="no end-effector pose"):
+                await cam.next_frame()
+    finally:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_hand_camera_sees_the_cable_from_its_observation_pose(seed):
+    """The first 50 cm of the cable (from the plug's tip) project inside the image, beyond the
+    D435's minimum range, for every scenario."""
+    scenario = hand_scenario(seed)
+    world = make_world(scenario)
+    cam = scenario.wrist
+    X = world.rod.positions_m
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
+    uv, z = cam.project(X[arc <= 0.5])
+    k = cam.intrinsics
+    assert np.all((uv[:, 0] > 0) & (uv[:, 0] < k.width - 1) & (uv[:, 1] > 0))
+    assert np.all((uv[:, 1] < k.height - 1) & (z > cam.min_depth_m + 0.05))

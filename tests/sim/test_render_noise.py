@@ -250,3 +250,53 @@ def test_bad_knobs_are_rejected():
         CameraFaults(occluder_px=(10, 10, 5, 20))
     with pytest.raises(CameraModelError, match="dropout"):
         DepthNoise(edge_dropout_probability=-0.1)
+
+
+IDEAL = replace(NO_NOISE)  # no sigma, no dropouts, no rounding: each extra alone
+
+
+def _plane(z_m: float, shape=(120, 160)) -> np.ndarray:
+    return np.full(shape, z_m, dtype=np.float32)
+
+
+def test_disparity_steps_grow_with_depth_squared():
+    q = 0.0016
+    cam = replace(wrist_camera(), noise=replace(IDEAL, disparity_step_per_m=q))
+    z = np.linspace(0.3, 2.5, 120 * 160, dtype=np.float32).reshape(120, 160)
+    out = apply_depth_noise(z, cam, np.random.default_rng(0))
+    inv = 1.0 / (out.astype(float) * q)  # whole steps of disparity
+    np.testing.assert_allclose(inv, np.rint(inv), atol=2e-3)
+    err = np.abs(out - z)
+    assert np.all(err <= 0.5 * q * z.astype(float) ** 2 * 1.01 + 1e-6)  # half a step, q z^2
+    far, near = z > 2.0, z < 0.6
+    assert err[far].max() > 10 * err[near].max()
+
+
+def test_flying_pixels_lie_between_the_two_surfaces_of_an_edge():
+    z = _plane(1.0)
+    z[:, :80] = 0.5  # a depth edge at column 80
+    cam = replace(wrist_camera(), noise=replace(IDEAL, flying_pixel_probability=0.5))
+    out = apply_depth_noise(z, cam, np.random.default_rng(1))
+    changed = out != z
+    cols = np.flatnonzero(changed.any(axis=0))
+    assert set(cols) <= {79, 80}  # only the two columns beside the edge
+    assert 0.3 < changed[:, 79:81].mean() < 0.7  # at the set probability
+    assert np.all((out[changed] > 0.5) & (out[changed] < 1.0))  # between the surfaces
+
+
+def test_dark_and_shiny_surfaces_lose_returns_at_their_rates():
+    z = _plane(1.0)
+    color = np.full(z.shape + (3,), 150, np.uint8)
+    color[:40] = 10  # dark
+    color[80:] = 252  # a highlight
+    noise = replace(IDEAL, dark_dropout_probability=0.3, shiny_dropout_probability=0.8)
+    out = apply_depth_noise(
+        z, replace(wrist_camera(), noise=noise), np.random.default_rng(2), color
+    )
+    lost = out == 0
+    assert 0.25 < lost[:40].mean() < 0.35
+    assert lost[40:80].mean() == 0.0
+    assert 0.75 < lost[80:].mean() < 0.85
+    # without the colour image (or with the knobs off) nothing is lost
+    assert (apply_depth_noise(z, replace(wrist_camera(), noise=noise), np.random.default_rng(2))
+            > 0).all()  # fmt: skip
