@@ -23,7 +23,7 @@ from sim.render_static import (
     LABEL_NONE,
     LABEL_WALL,
     StaticLayer,
-    _socket,
+    socket_in_window,
 )
 
 LIGHT_CELL_M = 0.02
@@ -106,14 +106,17 @@ def render_room(scene: SceneGeometry, rays: CameraRays) -> StaticLayer:
             _sample(wall_map, np.array([s.center_m[0]]), np.array([s.center_m[2]]), *_origin())[0]
         )
         with np.errstate(divide="ignore", invalid="ignore"):
-            _socket(buf, scene, s, d, o, norm)
+            socket_in_window(buf, scene, s, rays, d, o, norm)
     buf.scale = 1.0
     for box in dr.boxes:
         _box(buf, box, dr, rays, d, o, scene.wall_y)
     color = buf.color
-    if dr.grain > 0:
+    if dr.grain > 0:  # a fixed pattern per dressing, from the noise bank (free)
+        from sim.render_noise import gaussian_from_bank
+
         rng = np.random.default_rng([dr.seed, 7])
-        color = color + rng.normal(0.0, dr.grain, size=color.shape)
+        flat = gaussian_from_bank((color.size // 3, 3), rng)
+        color = color + dr.grain * flat.reshape(color.shape)
     color = np.clip(np.rint(color), 0, 255).astype(np.uint8)
     color = cv2.LUT(color, dr.tone_lut())  # the camera's curve; capsules are drawn toned
     depth = np.where(np.isfinite(buf.t), buf.t, 0.0).astype(np.float32)

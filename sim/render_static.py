@@ -67,10 +67,58 @@ def render_static(scene: SceneGeometry, rays: CameraRays) -> StaticLayer:
             t_floor = (scene.floor_z - o[2]) / d[..., 2]
             buf.offer(t_floor, d[..., 2] / norm, scene.floor_color, LABEL_FLOOR)
         for s in scene.sockets:
-            _socket(buf, scene, s, d, o, norm)
+            socket_in_window(buf, scene, s, rays, d, o, norm)
     depth = np.where(np.isfinite(buf.t), buf.t, 0.0).astype(np.float32)
     color = np.clip(np.rint(buf.color), 0, 255).astype(np.uint8)
     return StaticLayer(color, depth, buf.t.astype(np.float32), buf.label)
+
+
+class _Window:
+    """A window [v0:v1, u0:u1] of a buffer (views: what `offer` writes lands in the buffer)."""
+
+    def __init__(self, buf, v0: int, v1: int, u0: int, u1: int):
+        self.t = buf.t[v0:v1, u0:u1]
+        self.color = buf.color[v0:v1, u0:u1]
+        self.label = buf.label[v0:v1, u0:u1]
+        self.scale = getattr(buf, "scale", 1.0)
+        self._offer = type(buf).offer
+
+    def offer(self, t, cos, rgb, label) -> None:
+        self._offer(self, t, cos, rgb, label)
+
+
+def socket_window(s: SocketGeometry, wall_y: float, rays: CameraRays):
+    """(v0, v1, u0, u1) the pixels socket ``s`` can cover: the image box of the corners of the
+    box around its body, face and bore (the whole image when a corner is at or behind the lens,
+    None when all are behind)."""
+    h, w = rays.dd.shape
+    cx, y_face, cz = s.center_m
+    r = s.face_radius_m
+    y_back = min(y_face - s.hole_depth_m, max(y_face - s.protrusion_m, wall_y))
+    corners = np.array(
+        [[cx + i * r, y, cz + k * r] for i in (-1, 1) for y in (y_back, y_face) for k in (-1, 1)]
+    )
+    pc = (corners - rays.origin_m) @ rays.R
+    z = pc[:, 2]
+    if np.all(z <= 1e-6):
+        return None
+    if np.any(z <= 1e-6):
+        return 0, h, 0, w
+    u = rays.fx * pc[:, 0] / z + rays.cx
+    v = rays.fy * pc[:, 1] / z + rays.cy
+    v0, v1 = int(np.clip(np.floor(v.min()) - 1, 0, h)), int(np.clip(np.ceil(v.max()) + 2, 0, h))
+    u0, u1 = int(np.clip(np.floor(u.min()) - 1, 0, w)), int(np.clip(np.ceil(u.max()) + 2, 0, w))
+    return (v0, v1, u0, u1) if v0 < v1 and u0 < u1 else None
+
+
+def socket_in_window(buf, scene: SceneGeometry, s: SocketGeometry, rays: CameraRays, d, o, norm):
+    """`_socket` cast only over the socket's pixel window (`socket_window`): the same pixels as
+    over the whole image, a few thousand instead of 300k."""
+    win = socket_window(s, scene.wall_y, rays)
+    if win is None:
+        return
+    v0, v1, u0, u1 = win
+    _socket(_Window(buf, v0, v1, u0, u1), scene, s, d[v0:v1, u0:u1], o, norm[v0:v1, u0:u1])
 
 
 def _socket(buf: _Buffer, scene: SceneGeometry, s: SocketGeometry, d, o, norm) -> None:
