@@ -9,7 +9,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from pydantic import Field, ValidationError
+from pydantic import Field, ValidationError, model_validator
 
 from drivers.config import ArmConfig, CamerasConfig
 from service.config_base import Section
@@ -63,6 +63,66 @@ class ServiceConfig(Section):
     realtime: RealtimeConfig = Field(default_factory=RealtimeConfig)
     record: RecordConfig = Field(default_factory=RecordConfig)
     viewer: ViewerConfig = Field(default_factory=ViewerConfig)
+
+    @model_validator(mode="after")
+    def _cable_described_once(self) -> ServiceConfig:
+        """A customised ``[sim.cable]`` implies its modelling profile (under the preset's name,
+        the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given, and
+        perception's ``[perception.cable] plug_length_m`` and ``axis_offset_m`` (the cable's
+        radius) unless they are given."""
+        apply_cable_profile(self)
+        return self
+
+    @model_validator(mode="after")
+    def _hand_camera_observes_from_its_pose(self) -> ServiceConfig:
+        """A simulated wrist camera on the hand (``[sim.wrist] mount = "end_effector"``) makes
+        its observation pose the task's (the arm starts there), unless ``[task]
+        observe_joints_rad`` is given."""
+        apply_hand_camera(self)
+        return self
+
+
+def apply_hand_camera(cfg: ServiceConfig) -> ServiceConfig:
+    """See `ServiceConfig._hand_camera_observes_from_its_pose` (in place; returns ``cfg``)."""
+    from service.task.config import TaskConfig
+    from sim.camera import HAND_OBSERVE_RAD
+
+    on_hand = cfg.sim.wrist.mount == "end_effector" and cfg.cameras.wrist.driver == "sim"
+    default = TaskConfig().observe_joints_rad
+    if on_hand and cfg.task.observe_joints_rad == default:
+        cfg.task.observe_joints_rad = HAND_OBSERVE_RAD
+    elif not on_hand and cfg.task.observe_joints_rad == HAND_OBSERVE_RAD:
+        cfg.task.observe_joints_rad = default
+    return cfg
+
+
+def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
+    """Put the modelling profile ``cfg.sim``'s cable implies into ``cfg.modeling`` (in place;
+    see `ServiceConfig._cable_described_once`); returns ``cfg``."""
+    from service.modeling.config import _default_profiles, implied_profile
+    from sim.cable import PROFILES
+
+    cable = cfg.sim.cable_config
+    if not cable.customised:
+        return cfg
+    preset = _default_profiles()[cable.preset]
+    physical = cable.profile()
+    implied = implied_profile(
+        preset, PROFILES[cable.preset].plug_length_m, physical.plug_length_m, physical.radius_m
+    )
+    current = cfg.modeling.profiles.get(cable.preset)
+    if current is None or current in (preset, implied):  # else the user's own profile
+        if current != implied:
+            cfg.modeling.profiles = {**cfg.modeling.profiles, cable.preset: implied}
+    # perception's plug rule and surface-to-axis offset, while they are the defaults
+    from service.perception.config import CableConfig
+
+    pc, default = cfg.perception.cable, CableConfig()
+    if pc.plug_length_m in (default.plug_length_m, physical.plug_length_m):
+        pc.plug_length_m = physical.plug_length_m
+    if pc.axis_offset_m in (default.axis_offset_m, physical.radius_m):
+        pc.axis_offset_m = physical.radius_m
+    return cfg
 
 
 def load_config(path: str | Path | None) -> ServiceConfig:

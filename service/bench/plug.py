@@ -224,6 +224,15 @@ def recording_path(args: argparse.Namespace, i: int, seed: int, cable: str) -> s
     return os.path.join(folder, f"trial-{i + 1:03d}-{cable}-seed{seed}.mcap")
 
 
+def cable_label(cfg) -> str:
+    """The cable's name, with its values when ``[sim.cable]`` customises the preset."""
+    c = cfg.sim.cable_config
+    if not c.customised:
+        return c.preset
+    keys = c.model_dump(exclude_none=True, exclude={"preset"})
+    return f"{c.preset} with " + ", ".join(f"{k} {v}" for k, v in keys.items())
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = base_config(args)
     if args.trials < 1:
@@ -238,7 +247,8 @@ def run(args: argparse.Namespace) -> int:
     s = summarize(trials)
     wall = time.perf_counter() - wall0
     print(
-        f"DRC plug task, cable {args.cable}, {args.trials} trials, clock {speed_text(s)}, "
+        f"DRC plug task, cable {cable_label(cfg)}, {cfg.sim.scene} scene, wrist camera "
+        f"mount {cfg.sim.wrist.mount}, {args.trials} trials, clock {speed_text(s)}, "
         f"wall {wall:.0f} s"
     )
     print(paper_table(s))
@@ -263,6 +273,9 @@ def run(args: argparse.Namespace) -> int:
         **finish(meta, wall),
         "speed": args.speed,
         "cable": args.cable,
+        "cable_label": cable_label(cfg),
+        "scene": cfg.sim.scene,
+        "wrist_mount": cfg.sim.wrist.mount,
         "seed": args.seed,
         "initial_policy": args.initial,
         "summary": s,
@@ -280,7 +293,12 @@ def run(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("plug", help="the whole plug task over N seeded scenes (paper IV)")
     p.add_argument("--trials", type=int, default=20, help="number of trials (default 20)")
-    p.add_argument("--cable", choices=["power", "hdmi"], default="power")
+    p.add_argument(
+        "--cable",
+        choices=["power", "hdmi"],
+        default=None,
+        help="cable preset (default: the configuration's [sim] cable / [sim.cable], power)",
+    )
     p.add_argument(
         "--initial",
         choices=["random", "cycle", *INITIALS],
