@@ -149,11 +149,18 @@ class CableChoice:
             sy, sx = sh / self.shape[0], sw / self.shape[1]
             a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
             b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
-            crop = small[a0:a1, b0:b1]
-            vv = np.minimum(((np.arange(v0, v1) + 0.5) * sy).astype(int) - a0, crop.shape[0] - 1)
-            uu = np.minimum(((np.arange(u0, u1) + 0.5) * sx).astype(int) - b0, crop.shape[1] - 1)
-            near = cv2.dilate(crop, _CLOSE_3)[vv[:, None], uu[None, :]]
-            side[near == 0] = 0
+            crop = cv2.dilate(small[a0:a1, b0:b1], _CLOSE_3)
+            # the crop's cells onto the box's pixels (nearest; the crop starts at or before v0)
+            big = cv2.resize(
+                crop,
+                (int(round(crop.shape[1] / sx)), int(round(crop.shape[0] / sy))),
+                interpolation=cv2.INTER_NEAREST,
+            )
+            dv, du = int(round(v0 - a0 / sy)), int(round(u0 - b0 / sx))
+            near = np.zeros_like(side)
+            part = big[dv : dv + side.shape[0], du : du + side.shape[1]]
+            near[: part.shape[0], : part.shape[1]] = part
+            cv2.bitwise_and(side, near * 255, dst=side)
         return side
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
