@@ -23,7 +23,8 @@ any colour channel.
    so crossing cables stay apart and a cable touching a dark object leaves the object's
    branches behind. A chain of paired branches is a candidate.
 5. **Rejections** (the first that applies is the candidate's reason): wider than the widest
-   cable; shorter than ``min_length_frac`` of the short side; length / width below
+   cable; shorter than ``min_length_frac`` of the short side (with depth: ``min_length_m`` at
+   its depth); length / width below
    ``min_elongation``; a bend sharper than ``max_turn_deg`` between successive chords two widths
    long (texture, clutter, lettering); more than half of it along the image's edge. With depth:
    no depth along it, beyond the workspace, a width that does not match a cable of
@@ -64,6 +65,7 @@ CORRIDOR_RADII = 2.0
 # its whole diameter); an edge, a shadow or a painted line is flush with one side
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
+OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
 
 
 @dataclass(frozen=True)
@@ -359,12 +361,13 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     return out, mask
 
 
-def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig) -> str:
+def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, metric) -> str:
+    """Rule 5's image tests (the length in metres instead with depth: ``metric``)."""
     short_side = min(shape)
     if c.width_px > w_max_px:
         return f"wide: {c.width_px:.1f} px > {w_max_px:.1f} px"
     min_len = cfg.min_length_frac * short_side
-    if c.length_px < min_len:
+    if not metric and c.length_px < min_len:
         return f"short: {c.length_px:.0f} px < {min_len:.0f} px"
     if c.length_px < cfg.min_elongation * c.width_px:
         return f"stubby: length/width {c.length_px / c.width_px:.1f} < {cfg.min_elongation}"
@@ -396,6 +399,9 @@ def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: Detector
             Z,
             None,
         )
+    min_len = k.fx * cfg.min_length_m / Z
+    if c.length_px < min_len:
+        return f"short: {c.length_px * Z / k.fx:.3f} m < {cfg.min_length_m} m", Z, None
     exp = k.fx * cfg.cable_diameter_m / Z
     lo, hi = 0.5 * exp - 1.5, 2.0 * exp + 2.0
     if not lo <= c.width_px <= hi:
@@ -405,7 +411,7 @@ def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: Detector
             Z,
             exp,
         )
-    standoff = standoff_m(c, depth_m)
+    standoff = standoff_m(c, depth_m, OCCLUDER_DIAMETERS * cfg.cable_diameter_m)
     need = STANDOFF_DIAMETERS * cfg.cable_diameter_m
     if standoff is not None and standoff < need:
         return (
@@ -417,10 +423,11 @@ def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: Detector
     return "", Z, exp
 
 
-def standoff_m(c: Candidate, depth_m: np.ndarray) -> float | None:
+def standoff_m(c: Candidate, depth_m: np.ndarray, occluder_m: float = np.inf) -> float | None:
     """How far the candidate stands in front of what is beside it: the median over its skeleton
-    of (the nearer of the two depths a width to either side, along the normal) - its own depth;
-    None with fewer than STANDOFF_MIN_POINTS points where all three have a return."""
+    of (the nearer of the two depths a width to either side, along the normal, a side more than
+    ``occluder_m`` nearer than the candidate left out) - its own depth; None with fewer than
+    STANDOFF_MIN_POINTS points where it and a side have a return."""
     h, w = depth_m.shape
     r = max(3.0, c.width_px)  # half a width to its edge, half a width beyond: its background
     diffs = []
@@ -436,8 +443,13 @@ def standoff_m(c: Candidate, depth_m: np.ndarray) -> float | None:
         u = np.minimum(np.maximum(np.rint(q[:, 0]), 0), w - 1).astype(np.intp)
         v = np.minimum(np.maximum(np.rint(q[:, 1]), 0), h - 1).astype(np.intp)
         zc, za, zb = np.split(depth_m[v, u], 3)
-        ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(za) & np.isfinite(zb)
-        diffs.append((np.minimum(za, zb) - zc)[ok])
+        # a side much nearer than the cable is something in front (a finger beside it), not
+        # the surface it could be flush with: only the other side speaks
+        za = np.where(za < zc - occluder_m, np.inf, za)
+        zb = np.where(zb < zc - occluder_m, np.inf, zb)
+        near = np.minimum(za, zb)
+        ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(near)
+        diffs.append((near - zc)[ok])
     d = np.concatenate(diffs) if diffs else np.zeros(0)
     return quantile(d, 0.5) if len(d) >= STANDOFF_MIN_POINTS else None
 
@@ -497,7 +509,10 @@ def find_cable(
         resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
         short = min(h, w)
         w_max = cfg.max_width_frac * short / s
-        cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, cfg.min_length_frac * short)
+        min_len = cfg.min_length_frac * short
+        if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
+            min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
+        cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, min_len)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
         if prior is not None and i == 0 and any(not c.reason for c in judged):
             break
@@ -519,9 +534,10 @@ def find_cable(
 def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
     """The candidate with its reason (rule 5) and score (rule 6)."""
     short = min(shape)
-    reason = _shape_reason(c, cfg.max_width_frac * short, shape, cfg)
+    metric = depth_m is not None and intrinsics is not None
+    reason = _shape_reason(c, cfg.max_width_frac * short, shape, cfg, metric)
     z = exp = None
-    if not reason and depth_m is not None and intrinsics is not None:
+    if not reason and metric:
         reason, z, exp = _depth_check(c, depth_m, intrinsics, cfg)
     prior_uv = prior.points_uv if prior is not None else None
     ov = _overlap(c, prior_uv, 0.02 * short, shape) if not reason else 0.0

@@ -150,8 +150,9 @@ class DetectorConfig(Section):
     (Otsu, a robust MAD rule, at least ``min_contrast`` of full scale), skeleton branches linked
     across junctions when one continues the other within ``link_max_deg``; a candidate is a
     cable when it is at most ``max_width_frac`` of the short side wide, at least
-    ``min_length_frac`` of it long, ``min_elongation`` times longer than wide and bends by at
-    most ``max_turn_deg`` between chords two widths long. With depth: at least
+    ``min_length_frac`` of it long (with depth: ``min_length_m`` at its depth instead, a plug
+    and some cable: a held stretch is short in the view), ``min_elongation`` times longer than
+    wide and bends by at most ``max_turn_deg`` between chords two widths long. With depth: at least
     ``min_depth_fraction`` of it has a return, within [depth_min_m, depth_max_m] (the
     workspace), and its width matches a cable of ``cable_diameter_m`` at that depth (between
     half and twice f d / Z, give or take the pixel blur). Relative sizes, not pixels: the same
@@ -166,6 +167,7 @@ class DetectorConfig(Section):
     min_contrast: float = Field(default=0.08, gt=0.0, le=1.0)
     max_width_frac: float = Field(default=0.04, gt=0.0, le=0.5)
     min_length_frac: float = Field(default=0.2, gt=0.0, le=4.0)
+    min_length_m: float = Field(default=0.08, gt=0.0)
     min_elongation: float = Field(default=10.0, ge=1.0)
     max_turn_deg: float = Field(default=60.0, gt=0.0, le=180.0)
     link_max_deg: float = Field(default=45.0, gt=0.0, le=90.0)
