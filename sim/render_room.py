@@ -28,6 +28,9 @@ from sim.render_static import (
 
 LIGHT_CELL_M = 0.02
 LIGHT_SAMPLES = 6
+#: The wall's colour (albedo x light) is baked at this cell (its texture and stains vary over
+#: centimetres at least).
+TEXTURE_CELL_M = 0.005
 #: Light maps are relative to the wall's irradiance at this height below the lamp (socket height).
 REFERENCE_Z_M = 0.35
 WALL_MAP_X_M, WALL_MAP_Z_M = (-2.0, 2.0), (-1.0, 2.5)
@@ -81,9 +84,12 @@ def render_room(scene: SceneGeometry, rays: CameraRays) -> StaticLayer:
             t_wall[hit[..., 2] < dr.floor_z] = np.nan
         x, z = hit[..., 0], hit[..., 2]
 
-        def wall_rgb(win):
-            light = _sample(wall_map, x[win], z[win], WALL_MAP_X_M[0], WALL_MAP_Z_M[0])
-            return dr.wall_albedo(x[win], z[win]) * light[:, None]
+        wall_tex = dr.light_map("wall_texture", lambda: _wall_texture(dr, wall_map))
+
+        def wall_rgb(win):  # albedo x light, baked at TEXTURE_CELL_M (both vary slowly)
+            return _sample(
+                wall_tex, x[win], z[win], WALL_MAP_X_M[0], WALL_MAP_Z_M[0], TEXTURE_CELL_M
+            )
 
         buf.offer_rgb(t_wall, wall_rgb, LABEL_WALL)
         if dr.floor_z is not None:
@@ -147,17 +153,32 @@ def _origin() -> tuple[float, float]:
     return WALL_MAP_X_M[0], WALL_MAP_Z_M[0]
 
 
-def _sample(light_map: np.ndarray, a: np.ndarray, b: np.ndarray, a0: float, b0: float):
-    """Bilinear samples of a light map (rows along b, columns along a) at world (a, b)."""
+def _sample(
+    light_map: np.ndarray, a: np.ndarray, b: np.ndarray, a0: float, b0: float, cell=LIGHT_CELL_M
+):
+    """Bilinear samples (N,) or (N, C) of a map (rows along b, columns along a, ``cell`` [m])
+    at world (a, b)."""
+    channels = light_map.shape[2:]
     if a.size == 0:
-        return np.zeros(0)
+        return np.zeros((0, *channels))
     n = a.size
     cols = 1024  # OpenCV's maps are limited to 32767 columns
     pad = -n % cols
-    mx = np.pad((a - a0) / LIGHT_CELL_M, (0, pad)).astype(np.float32).reshape(-1, cols)
-    my = np.pad((b - b0) / LIGHT_CELL_M, (0, pad)).astype(np.float32).reshape(-1, cols)
+    mx = np.pad((a - a0) / cell, (0, pad)).astype(np.float32).reshape(-1, cols)
+    my = np.pad((b - b0) / cell, (0, pad)).astype(np.float32).reshape(-1, cols)
     out = cv2.remap(light_map, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.reshape(-1)[:n].astype(float)
+    return out.reshape(-1, *channels)[:n].astype(float)
+
+
+def _wall_texture(dr: Dressing, light_map: np.ndarray) -> np.ndarray:
+    """(rows, cols, 3) float32 wall colour (albedo x light) over the light map's extent at
+    TEXTURE_CELL_M."""
+    xs = np.arange(*WALL_MAP_X_M, TEXTURE_CELL_M)
+    zs = np.arange(*WALL_MAP_Z_M, TEXTURE_CELL_M)
+    X, Z = np.meshgrid(xs, zs)
+    light = _sample(light_map, X.ravel(), Z.ravel(), WALL_MAP_X_M[0], WALL_MAP_Z_M[0])
+    rgb = dr.wall_albedo(X.ravel(), Z.ravel()) * light[:, None]
+    return rgb.reshape(X.shape + (3,)).astype(np.float32)
 
 
 def _lamp_points(dr: Dressing) -> np.ndarray:
