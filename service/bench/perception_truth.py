@@ -30,7 +30,6 @@ class Scene:
 
 def make_scene(seed: int) -> Scene:
     """The initial state of seed ``seed``'s scenario, seen by the head and the wrist camera."""
-    from sim.cable import profile
     from sim.drivers import still_frame
     from sim.scenario import Scenario, make_world
 
@@ -40,7 +39,7 @@ def make_scene(seed: int) -> Scene:
     frames = {}
     for cam in (sc.head, sc.wrist):
         frames[cam.name] = still_frame(cam, world, truth.time_ns, 0)
-    prof = profile(sc.cable)
+    prof = sc.cable_profile
     return Scene(
         seed,
         frames["head"],

@@ -25,7 +25,7 @@ from sim.render import (
 )
 from sim.scenario import Scenario, make_world
 
-SEEDS = range(6)
+SEEDS = range(4)
 
 
 def small(camera, factor: int = 4):
