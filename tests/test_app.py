@@ -18,10 +18,11 @@ from service.bus import Bus
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(400)]
 
 NODES = ["control", "modeling", "perception", "task"]
 AT_REST_RADPS = 1e-3
+GUARD_S = 60.0  # a deadlock guard, not a speed requirement (a loaded machine is slow)
 
 
 def _tokens(client: Bus) -> list[str]:
@@ -40,7 +41,7 @@ async def _move(client: Bus, svc: Service, states, goal_id: int, dq: float) -> N
         joints_rad=tuple(joints),
     )
     pub = client.publisher("control/goal", ControlGoal)
-    async with asyncio.timeout(20):
+    async with asyncio.timeout(GUARD_S):
         while True:
             pub.put(goal)  # (re-put: a sample right after a declaration may be lost)
             await asyncio.sleep(0.1)
@@ -50,7 +51,7 @@ async def _move(client: Bus, svc: Service, states, goal_id: int, dq: float) -> N
 
 
 async def _until_at_rest(states) -> ArmState:
-    async with asyncio.timeout(10):
+    async with asyncio.timeout(GUARD_S):
         while True:
             st = await states.wait_new(5.0)
             if st is not None and np.max(np.abs(st.velocity_radps)) < AT_REST_RADPS:
@@ -87,13 +88,13 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
             raise RuntimeError("test: task node crash")
 
         task._publish_status = crash_once
-        async with asyncio.timeout(10):
+        async with asyncio.timeout(GUARD_S):
             while svc.crashes.get("task", 0) == 0:
                 await asyncio.sleep(0.01)
         assert "task" not in await asyncio.to_thread(_tokens, client)
         st = await _until_at_rest(states)
         assert not np.any(st.command_radps)
-        async with asyncio.timeout(20):
+        async with asyncio.timeout(GUARD_S):
             while await asyncio.to_thread(_tokens, client) != NODES:
                 await asyncio.sleep(0.2)
         # the restarted node serves task/cancel once (one queryable, not two)
@@ -113,12 +114,12 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
             raise RuntimeError("test: control loop crash")
 
         control.step_once = crash_step
-        async with asyncio.timeout(10):
+        async with asyncio.timeout(GUARD_S):
             while svc.crashes.get("control", 0) == 0:
                 await asyncio.sleep(0.01)
         assert "control" not in await asyncio.to_thread(_tokens, client)
         assert np.max(np.abs(svc.world.truth().qdot_radps)) < AT_REST_RADPS
-        async with asyncio.timeout(20):
+        async with asyncio.timeout(GUARD_S):
             while await asyncio.to_thread(_tokens, client) != NODES:
                 await asyncio.sleep(0.2)
 
