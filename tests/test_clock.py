@@ -114,6 +114,8 @@ async def test_a_manual_clock_with_auto_jumps_to_the_wake_up_time() -> None:
     assert clock.now_ns() == NS_PER_S // 2 and clock.now() == 0.5
     await clock.sleep_until(NS_PER_S // 4)  # the past: time stays
     assert clock.now_ns() == NS_PER_S // 2
+
+
 async def test_a_phased_rate_ticks_on_the_clocks_grid() -> None:
     clock = ManualClock()
     clock.t_ns = 23_400_000

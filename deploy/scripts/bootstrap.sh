@@ -41,3 +41,5 @@ fi
 .venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null
 # the same for the simulator's renderer of cluttered scenes
 .venv/bin/python -c 'from sim.render_kernels import main; main()' >/dev/null
+# and for perception's skeleton and branch tracing
+.venv/bin/python -c 'from service.perception.skeleton import warm_up; warm_up()' >/dev/null
