@@ -1,8 +1,9 @@
 """The Kinova JACO v2 6-DOF arm (j2n6s300) as a Pinocchio model: the one arm model of cableplug.
 
 The kinematic chain is built from the URDF joint origins of kinova-ros
-(``kinova_description/urdf/j2n6s300.xacro`` and ``kinova_common.xacro``) as a URDF string. Every joint axis is z. Joint angles are the Kinova API's angles converted to radians,
-with no offsets.
+(``kinova_description/urdf/j2n6s300.xacro`` and ``kinova_common.xacro``) as a URDF string.
+Every joint axis is z. Joint angles are the Kinova API's angles converted to radians, with no
+offsets.
 
 Continuous joints (1, 4, 5, 6) are declared ``revolute`` with limits ±2π, so that nq = nv = 6 and
 q is a plain vector (no cos/sin pairs); the JACO driver reports them wrapped to [0, 2π).
