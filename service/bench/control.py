@@ -66,7 +66,7 @@ async def _measure_service(seconds: float) -> dict:
     svc = Service(cfg)
     async with svc:
         req = TaskRequest(
-            header=Header(stamp_ns=0), cable_profile=cfg.sim.cable, timeout_s=seconds + 60.0
+            header=Header(stamp_ns=0), cable_profile=cfg.sim.cable_name, timeout_s=seconds + 60.0
         )
         task = asyncio.create_task(
             svc.bus.query("task/run", req, TaskResult, timeout_s=seconds + 70)

@@ -88,7 +88,7 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
     while not stop.is_set():
         req = TaskRequest(
             header=Header(stamp_ns=svc.clock.now_ns()),
-            cable_profile=svc.cfg.sim.cable,
+            cable_profile=svc.cfg.sim.cable_name,
             timeout_s=60.0,
         )
         try:

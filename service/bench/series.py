@@ -61,7 +61,7 @@ async def run_series(
             runs0 = [(r.stats.ticks, r.stats.overruns) for r in rates]
             request = TaskRequest(
                 header=Header(stamp_ns=svc.clock.now_ns()),
-                cable_profile=cfg.sim.cable,
+                cable_profile=cfg.sim.cable_name,
                 timeout_s=timeout_s,
             )
             try:
