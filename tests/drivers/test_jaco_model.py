@@ -33,7 +33,7 @@ def _T(xyz, rpy, theta=0.0):
     return T @ Rz
 
 
-# The URDF table of shared/reference/jaco_v2.md, typed in again independently of the model.
+# The URDF joint origins of kinova-ros (j2n6s300.xacro), typed in again independently of the model.
 TABLE = [
     ((0, 0, 0.15675), (0, math.pi, 0)),
     ((0, 0.0016, -0.11875), (-math.pi / 2, 0, math.pi)),
