@@ -42,7 +42,8 @@ any colour channel.
 
 :meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
 around its skeleton, the pixels of its best channel on its side of the level halfway between the
-cable's value and its background's (the plug, as dark as its cable, is included).
+cable's value (its darker, or lighter, quarter) and its background's (the plug, as dark as its
+cable, is included).
 """
 
 from __future__ import annotations
@@ -579,7 +580,11 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
 
 
 def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[int, float]:
-    """(best channel, level halfway between the cable's value and its background's)."""
+    """(best channel, level halfway between the cable's value and its background's). The
+    cable's value: the darker (lighter) quarter along its skeleton, not the median: where the
+    mask merges the cable with a strip of faint local contrast beside it (wall between the
+    removed arm and a light socket face), the skeleton runs partly off the cable, and a median
+    level would take in the wall."""
     h, w = small.shape[:2]
     u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int), 0, w - 1)
     v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int), 0, h - 1)
@@ -588,7 +593,8 @@ def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[
     val = small[v, u, ch].astype(np.float64)
     r = resp_by_channel[ch][v, u].astype(np.float64)
     bg = val + r if c.polarity == DARK else val - r  # closing / opening: the local background
-    return ch, 0.5 * (quantile(val, 0.5) + quantile(bg, 0.5))
+    cable = quantile(val, 0.25 if c.polarity == DARK else 0.75)
+    return ch, 0.5 * (cable + quantile(bg, 0.5))
 
 
 def find_cable(
