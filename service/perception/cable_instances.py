@@ -21,11 +21,7 @@ any colour channel.
    (clusters joined by branches shorter than a width: the two forks of one crossing) the branch
    ends are paired when one continues the other within ``link_max_deg`` (the best pairs first),
    so crossing cables stay apart and a cable touching a dark object leaves the object's
-   branches behind. A chain of paired branches is a candidate. With depth, two candidates
-   whose free ends face each other across a gap without depth returns (an occluder the node
-   removed, a finger or the jaws in front of the cable's middle; at most
-   ``OCCLUSION_GAP_MAX_M``) are one candidate: the cable is continuous behind what hides it, and
-   the piece that ends in the plug stays with the rest.
+   branches behind. A chain of paired branches is a candidate.
 5. **Rejections** (the first that applies is the candidate's reason): wider than the widest
    cable; shorter than ``min_length_frac`` of the short side (with depth: ``min_length_m`` at
    its depth); length / width below
@@ -42,8 +38,7 @@ any colour channel.
 
 :meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
 around its skeleton, the pixels of its best channel on its side of the level halfway between the
-cable's value (its darker, or lighter, quarter) and its background's (the plug, as dark as its
-cable, is included).
+cable's value and its background's (the plug, as dark as its cable, is included).
 """
 
 from __future__ import annotations
@@ -71,9 +66,6 @@ CORRIDOR_RADII = 2.0
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
 OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
-# an occluder (a finger, the jaws) hides at most this much of a cable between two pieces
-OCCLUSION_GAP_MAX_M = 0.06
-OCCLUDED_SHARE = 0.5  # the share of a bridged gap that must be unobserved (no depth return)
 
 
 @dataclass(frozen=True)
@@ -462,108 +454,6 @@ def standoff_m(c: Candidate, depth_m: np.ndarray, occluder_m: float = np.inf) ->
     return quantile(d, 0.5) if len(d) >= STANDOFF_MIN_POINTS else None
 
 
-def _free_ends(c: Candidate) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(end point, outward unit tangent) of each end of the candidate's paths that no other of
-    its paths starts or ends near (the chain's own ends, not its junctions)."""
-    paths = [p for p in c.paths() if len(p) >= 2]
-    step = max(2, int(round(2.0 * c.width_px)))
-    tips = [(p[0], p[min(step, len(p) - 1)]) for p in paths]
-    tips += [(p[-1], p[max(len(p) - 1 - step, 0)]) for p in paths]
-    near = max(2.0 * c.width_px, 3.0)
-    out = []
-    for e, inner in tips:
-        if sum(np.hypot(*(e - f)) <= near for f, _ in tips) > 1:
-            continue  # at a junction with another of its branches
-        t = e - inner
-        n = np.hypot(*t)
-        if n > 0:
-            out.append((e, t / n))
-    return out
-
-
-def _occluded_share(a: np.ndarray, b: np.ndarray, depth_m: np.ndarray, skip_px: float) -> float:
-    """The share of the segment a-b (its ends' ``skip_px`` left out) without a depth return."""
-    d = float(np.hypot(*(b - a)))
-    n = int(d) + 1
-    t = np.linspace(0.0, 1.0, n)
-    t = t[(t * d > skip_px) & ((1.0 - t) * d > skip_px)]
-    if len(t) == 0:
-        return 0.0
-    h, w = depth_m.shape
-    q = a + t[:, None] * (b - a)
-    u = np.clip(np.rint(q[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.rint(q[:, 1]).astype(int), 0, h - 1)
-    z = depth_m[v, u]
-    return float((~(np.isfinite(z) & (z > 0))).mean())
-
-
-def _skeleton_depth_m(c: Candidate, depth_m: np.ndarray, default_m: float) -> float:
-    """The nearest quarter of the depths along the candidate's skeleton (``default_m`` when it
-    has no return: the farthest the gap can be)."""
-    h, w = depth_m.shape
-    u = np.clip(np.round(c.points_uv[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.round(c.points_uv[:, 1]).astype(int), 0, h - 1)
-    z = depth_m[v, u]
-    z = z[np.isfinite(z) & (z > 0)]
-    return quantile(z, 0.25) if len(z) else default_m
-
-
-def _bridge(c1: Candidate, c2: Candidate, gap_px: float) -> Candidate:
-    """One candidate of two pieces of a cable an occluder cuts (their figures combined)."""
-    l1, l2 = max(c1.length_px, 1e-9), max(c2.length_px, 1e-9)
-    n1 = len(c1.points_uv)
-    return replace(
-        c1,
-        points_uv=np.concatenate([c1.points_uv, c2.points_uv]),
-        breaks=tuple(c1.breaks) + tuple(n1 + b for b in c2.breaks[1:]),
-        length_px=c1.length_px + gap_px + c2.length_px,
-        width_px=(c1.width_px * l1 + c2.width_px * l2) / (l1 + l2),
-        max_width_px=max(c1.max_width_px, c2.max_width_px),
-        radius_p95_px=max(c1.radius_p95_px, c2.radius_p95_px),
-        contrast=(c1.contrast * l1 + c2.contrast * l2) / (l1 + l2),
-        turn_deg=max(c1.turn_deg, c2.turn_deg),
-        branches=c1.branches + c2.branches,
-    )
-
-
-def bridge_occlusions(
-    cands: list[Candidate], depth_m: np.ndarray, k: Intrinsics, cfg: DetectorConfig
-) -> list[Candidate]:
-    """The candidates with the pieces of one cable that something in front hides the middle of
-    joined: two free ends that face each other (each one's outward tangent within
-    ``link_max_deg`` of the way to the other), at most OCCLUSION_GAP_MAX_M apart at their depth,
-    with the gap between them mostly unobserved (no depth return: the arm's pixels are removed,
-    a sensor returns nothing in a shadow). A gap that is seen (the wall between two marks) is
-    no occlusion. The closest such pair first, until none is left."""
-    cos_max = np.cos(np.radians(cfg.link_max_deg))
-    cands = list(cands)
-    while True:
-        best = None
-        ends = [_free_ends(c) for c in cands]
-        z_of = [_skeleton_depth_m(c, depth_m, cfg.depth_max_m) for c in cands]
-        for i in range(len(cands)):
-            for j in range(i + 1, len(cands)):
-                for a, ta in ends[i]:
-                    for b, tb in ends[j]:
-                        ab = b - a
-                        gap = float(np.hypot(*ab))
-                        if gap <= 0 or (best is not None and gap >= best[0]):
-                            continue
-                        if ta @ ab < cos_max * gap or -(tb @ ab) < cos_max * gap:
-                            continue
-                        if gap * max(z_of[i], z_of[j]) / k.fx > OCCLUSION_GAP_MAX_M:
-                            continue
-                        skip = max(cands[i].width_px, cands[j].width_px)
-                        if _occluded_share(a, b, depth_m, skip) < OCCLUDED_SHARE:
-                            continue
-                        best = (gap, i, j)
-        if best is None:
-            return cands
-        gap, i, j = best
-        merged = _bridge(cands[i], cands[j], gap)
-        cands = [c for n, c in enumerate(cands) if n not in (i, j)] + [merged]
-
-
 def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) -> float:
     """Share of the candidate's skeleton within about ``tol_px`` of the previous cable's: both
     on a grid of ``tol_px`` cells, the prior's cells grown by one."""
@@ -580,11 +470,7 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
 
 
 def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[int, float]:
-    """(best channel, level halfway between the cable's value and its background's). The
-    cable's value: the darker (lighter) quarter along its skeleton, not the median: where the
-    mask merges the cable with a strip of faint local contrast beside it (wall between the
-    removed arm and a light socket face), the skeleton runs partly off the cable, and a median
-    level would take in the wall."""
+    """(best channel, level halfway between the cable's value and its background's)."""
     h, w = small.shape[:2]
     u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int), 0, w - 1)
     v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int), 0, h - 1)
@@ -593,8 +479,7 @@ def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[
     val = small[v, u, ch].astype(np.float64)
     r = resp_by_channel[ch][v, u].astype(np.float64)
     bg = val + r if c.polarity == DARK else val - r  # closing / opening: the local background
-    cable = quantile(val, 0.25 if c.polarity == DARK else 0.75)
-    return ch, 0.5 * (cable + quantile(bg, 0.5))
+    return ch, 0.5 * (quantile(val, 0.5) + quantile(bg, 0.5))
 
 
 def find_cable(
@@ -628,8 +513,6 @@ def find_cable(
         if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
             min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
         cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, min_len)
-        if depth_m is not None and intrinsics is not None:
-            cands = bridge_occlusions(cands, depth_m, intrinsics, cfg)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
         if prior is not None and i == 0 and any(not c.reason for c in judged):
             break

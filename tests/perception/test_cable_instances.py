@@ -143,33 +143,6 @@ def test_with_depth_a_painted_line_and_a_wrong_width_lose():
     assert not holes.found and "no depth" in holes.reason
 
 
-def test_a_cable_an_occluder_cuts_is_one_candidate_a_seen_gap_is_not():
-    """A finger in front of the cable's middle (painted white, no depth: the node's removal)
-    leaves two pieces; the ends face each other across the unobserved gap, and the choice is
-    both (the piece ending in the plug with the long one). The same gap seen (the wall, with
-    depth, between two lines) joins nothing."""
-    img = wall(5)
-    line = curve(60, 300, 600, 200, 0)
-    draw(img, line, (40, 40, 40), 5)
-    z = scene_depth(line, 0.05)
-    gap = (line[:, 0] > 440) & (line[:, 0] < 460)  # 2 cm at 1 m (f = 600): a finger
-    img[150:350, 440:460] = 255
-    z[150:350, 440:460] = 0.0
-    hidden = find_cable(img, CFG, z, K)
-    assert hidden.found, hidden.reason
-    u = hidden.chosen.points_uv[:, 0]
-    assert u.min() < 100 and u.max() > 560, "the chosen cable is one piece only"
-    seen = wall(5)
-    draw(seen, line[~gap & (line[:, 0] <= 440)], (40, 40, 40), 5)
-    draw(seen, line[~gap & (line[:, 0] >= 460)], (40, 40, 40), 5)
-    z_seen = np.full((480, 640), 1.0, np.float32)
-    z_seen[truth_mask((480, 640), line, 5) & ~near(truth_mask((480, 640), line[gap], 5), 3)] = 0.95
-    apart = find_cable(seen, CFG, z_seen, K)
-    assert apart.found, apart.reason
-    u = apart.chosen.points_uv[:, 0]
-    assert not (u.min() < 100 and u.max() > 560), "a seen gap was bridged"
-
-
 def test_continuity_prefers_the_previous_cable():
     img = wall(5)
     a = curve(40, 120, 600, 140, 30)
