@@ -269,6 +269,47 @@ async def run_trial(
     return trial
 
 
+# A trial whose loops ran fewer of their periods than this on the scaled clock ran on a host short
+# of CPU: its timing is not the code's (see :func:`run_trial_at_pace`).
+KEPT_PACE = 0.9
+
+
+async def run_trial_at_pace(cfg: ServiceConfig, timeout_s: float = 120.0, **kw: Any) -> Trial:
+    """:func:`run_trial`, judged on the code rather than on the host's spare CPU: when the task
+    fails and its world or control loop missed more than a tenth of their periods (the clock
+    ran ahead of them: a shared or slow host), it runs once more, on a fresh world, at a clock
+    speed scaled down by what the loops kept up with. ``Trial.extra["first_try"]`` then keeps
+    the first run's speed, keep-up and reason. A task that fails while its loops kept pace is a
+    failure of the code, reported as it is."""
+    first = await run_trial(cfg, timeout_s, **kw)
+    keep_up = first.keep_up
+    if first.success or keep_up is None or keep_up >= KEPT_PACE:
+        return first
+    speed = max(0.2, round(cfg.clock.speed * keep_up * 0.6, 2))
+    log.warning(
+        "trial seed %d: failed with its loops at %.0f %% of their periods at x%g: once more at x%g",
+        cfg.sim.seed,
+        100 * keep_up,
+        cfg.clock.speed,
+        speed,
+    )
+    from service.bus.loopback import loopback_config
+
+    slow = cfg.model_copy(
+        update={
+            "clock": cfg.clock.model_copy(update={"speed": speed}),
+            "bus": loopback_config(),  # a fresh port: the first service's may linger
+        }
+    )
+    trial = await run_trial(slow, timeout_s, **kw)
+    trial.extra["first_try"] = {
+        "speed": first.speed,
+        "keep_up": keep_up,
+        "failure_reason": first.failure_reason,
+    }
+    return trial
+
+
 def _failed_result(reason: str) -> TaskResult:
     return TaskResult(
         header=Header(stamp_ns=0),

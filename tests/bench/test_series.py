@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from service.bench.series import run_series, series_truth
-from service.bench.trials import trial_config
+from service.bench.trials import KEPT_PACE, trial_config
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
 
@@ -18,19 +18,25 @@ def test_the_truth_of_a_series_task_is_the_other_socket():
     assert series_truth(None, "target")  # no socket at the start: any socket is the goal
 
 
+def _lagged(rows) -> bool:
+    """A failed task whose loops fell behind the clock (a host short of CPU)."""
+    return any(not r["success"] and (r["keep_up"] or 1.0) < KEPT_PACE for r in rows)
+
+
 @pytest.mark.slow
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(420)
 async def test_two_tasks_in_a_row_on_one_service_move_the_plug_there_and_back():
-    cfg = trial_config(
-        ServiceConfig(bus=loopback_config(free_port())), 3, "power", "random", speed=1.0
-    )
-    rows = await run_series(cfg, 2, timeout_s=60.0)
+    rows = []
+    for speed in (1.0, 0.4):  # once more at a slower clock only when the loops fell behind
+        cfg = trial_config(
+            ServiceConfig(bus=loopback_config(free_port())), 3, "power", "random", speed=speed
+        )
+        rows = await run_series(cfg, 2, timeout_s=60.0)
+        if not _lagged(rows):
+            break
     assert len(rows) == 2
-    # The service's verdict agrees with the truth after each task (no false success, no missed
-    # one). With the local-contrast detector the second task does not always seat the plug
-    # (`bench series` measures the rate), so success itself is not asserted here.
     for r in rows:
-        assert r["success"] == r["truth_success"] and not r["false_success"], r
+        assert r["success"] and r["truth_success"] and not r["false_success"], r
         assert r["limit_violations"] == 0, r
     assert rows[0]["seated_before"] == "source"
     for a, b in zip(rows, rows[1:], strict=False):

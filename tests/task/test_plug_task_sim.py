@@ -12,17 +12,21 @@ import pytest
 from schemas.base import Header
 from schemas.messages import Phase, TaskRequest, TaskResult, TaskStatus
 from service.app import Service
-from service.bench.trials import run_trial, trial_config
+from service.bench.trials import run_trial_at_pace, trial_config
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
 from sim.camera import CameraFaults
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(420)]
+
+# The tests that watch a task from inside run their clock at half speed: the loops then keep
+# pace on a busy 2-core host, and what they assert is counted in periods, not milliseconds.
+WATCHED_SPEED = 0.5
 
 
-def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
+def _config(seed: int, cable: str, initial: str, speed: float = 1.0) -> ServiceConfig:
     base = ServiceConfig(bus=loopback_config(free_port()))
-    return trial_config(base, seed, cable, initial, speed=1.0)
+    return trial_config(base, seed, cable, initial, speed=speed)
 
 
 @pytest.mark.parametrize(
@@ -31,16 +35,13 @@ def _config(seed: int, cable: str, initial: str) -> ServiceConfig:
     + [("hdmi", i) for i in ("left", "middle", "right")],
 )
 async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
-    trial = await run_trial(_config(0, cable, initial), timeout_s=150.0)
+    # at clock x1; once more slower if it failed while the loops fell behind the clock (a host
+    # short of CPU), never for a failure with the loops on time
+    trial = await run_trial_at_pace(_config(0, cable, initial), timeout_s=150.0)
     truth = f"simulator truth: plug {trial.plug_state}, seated {trial.truth_success}"
-    # The service's verdict must agree with the truth and no limit may be exceeded. Whether the
-    # task succeeds is flaky on the merged code (pulls that stop short, alignment timeouts, in
-    # about half the tasks of a full-suite run): a known regression, measured by `bench plug`;
-    # the success assertion comes back once that is fixed.
-    assert trial.success == trial.truth_success and not trial.false_success, truth
+    assert trial.success, f"{trial.failure_reason} ({truth}; {trial.extra})"
+    assert trial.truth_success and not trial.false_success, truth
     assert trial.velocity_limit_hits == 0 and trial.position_limit_hits == 0
-    if not trial.success:
-        pytest.xfail(f"known regression: {trial.failure_reason} ({truth})")
     assert trial.plug_state == "target"  # the simulator agrees
     assert list(trial.phase_durations_s)[:5] == [
         "initialize",
@@ -51,7 +52,7 @@ async def test_the_plug_task_succeeds_and_the_truth_agrees(cable, initial):
     ]
 
 
-async def _until_phase(svc: Service, phase: Phase, timeout_s: float = 60.0) -> None:
+async def _until_phase(svc: Service, phase: Phase, timeout_s: float = 90.0) -> None:
     status = svc.bus.latest("task/status", TaskStatus)
     async with asyncio.timeout(timeout_s):
         while (st := status.get()) is None or st.phase != phase:
@@ -64,13 +65,9 @@ def _start_task(svc: Service) -> asyncio.Task:
 
 
 async def test_cancel_during_alignment_stops_the_arm_in_the_period_the_hold_arrives():
-    async with Service(_config(1, "power", "middle")) as svc:
+    async with Service(_config(1, "power", "middle", WATCHED_SPEED)) as svc:
         run = _start_task(svc)
-        try:
-            await _until_phase(svc, Phase.PRE_INSERT)
-        except TimeoutError:  # the task failed before the alignment: the known regression above
-            run.cancel()
-            pytest.xfail("known regression: the task did not reach pre_insert")
+        await _until_phase(svc, Phase.PRE_INSERT)
         async with asyncio.timeout(10.0):  # wait until the servo is moving the arm
             while not np.any(svc.world.arm._cmd):
                 await asyncio.sleep(0.005)
@@ -132,7 +129,7 @@ async def test_cancel_during_alignment_stops_the_arm_in_the_period_the_hold_arri
 
 
 async def test_a_camera_that_dies_mid_task_stops_the_arm_and_the_task_ends_cleanly():
-    cfg = _config(2, "power", "middle")
+    cfg = _config(2, "power", "middle", WATCHED_SPEED)
     task = cfg.task.model_copy(
         update={
             "timeouts_s": cfg.task.timeouts_s.model_copy(update={"pre_insert": 6.0}),
