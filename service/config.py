@@ -114,14 +114,18 @@ def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
     if current is None or current in (preset, implied):  # else the user's own profile
         if current != implied:
             cfg.modeling.profiles = {**cfg.modeling.profiles, cable.preset: implied}
-    # perception's plug rule and surface-to-axis offset, while they are the defaults
-    from service.perception.config import CableConfig
+    # perception's plug rule, surface-to-axis offset and the detector's expected cable width,
+    # while they are the defaults
+    from service.perception.config import CableConfig, DetectorConfig
 
     pc, default = cfg.perception.cable, CableConfig()
     if pc.plug_length_m in (default.plug_length_m, physical.plug_length_m):
         pc.plug_length_m = physical.plug_length_m
     if pc.axis_offset_m in (default.axis_offset_m, physical.radius_m):
         pc.axis_offset_m = physical.radius_m
+    det, diameter_m = cfg.perception.detector, 2.0 * physical.radius_m
+    if det.cable_diameter_m in (DetectorConfig().cable_diameter_m, diameter_m):
+        det.cable_diameter_m = diameter_m
     return cfg
 
 

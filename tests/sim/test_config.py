@@ -76,6 +76,17 @@ def test_the_modelling_profile_follows_the_configured_cable(tmp_path):
     assert prof.d_min_m == pytest.approx(default.d_min_m + 0.02)
     assert prof.d_max_m == pytest.approx(default.d_max_m + 0.02)
     assert cfg.modeling.profiles["hdmi"] == ServiceConfig().modeling.profiles["hdmi"]
+    # perception expects this cable: its plug, its radius, its width in the image
+    assert cfg.perception.cable.plug_length_m == 0.07
+    assert cfg.perception.cable.axis_offset_m == pytest.approx(0.003)
+    assert cfg.perception.detector.cable_diameter_m == pytest.approx(0.006)
+    own = load_config(
+        write(
+            tmp_path,
+            "[sim.cable]\ndiameter_m = 0.006\n[perception.detector]\ncable_diameter_m = 0.01\n",
+        )
+    )
+    assert own.perception.detector.cable_diameter_m == 0.01  # a value set by hand stays
     # a preset alone changes nothing; the user's own modelling profile wins
     assert load_config(write(tmp_path, '[sim]\ncable = "power"\n')).modeling == (
         ServiceConfig().modeling
