@@ -103,7 +103,10 @@ class Service:
             scenario = Scenario.from_config(cfg.sim)
             self.world = make_world(scenario, self.clock)
         if self.world is not None:
-            self._world_task = asyncio.create_task(self.world.run(), name="sim-world")
+            # on a thread of its own where time is real (scaled), so that a step never stands
+            # between the control loop's due time and its tick; a manual clock steps it here
+            thread = isinstance(self.clock, MonotonicClock)
+            self._world_task = asyncio.create_task(self.world.run(thread), name="sim-world")
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
             make_camera(

@@ -60,11 +60,17 @@ class KinematicArm:
             raise ValueError(f"expected 6 joint angles within the JACO's limits, got {q!r}")
         self.q_rad = q.copy()
 
-    def command(self, qdot_radps: np.ndarray, stamp_ns: int) -> None:
-        """A new joint-velocity command [rad/s], valid for ``stale_s`` from ``stamp_ns``."""
-        qd = np.asarray(qdot_radps, dtype=float).reshape(-1)
+    @staticmethod
+    def checked_command(qdot_radps: np.ndarray) -> np.ndarray:
+        """``qdot_radps`` as 6 finite joint velocities [rad/s] (a copy); ValueError otherwise."""
+        qd = np.array(qdot_radps, dtype=float).reshape(-1)
         if qd.shape != (6,) or not np.all(np.isfinite(qd)):
             raise ValueError(f"expected 6 finite joint velocities [rad/s], got {qdot_radps!r}")
+        return qd
+
+    def command(self, qdot_radps: np.ndarray, stamp_ns: int) -> None:
+        """A new joint-velocity command [rad/s], valid for ``stale_s`` from ``stamp_ns``."""
+        qd = self.checked_command(qdot_radps)
         self.counters.commands += 1
         if np.any(np.abs(qd) > self.model.velocity_limits_radps * (1 + 1e-9)):
             self.counters.velocity_limit_hits += 1

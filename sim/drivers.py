@@ -14,7 +14,7 @@ through them.
   (wrong shape, NaN, inf) raise DriverError and never reach the arm. Leaving the context stops
   the arm.
 - :class:`SimCamera`: a recorder task snapshots the world's geometry at the camera's rate
-  (cheap); ``next_frame`` takes the newest snapshot not yet delivered whose added latency
+  (cheap; in a worker thread when the world steps on its own, as its lock may be held); ``next_frame`` takes the newest snapshot not yet delivered whose added latency
   (``CameraFaults.latency_s``) has passed, renders it in a worker thread
   (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
   time. Dropped frames (a fault knob) are counted in ``frames_dropped`` and skipped. Only
@@ -136,8 +136,15 @@ class SimCamera:
         while True:
             await rate.tick()
             self._k += 1
-            T_ee = None if self._T_parent_camera is None else self._world.T_world_ee.copy()
-            self._snaps.append((self._k, self._world.time_ns, self._world.scene_geometry(), T_ee))
+            if getattr(self._world, "threaded", False):
+                # the world's lock may be held by a step: wait for it off the event loop
+                t_ns, scene, T_ee = await asyncio.to_thread(self._world.camera_snapshot)
+            else:
+                t_ns, scene = self._world.time_ns, self._world.scene_geometry()
+                T_ee = self._world.T_world_ee.copy()
+            if self._T_parent_camera is None:
+                T_ee = None
+            self._snaps.append((self._k, t_ns, scene, T_ee))
             self._new.set()
 
     async def next_frame(self) -> RGBDFrame:

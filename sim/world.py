@@ -27,14 +27,27 @@ Not modelled (documented limits): collisions between the arm and the cable (the 
 through the links), and between the arm and the wall beyond the hand's stall; the plug's prongs
 (the seated tip sits on the socket face).
 
-Thread safety: the world is stepped on the event loop; ``scene_geometry()`` and ``truth()``
-return snapshots (copies) that worker threads may use freely.
+Threads: ``run()`` steps the world on the event loop (tests on a manual clock);
+``run(thread=True)`` (the service) steps it on a thread of its own, so that a step (about a
+millisecond of Python and numpy) never stands between the control loop's due time and its tick:
+the loop's thread only waits for the GIL, which CPython hands over within its switch interval.
+While it runs there, the drivers' calls never wait for a step: ``joint_state()`` and
+``gripper_state()`` return the copies published after the last step, and the commands
+(``command_velocity``, ``stop_arm``, ``command_gripper``) are checked at once and queued for the
+next step, in order. Everything else that reads or changes the world (``truth()``,
+``scene_geometry()``, ``camera_snapshot()``, ``set_tip_mass()``, ``place_arm()``) takes the
+world's lock, which a step holds. ``scene_geometry()`` and ``truth()`` return snapshots (copies)
+that worker threads may use freely.
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
+import concurrent.futures
 import logging
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +71,9 @@ TIP_CONTACT_M = 0.001
 MAX_CATCH_UP_S = 0.05
 #: Where the world's ticks fall on the clock's grid: 0.5 ms after the control loop's.
 WORLD_PHASE_NS = 500_000
+#: The same on its own thread: between two control ticks (which fall on multiples of 10 ms), so
+#: that a step holds the GIL least when the loop's thread wakes.
+THREAD_PHASE_NS = 2_500_000
 
 
 @dataclass(frozen=True)
@@ -122,10 +138,23 @@ class World:
         self.cameras: dict[str, object] = {}
         self.dressing = None  # a cluttered scene's `sim.render_dressing.Dressing`
         self.camera_mounts: dict[str, np.ndarray] = {}  # name -> T_ee_camera (on the hand)
+        # run(thread=True): the lock a step holds, the commands queued for the next step, the
+        # drivers' view published after each step
+        self._lock = threading.RLock()
+        self._ops: collections.deque[Callable[[], None]] = collections.deque()
+        self.threaded = False
+        self._published: tuple[JointState, GripperState] | None = None
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
         """Advance the world by ``dt_s`` of simulated time (module docstring)."""
+        with self._lock:
+            self._apply_ops()
+            self._step(dt_s)
+            if self.threaded:
+                self._publish()
+
+    def _step(self, dt_s: float) -> None:
         self._step_gripper(dt_s)
         stall = self._stall_dirs(dt_s)
         self.arm.step(dt_s, self.time_ns, stall)
@@ -139,11 +168,16 @@ class World:
         self._update_plug()
         self.time_ns += int(round(dt_s * NS_PER_S))
 
-    async def run(self) -> None:
+    async def run(self, thread: bool = False) -> None:
         """Step at ``rate_hz`` on the clock until cancelled; when the loop falls behind, the
-        missed time is integrated in whole steps (up to ``MAX_CATCH_UP_S`` per tick)."""
+        missed time is integrated in whole steps (up to ``MAX_CATCH_UP_S`` per tick).
+        ``thread``: on a thread of its own (module docstring; a clock of real, or scaled real,
+        time), which this coroutine starts and stops."""
         if self.clock is None:
             raise RuntimeError("World.run needs a clock; construct the world with one")
+        if thread:
+            await self._run_on_thread()
+            return
         # off the control loop's grid (its ticks at multiples of its period, on the same
         # thread): a step starts just after a control tick and half a step later
         rate = Rate(self.clock, self.rate_hz, phase_ns=WORLD_PHASE_NS)
@@ -161,15 +195,88 @@ class World:
             if self.clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
                 self.time_ns = self.clock.now_ns()  # hopelessly behind: drop the backlog
 
+    async def _run_on_thread(self) -> None:
+        stop = threading.Event()
+        done: concurrent.futures.Future[None] = concurrent.futures.Future()
+        worker = threading.Thread(
+            target=self._thread_main, args=(stop, done), name="sim-world", daemon=True
+        )
+        with self._lock:
+            self._publish()
+            self.threaded = True
+        worker.start()
+        try:
+            await asyncio.wrap_future(done)
+        finally:
+            stop.set()
+            worker.join(timeout=1.0)
+            with self._lock:
+                self.threaded = False
+                self._apply_ops()  # a stop queued last still reaches the arm
+
+    def _thread_main(self, stop: threading.Event, done: concurrent.futures.Future) -> None:
+        try:
+            self._step_on_schedule(stop)
+        except BaseException as e:  # noqa: BLE001 - handed to the coroutine that waits
+            log.exception("the simulated world's thread failed: %s", e)
+            if not done.cancelled():
+                done.set_exception(e)
+        else:
+            if not done.cancelled():  # the coroutine was cancelled: nobody waits
+                done.set_result(None)
+
+    def _step_on_schedule(self, stop: threading.Event) -> None:
+        """The thread's loop: ``run``'s schedule and catch-up, waiting on ``stop``."""
+        clock = self.clock
+        dt_ns = int(round(NS_PER_S / self.rate_hz))
+        max_steps = max(1, int(MAX_CATCH_UP_S * NS_PER_S) // dt_ns)
+        self.time_ns = clock.now_ns()
+        due = self.time_ns - (self.time_ns - THREAD_PHASE_NS) % dt_ns + dt_ns
+        while not stop.is_set():
+            now = clock.now_ns()
+            if now < due:
+                stop.wait((due - now) / NS_PER_S / clock.speed)
+                continue
+            behind = (now - self.time_ns) // dt_ns
+            for _ in range(int(min(max(behind, 1), max_steps))):
+                self.step(dt_ns / NS_PER_S)
+            if clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
+                self.time_ns = clock.now_ns()  # hopelessly behind: drop the backlog
+            due += dt_ns
+            if due <= now:  # late by a whole period: the next tick on the grid
+                due += ((now - due) // dt_ns + 1) * dt_ns
+
+    def _apply_ops(self) -> None:
+        while self._ops:
+            self._ops.popleft()()
+
+    def _publish(self) -> None:
+        """The drivers' view of the world now (read by ``joint_state``, ``gripper_state``)."""
+        self._published = (self._joint_state_now(), self._gripper_state_now())
+
+    def _later_or_now(self, op: Callable[[], None]) -> None:
+        """``op`` at the next step on the world's thread, or now when stepped by the caller."""
+        if self.threaded:
+            self._ops.append(op)
+        else:
+            op()
+
     # ------------------------------------------------------------------- the drivers' view
     def command_velocity(self, qdot_radps: np.ndarray, stamp_ns: int) -> None:
         """A joint-velocity command from the arm driver (validated by ``KinematicArm``)."""
-        self.arm.command(qdot_radps, stamp_ns)
+        qd = self.arm.checked_command(qdot_radps)
+        self._later_or_now(lambda: self.arm.command(qd, stamp_ns))
 
     def stop_arm(self) -> None:
-        self.arm.stop()
+        self._later_or_now(self.arm.stop)
 
     def joint_state(self) -> JointState:
+        published = self._published
+        if self.threaded and published is not None:
+            return published[0]
+        return self._joint_state_now()
+
+    def _joint_state_now(self) -> JointState:
         return JointState(
             stamp_ns=self.time_ns,
             position_rad=self.arm.q_rad.copy(),
@@ -177,24 +284,39 @@ class World:
         )
 
     def command_gripper(self, closed: bool) -> None:
+        self._later_or_now(lambda: self._command_gripper_now(bool(closed)))
+
+    def _command_gripper_now(self, closed: bool) -> None:
         if self.gripper.command(closed):
             self._release()
 
     def gripper_state(self) -> GripperState:
+        published = self._published
+        if self.threaded and published is not None:
+            return published[1]
+        return self._gripper_state_now()
+
+    def _gripper_state_now(self) -> GripperState:
         g = self.gripper
         return GripperState(
             stamp_ns=self.time_ns, closed=g.closing, holding=g.holding, moving=g.moving
         )
 
+    def camera_snapshot(self) -> tuple[int, object, np.ndarray]:
+        """(time_ns, ``scene_geometry()``, T_world_ee) of one instant, between two steps."""
+        with self._lock:
+            return self.time_ns, self.scene_geometry(), self.T_world_ee.copy()
+
     def set_tip_mass(self, mass_kg: float) -> None:
         """Add (or change, or with 0 remove) an extra point mass at the plug tip [kg]."""
         if not (np.isfinite(mass_kg) and 0.0 <= mass_kg <= 1.0):
             raise ValueError(f"expected a tip mass in [0, 1] kg, got {mass_kg!r}")
-        self._tip_mass_kg = float(mass_kg)
-        if self._tip_mass_kg > 0:
-            self.rod.add_point_mass("tip", 0, self._tip_mass_kg)
-        else:
-            self.rod.remove_point_mass("tip")
+        with self._lock:
+            self._tip_mass_kg = float(mass_kg)
+            if self._tip_mass_kg > 0:
+                self.rod.add_point_mass("tip", 0, self._tip_mass_kg)
+            else:
+                self.rod.remove_point_mass("tip")
 
     def place_arm(self, q_rad: np.ndarray) -> None:
         """Put the arm at ``q_rad`` at rest (scenario set-up, tests, benchmarks; a held cable
@@ -202,13 +324,17 @@ class World:
         q = np.asarray(q_rad, dtype=float).reshape(-1)
         if q.shape != (6,) or not self.arm.model.within_limits(q):
             raise ValueError(f"expected 6 joint angles within the JACO's limits, got {q_rad!r}")
-        self.arm.q_rad, self.arm.qdot_radps = q.copy(), np.zeros(6)
-        self.arm.stop()
-        self.T_world_ee = self.arm.model.forward_kinematics(q)
+        with self._lock:
+            self.arm.q_rad, self.arm.qdot_radps = q.copy(), np.zeros(6)
+            self.arm.stop()
+            self.T_world_ee = self.arm.model.forward_kinematics(q)
+            if self.threaded:
+                self._publish()
 
     def scene_geometry(self):
         """A snapshot of what the cameras see (``sim.render_scene.SceneGeometry``)."""
-        return build_scene(self)
+        with self._lock:
+            return build_scene(self)
 
     # --------------------------------------------------------------------------- internals
     def _step_gripper(self, dt_s: float) -> None:
@@ -327,6 +453,10 @@ class World:
     # ------------------------------------------------------------------------------- truth
     def truth(self) -> WorldTruth:
         """The ground truth (``sim.truth``): tests and benchmarks only, never the service."""
+        with self._lock:
+            return self._truth()
+
+    def _truth(self) -> WorldTruth:
         X = self.rod.positions_m.copy()
         insert_dir = self.rod.tip_axis
         holding = self.grasp_node is not None
