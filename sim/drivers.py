@@ -14,15 +14,16 @@ through them.
   (wrong shape, NaN, inf) raise DriverError and never reach the arm. Leaving the context stops
   the arm.
 - :class:`SimCamera`: a recorder task snapshots the world's geometry at the camera's rate
-  (cheap; in a worker thread when the world steps on its own, as its lock may be held); ``next_frame`` takes the newest snapshot not yet delivered whose added latency
+  (cheap; in a worker thread when the world steps on its own, as its lock may be held);
+  ``next_frame`` takes the newest snapshot not yet delivered whose added latency
   (``CameraFaults.latency_s``) has passed, renders it in a worker thread
   (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
   time. Dropped frames (a fault knob) are counted in ``frames_dropped`` and skipped. Only
   snapshots are rendered on demand, so an unread camera costs nothing. A camera on the hand
   (``T_parent_camera``: its pose in ``end_effector``) is rendered from the hand's true pose at
   the snapshot; its frame carries the pose the service knows at the frame's stamp,
-  ``T_world_parent(stamp_ns) @ T_parent_camera`` (the control loop's pose history, the path of
-  a RealSense whose extrinsics' parent is ``end_effector``), or the true one without
+  ``T_world_parent(stamp_ns) @ T_parent_camera`` (the control loop's pose history, the path of a
+  RealSense whose extrinsics' parent is ``end_effector``), or the true one without
   ``T_world_parent``.
 """
 
