@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 from collections.abc import Awaitable, Callable
 from typing import Any
@@ -106,7 +107,10 @@ class Service:
             # on a thread of its own where time is real (scaled), so that a step never stands
             # between the control loop's due time and its tick; a manual clock steps it here
             thread = isinstance(self.clock, MonotonicClock)
-            self._world_task = asyncio.create_task(self.world.run(thread), name="sim-world")
+            on_thread = functools.partial(realtime.world_scheduling, cfg.realtime)
+            self._world_task = asyncio.create_task(
+                self.world.run(thread, on_thread), name="sim-world"
+            )
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
             make_camera(
@@ -125,6 +129,8 @@ class Service:
         for name, node in self.nodes.items():
             self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
         await self._wait_first_arm_state()
+        # everything start-up loaded (modules, models, kernels) out of the collector's reach
+        realtime.freeze_heap(cfg.realtime, self._realtime)
         self.ready.set()
         self.notifier.ready(f"ready: robot {cfg.robot}, arm {cfg.arm.driver}")
         log.info(

@@ -17,16 +17,26 @@ Two things delay it:
   thread's request is granted; a period makes many such hand-overs. ``switch_interval_s`` sets
   the interval (``sys.setswitchinterval``) for the whole process.
 
+- the garbage collector: a full collection walks every object the process holds (hundreds of
+  thousands once numpy, numba, Open3D, pinocchio and pydantic are loaded) with the GIL held, for
+  tens to hundreds of milliseconds. With ``freeze_gc`` the objects alive once the service has
+  started are moved out of the collector's reach (``gc.freeze``): later collections walk only
+  what was allocated since.
+- the simulated world (a stand-in for the arm and its own controller): it steps on a thread of
+  its own (``sim.world``), which :func:`world_scheduling` puts just below the loop's thread,
+  ahead of the workers, so that it keeps pace with time (its steps are short and periodic).
+
 :func:`prepare` is called first thing at start-up: the threads the bus (Zenoh's runtime, whose
 callbacks decode messages under the GIL) and the drivers create from then on inherit the
 workers' scheduling, so a normal process cannot preempt one of them while it holds the GIL the
 loop waits for. :func:`apply` then raises the loop's own thread, :func:`restore` undoes both at
-shutdown.
+shutdown; :func:`freeze_heap` once the service has started.
 """
 
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import os
 import sys
@@ -52,7 +62,9 @@ class RealtimeConfig(Section):
     (``sys.setswitchinterval``); None leaves CPython's 5 ms. worker_priority: instead, those
     threads under SCHED_RR at this priority (below ``priority``): no normal process can
     preempt them, at the risk of the kernel's throttling when they keep the CPUs busy.
-    workers: threads of the loop's default executor (fewer threads, fewer GIL contenders)."""
+    workers: threads of the loop's default executor (fewer threads, fewer GIL contenders).
+    freeze_gc: move the objects alive once the service has started out of the garbage
+    collector's reach (``gc.freeze``), so that no full collection holds the GIL for long."""
 
     @model_validator(mode="after")
     def _workers_below_the_loop(self) -> RealtimeConfig:
@@ -67,6 +79,7 @@ class RealtimeConfig(Section):
     worker_nice: int = Field(default=0, ge=-20, le=19)
     switch_interval_s: float | None = Field(default=0.0005, gt=0.0, le=0.1)
     workers: int = Field(default=6, ge=2, le=32)
+    freeze_gc: bool = True
 
 
 @dataclass
@@ -78,6 +91,7 @@ class Applied:
     nice: int
     switch_interval_s: float
     fifo: bool = False
+    frozen: bool = False
 
 
 def _tid() -> int:
@@ -156,9 +170,34 @@ def apply(
     return before
 
 
+def world_scheduling(cfg: RealtimeConfig) -> None:
+    """Call on the simulated world's thread: SCHED_FIFO one below the loop's ``priority``
+    (above ``worker_priority``); nothing when that leaves no room or ``priority`` is 0."""
+    prio = cfg.priority - 1
+    if cfg.priority <= 0 or prio <= cfg.worker_priority:
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+    except (AttributeError, OSError) as e:
+        log.warning("realtime: cannot put the simulated world at SCHED_FIFO %d: %s", prio, e)
+
+
+def freeze_heap(cfg: RealtimeConfig, applied: Applied) -> None:
+    """With ``freeze_gc``: collect once, then move every object alive now out of the
+    collector's reach (called once the service has started: its modules, models, kernels)."""
+    if not cfg.freeze_gc:
+        return
+    gc.collect()
+    gc.freeze()
+    applied.frozen = True
+
+
 def restore(applied: Applied) -> None:
     """Undo :func:`apply` on the event loop's thread (the process may go on: tests, benches)."""
     sys.setswitchinterval(applied.switch_interval_s)
+    if applied.frozen:
+        gc.unfreeze()
+        applied.frozen = False
     try:
         if applied.fifo:
             os.sched_setscheduler(0, applied.policy, os.sched_param(applied.param))

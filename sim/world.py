@@ -168,15 +168,16 @@ class World:
         self._update_plug()
         self.time_ns += int(round(dt_s * NS_PER_S))
 
-    async def run(self, thread: bool = False) -> None:
+    async def run(self, thread: bool = False, on_thread: Callable[[], None] | None = None) -> None:
         """Step at ``rate_hz`` on the clock until cancelled; when the loop falls behind, the
         missed time is integrated in whole steps (up to ``MAX_CATCH_UP_S`` per tick).
         ``thread``: on a thread of its own (module docstring; a clock of real, or scaled real,
-        time), which this coroutine starts and stops."""
+        time), which this coroutine starts and stops; ``on_thread`` is called first on it (its
+        scheduling)."""
         if self.clock is None:
             raise RuntimeError("World.run needs a clock; construct the world with one")
         if thread:
-            await self._run_on_thread()
+            await self._run_on_thread(on_thread)
             return
         # off the control loop's grid (its ticks at multiples of its period, on the same
         # thread): a step starts just after a control tick and half a step later
@@ -195,11 +196,11 @@ class World:
             if self.clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:
                 self.time_ns = self.clock.now_ns()  # hopelessly behind: drop the backlog
 
-    async def _run_on_thread(self) -> None:
+    async def _run_on_thread(self, on_thread: Callable[[], None] | None) -> None:
         stop = threading.Event()
         done: concurrent.futures.Future[None] = concurrent.futures.Future()
         worker = threading.Thread(
-            target=self._thread_main, args=(stop, done), name="sim-world", daemon=True
+            target=self._thread_main, args=(stop, done, on_thread), name="sim-world", daemon=True
         )
         with self._lock:
             self._publish()
@@ -214,8 +215,15 @@ class World:
                 self.threaded = False
                 self._apply_ops()  # a stop queued last still reaches the arm
 
-    def _thread_main(self, stop: threading.Event, done: concurrent.futures.Future) -> None:
+    def _thread_main(
+        self,
+        stop: threading.Event,
+        done: concurrent.futures.Future,
+        on_thread: Callable[[], None] | None,
+    ) -> None:
         try:
+            if on_thread is not None:
+                on_thread()
             self._step_on_schedule(stop)
         except BaseException as e:  # noqa: BLE001 - handed to the coroutine that waits
             log.exception("the simulated world's thread failed: %s", e)

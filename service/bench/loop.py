@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import gc
 import os
 import subprocess
 import sys
@@ -45,6 +46,27 @@ class RecordingSdk:
 
     def send_advance_trajectory(self, point: object) -> None:
         self.sent_ns.append(time.monotonic_ns())
+
+
+class GcPauses:
+    """The garbage collector's collections while installed (``gc.callbacks``): how many per
+    generation and the longest [ms] (a collection holds the GIL: no thread runs Python)."""
+
+    def __init__(self) -> None:
+        self._t0 = 0
+        self.count = [0, 0, 0]
+        self.max_ms = [0.0, 0.0, 0.0]
+
+    def __call__(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter_ns()
+            return
+        g = info["generation"]
+        self.count[g] += 1
+        self.max_ms[g] = max(self.max_ms[g], (time.perf_counter_ns() - self._t0) * 1e-6)
+
+    def summary(self) -> dict[str, Any]:
+        return {"collections": list(self.count), "max_ms": [round(m, 2) for m in self.max_ms]}
 
 
 def busy_processes(n: int, seconds: float) -> list[subprocess.Popen[bytes]]:
@@ -129,6 +151,8 @@ async def measure(
             while sub.get_nowait() is not None:
                 pass
             sender.start()
+            pauses = GcPauses()
+            gc.callbacks.append(pauses)
             stamps, seqs = [], []
             t_end = time.monotonic() + seconds
             while time.monotonic() < t_end:
@@ -137,6 +161,7 @@ async def measure(
                     stamps.append(msg.header.stamp_ns)
                     seqs.append(msg.header.seq)
             sender.stop()
+            gc.callbacks.remove(pauses)
             stop.set()
             runner.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -155,6 +180,7 @@ async def measure(
                 "loop": control.rate.stats.summary(),
                 "stale_periods": control.stale_periods,
                 "stale_arm_periods": control.stale_arm_periods,
+                "gc": pauses.summary(),
             }
     finally:
         for p in procs:
@@ -173,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
         worker_nice=args.worker_nice,
         switch_interval_s=switch,
         workers=args.workers,
+        freeze_gc=not args.no_freeze_gc,
     )
     r = asyncio.run(measure(args.seconds, args.load, rt))
     a, s = r["arm_state"], r["sender"]
@@ -212,6 +239,11 @@ def run(args: argparse.Namespace) -> int:
                 ]
             ],
         )
+    )
+    g = r["gc"]
+    print(
+        f"garbage collections (gen 0/1/2): {g['collections']}, longest {g['max_ms']} ms"
+        f"{' (heap frozen at start)' if rt.freeze_gc else ''}"
     )
     print(
         f"tasks: {len(r['tasks'])} ({', '.join(r['tasks'][:6])}); periods with stale input: "
@@ -258,6 +290,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=(defaults.switch_interval_s or 0.0) * 1e3,
         help="[realtime] switch_interval_s in ms, 0 = CPython's 5 ms "
         f"(default {(defaults.switch_interval_s or 0) * 1e3:g})",
+    )
+    p.add_argument(
+        "--no-freeze-gc",
+        action="store_true",
+        help="[realtime] freeze_gc = false: the start-up heap stays in the collector's reach",
     )
     add_json_arg(p)
     p.set_defaults(func=run)
