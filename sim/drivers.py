@@ -14,7 +14,7 @@ through them.
   (wrong shape, NaN, inf) raise DriverError and never reach the arm. Leaving the context stops
   the arm.
 - :class:`SimCamera`: a recorder task snapshots the world's geometry at the camera's rate
-  (cheap; in a worker thread when the world steps on its own, as its lock may be held);
+  (cheap; by the world's own thread after a step, when the world steps on one);
   ``next_frame`` takes the newest snapshot not yet delivered whose added latency
   (``CameraFaults.latency_s``) has passed, renders it in a worker thread
   (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
@@ -137,9 +137,9 @@ class SimCamera:
         while True:
             await rate.tick()
             self._k += 1
-            if getattr(self._world, "threaded", False):
-                # the world's lock may be held by a step: wait for it off the event loop
-                t_ns, scene, T_ee = await asyncio.to_thread(self._world.camera_snapshot)
+            if hasattr(self._world, "camera_snapshot"):
+                # taken by the world's thread after its next step (or now, stepped by hand)
+                t_ns, scene, T_ee = await asyncio.wrap_future(self._world.camera_snapshot())
             else:
                 t_ns, scene = self._world.time_ns, self._world.scene_geometry()
                 T_ee = self._world.T_world_ee.copy()

@@ -34,10 +34,12 @@ the loop's thread only waits for the GIL, which CPython hands over within its sw
 While it runs there, the drivers' calls never wait for a step: ``joint_state()`` and
 ``gripper_state()`` return the copies published after the last step, and the commands
 (``command_velocity``, ``stop_arm``, ``command_gripper``) are checked at once and queued for the
-next step, in order. Everything else that reads or changes the world (``truth()``,
-``scene_geometry()``, ``camera_snapshot()``, ``set_tip_mass()``, ``place_arm()``) takes the
-world's lock, which a step holds. ``scene_geometry()`` and ``truth()`` return snapshots (copies)
-that worker threads may use freely.
+next step, in order; ``camera_snapshot()`` is taken by the world's thread after its next step
+(no thread of a lower priority ever holds what the world's thread waits for). Everything else
+that reads or changes the world (``truth()``, ``scene_geometry()``, ``set_tip_mass()``,
+``place_arm()``) takes the world's lock, which a step holds: tests and benchmarks.
+``scene_geometry()`` and ``truth()`` return snapshots (copies) that worker threads may use
+freely.
 """
 
 from __future__ import annotations
@@ -142,6 +144,7 @@ class World:
         # drivers' view published after each step
         self._lock = threading.RLock()
         self._ops: collections.deque[Callable[[], None]] = collections.deque()
+        self._snapshot_requests: collections.deque[concurrent.futures.Future] = collections.deque()
         self.threaded = False
         self._published: tuple[JointState, GripperState] | None = None
 
@@ -153,6 +156,8 @@ class World:
             self._step(dt_s)
             if self.threaded:
                 self._publish()
+                while self._snapshot_requests:
+                    self._answer(self._snapshot_requests.popleft())
 
     def _step(self, dt_s: float) -> None:
         self._step_gripper(dt_s)
@@ -214,6 +219,8 @@ class World:
             with self._lock:
                 self.threaded = False
                 self._apply_ops()  # a stop queued last still reaches the arm
+                while self._snapshot_requests:
+                    self._answer(self._snapshot_requests.popleft())
 
     def _thread_main(
         self,
@@ -310,10 +317,20 @@ class World:
             stamp_ns=self.time_ns, closed=g.closing, holding=g.holding, moving=g.moving
         )
 
-    def camera_snapshot(self) -> tuple[int, object, np.ndarray]:
-        """(time_ns, ``scene_geometry()``, T_world_ee) of one instant, between two steps."""
-        with self._lock:
-            return self.time_ns, self.scene_geometry(), self.T_world_ee.copy()
+    def camera_snapshot(self) -> concurrent.futures.Future:
+        """A future of (time_ns, ``scene_geometry()``, T_world_ee) of one instant between two
+        steps: taken after the next step on the world's thread, or now when stepped by hand."""
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+        if self.threaded:
+            self._snapshot_requests.append(fut)
+        else:
+            with self._lock:
+                self._answer(fut)
+        return fut
+
+    def _answer(self, fut: concurrent.futures.Future) -> None:
+        if fut.set_running_or_notify_cancel():
+            fut.set_result((self.time_ns, build_scene(self), self.T_world_ee.copy()))
 
     def set_tip_mass(self, mass_kg: float) -> None:
         """Add (or change, or with 0 remove) an extra point mass at the plug tip [kg]."""

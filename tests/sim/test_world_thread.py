@@ -102,3 +102,15 @@ async def test_an_error_in_a_step_ends_the_coroutine_with_it():
     with pytest.raises(RuntimeError, match="rod diverged"):
         await asyncio.wait_for(world.run(thread=True), timeout=20.0)
     assert not world.threaded
+
+
+async def test_a_camera_snapshot_is_taken_by_the_worlds_thread_between_two_steps(threaded):
+    world, clock, _, stepped_on = threaded
+    await _until(lambda: world.steps >= 1, clock)
+    answered_on: list[int] = []
+    fut = world.camera_snapshot()
+    fut.add_done_callback(lambda f: answered_on.append(threading.get_ident()))
+    t_ns, scene, T_world_ee = await asyncio.wait_for(asyncio.wrap_future(fut), timeout=20.0)
+    assert answered_on and answered_on[0] in stepped_on  # the world's thread, after a step
+    assert (t_ns - world.truth().time_ns) % 5_000_000 == 0  # a step's time (5 ms steps)
+    assert T_world_ee.shape == (4, 4) and scene is not None
