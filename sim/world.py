@@ -147,6 +147,9 @@ class World:
         self._snapshot_requests: collections.deque[concurrent.futures.Future] = collections.deque()
         self.threaded = False
         self._published: tuple[JointState, GripperState] | None = None
+        #: On its own thread: ticks, and how far behind the clock the world was at a tick [ms]
+        self.thread_ticks = 0
+        self.thread_max_behind_ms = 0.0
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
@@ -253,6 +256,8 @@ class World:
                 stop.wait((due - now) / NS_PER_S / clock.speed)
                 continue
             behind = (now - self.time_ns) // dt_ns
+            self.thread_ticks += 1
+            self.thread_max_behind_ms = max(self.thread_max_behind_ms, (now - self.time_ns) / 1e6)
             for _ in range(int(min(max(behind, 1), max_steps))):
                 self.step(dt_ns / NS_PER_S)
             if clock.now_ns() - self.time_ns > 4 * MAX_CATCH_UP_S * NS_PER_S:

@@ -69,6 +69,82 @@ class GcPauses:
         return {"collections": list(self.count), "max_ms": [round(m, 2) for m in self.max_ms]}
 
 
+class LoopTrace:
+    """What the event loop's thread ran: every callback longer than ``min_ns`` as (start, end,
+    name) on the monotonic clock (``asyncio.events.Handle._run`` wrapped while installed), to
+    tell what stood between a late control tick's due time and its start."""
+
+    def __init__(self, min_ns: int = 200_000) -> None:
+        self.min_ns = min_ns
+        self.spans: list[tuple[int, int, str]] = []
+        self._orig: Any = None
+
+    def install(self) -> None:
+        self._orig = orig = asyncio.events.Handle._run
+        spans, min_ns = self.spans, self.min_ns
+
+        def _run(handle: asyncio.events.Handle) -> None:
+            t0 = time.monotonic_ns()
+            orig(handle)
+            t1 = time.monotonic_ns()
+            if t1 - t0 > min_ns:
+                spans.append((t0, t1, _callback_name(handle)))
+
+        asyncio.events.Handle._run = _run  # type: ignore[method-assign]
+
+    def uninstall(self) -> None:
+        if self._orig is not None:
+            asyncio.events.Handle._run = self._orig  # type: ignore[method-assign]
+            self._orig = None
+
+
+def _callback_name(handle: asyncio.events.Handle) -> str:
+    cb = handle._callback  # type: ignore[attr-defined]
+    owner = getattr(cb, "__self__", None)
+    if isinstance(owner, asyncio.Task):
+        return f"task {owner.get_name()}"
+    return getattr(cb, "__qualname__", type(cb).__name__)
+
+
+def late_tick_causes(
+    stamps_ns: list[int],
+    spans: list[tuple[int, int, str]],
+    offset_ns: int = 0,
+    late_ns: int = 2_000_000,
+) -> dict[str, Any]:
+    """For each tick that started more than ``late_ns`` after its due time (the control loop
+    ticks on the clock's grid, never early: due = stamp - stamp mod 10 ms), the other callbacks that ran on
+    the loop's thread between the two: how many late ticks, how much of their lateness those
+    callbacks cover, and which ran longest there. ``offset_ns``: service clock - monotonic
+    clock (the spans' clock)."""
+    spans = sorted((a + offset_ns, b + offset_ns, n) for a, b, n in spans if n != "task control")
+    starts = np.asarray([s[0] for s in spans], dtype=np.int64)
+    late, covered, total = 0, 0, 0
+    by_name: dict[str, int] = {}
+    for t in stamps_ns:
+        lateness = t % PERIOD_NS  # a tick never starts before its due time
+        if lateness <= late_ns:
+            continue
+        due = t - lateness
+        late += 1
+        total += lateness
+        i = int(np.searchsorted(starts, due - 50_000_000))
+        for a, b, name in spans[i:]:
+            if a >= t:
+                break
+            overlap = min(b, t) - max(a, due)
+            if overlap > 0:
+                covered += overlap
+                by_name[name] = by_name.get(name, 0) + overlap
+    top = sorted(by_name.items(), key=lambda kv: -kv[1])[:6]
+    return {
+        "late_ticks": late,
+        "late_ms_total": total * 1e-6,
+        "covered_by_other_callbacks": covered / total if total else 0.0,
+        "top_ms": {k: round(v * 1e-6, 2) for k, v in top},
+    }
+
+
 def busy_processes(n: int, seconds: float) -> list[subprocess.Popen[bytes]]:
     """``n`` processes spinning a CPU for ``seconds`` (they end by themselves)."""
     code = f"import time\nt = time.monotonic() + {seconds}\nwhile time.monotonic() < t: pass\n"
@@ -124,7 +200,7 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
 
 
 async def measure(
-    seconds: float, load: int, rt: RealtimeConfig, warmup_s: float = 3.0
+    seconds: float, load: int, rt: RealtimeConfig, warmup_s: float = 3.0, trace_loop: bool = False
 ) -> dict[str, Any]:
     from drivers.jaco.sender import VelocitySender
     from service.app import Service
@@ -153,6 +229,9 @@ async def measure(
             sender.start()
             pauses = GcPauses()
             gc.callbacks.append(pauses)
+            trace = LoopTrace()
+            if trace_loop:
+                trace.install()
             stamps, seqs = [], []
             t_end = time.monotonic() + seconds
             while time.monotonic() < t_end:
@@ -162,6 +241,7 @@ async def measure(
                     seqs.append(msg.header.seq)
             sender.stop()
             gc.callbacks.remove(pauses)
+            trace.uninstall()
             stop.set()
             runner.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -181,7 +261,14 @@ async def measure(
                 "stale_periods": control.stale_periods,
                 "stale_arm_periods": control.stale_arm_periods,
                 "gc": pauses.summary(),
+                "world_thread": {
+                    "ticks": getattr(svc.world, "thread_ticks", 0),
+                    "max_behind_ms": getattr(svc.world, "thread_max_behind_ms", 0.0),
+                },
             }
+            if trace_loop:
+                offset_ns = svc.clock.now_ns() - time.monotonic_ns()
+                out["late_ticks"] = late_tick_causes(stamps, trace.spans, offset_ns)
     finally:
         for p in procs:
             p.kill()
@@ -201,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         freeze_gc=not args.no_freeze_gc,
     )
-    r = asyncio.run(measure(args.seconds, args.load, rt))
+    r = asyncio.run(measure(args.seconds, args.load, rt, trace_loop=args.trace_loop))
     a, s = r["arm_state"], r["sender"]
     print(
         f"arm/state and the JACO sender, service on the simulator running plug tasks, "
@@ -245,6 +332,15 @@ def run(args: argparse.Namespace) -> int:
         f"garbage collections (gen 0/1/2): {g['collections']}, longest {g['max_ms']} ms"
         f"{' (heap frozen at start)' if rt.freeze_gc else ''}"
     )
+    w = r["world_thread"]
+    print(f"simulated world: {w['ticks']} ticks, at most {w['max_behind_ms']:.1f} ms behind")
+    if "late_ticks" in r:
+        lt = r["late_ticks"]
+        print(
+            f"ticks > 2 ms late: {lt['late_ticks']} ({lt['late_ms_total']:.1f} ms in all), "
+            f"{lt['covered_by_other_callbacks']:.0%} of it other callbacks on the loop's thread: "
+            f"{lt['top_ms']} (ms); the rest: waiting for the GIL"
+        )
     print(
         f"tasks: {len(r['tasks'])} ({', '.join(r['tasks'][:6])}); periods with stale input: "
         f"{r['stale_periods']}, of which the arm state: {r['stale_arm_periods']}"
@@ -290,6 +386,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=(defaults.switch_interval_s or 0.0) * 1e3,
         help="[realtime] switch_interval_s in ms, 0 = CPython's 5 ms "
         f"(default {(defaults.switch_interval_s or 0) * 1e3:g})",
+    )
+    p.add_argument(
+        "--trace-loop",
+        action="store_true",
+        help="time the event loop's callbacks and tell what ran before each late tick",
     )
     p.add_argument(
         "--no-freeze-gc",
