@@ -113,10 +113,10 @@ def late_tick_causes(
     late_ns: int = 2_000_000,
 ) -> dict[str, Any]:
     """For each tick that started more than ``late_ns`` after its due time (the control loop
-    ticks on the clock's grid, never early: due = stamp - stamp mod 10 ms), the other callbacks that ran on
-    the loop's thread between the two: how many late ticks, how much of their lateness those
-    callbacks cover, and which ran longest there. ``offset_ns``: service clock - monotonic
-    clock (the spans' clock)."""
+    ticks on the clock's grid, never early: due = stamp - stamp mod 10 ms), the other callbacks
+    that ran on the loop's thread between the two: how many late ticks, how much of their
+    lateness those callbacks cover, and which ran longest there. ``offset_ns``: service clock
+    minus monotonic clock (the spans' clock)."""
     spans = sorted((a + offset_ns, b + offset_ns, n) for a, b, n in spans if n != "task control")
     starts = np.asarray([s[0] for s in spans], dtype=np.int64)
     late, covered, total = 0, 0, 0

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import pytest
-
 import asyncio
 import gc
 import time
+
+import pytest
 
 from service.bench.loop import (
     GcPauses,
