@@ -99,7 +99,10 @@ class ModelingConfig(Section):
     - max_fit_points: a larger cloud is thinned by a uniform stride before everything else
       (0, the default: never). 2,500 points along 30-40 cm of cable are 60+ per cm: the coefficients
       vary by far less than the points' noise, and every stage costs in proportion.
-    - thread_min_points: clouds this large are fitted in a worker thread (asyncio.to_thread).
+    - thread_min_points: clouds this large are fitted in a worker thread (asyncio.to_thread);
+      smaller ones on the event loop's thread, where the 100 Hz control loop runs: the default 0
+      fits every cloud in a worker (even a small fit's Python takes milliseconds, which delay
+      a control tick).
     """
 
     default_profile: str = "power"
@@ -128,7 +131,7 @@ class ModelingConfig(Section):
     box_min_m: tuple[float, float, float] = (-1.5, -1.5, -1.0)
     box_max_m: tuple[float, float, float] = (1.5, 1.5, 2.0)
     max_outside_fraction: float = Field(default=0.02, ge=0.0, le=1.0)
-    thread_min_points: int = Field(default=1000, ge=0)
+    thread_min_points: int = Field(default=0, ge=0)
     max_fit_points: int = Field(default=0, ge=0)
 
     @model_validator(mode="after")
