@@ -87,3 +87,53 @@ async def test_worker_priority_puts_the_other_threads_under_rr_below_the_loop() 
 def test_workers_must_stay_below_the_loop() -> None:
     with pytest.raises(ValueError, match="must be below priority"):
         RealtimeConfig(priority=3, worker_priority=3)
+
+
+def _on_a_thread(fn) -> tuple[int, int, int]:
+    """The scheduling a new thread has after calling ``fn`` on itself."""
+    out: list[tuple[int, int, int]] = []
+
+    def body() -> None:
+        fn()
+        out.append(scheduling())
+
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    return out[0]
+
+
+@pytest.mark.skipif(not rt_allowed(), reason="no permission for real-time scheduling here")
+def test_the_simulated_world_runs_just_below_the_loop_above_the_workers() -> None:
+    cfg = RealtimeConfig(priority=6, worker_priority=2)
+    assert _on_a_thread(lambda: realtime.world_scheduling(cfg))[:2] == (os.SCHED_FIFO, 5)
+    # no room between the loop and the workers, or no priority at all: left as it was
+    normal = _on_a_thread(lambda: None)
+    tight = RealtimeConfig(priority=3, worker_priority=2)
+    assert _on_a_thread(lambda: realtime.world_scheduling(tight)) == normal
+    assert _on_a_thread(lambda: realtime.world_scheduling(RealtimeConfig())) == normal
+
+
+async def test_freeze_heap_moves_the_start_up_objects_out_of_the_collectors_reach() -> None:
+    import gc
+
+    cfg = RealtimeConfig()
+    assert cfg.freeze_gc  # the default
+    applied = realtime.apply(cfg, asyncio.get_running_loop(), realtime.prepare(cfg))
+    kept = [[k] for k in range(10)]  # containers alive at "start-up": tracked by the collector
+    assert any(o is kept[0] for o in gc.get_objects())
+    realtime.freeze_heap(cfg, applied)
+    try:
+        assert gc.get_freeze_count() >= len(kept)
+        assert not any(o is kept[0] for o in gc.get_objects())  # no collection walks it
+        later = [0]
+        assert any(o is later for o in gc.get_objects())  # what comes after still is
+    finally:
+        realtime.restore(applied)
+    assert gc.get_freeze_count() == 0  # restored: the process's later life is collected again
+    assert any(o is kept[0] for o in gc.get_objects())
+    off = RealtimeConfig(freeze_gc=False)
+    applied = realtime.apply(off, asyncio.get_running_loop(), realtime.prepare(off))
+    realtime.freeze_heap(off, applied)
+    assert gc.get_freeze_count() == 0
+    realtime.restore(applied)
