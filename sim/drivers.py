@@ -14,15 +14,16 @@ through them.
   (wrong shape, NaN, inf) raise DriverError and never reach the arm. Leaving the context stops
   the arm.
 - :class:`SimCamera`: a recorder task snapshots the world's geometry at the camera's rate
-  (cheap); ``next_frame`` takes the newest snapshot not yet delivered whose added latency
+  (cheap; by the world's own thread after a step, when the world steps on one);
+  ``next_frame`` takes the newest snapshot not yet delivered whose added latency
   (``CameraFaults.latency_s``) has passed, renders it in a worker thread
   (``sim.render_sensor.CameraSensor``: noise and faults) and stamps it with the snapshot's world
   time. Dropped frames (a fault knob) are counted in ``frames_dropped`` and skipped. Only
   snapshots are rendered on demand, so an unread camera costs nothing. A camera on the hand
   (``T_parent_camera``: its pose in ``end_effector``) is rendered from the hand's true pose at
   the snapshot; its frame carries the pose the service knows at the frame's stamp,
-  ``T_world_parent(stamp_ns) @ T_parent_camera`` (the control loop's pose history, the path of
-  a RealSense whose extrinsics' parent is ``end_effector``), or the true one without
+  ``T_world_parent(stamp_ns) @ T_parent_camera`` (the control loop's pose history, the path of a
+  RealSense whose extrinsics' parent is ``end_effector``), or the true one without
   ``T_world_parent``.
 """
 
@@ -136,8 +137,15 @@ class SimCamera:
         while True:
             await rate.tick()
             self._k += 1
-            T_ee = None if self._T_parent_camera is None else self._world.T_world_ee.copy()
-            self._snaps.append((self._k, self._world.time_ns, self._world.scene_geometry(), T_ee))
+            if hasattr(self._world, "camera_snapshot"):
+                # taken by the world's thread after its next step (or now, stepped by hand)
+                t_ns, scene, T_ee = await asyncio.wrap_future(self._world.camera_snapshot())
+            else:
+                t_ns, scene = self._world.time_ns, self._world.scene_geometry()
+                T_ee = self._world.T_world_ee.copy()
+            if self._T_parent_camera is None:
+                T_ee = None
+            self._snaps.append((self._k, t_ns, scene, T_ee))
             self._new.set()
 
     async def next_frame(self) -> RGBDFrame:
