@@ -66,6 +66,7 @@ CORRIDOR_RADII = 2.0
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
 OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
+ROI_MAX_SHARE = 0.8  # a region around the prior larger than this share of the image: the image
 
 
 @dataclass(frozen=True)
@@ -109,14 +110,15 @@ class CableChoice:
     candidates: list[Candidate] = field(default_factory=list)
     shape: tuple[int, int] = (0, 0)
     contrast_masks: dict = field(default_factory=dict)  # polarity -> the analysis image's mask
-    analysis: tuple | None = field(default=None, repr=False)  # (small image, responses, scale)
+    # (the analysed cells of the small image, their responses, scale, their origin (x, y))
+    analysis: tuple | None = field(default=None, repr=False)
 
     def told_apart(self, c: Candidate) -> Candidate:
         """The candidate with its channel, level and corridor (what :meth:`mask` needs)."""
         if c.corridor_px > 0 or self.analysis is None:
             return c
-        small, resp_of, s = self.analysis
-        ch, level = _level(small, resp_of[c.polarity], c, s)
+        small, resp_of, s, origin = self.analysis
+        ch, level = _level(small, resp_of[c.polarity], c, s, origin)
         return replace(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
@@ -303,9 +305,10 @@ def _link(ends, tang, keep, width, length, cfg: DetectorConfig) -> _UnionFind:
     return uf
 
 
-def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px):
-    """(The candidates of one polarity's response (analysis image) by rules 3-5 without the
-    depth tests, pixel figures at full resolution; the thresholded mask.)"""
+def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px, origin):
+    """(The candidates of one polarity's response (analysis image cells from ``origin``, (x, y))
+    by rules 3-5 without the depth tests, pixel figures at full resolution; the thresholded
+    mask.)"""
     mask, _ = hysteresis(resp, cfg, min_len_px / s)
     if not mask.any():
         return [], mask
@@ -336,13 +339,14 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     # pieces far too short to be a cable are not worth a candidate (nor an overlay line)
     worth = np.flatnonzero(g_len * s >= 0.5 * min_len_px)
     out = []
+    shift = np.asarray(origin, np.float64) - 0.5  # padded cell -> the image's cell centre
     order = np.argsort(group, kind="stable")
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
     for g in worth:
         members = order[starts[g] : starts[g + 1]]
         lw = length[members]
         idx = np.concatenate([np.arange(off[b], off[b + 1]) for b in members])
-        uv = (pts[idx][:, ::-1].astype(np.float64) - 1.0 + 0.5) * s - 0.5
+        uv = (pts[idx][:, ::-1].astype(np.float64) + shift) * s - 0.5
         out.append(
             Candidate(
                 polarity=polarity,
@@ -469,11 +473,12 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
     return float(grid[cu[:, 1], cu[:, 0]].mean())
 
 
-def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[int, float]:
-    """(best channel, level halfway between the cable's value and its background's)."""
+def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float, origin) -> tuple[int, float]:
+    """(best channel, level halfway between the cable's value and its background's); ``small``
+    holds the analysis image's cells from ``origin`` (x, y)."""
     h, w = small.shape[:2]
-    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int), 0, w - 1)
-    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int), 0, h - 1)
+    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int) - origin[0], 0, w - 1)
+    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int) - origin[1], 0, h - 1)
     strength = [quantile(r[v, u], 0.5) for r in resp_by_channel]
     ch = int(np.argmax(strength))
     val = small[v, u, ch].astype(np.float64)
@@ -491,28 +496,91 @@ def find_cable(
 ) -> CableChoice:
     """THE cable of an RGB uint8 image by the module's rule (never raises for image content).
     ``prior``: the previous frame's chosen cable: its skeleton for continuity, and its polarity
-    is analysed first (the other only when that one yields no cable: half the work at 30 Hz)."""
+    is analysed first (the other only when that one yields no cable: half the work at 30 Hz),
+    in a region of interest around it first (rule 7)."""
     if not isinstance(color, np.ndarray) or color.ndim != 3 or color.shape[2] != 3:
         return CableChoice(False, "not an RGB image")
     h, w = color.shape[:2]
     s = analysis_scale((h, w), cfg)
     size = (max(1, round(w / s)), max(1, round(h / s)))
-    small = cv2.resize(color, size, interpolation=cv2.INTER_AREA) if s > 1 else color
     k = int(np.ceil(cfg.max_width_frac * min(h, w) / s)) + 2
-    se = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 1 - k % 2,) * 2)
+    k += 1 - k % 2  # the structuring element's side (odd)
+    se = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    reach = k - 1  # a closing's (opening's) value depends on the cells this near
+    if prior is not None and len(prior.points_uv):
+        roi = _roi_cells(prior, size, s, reach, cfg)
+        if roi is not None:
+            pol = (prior.polarity,)
+            choice = _analyse(color, roi, size, s, se, pol, cfg, depth_m, intrinsics, prior)
+            if choice.found and not _touches_roi(choice.chosen, roi, size, s, reach):
+                return choice
     order = (DARK, LIGHT) if prior is None or prior.polarity == DARK else (LIGHT, DARK)
+    full = (0, 0, size[0], size[1])
+    return _analyse(color, full, size, s, se, order, cfg, depth_m, intrinsics, prior)
+
+
+def _roi_cells(prior: Candidate, size, s: float, reach: int, cfg: DetectorConfig):
+    """The analysis image's cells (x0, y0, x1, y1) around the prior's skeleton: grown by the
+    motion allowed between frames (``roi_margin_frac`` of the short side) and by the reach of the
+    closing / opening, so that the response where the cable can be is the whole image's; None
+    when that is most of the image anyway (no gain)."""
+    sw, sh = size
+    grow = cfg.roi_margin_frac * min(sw, sh) + reach
+    lo = np.floor((prior.points_uv.min(axis=0) + 0.5) / s - grow).astype(int)
+    hi = np.ceil((prior.points_uv.max(axis=0) + 0.5) / s + grow).astype(int)
+    x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+    x1, y1 = min(int(hi[0]), sw), min(int(hi[1]), sh)
+    if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > ROI_MAX_SHARE * sw * sh:
+        return None
+    return x0, y0, x1, y1
+
+
+def _touches_roi(c: Candidate, roi, size, s: float, k: int) -> bool:
+    """True when the candidate's skeleton comes within ``k`` cells (the closing's reach) of a
+    side of the region that is not the image's side: the cable may go on outside it, and the
+    response there is not the whole image's."""
+    x0, y0, x1, y1 = roi
+    sw, sh = size
+    cu = (c.points_uv[:, 0] + 0.5) / s
+    cv = (c.points_uv[:, 1] + 0.5) / s
+    near = (x0 > 0 and cu.min() < x0 + k) or (y0 > 0 and cv.min() < y0 + k)
+    return bool(near or (x1 < sw and cu.max() > x1 - k) or (y1 < sh and cv.max() > y1 - k))
+
+
+def _small_image(color: np.ndarray, roi, size, s: float) -> np.ndarray:
+    """The analysis image's cells ``roi`` of the color image (area average by s): an integral
+    s averages whole blocks, so only the region's pixels are read; otherwise the whole image is
+    averaged and cut."""
+    x0, y0, x1, y1 = roi
+    if s <= 1:
+        return color[y0:y1, x0:x1]
+    n = int(round(s))
+    h, w = color.shape[:2]
+    if n == s and size == (w // n, h // n):
+        part = color[y0 * n : y1 * n, x0 * n : x1 * n]
+        return cv2.resize(part, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    return cv2.resize(color, size, interpolation=cv2.INTER_AREA)[y0:y1, x0:x1]
+
+
+def _analyse(color, roi, size, s, se, order, cfg, depth_m, intrinsics, prior) -> CableChoice:
+    """Rules 2-6 on the analysis image's cells ``roi``, polarities in ``order`` (the second
+    only when the first yields no cable and there is a prior)."""
+    h, w = color.shape[:2]
+    small = _small_image(color, roi, size, s)
+    origin = (roi[0], roi[1])
     judged, resp_of, masks = [], {}, {}
+    short = min(h, w)
+    w_max = cfg.max_width_frac * short / s
+    min_len = cfg.min_length_frac * short
+    if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
+        min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
     for i, pol in enumerate(order):
         op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
         chans = cv2.split(cv2.morphologyEx(small, op, se))
         resp_of[pol] = chans
         resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
-        short = min(h, w)
-        w_max = cfg.max_width_frac * short / s
-        min_len = cfg.min_length_frac * short
-        if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
-            min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
-        cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, min_len)
+        cands, mask = _candidates(resp, pol, s, cfg, w_max, min_len, origin)
+        masks[pol] = _embedded(mask, roi, size)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
         if prior is not None and i == 0 and any(not c.reason for c in judged):
             break
@@ -525,10 +593,20 @@ def find_cable(
             else f"no cable: {why}"
         )
         return CableChoice(False, reason, candidates=_longest_first(judged), shape=(h, w))
-    choice = CableChoice(True, "", None, judged, (h, w), masks, (small, resp_of, s))
+    choice = CableChoice(True, "", None, judged, (h, w), masks, (small, resp_of, s, origin))
     judged[0] = choice.told_apart(judged[0])  # the others' pixels only when asked for
     choice.chosen = judged[0]
     return choice
+
+
+def _embedded(mask: np.ndarray, roi, size) -> np.ndarray:
+    """The region's mask in the whole analysis image's frame (zero outside it)."""
+    x0, y0, x1, y1 = roi
+    if (x0, y0, x1, y1) == (0, 0, size[0], size[1]):
+        return mask
+    out = np.zeros((size[1], size[0]), np.uint8)
+    out[y0:y1, x0:x1] = mask
+    return out
 
 
 def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:

@@ -171,6 +171,7 @@ class DetectorConfig(Section):
     min_elongation: float = Field(default=10.0, ge=1.0)
     max_turn_deg: float = Field(default=60.0, gt=0.0, le=180.0)
     link_max_deg: float = Field(default=45.0, gt=0.0, le=90.0)
+    roi_margin_frac: float = Field(default=0.05, ge=0.0, le=1.0)
     cable_diameter_m: float = Field(default=0.008, gt=0.0, le=0.1)
     min_depth_fraction: float = Field(default=0.2, ge=0.0, le=1.0)
     depth_min_m: float = Field(default=0.1, ge=0.0)
