@@ -56,7 +56,6 @@ MAD_SIGMAS = 6.0
 ROBUST_SIGMA = 1.4826  # MAD -> sigma for a normal distribution
 DARK, LIGHT = "dark", "light"
 _CLOSE_3 = np.ones((3, 3), np.uint8)
-_LEVELS = np.arange(256)
 BORDER_SHARE = 0.5  # a candidate with more of its skeleton than this along the image's edge
 # the pixels kept reach this many (95th-percentile) radii from the skeleton: a plug twice as
 # thick as its cable is kept whole
@@ -186,31 +185,10 @@ def hysteresis(resp: np.ndarray, cfg: DetectorConfig, min_len: float) -> tuple[n
     """(uint8 0/1 mask, high threshold) of a response image by the module's rule 3; pieces that
     cannot hold a curve ``min_len`` pixels long (fewer pixels, or a box diagonal below a quarter
     of it: coiled tighter than a cable bends) are left out before any skeleton is made."""
-    hist = cv2.calcHist([resp], [0], None, [256], [0, 256]).ravel()
-    cdf = np.cumsum(hist)
-    half = 0.5 * cdf[-1]
-    med = int(np.searchsorted(cdf, half))
-    # MAD from the histogram: the count within t of the median is cdf[med + t] - cdf[med - t - 1]
-    up = cdf[np.minimum(med + _LEVELS, 255)]
-    down = np.where(med - _LEVELS - 1 >= 0, cdf[np.maximum(med - _LEVELS - 1, 0)], 0.0)
-    mad = float(np.searchsorted(up - down >= half, True))
-    hi = max(otsu_level(hist), med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
-    _, low = cv2.threshold(resp, 0.5 * hi - 0.5, 1, cv2.THRESH_BINARY)
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        low, 8, cv2.CV_32S, cv2.CCL_GRANA
-    )
-    seeds = cv2.findNonZero(cv2.compare(resp, hi, cv2.CMP_GE))
-    if seeds is None:
-        return np.zeros_like(low), hi
-    lut = np.zeros(n, np.uint8)
-    seeds = seeds.reshape(-1, 2)
-    lut[labels[seeds[:, 1], seeds[:, 0]]] = 1
-    bw, bh = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
-    lut[(stats[:, cv2.CC_STAT_AREA] < min_len) | (bw * bw + bh * bh < (0.25 * min_len) ** 2)] = 0
-    lut[0] = 0
-    if lut[1:].all():
-        return low, hi
-    return lut[labels], hi
+    med, mad, otsu = sk.levels(sk.histogram(resp))
+    hi = max(otsu, med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
+    # the weak level as cv2.threshold(resp, hi / 2 - 1 / 2) kept it: resp > hi / 2 - 1 / 2
+    return sk.hysteresis_fill(resp, 0.5 * hi - 0.5, hi, min_len, 0.25 * min_len), hi
 
 
 def quantile(x: np.ndarray, q: float) -> float:
@@ -218,24 +196,6 @@ def quantile(x: np.ndarray, q: float) -> float:
     overhead is 10x the work for a few hundred values)."""
     k = min(len(x) - 1, max(0, int(round(q * (len(x) - 1)))))
     return float(np.partition(x, k)[k])
-
-
-def _hist_median(hist: np.ndarray) -> float:
-    c = np.cumsum(hist)
-    return float(np.searchsorted(c, 0.5 * c[-1]))
-
-
-def otsu_level(hist: np.ndarray) -> float:
-    """Otsu's threshold of a 256-bin histogram (the level maximising the between-class
-    variance); the value t splits x < t from x >= t."""
-    p = hist / max(hist.sum(), 1.0)
-    w0 = np.cumsum(p)
-    mu = np.cumsum(p * np.arange(256))
-    mu_t = mu[-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        var = (mu_t * w0 - mu) ** 2 / (w0 * (1.0 - w0))
-    var[~np.isfinite(var)] = 0.0
-    return float(np.argmax(var)) + 1.0
 
 
 class _UnionFind:

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 
 from service.perception.config import CableConfig
+from service.perception.pixel_kernels import cable_pieces
 from service.perception.scratch import scratch
 
 _WINDOW_3 = np.ones((3, 3), np.uint8)
@@ -47,19 +48,6 @@ class CablePixels:
     uu: np.ndarray
     vv: np.ndarray
     body: np.ndarray  # uint8 0/255; a scratch array (service.perception.scratch)
-
-
-def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
-    """The pixels of ``mask`` (uint8 0/255) deeper than a masked 8-neighbour by more than
-    ``jump_m`` (uint8 0/255, a scratch array: valid until the next call)."""
-    shape = mask.shape
-    z = scratch("behind_z", shape, np.float32)
-    z.fill(np.inf)
-    cv2.copyTo(z_m, mask, z)
-    step = cv2.erode(z, _WINDOW_3, dst=scratch("behind_step", shape, np.float32))
-    cv2.subtract(z, step, dst=step)  # inf - inf = nan: never an edge
-    out = cv2.compare(step, float(jump_m), cv2.CMP_GT, dst=scratch("behind", shape, np.uint8))
-    return cv2.bitwise_and(out, mask, dst=out)
 
 
 def is_recess(
@@ -129,28 +117,19 @@ def cable_pixels(
         np.copyto(dark, seen)
     else:
         cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=dark)
-    ranged = scratch("ranged", shape, np.uint8)
-    cv2.inRange(z, cfg.depth_min_m, cfg.depth_max_m, dst=ranged)
-    cut = cv2.bitwise_and(dark, ranged, dst=scratch("cut", shape, np.uint8))  # NaN: not ranged
-    cv2.subtract(cut, behind_edges(cut, z, cfg.depth_jump_m), dst=cut)
-    link = cv2.subtract(dark, ranged, dst=scratch("link", shape, np.uint8))
-    cv2.bitwise_or(cut, link, dst=link)  # the cut + dark pixels without a return
-    nz = cv2.findNonZero(cut)  # (u, v) row-major like np.nonzero, 10x faster
-    nz = np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
-    uu, vv = nz[:, 0], nz[:, 1]
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        link,
-        8,
-        cv2.CV_32S,
-        cv2.CCL_GRANA,  # 3x faster than the default here
-        labels=scratch("labels", shape, np.int32),
-    )
+    labels = scratch("labels", shape, np.int32)
+    dmin, dmax = cfg.depth_min_m, cfg.depth_max_m
+    uu, vv, stats = cable_pieces(dark, z, dmin, dmax, cfg.depth_jump_m, labels)
+    n = len(stats)
     area = stats[:, cv2.CC_STAT_AREA].copy()
     area[0] = 0
     if n > 1 and cfg.recess_margin_m is not None:
         cand = np.flatnonzero(area >= cfg.min_component_fraction * area.max())
         cand = cand[cand != int(np.argmax(area))]  # the largest: the box's cable (and the cost)
-        drop_recesses(labels, stats, area, cand, dark, ranged, z, cfg.recess_margin_m)
+        if len(cand):
+            ranged = scratch("ranged", shape, np.uint8)
+            cv2.inRange(z, dmin, dmax, dst=ranged)
+            drop_recesses(labels, stats, area, cand, dark, ranged, z, cfg.recess_margin_m)
     keep = area >= cfg.min_component_fraction * area.max() if n > 1 else area > 0
     keep &= area > 0
     if keep[1:].all():

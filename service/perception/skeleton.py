@@ -11,6 +11,10 @@ the two passes here are short loops.
 - :func:`trace_branches`: the skeleton without the clusters, as simple paths each ordered from
   one end to the other, with the cluster each end touches.
 - :func:`branch_shape`: length, sharpest bend and end tangents of each path.
+- :func:`histogram`, :func:`levels`, :func:`hysteresis_fill`: the response's histogram, its
+  median, MAD and Otsu's threshold, and its hysteresis mask (flood fills from the strong pixels
+  over the weak ones; small pieces dropped): one pass each instead of OpenCV's labelling of
+  every weak piece and a lookup over the whole image.
 
 All work on the skeleton's pixel list, not the whole image.
 
@@ -293,8 +297,118 @@ def branch_shape(pts: np.ndarray, offsets: np.ndarray, step: np.ndarray):
     return length, turn, tang
 
 
+@numba.njit(cache=True, nogil=True)
+def histogram(img: np.ndarray) -> np.ndarray:
+    """The 256-bin histogram (float64) of a uint8 image (four partial histograms: successive
+    pixels of one level do not wait on each other's increment)."""
+    part = np.zeros((4, 256), np.int32)
+    h, w = img.shape
+    for r in range(h):
+        c = 0
+        while c + 4 <= w:
+            part[0, img[r, c]] += 1
+            part[1, img[r, c + 1]] += 1
+            part[2, img[r, c + 2]] += 1
+            part[3, img[r, c + 3]] += 1
+            c += 4
+        while c < w:
+            part[0, img[r, c]] += 1
+            c += 1
+    hist = np.zeros(256, np.float64)
+    for k in range(256):
+        hist[k] = part[0, k] + part[1, k] + part[2, k] + part[3, k]
+    return hist
+
+
+@numba.njit(cache=True, nogil=True)
+def levels(hist: np.ndarray):
+    """(median, median absolute deviation, Otsu's threshold) of a 256-bin histogram, in levels:
+    the median is the first level whose cumulative count reaches half; the MAD the smallest t
+    with half the count within [median - t, median + t]; Otsu's threshold (the level t splitting
+    x < t from x >= t) maximises the between-class variance."""
+    cdf = np.cumsum(hist)
+    half = 0.5 * cdf[255]
+    med = 0
+    while med < 255 and cdf[med] < half:
+        med += 1
+    mad = 256
+    for t in range(256):
+        up = cdf[min(med + t, 255)]
+        down = cdf[med - t - 1] if med - t - 1 >= 0 else 0.0
+        if up - down >= half:
+            mad = t
+            break
+    total = max(cdf[255], 1.0)
+    w0, mu, mu_t = 0.0, 0.0, 0.0
+    for k in range(256):
+        mu_t += hist[k] / total * k
+    best, arg = -1.0, 0
+    for k in range(256):
+        p = hist[k] / total
+        w0 += p
+        mu += p * k
+        den = w0 * (1.0 - w0)
+        var = (mu_t * w0 - mu) ** 2 / den if den != 0.0 else 0.0
+        if not np.isfinite(var):
+            var = 0.0
+        if var > best:
+            best, arg = var, k
+    return float(med), float(mad), float(arg) + 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def hysteresis_fill(resp: np.ndarray, low: float, high: float, min_area: float, min_diag: float):
+    """uint8 0/1 mask: the 8-connected pieces of ``resp > low`` that hold a pixel ``>= high``
+    (flood fills from those seeds), less the pieces of fewer than ``min_area`` pixels or whose
+    bounding box's diagonal ((w² + h²), w, h in pixels as OpenCV's stats count them) is below
+    ``min_diag``. Only the pieces reached are visited."""
+    h, w = resp.shape
+    out = np.zeros((h, w), np.uint8)
+    stack = np.empty(h * w, np.int64)
+    piece = np.empty(h * w, np.int64)
+    for r0 in range(h):
+        for c0 in range(w):
+            if resp[r0, c0] < high or out[r0, c0] != 0:
+                continue
+            out[r0, c0] = 1
+            stack[0] = r0 * w + c0
+            top, n = 1, 0
+            rmin, rmax, cmin, cmax = r0, r0, c0, c0
+            while top > 0:
+                top -= 1
+                q = stack[top]
+                piece[n] = q
+                n += 1
+                r, c = q // w, q % w
+                rmin, rmax = min(rmin, r), max(rmax, r)
+                cmin, cmax = min(cmin, c), max(cmax, c)
+                for dr in range(-1, 2):
+                    r2 = r + dr
+                    if r2 < 0 or r2 >= h:
+                        continue
+                    for dc in range(-1, 2):
+                        c2 = c + dc
+                        if c2 < 0 or c2 >= w or out[r2, c2] != 0 or resp[r2, c2] <= low:
+                            continue
+                        out[r2, c2] = 1
+                        stack[top] = r2 * w + c2
+                        top += 1
+            bw, bh = cmax - cmin + 1, rmax - rmin + 1
+            if n < min_area or bw * bw + bh * bh < min_diag * min_diag:
+                for i in range(n):  # marked 2: visited, not kept (no second fill from it)
+                    out[piece[i] // w, piece[i] % w] = 2
+    for r in range(h):
+        for c in range(w):
+            if out[r, c] == 2:
+                out[r, c] = 0
+    return out
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
+    from service.perception import pixel_kernels
+
+    pixel_kernels.warm_up()
     img = np.zeros((8, 8), np.uint8)
     img[2:6, 2:6] = 1
     rr, cc = thin(img)
@@ -303,3 +417,6 @@ def warm_up() -> None:
     step = np.ones(len(off) - 1, np.int64)
     split_at_bends(pts, off, ends, step, 1.0)
     branch_shape(pts, off, step)
+    resp = np.zeros((8, 8), np.uint8)
+    hysteresis_fill(resp, 1.0, 2.0, 1.0, 1.0)
+    levels(histogram(resp))

@@ -1,0 +1,54 @@
+"""The one-pass box kernel against the OpenCV sequence it replaces (range test, masked
+erosion for the depth-edge cut, 8-connected labelling), on random boxes with NaN holes and
+depth steps."""
+
+import cv2
+import numpy as np
+
+from service.perception.pixel_kernels import cable_pieces
+
+
+def _opencv(dark, z, lo, hi, jump):
+    ranged = cv2.inRange(z, lo, hi)
+    cut = cv2.bitwise_and(dark, ranged)
+    zz = np.full(z.shape, np.inf, np.float32)
+    cv2.copyTo(z, cut, zz)
+    step = cv2.erode(zz, np.ones((3, 3), np.uint8))
+    behind = cv2.bitwise_and(cv2.compare(cv2.subtract(zz, step), jump, cv2.CMP_GT), cut)
+    cut = cv2.subtract(cut, behind)
+    link = cv2.bitwise_or(cv2.subtract(dark, ranged), cut)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(link, connectivity=8)
+    return cut, n, labels, stats
+
+
+def test_cable_pieces_matches_the_opencv_rule():
+    rng = np.random.default_rng(3)
+    for trial in range(20):
+        h, w = rng.integers(5, 60, 2)
+        dark = np.where(rng.random((h, w)) < 0.45, 255, 0).astype(np.uint8)
+        z = rng.choice([0.5, 0.52, 0.6, 1.0, 2.5, 0.05], size=(h, w)).astype(np.float32)
+        z[rng.random((h, w)) < 0.1] = np.nan
+        view = np.zeros((h, w + 3), np.float32)
+        view[:, 1 : w + 1] = z  # a strided view, as the box of the frame's depth is
+        labels = np.full((h, w), -7, np.int32)
+        uu, vv, stats = cable_pieces(dark, view[:, 1 : w + 1], 0.1, 2.0, 0.015, labels)
+        cut, n, ref_labels, ref_stats = _opencv(dark, z, 0.1, 2.0, 0.015)
+        ref_v, ref_u = np.nonzero(cut)
+        assert np.array_equal(uu, ref_u) and np.array_equal(vv, ref_v), trial
+        assert len(stats) == n, trial
+        # the same partition: each of our pieces is exactly one of OpenCV's, with its stats
+        assert np.array_equal(labels == 0, ref_labels == 0)
+        for k in range(1, n):
+            (idx,) = np.nonzero(labels.ravel() == k)
+            other = np.unique(ref_labels.ravel()[idx])
+            assert len(other) == 1 and (ref_labels == other[0]).sum() == len(idx)
+            assert np.array_equal(stats[k], ref_stats[other[0]])
+
+
+def test_cable_pieces_empty_and_all_dark():
+    z = np.full((4, 5), 0.5, np.float32)
+    labels = np.zeros((4, 5), np.int32)
+    uu, vv, stats = cable_pieces(np.zeros((4, 5), np.uint8), z, 0.1, 2.0, 0.015, labels)
+    assert len(uu) == 0 and len(stats) == 1 and not labels.any()
+    uu, vv, stats = cable_pieces(np.full((4, 5), 255, np.uint8), z, 0.1, 2.0, 0.015, labels)
+    assert len(uu) == 20 and len(stats) == 2 and stats[1].tolist() == [0, 0, 5, 4, 20]
