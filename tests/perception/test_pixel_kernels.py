@@ -8,6 +8,11 @@ import numpy as np
 from service.perception.pixel_kernels import cable_pieces
 
 
+def _uv(dark):
+    nz = cv2.findNonZero(dark)
+    return np.zeros((0, 2), np.int32) if nz is None else nz.reshape(-1, 2)
+
+
 def _opencv(dark, z, lo, hi, jump):
     ranged = cv2.inRange(z, lo, hi)
     cut = cv2.bitwise_and(dark, ranged)
@@ -31,7 +36,7 @@ def test_cable_pieces_matches_the_opencv_rule():
         view = np.zeros((h, w + 3), np.float32)
         view[:, 1 : w + 1] = z  # a strided view, as the box of the frame's depth is
         labels = np.full((h, w), -7, np.int32)
-        uu, vv, stats = cable_pieces(dark, view[:, 1 : w + 1], 0.1, 2.0, 0.015, labels)
+        uu, vv, stats = cable_pieces(_uv(dark), view[:, 1 : w + 1], 0.1, 2.0, 0.015, labels)
         cut, n, ref_labels, ref_stats = _opencv(dark, z, 0.1, 2.0, 0.015)
         ref_v, ref_u = np.nonzero(cut)
         assert np.array_equal(uu, ref_u) and np.array_equal(vv, ref_v), trial
@@ -48,7 +53,7 @@ def test_cable_pieces_matches_the_opencv_rule():
 def test_cable_pieces_empty_and_all_dark():
     z = np.full((4, 5), 0.5, np.float32)
     labels = np.zeros((4, 5), np.int32)
-    uu, vv, stats = cable_pieces(np.zeros((4, 5), np.uint8), z, 0.1, 2.0, 0.015, labels)
+    uu, vv, stats = cable_pieces(_uv(np.zeros((4, 5), np.uint8)), z, 0.1, 2.0, 0.015, labels)
     assert len(uu) == 0 and len(stats) == 1 and not labels.any()
-    uu, vv, stats = cable_pieces(np.full((4, 5), 255, np.uint8), z, 0.1, 2.0, 0.015, labels)
+    uu, vv, stats = cable_pieces(_uv(np.full((4, 5), 255, np.uint8)), z, 0.1, 2.0, 0.015, labels)
     assert len(uu) == 20 and len(stats) == 2 and stats[1].tolist() == [0, 0, 5, 4, 20]
