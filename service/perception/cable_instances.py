@@ -35,6 +35,13 @@ any colour channel.
    with the previous frame's cable, ``prior``): the longest, clearest curve, and the same one
    as before; never the largest blob (a shadow beside a cable is fainter than the cable). None
    accepted: no cable.
+7. **Region of interest** (with a prior, at 30 Hz): rules 1-6 first on the analysis cells
+   around the prior's skeleton, grown by ``roi_margin_frac`` of the short side (how far the
+   cable may move in a frame) and by the closing's reach (the side of the structuring element:
+   inside that the response is the whole image's), the prior's polarity only; thresholds are
+   set on that region (rule 3, per image region). The whole image as above when no cable is
+   accepted there or the chosen one comes within the reach of a side of the region that is not
+   the image's (it may go on outside).
 
 :meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
 around its skeleton, the pixels of its best channel on its side of the level halfway between the

@@ -155,8 +155,11 @@ class DetectorConfig(Section):
     wide and bends by at most ``max_turn_deg`` between chords two widths long. With depth: at least
     ``min_depth_fraction`` of it has a return, within [depth_min_m, depth_max_m] (the
     workspace), and its width matches a cable of ``cable_diameter_m`` at that depth (between
-    half and twice f d / Z, give or take the pixel blur). Relative sizes, not pixels: the same
-    rule on a 640x480 wrist frame and on a 12 MP photo.
+    half and twice f d / Z, give or take the pixel blur). With the previous frame's cable (the
+    node's prior) only the region around it, grown by ``roi_margin_frac`` of the short side (the
+    motion allowed between frames) and the closing's reach, is analysed first; the whole image
+    when the cable is not found there or comes near the region's side. Relative sizes, not
+    pixels: the same rule on a 640x480 wrist frame and on a 12 MP photo.
     yolo: ``model_path`` to an ONNX export (YOLOv5 or YOLOv8 layout, ``layout`` "auto" guesses
     from the output's shape), square ``input_size_px``, ``conf`` score threshold, ``iou`` NMS
     threshold, ``class_id`` the cable's class (None: any class).

@@ -162,6 +162,29 @@ def test_continuity_prefers_the_previous_cable():
         assert np.abs(again.chosen.points_uv[:, 1].mean() - prior_line[:, 1].mean()) < 30
 
 
+def test_region_around_the_prior_and_the_whole_image_when_the_cable_left_it():
+    """With a prior the region around it is analysed (the analysis' origin is inside the
+    image) and finds the cable the whole image finds; a cable that moved out of the region is
+    still found (the whole image) on its drawn line."""
+    img = wall(7)
+    here = curve(60, 60, 300, 90, 20)  # the upper left: the region is a part of the image
+    draw(img, here, (30, 30, 30), 5)
+    first = find_cable(img, CFG)
+    assert first.found and first.analysis[3] == (0, 0)
+    again = find_cable(img, CFG, prior=first.chosen)
+    assert again.found and again.analysis[3] != (0, 0)
+    assert abs(again.chosen.length_px - first.chosen.length_px) < 0.05 * first.chosen.length_px
+    sel = again.full_mask(img) > 0
+    assert precision(sel, truth_mask(img.shape[:2], here, 5)) > 0.9
+    moved = wall(7)
+    there = curve(300, 380, 600, 420, -20)  # far outside the region around the prior
+    draw(moved, there, (30, 30, 30), 5)
+    after = find_cable(moved, CFG, prior=first.chosen)
+    assert after.found and after.analysis[3] == (0, 0)  # the whole image
+    sel = after.full_mask(moved) > 0
+    assert precision(sel, truth_mask(moved.shape[:2], there, 5)) > 0.9
+
+
 def test_skeleton_kernels():
     img = np.zeros((60, 80), np.uint8)
     cv2.line(img, (8, 30), (70, 30), 1, 7)  # the border stays 0 (the kernels' contract)
