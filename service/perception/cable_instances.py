@@ -67,6 +67,7 @@ BORDER_SHARE = 0.5  # a candidate with more of its skeleton than this along the 
 # the pixels kept reach this many (95th-percentile) radii from the skeleton: a plug twice as
 # thick as its cable is kept whole
 CORRIDOR_RADII = 2.0
+CORRIDOR_STEP_DIV = 4.0  # the corridor's polyline has a vertex every corridor / 4 pixels
 # a cable stands in front of what is beside it by at least half its diameter (lying on a wall:
 # its whole diameter); an edge, a shadow or a painted line is flush with one side
 STANDOFF_DIAMETERS = 0.5
@@ -146,8 +147,11 @@ class CableChoice:
             return None
         u0, v0, u1, v1 = box
         corridor = np.zeros((v1 - v0, u1 - u0), np.uint8)
-        paths = [np.round(p - (u0, v0)).astype(np.int32).reshape(-1, 1, 2) for p in c.paths()]
-        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper
+        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper;
+        # through every few skeleton pixels only (chords within a pixel of the skeleton's path,
+        # against a corridor of ~10 px; each vertex costs a disc)
+        step = max(1, int(c.corridor_px / CORRIDOR_STEP_DIV))
+        paths = [_vertices(np.round(p - (u0, v0)).astype(np.int32), step) for p in c.paths()]
         cv2.polylines(corridor, paths, False, 255, 2 * int(np.ceil(c.corridor_px)) + 1)
         chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
         op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
@@ -160,6 +164,7 @@ class CableChoice:
             a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
             b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
             crop = cv2.dilate(small[a0:a1, b0:b1], _CLOSE_3)
+            crop *= 255  # 0/255 on the small crop, not on the box
             # the crop's cells onto the box's pixels (nearest; the crop starts at or before v0)
             big = cv2.resize(
                 crop,
@@ -170,7 +175,7 @@ class CableChoice:
             near = np.zeros_like(side)
             part = big[dv : dv + side.shape[0], du : du + side.shape[1]]
             near[: part.shape[0], : part.shape[1]] = part
-            cv2.bitwise_and(side, near * 255, dst=side)
+            cv2.bitwise_and(side, near, dst=side)
         return side
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
@@ -181,6 +186,14 @@ class CableChoice:
             u0, v0, u1, v1 = self.box_uv()
             out[v0:v1, u0:u1] = m
         return out
+
+
+def _vertices(p: np.ndarray, step: int) -> np.ndarray:
+    """Every ``step``-th point of an (n, 2) path and its last, as polylines takes them."""
+    v = p[::step]
+    if (len(p) - 1) % step:
+        v = np.concatenate([v, p[-1:]])
+    return np.ascontiguousarray(v).reshape(-1, 1, 2)
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
