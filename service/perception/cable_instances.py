@@ -35,6 +35,13 @@ any colour channel.
    with the previous frame's cable, ``prior``): the longest, clearest curve, and the same one
    as before; never the largest blob (a shadow beside a cable is fainter than the cable). None
    accepted: no cable.
+7. **Region of interest** (with a prior, at 30 Hz): rules 1-6 first on the analysis cells
+   around the prior's skeleton, grown by ``roi_margin_frac`` of the short side (how far the
+   cable may move in a frame) and by the closing's reach (the side of the structuring element:
+   inside that the response is the whole image's), the prior's polarity only; thresholds are
+   set on that region (rule 3, per image region). The whole image as above when no cable is
+   accepted there or the chosen one comes within the reach of a side of the region that is not
+   the image's (it may go on outside).
 
 :meth:`CableChoice.mask` gives the chosen cable's pixels at full resolution: inside a corridor
 around its skeleton, the pixels of its best channel on its side of the level halfway between the
@@ -56,16 +63,17 @@ MAD_SIGMAS = 6.0
 ROBUST_SIGMA = 1.4826  # MAD -> sigma for a normal distribution
 DARK, LIGHT = "dark", "light"
 _CLOSE_3 = np.ones((3, 3), np.uint8)
-_LEVELS = np.arange(256)
 BORDER_SHARE = 0.5  # a candidate with more of its skeleton than this along the image's edge
 # the pixels kept reach this many (95th-percentile) radii from the skeleton: a plug twice as
 # thick as its cable is kept whole
 CORRIDOR_RADII = 2.0
+CORRIDOR_STEP_DIV = 4.0  # the corridor's polyline has a vertex every corridor / 4 pixels
 # a cable stands in front of what is beside it by at least half its diameter (lying on a wall:
 # its whole diameter); an edge, a shadow or a painted line is flush with one side
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
 OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
+ROI_MAX_SHARE = 0.8  # a region around the prior larger than this share of the image: the image
 
 
 @dataclass(frozen=True)
@@ -109,14 +117,15 @@ class CableChoice:
     candidates: list[Candidate] = field(default_factory=list)
     shape: tuple[int, int] = (0, 0)
     contrast_masks: dict = field(default_factory=dict)  # polarity -> the analysis image's mask
-    analysis: tuple | None = field(default=None, repr=False)  # (small image, responses, scale)
+    # (the analysed cells of the small image, their responses, scale, their origin (x, y))
+    analysis: tuple | None = field(default=None, repr=False)
 
     def told_apart(self, c: Candidate) -> Candidate:
         """The candidate with its channel, level and corridor (what :meth:`mask` needs)."""
         if c.corridor_px > 0 or self.analysis is None:
             return c
-        small, resp_of, s = self.analysis
-        ch, level = _level(small, resp_of[c.polarity], c, s)
+        small, resp_of, s, origin = self.analysis
+        ch, level = _level(small, resp_of[c.polarity], c, s, origin)
         return replace(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
@@ -138,8 +147,11 @@ class CableChoice:
             return None
         u0, v0, u1, v1 = box
         corridor = np.zeros((v1 - v0, u1 - u0), np.uint8)
-        paths = [np.round(p - (u0, v0)).astype(np.int32).reshape(-1, 1, 2) for p in c.paths()]
-        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper
+        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper;
+        # through every few skeleton pixels only (chords within a pixel of the skeleton's path,
+        # against a corridor of ~10 px; each vertex costs a disc)
+        step = max(1, int(c.corridor_px / CORRIDOR_STEP_DIV))
+        paths = [_vertices(np.round(p - (u0, v0)).astype(np.int32), step) for p in c.paths()]
         cv2.polylines(corridor, paths, False, 255, 2 * int(np.ceil(c.corridor_px)) + 1)
         chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
         op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
@@ -152,6 +164,7 @@ class CableChoice:
             a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
             b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
             crop = cv2.dilate(small[a0:a1, b0:b1], _CLOSE_3)
+            crop *= 255  # 0/255 on the small crop, not on the box
             # the crop's cells onto the box's pixels (nearest; the crop starts at or before v0)
             big = cv2.resize(
                 crop,
@@ -162,7 +175,7 @@ class CableChoice:
             near = np.zeros_like(side)
             part = big[dv : dv + side.shape[0], du : du + side.shape[1]]
             near[: part.shape[0], : part.shape[1]] = part
-            cv2.bitwise_and(side, near * 255, dst=side)
+            cv2.bitwise_and(side, near, dst=side)
         return side
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
@@ -175,6 +188,14 @@ class CableChoice:
         return out
 
 
+def _vertices(p: np.ndarray, step: int) -> np.ndarray:
+    """Every ``step``-th point of an (n, 2) path and its last, as polylines takes them."""
+    v = p[::step]
+    if (len(p) - 1) % step:
+        v = np.concatenate([v, p[-1:]])
+    return np.ascontiguousarray(v).reshape(-1, 1, 2)
+
+
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
     """The factor (>= 1) that brings the short side to ``analysis_px``."""
     return max(1.0, min(shape) / cfg.analysis_px)
@@ -184,31 +205,10 @@ def hysteresis(resp: np.ndarray, cfg: DetectorConfig, min_len: float) -> tuple[n
     """(uint8 0/1 mask, high threshold) of a response image by the module's rule 3; pieces that
     cannot hold a curve ``min_len`` pixels long (fewer pixels, or a box diagonal below a quarter
     of it: coiled tighter than a cable bends) are left out before any skeleton is made."""
-    hist = cv2.calcHist([resp], [0], None, [256], [0, 256]).ravel()
-    cdf = np.cumsum(hist)
-    half = 0.5 * cdf[-1]
-    med = int(np.searchsorted(cdf, half))
-    # MAD from the histogram: the count within t of the median is cdf[med + t] - cdf[med - t - 1]
-    up = cdf[np.minimum(med + _LEVELS, 255)]
-    down = np.where(med - _LEVELS - 1 >= 0, cdf[np.maximum(med - _LEVELS - 1, 0)], 0.0)
-    mad = float(np.searchsorted(up - down >= half, True))
-    hi = max(otsu_level(hist), med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
-    _, low = cv2.threshold(resp, 0.5 * hi - 0.5, 1, cv2.THRESH_BINARY)
-    n, labels, stats, _ = cv2.connectedComponentsWithStatsWithAlgorithm(
-        low, 8, cv2.CV_32S, cv2.CCL_GRANA
-    )
-    seeds = cv2.findNonZero(cv2.compare(resp, hi, cv2.CMP_GE))
-    if seeds is None:
-        return np.zeros_like(low), hi
-    lut = np.zeros(n, np.uint8)
-    seeds = seeds.reshape(-1, 2)
-    lut[labels[seeds[:, 1], seeds[:, 0]]] = 1
-    bw, bh = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
-    lut[(stats[:, cv2.CC_STAT_AREA] < min_len) | (bw * bw + bh * bh < (0.25 * min_len) ** 2)] = 0
-    lut[0] = 0
-    if lut[1:].all():
-        return low, hi
-    return lut[labels], hi
+    med, mad, otsu = sk.levels(sk.histogram(resp))
+    hi = max(otsu, med + MAD_SIGMAS * ROBUST_SIGMA * mad, 255.0 * cfg.min_contrast)
+    # the weak level as cv2.threshold(resp, hi / 2 - 1 / 2) kept it: resp > hi / 2 - 1 / 2
+    return sk.hysteresis_fill(resp, 0.5 * hi - 0.5, hi, min_len, 0.25 * min_len), hi
 
 
 def quantile(x: np.ndarray, q: float) -> float:
@@ -216,24 +216,6 @@ def quantile(x: np.ndarray, q: float) -> float:
     overhead is 10x the work for a few hundred values)."""
     k = min(len(x) - 1, max(0, int(round(q * (len(x) - 1)))))
     return float(np.partition(x, k)[k])
-
-
-def _hist_median(hist: np.ndarray) -> float:
-    c = np.cumsum(hist)
-    return float(np.searchsorted(c, 0.5 * c[-1]))
-
-
-def otsu_level(hist: np.ndarray) -> float:
-    """Otsu's threshold of a 256-bin histogram (the level maximising the between-class
-    variance); the value t splits x < t from x >= t."""
-    p = hist / max(hist.sum(), 1.0)
-    w0 = np.cumsum(p)
-    mu = np.cumsum(p * np.arange(256))
-    mu_t = mu[-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        var = (mu_t * w0 - mu) ** 2 / (w0 * (1.0 - w0))
-    var[~np.isfinite(var)] = 0.0
-    return float(np.argmax(var)) + 1.0
 
 
 class _UnionFind:
@@ -303,9 +285,10 @@ def _link(ends, tang, keep, width, length, cfg: DetectorConfig) -> _UnionFind:
     return uf
 
 
-def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px):
-    """(The candidates of one polarity's response (analysis image) by rules 3-5 without the
-    depth tests, pixel figures at full resolution; the thresholded mask.)"""
+def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_len_px, origin):
+    """(The candidates of one polarity's response (analysis image cells from ``origin``, (x, y))
+    by rules 3-5 without the depth tests, pixel figures at full resolution; the thresholded
+    mask.)"""
     mask, _ = hysteresis(resp, cfg, min_len_px / s)
     if not mask.any():
         return [], mask
@@ -336,13 +319,14 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     # pieces far too short to be a cable are not worth a candidate (nor an overlay line)
     worth = np.flatnonzero(g_len * s >= 0.5 * min_len_px)
     out = []
+    shift = np.asarray(origin, np.float64) - 0.5  # padded cell -> the image's cell centre
     order = np.argsort(group, kind="stable")
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
     for g in worth:
         members = order[starts[g] : starts[g + 1]]
         lw = length[members]
         idx = np.concatenate([np.arange(off[b], off[b + 1]) for b in members])
-        uv = (pts[idx][:, ::-1].astype(np.float64) - 1.0 + 0.5) * s - 0.5
+        uv = (pts[idx][:, ::-1].astype(np.float64) + shift) * s - 0.5
         out.append(
             Candidate(
                 polarity=polarity,
@@ -469,11 +453,12 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
     return float(grid[cu[:, 1], cu[:, 0]].mean())
 
 
-def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float) -> tuple[int, float]:
-    """(best channel, level halfway between the cable's value and its background's)."""
+def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float, origin) -> tuple[int, float]:
+    """(best channel, level halfway between the cable's value and its background's); ``small``
+    holds the analysis image's cells from ``origin`` (x, y)."""
     h, w = small.shape[:2]
-    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int), 0, w - 1)
-    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int), 0, h - 1)
+    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int) - origin[0], 0, w - 1)
+    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int) - origin[1], 0, h - 1)
     strength = [quantile(r[v, u], 0.5) for r in resp_by_channel]
     ch = int(np.argmax(strength))
     val = small[v, u, ch].astype(np.float64)
@@ -491,28 +476,91 @@ def find_cable(
 ) -> CableChoice:
     """THE cable of an RGB uint8 image by the module's rule (never raises for image content).
     ``prior``: the previous frame's chosen cable: its skeleton for continuity, and its polarity
-    is analysed first (the other only when that one yields no cable: half the work at 30 Hz)."""
+    is analysed first (the other only when that one yields no cable: half the work at 30 Hz),
+    in a region of interest around it first (rule 7)."""
     if not isinstance(color, np.ndarray) or color.ndim != 3 or color.shape[2] != 3:
         return CableChoice(False, "not an RGB image")
     h, w = color.shape[:2]
     s = analysis_scale((h, w), cfg)
     size = (max(1, round(w / s)), max(1, round(h / s)))
-    small = cv2.resize(color, size, interpolation=cv2.INTER_AREA) if s > 1 else color
     k = int(np.ceil(cfg.max_width_frac * min(h, w) / s)) + 2
-    se = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 1 - k % 2,) * 2)
+    k += 1 - k % 2  # the structuring element's side (odd)
+    se = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    reach = k - 1  # a closing's (opening's) value depends on the cells this near
+    if prior is not None and len(prior.points_uv):
+        roi = _roi_cells(prior, size, s, reach, cfg)
+        if roi is not None:
+            pol = (prior.polarity,)
+            choice = _analyse(color, roi, size, s, se, pol, cfg, depth_m, intrinsics, prior)
+            if choice.found and not _touches_roi(choice.chosen, roi, size, s, reach):
+                return choice
     order = (DARK, LIGHT) if prior is None or prior.polarity == DARK else (LIGHT, DARK)
+    full = (0, 0, size[0], size[1])
+    return _analyse(color, full, size, s, se, order, cfg, depth_m, intrinsics, prior)
+
+
+def _roi_cells(prior: Candidate, size, s: float, reach: int, cfg: DetectorConfig):
+    """The analysis image's cells (x0, y0, x1, y1) around the prior's skeleton: grown by the
+    motion allowed between frames (``roi_margin_frac`` of the short side) and by the reach of the
+    closing / opening, so that the response where the cable can be is the whole image's; None
+    when that is most of the image anyway (no gain)."""
+    sw, sh = size
+    grow = cfg.roi_margin_frac * min(sw, sh) + reach
+    lo = np.floor((prior.points_uv.min(axis=0) + 0.5) / s - grow).astype(int)
+    hi = np.ceil((prior.points_uv.max(axis=0) + 0.5) / s + grow).astype(int)
+    x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+    x1, y1 = min(int(hi[0]), sw), min(int(hi[1]), sh)
+    if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > ROI_MAX_SHARE * sw * sh:
+        return None
+    return x0, y0, x1, y1
+
+
+def _touches_roi(c: Candidate, roi, size, s: float, k: int) -> bool:
+    """True when the candidate's skeleton comes within ``k`` cells (the closing's reach) of a
+    side of the region that is not the image's side: the cable may go on outside it, and the
+    response there is not the whole image's."""
+    x0, y0, x1, y1 = roi
+    sw, sh = size
+    cu = (c.points_uv[:, 0] + 0.5) / s
+    cv = (c.points_uv[:, 1] + 0.5) / s
+    near = (x0 > 0 and cu.min() < x0 + k) or (y0 > 0 and cv.min() < y0 + k)
+    return bool(near or (x1 < sw and cu.max() > x1 - k) or (y1 < sh and cv.max() > y1 - k))
+
+
+def _small_image(color: np.ndarray, roi, size, s: float) -> np.ndarray:
+    """The analysis image's cells ``roi`` of the color image (area average by s): an integral
+    s averages whole blocks, so only the region's pixels are read; otherwise the whole image is
+    averaged and cut."""
+    x0, y0, x1, y1 = roi
+    if s <= 1:
+        return color[y0:y1, x0:x1]
+    n = int(round(s))
+    h, w = color.shape[:2]
+    if n == s and size == (w // n, h // n):
+        part = color[y0 * n : y1 * n, x0 * n : x1 * n]
+        return cv2.resize(part, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    return cv2.resize(color, size, interpolation=cv2.INTER_AREA)[y0:y1, x0:x1]
+
+
+def _analyse(color, roi, size, s, se, order, cfg, depth_m, intrinsics, prior) -> CableChoice:
+    """Rules 2-6 on the analysis image's cells ``roi``, polarities in ``order`` (the second
+    only when the first yields no cable and there is a prior)."""
+    h, w = color.shape[:2]
+    small = _small_image(color, roi, size, s)
+    origin = (roi[0], roi[1])
     judged, resp_of, masks = [], {}, {}
+    short = min(h, w)
+    w_max = cfg.max_width_frac * short / s
+    min_len = cfg.min_length_frac * short
+    if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
+        min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
     for i, pol in enumerate(order):
         op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
         chans = cv2.split(cv2.morphologyEx(small, op, se))
         resp_of[pol] = chans
         resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
-        short = min(h, w)
-        w_max = cfg.max_width_frac * short / s
-        min_len = cfg.min_length_frac * short
-        if depth_m is not None and intrinsics is not None:  # metres at the workspace's far end
-            min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
-        cands, masks[pol] = _candidates(resp, pol, s, cfg, w_max, min_len)
+        cands, mask = _candidates(resp, pol, s, cfg, w_max, min_len, origin)
+        masks[pol] = _embedded(mask, roi, size)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
         if prior is not None and i == 0 and any(not c.reason for c in judged):
             break
@@ -525,10 +573,20 @@ def find_cable(
             else f"no cable: {why}"
         )
         return CableChoice(False, reason, candidates=_longest_first(judged), shape=(h, w))
-    choice = CableChoice(True, "", None, judged, (h, w), masks, (small, resp_of, s))
+    choice = CableChoice(True, "", None, judged, (h, w), masks, (small, resp_of, s, origin))
     judged[0] = choice.told_apart(judged[0])  # the others' pixels only when asked for
     choice.chosen = judged[0]
     return choice
+
+
+def _embedded(mask: np.ndarray, roi, size) -> np.ndarray:
+    """The region's mask in the whole analysis image's frame (zero outside it)."""
+    x0, y0, x1, y1 = roi
+    if (x0, y0, x1, y1) == (0, 0, size[0], size[1]):
+        return mask
+    out = np.zeros((size[1], size[0]), np.uint8)
+    out[y0:y1, x0:x1] = mask
+    return out
 
 
 def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
