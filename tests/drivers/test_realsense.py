@@ -130,12 +130,12 @@ async def test_realtime_replay_keeps_the_recorded_pace_and_stamps(recording, ext
     stamps = np.array([f.stamp_ns for f in frames])
     assert np.all(stamps <= np.array(arrivals))  # never stamped after its arrival
     # stamp = recorded time + offset, the offset only ever stepping down to a faster arrival
-    # (by the transport jitter, a few ms; more on this loaded machine), else the recording's
-    # own intervals exactly
+    # (by the transport jitter: a few ms, up to ~60 ms seen at load 8 on 2 cores), else the
+    # recording's own intervals exactly
     recorded_ns = (np.array(s.stamps_ms)[[f.seq for f in frames]] - s.stamps_ms[0]) * 1e6
     offsets_ns = stamps - recorded_ns
     assert np.all(np.diff(offsets_ns) < 1e3)
-    assert offsets_ns[0] - offsets_ns[-1] < 50e6
+    assert offsets_ns[0] - offsets_ns[-1] < 150e6  # jitter, not a drift of the pace
     elapsed_s = (arrivals[-1] - arrivals[0]) / 1e9
     written_s = recorded_write_times_s(path)[[f.seq for f in frames]]
     assert elapsed_s > 0.7 * (written_s[-1] - written_s[0])  # paced, not as fast as possible
