@@ -183,6 +183,9 @@ def warm_up() -> None:
         intrinsics=Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5),
     )
     render(example_scene(dressed=True), cam)
+    from sim import render_noise_kernels
+
+    render_noise_kernels.warm_up()
 
 
 def main() -> int:

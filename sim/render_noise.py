@@ -2,7 +2,8 @@
 and the fault knobs of `sim.camera.CameraFaults` (extra noise, an occluding patch, drops).
 
 All randomness comes from the numpy Generator passed in, so a seed fixes every frame. The sensor
-noise takes windows of a fixed bank of normal samples (`gaussian_from_bank`); the extra-noise
+noise takes windows of fixed banks of normal and uniform samples (`gaussian_from_bank`) and runs
+as one fused pass over the pixels (`sim.render_noise_kernels`); the extra-noise
 fault draws fresh images with OpenCV (`cv2.randn`, ~6x faster than numpy's normal at 640x480),
 seeded from that Generator for each image (OpenCV's generator is per thread, so concurrent
 cameras in worker threads do not disturb each other).
@@ -33,50 +34,93 @@ def apply_depth_noise(
     and a few random pixels lose their return; returns outside [min_depth_m, max_depth_m]
     become 0. With the real sensor's extras on (`DepthNoise`: flying pixels, disparity steps,
     dark and shiny surfaces; the last two need ``color``, the frame's RGB image) those too.
-    The input is not modified. (Whole-image steps are OpenCV calls: numpy's
-    temporaries cost more than the arithmetic at 640x480.)
+    The input is not modified. The steps run fused in one pass over the pixels
+    (`sim.render_noise_kernels`); the random draws are windows of fixed banks, taken from
+    ``rng`` in a fixed order whatever the knobs.
     """
+    from sim import render_noise_kernels as kernels
+
     noise = camera.noise
     z = np.ascontiguousarray(depth_m, dtype=np.float32)
-    source = _flying_pixels(z, noise, rng) if noise.flying_pixel_probability > 0 else z
-    if noise.sigma0_m > 0 or noise.k_per_m > 0:
-        sigma = cv2.multiply(source, source, scale=noise.k_per_m)
-        sigma += np.float32(noise.sigma0_m)
-        out = cv2.add(cv2.multiply(sigma, gaussian_from_bank(z.shape, rng)), source)
+    shape = z.shape
+    gauss = gaussian_from_bank(shape, rng)
+    u_fly, u_edge, u_random, u_surface = (_window(_uniform_bank, shape, rng) for _ in range(4))
+    t_fly = _threshold(noise.flying_pixel_probability)
+    near, far = z, z
+    if t_fly > 0:
+        near = cv2.erode(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
+        far = cv2.dilate(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
+    t_edge = _threshold(noise.edge_dropout_probability)
+    edge = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px) if t_edge else None
+    t_dark = _threshold(noise.dark_dropout_probability)
+    t_shiny = _threshold(noise.shiny_dropout_probability)
+    gray = None
+    if color is not None and (t_dark or t_shiny):
+        color = np.ascontiguousarray(color, dtype=np.uint8)
+        if color.shape != shape + (3,):
+            raise ValueError(f"expected a colour image {shape + (3,)}, got {color.shape}")
+        gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY)
     else:
-        out = source.copy()
-    if noise.disparity_step_per_m > 0:  # 1 / (q z) rounded to whole steps, back to depth
-        inv_q = 1.0 / noise.disparity_step_per_m
-        steps = cv2.divide(inv_q, out)  # 0 where out is 0 (OpenCV's division by zero)
-        np.rint(steps, out=steps)
-        out = cv2.divide(inv_q, steps)
-    if noise.quantum_m > 0:
-        out *= np.float32(1.0 / noise.quantum_m)
-        np.rint(out, out=out)
-        out *= np.float32(noise.quantum_m)
-    keep = cv2.inRange(out, camera.min_depth_m, camera.max_depth_m)  # uint8 0 / 255
-    cv2.bitwise_and(keep, cv2.compare(z, 0.0, cv2.CMP_GT), dst=keep)
-    if noise.edge_dropout_probability > 0:
-        lost = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px)
-        cv2.bitwise_and(lost, _chance(noise.edge_dropout_probability, z.shape, rng), dst=lost)
-        cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
-    if noise.random_dropout_probability > 0:
-        lost = _chance(noise.random_dropout_probability, z.shape, rng)
-        cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
-    if color is not None and (
-        noise.dark_dropout_probability > 0 or noise.shiny_dropout_probability > 0
-    ):
-        g = cv2.cvtColor(np.ascontiguousarray(color), cv2.COLOR_RGB2GRAY)
-        for p, surface in (
-            (noise.dark_dropout_probability, cv2.compare(g, noise.dark_gray, cv2.CMP_LT)),
-            (noise.shiny_dropout_probability, cv2.compare(g, noise.shiny_gray, cv2.CMP_GE)),
-        ):
-            if p > 0:
-                lost = cv2.bitwise_and(surface, _chance(p, z.shape, rng))
-                cv2.bitwise_and(keep, cv2.bitwise_not(lost), dst=keep)
-    result = np.zeros_like(out)
-    cv2.copyTo(out, keep, result)
-    return result
+        t_dark = t_shiny = 0
+    step = noise.disparity_step_per_m
+    params = np.array(
+        [
+            noise.sigma0_m,
+            noise.k_per_m,
+            1.0 / step if step > 0 else 0.0,
+            noise.quantum_m,
+            camera.min_depth_m,
+            camera.max_depth_m,
+            noise.edge_jump_m,
+            noise.flying_pixel_probability,
+            t_fly,
+            t_edge,
+            _threshold(noise.random_dropout_probability),
+            t_dark,
+            t_shiny,
+            noise.dark_gray,
+            noise.shiny_gray,
+        ]
+    )
+    out = np.empty_like(z)
+    zeros = _zeros(shape)
+    flat = [a.reshape(-1) for a in (z, near, far, gauss, u_fly, u_edge, u_random, u_surface)]
+    masks = [(zeros if a is None else a).reshape(-1) for a in (edge, gray)]
+    kernels.depth_noise(*flat, *masks, params, out.reshape(-1))
+    return out
+
+
+_SQUARE = np.ones((3, 3), np.uint8)
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+_ZEROS: dict[tuple[int, ...], np.ndarray] = {}
+
+
+def _zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """A read-only uint8 zero image of ``shape`` (the masks of switched-off effects)."""
+    z = _ZEROS.get(shape)
+    if z is None:
+        z = np.zeros(shape, np.uint8)
+        z.flags.writeable = False
+        _ZEROS[shape] = z
+    return z
+
+
+def _threshold(probability: float) -> int:
+    """A probability as a threshold on uint16 uniform draws (resolution 2^-16; 1.0 becomes
+    65535/65536)."""
+    return min(int(round(probability * 65536.0)), 65535)
+
+
+def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarray:
+    """uint8 mask (255) of the far sides of depth discontinuities: a pixel deeper than one of
+    its 4-neighbours by more than ``jump_m`` (a pixel without return is never one; one next to a
+    pixel without return is, which frays the borders of missing regions as real sensors do),
+    dilated by ``width_px`` (a square of 2 w + 1)."""
+    nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
+    edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
+    if width_px > 0:
+        edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
+    return edge
 
 
 _BANK_SIZE = 1 << 22
@@ -129,57 +173,6 @@ def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarr
     cv2.setRNGSeed(int(rng.integers(1, 2**31 - 1)))
     cv2.randn(g, 0.0, 1.0)
     return g
-
-
-_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
-_SQUARE = np.ones((3, 3), np.uint8)
-
-
-def _flying_pixels(z: np.ndarray, noise, rng: np.random.Generator) -> np.ndarray:
-    """A copy of ``z`` whose depth-edge pixels (3x3 neighbourhood spanning more than
-    ``edge_jump_m`` and 5 % of the depth between returns) take, with
-    ``flying_pixel_probability``, a depth uniform between the nearest and the farthest of their
-    neighbourhood (computed on the edge pixels only: a few percent of the image)."""
-    near = cv2.erode(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
-    far = cv2.dilate(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
-    span = cv2.subtract(far, near)
-    # a jump, not a steep surface: more than edge_jump_m and 5 % of the depth
-    threshold = cv2.scaleAdd(near, 0.05, np.full_like(near, noise.edge_jump_m))
-    mask = cv2.bitwise_and(
-        cv2.compare(span, threshold, cv2.CMP_GT), cv2.compare(near, 0.0, cv2.CMP_GT)
-    )
-    points = cv2.findNonZero(mask)  # (N, 2) x, y; much faster than np.flatnonzero here
-    if points is None:
-        return z
-    points = points.reshape(-1, 2)
-    edge = points[:, 1].astype(np.intp) * z.shape[1] + points[:, 0]
-    u = _window(_uniform_bank, (1, edge.size), rng).ravel() * (1.0 / 65536.0)
-    chosen = edge[u < noise.flying_pixel_probability]
-    mix = (u[u < noise.flying_pixel_probability] / noise.flying_pixel_probability).astype(
-        np.float32
-    )  # uniform in [0, 1) again, given the choice
-    out = z.copy()
-    out.reshape(-1)[chosen] = near.reshape(-1)[chosen] + mix * span.reshape(-1)[chosen]
-    return out
-
-
-def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarray:
-    """uint8 mask (255) of the far sides of depth discontinuities: a pixel deeper than one of
-    its 4-neighbours by more than ``jump_m`` (a pixel without return is never one; one next to a
-    pixel without return is, which frays the borders of missing regions as real sensors do),
-    dilated by ``width_px`` (a square of 2 w + 1)."""
-    nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
-    edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
-    if width_px > 0:
-        edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
-    return edge
-
-
-def _chance(probability: float, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
-    """uint8 mask (255) of pixels drawn independently with ``probability`` (resolution 2^-16),
-    from a window of the uniform bank."""
-    u = _window(_uniform_bank, shape, rng)
-    return cv2.compare(u, float(round(probability * 65536.0)), cv2.CMP_LT)
 
 
 def apply_faults(

@@ -300,3 +300,12 @@ def test_dark_and_shiny_surfaces_lose_returns_at_their_rates():
     # without the colour image (or with the knobs off) nothing is lost
     assert (apply_depth_noise(z, replace(wrist_camera(), noise=noise), np.random.default_rng(2))
             > 0).all()  # fmt: skip
+
+
+def test_a_colour_image_of_another_size_is_refused():
+    noise = replace(IDEAL, dark_dropout_probability=0.3)
+    with pytest.raises(ValueError, match="colour image"):
+        apply_depth_noise(
+            _plane(1.0), replace(wrist_camera(), noise=noise), np.random.default_rng(0),
+            np.zeros((10, 10, 3), np.uint8),
+        )  # fmt: skip
