@@ -272,18 +272,18 @@ def draw_capsule_arrays(
     caps = _Caps(p0, p1, r_inf)
     boxes = capsule_boxes(caps, rays)
     k = _capsule_constants(caps, rays)
-    flat, x, consts = _candidates(boxes, k, rays)
-    if flat.size == 0:
+    area = np.maximum(boxes[:, 1] - boxes[:, 0], 0) * np.maximum(boxes[:, 3] - boxes[:, 2], 0)
+    capacity = int(area.sum())
+    if capacity == 0:
         return
-    owner = consts[8].astype(np.intp)
-    consts[6] += (r_inf**2 - r**2).astype(np.float32)[owner]  # c0 of the true radius
+    c0_true = k[:, 7] + r_inf**2 - r**2
     size = zbuf_m.size
     z_static = zbuf_m.reshape(-1).copy() if z_static_m is None else z_static_m.reshape(-1)
     best_alpha, best_owner, best_t, hit_owner = _scratch(size)
     zb = zbuf_m.reshape(-1)
-    touched, count = render_kernels.cast(
-        flat, x, consts, r.astype(np.float32), np.float32(1.0 / rays.fx), z_static, zb,
-        best_alpha, best_owner, best_t, hit_owner,
+    touched, count = render_kernels.cast_boxes(
+        boxes, k, c0_true, r.astype(np.float64), rays.x_u, rays.y_v, float(rays.fx),
+        float(rays.cx), z_static, zb, best_alpha, best_owner, best_t, hit_owner, capacity,
     )  # fmt: skip
     axis = p1 - p0
     length = np.linalg.norm(axis, axis=1)

@@ -1,12 +1,13 @@
 """Numba kernels of the dressed capsule pass (`sim.render_capsules.draw_capsule_arrays`).
 
-``cast`` visits every candidate pixel of every capsule once (scalar code, no temporaries): the
-exact first hit of the capsule (the nearest of its cylinder, within the segment, and its two end
-spheres), the z-buffer, and the covered fraction of the pixel (see `draw_capsule_arrays`),
-keeping per pixel the nearest hit and the largest coverage in front of the static layer.
-``shade`` then lights and blends the touched pixels. ``cache=True``: compiled once per machine
-(into ``__pycache__`` or ``NUMBA_CACHE_DIR``), ``nogil``: the two cameras' worker threads run
-them in parallel.
+``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
+on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
+code, no temporaries): the exact first hit of the capsule (the nearest of its cylinder, within
+the segment, and its two end spheres), the z-buffer, and the covered fraction of the pixel (see
+`draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
+the static layer. ``shade`` then lights and blends the touched pixels. ``cache=True``: compiled
+once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``), ``nogil``: the two cameras'
+worker threads run them in parallel.
 """
 
 from __future__ import annotations
@@ -18,74 +19,106 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def cast(flat, x, consts, radius, inv_fx, z_static, zb, best_alpha, best_owner, best_t, hit_owner):
-    """Returns the touched pixels (flat indices, each once) and their count."""
-    n = flat.size
-    touched = np.empty(n, dtype=np.int64)
+def row_span(box, kc, y, fx, cx):
+    """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the
+    capsule's infinite cylinder (``kc``: its row of `_capsule_constants`); lo >= hi: none.
+    h(x) = qa x^2 + qb x + qc >= 0 on the row (see `sim.render_capsules`)."""
+    lo, hi = box[2], box[3]
+    a0, abar = kc[0], kc[1] * y + kc[2]
+    beta1, beta0 = kc[3] - kc[6] * a0, kc[4] * y + kc[5] - kc[6] * abar
+    big_c = kc[10]
+    qa = beta1 * beta1 - big_c * (1.0 - a0 * a0)
+    qb = 2.0 * beta1 * beta0 + 2.0 * big_c * a0 * abar
+    qc = beta0 * beta0 - big_c * (y * y + 1.0 - abar * abar)
+    if qa < -1e-12 and big_c > 0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:
+            return lo, lo
+        root = math.sqrt(disc)
+        x1, x2 = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
+        lo = max(lo, np.int64(math.floor(fx * x1 + cx)))
+        hi = min(hi, np.int64(math.ceil(fx * x2 + cx)) + 1)
+    return lo, max(hi, lo)
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_boxes(
+    boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
+    hit_owner, capacity,
+):  # fmt: skip
+    """The cast over the candidates of every capsule, generated here: the rows of its pixel box
+    (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
+    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, count);
+    ``capacity`` bounds the number of candidates (the boxes' area)."""
+    w = x_u.size
+    inv_fx = 1.0 / fx
+    touched = np.empty(capacity, dtype=np.int64)
     count = 0
-    for i in range(n):
-        p = flat[i]
-        xi = x[i]
-        a0, abar, w00, w0bar = consts[0, i], consts[1, i], consts[2, i], consts[3, i]
-        e, wa, c0, length = consts[4, i], consts[5, i], consts[6, i], consts[7, i]
-        o = int(consts[8, i])
+    for o in range(boxes.shape[0]):
         r = radius[o]
-        da = a0 * xi + abar
-        wd0 = w00 * xi + w0bar
-        dd = xi * xi + e
-        big_a = max(dd - da * da, 1e-12)
-        b = wd0 - wa * da
-        h = b * b - big_a * (c0 - wa * wa)
-        t = np.inf
-        if h >= 0.0:
-            tc = (-b - math.sqrt(h)) / big_a
-            s = wa + tc * da
-            if 0.0 <= s <= length and tc > 0.0:
-                t = tc
-        wd1 = wd0 - length * da
-        c1 = c0 + length * (length - 2.0 * wa)
-        h0 = wd0 * wd0 - dd * c0
-        h1 = wd1 * wd1 - dd * c1
-        if h0 >= 0.0:
-            ts = (-wd0 - math.sqrt(h0)) / dd
-            if 0.0 < ts < t:
-                t = ts
-        if h1 >= 0.0:
-            ts = (-wd1 - math.sqrt(h1)) / dd
-            if 0.0 < ts < t:
-                t = ts
-        # the ray's closest approach to the segment: its distance delta and depth t_close
-        t_close = -b / big_a
-        s_close = wa + t_close * da
-        if s_close < 0.0:
-            delta2 = r * r - h0 / dd
-            t_close = -wd0 / dd
-        elif s_close > length:
-            delta2 = r * r - h1 / dd
-            t_close = -wd1 / dd
-        else:
-            delta2 = r * r - h / big_a
-        delta = math.sqrt(max(delta2, 0.0))
-        hit = t < np.inf
-        t_front = t if hit else t_close
-        if t_front <= 0.0 or t_front >= z_static[p]:
-            continue
-        half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
-        alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
-        alpha = min(max(alpha, 0.0), 1.0)
-        if alpha <= 0.004 and not hit:
-            continue
-        if best_alpha[p] < 0.0:
-            touched[count] = p
-            count += 1
-            best_alpha[p] = 0.0
-        if alpha > best_alpha[p]:
-            best_alpha[p] = alpha
-            best_owner[p] = o
-            best_t[p] = t_front
-        if hit and t < zb[p]:
-            zb[p] = t
-            hit_owner[p] = o
+        a0, w00, wa, c0, length = kc[o, 0], kc[o, 3], kc[o, 6], c0_true[o], kc[o, 8]
+        for v in range(boxes[o, 0], boxes[o, 1]):
+            y = y_v[v]
+            lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            for u in range(lo, hi):
+                p = v * w + u
+                xi = x_u[u]
+                da = a0 * xi + abar
+                wd0 = w00 * xi + w0bar
+                dd = xi * xi + e
+                big_a = max(dd - da * da, 1e-12)
+                b = wd0 - wa * da
+                h = b * b - big_a * (c0 - wa * wa)
+                t = np.inf
+                if h >= 0.0:
+                    tc = (-b - math.sqrt(h)) / big_a
+                    s = wa + tc * da
+                    if 0.0 <= s <= length and tc > 0.0:
+                        t = tc
+                wd1 = wd0 - length * da
+                c1 = c0 + length * (length - 2.0 * wa)
+                h0 = wd0 * wd0 - dd * c0
+                h1 = wd1 * wd1 - dd * c1
+                if h0 >= 0.0:
+                    ts = (-wd0 - math.sqrt(h0)) / dd
+                    if 0.0 < ts < t:
+                        t = ts
+                if h1 >= 0.0:
+                    ts = (-wd1 - math.sqrt(h1)) / dd
+                    if 0.0 < ts < t:
+                        t = ts
+                t_close = -b / big_a
+                s_close = wa + t_close * da
+                if s_close < 0.0:
+                    delta2 = r * r - h0 / dd
+                    t_close = -wd0 / dd
+                elif s_close > length:
+                    delta2 = r * r - h1 / dd
+                    t_close = -wd1 / dd
+                else:
+                    delta2 = r * r - h / big_a
+                delta = math.sqrt(max(delta2, 0.0))
+                hit = t < np.inf
+                t_front = t if hit else t_close
+                if t_front <= 0.0 or t_front >= z_static[p]:
+                    continue
+                half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
+                alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
+                alpha = min(max(alpha, 0.0), 1.0)
+                if alpha <= 0.004 and not hit:
+                    continue
+                if best_alpha[p] < 0.0:
+                    touched[count] = p
+                    count += 1
+                    best_alpha[p] = 0.0
+                if alpha > best_alpha[p]:
+                    best_alpha[p] = alpha
+                    best_owner[p] = o
+                    best_t[p] = t_front
+                if hit and t < zb[p]:
+                    zb[p] = t
+                    hit_owner[p] = o
     return touched, count
 
 
