@@ -1,7 +1,7 @@
 """The dynamic layer: capsules (cable segments, plug, links, fingers) ray cast into a z-buffer.
 
-All capsules of a frame are cast in one vectorised pass (numpy's per-call overhead, a few
-microseconds, would otherwise dominate for ~60 small capsules):
+All capsules of a frame are cast in one numba kernel (`sim.render_kernels`; per-capsule
+constants are prepared here with numpy):
 
 1. Box: each capsule's pixel box is the union of the image boxes of the cubes around its two
    end spheres (a capsule is the convex hull of its end spheres, and a perspective projection
@@ -10,8 +10,8 @@ microseconds, would otherwise dominate for ~60 small capsules):
 2. Spans: on each box row, the pixels whose rays meet the capsule's infinite cylinder form an
    interval, the solution of a quadratic in x (h(x) >= 0 below). Only those pixels (rounded
    outwards) become candidates: a diagonal arm link does not pay for its whole box.
-3. Cast every candidate (below), resolve the z-buffer across capsules (``np.minimum.at``) and
-   write depth, shaded color and label where a capsule is the nearest surface.
+3. Cast every candidate (below) against the z-buffer and write depth, shaded color and label
+   where a capsule is the nearest surface.
 
 Ray p(t) = o + t d (t = depth, see `sim.render_rays`), capsule axis p0 + s a, |a| = 1,
 s in [0, L], radius r, w = o - p0. The first hit (Quilez's capsule intersection):
@@ -20,14 +20,13 @@ s in [0, L], radius r, w = o - p0. The first hit (Quilez's capsule intersection)
   A t^2 + 2 b t + C = 0 with A = d.d - (d.a)^2, b = w.d - (w.a)(d.a), C = w.w - (w.a)^2 - r^2,
   t = (-b - sqrt(h)) / A, h = b^2 - A C. h < 0: the ray misses the infinite cylinder, hence the
   capsule. The hit counts when its axial coordinate s = w.a + t (d.a) lies in [0, L];
-- otherwise the end sphere on that side (s < 0: p0, s > L: p1), with w_e = o - p_e:
-  (d.d) t^2 + 2 (w_e.d) t + (w_e.w_e - r^2) = 0, first root.
+- and the end spheres p_e (e = 0, 1), with w_e = o - p_e:
+  (d.d) t^2 + 2 (w_e.d) t + (w_e.w_e - r^2) = 0, first root; the nearest of the three hits.
 
 Shading: AMBIENT + (1 - AMBIENT) |n . d| / |d| with n the outward normal at the hit. For the
 root t = (-b - sqrt(h)) / A of either quadratic, (A t + b) = -sqrt(h) is exactly the (scaled)
 n . d (for the cylinder the axial parts cancel since n is normal to a), so |n . d| = sqrt(h) / r
-comes free with the cast. Per-pixel arithmetic is float32
-(depth error well below 0.1 mm); per-capsule and per-row constants are float64.
+comes free with the cast.
 """
 
 from __future__ import annotations
@@ -41,7 +40,6 @@ from sim.render_scene import SceneGeometry
 from sim.render_static import AMBIENT
 
 _CUBE = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-_MISS = np.float32(1e30)
 
 
 def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
@@ -87,86 +85,6 @@ def _capsule_constants(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
     return np.column_stack([a @ rays.R, w0 @ rays.R, wa, c0, length, 1.0 / r, c0 - wa**2])
 
 
-def _rows_and_spans(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
-    """Per box row: owner capsule, image row v, column span [lo, hi) of the candidates."""
-    nrows = np.maximum(boxes[:, 1] - boxes[:, 0], 0) * (boxes[:, 3] > boxes[:, 2])
-    owner = np.repeat(np.arange(len(boxes)), nrows)
-    v = boxes[owner, 0] + np.arange(owner.size) - np.repeat(np.cumsum(nrows) - nrows, nrows)
-    y = rays.y_v[v]
-    c = k[owner]
-    a0, abar = c[:, 0], c[:, 1] * y + c[:, 2]
-    beta1, beta0 = c[:, 3] - c[:, 6] * a0, c[:, 4] * y + c[:, 5] - c[:, 6] * abar
-    big_c = c[:, 10]
-    qa = beta1**2 - big_c * (1.0 - a0**2)  # h(x) = qa x^2 + qb x + qc on this row
-    qb = 2.0 * beta1 * beta0 + 2.0 * big_c * a0 * abar
-    qc = beta0**2 - big_c * (y**2 + 1.0 - abar**2)
-    disc = qb**2 - 4.0 * qa * qc
-    bounded = (qa < -1e-12) & (big_c > 0)
-    lo, hi = boxes[owner, 2].astype(float), boxes[owner, 3].astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        root = np.sqrt(np.maximum(disc, 0.0))
-        x1, x2 = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
-    lo = np.where(bounded, np.maximum(lo, np.floor(rays.fx * x1 + rays.cx)), lo)
-    hi = np.where(bounded, np.minimum(hi, np.ceil(rays.fx * x2 + rays.cx) + 1), hi)
-    hi = np.where(bounded & (disc < 0), lo, hi)
-    return owner, v, lo.astype(np.int64), np.maximum(hi.astype(np.int64), lo.astype(np.int64))
-
-
-def _candidates(boxes: np.ndarray, k: np.ndarray, rays: CameraRays):
-    """Flat pixel index (N,), float32 x (N,), and the (9, N) float32 per-candidate constants
-    (a0, abar, w00, w0bar, e, wa, c0, L, owner capsule)."""
-    owner, v, lo, hi = _rows_and_spans(boxes, k, rays)
-    n = hi - lo
-    total = int(n.sum())
-    start = np.cumsum(n) - n  # first candidate of each row
-    y = rays.y_v[v]
-    c = k[owner]
-    shift = lo - start  # candidate i of a row is at column i + shift
-    per_row = np.stack(
-        [
-            c[:, 0],
-            c[:, 1] * y + c[:, 2],
-            c[:, 3],
-            c[:, 4] * y + c[:, 5],
-            y**2 + 1.0,
-            c[:, 6],
-            c[:, 7],
-            c[:, 8],
-            owner,
-            (shift - rays.cx) / rays.fx,
-        ]
-    )
-    consts = np.repeat(per_row.astype(np.float32), n, axis=1)
-    index = np.arange(total)
-    flat = np.repeat(v * rays.x_u.size + shift, n) + index
-    x = index.astype(np.float32) * np.float32(1.0 / rays.fx) + consts[9]
-    return flat, x, consts[:9]
-
-
-def cast_candidates(x: np.ndarray, consts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Depth t (>= 1e29 or nan = miss) of each candidate pixel, and the root sqrt(h) of the
-    quadratic that gave it (r |n . d| at the hit). Uses w1 . d = w0 . d - L (a . d) and
-    |w1|^2 - r^2 = c0 + L (L - 2 w.a) for the far end."""
-    a0, abar, w00, w0bar, e, wa, c0, length = consts[:8]
-    da = a0 * x + abar
-    wd0 = w00 * x + w0bar
-    dd = x * x + e
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        big_a = dd - da * da
-        b = wd0 - wa * da
-        root_cyl = np.sqrt(b * b - big_a * (c0 - wa * wa))
-        t = (-b - root_cyl) / big_a
-        s = wa + t * da
-        after = s > length
-        outside = after | (s < 0)
-        wde = wd0 - after * (length * da)  # the end sphere on the side of the hit
-        ce = c0 + after * (length * (length - 2 * wa))
-        root_sphere = np.sqrt(wde * wde - dd * ce)
-        t = np.fmin(t + outside * _MISS, (-wde - root_sphere) / dd)
-        root = np.fmax(root_cyl * ~outside, root_sphere * outside)
-    return t, root
-
-
 def draw_capsules(
     scene: SceneGeometry,
     rays: CameraRays,
@@ -180,27 +98,18 @@ def draw_capsules(
     (inf = empty, the static layer's depth; used as scratch) holds; also ``label``."""
     if len(scene.capsules_p0) == 0:
         return
+    from sim import render_kernels
+
     boxes = capsule_boxes(scene, rays)
     k = _capsule_constants(scene, rays)
-    flat, x, consts = _candidates(boxes, k, rays)
-    if flat.size == 0:
-        return
-    t, root = cast_candidates(x, consts)
-    t = np.fmin(t, _MISS)  # nan -> miss
-    t += (t <= 0) * _MISS  # behind the lens -> miss
-    zb = zbuf_m.reshape(-1)
-    np.minimum.at(zb, flat, t)
-    win = np.flatnonzero((zb[flat] == t) & (t < 1e29))
-    flat, t, owner = flat[win], t[win], consts[8][win].astype(np.intp)
-    cos = root[win] * k[:, 9].astype(np.float32)[owner] * rays.inv_norm[flat]
-    shade = np.float32(AMBIENT) + np.float32(1.0 - AMBIENT) * np.minimum(cos, 1.0)
-    depth_m.reshape(-1)[flat] = t
-    colors = scene.capsules_color.astype(np.float32).T.copy()  # (3, M)
-    pixels = color.reshape(-1, 3)
-    for ch in range(3):  # per channel: 3-byte row scatters are slow in numpy
-        pixels[:, ch][flat] = (shade * colors[ch][owner]).astype(np.uint8)
-    if label is not None:
-        label.reshape(-1)[flat] = owner
+    m = len(boxes)
+    labels = np.arange(m, dtype=np.int16)
+    scratch_label = np.empty(zbuf_m.size, dtype=np.int16) if label is None else label.reshape(-1)
+    render_kernels.cast_clean(
+        boxes, k, rays.x_u, rays.y_v, float(rays.fx), float(rays.cx), rays.inv_norm,
+        float(AMBIENT), scene.capsules_color.astype(np.float64), zbuf_m.reshape(-1),
+        depth_m.reshape(-1), color.reshape(-1, 3), scratch_label, labels,
+    )  # fmt: skip
 
 
 def draw_capsules_dressed(

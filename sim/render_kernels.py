@@ -123,6 +123,57 @@ def cast_boxes(
 
 
 @numba.njit(cache=True, nogil=True)
+def cast_clean(
+    boxes, kc, x_u, y_v, fx, cx, inv_norm, ambient, rgb, zb, depth, color, label, label_of,
+):  # fmt: skip
+    """The clean scene's capsule pass: every capsule's candidates (`row_span` of its box rows),
+    the exact first hit of the capsule (its cylinder within the segment, else the end sphere
+    on the side of the cylinder's hit),
+    written where it is nearer than ``zb`` (flat float32, inf = empty; updated): depth, label
+    and the headlight-shaded colour ``ambient + (1 - ambient) |n . d_hat|`` times the capsule's
+    ``rgb`` (M, 3) float64. ``kc`` carries the true radii (c0 = |w0|^2 - r^2, 1 / r)."""
+    w = x_u.size
+    for o in range(boxes.shape[0]):
+        a0, w00, wa, c0, length, inv_r = kc[o, 0], kc[o, 3], kc[o, 6], kc[o, 7], kc[o, 8], kc[o, 9]
+        for v in range(boxes[o, 0], boxes[o, 1]):
+            y = y_v[v]
+            lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            for u in range(lo, hi):
+                p = v * w + u
+                xi = x_u[u]
+                da = a0 * xi + abar
+                wd0 = w00 * xi + w0bar
+                dd = xi * xi + e
+                big_a = max(dd - da * da, 1e-12)
+                b = wd0 - wa * da
+                h = b * b - big_a * (c0 - wa * wa)
+                if h < 0.0:  # misses the infinite cylinder, hence the capsule
+                    continue
+                root = math.sqrt(h)
+                t = (-b - root) / big_a
+                s = wa + t * da
+                if s < 0.0 or s > length:  # beyond an end: the sphere on that side
+                    wde = wd0 - length * da if s > length else wd0
+                    ce = c0 + length * (length - 2.0 * wa) if s > length else c0
+                    he = wde * wde - dd * ce
+                    if he < 0.0:
+                        continue
+                    root = math.sqrt(he)
+                    t = (-wde - root) / dd
+                if t <= 0.0:  # behind the lens
+                    continue
+                if not t < zb[p]:
+                    continue
+                zb[p] = t
+                depth[p] = t
+                label[p] = label_of[o]
+                shade = ambient + (1.0 - ambient) * min(root * inv_r * inv_norm[p], 1.0)
+                for ch in range(3):
+                    color[p, ch] = np.uint8(shade * rgb[o, ch])
+
+
+@numba.njit(cache=True, nogil=True)
 def shade(
     touched,
     count,
