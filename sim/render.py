@@ -10,15 +10,20 @@ of the bore's wall or bottom, behind the face), capsules (cable, plug, gripper, 
 their own colors, with headlight Lambert shading that keeps light surfaces light and dark ones
 dark.
 
-How it is fast: the static layer (wall, sockets, floor) of a fixed camera never changes, so it
-is ray cast once per (camera, static scene) and cached (`Renderer`, a small LRU); each frame
-copies it and ray casts the capsules analytically inside their projected boxes only
-(`sim.render_capsules`). A module-level renderer serves `render`; it is safe to call from
-several threads (the cache is a dict guarded by a lock; frames are independent arrays).
+How it is fast: the static layer (wall, sockets, floor, and in a cluttered room the furniture,
+lamp-lit textured wall and second cable) of a fixed camera never changes, so it is ray cast once
+per (camera, static scene) and cached (`Renderer`, a small LRU; a camera that moves, such as the
+eye-in-hand wrist camera, is a new key); capsules that stayed unchanged over two frames (the arm
+at rest, a cable lying still) are drawn once more into a cached background (`sim.render_still`);
+each frame copies that and ray casts the capsules that moved analytically inside their
+projected boxes only (`sim.render_capsules`, numba kernels in `sim.render_kernels`). A
+module-level renderer serves `render`; it is safe to call from several threads (the caches are
+dicts guarded by locks; frames are independent arrays).
 
 Modules: `sim.camera` (camera models, noise and fault knobs), `sim.render_scene` (scene
 geometry), `sim.render_rays`, `sim.render_static`, `sim.render_capsules` (the casts),
-`sim.render_noise` (sensor noise and faults).
+`sim.render_still` (the still capsules' background), `sim.render_noise` (sensor noise and
+faults, `sim.render_noise_kernels`).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from collections import OrderedDict
 import numpy as np
 
 from sim.camera import CameraModel
-from sim.render_capsules import draw_capsules, draw_capsules_dressed
+from sim.render_capsules import draw_capsule_subset
 from sim.render_dressing import (
     DISTRACTOR_LABELS,
     LABEL_CLUTTER_CABLE,
@@ -51,6 +56,7 @@ from sim.render_static import (
     StaticLayer,
     render_static,
 )
+from sim.render_still import StillLayers
 
 __all__ = [
     "DISTRACTOR_LABELS",
@@ -85,6 +91,7 @@ class Renderer:
         self._rays: dict[int, tuple[CameraModel, CameraRays]] = {}
         self._static: OrderedDict[tuple, StaticLayer] = OrderedDict()
         self._lock = threading.Lock()
+        self._still = StillLayers(cache_size)
         self.static_builds = 0
 
     def render(
@@ -93,16 +100,21 @@ class Renderer:
         """(color, depth_m) or, with ``labels``, (color, depth_m, label): label (H, W) int16 is
         the capsule index where a capsule is seen, else one of the LABEL_* constants."""
         rays = self._rays_of(camera)
-        layer = self._static_of(scene, rays)
+        static = self._static_of(scene, rays)
+        layer, moving = self._still.background(
+            (rays.key(), scene.static_key()), scene, rays, static
+        )
         color = layer.color.copy()
         depth = layer.depth_m.copy()
         label = layer.label.copy() if labels else None
-        if scene.dressing is None:
-            draw_capsules(scene, rays, color, depth, layer.zbuf_m.copy(), label)
-        else:
-            zbuf = layer.zbuf_m.copy()
-            draw_capsules_dressed(scene, rays, color, depth, zbuf, label, layer.zbuf_m)
+        zbuf = layer.zbuf_m.copy()
+        draw_capsule_subset(scene, moving, rays, color, depth, zbuf, label, layer.zbuf_m)
         return (color, depth, label) if labels else (color, depth)
+
+    @property
+    def still_builds(self) -> int:
+        """How many backgrounds of still capsules were drawn (`sim.render_still`)."""
+        return self._still.builds
 
     def _rays_of(self, camera: CameraModel) -> CameraRays:
         entry = self._rays.get(id(camera))

@@ -98,17 +98,47 @@ def draw_capsules(
     (inf = empty, the static layer's depth; used as scratch) holds; also ``label``."""
     if len(scene.capsules_p0) == 0:
         return
+    m = len(scene.capsules_p0)
+    _cast_clean(
+        scene.capsules_p0, scene.capsules_p1, scene.capsules_radius_m, scene.capsules_color,
+        rays, color, depth_m, zbuf_m, label, np.arange(m),
+    )  # fmt: skip
+
+
+def _cast_clean(p0, p1, r, rgb, rays, color, depth_m, zbuf_m, label, label_of) -> None:
     from sim import render_kernels
 
-    boxes = capsule_boxes(scene, rays)
-    k = _capsule_constants(scene, rays)
-    m = len(boxes)
-    labels = np.arange(m, dtype=np.int16)
+    caps = _Caps(p0, p1, r)
+    boxes = capsule_boxes(caps, rays)
+    k = _capsule_constants(caps, rays)
     scratch_label = np.empty(zbuf_m.size, dtype=np.int16) if label is None else label.reshape(-1)
     render_kernels.cast_clean(
         boxes, k, rays.x_u, rays.y_v, float(rays.fx), float(rays.cx), rays.inv_norm,
-        float(AMBIENT), scene.capsules_color.astype(np.float64), zbuf_m.reshape(-1),
-        depth_m.reshape(-1), color.reshape(-1, 3), scratch_label, labels,
+        float(AMBIENT), rgb.astype(np.float64), zbuf_m.reshape(-1), depth_m.reshape(-1),
+        color.reshape(-1, 3), scratch_label, np.asarray(label_of, dtype=np.int16),
+    )  # fmt: skip
+
+
+def draw_capsule_subset(
+    scene: SceneGeometry, index: np.ndarray, rays: CameraRays, color, depth_m, zbuf_m, label,
+    z_static_m,
+):  # fmt: skip
+    """Draw the capsules ``index`` of ``scene`` (labelled by their index in the scene) as
+    `draw_capsules` / `draw_capsules_dressed` would, over images whose z-buffer ``zbuf_m`` and
+    ``z_static_m`` (the surfaces already drawn, inf = empty) may hold other capsules."""
+    if len(index) == 0:
+        return
+    index = np.asarray(index, dtype=np.intp)
+    p0, p1 = scene.capsules_p0[index], scene.capsules_p1[index]
+    r, rgb = scene.capsules_radius_m[index], scene.capsules_color[index]
+    if scene.dressing is None:
+        _cast_clean(p0, p1, r, rgb, rays, color, depth_m, zbuf_m, label, index)
+        return
+    m = len(scene.capsules_p0)
+    gloss = scene.capsules_gloss if scene.capsules_gloss is not None else np.zeros(m)
+    draw_capsule_arrays(
+        p0, p1, r, rgb, gloss[index], scene.dressing, rays, color, depth_m, zbuf_m, label,
+        label_of=index, z_static_m=z_static_m,
     )  # fmt: skip
 
 

@@ -222,30 +222,30 @@ def shade(
         d1 = rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2]
         d2 = rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2]
         q0, q1, q2 = origin[0] + t * d0, origin[1] + t * d1, origin[2] + t * d2
-        s = (
-            (q0 - p0[o, 0]) * axis[o, 0]
-            + (q1 - p0[o, 1]) * axis[o, 1]
-            + (q2 - p0[o, 2]) * axis[o, 2]
-        )
+        e0, e1, e2 = q0 - p0[o, 0], q1 - p0[o, 1], q2 - p0[o, 2]
+        s = e0 * axis[o, 0] + e1 * axis[o, 1] + e2 * axis[o, 2]
         s = min(max(s, 0.0), length[o])
-        n0 = q0 - p0[o, 0] - s * axis[o, 0]
-        n1 = q1 - p0[o, 1] - s * axis[o, 1]
-        n2 = q2 - p0[o, 2] - s * axis[o, 2]
-        nn = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
-        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
-        dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        v0, v1, v2 = -d0 / dn, -d1 / dn, -d2 / dn
+        n0, n1, n2 = e0 - s * axis[o, 0], e1 - s * axis[o, 1], e2 - s * axis[o, 2]
+        inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+        n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
+        inv = -1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        v0, v1, v2 = d0 * inv, d1 * inv, d2 * inv
         l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
-        ln = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
-        l0, l1, l2 = l0 / ln, l1 / ln, l2 / ln
+        inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
         nl = n0 * l0 + n1 * l1 + n2 * l2
         nv = abs(n0 * v0 + n1 * v1 + n2 * v2)
         diffuse = 0.75 * min(max((nl + 0.35) / 1.35, 0.0), 1.0) + 0.25 * nv
         lit = ambient + (1.0 - ambient) * diffuse
-        h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
-        hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-12)
-        nh = max((n0 * h0 + n1 * h1 + n2 * h2) / hn, 0.0)
-        spec = gloss[o] * 160.0 * nh**24
+        spec = 0.0
+        if gloss[o] > 0.0:
+            h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
+            nh = n0 * h0 + n1 * h1 + n2 * h2
+            if nh > 0.0:
+                nh2 = nh * nh / max(h0 * h0 + h1 * h1 + h2 * h2, 1e-24)  # cos^2 of the half angle
+                nh8 = nh2 * nh2
+                nh8 = nh8 * nh8
+                spec = gloss[o] * 160.0 * nh8 * nh8 * nh8  # cos^24
         for c in range(3):
             own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
             value = alpha * own + (1.0 - alpha) * color[p, c]
