@@ -48,8 +48,8 @@ def apply_depth_noise(
     t_fly = _threshold(noise.flying_pixel_probability)
     near, far = z, z
     if t_fly > 0:
-        near = cv2.erode(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
-        far = cv2.dilate(z, _SQUARE, borderType=cv2.BORDER_REPLICATE)
+        near, far = np.empty_like(z), np.empty_like(z)
+        kernels.near_far(z, near, far)
     t_edge = _threshold(noise.edge_dropout_probability)
     edge = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px) if t_edge else None
     t_dark = _threshold(noise.dark_dropout_probability)
@@ -90,7 +90,6 @@ def apply_depth_noise(
     return out
 
 
-_SQUARE = np.ones((3, 3), np.uint8)
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _ZEROS: dict[tuple[int, ...], np.ndarray] = {}
 

@@ -54,6 +54,25 @@ def depth_noise(z, near, far, gauss, u_fly, u_edge, u_random, u_surface, edge, g
         out[i] = d if keep else 0.0
 
 
+@numba.njit(cache=True, nogil=True)
+def near_far(z, near, far):
+    """``near`` / ``far`` (H, W) float32: the minimum / maximum of ``z`` over each pixel's 3x3
+    neighbourhood (the border replicated, as OpenCV's erode / dilate with BORDER_REPLICATE);
+    column extremes of three rows first, then along the row (loops the compiler vectorises)."""
+    h, w = z.shape
+    lo = np.empty(w + 2, dtype=z.dtype)
+    hi = np.empty(w + 2, dtype=z.dtype)
+    for v in range(h):
+        a, b, c = z[max(v - 1, 0)], z[v], z[min(v + 1, h - 1)]
+        for u in range(w):
+            lo[u + 1] = min(min(a[u], b[u]), c[u])
+            hi[u + 1] = max(max(a[u], b[u]), c[u])
+        lo[0], hi[0], lo[w + 1], hi[w + 1] = lo[1], hi[1], lo[w], hi[w]
+        for u in range(w):
+            near[v, u] = min(min(lo[u], lo[u + 1]), lo[u + 2])
+            far[v, u] = max(max(hi[u], hi[u + 1]), hi[u + 2])
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the noise passes."""
     from dataclasses import replace
