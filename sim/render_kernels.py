@@ -1,13 +1,14 @@
-"""Numba kernels of the dressed capsule pass (`sim.render_capsules.draw_capsule_arrays`).
+"""Numba kernels of the capsule passes (`sim.render_capsules`): dressed and clean.
 
 ``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
 on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
 code, no temporaries): the exact first hit of the capsule (the nearest of its cylinder, within
 the segment, and its two end spheres), the z-buffer, and the covered fraction of the pixel (see
 `draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
-the static layer. ``shade`` then lights and blends the touched pixels. ``cache=True``: compiled
-once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``), ``nogil``: the two cameras'
-worker threads run them in parallel.
+the static layer. ``shade`` then lights and blends the touched pixels. ``cast_clean`` is the
+clean scene's pass: exact hits only, z-tested and headlight-shaded in the same loop.
+``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
+``nogil``: the two cameras' worker threads run them in parallel.
 """
 
 from __future__ import annotations
@@ -253,7 +254,8 @@ def shade(
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) both kernels for the types the renderer passes."""
+    """Compile (or load from the cache) the kernels for the types the renderer and the noise
+    pass."""
     from dataclasses import replace
 
     from drivers.protocol import Intrinsics
@@ -266,7 +268,8 @@ def warm_up() -> None:
         wrist_camera(noise=NO_NOISE),
         intrinsics=Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5),
     )
-    render(example_scene(dressed=True), cam)
+    for dressed in (True, False):
+        render(example_scene(dressed=dressed), cam)
     from sim import render_noise_kernels
 
     render_noise_kernels.warm_up()
