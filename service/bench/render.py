@@ -198,6 +198,18 @@ def compare_real(args: argparse.Namespace) -> int:
     return 0
 
 
+def moved_arm(scene: SceneGeometry, offset_m: float) -> SceneGeometry:
+    """``scene`` with its last 7 capsules (the example's arm links and fingers) shifted by
+    ``offset_m`` along x and z: every capsule moves, none is drawn from the still background."""
+    from dataclasses import replace
+
+    shift = np.zeros_like(scene.capsules_p0)
+    shift[-7:] = [offset_m, 0.0, offset_m]
+    return replace(
+        scene, capsules_p0=scene.capsules_p0 + shift, capsules_p1=scene.capsules_p1 + shift
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     if args.compare_real:
         return compare_real(args)
@@ -205,13 +217,15 @@ def run(args: argparse.Namespace) -> int:
     dressed = args.scene == "cluttered"
 
     def scene_at(i: int) -> SceneGeometry:
-        return example_scene(
+        scene = example_scene(
             cable_segments=args.segments, sway_m=0.08 * np.sin(0.2 * i), dressed=dressed
         )
+        return moved_arm(scene, 0.02 * np.sin(0.3 * i)) if args.arm_moves else scene
 
     progress(
         f"rendering {args.frames} frame pairs of {args.segments + 8} capsules, {args.scene} "
-        f"scene (load average {os.getloadavg()[0]:.2f})"
+        f"scene, {'arm and cable move' if args.arm_moves else 'the cable sways, the arm rests'} "
+        f"(load average {os.getloadavg()[0]:.2f})"
     )
     t0 = time.perf_counter()
     before = contention()
@@ -223,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
     result["frames"] = args.frames
     result["capsules"] = args.segments + 8
     result["scene"] = args.scene
+    result["arm_moves"] = args.arm_moves
     result["budget_pair_ms"] = BUDGET_PAIR_MS
     progress(f"done in {time.perf_counter() - t0:.1f} s")
     rows = [
@@ -263,6 +278,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--no-noise", dest="noise", action="store_false", help="ideal images only (no sensor noise)"
     )
     add_scene_arg(p)
+    p.add_argument(
+        "--arm-moves",
+        action="store_true",
+        help="the arm moves every frame too, the renderer's worst case (by default only the "
+        "cable sways and the resting arm is drawn from the still-capsule background)",
+    )
     p.add_argument(
         "--compare-real",
         metavar="DIR",

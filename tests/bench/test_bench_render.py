@@ -8,7 +8,9 @@ import sys
 
 import pytest
 
-from service.bench.render import stats_ms, time_cameras
+import numpy as np
+
+from service.bench.render import moved_arm, stats_ms, time_cameras
 from sim.camera import NO_NOISE, head_camera
 from sim.render_example import example_scene
 from sim.render_sensor import CameraSensor
@@ -27,6 +29,14 @@ def test_time_cameras_reports_every_camera_and_the_pair():
     head = out["head"]
     assert head["render_wall"]["median_ms"] <= head["wall"]["max_ms"]
     assert out["pair"]["wall"]["min_ms"] > 0 and sensors[0].frames_captured == 4
+
+
+def test_moved_arm_moves_every_arm_capsule_and_nothing_else():
+    scene = example_scene()
+    moved = moved_arm(scene, 0.02)
+    changed = np.any(moved.capsules_p0 != scene.capsules_p0, axis=1)
+    assert changed[-7:].all() and not changed[:-7].any()  # 4 links and 3 fingers
+    assert np.allclose(moved.capsules_p1[-7:] - scene.capsules_p1[-7:], [0.02, 0.0, 0.02])
 
 
 @pytest.mark.slow  # the CLI imports every command's module: ~10 s on this machine
