@@ -6,9 +6,8 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 import numpy as np
+import pytest
 
 from service.bench.render import moved_arm, stats_ms, time_cameras
 from sim.camera import NO_NOISE, head_camera
