@@ -1,12 +1,14 @@
-"""Numba kernels of the dressed capsule pass (`sim.render_capsules.draw_capsule_arrays`).
+"""Numba kernels of the capsule passes (`sim.render_capsules`): dressed and clean.
 
-``cast`` visits every candidate pixel of every capsule once (scalar code, no temporaries): the
-exact first hit of the capsule (the nearest of its cylinder, within the segment, and its two end
-spheres), the z-buffer, and the covered fraction of the pixel (see `draw_capsule_arrays`),
-keeping per pixel the nearest hit and the largest coverage in front of the static layer.
-``shade`` then lights and blends the touched pixels. ``cache=True``: compiled once per machine
-(into ``__pycache__`` or ``NUMBA_CACHE_DIR``), ``nogil``: the two cameras' worker threads run
-them in parallel.
+``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
+on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
+code, no temporaries): the exact first hit of the capsule (the nearest of its cylinder, within
+the segment, and its two end spheres), the z-buffer, and the covered fraction of the pixel (see
+`draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
+the static layer. ``shade`` then lights and blends the touched pixels. ``cast_clean`` is the
+clean scene's pass: exact hits only, z-tested and headlight-shaded in the same loop.
+``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
+``nogil``: the two cameras' worker threads run them in parallel.
 """
 
 from __future__ import annotations
@@ -18,75 +20,158 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def cast(flat, x, consts, radius, inv_fx, z_static, zb, best_alpha, best_owner, best_t, hit_owner):
-    """Returns the touched pixels (flat indices, each once) and their count."""
-    n = flat.size
-    touched = np.empty(n, dtype=np.int64)
+def row_span(box, kc, y, fx, cx):
+    """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the
+    capsule's infinite cylinder (``kc``: its row of `_capsule_constants`); lo >= hi: none.
+    h(x) = qa x^2 + qb x + qc >= 0 on the row (see `sim.render_capsules`)."""
+    lo, hi = box[2], box[3]
+    a0, abar = kc[0], kc[1] * y + kc[2]
+    beta1, beta0 = kc[3] - kc[6] * a0, kc[4] * y + kc[5] - kc[6] * abar
+    big_c = kc[10]
+    qa = beta1 * beta1 - big_c * (1.0 - a0 * a0)
+    qb = 2.0 * beta1 * beta0 + 2.0 * big_c * a0 * abar
+    qc = beta0 * beta0 - big_c * (y * y + 1.0 - abar * abar)
+    if qa < -1e-12 and big_c > 0:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:
+            return lo, lo
+        root = math.sqrt(disc)
+        x1, x2 = (-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)
+        lo = max(lo, np.int64(math.floor(fx * x1 + cx)))
+        hi = min(hi, np.int64(math.ceil(fx * x2 + cx)) + 1)
+    return lo, max(hi, lo)
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_boxes(
+    boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
+    hit_owner, capacity,
+):  # fmt: skip
+    """The cast over the candidates of every capsule, generated here: the rows of its pixel box
+    (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
+    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, count);
+    ``capacity`` bounds the number of candidates (the boxes' area)."""
+    w = x_u.size
+    inv_fx = 1.0 / fx
+    touched = np.empty(capacity, dtype=np.int64)
     count = 0
-    for i in range(n):
-        p = flat[i]
-        xi = x[i]
-        a0, abar, w00, w0bar = consts[0, i], consts[1, i], consts[2, i], consts[3, i]
-        e, wa, c0, length = consts[4, i], consts[5, i], consts[6, i], consts[7, i]
-        o = int(consts[8, i])
+    for o in range(boxes.shape[0]):
         r = radius[o]
-        da = a0 * xi + abar
-        wd0 = w00 * xi + w0bar
-        dd = xi * xi + e
-        big_a = max(dd - da * da, 1e-12)
-        b = wd0 - wa * da
-        h = b * b - big_a * (c0 - wa * wa)
-        t = np.inf
-        if h >= 0.0:
-            tc = (-b - math.sqrt(h)) / big_a
-            s = wa + tc * da
-            if 0.0 <= s <= length and tc > 0.0:
-                t = tc
-        wd1 = wd0 - length * da
-        c1 = c0 + length * (length - 2.0 * wa)
-        h0 = wd0 * wd0 - dd * c0
-        h1 = wd1 * wd1 - dd * c1
-        if h0 >= 0.0:
-            ts = (-wd0 - math.sqrt(h0)) / dd
-            if 0.0 < ts < t:
-                t = ts
-        if h1 >= 0.0:
-            ts = (-wd1 - math.sqrt(h1)) / dd
-            if 0.0 < ts < t:
-                t = ts
-        # the ray's closest approach to the segment: its distance delta and depth t_close
-        t_close = -b / big_a
-        s_close = wa + t_close * da
-        if s_close < 0.0:
-            delta2 = r * r - h0 / dd
-            t_close = -wd0 / dd
-        elif s_close > length:
-            delta2 = r * r - h1 / dd
-            t_close = -wd1 / dd
-        else:
-            delta2 = r * r - h / big_a
-        delta = math.sqrt(max(delta2, 0.0))
-        hit = t < np.inf
-        t_front = t if hit else t_close
-        if t_front <= 0.0 or t_front >= z_static[p]:
-            continue
-        half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
-        alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
-        alpha = min(max(alpha, 0.0), 1.0)
-        if alpha <= 0.004 and not hit:
-            continue
-        if best_alpha[p] < 0.0:
-            touched[count] = p
-            count += 1
-            best_alpha[p] = 0.0
-        if alpha > best_alpha[p]:
-            best_alpha[p] = alpha
-            best_owner[p] = o
-            best_t[p] = t_front
-        if hit and t < zb[p]:
-            zb[p] = t
-            hit_owner[p] = o
+        a0, w00, wa, c0, length = kc[o, 0], kc[o, 3], kc[o, 6], c0_true[o], kc[o, 8]
+        for v in range(boxes[o, 0], boxes[o, 1]):
+            y = y_v[v]
+            lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            for u in range(lo, hi):
+                p = v * w + u
+                xi = x_u[u]
+                da = a0 * xi + abar
+                wd0 = w00 * xi + w0bar
+                dd = xi * xi + e
+                big_a = max(dd - da * da, 1e-12)
+                b = wd0 - wa * da
+                h = b * b - big_a * (c0 - wa * wa)
+                t = np.inf
+                if h >= 0.0:
+                    tc = (-b - math.sqrt(h)) / big_a
+                    s = wa + tc * da
+                    if 0.0 <= s <= length and tc > 0.0:
+                        t = tc
+                wd1 = wd0 - length * da
+                c1 = c0 + length * (length - 2.0 * wa)
+                h0 = wd0 * wd0 - dd * c0
+                h1 = wd1 * wd1 - dd * c1
+                if h0 >= 0.0:
+                    ts = (-wd0 - math.sqrt(h0)) / dd
+                    if 0.0 < ts < t:
+                        t = ts
+                if h1 >= 0.0:
+                    ts = (-wd1 - math.sqrt(h1)) / dd
+                    if 0.0 < ts < t:
+                        t = ts
+                t_close = -b / big_a
+                s_close = wa + t_close * da
+                if s_close < 0.0:
+                    delta2 = r * r - h0 / dd
+                    t_close = -wd0 / dd
+                elif s_close > length:
+                    delta2 = r * r - h1 / dd
+                    t_close = -wd1 / dd
+                else:
+                    delta2 = r * r - h / big_a
+                delta = math.sqrt(max(delta2, 0.0))
+                hit = t < np.inf
+                t_front = t if hit else t_close
+                if t_front <= 0.0 or t_front >= z_static[p]:
+                    continue
+                half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
+                alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
+                alpha = min(max(alpha, 0.0), 1.0)
+                if alpha <= 0.004 and not hit:
+                    continue
+                if best_alpha[p] < 0.0:
+                    touched[count] = p
+                    count += 1
+                    best_alpha[p] = 0.0
+                if alpha > best_alpha[p]:
+                    best_alpha[p] = alpha
+                    best_owner[p] = o
+                    best_t[p] = t_front
+                if hit and t < zb[p]:
+                    zb[p] = t
+                    hit_owner[p] = o
     return touched, count
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_clean(
+    boxes, kc, x_u, y_v, fx, cx, inv_norm, ambient, rgb, zb, depth, color, label, label_of,
+):  # fmt: skip
+    """The clean scene's capsule pass: every capsule's candidates (`row_span` of its box rows),
+    the exact first hit of the capsule (its cylinder within the segment, else the end sphere
+    on the side of the cylinder's hit),
+    written where it is nearer than ``zb`` (flat float32, inf = empty; updated): depth, label
+    and the headlight-shaded colour ``ambient + (1 - ambient) |n . d_hat|`` times the capsule's
+    ``rgb`` (M, 3) float64. ``kc`` carries the true radii (c0 = |w0|^2 - r^2, 1 / r)."""
+    w = x_u.size
+    for o in range(boxes.shape[0]):
+        a0, w00, wa, c0, length, inv_r = kc[o, 0], kc[o, 3], kc[o, 6], kc[o, 7], kc[o, 8], kc[o, 9]
+        for v in range(boxes[o, 0], boxes[o, 1]):
+            y = y_v[v]
+            lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            for u in range(lo, hi):
+                p = v * w + u
+                xi = x_u[u]
+                da = a0 * xi + abar
+                wd0 = w00 * xi + w0bar
+                dd = xi * xi + e
+                big_a = max(dd - da * da, 1e-12)
+                b = wd0 - wa * da
+                h = b * b - big_a * (c0 - wa * wa)
+                if h < 0.0:  # misses the infinite cylinder, hence the capsule
+                    continue
+                root = math.sqrt(h)
+                t = (-b - root) / big_a
+                s = wa + t * da
+                if s < 0.0 or s > length:  # beyond an end: the sphere on that side
+                    wde = wd0 - length * da if s > length else wd0
+                    ce = c0 + length * (length - 2.0 * wa) if s > length else c0
+                    he = wde * wde - dd * ce
+                    if he < 0.0:
+                        continue
+                    root = math.sqrt(he)
+                    t = (-wde - root) / dd
+                if t <= 0.0:  # behind the lens
+                    continue
+                if not t < zb[p]:
+                    continue
+                zb[p] = t
+                depth[p] = t
+                label[p] = label_of[o]
+                shade = ambient + (1.0 - ambient) * min(root * inv_r * inv_norm[p], 1.0)
+                for ch in range(3):
+                    color[p, ch] = np.uint8(shade * rgb[o, ch])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -138,30 +223,30 @@ def shade(
         d1 = rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2]
         d2 = rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2]
         q0, q1, q2 = origin[0] + t * d0, origin[1] + t * d1, origin[2] + t * d2
-        s = (
-            (q0 - p0[o, 0]) * axis[o, 0]
-            + (q1 - p0[o, 1]) * axis[o, 1]
-            + (q2 - p0[o, 2]) * axis[o, 2]
-        )
+        e0, e1, e2 = q0 - p0[o, 0], q1 - p0[o, 1], q2 - p0[o, 2]
+        s = e0 * axis[o, 0] + e1 * axis[o, 1] + e2 * axis[o, 2]
         s = min(max(s, 0.0), length[o])
-        n0 = q0 - p0[o, 0] - s * axis[o, 0]
-        n1 = q1 - p0[o, 1] - s * axis[o, 1]
-        n2 = q2 - p0[o, 2] - s * axis[o, 2]
-        nn = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
-        n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
-        dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        v0, v1, v2 = -d0 / dn, -d1 / dn, -d2 / dn
+        n0, n1, n2 = e0 - s * axis[o, 0], e1 - s * axis[o, 1], e2 - s * axis[o, 2]
+        inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+        n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
+        inv = -1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        v0, v1, v2 = d0 * inv, d1 * inv, d2 * inv
         l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
-        ln = math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
-        l0, l1, l2 = l0 / ln, l1 / ln, l2 / ln
+        inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
         nl = n0 * l0 + n1 * l1 + n2 * l2
         nv = abs(n0 * v0 + n1 * v1 + n2 * v2)
         diffuse = 0.75 * min(max((nl + 0.35) / 1.35, 0.0), 1.0) + 0.25 * nv
         lit = ambient + (1.0 - ambient) * diffuse
-        h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
-        hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-12)
-        nh = max((n0 * h0 + n1 * h1 + n2 * h2) / hn, 0.0)
-        spec = gloss[o] * 160.0 * nh**24
+        spec = 0.0
+        if gloss[o] > 0.0:
+            h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
+            nh = n0 * h0 + n1 * h1 + n2 * h2
+            if nh > 0.0:
+                nh2 = nh * nh / max(h0 * h0 + h1 * h1 + h2 * h2, 1e-24)  # cos^2 of the half angle
+                nh8 = nh2 * nh2
+                nh8 = nh8 * nh8
+                spec = gloss[o] * 160.0 * nh8 * nh8 * nh8  # cos^24
         for c in range(3):
             own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
             value = alpha * own + (1.0 - alpha) * color[p, c]
@@ -169,7 +254,8 @@ def shade(
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) both kernels for the types the renderer passes."""
+    """Compile (or load from the cache) the kernels for the types the renderer and the noise
+    pass."""
     from dataclasses import replace
 
     from drivers.protocol import Intrinsics
@@ -182,7 +268,11 @@ def warm_up() -> None:
         wrist_camera(noise=NO_NOISE),
         intrinsics=Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5),
     )
-    render(example_scene(dressed=True), cam)
+    for dressed in (True, False):
+        render(example_scene(dressed=dressed), cam)
+    from sim import render_noise_kernels
+
+    render_noise_kernels.warm_up()
 
 
 def main() -> int:
