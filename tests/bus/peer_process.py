@@ -22,7 +22,9 @@ from service.bus.loopback import loopback_config
 
 
 async def publish(bus: Bus) -> None:
-    pub = bus.publisher("peer/status", TaskStatus)
+    # BLOCK: the test checks order and sequence numbers across processes; under DROP (the
+    # default) Zenoh may drop a message when a loaded host delays its transmission queue
+    pub = bus.publisher("peer/status", TaskStatus, block=True)
     go = asyncio.Event()
 
     async def start(req: TaskRequest | None) -> TaskResult:
