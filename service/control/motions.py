@@ -63,15 +63,33 @@ class Step:
     stale: bool = False
 
 
+# A reference trajectory's time advances by at most this between two steps: a longer gap is a
+# pause (the node commanded zero for a stale arm state, so the arm stood still), and the
+# reference waits for the arm instead of running ahead of it.
+MAX_REFERENCE_STEP_NS = 30_000_000
+
+
 class Motion:
     """Base: remembers its start time (the first tick)."""
 
     _t0_ns: int | None = None
+    _last_ns: int | None = None
+    _reference_s: float = 0.0
 
     def elapsed_s(self, tick: Tick) -> float:
         if self._t0_ns is None:
             self._t0_ns = tick.now_ns
         return (tick.now_ns - self._t0_ns) * NS
+
+    def reference_s(self, tick: Tick) -> float:
+        """The time along a reference trajectory: the time stepped, gaps longer than
+        ``MAX_REFERENCE_STEP_NS`` counted as that (idempotent within a tick)."""
+        if self._last_ns is None:
+            self._last_ns = tick.now_ns
+        gap = min(max(tick.now_ns - self._last_ns, 0), MAX_REFERENCE_STEP_NS)
+        self._reference_s += gap * NS
+        self._last_ns = tick.now_ns
+        return self._reference_s
 
     def step(self, tick: Tick) -> Step:
         raise NotImplementedError
@@ -85,14 +103,15 @@ class HoldMotion(Motion):
 
 
 class JointMotion(Motion):
-    """Track a Ruckig joint trajectory: q̇ = q̇_ref + kp (q_ref − q)."""
+    """Track a Ruckig joint trajectory: q̇ = q̇_ref + kp (q_ref − q); the trajectory's time waits
+    while the node holds the arm (``Motion.reference_s``)."""
 
     def __init__(self, trajectory: JointTrajectory, cfg: TrajectoryConfig) -> None:
         self.traj = trajectory
         self.cfg = cfg
 
     def step(self, tick: Tick) -> Step:
-        t = self.elapsed_s(tick)
+        t = self.reference_s(tick)
         ref = self.traj.at(t)
         err = ref.position_rad - tick.q_rad
         goal_err = float(np.max(np.abs(self.traj.q_goal - tick.q_rad)))
@@ -112,7 +131,9 @@ class JointMotion(Motion):
 
 
 class LineMotion(Motion):
-    """A straight line of the end effector from its pose at the first tick, orientation held."""
+    """A straight line of the end effector from its pose at the first tick, orientation held;
+    the speed profile's time waits while the node holds the arm (``Motion.reference_s``), so a
+    hold is neither run ahead of nor taken for contact."""
 
     def __init__(
         self,
@@ -132,7 +153,7 @@ class LineMotion(Motion):
         self._window: deque[tuple[float, float, float]] = deque(maxlen=cfg.contact_window)
 
     def step(self, tick: Tick) -> Step:
-        t = self.elapsed_s(tick)
+        t = self.reference_s(tick)
         if self.T0 is None:
             self.T0 = tick.T_world_ee.copy()
         p, R = tick.T_world_ee[:3, 3], tick.T_world_ee[:3, :3]

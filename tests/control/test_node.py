@@ -224,6 +224,36 @@ async def test_line_moves_straight_and_stops_on_contact(rig):
     assert MODEL.forward_kinematics(drv.arm.q_rad)[1, 3] == pytest.approx(wall_y, abs=0.005)
 
 
+async def test_a_line_waits_for_the_arm_while_its_state_is_stale(rig):
+    """The reference of a line pauses while the node commands zero for a stale arm state: the
+    arm resumes where it stopped, and the stop is not taken for contact."""
+    node, drv, clock = rig()
+    p0 = MODEL.forward_kinematics(HOME_RAD)[:3, 3]
+    node.submit(
+        goal(
+            clock,
+            1,
+            GoalKind.LINE,
+            direction=(0.0, 1.0, 0.0),
+            distance_m=0.06,
+            speed_mps=0.03,
+            stop_on_contact=True,
+        )
+    )
+    await step_periods(node, drv, 40)
+    moved = MODEL.forward_kinematics(drv.arm.q_rad)[1, 3] - p0[1]
+    assert 0.005 < moved < 0.05
+    drv.state_delay_ns = 150_000_000  # 0.4 s of stale arm states: zero commands
+    await step_periods(node, drv, 40)
+    assert all(np.all(c == 0) for c in drv.commands[-40:])
+    drv.state_delay_ns = 0
+    await step_periods(node, drv, 600, until=ended(node))
+    st = node.last_status
+    assert st.state is GoalState.DONE and not st.contact, st
+    T = MODEL.forward_kinematics(drv.arm.q_rad)
+    np.testing.assert_allclose(T[:3, 3], p0 + [0, 0.06, 0], atol=0.004)
+
+
 async def test_gripper_goal_reports_holding(rig):
     node, drv, clock = rig()
     node.submit(goal(clock, 1, GoalKind.GRIPPER, close=True))
