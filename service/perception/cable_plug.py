@@ -10,7 +10,11 @@ the smallest world y (the cable runs from the wall towards the robot). Rule:
 2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
    (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
    carries the object's radius, whatever the bending and the depth noise); the plug's thickness
-   w_p is the median over d in [0.1 L, 0.7 L], the cable's w_c over d in [1.5 L, 2.5 L];
+   w_p is the median over d in [0.1 L, 0.7 L], the cable's w_c over d in [1.5 L, 2.5 L]. A
+   thin cable has few depth returns (a sensor drops them along a silhouette a few pixels wide:
+   a 3 mm cable keeps one pixel in five or ten), so its bins hold fewer than 3 points each; then
+   w_c is the median of the largest radius of each run of 3 consecutive points along d in that
+   range (the same local maximum over a stretch holding 3 points instead of a fixed bin);
 3. the plug is identified when w_p >= ``plug_width_ratio`` × w_c (an end that the pass-through
    box cut off is just cable: no step in thickness); ratio 0 accepts without a profile;
 4. its length: the first bin past 0.5 L whose thickness falls below (w_p + w_c) / 2, kept within
@@ -61,6 +65,7 @@ END_CANDIDATES = 64
 _ONES = np.ones(3)
 DENSE_RADIUS_M = 0.005
 DENSE_NEIGHBOURS = 10
+SPARSE_RUN = 3  # points per run of a sparse cable's thickness (as a bin's minimum)
 # The front is the FRONT_RANK-th furthest point along the axis: a free round nose has few points
 # near its extreme, a front cut by a socket's face has a whole edge of them.
 FRONT_RANK = 2
@@ -197,14 +202,28 @@ def _median(x: np.ndarray) -> float:
     return float(0.5 * (x[(n - 1) // 2] + x[n // 2])) if n else float("nan")
 
 
+def sparse_thickness(radius_m: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
+    """The median over runs of SPARSE_RUN consecutive points along d in [lo, hi] of each run's
+    largest radius (step 2's cable thickness where bins are too sparse); nan with fewer points."""
+    inside = np.flatnonzero((d >= lo) & (d <= hi))
+    n_runs = len(inside) // SPARSE_RUN
+    if n_runs == 0:
+        return float("nan")
+    r = radius_m.take(inside[np.argsort(d.take(inside))])[: n_runs * SPARSE_RUN]
+    return _median(r.reshape(n_runs, SPARSE_RUN).max(axis=1))
+
+
 def _plug_length(
-    prof: np.ndarray, L: float, b: float, cfg: CableConfig
+    prof: np.ndarray, L: float, b: float, cfg: CableConfig, sparse_w_c: Callable[[], float]
 ) -> tuple[float, float, float] | None:
     """(length, width ratio, the plug's radius w_p [m]) from the thickness profile, or None when
-    there is no plug (w_p nan without a profile)."""
+    there is no plug (w_p nan without a profile); ``sparse_w_c``: the cable's thickness when its
+    bins are too sparse (:func:`sparse_thickness`)."""
     d_mid = (np.arange(len(prof)) + 0.5) * b
     w_p = _median(prof[(d_mid >= 0.1 * L) & (d_mid <= 0.7 * L)])
     w_c = _median(prof[(d_mid >= 1.5 * L) & (d_mid <= 2.5 * L)])
+    if np.isfinite(w_p) and not np.isfinite(w_c):
+        w_c = sparse_w_c()
     if not (np.isfinite(w_p) and np.isfinite(w_c) and w_c > 0):
         return (L, float("nan"), float("nan")) if cfg.plug_width_ratio <= 0 else None
     ratio = float(w_p / w_c)
@@ -254,8 +273,9 @@ def split_plug(
     n_bins = int(2.5 * BINS_PER_LENGTH) + 1
     near = np.flatnonzero(d < n_bins * b)  # the profile's points
     radii = radius_m(near) if callable(radius_m) else np.asarray(radius_m).take(near)
-    prof = thickness_profile(np.asarray(radii, np.float64), d.take(near), b, n_bins)
-    got = _plug_length(prof, L, b, cfg)
+    radii, d_near = np.asarray(radii, np.float64), d.take(near)
+    prof = thickness_profile(radii, d_near, b, n_bins)
+    got = _plug_length(prof, L, b, cfg, lambda: sparse_thickness(radii, d_near, 1.5 * L, 2.5 * L))
     if got is None:
         return points_m, None
     length, ratio, w_p = got
