@@ -17,8 +17,11 @@ the smallest world y (the cable runs from the wall towards the robot). Rule:
    range (the same local maximum over a stretch holding 3 points instead of a fixed bin);
 3. the plug is identified when w_p >= ``plug_width_ratio`` × w_c (an end that the pass-through
    box cut off is just cable: no step in thickness); ratio 0 accepts without a profile;
-4. its length: the first bin past 0.5 L whose thickness falls below (w_p + w_c) / 2, kept within
-   [0.5 L, 1.5 L] (L when the profile has no such bin); the plug is every point with d below it.
+4. its length: the first bin past 0.5 L whose thickness falls below sqrt(w_p w_c) (halfway
+   between the two on the ratio scale the plug is identified by: a plug several times thicker
+   than its cable keeps its thinner back, a face plate wider than its body no longer moves
+   the end onto the body), kept within [0.5 L, 1.5 L] (L when the profile has no such bin);
+   the plug is every point with d below it.
 
 The plug's tip, along its axis line (through its points' centroid; :func:`front_of_plug`):
 
@@ -229,7 +232,7 @@ def _plug_length(
     ratio = float(w_p / w_c)
     if ratio < cfg.plug_width_ratio:
         return None
-    below = np.nonzero((d_mid > 0.5 * L) & (prof < 0.5 * (w_p + w_c)))[0]
+    below = np.nonzero((d_mid > 0.5 * L) & (prof < np.sqrt(w_p * w_c)))[0]
     length = float(np.clip(below[0] * b, 0.5 * L, 1.5 * L)) if len(below) else L
     return length, ratio, w_p
 
