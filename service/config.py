@@ -69,7 +69,8 @@ class ServiceConfig(Section):
         """A customised ``[sim.cable]`` implies its modelling profile (under the preset's name,
         the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given, and
         perception's ``[perception.cable] plug_length_m`` and ``axis_offset_m`` (the cable's
-        radius) unless they are given."""
+        radius) unless they are given, and the detector's expected cable width and shortest held
+        stretch (``[perception.detector] cable_diameter_m``, ``min_length_m``)."""
         apply_cable_profile(self)
         return self
 
@@ -126,6 +127,11 @@ def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
     det, diameter_m = cfg.perception.detector, 2.0 * physical.radius_m
     if det.cable_diameter_m in (DetectorConfig().cable_diameter_m, diameter_m):
         det.cable_diameter_m = diameter_m
+    # the shortest held stretch the detector accepts: the plug and as much cable again (the
+    # default's 8 cm is the HDMI plug's twice), never longer than the default
+    held_m = min(DetectorConfig().min_length_m, 2.0 * physical.plug_length_m)
+    if det.min_length_m in (DetectorConfig().min_length_m, held_m):
+        det.min_length_m = held_m
     return cfg
 
 

@@ -188,9 +188,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
             **common,
         )
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
-    p, z_axis = axis_points_world(
-        uu + u0, vv + v0, z_box[vv, uu], frame.intrinsics, T, cfg.axis_offset_m
-    )
+    z_px = z_box[vv, uu] if px.z_m is None else px.z_m
+    p, z_axis = axis_points_world(uu + u0, vv + v0, z_px, frame.intrinsics, T, cfg.axis_offset_m)
     m = center_index(len(vv))
     center = p[:, m].copy()
     hx, hy, hz = cfg.passthrough_half_m  # per coordinate row: contiguous, no (N, 3) temporaries

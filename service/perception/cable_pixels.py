@@ -20,6 +20,15 @@ test would keep, are dropped (the target socket's hole, 3-5 cm ahead of the held
 10-20 % of the plug's pixels and was kept as a second piece: the plug's end, and the model's
 tip, jumped to the hole). The largest piece is the one the detector boxed and is not tested
 (testing it cost 0.6 ms a frame, 60 % of this stage).
+
+A thin cable keeps few returns: a 3 mm cable at 0.6-1 m is 2-4 pixels wide, all silhouette,
+and a sensor that drops returns at depth edges leaves one pixel in five or ten with a depth; the
+stretch a hand holds in front of the camera is then a few dozen points, too few to model. When
+fewer than ``FILL_BELOW_FRACTION`` of the kept pieces' pixels have a return, each of their
+pixels without one but within ``FILL_RADIUS_PX`` of ranged ones takes those neighbours' mean
+depth (the cable's surface is continuous along it; the neighbours are on the cable, not behind
+it: the depth-edge cut ran first). A cable measured densely (the presets': 40-70 % of their
+pixels ranged) is left as measured.
 """
 
 from __future__ import annotations
@@ -36,6 +45,8 @@ _WINDOW_3 = np.ones((3, 3), np.uint8)
 _WINDOW_5 = np.ones((5, 5), np.uint8)
 RING_PX = 2  # the surroundings: non-dark pixels with depth within 2 px of the piece
 MIN_RING_PIXELS = 10  # fewer surroundings with depth: no evidence, the piece is kept
+FILL_BELOW_FRACTION = 0.35  # pieces with fewer ranged pixels than this share get depth filled
+FILL_RADIUS_PX = 2  # a pixel without a return takes the depth of ranged ones this near
 
 
 @dataclass(frozen=True)
@@ -47,6 +58,7 @@ class CablePixels:
     uu: np.ndarray
     vv: np.ndarray
     body: np.ndarray  # uint8 0/255; a scratch array (service.perception.scratch)
+    z_m: np.ndarray | None = None  # each pixel's depth [m]; None: the box's depth at it
 
 
 def behind_edges(mask: np.ndarray, z_m: np.ndarray, jump_m: float) -> np.ndarray:
@@ -153,8 +165,37 @@ def cable_pixels(
         drop_recesses(labels, stats, area, cand, dark, ranged, z, cfg.recess_margin_m)
     keep = area >= cfg.min_component_fraction * area.max() if n > 1 else area > 0
     keep &= area > 0
-    if keep[1:].all():
+    if not keep[1:].all():
+        ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box
+        dark[vv[~ok], uu[~ok]] = 0  # dark is not needed any more: it becomes the body
+        uu, vv = uu[ok], vv[ok]
+    if len(uu) >= FILL_BELOW_FRACTION * int(area[keep].sum()):
         return CablePixels(uu, vv, dark)
-    ok = keep[labels[vv, uu]]  # look labels up at the cut's pixels only, not the whole box
-    dark[vv[~ok], uu[~ok]] = 0  # dark is not needed any more: it becomes the body
-    return CablePixels(uu[ok], vv[ok], dark)
+    return fill_sparse_depth(uu, vv, z, dark, link, keep[labels])
+
+
+def fill_sparse_depth(
+    uu: np.ndarray,
+    vv: np.ndarray,
+    z: np.ndarray,
+    body: np.ndarray,
+    link: np.ndarray,
+    kept: np.ndarray,
+) -> CablePixels:
+    """The cable's pixels when fewer than FILL_BELOW_FRACTION of them have a depth (module
+    docstring): the ranged ones (uu, vv) and those of the kept pieces (``kept``: bool, per
+    pixel) without a return but within FILL_RADIUS_PX of a ranged one, which take the mean depth
+    of the ranged ones in that window; row-major order as before."""
+    ranged = np.zeros(z.shape, np.float32)
+    ranged[vv, uu] = 1.0
+    depth = np.zeros(z.shape, np.float32)
+    depth[vv, uu] = z[vv, uu]
+    size = (2 * FILL_RADIUS_PX + 1,) * 2
+    weight = cv2.boxFilter(ranged, -1, size, normalize=False)
+    total = cv2.boxFilter(depth, -1, size, normalize=False)
+    fill_v, fill_u = np.nonzero(kept & (link > 0) & (ranged == 0) & (weight > 0.5))
+    u = np.concatenate([uu, fill_u]).astype(uu.dtype, copy=False)
+    v = np.concatenate([vv, fill_v]).astype(vv.dtype, copy=False)
+    z_px = np.concatenate([z[vv, uu], total[fill_v, fill_u] / weight[fill_v, fill_u]])
+    order = np.lexsort((u, v))
+    return CablePixels(u[order], v[order], body, z_px[order])
