@@ -69,7 +69,8 @@ class ServiceConfig(Section):
         """A customised ``[sim.cable]`` implies its modelling profile (under the preset's name,
         the profile the task requests), unless ``[modeling.profiles.<preset>]`` is given, and
         perception's ``[perception.cable] plug_length_m`` and ``axis_offset_m`` (the cable's
-        radius) unless they are given, and the detector's expected cable width and shortest held
+        radius) and ``min_points`` (scaled with the cable's width) unless they are given, and the
+        detector's expected cable width and shortest held
         stretch (``[perception.detector] cable_diameter_m``, ``min_length_m``)."""
         apply_cable_profile(self)
         return self
@@ -103,6 +104,8 @@ def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
     from service.modeling.config import _default_profiles, implied_profile
     from sim.cable import PROFILES
 
+    power_radius_m = PROFILES["power"].radius_m
+
     cable = cfg.sim.cable_config
     if not cable.customised:
         return cfg
@@ -124,6 +127,12 @@ def apply_cable_profile(cfg: ServiceConfig) -> ServiceConfig:
         pc.plug_length_m = physical.plug_length_m
     if pc.axis_offset_m in (default.axis_offset_m, physical.radius_m):
         pc.axis_offset_m = physical.radius_m
+    # the fewest depth returns a cloud needs: a cable gives returns in proportion to its width
+    # in pixels, and the default's 50 are the 8 mm power cord's (the model's minimum at least)
+    fewest = min(default.min_points, round(default.min_points * physical.radius_m / power_radius_m))
+    fewest = max(fewest, cfg.modeling.min_points)
+    if pc.min_points in (default.min_points, fewest):
+        pc.min_points = fewest
     det, diameter_m = cfg.perception.detector, 2.0 * physical.radius_m
     if det.cable_diameter_m in (DetectorConfig().cable_diameter_m, diameter_m):
         det.cable_diameter_m = diameter_m
