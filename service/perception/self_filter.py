@@ -105,12 +105,6 @@ class SelfFilter:
         return mask
 
 
-
-# The held stretch's sideways spread from the vertical plane through the jaws' x axis: a cable's
-# own set and a grasp rolled about the cable, growing with the distance from the jaws.
-HELD_LATERAL_M = 0.04
-HELD_LATERAL_SLOPE = 0.25
-
 def outside_capsules(
     mask: np.ndarray,
     depth_m: np.ndarray,
@@ -189,11 +183,9 @@ def behind_the_jaws(
 
     While the gripper holds the cable, the model must describe the stretch between the jaws and
     the plug: the grasp pose puts the end effector's x axis along the cable towards the tip, so
-    that stretch lies at distances ``ahead_m`` = (lo, hi) in front of the jaws along x, and
-    gravity bends it in the vertical plane through that axis: within ``HELD_LATERAL_M`` +
-    ``HELD_LATERAL_SLOPE`` s of the plane at distance s. Dark pixels whose point lies outside
-    (the cable hanging behind the hand towards its anchor, the far wall's shadows, furniture
-    beside the held stretch) are returned, to be removed before detection, and so are
+    that stretch lies at distances ``ahead_m`` = (lo, hi) in front of the jaws along x. Dark
+    pixels whose point lies outside that slab (the cable hanging behind the hand towards its
+    anchor, the far wall's shadows) are returned, to be removed before detection, and so are
     dark pixels without a depth (the empty sockets' holes). Only dark pixels with a depth are
     deprojected, so this stays cheap. ``dark``: bool (H, W), the dark pixels (gray level at most
     ``[perception.cable] dark_max_gray``, those that can be taken for the cable).
@@ -206,15 +198,7 @@ def behind_the_jaws(
     z = depth_m[v, u].astype(np.float64)
     p_cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
     p_world = p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
-    q = p_world - T_world_ee[:3, 3]
-    x = T_world_ee[:3, 0]
-    s = q @ x
+    s = (p_world - T_world_ee[:3, 3]) @ T_world_ee[:3, 0]
     off = (s < ahead_m[0]) | (s > ahead_m[1])
-    # gravity bends the held stretch in the vertical plane through the jaws' x axis, not
-    # sideways: what lies far to the side of that plane (furniture, another cable) is not it
-    side = np.cross(x, (0.0, 0.0, 1.0))
-    if np.linalg.norm(side) > 0.3:  # x not near vertical: the plane is defined
-        lateral = np.abs(q @ (side / np.linalg.norm(side)))
-        off |= lateral > HELD_LATERAL_M + HELD_LATERAL_SLOPE * np.maximum(s, 0.0)
     out[v[off], u[off]] = True
     return out

@@ -93,38 +93,3 @@ def test_the_mask_covers_the_closed_fingers_but_not_the_held_cable_beside_them()
     near = [c for c in range(len(X) - 2) if 0.05 < ahead[c + 1] < 0.15]  # 5-15 cm towards the plug
     cable_px = np.isin(label, near)
     assert cable_px.sum() > 20 and mask[cable_px].mean() < 0.5
-
-
-def test_off_the_held_stretch_is_what_lies_behind_the_jaws_or_far_to_their_side():
-    """Points deprojected from a synthetic depth image against the jaws' frame: the held
-    stretch in front of the jaws (drooping under gravity) is kept; the cable behind the hand,
-    and a dark block beside the stretch at the same distance ahead, are returned."""
-    from drivers.protocol import Intrinsics
-    from service.perception.self_filter import behind_the_jaws
-
-    k = Intrinsics(width=640, height=480, fx=600.0, fy=600.0, cx=320.0, cy=240.0)
-    T_world_camera = np.eye(4)  # camera frame = world: x right, y down, z forward
-    T_world_camera[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # camera z along world +y
-    T_world_ee = np.eye(4)
-    T_world_ee[:3, 3] = [0.0, 0.5, 0.0]  # jaws 0.5 m ahead of the camera, x along world +y
-    T_world_ee[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
-
-    def pixel(p_world):
-        p = T_world_camera[:3, :3].T @ (np.asarray(p_world) - T_world_camera[:3, 3])
-        return int(round(k.fx * p[0] / p[2] + k.cx)), int(round(k.fy * p[1] / p[2] + k.cy)), p[2]
-
-    dark = np.zeros((480, 640), bool)
-    depth = np.zeros((480, 640), np.float32)
-    held = [(0.0, 0.5 + s, -0.3 * s * s) for s in np.linspace(0.03, 0.3, 20)]  # droops
-    behind = [(0.0, 0.5 - s, -0.1) for s in np.linspace(0.05, 0.15, 5)]
-    beside = [(0.3, 0.75, -0.02)]  # 25 cm ahead, 30 cm to the side
-    cells = {}
-    for name, pts in (("held", held), ("behind", behind), ("beside", beside)):
-        for p in pts:
-            u, v, z = pixel(p)
-            dark[v, u], depth[v, u] = True, z
-            cells.setdefault(name, []).append((v, u))
-    out = behind_the_jaws(dark, depth, k, T_world_camera, T_world_ee, (0.02, 0.45))
-    assert not any(out[c] for c in cells["held"])
-    assert all(out[c] for c in cells["behind"])
-    assert all(out[c] for c in cells["beside"])
