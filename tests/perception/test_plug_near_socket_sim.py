@@ -49,9 +49,9 @@ def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
     return err, est.plug is not None
 
 
-# The local-contrast detector loses the released HDMI plug in the socket (the model's tip
-# 120 mm off, or no points): a known regression of the new detector, kept visible here (strict:
-# the mark fails once it is fixed). The whole task's seated verdict looks again from the
+# The local-contrast detector loses the released HDMI plug of seed 3 in the socket (the model's
+# tip 120 mm off, or no points): a known regression of the new detector, kept visible here
+# (strict: the mark fails once it is fixed; seed 0 passes since the detector tracks a region). The whole task's seated verdict looks again from the
 # observation pose, where the plug task passes for HDMI.
 _RELEASED_HDMI = pytest.mark.xfail(
     strict=True, reason="new detector: the released HDMI plug in the socket is not the cable chosen"
@@ -62,7 +62,7 @@ _RELEASED_HDMI = pytest.mark.xfail(
     "seed,cable",
     [
         pytest.param(3, "hdmi", marks=_RELEASED_HDMI),
-        pytest.param(0, "hdmi", marks=_RELEASED_HDMI),
+        (0, "hdmi"),
         (3, "power"),
     ],
 )
