@@ -56,6 +56,7 @@ import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics
+from service.perception import pixel_kernels as pk
 from service.perception import skeleton as sk
 from service.perception.config import DetectorConfig
 
@@ -73,6 +74,7 @@ CORRIDOR_STEP_DIV = 4.0  # the corridor's polyline has a vertex every corridor /
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
 OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
+_NO_CELLS = np.zeros((0, 0), np.uint8)  # no contrast mask: the corridor and the level alone
 ROI_MAX_SHARE = 0.8  # a region around the prior larger than this share of the image: the image
 
 
@@ -146,37 +148,22 @@ class CableChoice:
         if box is None:
             return None
         u0, v0, u1, v1 = box
-        corridor = np.zeros((v1 - v0, u1 - u0), np.uint8)
-        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper;
-        # through every few skeleton pixels only (chords within a pixel of the skeleton's path,
-        # against a corridor of ~10 px; each vertex costs a disc)
+        # the polyline through every few skeleton pixels (chords within a pixel of the
+        # skeleton's path, against a corridor of ~10 px), its segments judged in one pass
         step = max(1, int(c.corridor_px / CORRIDOR_STEP_DIV))
-        paths = [_vertices(np.round(p - (u0, v0)).astype(np.int32), step) for p in c.paths()]
-        cv2.polylines(corridor, paths, False, 255, 2 * int(np.ceil(c.corridor_px)) + 1)
-        chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
-        op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
-        side = cv2.compare(chan, c.level, op)
-        cv2.bitwise_and(side, corridor, dst=side)
+        seg = _segments([_vertices(np.round(p - (u0, v0)), step) for p in c.paths()])
+        out = np.empty((v1 - v0, u1 - u0), np.uint8)
         small = self.contrast_masks.get(c.polarity)
-        if small is not None:  # and where the local contrast is: not the flat board beside it
-            sh, sw = small.shape
-            sy, sx = sh / self.shape[0], sw / self.shape[1]
-            a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
-            b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
-            crop = cv2.dilate(small[a0:a1, b0:b1], _CLOSE_3)
-            crop *= 255  # 0/255 on the small crop, not on the box
-            # the crop's cells onto the box's pixels (nearest; the crop starts at or before v0)
-            big = cv2.resize(
-                crop,
-                (int(round(crop.shape[1] / sx)), int(round(crop.shape[0] / sy))),
-                interpolation=cv2.INTER_NEAREST,
-            )
-            dv, du = int(round(v0 - a0 / sy)), int(round(u0 - b0 / sx))
-            near = np.zeros_like(side)
-            part = big[dv : dv + side.shape[0], du : du + side.shape[1]]
-            near[: part.shape[0], : part.shape[1]] = part
-            cv2.bitwise_and(side, near, dst=side)
-        return side
+        if small is None:
+            small, sy, sx = _NO_CELLS, 0.0, 0.0
+        else:
+            sy, sx = small.shape[0] / self.shape[0], small.shape[1] / self.shape[1]
+        chan = color[v0:v1, u0:u1, c.channel]
+        # the radius of OpenCV's thick polyline (2 ceil(r) + 1 px across)
+        radius = np.ceil(c.corridor_px) + 0.5
+        dark = c.polarity == DARK
+        pk.corridor_pixels(chan, seg, radius, c.level, dark, small, sy, sx, v0, u0, out)
+        return out
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
         """The chosen cable's pixels as a uint8 0/255 image of the color image's size."""
@@ -189,11 +176,18 @@ class CableChoice:
 
 
 def _vertices(p: np.ndarray, step: int) -> np.ndarray:
-    """Every ``step``-th point of an (n, 2) path and its last, as polylines takes them."""
+    """Every ``step``-th point of an (n, 2) path and its last."""
     v = p[::step]
     if (len(p) - 1) % step:
         v = np.concatenate([v, p[-1:]])
-    return np.ascontiguousarray(v).reshape(-1, 1, 2)
+    return v
+
+
+def _segments(paths: list[np.ndarray]) -> np.ndarray:
+    """(m, 4) float64 (u_a, v_a, u_b, v_b): the successive vertices of each path (a path of one
+    vertex: a segment of length 0, a disc)."""
+    segs = [np.hstack([p[:-1], p[1:]]) if len(p) > 1 else np.hstack([p, p]) for p in paths]
+    return np.ascontiguousarray(np.concatenate(segs), dtype=np.float64)
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:

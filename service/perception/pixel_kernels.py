@@ -1,4 +1,10 @@
-"""The cable's pixels of a box in one pass (numba, ``cache=True``, ``nogil=True``).
+"""The cable's pixels of a box in one pass each (numba, ``cache=True``, ``nogil=True``).
+
+:func:`corridor_pixels` is the detector's side of it (``CableChoice.mask``): the pixels within
+a corridor around the chosen skeleton's polyline, on the cable's side of its level in its best
+channel, where the analysis image has local contrast (its mask grown by one cell). One visit per
+pixel of the corridor instead of a polyline drawing, a comparison, a dilation, a nearest resize
+and three masks over the box.
 
 :func:`cable_pieces` does what ``cable_pixels`` describes up to the pieces: the dark pixels with
 a depth in range, less those behind a dark neighbour by more than the jump (the depth-edge cut),
@@ -98,6 +104,112 @@ def cable_pieces(uv, z, lo_m: float, hi_m: float, jump_m: float, labels):
     return uu, vv, stats[: n + 1].copy()
 
 
+@numba.njit(cache=True, nogil=True)
+def _capsule_row(ua, va, ub, vb, r, y):
+    """(lo, hi) of the x with (x, y) within ``r`` of the segment (ua, va)-(ub, vb) (the capsule
+    is convex: its row is one interval, the union of its two discs' and its band's); lo > hi:
+    none."""
+    lo, hi = np.inf, -np.inf
+    for cu, cv in ((ua, va), (ub, vb)):
+        dy = y - cv
+        if dy * dy <= r * r:
+            half = np.sqrt(r * r - dy * dy)
+            lo, hi = min(lo, cu - half), max(hi, cu + half)
+    du, dv = ub - ua, vb - va
+    ll = np.sqrt(du * du + dv * dv)
+    if ll > 0:
+        # along the segment 0 <= t <= ll, across it |s| <= r; t and s are linear in x
+        blo, bhi = -np.inf, np.inf
+        for k in range(2):
+            if k == 0:  # t(x) = ((x - ua) du + (y - va) dv) / ll
+                a, c, mn, mx = du / ll, (y - va) * dv / ll - ua * du / ll, 0.0, ll
+            else:  # s(x) = (-(x - ua) dv + (y - va) du) / ll
+                a, c, mn, mx = -dv / ll, (y - va) * du / ll + ua * dv / ll, -r, r
+            if a == 0:
+                if c < mn or c > mx:
+                    blo, bhi = np.inf, -np.inf
+                continue
+            x1, x2 = (mn - c) / a, (mx - c) / a
+            blo, bhi = max(blo, min(x1, x2)), min(bhi, max(x1, x2))
+        if blo <= bhi:
+            lo, hi = min(lo, blo), max(hi, bhi)
+    return lo, hi
+
+
+@numba.njit(cache=True, nogil=True)
+def _near_cell(cells, a: int, b: int) -> bool:
+    """True when cell (a, b) or one of its 8 neighbours is set (the centre first)."""
+    ch, cw = cells.shape
+    if 0 <= a < ch and 0 <= b < cw and cells[a, b] != 0:
+        return True
+    for a2 in range(max(a - 1, 0), min(a + 2, ch)):
+        for b2 in range(max(b - 1, 0), min(b + 2, cw)):
+            if cells[a2, b2] != 0:
+                return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def corridor_pixels(chan, seg, radius_px, level, dark, cells, sy, sx, v0, u0, out) -> None:
+    """Fill ``out`` (uint8, the box's shape, any content on entry) with 255 at the box's pixels
+    within ``radius_px`` of a segment of ``seg`` (m, 4) float64 (u_a, v_a, u_b, v_b in box
+    pixels) whose channel value ``chan`` (uint8, the box) is <= ``level`` (``dark``) or >= it
+    (light) and whose analysis cell (row floor((v0 + v) sy), col floor((u0 + u) sx)) or one of
+    its 8 neighbours is set in ``cells`` (uint8, the whole analysis image; empty (0, 0): no
+    contrast test); 0 elsewhere. Each pixel of the corridor is visited once: the segments' row
+    intervals are merged per row."""
+    h, w = out.shape
+    out[:, :] = 0
+    ch, cw = cells.shape
+    r = radius_px
+    n = 0
+    for k in range(seg.shape[0]):
+        n += int(max(seg[k, 1], seg[k, 3]) - min(seg[k, 1], seg[k, 3]) + 2 * r) + 3
+    rows = np.empty(n, np.int64)
+    los = np.empty(n, np.int64)
+    his = np.empty(n, np.int64)
+    count = np.zeros(h + 1, np.int64)
+    m = 0
+    for k in range(seg.shape[0]):
+        ua, va, ub, vb = seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3]
+        ya = max(int(np.ceil(min(va, vb) - r)), 0)
+        yb = min(int(np.floor(max(va, vb) + r)), h - 1)
+        for y in range(ya, yb + 1):
+            lo, hi = _capsule_row(ua, va, ub, vb, r, float(y))
+            ilo, ihi = max(int(np.ceil(lo)), 0), min(int(np.floor(hi)), w - 1)
+            if ilo <= ihi:
+                rows[m], los[m], his[m] = y, ilo, ihi
+                count[y + 1] += 1
+                m += 1
+    # the intervals by row (a counting sort), then by start within a row (a few per row)
+    start = np.cumsum(count)
+    fill = start[:h].copy()
+    slot = np.empty(m, np.int64)
+    for j in range(m):
+        slot[fill[rows[j]]] = j
+        fill[rows[j]] += 1
+    for y in range(h):
+        o, e = start[y], start[y + 1]
+        for i in range(o + 1, e):
+            j, q = slot[i], i - 1
+            while q >= o and los[slot[q]] > los[j]:
+                slot[q + 1] = slot[q]
+                q -= 1
+            slot[q + 1] = j
+        a = int((v0 + y) * sy)
+        done = -1
+        for i in range(o, e):
+            ilo, ihi = los[slot[i]], his[slot[i]]
+            for u in range(max(ilo, done + 1), ihi + 1):
+                x = chan[y, u]
+                if (dark and x > level) or (not dark and x < level):
+                    continue
+                if ch > 0 and not _near_cell(cells, a, int((u0 + u) * sx)):
+                    continue
+                out[y, u] = 255
+            done = max(done, ihi)
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) for the layouts the cable stage passes: the depth box
     as a strided view of the frame's float32 depth, or a contiguous copy."""
@@ -106,3 +218,9 @@ def warm_up() -> None:
     labels = np.zeros((6, 6), np.int32)
     cable_pieces(uv, z[:, :6], 0.1, 2.0, 0.015, labels)
     cable_pieces(uv, np.ascontiguousarray(z[:, :6]), 0.1, 2.0, 0.015, labels)
+    color = np.zeros((6, 8, 3), np.uint8)
+    seg = np.array([[1.0, 1.0, 4.0, 3.0]])
+    cells = np.ones((3, 4), np.uint8)
+    out = np.empty((6, 6), np.uint8)
+    for c in (cells, np.zeros((0, 0), np.uint8)):
+        corridor_pixels(color[:, :6, 1], seg, 2.0, 10.0, True, c, 0.5, 0.5, 0, 0, out)

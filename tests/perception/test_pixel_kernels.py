@@ -5,7 +5,7 @@ depth steps."""
 import cv2
 import numpy as np
 
-from service.perception.pixel_kernels import cable_pieces
+from service.perception.pixel_kernels import cable_pieces, corridor_pixels
 
 
 def _uv(dark):
@@ -57,3 +57,43 @@ def test_cable_pieces_empty_and_all_dark():
     assert len(uu) == 0 and len(stats) == 1 and not labels.any()
     uu, vv, stats = cable_pieces(_uv(np.full((4, 5), 255, np.uint8)), z, 0.1, 2.0, 0.015, labels)
     assert len(uu) == 20 and len(stats) == 2 and stats[1].tolist() == [0, 0, 5, 4, 20]
+
+
+def _corridor_truth(chan, seg, r, level, dark, cells, sy, sx, v0, u0):
+    """Brute force: every pixel's distance to every segment, the level, the grown cells."""
+    h, w = chan.shape
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    inside = np.zeros((h, w), bool)
+    for ua, va, ub, vb in seg:
+        d = np.array([ub - ua, vb - va])
+        ll = d @ d
+        t = np.clip(((u - ua) * d[0] + (v - va) * d[1]) / ll, 0, 1) if ll > 0 else 0.0
+        inside |= (u - ua - t * d[0]) ** 2 + (v - va - t * d[1]) ** 2 <= r * r
+    side = chan <= level if dark else chan >= level
+    if cells.size:
+        grown = cv2.dilate(cells, np.ones((3, 3), np.uint8))
+        a = ((v0 + v) * sy).astype(int)
+        b = ((u0 + u) * sx).astype(int)
+        side &= grown[a, b] > 0
+    return np.where(inside & side, 255, 0).astype(np.uint8)
+
+
+def test_corridor_pixels_matches_brute_force():
+    rng = np.random.default_rng(5)
+    for trial in range(15):
+        h, w = rng.integers(20, 70, 2)
+        color = rng.integers(0, 256, (h + 4, w + 6, 3)).astype(np.uint8)
+        v0, u0 = 4, 6  # the box's origin in the image; chan is a strided view
+        chan = color[4:, 6:, trial % 3]
+        seg = np.concatenate([rng.uniform(-5, w + 5, (6, 1)), rng.uniform(-5, h + 5, (6, 1))], 1)
+        seg = np.hstack([seg[:-1], seg[1:]])
+        seg[0, 2:] = seg[0, :2]  # a segment of length 0: a disc
+        r = float(rng.uniform(1.0, 9.0))
+        cells = (rng.random(((h + 4) // 2 + 1, (w + 6) // 2 + 1)) < 0.2).astype(np.uint8)
+        if trial % 4 == 0:
+            cells = np.zeros((0, 0), np.uint8)
+        dark = bool(trial % 2)
+        out = np.full((h, w), 7, np.uint8)
+        corridor_pixels(chan, seg, r, 127.5, dark, cells, 0.5, 0.5, v0, u0, out)
+        ref = _corridor_truth(chan, seg, r, 127.5, dark, cells, 0.5, 0.5, v0, u0)
+        assert np.array_equal(out, ref), trial
