@@ -406,29 +406,10 @@ def standoff_m(c: Candidate, depth_m: np.ndarray, occluder_m: float = np.inf) ->
     of (the nearer of the two depths a width to either side, along the normal, a side more than
     ``occluder_m`` nearer than the candidate left out) - its own depth; None with fewer than
     STANDOFF_MIN_POINTS points where it and a side have a return."""
-    h, w = depth_m.shape
     r = max(3.0, c.width_px)  # half a width to its edge, half a width beyond: its background
-    diffs = []
-    for p in c.paths():
-        if len(p) < 5:
-            continue
-        p = p[:: max(1, len(p) // 64)] if len(p) > 128 else p
-        t = np.empty_like(p)  # central differences (np.gradient's, at a tenth of its cost)
-        t[1:-1] = p[2:] - p[:-2]
-        t[0], t[-1] = p[1] - p[0], p[-1] - p[-2]
-        n = np.column_stack([-t[:, 1], t[:, 0]]) / np.maximum(np.hypot(*t.T), 1e-9)[:, None]
-        q = np.concatenate([p, p + r * n, p - r * n])
-        u = np.minimum(np.maximum(np.rint(q[:, 0]), 0), w - 1).astype(np.intp)
-        v = np.minimum(np.maximum(np.rint(q[:, 1]), 0), h - 1).astype(np.intp)
-        zc, za, zb = np.split(depth_m[v, u], 3)
-        # a side much nearer than the cable is something in front (a finger beside it), not
-        # the surface it could be flush with: only the other side speaks
-        za = np.where(za < zc - occluder_m, np.inf, za)
-        zb = np.where(zb < zc - occluder_m, np.inf, zb)
-        near = np.minimum(za, zb)
-        ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(near)
-        diffs.append((near - zc)[ok])
-    d = np.concatenate(diffs) if diffs else np.zeros(0)
+    breaks = np.asarray(c.breaks if c.breaks else (0, len(c.points_uv)), np.int64)
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    d = sk.standoff_diffs(uv, breaks, depth_m, r, occluder_m)
     return quantile(d, 0.5) if len(d) >= STANDOFF_MIN_POINTS else None
 
 

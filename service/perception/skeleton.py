@@ -404,6 +404,58 @@ def hysteresis_fill(resp: np.ndarray, low: float, high: float, min_area: float, 
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def standoff_diffs(uv, breaks, depth, r: float, occluder: float):
+    """Per skeleton point of each path (``uv`` (N, 2) float64 (u, v), the paths starting at
+    ``breaks[:-1]``, a path of fewer than 5 points left out, one of more than 128 taken every
+    len // 64-th point): the nearer of the depths ``r`` pixels to either side along the normal
+    (central differences), a side more than ``occluder`` nearer than the point left out, minus
+    the point's own depth; only where the point and a side have a return. float32 as ``depth``
+    (float32, H x W)."""
+    h, w = depth.shape
+    out = np.empty(len(uv), np.float32)
+    occ = np.float32(occluder)
+    m = 0
+    for b in range(len(breaks) - 1):
+        o, e = breaks[b], breaks[b + 1]
+        n = e - o
+        if n < 5:
+            continue
+        st = max(1, n // 64) if n > 128 else 1
+        k = (n + st - 1) // st  # the subsampled path's points o, o + st, ...
+        for i in range(k):
+            j = o + i * st
+            if i == 0:
+                jp, jn = j, j + st
+            elif i == k - 1:
+                jp, jn = j - st, j
+            else:
+                jp, jn = j - st, j + st
+            tu, tv = uv[jn, 0] - uv[jp, 0], uv[jn, 1] - uv[jp, 1]
+            nn = max(np.sqrt(tu * tu + tv * tv), 1e-9)
+            nu, nv = -tv / nn, tu / nn
+            zc = _depth_at(depth, uv[j, 0], uv[j, 1], h, w)
+            za = _depth_at(depth, uv[j, 0] + r * nu, uv[j, 1] + r * nv, h, w)
+            zb = _depth_at(depth, uv[j, 0] - r * nu, uv[j, 1] - r * nv, h, w)
+            if za < zc - occ:  # a side with no return (0) counts as in front too
+                za = np.float32(np.inf)
+            if zb < zc - occ:
+                zb = np.float32(np.inf)
+            near = min(za, zb)
+            if zc > 0 and za > 0 and zb > 0 and np.isfinite(zc) and np.isfinite(near):
+                out[m] = near - zc
+                m += 1
+    return out[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _depth_at(depth, u: float, v: float, h: int, w: int):
+    """The depth at the pixel nearest (u, v) (round half to even), clamped into the image."""
+    iu = int(min(max(np.rint(u), 0.0), w - 1.0))
+    iv = int(min(max(np.rint(v), 0.0), h - 1.0))
+    return depth[iv, iu]
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
     from service.perception import pixel_kernels
@@ -420,3 +472,6 @@ def warm_up() -> None:
     resp = np.zeros((8, 8), np.uint8)
     hysteresis_fill(resp, 1.0, 2.0, 1.0, 1.0)
     levels(histogram(resp))
+    uv = np.zeros((6, 2))
+    for z in (np.ones((8, 8), np.float32), np.ones((8, 8))):
+        standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)

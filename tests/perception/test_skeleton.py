@@ -46,3 +46,24 @@ def test_hysteresis_fill_matches_labelling():
         keep[0] = False
         assert np.array_equal(got, keep[labels].astype(np.uint8)), trial
         assert got.any() or not keep.any()
+
+
+def test_standoff_diffs_against_a_cable_on_a_wall():
+    """A horizontal cable 10 mm in front of a wall 1 m away: each point sees the wall 10 mm
+    behind it; a finger 5 cm nearer above it is left out (the wall below speaks); a path of 4
+    points is too short; no return on both sides: no figure."""
+    from service.perception.skeleton import standoff_diffs
+
+    depth = np.full((60, 200), 1.0, np.float32)
+    depth[28:33, :] = 0.99  # the cable, rows 28..32
+    uv = np.column_stack([np.arange(10.0, 190.0), np.full(180, 30.0)])
+    d = standoff_diffs(uv, np.array([0, 180], np.int64), depth, 6.0, 0.016)
+    # longer than 128 points: every 180 // 64 = 2nd point
+    assert len(d) == 90 and np.allclose(d, 0.01, atol=1e-6)
+    depth[20:26, 50:100] = 0.94  # a finger above part of it
+    d = standoff_diffs(uv, np.array([0, 180], np.int64), depth, 6.0, 0.016)
+    assert len(d) == 90 and np.allclose(d, 0.01, atol=1e-6)
+    assert len(standoff_diffs(uv[:4], np.array([0, 4], np.int64), depth, 6.0, 0.016)) == 0
+    depth[:28, :] = np.nan
+    depth[33:, :] = np.nan
+    assert len(standoff_diffs(uv, np.array([0, 180], np.int64), depth, 6.0, 0.016)) == 0
