@@ -308,7 +308,10 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     keep = width <= w_max
     uf = _link(ends, tang, keep, width, length, cfg)
     root = np.array([uf.find(b) for b in range(nb)])
-    _, group = np.unique(root, return_inverse=True)
+    # the groups numbered by their root in increasing order (np.unique's inverse, cheaper)
+    seen = np.zeros(nb, bool)
+    seen[root] = True
+    group = (np.cumsum(seen) - 1)[root]
     g_len = np.bincount(group, weights=length + 1.0) - 1.0
     # pieces far too short to be a cable are not worth a candidate (nor an overlay line)
     worth = np.flatnonzero(g_len * s >= 0.5 * min_len_px)
@@ -420,12 +423,13 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
         return 0.0
     h, w = shape
     gh, gw = int(h / tol_px) + 2, int(w / tol_px) + 2
-    grid = np.zeros((gh, gw), np.uint8)
-    pu = np.clip((prior_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
-    grid[pu[:, 1], pu[:, 0]] = 1
-    grid = cv2.dilate(grid, _CLOSE_3)
-    cu = np.clip((c.points_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
-    return float(grid[cu[:, 1], cu[:, 0]].mean())
+    return sk.grid_overlap(
+        np.ascontiguousarray(c.points_uv, np.float64),
+        np.ascontiguousarray(prior_uv, np.float64),
+        float(tol_px),
+        gh,
+        gw,
+    )
 
 
 def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float, origin) -> tuple[int, float]:

@@ -456,6 +456,26 @@ def _depth_at(depth, u: float, v: float, h: int, w: int):
     return depth[iv, iu]
 
 
+@numba.njit(cache=True, nogil=True)
+def grid_overlap(uv, prior_uv, cell_px: float, gh: int, gw: int) -> float:
+    """Share of the points ``uv`` (N, 2) float64 (u, v) whose cell (a grid of ``cell_px``,
+    ``gh`` x ``gw`` cells, indices truncated and clamped) is one of the ``prior_uv`` points'
+    cells or next to one (8-neighbours)."""
+    grid = np.zeros((gh, gw), np.uint8)
+    for i in range(len(prior_uv)):
+        cu = min(max(int(prior_uv[i, 0] / cell_px), 0), gw - 1)
+        cv = min(max(int(prior_uv[i, 1] / cell_px), 0), gh - 1)
+        for a in range(max(cv - 1, 0), min(cv + 2, gh)):
+            for b in range(max(cu - 1, 0), min(cu + 2, gw)):
+                grid[a, b] = 1
+    hit = 0
+    for i in range(len(uv)):
+        cu = min(max(int(uv[i, 0] / cell_px), 0), gw - 1)
+        cv = min(max(int(uv[i, 1] / cell_px), 0), gh - 1)
+        hit += grid[cv, cu]
+    return hit / max(len(uv), 1)
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
     from service.perception import pixel_kernels
@@ -475,3 +495,4 @@ def warm_up() -> None:
     uv = np.zeros((6, 2))
     for z in (np.ones((8, 8), np.float32), np.ones((8, 8))):
         standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
+    grid_overlap(uv, uv, 2.0, 4, 4)

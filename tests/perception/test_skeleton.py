@@ -67,3 +67,14 @@ def test_standoff_diffs_against_a_cable_on_a_wall():
     depth[:28, :] = np.nan
     depth[33:, :] = np.nan
     assert len(standoff_diffs(uv, np.array([0, 180], np.int64), depth, 6.0, 0.016)) == 0
+
+
+def test_grid_overlap_counts_points_near_the_prior():
+    """Cells of 10 px: a point in the prior's cell or the next counts, two cells away not."""
+    from service.perception.skeleton import grid_overlap
+
+    prior = np.array([[55.0, 55.0]])  # cell (5, 5)
+    pts = np.array([[55.0, 55.0], [64.0, 46.0], [75.0, 55.0], [-3.0, 500.0]])
+    # (5, 5) and (6, 4) are within one cell; (7, 5) is not; the last is clamped to (0, 9)
+    assert grid_overlap(pts, prior, 10.0, 10, 10) == 0.5
+    assert grid_overlap(pts, np.array([[0.0, 99.0]]), 10.0, 10, 10) == 0.25
