@@ -435,15 +435,10 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
 def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float, origin) -> tuple[int, float]:
     """(best channel, level halfway between the cable's value and its background's); ``small``
     holds the analysis image's cells from ``origin`` (x, y)."""
-    h, w = small.shape[:2]
-    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int) - origin[0], 0, w - 1)
-    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int) - origin[1], 0, h - 1)
-    strength = [quantile(r[v, u], 0.5) for r in resp_by_channel]
-    ch = int(np.argmax(strength))
-    val = small[v, u, ch].astype(np.float64)
-    r = resp_by_channel[ch][v, u].astype(np.float64)
-    bg = val + r if c.polarity == DARK else val - r  # closing / opening: the local background
-    return ch, 0.5 * (quantile(val, 0.5) + quantile(bg, 0.5))
+    r0, r1, r2 = resp_by_channel
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    ch, level = sk.channel_level(small, r0, r1, r2, uv, s, origin[0], origin[1], c.polarity == DARK)
+    return int(ch), float(level)
 
 
 def find_cable(

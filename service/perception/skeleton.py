@@ -476,6 +476,46 @@ def grid_overlap(uv, prior_uv, cell_px: float, gh: int, gw: int) -> float:
     return hit / max(len(uv), 1)
 
 
+@numba.njit(cache=True, nogil=True)
+def _median(x):
+    """The nearest-rank median (rank round(0.5 (n - 1)), half to even) of a non-empty array."""
+    k = int(np.rint(0.5 * (len(x) - 1)))
+    return np.partition(x, k)[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def channel_level(small, r0, r1, r2, uv, s: float, ox: int, oy: int, dark: bool):
+    """(best channel, level) of a skeleton ``uv`` (N >= 1, 2) float64 full-resolution (u, v) on
+    the analysis cells ``small`` (h, w, 3) uint8 from (ox, oy) and their responses r0..r2
+    (h, w) uint8: the channel whose median response along it is the largest (the first of
+    equals), and halfway between the medians of its values and of its background's (value +
+    response for a dark cable, value - response for a light one)."""
+    h, w = r0.shape
+    n = len(uv)
+    uu = np.empty(n, np.int64)
+    vv = np.empty(n, np.int64)
+    for i in range(n):
+        uu[i] = min(max(int((uv[i, 0] + 0.5) / s) - ox, 0), w - 1)
+        vv[i] = min(max(int((uv[i, 1] + 0.5) / s) - oy, 0), h - 1)
+    best, ch = -1.0, 0
+    vals = np.empty(n, np.float64)
+    for k in range(3):
+        r = r0 if k == 0 else (r1 if k == 1 else r2)
+        for i in range(n):
+            vals[i] = r[vv[i], uu[i]]
+        m = _median(vals)
+        if m > best:
+            best, ch = m, k
+    r = r0 if ch == 0 else (r1 if ch == 1 else r2)
+    val = np.empty(n, np.float64)
+    bg = np.empty(n, np.float64)
+    for i in range(n):
+        val[i] = small[vv[i], uu[i], ch]
+        x = np.float64(r[vv[i], uu[i]])
+        bg[i] = val[i] + x if dark else val[i] - x
+    return ch, 0.5 * (_median(val) + _median(bg))
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
     from service.perception import pixel_kernels
@@ -496,3 +536,7 @@ def warm_up() -> None:
     for z in (np.ones((8, 8), np.float32), np.ones((8, 8))):
         standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
     grid_overlap(uv, uv, 2.0, 4, 4)
+    small = np.zeros((4, 6, 3), np.uint8)
+    for sm in (small, small[:, 1:]):
+        resp = np.zeros(sm.shape[:2], np.uint8)
+        channel_level(sm, resp, resp, resp, uv, 2.0, 0, 0, True)

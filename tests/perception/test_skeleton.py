@@ -78,3 +78,22 @@ def test_grid_overlap_counts_points_near_the_prior():
     # (5, 5) and (6, 4) are within one cell; (7, 5) is not; the last is clamped to (0, 9)
     assert grid_overlap(pts, prior, 10.0, 10, 10) == 0.5
     assert grid_overlap(pts, np.array([[0.0, 99.0]]), 10.0, 10, 10) == 0.25
+
+
+def test_channel_level_picks_the_strongest_channel_and_halfway():
+    """A dark line of value 40 on a background of 200 in channel 1 (black-hat 160), weaker in
+    channel 0 (response 50): channel 1, level (40 + 200) / 2 = 120; a light one: value - resp."""
+    from service.perception.skeleton import channel_level
+
+    small = np.full((10, 20, 3), 200, np.uint8)
+    small[5, :, 1] = 40
+    r0, r1, r2 = (np.zeros((10, 20), np.uint8) for _ in range(3))
+    r0[5, :], r1[5, :] = 50, 160
+    uv = np.column_stack([np.arange(4.0, 30.0), np.full(26, 10.5)])  # s = 2: cells (5, 2..15)
+    ch, level = channel_level(small, r0, r1, r2, uv, 2.0, 0, 0, True)
+    assert ch == 1 and level == 120.0
+    # the same image's cells from (3, 2) on: the same cells, the same answer
+    part = (small[2:, 3:], r0[2:, 3:], r1[2:, 3:], r2[2:, 3:])
+    assert channel_level(*part, uv, 2.0, 3, 2, True) == (1, 120.0)
+    ch, level = channel_level(small, r0, r1, r2, uv, 2.0, 0, 0, False)
+    assert ch == 1 and level == 0.5 * (40 + (40 - 160))
