@@ -21,30 +21,31 @@ import numba
 import numpy as np
 
 NONE, LINK, CUT, BEHIND = 0, 1, 2, 3  # a pixel's state: not dark; dark without range; cut; cut
+SEEN = 16  # a state's flag: reached by a piece's flood fill (the labels image is only written)
 
 
 @numba.njit(cache=True, nogil=True)
 def _states(z, rr, cc, lo, hi, jump, state) -> int:
-    """Set ``state`` (uint8, zero on entry) at the dark pixels (rr, cc); returns how many are
-    CUT."""
-    h, w = state.shape
+    """Set ``state`` (uint8, the box padded by one pixel, zero on entry: its index (r + 1, c + 1)
+    is the box's pixel (r, c), so neighbours need no bounds test) at the dark pixels (rr, cc);
+    returns how many are CUT."""
     n = len(rr)
     for i in range(n):
         zi = z[rr[i], cc[i]]
-        state[rr[i], cc[i]] = CUT if zi >= lo and zi <= hi else LINK  # NaN: not in range
+        state[rr[i] + 1, cc[i] + 1] = CUT if zi >= lo and zi <= hi else LINK  # NaN: not in range
     n_cut = 0
     for i in range(n):
         r, c = rr[i], cc[i]
-        if state[r, c] == LINK:
+        if state[r + 1, c + 1] == LINK:
             continue
         step = z[r, c]  # the 3x3 minimum over the (first) cut pixels, itself included
-        for r2 in range(max(r - 1, 0), min(r + 2, h)):
-            for c2 in range(max(c - 1, 0), min(c + 2, w)):
-                s2 = state[r2, c2]
-                if (s2 == CUT or s2 == BEHIND) and z[r2, c2] < step:
-                    step = z[r2, c2]
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                s2 = state[r + 1 + dr, c + 1 + dc]
+                if s2 >= CUT and z[r + dr, c + dc] < step:
+                    step = z[r + dr, c + dc]
         if np.float32(z[r, c] - step) > jump:
-            state[r, c] = BEHIND
+            state[r + 1, c + 1] = BEHIND
         else:
             n_cut += 1
     return n_cut
@@ -62,41 +63,42 @@ def cable_pieces(uv, z, lo_m: float, hi_m: float, jump_m: float, labels):
     background, its area 0)."""
     h, w = labels.shape
     rr, cc = uv[:, 1].astype(np.int64), uv[:, 0].astype(np.int64)
-    state = np.zeros((h, w), np.uint8)
+    state = np.zeros((h + 2, w + 2), np.uint8)
     n_cut = _states(z, rr, cc, np.float32(lo_m), np.float32(hi_m), np.float32(jump_m), state)
     uu = np.empty(n_cut, np.int32)
     vv = np.empty(n_cut, np.int32)
     labels[:, :] = 0
     k = 0
     for i in range(len(rr)):
-        if state[rr[i], cc[i]] == CUT:
+        if state[rr[i] + 1, cc[i] + 1] == CUT:
             uu[k], vv[k] = cc[i], rr[i]
             k += 1
     stats = np.zeros((len(rr) + 1, 5), np.int32)
-    stack = np.empty(max(len(rr), 1), np.int64)
+    stack_r = np.empty(max(len(rr), 1), np.int64)  # rows and columns apart: no division
+    stack_c = np.empty(max(len(rr), 1), np.int64)
     n = 0
     for i in range(len(rr)):
         r0, c0 = rr[i], cc[i]
-        if state[r0, c0] == BEHIND or labels[r0, c0] != 0:
+        if state[r0 + 1, c0 + 1] == BEHIND or state[r0 + 1, c0 + 1] & SEEN:
             continue
         n += 1
-        labels[r0, c0] = n
-        stack[0] = r0 * w + c0
+        state[r0 + 1, c0 + 1] |= SEEN
+        stack_r[0], stack_c[0] = r0, c0
         top, area = 1, 0
         rmin, rmax, cmin, cmax = r0, r0, c0, c0
         while top > 0:
             top -= 1
-            q = stack[top]
-            r, c = q // w, q % w
+            r, c = stack_r[top], stack_c[top]
+            labels[r, c] = n
             area += 1
             rmin, rmax = min(rmin, r), max(rmax, r)
             cmin, cmax = min(cmin, c), max(cmax, c)
-            for r2 in range(max(r - 1, 0), min(r + 2, h)):
-                for c2 in range(max(c - 1, 0), min(c + 2, w)):
-                    s2 = state[r2, c2]
-                    if (s2 == CUT or s2 == LINK) and labels[r2, c2] == 0:
-                        labels[r2, c2] = n
-                        stack[top] = r2 * w + c2
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    s2 = state[r + 1 + dr, c + 1 + dc]
+                    if s2 == CUT or s2 == LINK:  # not yet SEEN
+                        state[r + 1 + dr, c + 1 + dc] = s2 | SEEN
+                        stack_r[top], stack_c[top] = r + dr, c + dc
                         top += 1
         stats[n, 0], stats[n, 1] = cmin, rmin
         stats[n, 2], stats[n, 3] = cmax - cmin + 1, rmax - rmin + 1
