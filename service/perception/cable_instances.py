@@ -365,15 +365,11 @@ def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, met
 
 def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: DetectorConfig):
     """(reason, depth, expected width px) of the depth tests of rule 5."""
-    h, w = depth_m.shape
-    u = np.clip(np.round(c.points_uv[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.round(c.points_uv[:, 1]).astype(int), 0, h - 1)
-    z = depth_m[v, u]
-    ok = np.isfinite(z) & (z > 0)
-    if ok.mean() < cfg.min_depth_fraction:
-        return f"no depth: {ok.mean():.0%} of it has a return", None, None
     # the nearest quarter: a thin cable's pixels mix with the wall behind it
-    Z = quantile(z[ok], 0.25)
+    share, Z = sk.depth_along(np.ascontiguousarray(c.points_uv, np.float64), depth_m, 0.25)
+    if share < cfg.min_depth_fraction:
+        return f"no depth: {share:.0%} of it has a return", None, None
+    Z = float(Z)
     if not cfg.depth_min_m <= Z <= cfg.depth_max_m:
         return (
             f"outside the workspace: {Z:.2f} m not in [{cfg.depth_min_m}, {cfg.depth_max_m}] m",

@@ -449,6 +449,25 @@ def standoff_diffs(uv, breaks, depth, r: float, occluder: float):
 
 
 @numba.njit(cache=True, nogil=True)
+def depth_along(uv, depth, q: float):
+    """(share of the points ``uv`` (N >= 1, 2) float64 (u, v) with a return (finite, > 0) at
+    their nearest pixel of ``depth`` (H x W, clamped into it), the nearest-rank q-quantile of
+    those returns (NaN without any))."""
+    h, w = depth.shape
+    z = np.empty(len(uv), np.float64)
+    m = 0
+    for i in range(len(uv)):
+        zi = _depth_at(depth, uv[i, 0], uv[i, 1], h, w)
+        if np.isfinite(zi) and zi > 0:
+            z[m] = zi
+            m += 1
+    if m == 0:
+        return 0.0, np.nan
+    k = min(m - 1, max(0, int(np.rint(q * (m - 1)))))
+    return m / len(uv), np.partition(z[:m], k)[k]
+
+
+@numba.njit(cache=True, nogil=True)
 def _depth_at(depth, u: float, v: float, h: int, w: int):
     """The depth at the pixel nearest (u, v) (round half to even), clamped into the image."""
     iu = int(min(max(np.rint(u), 0.0), w - 1.0))
@@ -535,6 +554,7 @@ def warm_up() -> None:
     uv = np.zeros((6, 2))
     for z in (np.ones((8, 8), np.float32), np.ones((8, 8))):
         standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
+        depth_along(uv, z, 0.25)
     grid_overlap(uv, uv, 2.0, 4, 4)
     small = np.zeros((4, 6, 3), np.uint8)
     for sm in (small, small[:, 1:]):

@@ -97,3 +97,18 @@ def test_channel_level_picks_the_strongest_channel_and_halfway():
     assert channel_level(*part, uv, 2.0, 3, 2, True) == (1, 120.0)
     ch, level = channel_level(small, r0, r1, r2, uv, 2.0, 0, 0, False)
     assert ch == 1 and level == 0.5 * (40 + (40 - 160))
+
+
+def test_depth_along_share_and_near_quarter():
+    """8 points on a row of depths 1..8 m with two holes (0 and NaN): 6 of 8 with a return,
+    the nearest-rank quarter of (1, 2, 3, 4, 7, 8) is rank round(1.25) = 1: 2 m; points off
+    the image are clamped onto its edge; no return at all: share 0, NaN."""
+    from service.perception.skeleton import depth_along
+
+    depth = np.zeros((3, 8), np.float32)
+    depth[1] = [1, 2, 3, 4, 0, np.nan, 7, 8]
+    uv = np.column_stack([np.arange(8.0), np.full(8, 1.2)])
+    assert depth_along(uv, depth, 0.25) == (0.75, 2.0)
+    assert depth_along(np.array([[-4.0, 1.0], [20.0, 0.6]]), depth, 0.0) == (1.0, 1.0)
+    share, z = depth_along(uv, np.zeros((3, 8), np.float32), 0.25)
+    assert share == 0.0 and np.isnan(z)
