@@ -319,11 +319,12 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     shift = np.asarray(origin, np.float64) - 0.5  # padded cell -> the image's cell centre
     order = np.argsort(group, kind="stable")
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
-    for g in worth:
+    idx_all, goff, r95, med = sk.group_points(pts, off, order, starts, worth, d, resp)
+    uv_all = (pts[idx_all][:, ::-1].astype(np.float64) + shift) * s - 0.5
+    for i, g in enumerate(worth):
         members = order[starts[g] : starts[g + 1]]
         lw = length[members]
-        idx = np.concatenate([np.arange(off[b], off[b + 1]) for b in members])
-        uv = (pts[idx][:, ::-1].astype(np.float64) + shift) * s - 0.5
+        uv = uv_all[goff[i] : goff[i + 1]]
         out.append(
             Candidate(
                 polarity=polarity,
@@ -332,9 +333,8 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
                 length_px=float(g_len[g]) * s,
                 width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
                 max_width_px=float(wide[members].max()) * s,
-                radius_p95_px=quantile(d[idx], 0.95) * s,
-                contrast=quantile(resp[pts[idx, 0] - 1, pts[idx, 1] - 1].astype(np.float64), 0.5)
-                / 255.0,
+                radius_p95_px=float(r95[i]) * s,
+                contrast=float(med[i]) / 255.0,
                 turn_deg=float(np.degrees(turn[members].max())),
                 branches=len(members),
             )

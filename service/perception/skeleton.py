@@ -405,6 +405,45 @@ def hysteresis_fill(resp: np.ndarray, low: float, high: float, min_area: float, 
 
 
 @numba.njit(cache=True, nogil=True)
+def group_points(pts, offsets, order, starts, groups, dist, resp):
+    """The points of each group of branches in ``groups`` (group g's branches are
+    ``order[starts[g]:starts[g + 1]]``, each ``pts[offsets[b]:offsets[b + 1]]``, in that order):
+    (their indices into ``pts``, concatenated; offsets (G + 1,); per group the nearest-rank 95th
+    percentile of ``dist`` (N,) float64 at them and the nearest-rank median of ``resp`` (the
+    unpadded image: pts - 1) at them)."""
+    ng = len(groups)
+    total = 0
+    for i in range(ng):
+        g = groups[i]
+        for j in range(starts[g], starts[g + 1]):
+            total += offsets[order[j] + 1] - offsets[order[j]]
+    idx = np.empty(total, np.int64)
+    goff = np.zeros(ng + 1, np.int64)
+    p95 = np.empty(ng)
+    med = np.empty(ng)
+    m = 0
+    for i in range(ng):
+        g = groups[i]
+        for j in range(starts[g], starts[g + 1]):
+            b = order[j]
+            for k in range(offsets[b], offsets[b + 1]):
+                idx[m] = k
+                m += 1
+        goff[i + 1] = m
+        n = m - goff[i]
+        dd = np.empty(n)
+        rv = np.empty(n)
+        for k in range(n):
+            q = idx[goff[i] + k]
+            dd[k] = dist[q]
+            rv[k] = resp[pts[q, 0] - 1, pts[q, 1] - 1]
+        k95 = min(n - 1, max(0, int(np.rint(0.95 * (n - 1)))))
+        p95[i] = np.partition(dd, k95)[k95]
+        med[i] = _median(rv)
+    return idx, goff, p95, med
+
+
+@numba.njit(cache=True, nogil=True)
 def standoff_diffs(uv, breaks, depth, r: float, occluder: float):
     """Per skeleton point of each path (``uv`` (N, 2) float64 (u, v), the paths starting at
     ``breaks[:-1]``, a path of fewer than 5 points left out, one of more than 128 taken every
@@ -556,6 +595,9 @@ def warm_up() -> None:
         standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
         depth_along(uv, z, 0.25)
     grid_overlap(uv, uv, 2.0, 4, 4)
+    one = np.zeros(1, np.int64)
+    line = np.array([[1, 1], [1, 2]], np.int32)
+    group_points(line, np.array([0, 2]), one, np.array([0, 1]), one, np.ones(2), resp)
     small = np.zeros((4, 6, 3), np.uint8)
     for sm in (small, small[:, 1:]):
         resp = np.zeros(sm.shape[:2], np.uint8)

@@ -112,3 +112,21 @@ def test_depth_along_share_and_near_quarter():
     assert depth_along(np.array([[-4.0, 1.0], [20.0, 0.6]]), depth, 0.0) == (1.0, 1.0)
     share, z = depth_along(uv, np.zeros((3, 8), np.float32), 0.25)
     assert share == 0.0 and np.isnan(z)
+
+
+def test_group_points_gathers_branches_in_order():
+    """Two groups: {branch 2, branch 0} and {branch 1}: points in the groups' branch order,
+    the 95th percentile of the distances and the median response (at pts - 1) per group."""
+    from service.perception.skeleton import group_points
+
+    pts = np.array([[1, 1], [1, 2], [2, 2], [2, 3], [3, 3], [3, 4], [4, 4]], np.int32)
+    off = np.array([0, 2, 3, 7])  # branches: points 0-1, 2, 3-6
+    order = np.array([2, 0, 1])  # group 0: branches 2 then 0; group 1: branch 1
+    starts = np.array([0, 2, 3])
+    dist = np.arange(7, dtype=np.float64)
+    resp = np.arange(25, dtype=np.uint8).reshape(5, 5)
+    idx, goff, p95, med = group_points(pts, off, order, starts, np.array([0, 1]), dist, resp)
+    assert idx.tolist() == [3, 4, 5, 6, 0, 1, 2] and goff.tolist() == [0, 6, 7]
+    assert p95.tolist() == [6.0, 2.0]  # rank round(0.95 * 5) = 5 of (0, 1, 3, 4, 5, 6)
+    r = resp[pts[:, 0] - 1, pts[:, 1] - 1]
+    assert med.tolist() == [float(np.sort(r[[3, 4, 5, 6, 0, 1]])[2]), float(r[2])]
