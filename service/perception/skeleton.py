@@ -16,6 +16,13 @@ the two passes here are short loops.
   over the weak ones; small pieces dropped): one pass each instead of OpenCV's labelling of
   every weak piece and a lookup over the whole image.
 
+- :func:`group_points`: a candidate's points (its branches in order), their 95th-percentile
+  radius and median contrast; :func:`depth_along`, :func:`standoff_diffs`: the depth tests along
+  a skeleton (its returns' share and near quarter; the depths beside it); :func:`grid_overlap`:
+  the share near the previous frame's skeleton; :func:`channel_level`: the chosen cable's best
+  channel and level. Each replaces a dozen numpy calls on a few hundred points, whose overhead
+  was the work.
+
 All work on the skeleton's pixel list, not the whole image.
 
 :func:`warm_up` compiles (or loads from the cache) both for the types the perception stage
