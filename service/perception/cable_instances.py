@@ -151,7 +151,9 @@ class CableChoice:
         # the polyline through every few skeleton pixels (chords within a pixel of the
         # skeleton's path, against a corridor of ~10 px), its segments judged in one pass
         step = max(1, int(c.corridor_px / CORRIDOR_STEP_DIV))
-        seg = _segments([_vertices(np.round(p - (u0, v0)), step) for p in c.paths()])
+        uv = np.ascontiguousarray(c.points_uv, np.float64)
+        breaks = np.asarray(c.breaks if c.breaks else (0, len(uv)), np.int64)
+        seg = pk.path_segments(uv, breaks, step, float(u0), float(v0))
         out = np.empty((v1 - v0, u1 - u0), np.uint8)
         small = self.contrast_masks.get(c.polarity)
         if small is None:
@@ -173,21 +175,6 @@ class CableChoice:
             u0, v0, u1, v1 = self.box_uv()
             out[v0:v1, u0:u1] = m
         return out
-
-
-def _vertices(p: np.ndarray, step: int) -> np.ndarray:
-    """Every ``step``-th point of an (n, 2) path and its last."""
-    v = p[::step]
-    if (len(p) - 1) % step:
-        v = np.concatenate([v, p[-1:]])
-    return v
-
-
-def _segments(paths: list[np.ndarray]) -> np.ndarray:
-    """(m, 4) float64 (u_a, v_a, u_b, v_b): the successive vertices of each path (a path of one
-    vertex: a segment of length 0, a disc)."""
-    segs = [np.hstack([p[:-1], p[1:]]) if len(p) > 1 else np.hstack([p, p]) for p in paths]
-    return np.ascontiguousarray(np.concatenate(segs), dtype=np.float64)
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:

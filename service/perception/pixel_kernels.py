@@ -107,6 +107,36 @@ def cable_pieces(uv, z, lo_m: float, hi_m: float, jump_m: float, labels):
 
 
 @numba.njit(cache=True, nogil=True)
+def path_segments(uv, breaks, step: int, u0: float, v0: float):
+    """(m, 4) float64 segments (u_a, v_a, u_b, v_b) through every ``step``-th point and the last
+    of each path of ``uv`` (N, 2) float64 (paths from ``breaks[:-1]`` to ``breaks[1:]``), less
+    (u0, v0) and rounded (half to even); a path of one vertex gives a segment of length 0."""
+    total = 0
+    for b in range(len(breaks) - 1):
+        total += (breaks[b + 1] - breaks[b]) // step + 2
+    seg = np.empty((total, 4))
+    m = 0
+    for b in range(len(breaks) - 1):
+        o, e = breaks[b], breaks[b + 1]
+        if e <= o:
+            continue
+        pu, pv = np.rint(uv[o, 0] - u0), np.rint(uv[o, 1] - v0)
+        i, first = o, True
+        while True:
+            nxt = i + step if i + step < e else e - 1
+            if nxt == i:
+                if first:  # one vertex: a disc
+                    seg[m, 0], seg[m, 1], seg[m, 2], seg[m, 3] = pu, pv, pu, pv
+                    m += 1
+                break
+            qu, qv = np.rint(uv[nxt, 0] - u0), np.rint(uv[nxt, 1] - v0)
+            seg[m, 0], seg[m, 1], seg[m, 2], seg[m, 3] = pu, pv, qu, qv
+            m += 1
+            pu, pv, i, first = qu, qv, nxt, False
+    return seg[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
 def _capsule_row(ua, va, ub, vb, r, y):
     """(lo, hi) of the x with (x, y) within ``r`` of the segment (ua, va)-(ub, vb) (the capsule
     is convex: its row is one interval, the union of its two discs' and its band's); lo > hi:
@@ -224,5 +254,6 @@ def warm_up() -> None:
     seg = np.array([[1.0, 1.0, 4.0, 3.0]])
     cells = np.ones((3, 4), np.uint8)
     out = np.empty((6, 6), np.uint8)
+    path_segments(np.zeros((3, 2)), np.array([0, 1, 3], np.int64), 2, 0.0, 0.0)
     for c in (cells, np.zeros((0, 0), np.uint8)):
         corridor_pixels(color[:, :6, 1], seg, 2.0, 10.0, True, c, 0.5, 0.5, 0, 0, out)

@@ -97,3 +97,17 @@ def test_corridor_pixels_matches_brute_force():
         corridor_pixels(chan, seg, r, 127.5, dark, cells, 0.5, 0.5, v0, u0, out)
         ref = _corridor_truth(chan, seg, r, 127.5, dark, cells, 0.5, 0.5, v0, u0)
         assert np.array_equal(out, ref), trial
+
+
+def test_path_segments_every_step_and_the_last():
+    """A path of 7 points by 3: vertices 0, 3, 6; by 4: 0, 4, 6; a path of one point: a disc;
+    shifted by the box's origin and rounded."""
+    from service.perception.pixel_kernels import path_segments
+
+    uv = np.column_stack([np.arange(7.0) + 10.2, np.full(7, 5.6)])
+    uv = np.vstack([uv, [[30.0, 40.0]]])
+    breaks = np.array([0, 7, 8], np.int64)
+    seg = path_segments(uv, breaks, 3, 10.0, 5.0)
+    assert seg.tolist() == [[0, 1, 3, 1], [3, 1, 6, 1], [20, 35, 20, 35]]
+    seg = path_segments(uv, breaks, 4, 10.0, 5.0)
+    assert seg.tolist() == [[0, 1, 4, 1], [4, 1, 6, 1], [20, 35, 20, 35]]
