@@ -4,7 +4,8 @@
 a corridor around the chosen skeleton's polyline, on the cable's side of its level in its best
 channel, where the analysis image has local contrast (its mask grown by one cell). One visit per
 pixel of the corridor instead of a polyline drawing, a comparison, a dilation, a nearest resize
-and three masks over the box.
+and three masks over the box; :func:`path_segments` gives it the polyline's segments from the
+skeleton.
 
 :func:`cable_pieces` does what ``cable_pixels`` describes up to the pieces: the dark pixels with
 a depth in range, less those behind a dark neighbour by more than the jump (the depth-edge cut),
