@@ -56,6 +56,7 @@ import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics
+from service.perception import pixel_kernels as pk
 from service.perception import skeleton as sk
 from service.perception.config import DetectorConfig
 
@@ -73,6 +74,7 @@ CORRIDOR_STEP_DIV = 4.0  # the corridor's polyline has a vertex every corridor /
 STANDOFF_DIAMETERS = 0.5
 STANDOFF_MIN_POINTS = 10
 OCCLUDER_DIAMETERS = 2.0  # a side this much nearer than the cable is in front of it
+_NO_CELLS = np.zeros((0, 0), np.uint8)  # no contrast mask: the corridor and the level alone
 ROI_MAX_SHARE = 0.8  # a region around the prior larger than this share of the image: the image
 
 
@@ -146,37 +148,24 @@ class CableChoice:
         if box is None:
             return None
         u0, v0, u1, v1 = box
-        corridor = np.zeros((v1 - v0, u1 - u0), np.uint8)
-        # a thick polyline (round caps and joins) is the skeleton dilated by a disc, 20x cheaper;
-        # through every few skeleton pixels only (chords within a pixel of the skeleton's path,
-        # against a corridor of ~10 px; each vertex costs a disc)
+        # the polyline through every few skeleton pixels (chords within a pixel of the
+        # skeleton's path, against a corridor of ~10 px), its segments judged in one pass
         step = max(1, int(c.corridor_px / CORRIDOR_STEP_DIV))
-        paths = [_vertices(np.round(p - (u0, v0)).astype(np.int32), step) for p in c.paths()]
-        cv2.polylines(corridor, paths, False, 255, 2 * int(np.ceil(c.corridor_px)) + 1)
-        chan = np.ascontiguousarray(color[v0:v1, u0:u1, c.channel])
-        op = cv2.CMP_LE if c.polarity == DARK else cv2.CMP_GE
-        side = cv2.compare(chan, c.level, op)
-        cv2.bitwise_and(side, corridor, dst=side)
+        uv = np.ascontiguousarray(c.points_uv, np.float64)
+        breaks = np.asarray(c.breaks if c.breaks else (0, len(uv)), np.int64)
+        seg = pk.path_segments(uv, breaks, step, float(u0), float(v0))
+        out = np.empty((v1 - v0, u1 - u0), np.uint8)
         small = self.contrast_masks.get(c.polarity)
-        if small is not None:  # and where the local contrast is: not the flat board beside it
-            sh, sw = small.shape
-            sy, sx = sh / self.shape[0], sw / self.shape[1]
-            a0, a1 = int(v0 * sy), min(int(np.ceil(v1 * sy)) + 1, sh)
-            b0, b1 = int(u0 * sx), min(int(np.ceil(u1 * sx)) + 1, sw)
-            crop = cv2.dilate(small[a0:a1, b0:b1], _CLOSE_3)
-            crop *= 255  # 0/255 on the small crop, not on the box
-            # the crop's cells onto the box's pixels (nearest; the crop starts at or before v0)
-            big = cv2.resize(
-                crop,
-                (int(round(crop.shape[1] / sx)), int(round(crop.shape[0] / sy))),
-                interpolation=cv2.INTER_NEAREST,
-            )
-            dv, du = int(round(v0 - a0 / sy)), int(round(u0 - b0 / sx))
-            near = np.zeros_like(side)
-            part = big[dv : dv + side.shape[0], du : du + side.shape[1]]
-            near[: part.shape[0], : part.shape[1]] = part
-            cv2.bitwise_and(side, near, dst=side)
-        return side
+        if small is None:
+            small, sy, sx = _NO_CELLS, 0.0, 0.0
+        else:
+            sy, sx = small.shape[0] / self.shape[0], small.shape[1] / self.shape[1]
+        chan = color[v0:v1, u0:u1, c.channel]
+        # the radius of OpenCV's thick polyline (2 ceil(r) + 1 px across)
+        radius = np.ceil(c.corridor_px) + 0.5
+        dark = c.polarity == DARK
+        pk.corridor_pixels(chan, seg, radius, c.level, dark, small, sy, sx, v0, u0, out)
+        return out
 
     def full_mask(self, color: np.ndarray) -> np.ndarray:
         """The chosen cable's pixels as a uint8 0/255 image of the color image's size."""
@@ -186,14 +175,6 @@ class CableChoice:
             u0, v0, u1, v1 = self.box_uv()
             out[v0:v1, u0:u1] = m
         return out
-
-
-def _vertices(p: np.ndarray, step: int) -> np.ndarray:
-    """Every ``step``-th point of an (n, 2) path and its last, as polylines takes them."""
-    v = p[::step]
-    if (len(p) - 1) % step:
-        v = np.concatenate([v, p[-1:]])
-    return np.ascontiguousarray(v).reshape(-1, 1, 2)
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
@@ -314,7 +295,10 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     keep = width <= w_max
     uf = _link(ends, tang, keep, width, length, cfg)
     root = np.array([uf.find(b) for b in range(nb)])
-    _, group = np.unique(root, return_inverse=True)
+    # the groups numbered by their root in increasing order (np.unique's inverse, cheaper)
+    seen = np.zeros(nb, bool)
+    seen[root] = True
+    group = (np.cumsum(seen) - 1)[root]
     g_len = np.bincount(group, weights=length + 1.0) - 1.0
     # pieces far too short to be a cable are not worth a candidate (nor an overlay line)
     worth = np.flatnonzero(g_len * s >= 0.5 * min_len_px)
@@ -322,11 +306,12 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     shift = np.asarray(origin, np.float64) - 0.5  # padded cell -> the image's cell centre
     order = np.argsort(group, kind="stable")
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
-    for g in worth:
+    idx_all, goff, r95, med = sk.group_points(pts, off, order, starts, worth, d, resp)
+    uv_all = (pts[idx_all][:, ::-1].astype(np.float64) + shift) * s - 0.5
+    for i, g in enumerate(worth):
         members = order[starts[g] : starts[g + 1]]
         lw = length[members]
-        idx = np.concatenate([np.arange(off[b], off[b + 1]) for b in members])
-        uv = (pts[idx][:, ::-1].astype(np.float64) + shift) * s - 0.5
+        uv = uv_all[goff[i] : goff[i + 1]]
         out.append(
             Candidate(
                 polarity=polarity,
@@ -335,9 +320,8 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
                 length_px=float(g_len[g]) * s,
                 width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
                 max_width_px=float(wide[members].max()) * s,
-                radius_p95_px=quantile(d[idx], 0.95) * s,
-                contrast=quantile(resp[pts[idx, 0] - 1, pts[idx, 1] - 1].astype(np.float64), 0.5)
-                / 255.0,
+                radius_p95_px=float(r95[i]) * s,
+                contrast=float(med[i]) / 255.0,
                 turn_deg=float(np.degrees(turn[members].max())),
                 branches=len(members),
             )
@@ -368,15 +352,11 @@ def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, met
 
 def _depth_check(c: Candidate, depth_m: np.ndarray, k: Intrinsics, cfg: DetectorConfig):
     """(reason, depth, expected width px) of the depth tests of rule 5."""
-    h, w = depth_m.shape
-    u = np.clip(np.round(c.points_uv[:, 0]).astype(int), 0, w - 1)
-    v = np.clip(np.round(c.points_uv[:, 1]).astype(int), 0, h - 1)
-    z = depth_m[v, u]
-    ok = np.isfinite(z) & (z > 0)
-    if ok.mean() < cfg.min_depth_fraction:
-        return f"no depth: {ok.mean():.0%} of it has a return", None, None
     # the nearest quarter: a thin cable's pixels mix with the wall behind it
-    Z = quantile(z[ok], 0.25)
+    share, Z = sk.depth_along(np.ascontiguousarray(c.points_uv, np.float64), depth_m, 0.25)
+    if share < cfg.min_depth_fraction:
+        return f"no depth: {share:.0%} of it has a return", None, None
+    Z = float(Z)
     if not cfg.depth_min_m <= Z <= cfg.depth_max_m:
         return (
             f"outside the workspace: {Z:.2f} m not in [{cfg.depth_min_m}, {cfg.depth_max_m}] m",
@@ -412,29 +392,10 @@ def standoff_m(c: Candidate, depth_m: np.ndarray, occluder_m: float = np.inf) ->
     of (the nearer of the two depths a width to either side, along the normal, a side more than
     ``occluder_m`` nearer than the candidate left out) - its own depth; None with fewer than
     STANDOFF_MIN_POINTS points where it and a side have a return."""
-    h, w = depth_m.shape
     r = max(3.0, c.width_px)  # half a width to its edge, half a width beyond: its background
-    diffs = []
-    for p in c.paths():
-        if len(p) < 5:
-            continue
-        p = p[:: max(1, len(p) // 64)] if len(p) > 128 else p
-        t = np.empty_like(p)  # central differences (np.gradient's, at a tenth of its cost)
-        t[1:-1] = p[2:] - p[:-2]
-        t[0], t[-1] = p[1] - p[0], p[-1] - p[-2]
-        n = np.column_stack([-t[:, 1], t[:, 0]]) / np.maximum(np.hypot(*t.T), 1e-9)[:, None]
-        q = np.concatenate([p, p + r * n, p - r * n])
-        u = np.minimum(np.maximum(np.rint(q[:, 0]), 0), w - 1).astype(np.intp)
-        v = np.minimum(np.maximum(np.rint(q[:, 1]), 0), h - 1).astype(np.intp)
-        zc, za, zb = np.split(depth_m[v, u], 3)
-        # a side much nearer than the cable is something in front (a finger beside it), not
-        # the surface it could be flush with: only the other side speaks
-        za = np.where(za < zc - occluder_m, np.inf, za)
-        zb = np.where(zb < zc - occluder_m, np.inf, zb)
-        near = np.minimum(za, zb)
-        ok = (zc > 0) & (za > 0) & (zb > 0) & np.isfinite(zc) & np.isfinite(near)
-        diffs.append((near - zc)[ok])
-    d = np.concatenate(diffs) if diffs else np.zeros(0)
+    breaks = np.asarray(c.breaks if c.breaks else (0, len(c.points_uv)), np.int64)
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    d = sk.standoff_diffs(uv, breaks, depth_m, r, occluder_m)
     return quantile(d, 0.5) if len(d) >= STANDOFF_MIN_POINTS else None
 
 
@@ -445,26 +406,22 @@ def _overlap(c: Candidate, prior_uv: np.ndarray | None, tol_px: float, shape) ->
         return 0.0
     h, w = shape
     gh, gw = int(h / tol_px) + 2, int(w / tol_px) + 2
-    grid = np.zeros((gh, gw), np.uint8)
-    pu = np.clip((prior_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
-    grid[pu[:, 1], pu[:, 0]] = 1
-    grid = cv2.dilate(grid, _CLOSE_3)
-    cu = np.clip((c.points_uv / tol_px).astype(np.int64), 0, (gw - 1, gh - 1))
-    return float(grid[cu[:, 1], cu[:, 0]].mean())
+    return sk.grid_overlap(
+        np.ascontiguousarray(c.points_uv, np.float64),
+        np.ascontiguousarray(prior_uv, np.float64),
+        float(tol_px),
+        gh,
+        gw,
+    )
 
 
 def _level(small: np.ndarray, resp_by_channel, c: Candidate, s: float, origin) -> tuple[int, float]:
     """(best channel, level halfway between the cable's value and its background's); ``small``
     holds the analysis image's cells from ``origin`` (x, y)."""
-    h, w = small.shape[:2]
-    u = np.clip(((c.points_uv[:, 0] + 0.5) / s).astype(int) - origin[0], 0, w - 1)
-    v = np.clip(((c.points_uv[:, 1] + 0.5) / s).astype(int) - origin[1], 0, h - 1)
-    strength = [quantile(r[v, u], 0.5) for r in resp_by_channel]
-    ch = int(np.argmax(strength))
-    val = small[v, u, ch].astype(np.float64)
-    r = resp_by_channel[ch][v, u].astype(np.float64)
-    bg = val + r if c.polarity == DARK else val - r  # closing / opening: the local background
-    return ch, 0.5 * (quantile(val, 0.5) + quantile(bg, 0.5))
+    r0, r1, r2 = resp_by_channel
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    ch, level = sk.channel_level(small, r0, r1, r2, uv, s, origin[0], origin[1], c.polarity == DARK)
+    return int(ch), float(level)
 
 
 def find_cable(

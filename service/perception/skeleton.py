@@ -16,6 +16,13 @@ the two passes here are short loops.
   over the weak ones; small pieces dropped): one pass each instead of OpenCV's labelling of
   every weak piece and a lookup over the whole image.
 
+- :func:`group_points`: a candidate's points (its branches in order), their 95th-percentile
+  radius and median contrast; :func:`depth_along`, :func:`standoff_diffs`: the depth tests along
+  a skeleton (its returns' share and near quarter; the depths beside it); :func:`grid_overlap`:
+  the share near the previous frame's skeleton; :func:`channel_level`: the chosen cable's best
+  channel and level. Each replaces a dozen numpy calls on a few hundred points, whose overhead
+  was the work.
+
 All work on the skeleton's pixel list, not the whole image.
 
 :func:`warm_up` compiles (or loads from the cache) both for the types the perception stage
@@ -404,6 +411,176 @@ def hysteresis_fill(resp: np.ndarray, low: float, high: float, min_area: float, 
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def group_points(pts, offsets, order, starts, groups, dist, resp):
+    """The points of each group of branches in ``groups`` (group g's branches are
+    ``order[starts[g]:starts[g + 1]]``, each ``pts[offsets[b]:offsets[b + 1]]``, in that order):
+    (their indices into ``pts``, concatenated; offsets (G + 1,); per group the nearest-rank 95th
+    percentile of ``dist`` (N,) float64 at them and the nearest-rank median of ``resp`` (the
+    unpadded image: pts - 1) at them)."""
+    ng = len(groups)
+    total = 0
+    for i in range(ng):
+        g = groups[i]
+        for j in range(starts[g], starts[g + 1]):
+            total += offsets[order[j] + 1] - offsets[order[j]]
+    idx = np.empty(total, np.int64)
+    goff = np.zeros(ng + 1, np.int64)
+    p95 = np.empty(ng)
+    med = np.empty(ng)
+    m = 0
+    for i in range(ng):
+        g = groups[i]
+        for j in range(starts[g], starts[g + 1]):
+            b = order[j]
+            for k in range(offsets[b], offsets[b + 1]):
+                idx[m] = k
+                m += 1
+        goff[i + 1] = m
+        n = m - goff[i]
+        dd = np.empty(n)
+        rv = np.empty(n)
+        for k in range(n):
+            q = idx[goff[i] + k]
+            dd[k] = dist[q]
+            rv[k] = resp[pts[q, 0] - 1, pts[q, 1] - 1]
+        k95 = min(n - 1, max(0, int(np.rint(0.95 * (n - 1)))))
+        p95[i] = np.partition(dd, k95)[k95]
+        med[i] = _median(rv)
+    return idx, goff, p95, med
+
+
+@numba.njit(cache=True, nogil=True)
+def standoff_diffs(uv, breaks, depth, r: float, occluder: float):
+    """Per skeleton point of each path (``uv`` (N, 2) float64 (u, v), the paths starting at
+    ``breaks[:-1]``, a path of fewer than 5 points left out, one of more than 128 taken every
+    len // 64-th point): the nearer of the depths ``r`` pixels to either side along the normal
+    (central differences), a side more than ``occluder`` nearer than the point left out, minus
+    the point's own depth; only where the point and a side have a return. float32 as ``depth``
+    (float32, H x W)."""
+    h, w = depth.shape
+    out = np.empty(len(uv), np.float32)
+    occ = np.float32(occluder)
+    m = 0
+    for b in range(len(breaks) - 1):
+        o, e = breaks[b], breaks[b + 1]
+        n = e - o
+        if n < 5:
+            continue
+        st = max(1, n // 64) if n > 128 else 1
+        k = (n + st - 1) // st  # the subsampled path's points o, o + st, ...
+        for i in range(k):
+            j = o + i * st
+            if i == 0:
+                jp, jn = j, j + st
+            elif i == k - 1:
+                jp, jn = j - st, j
+            else:
+                jp, jn = j - st, j + st
+            tu, tv = uv[jn, 0] - uv[jp, 0], uv[jn, 1] - uv[jp, 1]
+            nn = max(np.sqrt(tu * tu + tv * tv), 1e-9)
+            nu, nv = -tv / nn, tu / nn
+            zc = _depth_at(depth, uv[j, 0], uv[j, 1], h, w)
+            za = _depth_at(depth, uv[j, 0] + r * nu, uv[j, 1] + r * nv, h, w)
+            zb = _depth_at(depth, uv[j, 0] - r * nu, uv[j, 1] - r * nv, h, w)
+            if za < zc - occ:  # a side with no return (0) counts as in front too
+                za = np.float32(np.inf)
+            if zb < zc - occ:
+                zb = np.float32(np.inf)
+            near = min(za, zb)
+            if zc > 0 and za > 0 and zb > 0 and np.isfinite(zc) and np.isfinite(near):
+                out[m] = near - zc
+                m += 1
+    return out[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def depth_along(uv, depth, q: float):
+    """(share of the points ``uv`` (N >= 1, 2) float64 (u, v) with a return (finite, > 0) at
+    their nearest pixel of ``depth`` (H x W, clamped into it), the nearest-rank q-quantile of
+    those returns (NaN without any))."""
+    h, w = depth.shape
+    z = np.empty(len(uv), np.float64)
+    m = 0
+    for i in range(len(uv)):
+        zi = _depth_at(depth, uv[i, 0], uv[i, 1], h, w)
+        if np.isfinite(zi) and zi > 0:
+            z[m] = zi
+            m += 1
+    if m == 0:
+        return 0.0, np.nan
+    k = min(m - 1, max(0, int(np.rint(q * (m - 1)))))
+    return m / len(uv), np.partition(z[:m], k)[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _depth_at(depth, u: float, v: float, h: int, w: int):
+    """The depth at the pixel nearest (u, v) (round half to even), clamped into the image."""
+    iu = int(min(max(np.rint(u), 0.0), w - 1.0))
+    iv = int(min(max(np.rint(v), 0.0), h - 1.0))
+    return depth[iv, iu]
+
+
+@numba.njit(cache=True, nogil=True)
+def grid_overlap(uv, prior_uv, cell_px: float, gh: int, gw: int) -> float:
+    """Share of the points ``uv`` (N, 2) float64 (u, v) whose cell (a grid of ``cell_px``,
+    ``gh`` x ``gw`` cells, indices truncated and clamped) is one of the ``prior_uv`` points'
+    cells or next to one (8-neighbours)."""
+    grid = np.zeros((gh, gw), np.uint8)
+    for i in range(len(prior_uv)):
+        cu = min(max(int(prior_uv[i, 0] / cell_px), 0), gw - 1)
+        cv = min(max(int(prior_uv[i, 1] / cell_px), 0), gh - 1)
+        for a in range(max(cv - 1, 0), min(cv + 2, gh)):
+            for b in range(max(cu - 1, 0), min(cu + 2, gw)):
+                grid[a, b] = 1
+    hit = 0
+    for i in range(len(uv)):
+        cu = min(max(int(uv[i, 0] / cell_px), 0), gw - 1)
+        cv = min(max(int(uv[i, 1] / cell_px), 0), gh - 1)
+        hit += grid[cv, cu]
+    return hit / max(len(uv), 1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _median(x):
+    """The nearest-rank median (rank round(0.5 (n - 1)), half to even) of a non-empty array."""
+    k = int(np.rint(0.5 * (len(x) - 1)))
+    return np.partition(x, k)[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def channel_level(small, r0, r1, r2, uv, s: float, ox: int, oy: int, dark: bool):
+    """(best channel, level) of a skeleton ``uv`` (N >= 1, 2) float64 full-resolution (u, v) on
+    the analysis cells ``small`` (h, w, 3) uint8 from (ox, oy) and their responses r0..r2
+    (h, w) uint8: the channel whose median response along it is the largest (the first of
+    equals), and halfway between the medians of its values and of its background's (value +
+    response for a dark cable, value - response for a light one)."""
+    h, w = r0.shape
+    n = len(uv)
+    uu = np.empty(n, np.int64)
+    vv = np.empty(n, np.int64)
+    for i in range(n):
+        uu[i] = min(max(int((uv[i, 0] + 0.5) / s) - ox, 0), w - 1)
+        vv[i] = min(max(int((uv[i, 1] + 0.5) / s) - oy, 0), h - 1)
+    best, ch = -1.0, 0
+    vals = np.empty(n, np.float64)
+    for k in range(3):
+        r = r0 if k == 0 else (r1 if k == 1 else r2)
+        for i in range(n):
+            vals[i] = r[vv[i], uu[i]]
+        m = _median(vals)
+        if m > best:
+            best, ch = m, k
+    r = r0 if ch == 0 else (r1 if ch == 1 else r2)
+    val = np.empty(n, np.float64)
+    bg = np.empty(n, np.float64)
+    for i in range(n):
+        val[i] = small[vv[i], uu[i], ch]
+        x = np.float64(r[vv[i], uu[i]])
+        bg[i] = val[i] + x if dark else val[i] - x
+    return ch, 0.5 * (_median(val) + _median(bg))
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
     from service.perception import pixel_kernels
@@ -420,3 +597,15 @@ def warm_up() -> None:
     resp = np.zeros((8, 8), np.uint8)
     hysteresis_fill(resp, 1.0, 2.0, 1.0, 1.0)
     levels(histogram(resp))
+    uv = np.zeros((6, 2))
+    for z in (np.ones((8, 8), np.float32), np.ones((8, 8))):
+        standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
+        depth_along(uv, z, 0.25)
+    grid_overlap(uv, uv, 2.0, 4, 4)
+    one = np.zeros(1, np.int64)
+    line = np.array([[1, 1], [1, 2]], np.int32)
+    group_points(line, np.array([0, 2]), one, np.array([0, 1]), one, np.ones(2), resp)
+    small = np.zeros((4, 6, 3), np.uint8)
+    for sm in (small, small[:, 1:]):
+        resp = np.zeros(sm.shape[:2], np.uint8)
+        channel_level(sm, resp, resp, resp, uv, 2.0, 0, 0, True)
