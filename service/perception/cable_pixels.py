@@ -152,7 +152,7 @@ def cable_pixels(
         uu, vv = uu[ok], vv[ok]
     if len(uu) >= FILL_BELOW_FRACTION * int(area[keep].sum()):
         return CablePixels(uu, vv, dark)
-    return fill_sparse_depth(uu, vv, z, dark, link, keep[labels])
+    return fill_sparse_depth(uu, vv, z, dark, labels > 0, keep[labels])
 
 
 def fill_sparse_depth(
