@@ -51,8 +51,9 @@ def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
 
 # The local-contrast detector loses the released HDMI plug of seed 3 in the socket (the model's
 # tip 120 mm off, or no points): a known regression of the new detector, kept visible here
-# (strict: the mark fails once it is fixed; seed 0 passes since the detector tracks a region). The whole task's seated verdict looks again from the
-# observation pose, where the plug task passes for HDMI.
+# (strict: the mark fails once it is fixed; seed 0 passes since the detector tracks a region).
+# The whole task's seated verdict looks again from the observation pose, where the plug task
+# passes for HDMI.
 _RELEASED_HDMI = pytest.mark.xfail(
     strict=True, reason="new detector: the released HDMI plug in the socket is not the cable chosen"
 )
