@@ -91,7 +91,7 @@ class Service:
 
     async def start(self) -> None:
         """Open everything and start the coroutines; returns when the service can take a task."""
-        from drivers.factory import make_arm, make_camera
+        from service.devices import make_arm, make_camera
         from service.record.live import start_in_service
 
         cfg = self.cfg
@@ -150,8 +150,8 @@ class Service:
         return history.at(stamp_ns) if history is not None else None
 
     def _build_nodes(self, wrist: Any, head: Any) -> None:
-        from drivers.jaco.model import ArmModel
         from service.control.node import ControlNode
+        from service.kinematics.jaco import ArmModel
         from service.modeling.node import ModelingNode
         from service.perception.node import PerceptionNode
         from service.task.node import TaskNode

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.jaco.model import HOME_RAD, ArmModel
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 #: Commands older than this are zero [s]: two 10 ms control periods.
 STALE_S = 0.020

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from drivers.jaco.model import HOME_RAD, ArmModel
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 DAMPING = 0.05
 MAX_STEP_RAD = 0.3

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drivers.jaco.model import HOME_RAD
+from service.kinematics.jaco import HOME_RAD
 from sim.camera import (
     D435_DISPARITY_STEP_PER_M,
     D435_NOISE,
@@ -271,7 +271,7 @@ def _camera(cfg: SimCameraConfig, make, eye, target, noise, seed) -> CameraModel
 def _hand_mounted(cfg: SimCameraConfig, camera: CameraModel):
     """(q0, T_ee_camera, camera at q0) of a wrist camera on the hand: the arm starts at the
     observation pose of a hand camera, the camera's pose there is its first."""
-    from drivers.jaco.model import ArmModel
+    from service.kinematics.jaco import ArmModel
 
     q0 = np.array(HAND_OBSERVE_RAD)
     T_ee_camera = look_at(cfg.hand_eye_m, cfg.hand_target_m, cfg.hand_up)

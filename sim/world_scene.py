@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drivers.jaco.model import LINK_RADII_M
+from service.kinematics.jaco import LINK_RADII_M
 from sim.gripper import FINGER_RADIUS_M, FINGER_Z_M
 from sim.render_scene import SceneGeometry
 

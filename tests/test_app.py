@@ -10,13 +10,13 @@ import asyncio
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD
 from schemas.base import Header
 from schemas.messages import ArmState, CancelRequest, ControlGoal, GoalKind, TaskStatus
 from service.app import Service
 from service.bus import Bus
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
+from service.kinematics.jaco import HOME_RAD
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(400)]
 

@@ -1,4 +1,4 @@
-"""The Kinova JACO v2: its model (``model``) and its SDK driver (``JacoArm``)."""
+"""The Kinova JACO v2's SDK driver (``JacoArm``); its kinematic model is ``service.kinematics``."""
 
 from drivers.jaco.arm import JacoArm
 

@@ -1,6 +1,6 @@
 """Between the Kinova API's units and the arm model's: degrees ↔ radians, wrapping, clipping.
 
-The arm model (drivers/jaco/model.py) takes the API's joint angles in radians with no offsets;
+The arm model (service/kinematics/jaco.py) takes the API's joint angles in radians with no offsets;
 the continuous joints 1, 4, 5 and 6 (indices 0, 3, 4, 5) are reported wrapped to [0, 2π), since
 the API counts their turns. Joints 2 and 3 are limited (47°…313°, 19°…341°) and pass unchanged.
 """
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from drivers.jaco.model import VELOCITY_LIMITS_RADPS
 from drivers.jaco.sdk import AngularInfo
+from service.kinematics.jaco import VELOCITY_LIMITS_RADPS
 
 CONTINUOUS_JOINTS = (0, 3, 4, 5)
 TWO_PI = 2.0 * math.pi

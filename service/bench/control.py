@@ -14,7 +14,6 @@ import argparse
 import asyncio
 import contextlib
 
-from drivers.jaco.model import HOME_RAD
 from schemas.base import Header
 from schemas.messages import ControlGoal, GoalKind
 from service.bus import Bus
@@ -23,6 +22,7 @@ from service.cli.output import add_json_arg, table, write_json
 from service.clock import MonotonicClock
 from service.control.config import ControlConfig
 from service.control.node import ControlNode
+from service.kinematics.jaco import HOME_RAD
 from sim.drivers import SimArm
 from sim.scenario import Scenario, make_world
 

@@ -80,7 +80,7 @@ def bench_speed(cfg: ModelingConfig, repeats: int, points: int) -> dict:
 
 def bench_sim(cfg: ModelingConfig, seeds: int) -> dict:
     """Seated (the initial states, Table I) and held (after grasp and unplug) scenes."""
-    from service.bench.model_sim import run_case
+    from sim.harness.model_sim import run_case
 
     cases = []
     for held in (False, True):
@@ -116,8 +116,8 @@ def _table_row(cases: list, initial: str) -> dict:
 
 
 def bench_departure(cfg: ModelingConfig, seeds: int) -> list[dict]:
-    from service.bench.model_sim import symmetric_polyline_distance_m
     from service.modeling.polyfit import TwoPlaneFit
+    from sim.harness.model_sim import symmetric_polyline_distance_m
 
     rows = []
     for amp_mm in (0, 2, 5, 10, 15, 20, 30, 50):

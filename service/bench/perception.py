@@ -75,9 +75,9 @@ def _timed(fn, repeat: int, cpu: list[float] | None = None) -> tuple[list[float]
 
 
 def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
-    from service.bench.perception_truth import cable_errors, make_scene, socket_errors
     from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
     from service.perception.socket_pose import estimate_socket_pose
+    from sim.harness.perception_truth import cable_errors, make_scene, socket_errors
 
     scene = make_scene(seed)
     t, sock = _timed(lambda: estimate_socket_pose(scene.head, cfg.socket), 1, acc["socket_cpu_s"])

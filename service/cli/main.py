@@ -2,7 +2,8 @@
 
 Subcommands are discovered: every module of the package ``service.cli`` with a
 ``register(subparsers)`` function becomes ``cableplug <cmd>``, and every module of
-``service.bench`` with one becomes ``cableplug bench <name>``. Each parser sets ``func``
+``service.bench`` (micro-benchmarks) and ``service.experiments`` (the paper's experiments) with
+one becomes ``cableplug bench <name>``. Each parser sets ``func``
 (``func(args) -> int`` exit code). A module that fails to import does not break the others: its
 command (named after the module) prints the import error when used, and exits 2.
 """
@@ -84,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     benches = bench.add_subparsers(dest="bench", metavar="NAME")
     bench.set_defaults(func=lambda args: _usage(bench))
     discover("service.bench", benches, skip=set())
+    discover("service.experiments", benches, skip=set())
     discover("service.cli", commands, skip=SKIP)
     return parser
 

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.jaco.model import ArmModel
 from service.control.config import DiffIkConfig
+from service.kinematics.jaco import ArmModel
 
 
 @dataclass(frozen=True)

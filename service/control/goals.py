@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drivers.jaco.model import ArmModel
 from schemas.messages import ControlGoal, GoalKind, GoalState
 from service.control.ik import PoseIk
 from service.control.motions import (
@@ -26,6 +25,7 @@ from service.control.motions import (
     Step,
 )
 from service.control.planned import JointGoalMotion, PoseGoalMotion
+from service.kinematics.jaco import ArmModel
 
 if TYPE_CHECKING:
     from service.control.node import ControlNode

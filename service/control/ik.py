@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from drivers.jaco.model import HOME_RAD, ArmModel
 from service.control.config import IkConfig
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 
 @dataclass(frozen=True)

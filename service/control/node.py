@@ -19,7 +19,6 @@ from collections import deque
 
 import numpy as np
 
-from drivers.jaco.model import ArmModel
 from drivers.protocol import Arm, GripperState, JointState
 from schemas.base import Header, Pose
 from schemas.messages import (
@@ -40,6 +39,7 @@ from service.control.diff_ik import DiffIk, JointCommand
 from service.control.goals import ActiveGoal, build_motion
 from service.control.motions import HoldMotion, MotionState, Step, Tick
 from service.control.pose_history import PoseHistory
+from service.kinematics.jaco import ArmModel
 
 log = logging.getLogger(__name__)
 _ZERO = JointCommand(np.zeros(6), False, (), float("nan"))

@@ -18,11 +18,11 @@ import asyncio
 
 import numpy as np
 
-from drivers.jaco.model import ArmModel
 from service.control.config import TrajectoryConfig
 from service.control.ik import IkResult, PoseIk
 from service.control.motions import JointMotion, Motion, MotionState, Step, Tick
 from service.control.trajectory import JointTrajectory, TrajectoryError
+from service.kinematics.jaco import ArmModel
 
 
 class JointGoalMotion(Motion):

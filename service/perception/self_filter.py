@@ -24,8 +24,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drivers.jaco.model import LINK_RADII_M, ArmModel
 from drivers.protocol import Intrinsics
+from service.kinematics.jaco import LINK_RADII_M, ArmModel
 
 NEAR_M = 0.05
 #: The three-finger hand in the end-effector frame [m]: the palm PALM_Z_M behind the jaws'

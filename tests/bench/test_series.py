@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 
 from service.bench.series import run_series, series_truth
-from service.bench.trials import KEPT_PACE, trial_config
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
+from sim.harness.trials import KEPT_PACE, trial_config
 
 
 def test_the_truth_of_a_series_task_is_the_other_socket():

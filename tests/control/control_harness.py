@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.jaco.model import ArmModel
 from drivers.protocol import GripperState, JointState
 from schemas.base import Header, Pose
 from schemas.geometry import frame_from_x_axis
@@ -21,6 +20,7 @@ from schemas.messages import CableModel
 from service.clock import ManualClock
 from service.control.alignment import pre_insert_pose
 from service.control.euler import matrix_from_rpy
+from service.kinematics.jaco import ArmModel
 from sim.arm import KinematicArm
 
 PERIOD_NS = 10_000_000
@@ -157,9 +157,9 @@ def alignment_start(seed: int, profile: str) -> tuple[np.ndarray, np.ndarray]:
 
 def start_joints(model: ArmModel, T_world_ee: np.ndarray) -> np.ndarray:
     """Joints that put the end effector at ``T_world_ee`` (the controller's IK, checked)."""
-    from drivers.jaco.model import HOME_RAD
     from service.control.config import IkConfig
     from service.control.ik import PoseIk
+    from service.kinematics.jaco import HOME_RAD
 
     res = PoseIk(model, IkConfig(random_seeds=12)).solve(T_world_ee, HOME_RAD)
     if not res.success:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from service.bench.align_world import run_sync_trial
+from sim.harness.align_world import run_sync_trial
 
 EPS_POS_M, EPS_ROT_RAD = 0.01, 0.02
 

@@ -5,9 +5,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from drivers.jaco.model import HOME_RAD, ArmModel
 from service.control.config import DiffIkConfig
 from service.control.diff_ik import DiffIk, damped_pseudoinverse
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 MODEL = ArmModel()
 DT = 0.01

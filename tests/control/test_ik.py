@@ -4,9 +4,9 @@ are reported as failures, never as a bad solution."""
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD, ArmModel
 from service.control.config import IkConfig
 from service.control.ik import PoseIk
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 MODEL = ArmModel()
 

@@ -20,12 +20,12 @@ from control_harness import (
     tip_in_ee,
 )
 
-from drivers.jaco.model import HOME_RAD, ArmModel
 from schemas.base import Header, Pose
 from schemas.messages import ControlGoal, ControlStatus, GoalKind, GoalState
 from service.control.alignment import deviation
 from service.control.config import ControlConfig
 from service.control.node import ControlNode
+from service.kinematics.jaco import HOME_RAD, ArmModel
 from sim.arm import KinematicArm
 
 MODEL = ArmModel()

@@ -6,7 +6,6 @@ nearest-joints solution (never slower when that one has headroom)."""
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD, ArmModel
 from service.control.config import IkConfig, TrajectoryConfig
 from service.control.ik import PoseIk
 from service.control.planned import (
@@ -16,6 +15,7 @@ from service.control.planned import (
     unwrap_towards,
 )
 from service.control.trajectory import JointTrajectory
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 MODEL = ArmModel()
 CFG = TrajectoryConfig()

@@ -4,10 +4,10 @@ consistent with the positions (finite differences), over seeded random cases."""
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD, VELOCITY_LIMITS_RADPS, ArmModel
 from service.control.config import TrajectoryConfig
 from service.control.line import LineProfile
 from service.control.trajectory import JointTrajectory, TrajectoryError
+from service.kinematics.jaco import HOME_RAD, VELOCITY_LIMITS_RADPS, ArmModel
 
 MODEL = ArmModel()
 

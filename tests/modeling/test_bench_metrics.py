@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from service.bench.model_sim import (
+from sim.harness.model_sim import (
     TruthBoxDetector,
     densify,
     observed_truth,

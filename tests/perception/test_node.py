@@ -105,9 +105,9 @@ def test_step_functions_never_raise(frames):
 
 def _holding_node(holding: bool, stamp_ns: int) -> PerceptionNode:
     """A node whose `arm/state` says the gripper holds (or not), the arm far from the view."""
-    from drivers.jaco.model import HOME_RAD
     from schemas.base import Header, Pose
     from schemas.messages import ArmState, GripperInfo
+    from service.kinematics.jaco import HOME_RAD
 
     class FakeBus:
         def publisher(self, key, schema):

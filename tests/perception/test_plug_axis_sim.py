@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from service.bench.model_sim import TruthBoxDetector
 from service.perception.cable_cloud import extract_cable_cloud
 from service.perception.config import PerceptionConfig
 from sim.drivers import still_frame
+from sim.harness.model_sim import TruthBoxDetector
 from sim.scenario import Scenario, make_world
 
 

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from drivers.protocol import RGBDFrame
-from service.bench.align_world import prepare_world
 from service.modeling.config import ModelingConfig
 from service.modeling.model import fit_cable
 from service.perception.cable_cloud import extract_cable_cloud
@@ -20,6 +19,7 @@ from service.perception.detectors import make_detector
 from service.perception.node import mask_arm
 from service.perception.self_filter import SelfFilter
 from sim.drivers import still_frame
+from sim.harness.align_world import prepare_world
 from sim.scripted import constant, run_for, tip_servo
 
 PCFG = PerceptionConfig()

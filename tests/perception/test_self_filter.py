@@ -5,7 +5,7 @@ cable's pixels away from the hand stay outside it."""
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD
+from service.kinematics.jaco import HOME_RAD
 from service.perception.self_filter import SelfFilter
 from sim.render import render_with_labels
 from sim.scenario import Scenario, make_world

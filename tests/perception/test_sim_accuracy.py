@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from service.bench.perception_truth import cable_errors, make_scene, socket_errors
 from service.perception.cable_cloud import extract_cable_cloud
 from service.perception.config import PerceptionConfig
 from service.perception.detectors import make_detector
 from service.perception.socket_pose import estimate_socket_pose
+from sim.harness.perception_truth import cable_errors, make_scene, socket_errors
 
 CFG = PerceptionConfig()
 

@@ -8,10 +8,10 @@ import asyncio
 
 from mcap.reader import make_reader
 
-from service.bench.plug import recording_path
-from service.bench.report_sections import _recording_link
-from service.bench.trials import run_trial, trial_config
 from service.config import ServiceConfig
+from service.experiments.plug import recording_path
+from service.experiments.report_sections import _recording_link
+from sim.harness.trials import run_trial, trial_config
 
 
 def test_one_file_per_trial_under_the_folder(tmp_path) -> None:

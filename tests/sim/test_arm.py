@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD, VELOCITY_LIMITS_RADPS
+from service.kinematics.jaco import HOME_RAD, VELOCITY_LIMITS_RADPS
 from sim.arm import KinematicArm
 
 DT = 0.005

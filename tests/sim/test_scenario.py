@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from drivers.jaco.model import ArmModel
 from service.control.config import ControlConfig
 from service.control.ik import PoseIk
+from service.kinematics.jaco import ArmModel
 from sim.config import SimConfig
 from sim.reach import grasp_pose
 from sim.scenario import (

@@ -12,10 +12,10 @@ import pytest
 from schemas.base import Header
 from schemas.messages import Phase, TaskRequest, TaskResult, TaskStatus
 from service.app import Service
-from service.bench.trials import run_trial_at_pace, trial_config
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
 from sim.camera import CameraFaults
+from sim.harness.trials import run_trial_at_pace, trial_config
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(420)]
 

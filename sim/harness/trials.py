@@ -43,13 +43,13 @@ from schemas.messages import (
     TaskResult,
     TaskStatus,
 )
-from service.bench.verdicts import (
+from service.config import ServiceConfig
+from sim.harness.verdicts import (
     is_false_success,
     true_alignment_error,
     true_capture_offsets,
     truth_verdict,
 )
-from service.config import ServiceConfig
 
 log = logging.getLogger("cableplug.bench")
 

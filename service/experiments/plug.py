@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from service.bench.meta import SpeedPolicy, add_common_args, base_config, finish, metadata
-from service.bench.trials import Trial, run_trial, trial_config
 from service.cli.output import add_json_arg, progress, table, write_json
+from sim.harness.trials import Trial, run_trial, trial_config
 
 PAPER = {
     "trials": 20,
@@ -284,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
     }
     write_json(args.json, data)
     if args.report:
-        from service.bench.report import write_plug_report
+        from service.experiments.report import write_plug_report
 
         write_plug_report(args.report, data)
     return 0 if s["successes"] == s["trials"] and s["false_successes"] == 0 else 1

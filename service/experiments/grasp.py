@@ -19,9 +19,9 @@ import time
 from typing import Any
 
 from service.bench.meta import add_common_args, base_config, finish, metadata
-from service.bench.plug import INITIALS, run_trials
-from service.bench.trials import Trial
 from service.cli.output import add_json_arg, table, write_json
+from service.experiments.plug import INITIALS, run_trials
+from sim.harness.trials import Trial
 
 PAPER_TABLE_I = {  # power cable, paper Table I
     "left": (-1.882, -7.295, -5.773, -6.041, -20.004, -15.528),

@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from service.bench.report_markdown import md_table
+from service.experiments.report_markdown import md_table
 
 
 def _align_end(t: dict[str, Any]) -> str:
@@ -31,7 +31,7 @@ def _f(v: float | None, scale: float = 1.0, fmt: str = "{:.2f}") -> str:
 
 
 def plug_section(data: dict[str, Any], fig: str | None) -> str:
-    from service.bench.plug import PAPER, PHASES
+    from service.experiments.plug import PAPER, PHASES
 
     s, c = data["summary"], data["summary"]["completion_s"]
     out = [
@@ -98,7 +98,7 @@ def _recording_link(trial: dict[str, Any]) -> str:
 
 
 def grasp_section(res: dict[str, Any], fig: str | None = None) -> str:
-    from service.bench.grasp import PAPER_TABLE_I
+    from service.experiments.grasp import PAPER_TABLE_I
 
     rows = res["rows"]
     t1 = []
@@ -139,7 +139,7 @@ def align_section(
 ) -> str:
     """Experiment 2: the service path per cable, and `bench align` (the controller alone on a
     truth-fed model) when its results are given."""
-    from service.bench.disturb import PAPER_ALIGN_MEAN_S
+    from service.experiments.disturb import PAPER_ALIGN_MEAN_S
 
     ctl = controller or {}
     rows = []

@@ -134,8 +134,8 @@ async def run_sync_trial(
     trial whose cable slack (``cable_slack_m``) is below it is not run: state "infeasible".
     ``stand_off_m``: of ``pre_insert`` in front of the target socket; default the task's
     (``[task] pre_insert_stand_off_m``), so that this measures the alignment the task runs."""
-    from drivers.jaco.model import ArmModel
     from service.control.node import ControlNode
+    from service.kinematics.jaco import ArmModel
     from service.task.config import TaskConfig
     from sim.drivers import SimArm
 

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.factory import make_arm, make_camera
 from drivers.jaco import JacoArm
 from drivers.protocol import DriverError
 from drivers.realsense import RealSenseCamera
 from service.clock import MonotonicClock
 from service.config import ConfigError, load_config
+from service.devices import make_arm, make_camera
 
 
 @pytest.fixture

@@ -8,11 +8,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from service.bench import report_figures as figs
-from service.bench.disturb import add_weight_at, align_row, group_summary
-from service.bench.grasp import model_row
-from service.bench.plug import PAPER
-from service.bench.report_markdown import md_table, md_to_html
+from service.experiments import report_figures as figs
+from service.experiments.disturb import add_weight_at, align_row, group_summary
+from service.experiments.grasp import model_row
+from service.experiments.plug import PAPER
+from service.experiments.report_markdown import md_table, md_to_html
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -120,7 +120,7 @@ def test_table_i_row_from_the_model_at_grasp():
 def test_load_results_sorts_the_saved_files(tmp_path):
     import json
 
-    from service.bench.report import load_results
+    from service.experiments.report import load_results
 
     files = {
         "a.json": {

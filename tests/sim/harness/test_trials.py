@@ -13,15 +13,15 @@ from schemas.base import Header
 from schemas.geometry import frame_from_x_axis
 from schemas.messages import TaskResult
 from service.bench.meta import AUTO_MAX, AUTO_MIN, SpeedPolicy
-from service.bench.plug import initial_for, summarize
-from service.bench.trials import Trial, make_trial
-from service.bench.verdicts import (
+from service.config import ServiceConfig
+from service.experiments.plug import initial_for, summarize
+from sim.harness.trials import Trial, make_trial
+from sim.harness.verdicts import (
     is_false_success,
     true_alignment_error,
     true_capture_offsets,
     truth_verdict,
 )
-from service.config import ServiceConfig
 
 
 def _rot_z(deg: float) -> np.ndarray:

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from drivers.jaco.model import HOME_RAD, ArmModel, forward_kinematics
+from service.kinematics.jaco import HOME_RAD, ArmModel, forward_kinematics
 
 
 def _rpy(r, p, y):

@@ -17,10 +17,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from service.bench import report_figures as figs
 from service.bench.meta import add_common_args, base_config, finish, metadata
-from service.bench.report_markdown import md_to_html
-from service.bench.report_sections import (
+from service.cli.output import progress, write_json
+from service.experiments import report_figures as figs
+from service.experiments.report_markdown import md_to_html
+from service.experiments.report_sections import (
     align_section,
     disturb_section,
     grasp_section,
@@ -30,7 +31,6 @@ from service.bench.report_sections import (
     scene_kinds_section,
     scenes_section,
 )
-from service.cli.output import progress, write_json
 
 
 def write_report(out_dir: str | Path, meta: dict[str, Any], sections: list[str]) -> Path:
@@ -56,8 +56,8 @@ def scene_figures(d: Path, cfg: Any, seed: int, cable: str) -> str:
 
 def write_plug_report(out_dir: str, data: dict[str, Any]) -> Path:
     """`bench plug --report DIR`: the plug section, the completion figure, the scene figures."""
-    from service.bench.plug import PAPER
     from service.config import ServiceConfig
+    from service.experiments.plug import PAPER
 
     d = Path(out_dir)
     fig = figs.fig_completion(data, d / "completion.png", PAPER)
@@ -69,7 +69,7 @@ def write_plug_report(out_dir: str, data: dict[str, Any]) -> Path:
 def _experiments(args: argparse.Namespace, cfg: Any) -> dict[str, Any]:
     import asyncio
 
-    from service.bench import disturb, grasp, plug
+    from service.experiments import disturb, grasp, plug
 
     progress(f"report: plug task, {args.trials} trials")
     trials = asyncio.run(plug.run_trials(args, cfg, args.cable, args.trials))
@@ -149,7 +149,7 @@ def build(
     d: Path, meta: dict[str, Any], cfg: Any, res: dict[str, Any], seed: int, cable: str
 ) -> list[str]:
     """The report's sections (and their figures in ``d``) for the results present."""
-    from service.bench.plug import PAPER
+    from service.experiments.plug import PAPER
 
     sections = []
     if "plug" in res:

@@ -1,4 +1,4 @@
-"""How the simulator's truth judges a trial (the rules are listed in ``service.bench.trials``):
+"""How the simulator's truth judges a trial (the rules are listed in ``sim.harness.trials``):
 the truth verdict per ``stop_after``, the false-success rule, and the true tip's errors against
 the true target socket and pre_insert frames."""
 
@@ -19,7 +19,7 @@ def truth_verdict(
     capture_radius_m: float = 0.005,
     capture_angle_deg: float = 8.0,
 ) -> bool | None:
-    """What the simulator says about the phases asked for (``service.bench.trials``)."""
+    """What the simulator says about the phases asked for (``sim.harness.trials``)."""
     if stop_after in (None, "insert"):
         return plug_state == "target"
     if stop_after == "grasp":

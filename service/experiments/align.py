@@ -18,11 +18,11 @@ from dataclasses import asdict
 
 import numpy as np
 
-from service.bench.align_world import AlignResult, run_sync_trial
 from service.bus import Bus
 from service.bus.loopback import loopback_config
 from service.cli.output import add_json_arg, progress, table, write_json
 from service.control.config import ControlConfig
+from sim.harness.align_world import AlignResult, run_sync_trial
 
 
 async def _trials(args: argparse.Namespace) -> list[AlignResult]:

@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from service.bench.meta import add_common_args, base_config, finish, metadata
-from service.bench.plug import run_trials
-from service.bench.trials import Trial
 from service.cli.output import add_json_arg, table, write_json
+from service.experiments.plug import run_trials
+from sim.harness.trials import Trial
 
 PAPER_ALIGN_MEAN_S = {"power": 5.59, "hdmi": 12.26}
 WEIGHTS_G = (20.0, 50.0, 100.0)
