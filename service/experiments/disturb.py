@@ -27,10 +27,10 @@ import numpy as np
 
 from service.bench.meta import add_common_args, base_config, finish, metadata
 from service.cli.output import add_json_arg, table, write_json
-from service.experiments.plug import run_trials
+from service.experiments.paper import ALIGN_MEAN_S
+from service.experiments.runs import run_trials
 from sim.harness.trials import Trial
 
-PAPER_ALIGN_MEAN_S = {"power": 5.59, "hdmi": 12.26}
 WEIGHTS_G = (20.0, 50.0, 100.0)
 
 
@@ -142,7 +142,7 @@ def summary_table(by: dict[str, dict[str, Any]], cable: str) -> str:
     def f(v):
         return "-" if v is None else f"{v:.2f}"
 
-    paper = PAPER_ALIGN_MEAN_S[cable]
+    paper = ALIGN_MEAN_S[cable]
     return table(
         [
             "weight [g]",

@@ -20,14 +20,9 @@ from typing import Any
 
 from service.bench.meta import add_common_args, base_config, finish, metadata
 from service.cli.output import add_json_arg, table, write_json
-from service.experiments.plug import INITIALS, run_trials
+from service.experiments.paper import TABLE_I
+from service.experiments.runs import INITIALS, run_trials
 from sim.harness.trials import Trial
-
-PAPER_TABLE_I = {  # power cable, paper Table I
-    "left": (-1.882, -7.295, -5.773, -6.041, -20.004, -15.528),
-    "middle": (-0.385, -2.670, -2.191, -1.917, -6.981, -5.243),
-    "right": (0.006, -1.377, -1.125, -0.979, -3.955, -2.806),
-}
 
 
 def model_row(t: Trial | dict[str, Any]) -> dict[str, Any]:
@@ -59,7 +54,7 @@ def table_i(rows: list[dict[str, Any]]) -> str:
         c = r["coefficients"]
         cells = [f"{v:.3f}" for v in c] if c else ["-"] * 6
         out.append([f"{r['initial']} seed {r['seed']}", *cells])
-        out.append([f"{r['initial']} (paper)", *(f"{v:.3f}" for v in PAPER_TABLE_I[r["initial"]])])
+        out.append([f"{r['initial']} (paper)", *(f"{v:.3f}" for v in TABLE_I[r["initial"]])])
     return table(["state", "a0", "a1", "a2", "b0", "b1", "b2"], out)
 
 
@@ -96,7 +91,7 @@ def experiment(args: argparse.Namespace, cfg) -> dict[str, Any]:
     rows = [model_row(t) for t in trials]
     return {
         "rows": rows,
-        "paper_table_i": PAPER_TABLE_I,
+        "paper_table_i": TABLE_I,
         "grasp_successes": sum(r["success"] for r in rows),
         "truth_successes": sum(bool(r["truth_success"]) for r in rows),
         "false_successes": sum(r["false_success"] for r in rows),

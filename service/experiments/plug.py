@@ -31,24 +31,11 @@ from typing import Any
 
 import numpy as np
 
-from service.bench.meta import SpeedPolicy, add_common_args, base_config, finish, metadata
+from service.bench.meta import add_common_args, base_config, finish, metadata
 from service.cli.output import add_json_arg, progress, table, write_json
-from sim.harness.trials import Trial, run_trial, trial_config
-
-PAPER = {
-    "trials": 20,
-    "success_rate": 1.0,
-    "completion_min_s": 29.38,
-    "completion_max_s": 33.97,
-    "completion_mean_s": 31.53,
-}
-INITIALS = ("left", "middle", "right")
-PHASES = ("initialize", "grasp", "unplug", "pre_insert", "insert")
-
-
-def initial_for(policy: str, i: int) -> str:
-    """The initial state of trial i: ``cycle`` goes left, middle, right; else the policy."""
-    return INITIALS[i % 3] if policy == "cycle" else policy
+from service.experiments.paper import PLUG_TASK
+from service.experiments.runs import INITIALS, PHASES, run_trials
+from sim.harness.trials import Trial
 
 
 def _stats(xs: list[float]) -> dict[str, float | None]:
@@ -122,13 +109,13 @@ def paper_table(s: dict[str, Any]) -> str:
     return table(
         ["", "this run (simulator)", "paper (hardware)"],
         [
-            ["trials", s["trials"], PAPER["trials"]],
+            ["trials", s["trials"], PLUG_TASK["trials"]],
             ["success (service)", f"{s['successes']}/{s['trials']}", "20/20"],
             ["success (truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
             ["false successes", s["false_successes"], "-"],
-            ["completion min [s]", f(c["min"]), f(PAPER["completion_min_s"])],
-            ["completion max [s]", f(c["max"]), f(PAPER["completion_max_s"])],
-            ["completion mean [s]", f(c["mean"]), f(PAPER["completion_mean_s"])],
+            ["completion min [s]", f(c["min"]), f(PLUG_TASK["completion_min_s"])],
+            ["completion max [s]", f(c["max"]), f(PLUG_TASK["completion_max_s"])],
+            ["completion mean [s]", f(c["mean"]), f(PLUG_TASK["completion_mean_s"])],
             ["limit violations", s["limit_violations"], "-"],
             ["re-run (machine starved)", s["starved_reruns"], "-"],
         ],
@@ -154,74 +141,6 @@ def speed_text(s: dict[str, Any]) -> str:
     if ku["mean"] is None:
         return text
     return f"{text} (keep-up mean {ku['mean']:.2f}, min {ku['min']:.2f})"
-
-
-def progress_line(i: int, n: int, t: Trial) -> str:
-    verdict = "ok" if t.success else f"FAILED in {t.failed_phase or t.final_phase}"
-    truth = {True: "truth ok", False: "truth FAIL", None: "no truth"}[t.truth_success]
-    extra = f": {t.failure_reason}" if not t.success else ""
-    keep = "-" if t.keep_up is None else f"{t.keep_up:.2f}"
-    weight = f" +{t.tip_mass_kg * 1000:g} g" if t.tip_mass_kg > 0 else ""
-    return (
-        f"trial {i + 1}/{n} seed {t.seed} {t.cable} {t.initial}{weight}: {verdict}, {truth}, "
-        f"{t.total_s:.1f} s sim, {t.wall_s:.1f} s wall at x{t.speed:g} (keep-up {keep}), "
-        f"plug {t.plug_state}{extra}"
-    )
-
-
-async def run_trials(
-    args: argparse.Namespace,
-    cfg,
-    cable: str,
-    n: int,
-    stop_after=None,
-    on_phase=None,
-    initial: str | None = None,
-    tip_mass_kg=None,
-) -> list[Trial]:
-    """n trials (seed + i), one after the other, with a progress line each."""
-    out = []
-    speed = getattr(args, "speed_policy", None) or SpeedPolicy(str(args.speed))
-    args.speed_policy = speed  # experiments run one after the other share the adaptation
-    for i in range(n):
-        state = initial or initial_for(args.initial, i)
-        c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
-        record = recording_path(args, i, args.seed + i, cable)
-        t = await run_trial(c, args.timeout, stop_after, on_phase, record)
-        speed.update(t.keep_up)
-        if speed.starved(t.keep_up):
-            progress(
-                f"trial {i + 1}/{n} seed {t.seed}: the loops ran {t.keep_up:.0%} of their "
-                f"periods at x{t.speed:g} (a loaded machine): once more at x{speed.speed:g}"
-            )
-            first = {
-                k: getattr(t, k)
-                for k in (
-                    "speed",
-                    "keep_up",
-                    "success",
-                    "truth_success",
-                    "failure_reason",
-                    "total_s",
-                    "wall_s",
-                )
-            }
-            c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
-            t = await run_trial(c, args.timeout, stop_after, on_phase, record)
-            t.extra["starved_attempts"] = [first]
-            speed.update(t.keep_up)
-        out.append(t)
-        progress(progress_line(i, n, t))
-    return out
-
-
-def recording_path(args: argparse.Namespace, i: int, seed: int, cable: str) -> str | None:
-    """Trial i's MCAP file under ``--record DIR`` (None without it)."""
-    folder = getattr(args, "record", None)
-    if not folder:
-        return None
-    os.makedirs(folder, exist_ok=True)
-    return os.path.join(folder, f"trial-{i + 1:03d}-{cable}-seed{seed}.mcap")
 
 
 def cable_label(cfg) -> str:
@@ -279,12 +198,12 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "initial_policy": args.initial,
         "summary": s,
-        "paper": PAPER,
+        "paper": PLUG_TASK,
         "trials": [t.to_dict() for t in trials],
     }
     write_json(args.json, data)
     if args.report:
-        from service.experiments.report import write_plug_report
+        from service.experiments.report_build import write_plug_report
 
         write_plug_report(args.report, data)
     return 0 if s["successes"] == s["trials"] and s["false_successes"] == 0 else 1

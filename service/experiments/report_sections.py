@@ -6,7 +6,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from service.experiments.paper import ALIGN_MEAN_S, PLUG_TASK, TABLE_I
 from service.experiments.report_markdown import md_table
+from service.experiments.runs import PHASES
 
 
 def _align_end(t: dict[str, Any]) -> str:
@@ -31,7 +33,6 @@ def _f(v: float | None, scale: float = 1.0, fmt: str = "{:.2f}") -> str:
 
 
 def plug_section(data: dict[str, Any], fig: str | None) -> str:
-    from service.experiments.plug import PAPER, PHASES
 
     s, c = data["summary"], data["summary"]["completion_s"]
     out = [
@@ -54,9 +55,9 @@ def plug_section(data: dict[str, Any], fig: str | None) -> str:
                 ["success (simulator truth)", f"{s['truth_successes']}/{s['trials']}", "-"],
                 ["false successes (service yes, truth no)", s["false_successes"], "-"],
                 ["missed successes (service no, truth yes)", s.get("missed_successes", 0), "-"],
-                ["completion min [s]", _f(c["min"]), PAPER["completion_min_s"]],
-                ["completion max [s]", _f(c["max"]), PAPER["completion_max_s"]],
-                ["completion mean [s]", _f(c["mean"]), PAPER["completion_mean_s"]],
+                ["completion min [s]", _f(c["min"]), PLUG_TASK["completion_min_s"]],
+                ["completion max [s]", _f(c["max"]), PLUG_TASK["completion_max_s"]],
+                ["completion mean [s]", _f(c["mean"]), PLUG_TASK["completion_mean_s"]],
                 ["limit violations (velocity + position)", s["limit_violations"], "-"],
                 ["trials with retries", s["trials_with_retries"], "-"],
                 ["trials re-run (the machine starved the loops)", s.get("starved_reruns", 0), "-"],
@@ -98,14 +99,13 @@ def _recording_link(trial: dict[str, Any]) -> str:
 
 
 def grasp_section(res: dict[str, Any], fig: str | None = None) -> str:
-    from service.experiments.grasp import PAPER_TABLE_I
 
     rows = res["rows"]
     t1 = []
     for r in rows:
         co = r["coefficients"]
         t1.append([f"{r['initial']} (seed {r['seed']})", *(co if co else ["-"] * 6)])
-        t1.append([f"{r['initial']} (paper)", *PAPER_TABLE_I[r["initial"]]])
+        t1.append([f"{r['initial']} (paper)", *TABLE_I[r["initial"]]])
     return "\n".join(
         [
             "## Experiment 1: grasp from three initial states",
@@ -139,7 +139,6 @@ def align_section(
 ) -> str:
     """Experiment 2: the service path per cable, and `bench align` (the controller alone on a
     truth-fed model) when its results are given."""
-    from service.experiments.disturb import PAPER_ALIGN_MEAN_S
 
     ctl = controller or {}
     rows = []
@@ -154,7 +153,7 @@ def align_section(
                 _f(g["align_mean_s"]) if g else "-",
                 _f(g["align_max_s"]) if g else "-",
                 f"{c['success_rate']:.0%} of {c['trials']}, {_f(c['time_mean_s'])}" if c else "-",
-                PAPER_ALIGN_MEAN_S[cable],
+                ALIGN_MEAN_S[cable],
             ]
         )
     out = [

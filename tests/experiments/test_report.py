@@ -11,7 +11,7 @@ import pytest
 from service.experiments import report_figures as figs
 from service.experiments.disturb import add_weight_at, align_row, group_summary
 from service.experiments.grasp import model_row
-from service.experiments.plug import PAPER
+from service.experiments.paper import PLUG_TASK
 from service.experiments.report_markdown import md_table, md_to_html
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -52,7 +52,7 @@ def test_figures_are_pngs(tmp_path):
     }
     figs.fig_alignment({"power": tr, "hdmi": tr}, tmp_path / "a.png")
     plug = {"trials": [{"success": True, "total_s": 12.0}, {"success": False, "total_s": 60.0}]}
-    figs.fig_completion(plug, tmp_path / "c.png", PAPER)
+    figs.fig_completion(plug, tmp_path / "c.png", PLUG_TASK)
     for name in ("a.png", "c.png"):
         assert (tmp_path / name).read_bytes()[:8] == PNG_MAGIC
 
@@ -120,7 +120,7 @@ def test_table_i_row_from_the_model_at_grasp():
 def test_load_results_sorts_the_saved_files(tmp_path):
     import json
 
-    from service.experiments.report import load_results
+    from service.experiments.report_build import load_results
 
     files = {
         "a.json": {

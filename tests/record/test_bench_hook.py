@@ -9,8 +9,8 @@ import asyncio
 from mcap.reader import make_reader
 
 from service.config import ServiceConfig
-from service.experiments.plug import recording_path
 from service.experiments.report_sections import _recording_link
+from service.experiments.runs import recording_path
 from sim.harness.trials import run_trial, trial_config
 
 

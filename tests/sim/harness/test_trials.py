@@ -14,7 +14,8 @@ from schemas.geometry import frame_from_x_axis
 from schemas.messages import TaskResult
 from service.bench.meta import AUTO_MAX, AUTO_MIN, SpeedPolicy
 from service.config import ServiceConfig
-from service.experiments.plug import initial_for, summarize
+from service.experiments.plug import summarize
+from service.experiments.runs import initial_for
 from sim.harness.trials import Trial, make_trial
 from sim.harness.verdicts import (
     is_false_success,
