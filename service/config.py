@@ -12,6 +12,7 @@ from pathlib import Path
 from pydantic import Field, ValidationError, model_validator
 
 from drivers.config import ArmConfig, CamerasConfig
+from service.bus.config import BusConfig
 from service.config_base import Section
 from service.control.config import ControlConfig
 from service.modeling.config import ModelingConfig
@@ -24,20 +25,6 @@ from sim.config import SimConfig
 
 class ConfigError(ValueError):
     """A configuration file that cannot be used: which file, which key, what was expected."""
-
-
-class BusConfig(Section):
-    """`[bus]`: the Zenoh session. ``zenoh_config``: a json5 Zenoh config file (relative paths are
-    taken from the config file's folder); ``listen`` / ``connect``: endpoints added on top of it;
-    ``mode``: peer, client or router. ``backend``: "zenoh", or "memory" for an in-process bus
-    (one-process tests: every bus of the process meets on one in-memory network, no Zenoh)."""
-
-    backend: str = Field(default="zenoh", pattern="^(zenoh|memory)$")
-    zenoh_config: str | None = None
-    mode: str = Field(default="peer", pattern="^(peer|client|router)$")
-    listen: list[str] = Field(default_factory=list)
-    connect: list[str] = Field(default_factory=list)
-    multicast_scouting: bool = False
 
 
 class ClockConfig(Section):

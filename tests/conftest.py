@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from service.bus import Bus, MemoryBus, MemoryNetwork
+from service.bus.config import BusConfig
 from service.bus.loopback import free_port as _free_port
 from service.bus.loopback import loopback_config as _loopback_config
 from service.clock import MonotonicClock
-from service.config import BusConfig
 
 # Test folders hold helper modules next to their tests (``from control_harness import ...``);
 # with --import-mode=importlib (pyproject) pytest does not put them on sys.path itself.

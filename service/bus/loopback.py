@@ -6,7 +6,7 @@ from __future__ import annotations
 import socket
 from collections.abc import Iterable
 
-from service.config import BusConfig
+from service.bus.config import BusConfig
 
 
 def free_port() -> int:

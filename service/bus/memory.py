@@ -1,4 +1,5 @@
-"""The in-memory bus: the same :class:`~service.bus.session.Bus` over an in-process transport.
+"""The in-memory transport: the same :class:`~service.bus.session.Bus` (as ``MemoryBus``) over an
+in-process stand-in for the Zenoh session.
 
 As httpx's MockTransport is a transport behind the real client, :class:`MemorySession` stands in
 for the Zenoh session behind the real Bus: publishers, subscriptions, latest-value readers,
@@ -25,8 +26,6 @@ from typing import Any
 import zenoh
 
 from service.bus.query import ZENOH_TIMEOUT
-from service.bus.session import Bus
-from service.clock import Clock, MonotonicClock
 
 _ids = itertools.count(1)
 
@@ -381,19 +380,3 @@ class MemorySession:
 
 def _opt_bytes(payload: Any) -> bytes | None:
     return None if payload is None else _as_bytes(payload)
-
-
-class MemoryBus(Bus):
-    """A :class:`Bus` over a :class:`MemorySession` (everything else is the Bus's own code)."""
-
-    @classmethod
-    def open(  # type: ignore[override]
-        cls,
-        config: Any = None,
-        robot: str = "jaco",
-        clock: Clock | None = None,
-        network: MemoryNetwork | None = None,
-    ) -> MemoryBus:
-        """A memory bus on ``network`` (the process's shared one by default); ``config`` is
-        accepted for the Bus's signature and ignored (there is nothing to configure)."""
-        return cls(MemorySession(network), robot, clock or MonotonicClock())  # type: ignore[arg-type]

@@ -15,14 +15,15 @@ from typing import Any, TypeVar
 import zenoh
 
 from schemas.base import Message
+from service.bus.config import BusConfig
 from service.bus.errors import BusClosed, BusConfigError
 from service.bus.health import Health
+from service.bus.memory import MemoryNetwork, MemorySession
 from service.bus.publisher import ENCODING, Publisher
 from service.bus.query import Handler, Served, ask
 from service.bus.subscription import Latest, Subscription
 from service.bus.zenoh_config import zenoh_config
 from service.clock import Clock, MonotonicClock
-from service.config import BusConfig
 
 M = TypeVar("M", bound=Message)
 R = TypeVar("R", bound=Message)
@@ -47,11 +48,9 @@ class Bus:
         cls, config: BusConfig | None = None, robot: str = "jaco", clock: Clock | None = None
     ) -> Bus:
         """Open the session from ``[bus]`` (defaults: peer, multicast scouting off);
-        ``backend = "memory"`` gives a :class:`~service.bus.memory.MemoryBus` instead."""
+        ``backend = "memory"`` gives a :class:`MemoryBus` (below) instead."""
         config = config or BusConfig()
         if config.backend == "memory":
-            from service.bus.memory import MemoryBus
-
             return MemoryBus.open(config, robot, clock)
         try:
             session = zenoh.open(zenoh_config(config))
@@ -203,3 +202,19 @@ class Bus:
 
     async def __aexit__(self, *exc: object) -> None:
         self.close()
+
+
+class MemoryBus(Bus):
+    """A :class:`Bus` over a :class:`MemorySession` (everything else is the Bus's own code)."""
+
+    @classmethod
+    def open(  # type: ignore[override]
+        cls,
+        config: Any = None,
+        robot: str = "jaco",
+        clock: Clock | None = None,
+        network: MemoryNetwork | None = None,
+    ) -> MemoryBus:
+        """A memory bus on ``network`` (the process's shared one by default); ``config`` is
+        accepted for the Bus's signature and ignored (there is nothing to configure)."""
+        return cls(MemorySession(network), robot, clock or MonotonicClock())  # type: ignore[arg-type]

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import zenoh
 
+from service.bus.config import BusConfig
 from service.bus.errors import BusConfigError
-from service.config import BusConfig
 
 
 def zenoh_config(config: BusConfig) -> zenoh.Config:

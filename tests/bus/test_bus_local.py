@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from service.bus import Bus, BusConfigError
-from service.config import BusConfig
+from service.bus.config import BusConfig
 
 
 def test_missing_zenoh_config_file_is_named(tmp_path) -> None:

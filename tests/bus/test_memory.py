@@ -11,7 +11,7 @@ from pydantic import ValidationError
 from schemas.base import Header
 from schemas.messages import Phase, TaskStatus
 from service.bus import Bus, MemoryBus, MemoryNetwork
-from service.config import BusConfig
+from service.bus.config import BusConfig
 
 
 def status(i: int) -> TaskStatus:

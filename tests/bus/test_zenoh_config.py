@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
+from service.bus.config import BusConfig
 from service.bus.zenoh_config import zenoh_config
-from service.config import BusConfig
 
 
 def get(conf, key):
