@@ -8,12 +8,13 @@ with ``law`` "" uses ``align.law``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from schemas.messages import ControlGoal, GoalKind, GoalState
+from schemas.messages import CableModel, ControlGoal, GoalKind, GoalState
+from service.control.config import ControlConfig
 from service.control.ik import PoseIk
 from service.control.motions import (
     AlignMotion,
@@ -25,10 +26,19 @@ from service.control.motions import (
     Step,
 )
 from service.control.planned import JointGoalMotion, PoseGoalMotion
+from service.control.pose_history import PoseHistory
 from service.kinematics.jaco import ArmModel
 
-if TYPE_CHECKING:
-    from service.control.node import ControlNode
+
+@dataclass(frozen=True)
+class MotionInputs:
+    """What a goal's motion reads besides the goal: the control configuration, the arm model,
+    the latest cable model (an align goal's feedback) and the end-effector pose history."""
+
+    cfg: ControlConfig
+    model: ArmModel
+    cable: Callable[[], CableModel | None]
+    history: PoseHistory
 
 
 @dataclass
@@ -57,16 +67,16 @@ def _need(goal: ControlGoal, name: str) -> object:
     return value
 
 
-def build_motion(goal: ControlGoal, node: ControlNode) -> Motion:
+def build_motion(goal: ControlGoal, inputs: MotionInputs) -> Motion:
     """The motion for ``goal`` (ValueError when a field it needs is missing or unusable)."""
-    cfg = node.cfg
+    cfg = inputs.cfg
     if goal.kind is GoalKind.HOLD:
         return HoldMotion()
     if goal.kind is GoalKind.MOVE_JOINTS:
-        return JointGoalMotion(np.array(_need(goal, "joints_rad")), node.model, cfg.trajectory)
+        return JointGoalMotion(np.array(_need(goal, "joints_rad")), inputs.model, cfg.trajectory)
     if goal.kind is GoalKind.MOVE_POSE:
         T = _need(goal, "T_world_ee_target").matrix()  # type: ignore[attr-defined]
-        return PoseGoalMotion(T, PoseIk(ArmModel(), cfg.ik), node.model, cfg.trajectory)
+        return PoseGoalMotion(T, PoseIk(ArmModel(), cfg.ik), inputs.model, cfg.trajectory)
     if goal.kind is GoalKind.LINE:
         speed = goal.speed_mps or (
             cfg.line.insert_speed_mps if goal.stop_on_contact else cfg.line.unplug_speed_mps
@@ -84,8 +94,8 @@ def build_motion(goal: ControlGoal, node: ControlNode) -> Motion:
             T,
             goal.law or cfg.align.law,
             cfg.align,
-            node.cable.get,
-            node.history,
+            inputs.cable,
+            inputs.history,
             cfg.align.model_deadline_s,
         )
     if goal.kind is GoalKind.GRIPPER:

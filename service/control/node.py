@@ -36,7 +36,7 @@ from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.control.config import ControlConfig
 from service.control.diff_ik import DiffIk, JointCommand
-from service.control.goals import ActiveGoal, build_motion
+from service.control.goals import ActiveGoal, MotionInputs, build_motion
 from service.control.motions import HoldMotion, MotionState, Step, Tick
 from service.control.pose_history import PoseHistory
 from service.kinematics.jaco import ArmModel
@@ -71,6 +71,8 @@ class ControlNode:
         self._pub_status = bus.publisher("control/status", ControlStatus)
         self._goals = bus.subscribe("control/goal", ControlGoal, maxsize=256)
         self.cable = bus.latest("model/cable", CableModel)
+        # the cable reader is looked up at each call, so a replaced reader is the one read
+        self._motion_inputs = MotionInputs(cfg, self.model, lambda: self.cable.get(), self.history)
         self.active = ActiveGoal(None, HoldMotion(), 0)
         self.last_status: ControlStatus | None = None
         self._status_due_ns = 0
@@ -231,7 +233,7 @@ class ControlNode:
                 )
             self.active.cancel()
             try:
-                motion = build_motion(goal, self)
+                motion = build_motion(goal, self._motion_inputs)
             except (ValueError, TypeError) as e:
                 self.active = ActiveGoal(goal, HoldMotion(), now)
                 self._end(now, GoalState.FAILED, f"invalid goal: {e}", Step(MotionState.FAILED))
