@@ -251,35 +251,3 @@ def shade(
             own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
             value = alpha * own + (1.0 - alpha) * color[p, c]
             color[p, c] = np.uint8(min(max(value + 0.5, 0.0), 255.0))
-
-
-def warm_up() -> None:
-    """Compile (or load from the cache) the kernels for the types the renderer and the noise
-    pass."""
-    from dataclasses import replace
-
-    from drivers.protocol import Intrinsics
-    from sim.camera import NO_NOISE, wrist_camera
-    from sim.render import render
-    from sim.render_example import example_scene
-    from sim.render_room import render_room  # noqa: F401  (the import the renderer makes)
-
-    cam = replace(
-        wrist_camera(noise=NO_NOISE),
-        intrinsics=Intrinsics(width=32, height=24, fx=30.0, fy=30.0, cx=15.5, cy=11.5),
-    )
-    for dressed in (True, False):
-        render(example_scene(dressed=dressed), cam)
-    from sim import render_noise_kernels
-
-    render_noise_kernels.warm_up()
-
-
-def main() -> int:
-    """Fill numba's cache (the bootstrap runs it, so no test or simulator pays the compile)."""
-    import time
-
-    t0 = time.perf_counter()
-    warm_up()
-    print(f"renderer kernels ready in {time.perf_counter() - t0:.1f} s (numba cache)")
-    return 0

@@ -71,19 +71,3 @@ def near_far(z, near, far):
         for u in range(w):
             near[v, u] = min(min(lo[u], lo[u + 1]), lo[u + 2])
             far[v, u] = max(max(hi[u], hi[u + 1]), hi[u + 2])
-
-
-def warm_up() -> None:
-    """Compile (or load from the cache) the kernels for the types the noise passes."""
-    from dataclasses import replace
-
-    from sim.camera import D435_DISPARITY_STEP_PER_M, D435_NOISE, wrist_camera
-    from sim.render_noise import apply_depth_noise
-
-    camera = wrist_camera(noise=D435_NOISE.realistic(D435_DISPARITY_STEP_PER_M))
-    z = np.ones((8, 8), np.float32)
-    z[:, :4] = 0.5
-    rng = np.random.default_rng(0)
-    for cam in (camera, replace(camera, noise=D435_NOISE)):
-        apply_depth_noise(z, cam, rng, np.zeros((8, 8, 3), np.uint8))
-        apply_depth_noise(z, cam, rng)

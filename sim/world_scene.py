@@ -16,16 +16,34 @@ Capsules (all in ``world``):
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from service.kinematics.jaco import LINK_RADII_M
-from sim.gripper import FINGER_RADIUS_M, FINGER_Z_M
+from sim.arm import KinematicArm
+from sim.cable import CableProfile
+from sim.gripper import FINGER_RADIUS_M, FINGER_Z_M, Gripper
+from sim.render_dressing import Dressing
 from sim.render_scene import SceneGeometry
+from sim.rod import Rod
+from sim.sockets import Socket
 
-if TYPE_CHECKING:
-    from sim.world import World
+
+class SceneSource(Protocol):
+    """What the scene is built from (a :class:`sim.world.World`): the rod and its profile, the
+    sockets on the wall, the arm, its end-effector pose and the gripper, the cluttered scene's
+    dressing (None in a clean scene)."""
+
+    rod: Rod
+    profile: CableProfile
+    sockets: dict[str, Socket]
+    arm: KinematicArm
+    gripper: Gripper
+    T_world_ee: np.ndarray
+    wall_y_m: float
+    dressing: Dressing | None
+
 
 CABLE_COLOR = (22, 22, 24)
 PLUG_COLOR = (12, 12, 12)
@@ -37,7 +55,7 @@ PLATE_LENGTH_M = 0.006
 CABLE_GLOSS, PLUG_GLOSS, LINK_GLOSS = 0.35, 0.6, 0.3
 
 
-def build_scene(world: World) -> SceneGeometry:
+def build_scene(world: SceneSource) -> SceneGeometry:
     """A snapshot (fresh arrays) of the world's visible geometry (with the world's dressing,
     ``world.dressing``, in a cluttered scene)."""
     p0, p1, r, col, gloss = [], [], [], [], []
@@ -66,7 +84,7 @@ def build_scene(world: World) -> SceneGeometry:
     add(links[6], palm, LINK_RADII_M[6], LINK_COLOR, LINK_GLOSS)
     f0, f1 = world.gripper.finger_capsules_ee()
     add(f0 @ R.T + p, f1 @ R.T + p, FINGER_RADIUS_M, FINGER_COLOR, LINK_GLOSS)
-    dressing = getattr(world, "dressing", None)
+    dressing = world.dressing
     return SceneGeometry(
         wall_y=world.wall_y_m,
         sockets=[s.geometry() for s in world.sockets.values()],

@@ -40,6 +40,6 @@ fi
 # a few seconds to check when cached), so that no test and no service start pays it.
 .venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null
 # the same for the simulator's renderer of cluttered scenes
-.venv/bin/python -c 'from sim.render_kernels import main; main()' >/dev/null
+.venv/bin/python -c 'from sim.render_warmup import main; main()' >/dev/null
 # and for perception's skeleton and branch tracing
 .venv/bin/python -c 'from service.perception.skeleton import warm_up; warm_up()' >/dev/null
