@@ -29,6 +29,7 @@ from __future__ import annotations
 import asyncio
 import importlib.metadata
 import logging
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -94,6 +95,11 @@ class RealSenseCamera:
         self._stamps = StampMapper()
         self._rs: Any = None
         self._pipeline: Any = None
+        # librealsense frees a pipeline's buffers in stop(): a frame wait still running on a
+        # worker thread (asyncio.to_thread cannot cancel it) would then read freed memory.
+        # Every call into the pipeline holds this lock.
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()  # ends a wait in flight at its next poll
         self._format: str | None = None
         self._last_color_number: int | None = None
         self.skipped = 0
@@ -110,6 +116,7 @@ class RealSenseCamera:
         await asyncio.to_thread(self._stop)
 
     def _start(self) -> None:
+        self._stopping.clear()
         rs = self._rs = import_pyrealsense2()
         config = rs.config()
         if self.cfg.bag is not None:
@@ -182,12 +189,14 @@ class RealSenseCamera:
         )
 
     def _stop(self) -> None:
-        if self._pipeline is not None:
-            try:
-                self._pipeline.stop()
-            except RuntimeError as e:
-                log.warning("RealSense %s: stopping the pipeline: %s", self.name, e)
-            self._pipeline = None
+        self._stopping.set()
+        with self._lock:  # after the wait in flight, if any (at most POLL_MS)
+            if self._pipeline is not None:
+                try:
+                    self._pipeline.stop()
+                except RuntimeError as e:
+                    log.warning("RealSense %s: stopping the pipeline: %s", self.name, e)
+                self._pipeline = None
 
     # -- frames -----------------------------------------------------------------------------
 
@@ -197,6 +206,13 @@ class RealSenseCamera:
         return await asyncio.to_thread(self._next_frame)
 
     def _next_frame(self) -> RGBDFrame:
+        with self._lock:
+            if self._pipeline is None:  # stopped while this call waited for the lock
+                raise DriverError(f"RealSense {self.name}: stopped")
+            # librealsense's frames are released when the call below returns: under the lock
+            return self._next_frame_locked()
+
+    def _next_frame_locked(self) -> RGBDFrame:
         while True:
             frames = self._wait()
             arrival_ns = self.clock.now_ns()
@@ -214,6 +230,8 @@ class RealSenseCamera:
             if ok:
                 return frames
             waited_ms += POLL_MS
+            if self._stopping.is_set():
+                raise DriverError(f"RealSense {self.name}: stopped")
             if self._playback is not None and (
                 self._playback.current_status() == self._rs.playback_status.stopped
             ):
