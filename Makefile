@@ -21,6 +21,7 @@ bench: bootstrap
 lint: bootstrap
 	.venv/bin/ruff check .
 	.venv/bin/ruff format --check .
+	.venv/bin/mypy
 
 format: bootstrap
 	.venv/bin/ruff format .

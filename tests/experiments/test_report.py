@@ -8,11 +8,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from service.experiments import report_figures as figs
-from service.experiments.disturb import add_weight_at, align_row, group_summary
-from service.experiments.grasp import model_row
-from service.experiments.paper import PLUG_TASK
-from service.experiments.report_markdown import md_table, md_to_html
+pytest.importorskip("matplotlib", reason="the report's figures need the experiments extra")
+
+from service.experiments import report_figures as figs  # noqa: E402
+from service.experiments.disturb import add_weight_at, align_row, group_summary  # noqa: E402
+from service.experiments.grasp import model_row  # noqa: E402
+from service.experiments.paper import PLUG_TASK  # noqa: E402
+from service.experiments.report_markdown import md_table, md_to_html  # noqa: E402
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
