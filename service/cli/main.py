@@ -23,6 +23,8 @@ from service.cli.logs import setup_logging
 
 SKIP = {"main", "logs", "output", "common"}
 """Helper modules of ``service.cli`` that are not commands (they have no ``register``)."""
+EXTRAS = {"service.experiments": "experiments"}
+"""Command packages whose dependencies are a pip extra, not the base install."""
 
 
 def version() -> str:
@@ -54,6 +56,8 @@ def discover(package: str, subparsers: argparse._SubParsersAction, skip: set[str
             register(subparsers)
         except Exception as e:  # a broken module must not take the other commands with it
             error = f"{type(e).__name__}: {e}"
+            if isinstance(e, ModuleNotFoundError) and package in EXTRAS:
+                error += f" (install the extra: pip install 'cableplug[{EXTRAS[package]}]')"
             logging.getLogger("cableplug.cli").debug("%s.%s: %s", package, info.name, error)
             name = info.name.replace("_", "-")
             if name not in subparsers.choices:
