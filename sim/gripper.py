@@ -20,7 +20,7 @@ import numpy as np
 
 #: Half the gap between the open jaws [m] (the 3-finger hand opens to ~9 cm at the tips).
 OPEN_HALF_GAP_M = 0.045
-#: A cable node this close to the jaws' centre is grasped [m] (issue 3).
+#: A cable node this close to the jaws' centre is grasped [m].
 GRASP_RADIUS_M = 0.01
 #: Finger capsule radius [m] and length along the approach axis: from the palm (z = -0.07 in the
 #: end-effector frame) to just past the jaws' centre (z = +0.015).

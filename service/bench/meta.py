@@ -19,9 +19,8 @@ from service.config import ServiceConfig
 
 #: ``--speed auto``: the first trial's factor, the bounds, and the keep-up fraction aimed at.
 #: ``auto`` never runs faster than real time: keep-up counts the world's and the control loop's
-#: periods, not the cameras', and above x1 the rendered frames (one pair takes ~15 ms of wall
-#: time here) arrive too late in simulated time for the 0.1 s control deadline: measured, every
-#: trial of a 20-trial run failed in pre_insert once auto had climbed to x1.9-x3.
+#: periods, not the cameras', and above x1 the rendered frames arrive too late in simulated time
+#: for the 0.1 s control deadline (the alignment then fails on stale models).
 AUTO_START, AUTO_MIN, AUTO_MAX, KEEP_UP_TARGET = 1.0, 0.5, 1.0, 0.9
 #: ``--speed auto``: a trial whose keep-up fell below this is run once more at the new speed
 #: (the first attempt is kept in the trial's ``extra["starved_attempts"]``).

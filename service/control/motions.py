@@ -59,6 +59,7 @@ class Step:
     reason: str = ""
     position_error_m: float | None = None
     rotation_error_rad: float | None = None
+    joint_error_rad: float | None = None  # a joint motion's largest joint error
     contact: bool = False
     stale: bool = False
 
@@ -116,17 +117,17 @@ class JointMotion(Motion):
         err = ref.position_rad - tick.q_rad
         goal_err = float(np.max(np.abs(self.traj.q_goal - tick.q_rad)))
         if t >= self.traj.duration_s and goal_err < self.cfg.goal_tolerance_rad:
-            return Step(MotionState.DONE, position_error_m=goal_err)
+            return Step(MotionState.DONE, joint_error_rad=goal_err)
         if t > self.traj.duration_s + self.cfg.settle_timeout_s:
             return Step(
                 MotionState.FAILED,
                 reason=f"joints did not settle at the goal: max error "
                 f"{goal_err:.4f} rad > {self.cfg.goal_tolerance_rad} rad",
-                position_error_m=goal_err,
+                joint_error_rad=goal_err,
             )
         qdot = ref.velocity_radps + self.cfg.kp * err
         return Step(
-            MotionState.RUNNING, qdot_radps=qdot, position_error_m=float(np.max(np.abs(err)))
+            MotionState.RUNNING, qdot_radps=qdot, joint_error_rad=float(np.max(np.abs(err)))
         )
 
 
@@ -286,9 +287,10 @@ class AlignMotion(Motion):
 
         The held plug is nearly fixed in the end-effector frame (it moves only as the cable
         bends), so T_ee_ct changes slowly while each model frame carries its own noise: the
-        filter averages a few frames. Position and x axis are blended with
-        α = 1 − exp(−Δt/τ) (Δt between model stamps); the frame is rebuilt by the roll rule. A
-        stale or first model restarts it.
+        filter averages a few frames. Position, x axis and z axis are blended with
+        α = 1 − exp(−Δt/τ) (Δt between model stamps); the frame is rebuilt from the blended x
+        and z: y = z × x, then z = x × y (so x keeps its blended direction and z is the blended
+        z made orthogonal to it). A stale or first model restarts it.
         """
         tau = self.cfg.tip_filter_s
         prev = self._filtered

@@ -6,19 +6,15 @@ squares summed again, ~20 calls for what is one pass. Here it is one loop over t
 the same arithmetic, so the sums agree with the numpy form to rounding (the order of the
 additions differs); the residual sums of squares are a second pass over the residuals
 themselves. :func:`fit_pass` runs both, solves the small systems and returns every number of
-the fit in one call; :func:`sample_pass` gives the samples and tangents. Measured on 5,000
-points (CPU median, /tmp/fit3/kern.py, load 0.6): power_sums 10.7 us, residual_sums 5.7 us
-(25.5 and 23.7 us before they were vectorised), fit_pass 23 us against 90 us for the numpy
-solve and Python wrap-up it replaced.
+the fit in one call; :func:`sample_pass` gives the samples and tangents (`cableplug bench
+model` times the whole fit).
 
 Compilation: numba compiles each kernel on its first call for an argument type and, with
 ``cache=True``, writes it to ``__pycache__`` (or ``$NUMBA_CACHE_DIR``: the systemd unit points it
-at its CacheDirectory, the installed modules are read-only there). Measured start-up at load
-average ~4 on the 2-core dev machine (/tmp/fit2/start.py): import numba 0.3-0.6 s; warm_up (these
-kernels and ``prepare_kernels``) 16-24 s with an empty cache, 0.3 s from the cache.
-:func:`warm_up` compiles (or loads) every kernel for the types the service passes: the modeling
-node runs it off the event loop before its first cloud, so no compilation ever lands on the
-100 Hz loop's path.
+at its CacheDirectory, the installed modules are read-only there): compiling takes seconds,
+loading from the cache a fraction of one. :func:`warm_up` compiles (or loads) every kernel for
+the types the service passes: the modeling node runs it off the event loop before its first
+cloud, so no compilation ever lands on the 100 Hz loop's path.
 """
 
 from __future__ import annotations

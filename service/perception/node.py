@@ -240,8 +240,8 @@ def held_cloud(est: CableEstimate, cfg: CableConfig) -> CableEstimate:
     """The estimate of a frame taken while the gripper holds the cable: not found when its
     plug was not identified. Held, the plug hangs in front of the jaws in the camera's view and
     the held stretch's cloud must end in it; a cloud without it ends elsewhere, and the plug's
-    points kept as cable put the model's tip a plug length or more beyond the true tip (valid
-    models 45-100 mm off in the HDMI runs of issue 7, which the alignment servoed on)."""
+    points kept as cable put the model's tip a plug length or more beyond the true tip, and the
+    alignment would servo on that tip."""
     if not est.found or est.plug is not None or not cfg.remove_plug:
         return est
     return replace(

@@ -12,11 +12,9 @@ the camera is clipped to the near plane.
 With the depth image the silhouette is refined in 3-D (as MoveIt's filter tests points against
 the padded robot): a silhouette pixel whose measured point lies outside every padded capsule is
 something seen beside or in front of the arm, not the arm, and is given back. The silhouette
-is a conservative hull: from the fixed wrist camera, behind and above the hand, the palm's
-capsule (5 cm padded radius) covered 5 cm of the held HDMI cable in front of the jaws, seen
-54-84 mm from the capsule's axis; with that stretch hidden the cable showed 30-45 mm of y and
-29-100 points, and its models were invalid or wrong (issue 7). Pixels without a return stay
-masked (no evidence that they are not the arm).
+is a conservative hull: seen from behind and above the hand, the palm's padded capsule covers
+the held cable in front of the jaws, and without that stretch too little of the cable is left
+to model. Pixels without a return stay masked (no evidence that they are not the arm).
 """
 
 from __future__ import annotations
