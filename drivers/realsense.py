@@ -120,7 +120,7 @@ class RealSenseCamera:
         rs = self._rs = import_pyrealsense2()
         config = rs.config()
         if self.cfg.bag is not None:
-            self._configure_replay(rs, config)
+            self._configure_replay(rs, config, Path(self.cfg.bag))
         else:
             self._configure_live(rs, config)
         pipeline = rs.pipeline()
@@ -136,8 +136,7 @@ class RealSenseCamera:
             raise
         self._align = rs.align(rs.stream.color)
 
-    def _configure_replay(self, rs: Any, config: Any) -> None:
-        bag = Path(self.cfg.bag)
+    def _configure_replay(self, rs: Any, config: Any, bag: Path) -> None:
         try:
             self._format = recording_format(bag)
         except ValueError as e:
@@ -253,6 +252,8 @@ class RealSenseCamera:
         return True
 
     def _frame(self, color: Any, depth: Any, arrival_ns: int) -> RGBDFrame:
+        if self.intrinsics is None:
+            raise DriverError(f"RealSense {self.name}: a frame before the stream's intrinsics")
         stamp_ns = self._stamps.map(int(color.get_timestamp() * 1e6), arrival_ns)
         return RGBDFrame(
             color=self._rgb(color),

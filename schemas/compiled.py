@@ -27,6 +27,7 @@ import enum
 import functools
 import inspect
 import math
+import operator
 import types
 import typing
 from collections.abc import Callable
@@ -62,17 +63,25 @@ _MISSING = object()
 # -- scalars ----------------------------------------------------------------------------------
 
 
+def _compare(op: Callable[[Any, Any], bool], bound: Any, x: Any) -> bool:
+    return op(x, bound)
+
+
+def _compare_len(op: Callable[[Any, Any], bool], bound: Any, x: Any) -> bool:
+    return op(len(x), bound)
+
+
 def _bounds(meta: tuple[Any, ...]) -> list[Callable[[Any], bool]]:
     tests: list[Callable[[Any], bool]] = []
     for m in meta:
         if isinstance(m, at.Ge):
-            tests.append(lambda x, b=m.ge: x >= b)
+            tests.append(functools.partial(_compare, operator.ge, m.ge))
         elif isinstance(m, at.Gt):
-            tests.append(lambda x, b=m.gt: x > b)
+            tests.append(functools.partial(_compare, operator.gt, m.gt))
         elif isinstance(m, at.Le):
-            tests.append(lambda x, b=m.le: x <= b)
+            tests.append(functools.partial(_compare, operator.le, m.le))
         elif isinstance(m, at.Lt):
-            tests.append(lambda x, b=m.lt: x < b)
+            tests.append(functools.partial(_compare, operator.lt, m.lt))
         else:
             raise Unsupported(f"constraint {m!r}")
     return tests
@@ -82,9 +91,9 @@ def _lengths(meta: tuple[Any, ...]) -> list[Callable[[Any], bool]]:
     tests: list[Callable[[Any], bool]] = []
     for m in meta:
         if isinstance(m, at.MinLen):
-            tests.append(lambda x, b=m.min_length: len(x) >= b)
+            tests.append(functools.partial(_compare_len, operator.ge, m.min_length))
         elif isinstance(m, at.MaxLen):
-            tests.append(lambda x, b=m.max_length: len(x) <= b)
+            tests.append(functools.partial(_compare_len, operator.le, m.max_length))
         else:
             raise Unsupported(f"constraint {m!r}")
     return tests
@@ -476,7 +485,7 @@ def _inline_bounds(meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> list
     lines = []
     for k, m in enumerate(meta):
         op, attr = _OPS.get(type(m), (None, None))
-        if op is None:
+        if op is None or attr is None:
             raise Unsupported(f"constraint {m!r}")
         bound = getattr(m, attr)
         if type(bound) not in (int, float):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
 
 
 def matrix_from_quat_xyzw(q: np.ndarray) -> np.ndarray:
@@ -47,7 +48,7 @@ def quat_xyzw_from_matrix(R: np.ndarray) -> np.ndarray:
     return q if q[3] >= 0 else -q
 
 
-def frame_from_x_axis(x_axis: np.ndarray, origin: np.ndarray) -> np.ndarray:
+def frame_from_x_axis(x_axis: npt.ArrayLike, origin: npt.ArrayLike) -> np.ndarray:
     """(4, 4) frame with x along ``x_axis`` and roll fixed by the project's rule: y horizontal
     (y = normalize(z_world × x)), z = x × y (so z points up-ish). When x is vertical (|x·z_world|
     close to 1) y is taken as world y projected, to stay defined."""

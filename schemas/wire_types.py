@@ -155,8 +155,11 @@ def _for(tp: Any, meta: tuple[Any, ...] = ()) -> Check | None:
 @functools.cache
 def model_check(cls: type[BaseModel]) -> Check:
     """The checker of a model: a map whose known fields have the right kinds."""
-    fields = [(name, _for(f.annotation, tuple(f.metadata))) for name, f in cls.model_fields.items()]
-    fields = [(name, c) for name, c in fields if c is not None]
+    fields = [
+        (name, c)
+        for name, f in cls.model_fields.items()
+        if (c := _for(f.annotation, tuple(f.metadata))) is not None
+    ]
 
     def check(v: Any) -> _Wrong | None:
         if type(v) is not dict:

@@ -75,7 +75,7 @@ class Service:
         self.clock = clock or make_clock(cfg)
         self.world = world
         self.notifier = notifier or Notifier({})
-        self.bus: Bus | None = None
+        self._bus: Bus | None = None
         self.recorder: Any = None  # [record] / [viewer] (service.record)
         self.arm: Any = None
         self.nodes: dict[str, Any] = {}
@@ -87,6 +87,13 @@ class Service:
         self._realtime: realtime.Applied | None = None
         self.ready = asyncio.Event()
 
+    @property
+    def bus(self) -> Bus:
+        """The process's bus (opened by :meth:`start`)."""
+        if self._bus is None:
+            raise RuntimeError("the service's bus is not open: start() the service first")
+        return self._bus
+
     # -- start ---------------------------------------------------------------------------------
 
     async def start(self) -> None:
@@ -96,7 +103,7 @@ class Service:
 
         cfg = self.cfg
         self._realtime = realtime.prepare(cfg.realtime)
-        self.bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
+        self._bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
         self.recorder = start_in_service(cfg, self.bus, self.clock)
         if self.world is None and uses_sim(cfg):
             from sim.scenario import Scenario, make_world
@@ -170,7 +177,6 @@ class Service:
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
         from schemas.messages import ArmState
 
-        assert self.bus is not None
         reader = self.bus.latest("arm/state", ArmState)
         msg = await reader.wait_new(timeout_s)
         if msg is None:
@@ -180,7 +186,6 @@ class Service:
         """Run a node; on an exception stop the arm, fail the task, restart after a back-off.
         The node's ``health/{name}`` token lives exactly while it runs: undeclared when it
         crashes (a watcher sees it gone during the back-off), declared again on restart."""
-        assert self.bus is not None
         while True:
             token = self.bus.liveliness(name)
             try:
@@ -250,8 +255,8 @@ class Service:
             await asyncio.gather(self._world_task, return_exceptions=True)
         if self.recorder is not None:
             self.recorder.close()  # after the nodes: every message they published is in it
-        if self.bus is not None:
-            self.bus.close()
+        if self._bus is not None:
+            self._bus.close()
         if self._realtime is not None:
             realtime.restore(self._realtime)
         log.info("shutdown: bus closed; service stopped")

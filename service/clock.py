@@ -207,9 +207,10 @@ class Rate:
         return self.period_ns / NS_PER_S
 
     def _on_grid(self, now: int) -> int:
-        """The first grid time k * period + phase at or after ``now``."""
-        k = -((self.phase_ns - now) // self.period_ns)  # ceil((now - phase) / period)
-        return k * self.period_ns + self.phase_ns
+        """The first grid time k * period + phase at or after ``now`` (phase 0 when unset)."""
+        phase = self.phase_ns or 0
+        k = -((phase - now) // self.period_ns)  # ceil((now - phase) / period)
+        return k * self.period_ns + phase
 
     async def tick(self) -> int:
         """Sleep until the next tick; return how many ticks were skipped because we were late."""

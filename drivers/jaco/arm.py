@@ -133,7 +133,7 @@ class JacoArm:
         """The stop sequence; returns the errors of the steps that failed."""
         if self._sender is not None:
             self._sender.stop()
-        sdk, errors = self._sdk, []
+        sdk, errors = self._sdk, list[DriverError]()
         if sdk is None:
             return errors
         steps = {

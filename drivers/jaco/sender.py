@@ -101,6 +101,7 @@ class VelocitySender:
         self._sleep = sleep or self._stop.wait
         self._thread: threading.Thread | None = None
         self._last_start_ns: int | None = None
+        self._consecutive_errors = 0
         self._last_end_ns: int | None = None
 
     def command(self, qdot_degps: np.ndarray) -> None:

@@ -39,7 +39,7 @@ class UsbDevice:
 
 def kinova_devices(sysfs: Path = SYSFS_USB, dev: Path = DEV_USB) -> list[UsbDevice]:
     """The attached USB devices of vendor 0x22cd (empty when sysfs is not readable)."""
-    found = []
+    found: list = []
     try:
         entries = sorted(sysfs.iterdir())
     except OSError:

@@ -37,7 +37,10 @@ from service.bus.loopback import loopback_config
 from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import MonotonicClock, Rate
 
-STREAMS = {"arm": (ArmState, 100.0), "cloud": (CableCloud, 30.0)}
+STREAMS: dict[str, tuple[type[Message], float]] = {
+    "arm": (ArmState, 100.0),
+    "cloud": (CableCloud, 30.0),
+}
 RAW_HZ = 100.0
 RAW_KEY = "bench/raw"
 

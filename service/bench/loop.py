@@ -221,7 +221,7 @@ async def measure(
 
             svc.arm.send_velocity = send_and_feed
             sub = svc.bus.subscribe("arm/state", ArmState, maxsize=100_000)
-            stop, tasks_done = asyncio.Event(), []
+            stop, tasks_done = asyncio.Event(), list[Any]()
             runner = asyncio.create_task(_tasks_back_to_back(svc, stop, tasks_done))
             await asyncio.sleep(warmup_s)
             while sub.get_nowait() is not None:

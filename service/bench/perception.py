@@ -15,10 +15,14 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 
 from service.cli.output import add_json_arg, progress, table, write_json
+
+T = TypeVar("T")
 
 TARGETS = {
     "cable_ms": 5.0,
@@ -62,10 +66,13 @@ def open3d_route(frame, center_m: np.ndarray, half_m, dark_max_gray: int) -> np.
     return np.asarray(pcd.points)[gray <= dark_max_gray]
 
 
-def _timed(fn, repeat: int, cpu: list[float] | None = None) -> tuple[list[float], object]:
-    """Wall times of ``repeat`` calls (and their process CPU times appended to ``cpu``)."""
-    times, out = [], None
-    for _ in range(repeat):
+def _timed(
+    fn: Callable[[], T], repeat: int, cpu: list[float] | None = None
+) -> tuple[list[float], T]:
+    """Wall times of ``repeat`` >= 1 calls (their process CPU times appended to ``cpu``) and the
+    last call's result."""
+    times: list[float] = []
+    for _ in range(max(repeat, 1)):
         t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
@@ -194,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
     d_max_m = cfg.modeling.profiles["power"].d_max_m
     detector = make_detector(cfg.perception.detector)
     skeleton.warm_up()  # compiled or cached kernels, as the node does before its first frame
-    acc = {
+    acc: dict[str, list[Any]] = {
         k: []
         for k in (
             "socket_s",

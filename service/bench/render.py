@@ -96,9 +96,9 @@ def time_cameras(
         for s in sensors:
             s.capture(scene_at(i))
     wall: dict[str, list[float]] = {s.camera.name: [] for s in sensors}
-    cpu = {name: [] for name in wall}
-    render = {name: [] for name in wall}
-    noise = {name: [] for name in wall}
+    cpu: dict[str, list[float]] = {name: [] for name in wall}
+    render: dict[str, list[float]] = {name: [] for name in wall}
+    noise: dict[str, list[float]] = {name: [] for name in wall}
     pair_wall, pair_cpu = [], []
     for i in range(frames):
         scene = scene_at(warmup + i)

@@ -49,7 +49,7 @@ def seated_rod(profile_name: str, n_nodes: int) -> Rod:
             ]
         )
     )
-    rod.set_clamp("socket", Clamp(0, FACE_M, tangent=[0.0, 1.0, 0.0]))
+    rod.set_clamp("socket", Clamp(0, FACE_M, tangent=np.array([0.0, 1.0, 0.0])))
     rod.set_clamp("anchor", Clamp(n_nodes - 1, ANCHOR_M))
     rod.set_wall(-0.60)
     return rod

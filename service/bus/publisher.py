@@ -42,7 +42,8 @@ class Publisher(Generic[M]):
     @property
     def matched(self) -> bool:
         """Whether a subscriber anywhere matches this key now."""
-        return self._zpub is not None and bool(self._zpub.matching_status.matching)
+        # zenoh's stub types matching_status as bool; it is a MatchingStatus (``.matching``)
+        return self._zpub is not None and bool(self._zpub.matching_status.matching)  # type: ignore[attr-defined]
 
     def put(self, msg: M) -> bool:
         """Publish ``msg``; False (counted, logged at a limited rate) if it could not be sent

@@ -133,11 +133,14 @@ async def ask(
 
     def on_reply(reply: zenoh.Reply) -> None:  # Zenoh thread
         try:
-            ok = reply.ok
+            ok, err = reply.ok, reply.err
+            item: tuple[str, bytes | str]
             if ok is not None:
                 item = ("ok", ok.payload.to_bytes())
+            elif err is not None:
+                item = ("err", err.payload.to_bytes().decode("utf-8", "replace"))
             else:
-                item = ("err", reply.err.payload.to_bytes().decode("utf-8", "replace"))
+                item = ("err", "a reply with neither a value nor an error")
             loop.call_soon_threadsafe(settle, *item)
         except RuntimeError:
             pass

@@ -208,7 +208,7 @@ class MemoryBus(Bus):
     """A :class:`Bus` over a :class:`MemorySession` (everything else is the Bus's own code)."""
 
     @classmethod
-    def open(  # type: ignore[override]
+    def open(
         cls,
         config: Any = None,
         robot: str = "jaco",

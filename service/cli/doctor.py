@@ -25,7 +25,7 @@ import errno
 import os
 import socket
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,7 +91,7 @@ def check_arm(cfg: ServiceConfig) -> Iterator[Check]:
         yield skip("arm on the bus", "not asked: the SDK is not usable (above)")
 
 
-def _command_layer(path: Path, prototypes: dict) -> Iterator[Check]:
+def _command_layer(path: Path, prototypes: dict) -> Generator[Check, None, bool]:
     name = "SDK command layer"
     if not path.is_file():
         yield problem(
@@ -114,7 +114,7 @@ def _command_layer(path: Path, prototypes: dict) -> Iterator[Check]:
     return True
 
 
-def _comm_layer(command_layer: Path) -> Iterator[Check]:
+def _comm_layer(command_layer: Path) -> Generator[Check, None, bool]:
     from drivers.jaco.errors import COMM_LAYER_NAME, comm_layer_hint
 
     name = "SDK comm layer"
@@ -319,7 +319,9 @@ def check_numba() -> Iterator[Check]:
         and v.stats.cache_hits | v.stats.cache_misses
     ]
     misses = sum(sum(d.stats.cache_misses.values()) for d in used)
-    folder = Path(getattr(used[0]._cache, "_cache_path", "?")) if used else Path("?")
+    # numba keeps a dispatcher's cache locator on a private attribute; "?" when it moves
+    cache = getattr(used[0], "_cache", None) if used else None
+    folder = Path(getattr(cache, "_cache_path", "?"))
     writable = os.access(folder, os.W_OK) if folder.exists() else os.access(folder.parent, os.W_OK)
     if misses:
         if writable:

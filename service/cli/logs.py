@@ -28,7 +28,7 @@ class _StderrHandler(logging.StreamHandler):
     replaced since (a test's capture, a redirection) is never written to after it closed."""
 
     @property
-    def stream(self):  # type: ignore[override]
+    def stream(self):
         return sys.stderr
 
     @stream.setter

@@ -47,7 +47,7 @@ def run_scene(args: argparse.Namespace) -> int:
     scene = world.scene_geometry()
     for cam in (scenario.wrist, scenario.head):
         cap = CameraSensor(cam).capture(scene)
-        if cap.status is not CaptureStatus.DELIVERED:
+        if cap.status is not CaptureStatus.DELIVERED or cap.color is None or cap.depth_m is None:
             continue
         cv2.imwrite(str(out / f"{cam.name}_color.png"), cap.color[:, :, ::-1])
         depth_mm = np.nan_to_num(cap.depth_m * 1000.0).clip(0, 65535).astype(np.uint16)

@@ -179,7 +179,7 @@ def rigid_inverse(T: np.ndarray) -> np.ndarray:
 
 def make_law(name: str, cfg: AlignConfig) -> PaperPd | TipServo:
     """The law named ``name`` (``paper_pd`` or ``tip_servo``); ValueError lists the valid ones."""
-    laws = {"paper_pd": PaperPd, "tip_servo": TipServo}
+    laws: dict[str, type[PaperPd] | type[TipServo]] = {"paper_pd": PaperPd, "tip_servo": TipServo}
     if name not in laws:
         raise ValueError(f"unknown alignment law {name!r}; expected one of {sorted(laws)}")
     return laws[name](cfg)

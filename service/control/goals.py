@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -60,7 +61,7 @@ class ActiveGoal:
             cancel()
 
 
-def _need(goal: ControlGoal, name: str) -> object:
+def _need(goal: ControlGoal, name: str) -> Any:
     value = getattr(goal, name)
     if value is None:
         raise ValueError(f"a {goal.kind.value} goal needs {name}, got none")
@@ -75,7 +76,7 @@ def build_motion(goal: ControlGoal, inputs: MotionInputs) -> Motion:
     if goal.kind is GoalKind.MOVE_JOINTS:
         return JointGoalMotion(np.array(_need(goal, "joints_rad")), inputs.model, cfg.trajectory)
     if goal.kind is GoalKind.MOVE_POSE:
-        T = _need(goal, "T_world_ee_target").matrix()  # type: ignore[attr-defined]
+        T = _need(goal, "T_world_ee_target").matrix()
         return PoseGoalMotion(T, PoseIk(ArmModel(), cfg.ik), inputs.model, cfg.trajectory)
     if goal.kind is GoalKind.LINE:
         speed = goal.speed_mps or (
@@ -89,7 +90,7 @@ def build_motion(goal: ControlGoal, inputs: MotionInputs) -> Motion:
             goal.stop_on_contact,
         )
     if goal.kind is GoalKind.ALIGN:
-        T = _need(goal, "T_world_pre").matrix()  # type: ignore[attr-defined]
+        T = _need(goal, "T_world_pre").matrix()
         return AlignMotion(
             T,
             goal.law or cfg.align.law,

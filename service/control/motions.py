@@ -193,7 +193,7 @@ class LineMotion(Motion):
         """Measured progress over the window far below the commanded (see ``LineConfig``);
         only while the reference moves at ≥ 25 % of its cruise speed."""
         self._window.append((t, s_ref, s_measured))
-        if len(self._window) < self._window.maxlen or s_ref < self.cfg.contact_min_travel_m:
+        if len(self._window) < (self._window.maxlen or 0) or s_ref < self.cfg.contact_min_travel_m:
             return False
         (t0, c0, m0), (t1, c1, m1) = self._window[0], self._window[-1]
         commanded, measured = c1 - c0, m1 - m0
@@ -249,15 +249,15 @@ class AlignMotion(Motion):
             self._was_stale = False
         T_pre_ct = self.T_pre_world @ tick.T_world_ee @ T_ee_ct
         dev = deviation(T_pre_ct)
-        errs = dict(
-            position_error_m=dev.position_error_m, rotation_error_rad=dev.rotation_error_rad
-        )
+        pos_e, rot_e = dev.position_error_m, dev.rotation_error_rad
         self._inside = self._inside + 1 if dev.within(self.cfg) else 0
         if self._inside >= self.cfg.settle_periods:
-            return Step(MotionState.DONE, **errs)
+            return Step(MotionState.DONE, position_error_m=pos_e, rotation_error_rad=rot_e)
         T_ee_pre = rigid_inverse(tick.T_world_ee) @ self.T_world_pre
         twist, _ = self.law.twist(tick.T_world_ee, T_ee_pre, T_ee_ct, t)
-        return Step(MotionState.RUNNING, twist_world=twist, **errs)
+        return Step(
+            MotionState.RUNNING, twist_world=twist, position_error_m=pos_e, rotation_error_rad=rot_e
+        )
 
     def _tip_in_ee(self, now_ns: int) -> tuple[np.ndarray | None, str]:
         msg = self.model()

@@ -280,18 +280,15 @@ class ControlNode:
         self.active.end_ns = now
         self.active.cancel()
         self.active.motion = HoldMotion()
-        if state is not GoalState.DONE:
-            log.info(
-                "control: goal %d (%s) %s: %s",
-                self.active.goal.goal_id,
-                self.active.goal.kind,
-                state,
-                reason,
-            )
+        goal = self.active.goal
+        if state is not GoalState.DONE and goal is not None:
+            log.info("control: goal %d (%s) %s: %s", goal.goal_id, goal.kind, state, reason)
         self._emit(self._status(now, state, reason, step))
 
     def _status(self, now: int, state: GoalState, reason: str, step: Step) -> ControlStatus:
         goal = self.active.goal
+        if goal is None:  # statuses are of goals; holding since start has none
+            raise RuntimeError("control: a status without a goal")
         end = self.active.end_ns if state is not GoalState.RUNNING and self.active.end_ns else now
         return ControlStatus(
             header=Header(stamp_ns=now),

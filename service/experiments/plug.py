@@ -27,6 +27,7 @@ import argparse
 import asyncio
 import os
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -50,7 +51,7 @@ def _stats(xs: list[float]) -> dict[str, float | None]:
     }
 
 
-def summarize(trials: list[Trial | dict[str, Any]]) -> dict[str, Any]:
+def summarize(trials: Sequence[Trial | dict[str, Any]]) -> dict[str, Any]:
     """The experiment's figures from per-trial records (Trial or its dict)."""
     rows = [t.to_dict() if isinstance(t, Trial) else t for t in trials]
     ok = [r for r in rows if r["success"]]

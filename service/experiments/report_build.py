@@ -58,7 +58,7 @@ def _traced(trials: list[dict[str, Any]]) -> dict[str, Any] | None:
     """The first converged trial with an alignment trace (else any with one)."""
     with_trace = [t for t in trials if t["align_trace"]]
     ok = [t for t in with_trace if t["success"]]
-    return (ok or with_trace or [None])[0]
+    return (ok or with_trace)[0] if with_trace else None
 
 
 def _scene_of(data: dict[str, Any]) -> str:
@@ -124,10 +124,12 @@ def build(
         sections.append(grasp_section(res["grasp"], fig))
     if res.get("align") or res.get("align_controller"):
         traced = {c: t for c, a in res["align"].items() if (t := _traced(a["trials"]))}
-        fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
+        align_fig = figs.fig_alignment(traced, d / "fig11_alignment.png") if traced else None
         sections.append(
             align_section(
-                {c: a["summary"] for c, a in res["align"].items()}, fig, res.get("align_controller")
+                {c: a["summary"] for c, a in res["align"].items()},
+                align_fig,
+                res.get("align_controller"),
             )
         )
     if "disturb" in res:
@@ -135,7 +137,7 @@ def build(
         for t in res["disturb"]["trials"]:
             by_weight.setdefault(f"{1000 * t['tip_mass_kg']:3.0f} g", []).append(t)
         traced = {w: t for w, ts in by_weight.items() if (t := _traced(ts))}
-        fig = figs.fig_alignment(traced, d / "fig12_weights.png") if traced else None
-        sections.append(disturb_section(res["disturb"], fig))
+        weights_fig = figs.fig_alignment(traced, d / "fig12_weights.png") if traced else None
+        sections.append(disturb_section(res["disturb"], weights_fig))
     sections.append(scene_figures(d, cfg, seed, cable))
     return sections

@@ -21,7 +21,8 @@ def md_table(headers: list[str], rows: list[list[Any]]) -> str:
 
 def md_to_html(md: str) -> str:
     """The report's Markdown subset (headings, paragraphs, lists, pipe tables, images) as HTML."""
-    out, rows = [], []
+    out: list[str] = []
+    rows: list[str] = []
 
     def inline(t: str) -> str:
         t = html.escape(t)

@@ -27,14 +27,15 @@ class Cells:
     def of(xyz_m: np.ndarray, cell_m: float, lo_m: np.ndarray, hi_m: np.ndarray) -> Cells:
         """The cells of ``xyz_m`` ((3, N)) whose per-row bounds are ``lo_m``, ``hi_m``."""
         q = np.floor((xyz_m - lo_m[:, None]) * (1.0 / cell_m))
-        dims = tuple(int(v) + 1 for v in np.floor((hi_m - lo_m) * (1.0 / cell_m)).tolist())
-        return Cells(lo_m, cell_m, q, dims)
+        nx, ny, nz = (int(v) + 1 for v in np.floor((hi_m - lo_m) * (1.0 / cell_m)).tolist())
+        return Cells(lo_m, cell_m, q, (nx, ny, nz))
 
     def coarser(self, factor: int) -> tuple[np.ndarray, tuple[int, int, int]]:
         """(q', dims'): the coordinates of cells ``factor`` times larger, same origin
         (floor(floor(t) / k) = floor(t / k) for an integer k)."""
         q = np.floor(self.q * (1.0 / factor))
-        return q, tuple((d - 1) // factor + 1 for d in self.dims)
+        nx, ny, nz = ((d - 1) // factor + 1 for d in self.dims)
+        return q, (nx, ny, nz)
 
 
 def integer_ratio(coarse_m: float, fine_m: float) -> int:

@@ -52,7 +52,7 @@ def cable_cluster(
     nothing). ``bounds``: the points' (3,) lowest and highest coordinates, if known; ``fine``:
     their cells, if known and ``cell_m`` is a whole multiple of their size."""
     k = 0 if fine is None else integer_ratio(cell_m, fine.cell_m)
-    if k:
+    if k and fine is not None:
         q, dims = fine.coarser(k)
     else:
         lo, hi = (xyz_m.min(axis=1), xyz_m.max(axis=1)) if bounds is None else bounds

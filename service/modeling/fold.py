@@ -131,7 +131,7 @@ def apply_fold_rule(
     caller marks the model invalid); spans: the column spans (axis -> (n_columns,)) when
     nothing was dropped, for the steep cut to reuse (None otherwise).
     """
-    notes = []
+    notes: list[str] = []
     if cells is not None and abs(cells.cell_m - cell_m) < 1e-12:
         both = profiles_from_cells(cells, gap_m)  # rows z, x
     else:

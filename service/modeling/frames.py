@@ -22,9 +22,9 @@ def tip_frame(p1_m: np.ndarray, out_direction: np.ndarray, plug_length_m: float)
     x is the tangent at p1 pointing out of the cable (from p2 towards p1, towards the wall: the
     way the plug moves when it is inserted).
     """
-    x = np.asarray(out_direction, dtype=float).reshape(3).tolist()  # plain floats: 3-vectors
-    n = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
-    x = [x[0] / n, x[1] / n, x[2] / n]
+    d = np.asarray(out_direction, dtype=float).reshape(3).tolist()  # plain floats: 3-vectors
+    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    x = [d[0] / n, d[1] / n, d[2] / n]
     p = np.asarray(p1_m, dtype=float).reshape(3).tolist()
     return frame_from_x_axis(x, [p[k] + plug_length_m * x[k] for k in range(3)])
 

@@ -149,7 +149,7 @@ class Recorder:
             full = self.bus.key(expr)
             self._subs.append(self.bus.session.declare_subscriber(full, self._on_sample))
         what = [f"file {self.path}"] if self.path else []
-        if self.port is not None:
+        if self.port is not None and self.viewer_cfg is not None:
             what.append(f"viewer ws://{self.viewer_cfg.host}:{self.port}")
         log.info("record: %s, keys %s", ", ".join(what) or "nothing", ",".join(self.keys))
         return self

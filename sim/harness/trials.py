@@ -137,8 +137,7 @@ def trial_config(
     sim_update: dict[str, Any] = {"seed": seed, "initial": initial}
     if tip_mass_kg is not None:
         sim_update["tip_mass_kg"] = tip_mass_kg
-    keep = cable is None or cable == base.sim.cable_name
-    sim = base.sim if keep else base.sim.with_cable(cable)
+    sim = base.sim if cable is None or cable == base.sim.cable_name else base.sim.with_cable(cable)
     cfg = base.model_copy(
         update={
             "sim": sim.model_copy(update=sim_update),
@@ -231,13 +230,16 @@ async def run_trial(
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     service = Service(cfg)
-    result, truth, rec, timing = None, None, None, {}
+    result: TaskResult | None = None
+    truth: Any = None
+    recorder: _Recorder | None = None
+    timing: dict[str, Any] = {}
     try:
         async with service:
-            rec = _Recorder(service, cfg, on_phase)
+            recorder = rec_ = _Recorder(service, cfg, on_phase)
             followers = [
                 asyncio.create_task(f())
-                for f in (rec.follow_status, rec.follow_control, rec.follow_truth)
+                for f in (rec_.follow_status, rec_.follow_control, rec_.follow_truth)
             ]
             request = TaskRequest(
                 header=Header(stamp_ns=service.clock.now_ns()),
@@ -263,7 +265,9 @@ async def run_trial(
         if truth is None and service.world is not None:
             truth = service.world.truth()
     timing["cpu_ms"] = int(1000 * (time.process_time() - cpu0))  # all threads of the process
-    trial = make_trial(cfg, stop_after, result, truth, rec, time.perf_counter() - wall0, timing)
+    trial = make_trial(
+        cfg, stop_after, result, truth, recorder, time.perf_counter() - wall0, timing
+    )
     if record_path is not None:
         trial.extra["recording"] = str(record_path)
     return trial
