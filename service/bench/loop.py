@@ -90,16 +90,16 @@ class LoopTrace:
             if t1 - t0 > min_ns:
                 spans.append((t0, t1, _callback_name(handle)))
 
-        asyncio.events.Handle._run = _run  # type: ignore[method-assign]
+        asyncio.events.Handle._run = _run
 
     def uninstall(self) -> None:
         if self._orig is not None:
-            asyncio.events.Handle._run = self._orig  # type: ignore[method-assign]
+            asyncio.events.Handle._run = self._orig
             self._orig = None
 
 
 def _callback_name(handle: asyncio.events.Handle) -> str:
-    cb = handle._callback  # type: ignore[attr-defined]
+    cb = handle._callback
     owner = getattr(cb, "__self__", None)
     if isinstance(owner, asyncio.Task):
         return f"task {owner.get_name()}"
