@@ -37,7 +37,9 @@ class SocketConfig(Section):
     wall), give or take ``plane_tolerance_m``, and the inside must not stand out of the rim by
     more than ``protrusion_max_m`` (that rejects the plug seated in the source socket).
     Wall plane: RANSAC (Open3D ``segment_plane``) on the valid depth pixels sampled every
-    ``plane_stride_px`` within [depth_min_m, depth_max_m]; a plane whose normal is tilted more than
+    ``plane_stride_px`` within [depth_min_m, depth_max_m], its hypotheses drawn from at most
+    ``plane_ransac_points`` of them (every k-th) and judged on all; a plane whose normal is tilted
+    more than
     ``wall_max_tilt_deg`` from horizontal (in world) is not the wall and the next plane is tried.
     When no plane holds ``plane_min_inlier_ratio`` of the view (a room with furniture), each
     candidate hole is scored against the plane fitted to a window ``local_window_m`` wide
@@ -67,6 +69,7 @@ class SocketConfig(Section):
     plane_distance_m: float = Field(default=0.012, gt=0.0)
     plane_iterations: int = Field(default=300, ge=10)
     plane_min_points: int = Field(default=200, ge=3)
+    plane_ransac_points: int = Field(default=1500, ge=3)
     plane_min_inlier_ratio: float = Field(default=0.3, gt=0.0, le=1.0)
     wall_max_tilt_deg: float = Field(default=30.0, gt=0.0, le=90.0)
     plane_seed: int = 0

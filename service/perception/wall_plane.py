@@ -1,5 +1,10 @@
 """The wall plane from the head camera's depth: RANSAC (Open3D) then a least-squares refit.
 
+Open3D's ``segment_plane`` holds the GIL while it runs (it does not release it, and the service's
+100 Hz loop waits for it): it runs on an evenly strided subsample of at most
+``plane_ransac_points`` points, which is plenty to find the plane, and the consensus (which
+points are within ``plane_distance_m`` of it) and the refit use every point.
+
 Paper III-A: "RANSAC is applied to detect the wall plane from the point cloud ... the x axis of
 the target socket frame is set along this normal vector."
 """
@@ -69,6 +74,20 @@ def refit(points: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(-n @ c)
 
 
+def ransac_inliers(points: np.ndarray, cfg: SocketConfig) -> np.ndarray:
+    """Which of ``points`` (N, 3) lie within ``plane_distance_m`` of the plane that RANSAC
+    (``segment_plane``, ``plane_iterations``) finds among every k-th of them, at most
+    ``plane_ransac_points``: a boolean mask (N,)."""
+    step = -(-len(points) // cfg.plane_ransac_points)  # ceil
+    sub = np.ascontiguousarray(points[::step], dtype=np.float64)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sub))
+    model, _ = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
+    a, b, c, d = (float(x) for x in model)
+    return np.abs(points @ np.array([a, b, c]) + d) <= cfg.plane_distance_m * np.hypot(
+        a, np.hypot(b, c)
+    )
+
+
 def fit_wall_plane(
     depth_m: np.ndarray, k: Intrinsics, R_world_camera: np.ndarray, cfg: SocketConfig
 ) -> WallPlane | str:
@@ -89,10 +108,7 @@ def fit_wall_plane(
     for _ in range(MAX_PLANE_TRIES):
         if len(remaining) < cfg.plane_min_points:
             break
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(remaining))
-        _, idx = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
-        inl = np.zeros(len(remaining), dtype=bool)
-        inl[np.asarray(idx, dtype=np.int64)] = True
+        inl = ransac_inliers(remaining, cfg)
         n, d = refit(remaining[inl])
         if d < 0:
             n, d = -n, -d
@@ -148,9 +164,7 @@ def local_wall_plane(
         return None
     pts = deproject(uu * step + u0, vv * step + v0, sub[vv, uu], k)
     o3d.utility.random.seed(cfg.plane_seed)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    _, idx = pcd.segment_plane(cfg.plane_distance_m, 3, cfg.plane_iterations)
-    inl = pts[np.asarray(idx, dtype=np.int64)]
+    inl = pts[ransac_inliers(pts, cfg)]
     if len(inl) < max(0.5 * len(pts), 3):
         return None
     n, d = refit(inl)
