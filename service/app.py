@@ -26,10 +26,12 @@ import logging
 from collections.abc import Awaitable, Callable
 from typing import Any
 
+from schemas.messages import ArmState
 from service import realtime
-from service.bus import Bus
+from service.bus import Bus, Subscription
 from service.clock import NS_PER_S, Clock, MonotonicClock, ScaledClock
 from service.config import ServiceConfig
+from service.control.pose_history import PoseHistory
 from service.systemd import Notifier
 
 log = logging.getLogger("cableplug.service")
@@ -83,6 +85,9 @@ class Service:
         self._stack = contextlib.AsyncExitStack()
         self._tasks: dict[str, asyncio.Task[None]] = {}
         self._world_task: asyncio.Task[None] | None = None
+        # T_world_ee by stamp, from `arm/state` on the bus: a camera on the hand is posed by it
+        self._ee_poses = PoseHistory(size=int(cfg.control.rate_hz))
+        self._pose_task: asyncio.Task[None] | None = None
         self._stopped = False
         self._realtime: realtime.Applied | None = None
         self.ready = asyncio.Event()
@@ -105,6 +110,8 @@ class Service:
         self._realtime = realtime.prepare(cfg.realtime)
         self._bus = Bus.open(cfg.bus, robot=cfg.robot, clock=self.clock)
         self.recorder = start_in_service(cfg, self.bus, self.clock)
+        arm_states = self.bus.subscribe("arm/state", ArmState, maxsize=int(cfg.control.rate_hz))
+        self._pose_task = asyncio.create_task(self._follow_ee(arm_states), name="ee-poses")
         if self.world is None and uses_sim(cfg):
             from sim.scenario import Scenario, make_world
 
@@ -121,13 +128,11 @@ class Service:
         self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
         wrist = await self._stack.enter_async_context(
             make_camera(
-                "wrist", cfg.cameras.wrist, self.clock, self.world, self._ee_pose_at, self.bus
+                "wrist", cfg.cameras.wrist, self.clock, self.world, self.ee_pose_at, self.bus
             )
         )
         head = await self._stack.enter_async_context(
-            make_camera(
-                "head", cfg.cameras.head, self.clock, self.world, self._ee_pose_at, self.bus
-            )
+            make_camera("head", cfg.cameras.head, self.clock, self.world, self.ee_pose_at, self.bus)
         )
         self._build_nodes(wrist, head)
         # the loop's thread at its priority now (the bus's and drivers' threads, created after
@@ -149,12 +154,15 @@ class Service:
             self.clock.speed,
         )
 
-    def _ee_pose_at(self, stamp_ns: int) -> Any:
-        """T_world_ee at a time, from the control loop's pose history (for a camera mounted on
-        the wrist: its extrinsics are relative to ``end_effector``); None until known."""
-        control = self.nodes.get("control")
-        history = getattr(control, "history", None)
-        return history.at(stamp_ns) if history is not None else None
+    def ee_pose_at(self, stamp_ns: int) -> Any:
+        """T_world_ee at a time (for a camera mounted on the wrist: its extrinsics are relative
+        to ``end_effector``), from the `arm/state` messages; None until known."""
+        return self._ee_poses.at(stamp_ns)
+
+    async def _follow_ee(self, arm_states: Subscription[ArmState]) -> None:
+        """Keep the end effector's poses of `arm/state` by stamp, until the bus closes."""
+        async for state in arm_states:
+            self._ee_poses.append(state.header.stamp_ns, state.T_world_ee.matrix())
 
     def _build_nodes(self, wrist: Any, head: Any) -> None:
         from service.control.node import ControlNode
@@ -175,8 +183,6 @@ class Service:
         self.nodes["perception"].publish_frames(frame_cameras(cfg))
 
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
-        from schemas.messages import ArmState
-
         reader = self.bus.latest("arm/state", ArmState)
         msg = await reader.wait_new(timeout_s)
         if msg is None:
@@ -253,6 +259,9 @@ class Service:
         if self._world_task is not None:
             self._world_task.cancel()
             await asyncio.gather(self._world_task, return_exceptions=True)
+        if self._pose_task is not None:
+            self._pose_task.cancel()
+            await asyncio.gather(self._pose_task, return_exceptions=True)
         if self.recorder is not None:
             self.recorder.close()  # after the nodes: every message they published is in it
         if self._bus is not None:

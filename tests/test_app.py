@@ -1,7 +1,7 @@
 """The process (service/app.py) on the simulator, watched by a second Zenoh session as a client:
 the nodes' liveliness tokens (one each, gone while a crashed node waits to restart, back after),
-and the arm's last published state after a stop (cancel, a crash, shutdown) against the
-simulator's truth."""
+the arm's last published state after a stop (cancel, a crash, shutdown) against the
+simulator's truth, and the hand camera's pose source (`arm/state`) against the arm model."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from service.app import Service
 from service.bus import Bus
 from service.bus.loopback import free_port, loopback_config
 from service.config import ServiceConfig
-from service.kinematics.jaco import HOME_RAD
+from service.kinematics.jaco import HOME_RAD, ArmModel
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(400)]
 
@@ -76,6 +76,14 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
         st = await _until_at_rest(states)
         assert not np.any(st.command_radps)
         assert np.max(np.abs(svc.world.truth().qdot_radps)) < AT_REST_RADPS
+        # a camera on the hand is posed from arm/state: once the service has taken the message,
+        # the pose at its stamp is the forward kinematics of its joints
+        T_fk = ArmModel().forward_kinematics(st.position_rad)
+        async with asyncio.timeout(GUARD_S):
+            while (T := svc.ee_pose_at(st.header.stamp_ns)) is None or not np.allclose(
+                T, T_fk, atol=1e-9
+            ):
+                await asyncio.sleep(0.01)
 
         # a crash (the task node): the arm stops, its token is gone during the back-off,
         # and back once the node restarted
