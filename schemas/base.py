@@ -82,10 +82,11 @@ def Array(dtype: str, *shape: int | None, finite: bool = True) -> Any:  # noqa: 
 
 
 class Strict(BaseModel):
-    """Base of every schema model: unknown fields are errors, floats must be finite."""
+    """Base of every schema model: unknown fields are errors, floats must be finite, and a built
+    model is immutable (a changed copy: ``model_copy(update=...)``)."""
 
     model_config = ConfigDict(
-        extra="forbid", frozen=False, arbitrary_types_allowed=True, allow_inf_nan=False
+        extra="forbid", frozen=True, arbitrary_types_allowed=True, allow_inf_nan=False
     )
 
 

@@ -145,8 +145,8 @@ async def _publish(bus: Bus, stream: str, seconds: float, points: int) -> None:
     rate = Rate(MonotonicClock(), hz)
     for _ in range(int(hz * seconds)):
         await rate.tick()
-        msg.header.stamp_ns = time.monotonic_ns()
-        pub.put(msg)
+        # messages are immutable: a shallow copy with the new header (the arrays are shared)
+        pub.put(msg.model_copy(update={"header": Header(stamp_ns=time.monotonic_ns())}))
     await asyncio.sleep(0.3)
 
 

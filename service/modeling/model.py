@@ -182,8 +182,14 @@ def _pose(T: np.ndarray | None) -> Pose | None:
     return None if T is None else Pose.from_matrix(T)
 
 
-def to_message(fit: CableFit, stamp_ns: int, cloud_stamp_ns: int) -> CableModel:
-    """The ``model/cable`` message of a fit (header stamp: when it was made)."""
+def to_message(
+    fit: CableFit,
+    stamp_ns: int,
+    cloud_stamp_ns: int,
+    plug_tip_m: tuple[float, float, float] | None = None,
+) -> CableModel:
+    """The ``model/cable`` message of a fit (header stamp: when it was made); ``plug_tip_m``:
+    perception's measured plug tip of the cloud, carried with the model."""
     return CableModel(
         header=Header(stamp_ns=stamp_ns),
         valid=fit.valid,
@@ -201,6 +207,7 @@ def to_message(fit: CableFit, stamp_ns: int, cloud_stamp_ns: int) -> CableModel:
         T_world_ee_grasp=_pose(fit.T_world_ee_grasp),
         residual_rms_m=fit.residual_rms_m,
         point_count=fit.point_count,
+        plug_tip_m=plug_tip_m,
     )
 
 

@@ -76,10 +76,8 @@ class ModelingNode:
             )
         else:
             self.counts["valid"] += 1
-        msg = to_message(fit, stamp_ns=self.clock.now_ns(), cloud_stamp_ns=cloud.header.stamp_ns)
-        if cloud.found and cloud.plug_position_m is not None:
-            msg.plug_tip_m = cloud.plug_position_m
-        return msg
+        plug_tip_m = cloud.plug_position_m if cloud.found else None
+        return to_message(fit, self.clock.now_ns(), cloud.header.stamp_ns, plug_tip_m)
 
     async def _fit(self, cloud: CableCloud) -> CableFit:
         if not cloud.found:

@@ -229,8 +229,8 @@ def test_wrong_kinds_inside_nested_models_lists_and_enums() -> None:
 
 def test_a_failed_encode_leaves_nothing_behind_for_the_next() -> None:
     good = encode(cloud())
-    bad = cloud()
-    bad.points_m = np.array([[object(), 1, 2]], dtype=object)  # not a wire dtype
+    # model_copy does not validate: a message no constructor would build
+    bad = cloud().model_copy(update={"points_m": np.array([[object(), 1, 2]], dtype=object)})
     with pytest.raises(TypeError, match="cannot encode an array of dtype object"):
         encode(bad)
     assert encode(cloud()) == good
