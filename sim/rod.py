@@ -374,3 +374,17 @@ class Rod:
             max_step_m=0.5 * float(np.min(self._L)),
         )
         return self._problem
+
+
+def warm_up() -> None:
+    """Compile the rod's kernels into numba's cache (the bootstrap runs it, so that no test and
+    no simulated world pays the compile in a step)."""
+    from sim.cable import PROFILES
+
+    rod = Rod(PROFILES["power"], 5)
+    rod.set_clamp("anchor", Clamp(4, rod.positions_m[-1]))
+    rod.set_clamp("gripper", Clamp(2, rod.positions_m[2] + [0.0, 0.0, 0.01], tangent=[1, 0, 0]))
+    rod.set_wall(-0.01)
+    rod.update()
+    rod.set_clamp("gripper", Clamp(2, rod.positions_m[2] + [0.0, -0.02, 0.0], tangent=[1, 0, 0]))
+    rod.update()

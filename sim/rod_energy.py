@@ -49,7 +49,7 @@ class Bending:
         self, D: np.ndarray, k: np.ndarray, tau: np.ndarray, clamp_rows: dict[int, list[int]]
     ) -> None:
         self.D, self.k, self.tau, self.clamp_rows = D, k, tau, clamp_rows
-        self.DtK = D.T * k  # (n, R)
+        self.DtK = np.ascontiguousarray(D.T * k)  # (n, R)
         self.hessian_nodes = self.DtK @ D  # (n, n), same for x, y and z
 
     @classmethod

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from sim import rod_kernels
 from sim.rod_energy import KD, BandedHessian, Bending, Stretch, StretchEval
 
 #: Energy changes below this (x (1 + |E| / J)) are rounding of the stiff stretch terms' sum [J].
@@ -97,7 +98,7 @@ class SolveResult:
     iterations: int
     residual_n: float
     converged: bool
-    stretch: StretchEval  # the stretch terms at X (a warm start for the next solve)
+    stretch: StretchEval | None  # the stretch terms at X (a warm start), from the numpy path
 
 
 def _free_gradient(
@@ -182,6 +183,49 @@ def _line_search(
 
 
 def minimize(
+    problem: Problem,
+    X_old: np.ndarray,
+    X_held: np.ndarray,
+    max_iterations: int,
+    tolerance_n: float,
+    old_stretch: StretchEval | None = None,
+) -> SolveResult:
+    """:func:`minimize_numpy`, compiled (``sim.rod_kernels``: the same iteration, without the
+    GIL). ``old_stretch`` is not needed there; the result carries no stretch terms."""
+    b, h = problem.bending, problem.hessian
+    if b.D.shape[0] == 0:  # no bending row at all (a two-node rod): the reference handles it
+        return minimize_numpy(problem, X_old, X_held, max_iterations, tolerance_n, old_stretch)
+    X, g, active, iterations, residual, _, _, _ = rod_kernels.minimize(
+        np.ascontiguousarray(X_old, dtype=float),
+        np.ascontiguousarray(X_held, dtype=float),
+        int(max_iterations),
+        float(tolerance_n),
+        problem.stretch.L,
+        problem.stretch.k,
+        b.D,
+        b.k,
+        np.ascontiguousarray(b.tau),
+        b.DtK,
+        problem.gravity_gradient,
+        problem.ab_constant,
+        h.flat,
+        h.entry_a,
+        h.entry_b,
+        h.sign,
+        h.entry_delta,
+        b.hessian_nodes,
+        problem.fixed,
+        problem.wall_y_m is not None,
+        0.0 if problem.wall_y_m is None else float(problem.wall_y_m),
+        problem.wall_nodes,
+        float(problem.max_step_m),
+    )
+    return SolveResult(
+        X, g, active, int(iterations), float(residual), residual <= tolerance_n, None
+    )
+
+
+def minimize_numpy(
     problem: Problem,
     X_old: np.ndarray,
     X_held: np.ndarray,

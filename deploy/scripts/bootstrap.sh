@@ -41,5 +41,7 @@ fi
 .venv/bin/python -c 'from service.modeling.kernels import main; main()' >/dev/null
 # the same for the simulator's renderer of cluttered scenes
 .venv/bin/python -c 'from sim.render_kernels import main; main()' >/dev/null
+# the simulated cable's solver
+.venv/bin/python -c 'from sim.rod import warm_up; warm_up()' >/dev/null
 # and for perception's skeleton and branch tracing
 .venv/bin/python -c 'from service.perception.skeleton import warm_up; warm_up()' >/dev/null
