@@ -10,7 +10,10 @@ a plug anywhere the first cloud found is taken). Inside the box: the cable's pix
 the middle one of that list; deproject those pixels only (eq. 1) and map them to world; a
 pass-through box in world around the center pixel's point keeps the cable's points; the plug's
 points are split off (``cable_plug``); a cloud larger than ``max_points`` is thinned by a
-uniform stride.
+uniform stride. While the gripper holds the cable (the jaws' pose given), only the points
+attached to the jaws in space are kept before the center pixel is taken (``held_stretch``: a
+dark object beside the held cable in the image lies behind it), and the plug is looked for at
+the end farthest from the jaws.
 """
 
 from __future__ import annotations
@@ -27,8 +30,14 @@ from service.perception.cable_pixels import cable_pixels
 from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig
-from service.perception.detectors.classical import ClassicalCableDetector, iter_detections
+from service.perception.detectors.classical import (
+    ClassicalCableDetector,
+    iter_candidate_detections,
+    iter_detections,
+)
 from service.perception.detectors.protocol import CableDetector, Detection
+from service.perception.held_plug_pixels import with_plug_pixels
+from service.perception.held_stretch import held_stretch
 from service.perception.scratch import scratch
 
 MAX_BOXES = 3  # detections tried, best first
@@ -141,10 +150,13 @@ def extract_cable_cloud(
     detector: CableDetector,
     cfg: CableConfig,
     prior: Candidate | None = None,
+    T_world_jaws: np.ndarray | None = None,
 ) -> CableEstimate:
     """The cable's cloud from one frame, or not-found with the reason. ``prior``: the previous
     frame's cable in the image (``CableEstimate.cable_2d``), for a detector that chooses by
-    continuity (the classical one)."""
+    continuity (the classical one). ``T_world_jaws``: the end effector's pose while the
+    gripper holds the cable: the cloud is then the held stretch attached to the jaws
+    (``held_stretch``) and the plug its end farthest from them."""
     problem = frame_problem(frame)
     if problem:
         return CableEstimate(found=False, reason=f"bad frame: {problem}")
@@ -153,14 +165,20 @@ def extract_cable_cloud(
         choice = detector.find(frame, prior)
         if not choice.found:
             return CableEstimate(found=False, reason=choice.reason, choice=choice)
-        dets = iter_detections(frame.color, choice)
+        if T_world_jaws is None:
+            dets = iter_detections(frame.color, choice)
+        else:  # held: the plug may be wider than the detector's widest cable (held_plug_pixels)
+            dets = (
+                with_plug_pixels(frame, c, d, T_world_jaws, cfg.plug_length_m)
+                for c, d in iter_candidate_detections(frame.color, choice)
+            )
     else:
         dets = detector.detect(frame.color)[:MAX_BOXES]
         if not dets:
             return CableEstimate(found=False, reason="detector found no cable")
     first, fallback = None, None
     for det in islice(dets, MAX_BOXES):
-        est = replace(_cloud_in_box(frame, det, cfg), choice=choice)
+        est = replace(_cloud_in_box(frame, det, cfg, T_world_jaws), choice=choice)
         if est.found and (est.plug is not None or not cfg.remove_plug):
             return est
         first = first or est
@@ -168,7 +186,9 @@ def extract_cable_cloud(
     return fallback or first
 
 
-def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEstimate:
+def _cloud_in_box(
+    frame: RGBDFrame, det: Detection, cfg: CableConfig, T_world_jaws: np.ndarray | None = None
+) -> CableEstimate:
     h, w = frame.depth_m.shape
     box = _box_pixels(det, w, h)
     common = {"box_uv": tuple(float(b) for b in det.box_uv), "box_score": float(det.score)}
@@ -190,6 +210,22 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
     z_px = z_box[vv, uu] if px.z_m is None else px.z_m
     p, z_axis = axis_points_world(uu + u0, vv + v0, z_px, frame.intrinsics, T, cfg.axis_offset_m)
+    if T_world_jaws is not None:
+        on = held_stretch(p, T_world_jaws)
+        if len(on) < cfg.min_points:
+            return CableEstimate(
+                found=False,
+                reason=(
+                    f"holding the cable, but {len(on)} of the box's {len(vv)} points are "
+                    f"attached to the jaws, need {cfg.min_points}"
+                ),
+                dark_pixel_count=len(vv),
+                **common,
+            )
+        off = np.ones(len(vv), bool)
+        off[on] = False
+        px.body[vv[off], uu[off]] = 0  # the thickness profile is the held stretch's alone
+        uu, vv, p, z_axis = uu.take(on), vv.take(on), p.take(on, axis=1), z_axis.take(on)
     m = center_index(len(vv))
     center = p[:, m].copy()
     hx, hy, hz = cfg.passthrough_half_m  # per coordinate row: contiguous, no (N, 3) temporaries
@@ -205,7 +241,8 @@ def _cloud_in_box(frame: RGBDFrame, det: Detection, cfg: CableConfig) -> CableEs
             return distance_at(px.body, uk.take(i), vk.take(i)) * scale.take(i)
 
         view = PlugView(frame.depth_m, frame.intrinsics, T)
-        pts, plug = split_plug(pts, radius_m, cfg, view)
+        jaws_m = None if T_world_jaws is None else np.asarray(T_world_jaws)[:3, 3]
+        pts, plug = split_plug(pts, radius_m, cfg, view, jaws_m)
     return _finish(pts, plug, (int(uu[m] + u0), int(vv[m] + v0)), center, len(vv), common, cfg)
 
 

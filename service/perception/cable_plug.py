@@ -1,11 +1,15 @@
 """Telling the plug from the cable in the cable's point cloud.
 
 The plug is rigid, thicker than the cable, and at the cable's end nearest the wall: the end with
-the smallest world y (the cable runs from the wall towards the robot). Rule:
+the smallest world y (the cable runs from the wall towards the robot). While the gripper holds
+the cable, the cloud is the held stretch (``held_stretch``) and the plug is at its end farthest
+from the jaws, wherever the hand has turned it. Rule:
 
-1. the end: the point with the smallest y among those with at least 10 points within 5 mm
-   (stray points are not an end); the plug's axis a: the principal direction of the points
-   within ``plug_length_m`` (L, in y) of it, oriented out of the cable (towards the end);
+1. the end: the point with the smallest y (held: the largest distance from the jaws' centre)
+   among those with at least 10 points within 5 mm (stray points are not an end); the plug's
+   axis a: the principal direction of the points within ``plug_length_m`` (L, in y; held: in
+   distance from the jaws) of it and within 2 L of it, oriented out of the cable (towards the
+   end);
    d = distance from the end's extreme along a, d >= 0 into the cable (0 for points beyond);
 2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
    (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
@@ -166,27 +170,43 @@ def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> 
     return out
 
 
-def cable_end(p: np.ndarray) -> np.ndarray | None:
-    """The point with the smallest y that has at least DENSE_NEIGHBOURS points within
-    DENSE_RADIUS_M (a few stray points, e.g. another socket's hole peeking out from under the
-    cable, are not the cable's end); None when no such point is among the END_CANDIDATES lowest."""
-    y = p[:, 1]
+def end_key(p: np.ndarray, jaws_m: np.ndarray | None = None) -> np.ndarray:
+    """(N,) how far each point lies from the plug's end of the cable, up to a constant: its
+    world y (the cable runs from the wall towards the robot); while held (``jaws_m``, the jaws'
+    centre), minus its distance from the jaws (the held stretch ends in the plug)."""
+    if jaws_m is None:
+        return p[:, 1]
+    q = p - jaws_m
+    return -np.sqrt((q * q) @ _ONES)
+
+
+def cable_end(p: np.ndarray, key: np.ndarray | None = None) -> np.ndarray | None:
+    """The point with the smallest ``key`` (:func:`end_key`; default world y) that has at least
+    DENSE_NEIGHBOURS points within DENSE_RADIUS_M (a few stray points, e.g. another socket's
+    hole peeking out from under the cable, are not the cable's end); None when no such point
+    is among the END_CANDIDATES lowest."""
+    y = p[:, 1] if key is None else key
     low = np.argpartition(y, END_CANDIDATES)[:END_CANDIDATES] if len(p) > END_CANDIDATES else None
-    cand = p[low[np.argsort(y[low])]] if low is not None else p[np.argsort(y)]
-    pool = p.take(np.flatnonzero(y <= cand[-1, 1] + DENSE_RADIUS_M), axis=0)
+    cand_i = low[np.argsort(y[low])] if low is not None else np.argsort(y)
+    cand = p[cand_i]
+    pool = p.take(np.flatnonzero(y <= y[cand_i[-1]] + DENSE_RADIUS_M), axis=0)
     # |c - q|² = |c|² + |q|² - 2 c·q, by matmul (reductions over an axis of 3 are slow)
     d2 = (cand * cand) @ _ONES[:, None] + ((pool * pool) @ _ONES)[None, :] - 2.0 * cand @ pool.T
     dense = np.count_nonzero(d2 <= DENSE_RADIUS_M**2, axis=1) >= DENSE_NEIGHBOURS
     return cand[int(np.argmax(dense))] if dense.any() else None
 
 
-def _axis_from_end(p: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray] | None:
-    end = cable_end(p)
+def _axis_from_end(
+    p: np.ndarray, L: float, jaws_m: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray] | None:
+    key = end_key(p, jaws_m)
+    end = cable_end(p, key)
     if end is None:
         return None
     q = p - end
     gap = (q * q) @ _ONES  # squared distance from the end
-    near = p.take(np.flatnonzero((p[:, 1] <= end[1] + L) & (gap <= (2 * L) ** 2)), axis=0)
+    key_end = float(end_key(end[None], jaws_m)[0])
+    near = p.take(np.flatnonzero((key <= key_end + L) & (gap <= (2 * L) ** 2)), axis=0)
     if len(near) < MIN_SEGMENT_POINTS:
         return None
     c, a = principal_axis(near)
@@ -257,18 +277,20 @@ def split_plug(
     radius_m: np.ndarray | Callable[[np.ndarray], np.ndarray],
     cfg: CableConfig,
     view: PlugView | None = None,
+    jaws_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, PlugEstimate | None]:
     """(cable points, plug) by the module's rule; ``radius_m`` (N,): each point's local radius
     (distance transform of the dark mask, in metres), or a function giving the radii of the
     points at given indices (only those near the end are needed; ``cable_cloud`` computes them
     there only); ``view``: the frame, for the tip's
-    corrections (steps 6, 7; without it the tip is the front point). The plug is None when not
-    identified (then every point is returned as cable)."""
+    corrections (steps 6, 7; without it the tip is the front point); ``jaws_m``: the jaws'
+    centre (world) while the gripper holds the cable (step 1: the end farthest from it). The
+    plug is None when not identified (then every point is returned as cable)."""
     L = cfg.plug_length_m
     if L <= 0 or len(points_m) < 3 * MIN_SEGMENT_POINTS:
         return points_m, None
     p = points_m.astype(np.float64)
-    found = _axis_from_end(p, L)
+    found = _axis_from_end(p, L, None if jaws_m is None else np.asarray(jaws_m, np.float64))
     if found is None:
         return points_m, None
     a, d = found

@@ -34,11 +34,11 @@ from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
 log = logging.getLogger("cableplug.perception")
 
 ARM_STATE_MAX_SKEW_NS = 100_000_000  # the self-filter uses an arm state within 0.1 s of the frame
-RETRY_S = 0.1
+RETRY_S = 0.1  # service-clock pause after a camera failure before the next read
 #: While holding: the stretch of cable the model describes lies this far in front of the jaws
-#: along the end effector's x (towards the plug): past the fingers, up to beyond the longest
+#: along the end effector's x (towards the plug) [m]: past the fingers, up to beyond the longest
 #: grasp distance plus the plug (0.30 m + 0.05 m of the power profile).
-HELD_AHEAD_M = (0.02, 0.45)  # service-clock pause after a camera failure before the next read
+HELD_AHEAD_M = (0.02, 0.45)
 
 
 class PerceptionNode:
@@ -131,17 +131,19 @@ class PerceptionNode:
         self._publish_frame("wrist", frame)
         try:
             state = self.arm_state_at(frame)
+            held = state is not None and state.gripper.holding
             est = extract_cable_cloud(
                 self.arm_mask_frame(frame, state),
                 self.detector,
                 self.cfg.cable,
                 self.cable_prior,
+                state.T_world_ee.matrix() if held else None,
             )
             self.cable_prior = est.cable_2d
-            if state is not None and state.gripper.holding:
-                held = held_cloud(est, self.cfg.cable)
-                self.counters["held_without_plug"] += held is not est
-                est = held
+            if held:
+                held_est = held_cloud(est, self.cfg.cable)
+                self.counters["held_without_plug"] += held_est is not est
+                est = held_est
         except Exception as e:  # a bug must not stop the stream; report it as not-found
             self.counters["cable_internal_errors"] += 1
             est = CableEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")

@@ -46,6 +46,12 @@ def detections(color: np.ndarray, choice: CableChoice) -> list[Detection]:
 def iter_detections(color: np.ndarray, choice: CableChoice):
     """:func:`detections` one at a time: each one's pixels are worked out when it is reached
     (the cable stage stops at the first that holds the cable and its plug)."""
+    for _, det in iter_candidate_detections(color, choice):
+        yield det
+
+
+def iter_candidate_detections(color: np.ndarray, choice: CableChoice):
+    """(candidate, its detection) pairs, as :func:`iter_detections`."""
     if not choice.found:
         return
     top = choice.chosen.score
@@ -57,4 +63,4 @@ def iter_detections(color: np.ndarray, choice: CableChoice):
         if box is None:
             continue
         score = float(min(1.0, c.score / top)) if top > 0 else 0.0
-        yield Detection(tuple(float(b) for b in box), score, 0, choice.mask(color, c))
+        yield c, Detection(tuple(float(b) for b in box), score, 0, choice.mask(color, c))

@@ -1,0 +1,86 @@
+"""While the gripper holds the cable: which points of the cable's cloud are the held stretch.
+
+The held stretch is one body attached to the jaws: the grasp pose puts the end effector's x
+axis along the cable towards the tip, so the cable leaves the jaws along x and goes on to the
+plug without a gap in space. What the image stages take for the cable is not always that: where
+the held cable crosses a dark object in the image (a cabinet or a box behind it, a second
+cable), the detector's corridor and the depth-edge cut keep the object's pixels beside the
+cable's, and their points lie tens of centimetres behind it. Those points end the cloud
+elsewhere (the plug's end is then looked for among them) and the held plug is lost. Rule:
+
+1. seeds: the points ahead of the jaws along x (0 <= s <= ``SEED_AHEAD_M``) within
+   ``SEED_RADIUS_M`` of the x axis (the cable passes through the jaws along it);
+2. the held stretch: the points connected to a seed in space, on a grid of ``VOXEL_M`` cubes
+   (two points are connected when their cubes touch, faces, edges or corners, or through a chain
+   of such cubes: points less than ``VOXEL_M`` apart always are, points more than
+   2 sqrt(3) ``VOXEL_M`` apart never). A depth return lost here and there does not cut the
+   cable; a dark object behind it is not attached to it.
+
+The plug's end of the held stretch is the one farthest from the jaws (``cable_plug``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+SEED_AHEAD_M = 0.12
+SEED_RADIUS_M = 0.04
+VOXEL_M = 0.01
+# the 13 neighbours of a cube that come after it in (x, y, z) order (the other 13 are their
+# mirror images: an undirected graph needs each pair once)
+_HALF_NEIGHBOURS = [
+    (dx, dy, dz)
+    for dx in (-1, 0, 1)
+    for dy in (-1, 0, 1)
+    for dz in (-1, 0, 1)
+    if (dx, dy, dz) > (0, 0, 0)
+]
+
+
+def seeds(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
+    """bool (N,): the points of ``p_m`` (3, N) world that leave the jaws (rule 1)."""
+    o, x = T_world_jaws[:3, 3], T_world_jaws[:3, 0]
+    q = p_m - o[:, None]
+    s = x @ q
+    lateral2 = np.einsum("ij,ij->j", q, q) - s * s
+    return (s >= 0.0) & (s <= SEED_AHEAD_M) & (lateral2 <= SEED_RADIUS_M**2)
+
+
+def voxel_components(p_m: np.ndarray, voxel_m: float = VOXEL_M) -> np.ndarray:
+    """int (N,): the label of each point of ``p_m`` (3, N): points whose cubes of side
+    ``voxel_m`` touch, directly or through other occupied cubes, share a label (rule 2).
+
+    Only the occupied cubes are looked at (a few hundred: no grid of the whole box)."""
+    q = np.floor(p_m / voxel_m).astype(np.int64)
+    q -= q.min(axis=1, keepdims=True) - 1  # >= 1: a neighbour's coordinate stays >= 0
+    dims = q.max(axis=1) + 2
+    key = (q[0] * dims[1] + q[1]) * dims[2] + q[2]
+    cubes, of_point = np.unique(key, return_inverse=True)
+    rows, cols = [], []
+    for dx, dy, dz in _HALF_NEIGHBOURS:
+        want = cubes + (dx * dims[1] + dy) * dims[2] + dz
+        j = np.minimum(np.searchsorted(cubes, want), len(cubes) - 1)
+        hit = np.flatnonzero(cubes[j] == want)
+        rows.append(hit)
+        cols.append(j[hit])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    n = len(cubes)
+    graph = coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    return label[of_point.ravel()]
+
+
+def held_stretch(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
+    """The indices (sorted) of the points of ``p_m`` (3, N) world that are the held stretch
+    (module docstring); empty when no point leaves the jaws."""
+    if p_m.shape[1] == 0:
+        return np.zeros(0, np.int64)
+    seed = seeds(p_m, np.asarray(T_world_jaws, dtype=np.float64))
+    if not seed.any():
+        return np.zeros(0, np.int64)
+    label = voxel_components(p_m)
+    attached = np.zeros(label.max() + 1, bool)
+    attached[label[seed]] = True
+    return np.flatnonzero(attached[label])
