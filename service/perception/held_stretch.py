@@ -10,7 +10,8 @@ elsewhere (the plug's end is then looked for among them) and the held plug is lo
 
 1. seeds: the points ahead of the jaws along x (0 <= s <= ``SEED_AHEAD_M``) within
    ``SEED_RADIUS_M`` of the x axis (the cable passes through the jaws along it);
-2. the held stretch: the points connected to a seed in space, on a grid of ``VOXEL_M`` cubes
+2. the held stretch: the points in front of the jaws (s >= 0: the cable behind the hand runs
+   to its anchor) connected to a seed in space, on a grid of ``VOXEL_M`` cubes
    (two points are connected when their cubes touch, faces, edges or corners, or through a chain
    of such cubes: points less than ``VOXEL_M`` apart always are, points more than
    2 sqrt(3) ``VOXEL_M`` apart never). A depth return lost here and there does not cut the
@@ -77,10 +78,13 @@ def held_stretch(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
     (module docstring); empty when no point leaves the jaws."""
     if p_m.shape[1] == 0:
         return np.zeros(0, np.int64)
-    seed = seeds(p_m, np.asarray(T_world_jaws, dtype=np.float64))
+    T = np.asarray(T_world_jaws, dtype=np.float64)
+    ahead = np.flatnonzero(T[:3, 0] @ (p_m - T[:3, 3:4]) >= 0.0)
+    q = p_m.take(ahead, axis=1)
+    seed = seeds(q, T)
     if not seed.any():
         return np.zeros(0, np.int64)
-    label = voxel_components(p_m)
+    label = voxel_components(q)
     attached = np.zeros(label.max() + 1, bool)
     attached[label[seed]] = True
-    return np.flatnonzero(attached[label])
+    return ahead[attached[label]]

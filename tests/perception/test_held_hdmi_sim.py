@@ -93,7 +93,10 @@ def test_perception_sees_the_held_stretch_and_the_model_tip_is_on_the_true_tip(
     held_at_pre_insert,
 ):
     world, sc = held_at_pre_insert
-    est = extract_cable_cloud(node_frame(world, sc), make_detector(PCFG.detector), PCFG.cable)
+    T_jaws = world.truth().T_world_ee  # held: the node gives the jaws' pose
+    est = extract_cable_cloud(
+        node_frame(world, sc), make_detector(PCFG.detector), PCFG.cable, None, T_jaws
+    )
     assert est.found, est.reason
     assert est.plug is not None, "the held plug was not identified"
     y_span_m = float(np.ptp(est.points_m[:, 1]))

@@ -103,8 +103,11 @@ def test_step_functions_never_raise(frames):
     assert not node.socket_step(None).found
 
 
-def _holding_node(holding: bool, stamp_ns: int) -> PerceptionNode:
-    """A node whose `arm/state` says the gripper holds (or not), the arm far from the view."""
+def _holding_node(
+    holding: bool, stamp_ns: int, T_world_ee: np.ndarray | None = None
+) -> PerceptionNode:
+    """A node whose `arm/state` says the gripper holds (or not) with the jaws at ``T_world_ee``
+    (default the origin), the arm far from the view."""
     from drivers.jaco.model import HOME_RAD
     from schemas.base import Header, Pose
     from schemas.messages import ArmState, GripperInfo
@@ -125,7 +128,7 @@ def _holding_node(holding: bool, stamp_ns: int) -> PerceptionNode:
         position_rad=np.array(HOME_RAD),
         velocity_radps=np.zeros(6),
         command_radps=np.zeros(6),
-        T_world_ee=Pose.from_matrix(np.eye(4)),  # the jaws at the origin, x along world x
+        T_world_ee=Pose.from_matrix(np.eye(4) if T_world_ee is None else T_world_ee),
         gripper=GripperInfo(closed=holding, holding=holding, moving=False),
     )
     node = PerceptionNode(PerceptionConfig(), FakeBus(), MonotonicClock(), None, None)
@@ -133,14 +136,28 @@ def _holding_node(holding: bool, stamp_ns: int) -> PerceptionNode:
     return node
 
 
+def _jaws_on(centerline_m: np.ndarray, arc_m: float) -> np.ndarray:
+    """The jaws holding the cable ``arc_m`` from its tip end, x along it towards the tip."""
+    seg = np.linalg.norm(np.diff(centerline_m, axis=0), axis=1)
+    i = int(np.searchsorted(np.cumsum(seg), arc_m))
+    x = centerline_m[i - 2] - centerline_m[i + 2]
+    T = np.eye(4)
+    T[:3, 0] = x / np.linalg.norm(x)
+    T[:3, 1] = np.cross([0.0, 0.0, 1.0], T[:3, 0])
+    T[:3, 1] /= np.linalg.norm(T[:3, 1])
+    T[:3, 2] = np.cross(T[:3, 0], T[:3, 1])
+    T[:3, 3] = centerline_m[i]
+    return T
+
+
 @pytest.mark.parametrize("with_plug", [True, False])
 def test_a_held_cable_without_its_plug_in_view_is_not_found(with_plug):
     """Held, the cloud must end in the plug: without one (here: a scene with no plug) the
     cloud's end is not the tip, and a model of it would put the tip a plug length off."""
-    frame, _ = wrist_frame(with_plug=with_plug)
+    frame, truth = wrist_frame(with_plug=with_plug)
     free = _holding_node(False, frame.stamp_ns).cable_step(frame)
     assert free.found and (free.plug_position_m is not None) == with_plug  # not held: as before
-    node = _holding_node(True, frame.stamp_ns)
+    node = _holding_node(True, frame.stamp_ns, _jaws_on(truth.centerline_m, 0.2))
     node.arm_mask_frame = lambda f, state=None: f  # the rule, not the masks, is tested here
     held = node.cable_step(frame)
     assert held.found == with_plug

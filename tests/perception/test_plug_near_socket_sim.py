@@ -40,7 +40,10 @@ def node_frame(world, scenario) -> RGBDFrame:
 
 def model_tip_error_m(world, scenario, cable: str) -> tuple[float, bool]:
     """(|model tip - true tip|, plug identified) for the current world."""
-    est = extract_cable_cloud(node_frame(world, scenario), make_detector(PCFG.detector), PCFG.cable)
+    truth = world.truth()
+    T_jaws = truth.T_world_ee if truth.gripper_holding else None  # as the node does
+    frame = node_frame(world, scenario)
+    est = extract_cable_cloud(frame, make_detector(PCFG.detector), PCFG.cable, None, T_jaws)
     assert est.found, est.reason
     hint = None if est.plug is None else est.plug.tip_m
     fit = fit_cable(est.points_m, MCFG, cable, hint, None)
