@@ -45,8 +45,9 @@ def held_world(seed: int, cable: str, scene: str, mount: str, servo_s: float):
     run_for(world, 1.0, on_step=lambda w: w.gripper.holding and not w.gripper.moving)
     assert world.gripper.holding, "set-up: the gripper did not catch the cable"
     run_for(world, 1.0, twist=constant([0.0, 0.08, 0.0]))
+    run_for(world, 0.2)
     T_pre = pre_insert_pose(world.truth().T_world_target, STAND_OFF_M)
-    run_for(world, 0.2 + servo_s, twist=tip_servo(T_pre[:3, 3], T_pre[:3, 0]))
+    run_for(world, servo_s, twist=tip_servo(T_pre[:3, 3], T_pre[:3, 0]))
     assert world.truth().plug_state.value == "held", "set-up: the plug is not held"
     return world, sc
 
