@@ -68,7 +68,10 @@ from service.perception.plug_axis import plug_axis, principal_axis, section_radi
 
 MIN_SEGMENT_POINTS = 10
 BINS_PER_LENGTH = 10
-END_CANDIDATES = 64
+# the farthest points looked at for a dense end: a held plug seen at a metre through a sensor that
+# loses a third of the returns on black plastic (and more along its outline) has no point with
+# 10 neighbours among its 64 farthest, but has among its 128
+END_CANDIDATES = 128
 _ONES = np.ones(3)
 DENSE_RADIUS_M = 0.005
 DENSE_NEIGHBOURS = 10

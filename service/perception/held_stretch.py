@@ -8,10 +8,15 @@ cable), the detector's corridor and the depth-edge cut keep the object's pixels 
 cable's, and their points lie tens of centimetres behind it. Those points end the cloud
 elsewhere (the plug's end is then looked for among them) and the held plug is lost. Rule:
 
-1. seeds: the points ahead of the jaws along x (0 <= s <= ``SEED_AHEAD_M``) within
-   ``SEED_RADIUS_M`` of the x axis (the cable passes through the jaws along it);
+1. seeds: the points ahead of the jaws along x (0 <= s <= ``SEED_AHEAD_M``, the longest grasp
+   distance plus the plug) inside a cone around the x axis, ``SEED_RADIUS_M`` + ``SEED_SLOPE`` s
+   from it (the cable passes through the jaws along x and bends away from it slowly: a stiff
+   cable's held stretch stays within a few centimetres). Not only the first centimetres: a
+   held cable in front of a dark object of its own shade has no contrast there, and its
+   visible part begins farther on;
 2. the held stretch: the points in front of the jaws (s >= 0: the cable behind the hand runs
-   to its anchor) connected to a seed in space, on a grid of ``VOXEL_M`` cubes
+   to its anchor) connected to ``SEED_MIN_POINTS`` seeds or more in space (a few stray points
+   in the cone do not make a body the held stretch), on a grid of ``VOXEL_M`` cubes
    (two points are connected when their cubes touch, faces, edges or corners, or through a chain
    of such cubes: points less than ``VOXEL_M`` apart always are, points more than
    2 sqrt(3) ``VOXEL_M`` apart never). A depth return lost here and there does not cut the
@@ -26,8 +31,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-SEED_AHEAD_M = 0.12
-SEED_RADIUS_M = 0.04
+SEED_AHEAD_M = 0.45
+SEED_RADIUS_M = 0.02
+SEED_SLOPE = 0.3
+SEED_MIN_POINTS = 10
 VOXEL_M = 0.01
 # the 13 neighbours of a cube that come after it in (x, y, z) order (the other 13 are their
 # mirror images: an undirected graph needs each pair once)
@@ -41,12 +48,12 @@ _HALF_NEIGHBOURS = [
 
 
 def seeds(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
-    """bool (N,): the points of ``p_m`` (3, N) world that leave the jaws (rule 1)."""
+    """bool (N,): the points of ``p_m`` (3, N) world along the jaws' x axis (rule 1)."""
     o, x = T_world_jaws[:3, 3], T_world_jaws[:3, 0]
     q = p_m - o[:, None]
     s = x @ q
     lateral2 = np.einsum("ij,ij->j", q, q) - s * s
-    return (s >= 0.0) & (s <= SEED_AHEAD_M) & (lateral2 <= SEED_RADIUS_M**2)
+    return (s >= 0.0) & (s <= SEED_AHEAD_M) & (lateral2 <= (SEED_RADIUS_M + SEED_SLOPE * s) ** 2)
 
 
 def voxel_components(p_m: np.ndarray, voxel_m: float = VOXEL_M) -> np.ndarray:
@@ -82,9 +89,8 @@ def held_stretch(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
     ahead = np.flatnonzero(T[:3, 0] @ (p_m - T[:3, 3:4]) >= 0.0)
     q = p_m.take(ahead, axis=1)
     seed = seeds(q, T)
-    if not seed.any():
+    if np.count_nonzero(seed) < SEED_MIN_POINTS:
         return np.zeros(0, np.int64)
     label = voxel_components(q)
-    attached = np.zeros(label.max() + 1, bool)
-    attached[label[seed]] = True
+    attached = np.bincount(label[seed], minlength=label.max() + 1) >= SEED_MIN_POINTS
     return ahead[attached[label]]

@@ -56,15 +56,19 @@ def test_the_cable_behind_the_jaws_is_not_the_held_stretch():
     assert set(keep) == set(range(len(ahead)))
 
 
-def test_a_short_gap_is_bridged_and_a_wide_one_cuts():
+def test_a_body_off_the_jaws_axis_is_kept_only_when_attached():
     T = _jaws(x_axis=(1.0, -1.0, 0.0))
-    o, x = T[:3, 3], T[:3, 0]
-    near = _tube(o + 0.03 * x, o + 0.10 * x, 200, 0.0)
-    for gap_m, attached in ((0.8 * VOXEL_M, True), (2.0 * np.sqrt(3) * VOXEL_M + 0.002, False)):
-        far = _tube(o + (0.10 + gap_m) * x, o + 0.25 * x, 200, 0.0)
-        keep = _held(np.vstack([near, far]), T)
-        assert (len(keep) == len(near) + len(far)) == attached, gap_m
+    o, x, y = T[:3, 3], T[:3, 0], T[:3, 1]
+    near = _tube(o + 0.03 * x, o + 0.06 * x, 100, 0.0)
+    end = o + 0.06 * x
+    # a stretch bending away sideways from the end of the near one: 8 mm on (attached) or 45 mm
+    # on (more than two cubes' diagonal: not), outside the cone of seeds from there
+    for gap_m, attached in ((0.8 * VOXEL_M, True), (0.045, False)):
+        side = _tube(end + gap_m * y, end + 0.2 * y, 200, 0.0)
+        keep = _held(np.vstack([near, side]), T)
         assert set(range(len(near))) <= set(keep)
+        assert (len(keep) == len(near) + len(side)) == attached, gap_m
+        assert attached or len(keep) == len(near)
 
 
 def test_without_points_leaving_the_jaws_there_is_no_held_stretch():
