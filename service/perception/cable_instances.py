@@ -23,8 +23,8 @@ any colour channel.
    so crossing cables stay apart and a cable touching a dark object leaves the object's
    branches behind. A chain of paired branches is a candidate.
 5. **Rejections** (the first that applies is the candidate's reason): wider than the widest
-   cable; shorter than ``min_length_frac`` of the short side (with depth: ``min_length_m`` at
-   its depth); length / width below
+   cable (with depth: the width test below instead); shorter than ``min_length_frac`` of the
+   short side (with depth: ``min_length_m`` at its depth); length / width below
    ``min_elongation``; a bend sharper than ``max_turn_deg`` between successive chords two widths
    long (texture, clutter, lettering); more than half of it along the image's edge. With depth:
    no depth along it, beyond the workspace, a width that does not match a cable of
@@ -330,9 +330,11 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
 
 
 def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, metric) -> str:
-    """Rule 5's image tests (the length in metres instead with depth: ``metric``)."""
+    """Rule 5's image tests (the length and the width in metres instead with depth: ``metric``;
+    a cable near the camera, e.g. held in front of one on the hand, is wider than a share of the
+    image, and its width at its depth is what tells it)."""
     short_side = min(shape)
-    if c.width_px > w_max_px:
+    if not metric and c.width_px > w_max_px:
         return f"wide: {c.width_px:.1f} px > {w_max_px:.1f} px"
     min_len = cfg.min_length_frac * short_side
     if not metric and c.length_px < min_len:
