@@ -37,6 +37,8 @@ class CableProfile:
     - ``plug_length_m``, ``plug_mass_kg``, ``plug_radius_m``: the rigid plug body.
     - ``axial_stiffness_n``: E*A [N]; strain under a pull F is F / EA.
     - ``color_rgb``: the jacket's colour (rendering), near-black by default.
+    - ``plug_color_rgb``: the plug body's colour (rendering); None: `default_plug_color` of the
+      jacket's (the presets' black plug for a dark cable, the jacket's colour for a light one).
     """
 
     name: str
@@ -49,16 +51,21 @@ class CableProfile:
     plug_radius_m: float
     axial_stiffness_n: float
     color_rgb: tuple[int, int, int] = (22, 22, 24)
+    plug_color_rgb: tuple[int, int, int] | None = None
 
     def __post_init__(self) -> None:
-        c = self.color_rgb
-        if not (len(c) == 3 and all(isinstance(v, int) and 0 <= v <= 255 for v in c)):
-            raise ValueError(
-                f"cable profile {self.name!r}: expected color_rgb three integers 0..255, got {c!r}"
-            )
-        object.__setattr__(self, "color_rgb", tuple(c))
+        for key in ("color_rgb", "plug_color_rgb"):
+            c = getattr(self, key)
+            if c is None and key == "plug_color_rgb":
+                continue
+            if not (len(c) == 3 and all(isinstance(v, int) and 0 <= v <= 255 for v in c)):
+                raise ValueError(
+                    f"cable profile {self.name!r}: expected {key} three integers 0..255, "
+                    f"got {c!r}"
+                )
+            object.__setattr__(self, key, tuple(c))
         for f in fields(self):
-            if f.name in ("name", "color_rgb"):
+            if f.name in ("name", "color_rgb", "plug_color_rgb"):
                 continue
             value = getattr(self, f.name)
             may_be_zero = f.name in ("plug_length_m", "plug_mass_kg", "plug_radius_m")
@@ -77,6 +84,14 @@ class CableProfile:
             )
 
     @property
+    def plug_rgb(self) -> tuple[int, int, int]:
+        """The plug's colour: ``plug_color_rgb``, else the one `default_plug_color` derives from
+        the jacket's."""
+        if self.plug_color_rgb is not None:
+            return self.plug_color_rgb
+        return default_plug_color(self.color_rgb)
+
+    @property
     def total_length_m(self) -> float:
         """Plug tip to far end [m]."""
         return self.length_m + self.plug_length_m
@@ -89,6 +104,22 @@ class CableProfile:
     def with_changes(self, **changes: float | str) -> CableProfile:
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
+
+
+#: The moulded plug of a dark cable: black (the presets' plugs).
+BLACK_PLUG_RGB = (12, 12, 12)
+#: Luma (ITU-R BT.601, 0..255) from which a jacket counts as light.
+LIGHT_JACKET_LUMA = 128.0
+
+
+def default_plug_color(cable_rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    """The plug colour a cable of jacket colour ``cable_rgb`` usually has: a light jacket (luma
+    >= ``LIGHT_JACKET_LUMA``: white, light grey, beige) comes with a plug moulded in the same
+    colour; a dark or saturated one with the common black plug (``BLACK_PLUG_RGB``). A black
+    cable with a grey plug, or any other pairing, is set explicitly (``plug_color_rgb``)."""
+    r, g, b = cable_rgb
+    luma = 0.299 * r + 0.587 * g + 0.114 * b
+    return tuple(cable_rgb) if luma >= LIGHT_JACKET_LUMA else BLACK_PLUG_RGB
 
 
 #: The paper's power cable: Deka Wire DW04914-1 (14 AWG) cord with an Optronics A7WCB plug.

@@ -75,7 +75,9 @@ class SimCableConfig(Section):
     length_m: the flexible cable, plug excluded; diameter_m: its outer diameter; ei_nm2: bending
     stiffness E I; mass_per_m_kg: linear density; color_rgb: its colour (0..255);
     plug_length_m / plug_diameter_m: the rigid plug body (its mass scales with its volume from
-    the preset's).
+    the preset's); plug_color_rgb: the plug's colour (0..255), unset: derived from the cable's
+    (``sim.cable.default_plug_color``: a light cable has a plug of its colour, a dark one the
+    presets' black plug).
     """
 
     preset: Literal["power", "hdmi"] = "power"
@@ -86,12 +88,13 @@ class SimCableConfig(Section):
     color_rgb: tuple[int, int, int] | None = None
     plug_length_m: float | None = Field(default=None, ge=0.01, le=0.12)
     plug_diameter_m: float | None = Field(default=None, ge=0.004, le=0.03)
+    plug_color_rgb: tuple[int, int, int] | None = None
 
-    @field_validator("color_rgb")
+    @field_validator("color_rgb", "plug_color_rgb")
     @classmethod
-    def _color(cls, v):
+    def _color(cls, v, info):
         if v is not None and not all(0 <= c <= 255 for c in v):
-            raise ValueError(f"expected color_rgb three integers in 0..255, got {v}")
+            raise ValueError(f"expected {info.field_name} three integers in 0..255, got {v}")
         return v
 
     @model_validator(mode="after")
@@ -128,7 +131,14 @@ class SimCableConfig(Section):
         if not self.customised:
             return base
         changes: dict[str, Any] = {"name": f"{self.preset}-custom"}
-        for key in ("length_m", "ei_nm2", "mass_per_m_kg", "plug_length_m", "color_rgb"):
+        for key in (
+            "length_m",
+            "ei_nm2",
+            "mass_per_m_kg",
+            "plug_length_m",
+            "color_rgb",
+            "plug_color_rgb",
+        ):
             if getattr(self, key) is not None:
                 changes[key] = getattr(self, key)
         if self.diameter_m is not None:
@@ -156,6 +166,7 @@ _CABLE_KEYS = (
     "color_rgb",
     "plug_length_m",
     "plug_diameter_m",
+    "plug_color_rgb",
 )
 
 

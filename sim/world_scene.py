@@ -4,7 +4,8 @@ Capsules (all in ``world``):
 
 - cable: one per rod segment 1..n-2, the cable's radius and colour (the profile's, near-black
   ``CABLE_COLOR`` for the presets);
-- plug: rod segment 0 (tip to plug end), the plug's radius, ``PLUG_COLOR``; when the plug is
+- plug: rod segment 0 (tip to plug end), the plug's radius and colour (the profile's
+  ``plug_rgb``: black for the presets, a light cable's own colour); when the plug is
   thinner than the socket hole plus 2 mm, a short face plate (``PLATE_LENGTH_M``) of that radius at
   the tip, so that a seated plug covers the hole as a real plug's face does;
 - arm: the link origins of ``ArmModel.link_origins_m`` joined in order (base, link_1 ... link_6)
@@ -28,7 +29,6 @@ if TYPE_CHECKING:
     from sim.world import World
 
 CABLE_COLOR = (22, 22, 24)
-PLUG_COLOR = (12, 12, 12)
 LINK_COLOR = (48, 48, 54)
 FINGER_COLOR = (38, 38, 42)
 PLATE_LENGTH_M = 0.006
@@ -51,13 +51,13 @@ def build_scene(world: World) -> SceneGeometry:
 
     X = world.rod.positions_m
     radii = world.rod.radii_m
-    cable_color = world.profile.color_rgb
+    cable_color, plug_color = world.profile.color_rgb, world.profile.plug_rgb
     add(X[1:-1], X[2:], radii[1:], cable_color, CABLE_GLOSS)
-    add(X[0], X[1], radii[0], PLUG_COLOR, PLUG_GLOSS)
+    add(X[0], X[1], radii[0], plug_color, PLUG_GLOSS)
     hole_r = max(s.hole_radius_m for s in world.sockets.values())
     if radii[0] < hole_r + 0.002:
         axis = world.rod.tip_axis
-        add(X[0], X[0] - PLATE_LENGTH_M * axis, hole_r + 0.002, PLUG_COLOR, PLUG_GLOSS)
+        add(X[0], X[0] - PLATE_LENGTH_M * axis, hole_r + 0.002, plug_color, PLUG_GLOSS)
     T = world.T_world_ee
     R, p = T[:3, :3], T[:3, 3]
     links = world.arm.model.link_origins_m(world.arm.q_rad)

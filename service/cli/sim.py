@@ -94,8 +94,9 @@ def profile_from_args(args: argparse.Namespace) -> CableProfile:
     for key in ("ei_nm2", "mass_per_m_kg", "diameter_m", "plug_length_m", "plug_diameter_m"):
         if getattr(args, key, None) is not None:
             base[key] = getattr(args, key)
-    if getattr(args, "color_rgb", None) is not None:
-        base["color_rgb"] = tuple(args.color_rgb)
+    for key in ("color_rgb", "plug_color_rgb"):
+        if getattr(args, key, None) is not None:
+            base[key] = tuple(getattr(args, key))
     try:
         cable = SimCableConfig.model_validate(base)
     except ValidationError as e:
@@ -227,6 +228,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plug-diameter-m", type=_positive, help="plug diameter [m] (override)")
     p.add_argument(
         "--color-rgb", type=int, nargs=3, metavar=("R", "G", "B"), help="colour (validated only)"
+    )
+    p.add_argument(
+        "--plug-color-rgb",
+        type=int,
+        nargs=3,
+        metavar=("R", "G", "B"),
+        help="plug colour (validated only)",
     )
     p.add_argument(
         "--length-m",
