@@ -60,8 +60,7 @@ class CableProfile:
                 continue
             if not (len(c) == 3 and all(isinstance(v, int) and 0 <= v <= 255 for v in c)):
                 raise ValueError(
-                    f"cable profile {self.name!r}: expected {key} three integers 0..255, "
-                    f"got {c!r}"
+                    f"cable profile {self.name!r}: expected {key} three integers 0..255, got {c!r}"
                 )
             object.__setattr__(self, key, tuple(c))
         for f in fields(self):

@@ -2,11 +2,12 @@
 
 ``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
 on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
-code, no temporaries): the exact first hit of the capsule (the nearest of its cylinder, within
-the segment, and its two end spheres), the z-buffer, and the covered fraction of the pixel (see
+code, no temporaries): the exact first hit of the capsule (`capsule_hit`, shared with the clean
+pass), the z-buffer, and the covered fraction of the pixel (see
 `draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
 the static layer. ``shade`` then lights and blends the touched pixels. ``cast_clean`` is the
-clean scene's pass: exact hits only, z-tested and headlight-shaded in the same loop.
+clean scene's pass: exact hits only (`capsule_hit`), z-tested and headlight-shaded in the same
+loop.
 ``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
 ``nogil``: the two cameras' worker threads run them in parallel.
 """
@@ -42,6 +43,36 @@ def row_span(box, kc, y, fx, cx):
     return lo, max(hi, lo)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def capsule_hit(da, wd0, dd, wa, c0, length):
+    """The first hit of a pixel's ray with a capsule (Quilez's intersection, see
+    `sim.render_capsules`): (t, root), t the depth of the hit (inf: none in front of the lens),
+    root = sqrt of the hit quadratic's discriminant (r |n . d|, the shading's term). The ray's
+    terms: da = a . d, wd0 = w0 . d, dd = d . d; the capsule's: wa = w0 . a, c0 = |w0|^2 - r^2,
+    its axis' length. The infinite cylinder first (a miss there misses the capsule); a hit
+    beyond an end of the segment is replaced by the first hit of that end's sphere. Inlined
+    in the kernels at numba's IR level."""
+    big_a = max(dd - da * da, 1e-12)
+    b = wd0 - wa * da
+    h = b * b - big_a * (c0 - wa * wa)
+    if h < 0.0:
+        return np.inf, 0.0
+    root = math.sqrt(h)
+    t = (-b - root) / big_a
+    s = wa + t * da
+    if s < 0.0 or s > length:
+        wde = wd0 - length * da if s > length else wd0
+        ce = c0 + length * (length - 2.0 * wa) if s > length else c0
+        he = wde * wde - dd * ce
+        if he < 0.0:
+            return np.inf, 0.0
+        root = math.sqrt(he)
+        t = (-wde - root) / dd
+    if t <= 0.0:  # behind the lens
+        return np.inf, 0.0
+    return t, root
+
+
 @numba.njit(cache=True, nogil=True)
 def cast_boxes(
     boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
@@ -68,37 +99,22 @@ def cast_boxes(
                 da = a0 * xi + abar
                 wd0 = w00 * xi + w0bar
                 dd = xi * xi + e
+                t, _ = capsule_hit(da, wd0, dd, wa, c0, length)
+                # the ray's closest approach to the segment: its distance delta from the axis
                 big_a = max(dd - da * da, 1e-12)
                 b = wd0 - wa * da
-                h = b * b - big_a * (c0 - wa * wa)
-                t = np.inf
-                if h >= 0.0:
-                    tc = (-b - math.sqrt(h)) / big_a
-                    s = wa + tc * da
-                    if 0.0 <= s <= length and tc > 0.0:
-                        t = tc
-                wd1 = wd0 - length * da
-                c1 = c0 + length * (length - 2.0 * wa)
-                h0 = wd0 * wd0 - dd * c0
-                h1 = wd1 * wd1 - dd * c1
-                if h0 >= 0.0:
-                    ts = (-wd0 - math.sqrt(h0)) / dd
-                    if 0.0 < ts < t:
-                        t = ts
-                if h1 >= 0.0:
-                    ts = (-wd1 - math.sqrt(h1)) / dd
-                    if 0.0 < ts < t:
-                        t = ts
                 t_close = -b / big_a
                 s_close = wa + t_close * da
                 if s_close < 0.0:
-                    delta2 = r * r - h0 / dd
+                    delta2 = r * r - (wd0 * wd0 - dd * c0) / dd
                     t_close = -wd0 / dd
                 elif s_close > length:
-                    delta2 = r * r - h1 / dd
+                    wd1 = wd0 - length * da
+                    c1 = c0 + length * (length - 2.0 * wa)
+                    delta2 = r * r - (wd1 * wd1 - dd * c1) / dd
                     t_close = -wd1 / dd
                 else:
-                    delta2 = r * r - h / big_a
+                    delta2 = r * r - (b * b - big_a * (c0 - wa * wa)) / big_a
                 delta = math.sqrt(max(delta2, 0.0))
                 hit = t < np.inf
                 t_front = t if hit else t_close
@@ -146,24 +162,7 @@ def cast_clean(
                 da = a0 * xi + abar
                 wd0 = w00 * xi + w0bar
                 dd = xi * xi + e
-                big_a = max(dd - da * da, 1e-12)
-                b = wd0 - wa * da
-                h = b * b - big_a * (c0 - wa * wa)
-                if h < 0.0:  # misses the infinite cylinder, hence the capsule
-                    continue
-                root = math.sqrt(h)
-                t = (-b - root) / big_a
-                s = wa + t * da
-                if s < 0.0 or s > length:  # beyond an end: the sphere on that side
-                    wde = wd0 - length * da if s > length else wd0
-                    ce = c0 + length * (length - 2.0 * wa) if s > length else c0
-                    he = wde * wde - dd * ce
-                    if he < 0.0:
-                        continue
-                    root = math.sqrt(he)
-                    t = (-wde - root) / dd
-                if t <= 0.0:  # behind the lens
-                    continue
+                t, root = capsule_hit(da, wd0, dd, wa, c0, length)
                 if not t < zb[p]:
                     continue
                 zb[p] = t
