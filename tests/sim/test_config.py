@@ -56,6 +56,8 @@ def test_custom_values_make_the_profile(tmp_path):
         ("ei_nm2 = -0.1", "ei_nm2"),
         ("diameter_m = 0.2", "diameter_m"),
         ("color_rgb = [300, 0, 0]", "color_rgb"),
+        ("plug_color_rgb = [0, -1, 0]", "plug_color_rgb"),
+        ("plug_color_rgb = [0, 0]", "plug_color_rgb"),
         ('preset = "usb"', "preset"),
         ("stiffness = 3", "stiffness"),
         ("diameter_m = 0.012\nplug_diameter_m = 0.01", "plug_diameter_m"),
