@@ -15,7 +15,6 @@ import logging
 from collections import Counter
 from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from drivers.protocol import RGBDCamera, RGBDFrame
@@ -24,10 +23,12 @@ from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.perception import skeleton
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
+from service.perception.cable_instances import LIGHT
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig, PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
 from service.perception.messages import cloud_message, socket_message
+from service.perception.polarity import may_be_cable, paint_out
 from service.perception.self_filter import SelfFilter, behind_the_jaws
 from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
 
@@ -71,6 +72,8 @@ class PerceptionNode:
         self._frame_pubs: dict[str, object] = {}  # camera name -> `camera/{name}/frame`
         # the last chosen cable in the image: the next frame's choice prefers continuity
         self.cable_prior = None
+        # whether the last cable found was lighter than its background (a white cable)
+        self.cable_light = False
 
     def publish_frames(self, cameras: list[str]) -> None:
         """Publish every input frame of these cameras (``wrist``, ``head``) on
@@ -115,6 +118,7 @@ class PerceptionNode:
             state.gripper.closed,
             state.T_world_ee.matrix() if state.gripper.holding else None,
             self.cfg.cable.dark_max_gray,
+            self.cable_light,
         )
 
     async def run(self) -> None:
@@ -138,6 +142,14 @@ class PerceptionNode:
                 self.cable_prior,
             )
             self.cable_prior = est.cable_2d
+            if (
+                self.cable_prior is not None
+                and (self.cable_prior.polarity == LIGHT) != self.cable_light
+            ):
+                self.cable_light = not self.cable_light
+                log.info(
+                    f"the cable is {'lighter' if self.cable_light else 'darker'} than its background"
+                )
             if state is not None and state.gripper.holding:
                 held = held_cloud(est, self.cfg.cable)
                 self.counters["held_without_plug"] += held is not est
@@ -219,19 +231,21 @@ def mask_arm(
     closed: bool | None,
     T_world_ee_held: np.ndarray | None,
     dark_max_gray: int,
+    light: bool = False,
 ) -> RGBDFrame:
-    """``frame`` (a valid one) with the arm's pixels painted white and their depth removed: the
-    self-filter's silhouette refined with the depth of the dark pixels (only they can be taken
-    for the cable); while holding (``T_world_ee_held``, the end effector's pose), also the dark
-    pixels off the held stretch (``behind_the_jaws``, ``HELD_AHEAD_M``)."""
-    dark = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY) <= dark_max_gray
+    """``frame`` (a valid one) with the arm's pixels painted out (white; for a ``light`` cable
+    the local background, ``polarity.paint_out``) and their depth removed: the self-filter's
+    silhouette refined with the depth of the pixels that may be the cable (dark ones; light
+    thin structures for a light cable: only they can be taken for it); while holding
+    (``T_world_ee_held``, the end effector's pose), also those pixels off the held stretch
+    (``behind_the_jaws``, ``HELD_AHEAD_M``)."""
+    dark = may_be_cable(frame.color, dark_max_gray, light)
     k, T = frame.intrinsics, frame.T_world_camera
     mask = self_filter.mask(q_rad, k, T, closed=closed, depth_m=frame.depth_m, test=dark)
     if T_world_ee_held is not None:
         # the arm's pixels are neither dark nor ranged once painted: test the others only
         mask |= behind_the_jaws(dark & ~mask, frame.depth_m, k, T, T_world_ee_held, HELD_AHEAD_M)
-    color, depth = frame.color.copy(), frame.depth_m.copy()
-    color[mask] = 255
+    color, depth = paint_out(frame.color, mask, light), frame.depth_m.copy()
     depth[mask] = 0.0
     return replace(frame, color=color, depth_m=depth)
 
