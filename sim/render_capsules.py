@@ -220,7 +220,7 @@ def draw_capsule_arrays(
     z_static = zbuf_m.reshape(-1).copy() if z_static_m is None else z_static_m.reshape(-1)
     best_alpha, best_owner, best_t, hit_owner = _scratch(size)
     zb = zbuf_m.reshape(-1)
-    touched, count = render_kernels.cast_boxes(
+    touched, touched_v, count = render_kernels.cast_boxes(
         boxes, k, c0_true, r.astype(np.float64), rays.x_u, rays.y_v, float(rays.fx),
         float(rays.cx), z_static, zb, best_alpha, best_owner, best_t, hit_owner, capacity,
     )  # fmt: skip
@@ -229,12 +229,15 @@ def draw_capsule_arrays(
     axis = np.where(length[:, None] > 1e-12, axis / np.maximum(length, 1e-12)[:, None], 0.0)
     labels = np.arange(m, dtype=np.int16) if label_of is None else label_of.astype(np.int16)
     scratch_label = np.empty(size, dtype=np.int16) if label is None else label.reshape(-1)
+    # shading in the camera's frame: capsules and lamp moved there once per frame
+    lamp = np.asarray(dressing.light_m, dtype=np.float64)
     render_kernels.shade(
-        touched, count, rays.x_u, rays.y_v, rays.R, rays.origin_m, p0, axis, length, r,
-        np.ascontiguousarray(rgb, dtype=np.float64), np.asarray(gloss, dtype=np.float64),
-        np.asarray(dressing.light_m, dtype=np.float64), float(dressing.ambient), zb,
-        best_alpha, best_owner, best_t, hit_owner, color.reshape(-1, 3), depth_m.reshape(-1),
-        scratch_label, labels, dressing.tone_lut()[0],
+        touched, touched_v, count, rays.x_u, rays.y_v, rays.inv_norm,
+        np.ascontiguousarray((p0 - rays.origin_m) @ rays.R), np.ascontiguousarray(axis @ rays.R),
+        length, np.ascontiguousarray(rgb, dtype=np.float64), np.asarray(gloss, dtype=np.float64),
+        (lamp - rays.origin_m) @ rays.R, float(dressing.ambient), zb, best_alpha, best_owner,
+        best_t, hit_owner, color.reshape(-1, 3), depth_m.reshape(-1), scratch_label, labels,
+        dressing.tone_lut()[0],
     )  # fmt: skip
 
 

@@ -80,11 +80,13 @@ def cast_boxes(
 ):  # fmt: skip
     """The cast over the candidates of every capsule, generated here: the rows of its pixel box
     (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
-    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, count);
-    ``capacity`` bounds the number of candidates (the boxes' area)."""
+    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, touched_v, count):
+    the flat indices of the touched pixels and their rows; ``capacity`` bounds the number of
+    candidates (the boxes' area)."""
     w = x_u.size
     inv_fx = 1.0 / fx
     touched = np.empty(capacity, dtype=np.int64)
+    touched_v = np.empty(capacity, dtype=np.int32)
     count = 0
     for o in range(boxes.shape[0]):
         r = radius[o]
@@ -127,6 +129,7 @@ def cast_boxes(
                     continue
                 if best_alpha[p] < 0.0:
                     touched[count] = p
+                    touched_v[count] = v
                     count += 1
                     best_alpha[p] = 0.0
                 if alpha > best_alpha[p]:
@@ -136,7 +139,7 @@ def cast_boxes(
                 if hit and t < zb[p]:
                     zb[p] = t
                     hit_owner[p] = o
-    return touched, count
+    return touched, touched_v, count
 
 
 @numba.njit(cache=True, nogil=True)
@@ -176,15 +179,14 @@ def cast_clean(
 @numba.njit(cache=True, nogil=True)
 def shade(
     touched,
+    touched_v,
     count,
     x_u,
     y_v,
-    rot,
-    origin,
+    inv_norm,
     p0,
     axis,
     length,
-    radius,
     rgb,
     gloss,
     lamp,
@@ -202,7 +204,11 @@ def shade(
 ):
     """Light, tone-map (``lut`` (256, 3) uint8, the camera's curve), blend and write the touched
     pixels (see `draw_capsule_arrays`); resets the scratch entries it read (best_alpha -1,
-    hit_owner -1) so the same scratch serves the next frame."""
+    hit_owner -1) so the same scratch serves the next frame.
+
+    In the camera's frame (``p0``, ``axis``, ``lamp`` given in it): the ray of pixel (u, v) is
+    t (x_u, y_v, 1) and 1 / |d| is ``inv_norm``, so no rotation, norm or division by the image
+    width is left per pixel (``touched_v``: the touched pixels' rows)."""
     w = x_u.size
     for k in range(count):
         p = touched[k]
@@ -217,19 +223,17 @@ def shade(
         alpha = best_alpha[p]
         best_alpha[p] = -1.0
         hit_owner[p] = -1
-        cx, cy = x_u[p % w], y_v[p // w]
-        d0 = rot[0, 0] * cx + rot[0, 1] * cy + rot[0, 2]
-        d1 = rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2]
-        d2 = rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2]
-        q0, q1, q2 = origin[0] + t * d0, origin[1] + t * d1, origin[2] + t * d2
+        row = touched_v[k]
+        d0, d1 = x_u[p - row * w], y_v[row]
+        q0, q1, q2 = t * d0, t * d1, t
         e0, e1, e2 = q0 - p0[o, 0], q1 - p0[o, 1], q2 - p0[o, 2]
         s = e0 * axis[o, 0] + e1 * axis[o, 1] + e2 * axis[o, 2]
         s = min(max(s, 0.0), length[o])
         n0, n1, n2 = e0 - s * axis[o, 0], e1 - s * axis[o, 1], e2 - s * axis[o, 2]
         inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
         n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
-        inv = -1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        v0, v1, v2 = d0 * inv, d1 * inv, d2 * inv
+        inv = -float(inv_norm[p])
+        v0, v1, v2 = d0 * inv, d1 * inv, inv
         l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
         inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
         l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
