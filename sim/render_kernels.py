@@ -252,8 +252,11 @@ def shade(
                 spec = gloss[o] * 160.0 * nh8 * nh8 * nh8  # cos^24
         for c in range(3):
             own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
-            value = alpha * own + (1.0 - alpha) * color[p, c]
-            color[p, c] = np.uint8(min(max(value + 0.5, 0.0), 255.0))
+            if alpha >= 1.0:  # covered: the blend below would give ``own`` exactly
+                color[p, c] = own
+            else:
+                value = alpha * own + (1.0 - alpha) * color[p, c]
+                color[p, c] = int(min(max(value + 0.5, 0.0), 255.0))
 
 
 def warm_up() -> None:
