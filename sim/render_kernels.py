@@ -9,7 +9,8 @@ the static layer. ``shade`` then lights and blends the touched pixels. ``cast_cl
 clean scene's pass: exact hits only (`capsule_hit`), z-tested and headlight-shaded in the same
 loop.
 ``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
-``nogil``: the two cameras' worker threads run them in parallel.
+``nogil``: the two cameras' worker threads run them in parallel; ``FASTMATH``: the fast-math
+flags that keep inf.
 """
 
 from __future__ import annotations
@@ -19,8 +20,13 @@ import math
 import numba
 import numpy as np
 
+#: LLVM's fast-math flags the kernels may use: reassociation, reciprocals, contractions (fused
+#: multiply-add), approximate functions and signed zeros, but not "no inf / no NaN": a miss is
+#: t = inf and the z-buffer's empty value is inf, which those flags would let the compiler drop.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-@numba.njit(cache=True, nogil=True)
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def row_span(box, kc, y, fx, cx):
     """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the
     capsule's infinite cylinder (``kc``: its row of `_capsule_constants`); lo >= hi: none.
@@ -43,7 +49,7 @@ def row_span(box, kc, y, fx, cx):
     return lo, max(hi, lo)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
 def capsule_hit(da, wd0, dd, wa, c0, length):
     """The first hit of a pixel's ray with a capsule (Quilez's intersection, see
     `sim.render_capsules`): (t, root), t the depth of the hit (inf: none in front of the lens),
@@ -73,7 +79,7 @@ def capsule_hit(da, wd0, dd, wa, c0, length):
     return t, root
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def cast_boxes(
     boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
     hit_owner, capacity,
@@ -142,7 +148,7 @@ def cast_boxes(
     return touched, touched_v, count
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def cast_clean(
     boxes, kc, x_u, y_v, fx, cx, inv_norm, ambient, rgb, zb, depth, color, label, label_of,
 ):  # fmt: skip
@@ -176,7 +182,7 @@ def cast_clean(
                     color[p, ch] = np.uint8(shade * rgb[o, ch])
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def shade(
     touched,
     touched_v,
