@@ -2,13 +2,15 @@
 
 ``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
 on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
-code, no temporaries): the exact first hit of the capsule (the nearest of its cylinder, within
-the segment, and its two end spheres), the z-buffer, and the covered fraction of the pixel (see
+code, no temporaries): the exact first hit of the capsule (`capsule_hit`, shared with the clean
+pass), the z-buffer, and the covered fraction of the pixel (see
 `draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
 the static layer. ``shade`` then lights and blends the touched pixels. ``cast_clean`` is the
-clean scene's pass: exact hits only, z-tested and headlight-shaded in the same loop.
+clean scene's pass: exact hits only (`capsule_hit`), z-tested and headlight-shaded in the same
+loop.
 ``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
-``nogil``: the two cameras' worker threads run them in parallel.
+``nogil``: the two cameras' worker threads run them in parallel; ``FASTMATH``: the fast-math
+flags that keep inf.
 """
 
 from __future__ import annotations
@@ -18,8 +20,13 @@ import math
 import numba
 import numpy as np
 
+#: LLVM's fast-math flags the kernels may use: reassociation, reciprocals, contractions (fused
+#: multiply-add), approximate functions and signed zeros, but not "no inf / no NaN": a miss is
+#: t = inf and the z-buffer's empty value is inf, which those flags would let the compiler drop.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
-@numba.njit(cache=True, nogil=True)
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def row_span(box, kc, y, fx, cx):
     """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the
     capsule's infinite cylinder (``kc``: its row of `_capsule_constants`); lo >= hi: none.
@@ -42,18 +49,50 @@ def row_span(box, kc, y, fx, cx):
     return lo, max(hi, lo)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
+def capsule_hit(da, wd0, dd, wa, c0, length):
+    """The first hit of a pixel's ray with a capsule (Quilez's intersection, see
+    `sim.render_capsules`): (t, root), t the depth of the hit (inf: none in front of the lens),
+    root = sqrt of the hit quadratic's discriminant (r |n . d|, the shading's term). The ray's
+    terms: da = a . d, wd0 = w0 . d, dd = d . d; the capsule's: wa = w0 . a, c0 = |w0|^2 - r^2,
+    its axis' length. The infinite cylinder first (a miss there misses the capsule); a hit
+    beyond an end of the segment is replaced by the first hit of that end's sphere. Inlined
+    in the kernels at numba's IR level."""
+    big_a = max(dd - da * da, 1e-12)
+    b = wd0 - wa * da
+    h = b * b - big_a * (c0 - wa * wa)
+    if h < 0.0:
+        return np.inf, 0.0
+    root = math.sqrt(h)
+    t = (-b - root) / big_a
+    s = wa + t * da
+    if s < 0.0 or s > length:
+        wde = wd0 - length * da if s > length else wd0
+        ce = c0 + length * (length - 2.0 * wa) if s > length else c0
+        he = wde * wde - dd * ce
+        if he < 0.0:
+            return np.inf, 0.0
+        root = math.sqrt(he)
+        t = (-wde - root) / dd
+    if t <= 0.0:  # behind the lens
+        return np.inf, 0.0
+    return t, root
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def cast_boxes(
     boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
     hit_owner, capacity,
 ):  # fmt: skip
     """The cast over the candidates of every capsule, generated here: the rows of its pixel box
     (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
-    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, count);
-    ``capacity`` bounds the number of candidates (the boxes' area)."""
+    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, touched_v, count):
+    the flat indices of the touched pixels and their rows; ``capacity`` bounds the number of
+    candidates (the boxes' area)."""
     w = x_u.size
     inv_fx = 1.0 / fx
     touched = np.empty(capacity, dtype=np.int64)
+    touched_v = np.empty(capacity, dtype=np.int32)
     count = 0
     for o in range(boxes.shape[0]):
         r = radius[o]
@@ -68,37 +107,22 @@ def cast_boxes(
                 da = a0 * xi + abar
                 wd0 = w00 * xi + w0bar
                 dd = xi * xi + e
+                t, _ = capsule_hit(da, wd0, dd, wa, c0, length)
+                # the ray's closest approach to the segment: its distance delta from the axis
                 big_a = max(dd - da * da, 1e-12)
                 b = wd0 - wa * da
-                h = b * b - big_a * (c0 - wa * wa)
-                t = np.inf
-                if h >= 0.0:
-                    tc = (-b - math.sqrt(h)) / big_a
-                    s = wa + tc * da
-                    if 0.0 <= s <= length and tc > 0.0:
-                        t = tc
-                wd1 = wd0 - length * da
-                c1 = c0 + length * (length - 2.0 * wa)
-                h0 = wd0 * wd0 - dd * c0
-                h1 = wd1 * wd1 - dd * c1
-                if h0 >= 0.0:
-                    ts = (-wd0 - math.sqrt(h0)) / dd
-                    if 0.0 < ts < t:
-                        t = ts
-                if h1 >= 0.0:
-                    ts = (-wd1 - math.sqrt(h1)) / dd
-                    if 0.0 < ts < t:
-                        t = ts
                 t_close = -b / big_a
                 s_close = wa + t_close * da
                 if s_close < 0.0:
-                    delta2 = r * r - h0 / dd
+                    delta2 = r * r - (wd0 * wd0 - dd * c0) / dd
                     t_close = -wd0 / dd
                 elif s_close > length:
-                    delta2 = r * r - h1 / dd
+                    wd1 = wd0 - length * da
+                    c1 = c0 + length * (length - 2.0 * wa)
+                    delta2 = r * r - (wd1 * wd1 - dd * c1) / dd
                     t_close = -wd1 / dd
                 else:
-                    delta2 = r * r - h / big_a
+                    delta2 = r * r - (b * b - big_a * (c0 - wa * wa)) / big_a
                 delta = math.sqrt(max(delta2, 0.0))
                 hit = t < np.inf
                 t_front = t if hit else t_close
@@ -111,6 +135,7 @@ def cast_boxes(
                     continue
                 if best_alpha[p] < 0.0:
                     touched[count] = p
+                    touched_v[count] = v
                     count += 1
                     best_alpha[p] = 0.0
                 if alpha > best_alpha[p]:
@@ -120,10 +145,10 @@ def cast_boxes(
                 if hit and t < zb[p]:
                     zb[p] = t
                     hit_owner[p] = o
-    return touched, count
+    return touched, touched_v, count
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def cast_clean(
     boxes, kc, x_u, y_v, fx, cx, inv_norm, ambient, rgb, zb, depth, color, label, label_of,
 ):  # fmt: skip
@@ -146,24 +171,7 @@ def cast_clean(
                 da = a0 * xi + abar
                 wd0 = w00 * xi + w0bar
                 dd = xi * xi + e
-                big_a = max(dd - da * da, 1e-12)
-                b = wd0 - wa * da
-                h = b * b - big_a * (c0 - wa * wa)
-                if h < 0.0:  # misses the infinite cylinder, hence the capsule
-                    continue
-                root = math.sqrt(h)
-                t = (-b - root) / big_a
-                s = wa + t * da
-                if s < 0.0 or s > length:  # beyond an end: the sphere on that side
-                    wde = wd0 - length * da if s > length else wd0
-                    ce = c0 + length * (length - 2.0 * wa) if s > length else c0
-                    he = wde * wde - dd * ce
-                    if he < 0.0:
-                        continue
-                    root = math.sqrt(he)
-                    t = (-wde - root) / dd
-                if t <= 0.0:  # behind the lens
-                    continue
+                t, root = capsule_hit(da, wd0, dd, wa, c0, length)
                 if not t < zb[p]:
                     continue
                 zb[p] = t
@@ -174,18 +182,17 @@ def cast_clean(
                     color[p, ch] = np.uint8(shade * rgb[o, ch])
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
 def shade(
     touched,
+    touched_v,
     count,
     x_u,
     y_v,
-    rot,
-    origin,
+    inv_norm,
     p0,
     axis,
     length,
-    radius,
     rgb,
     gloss,
     lamp,
@@ -203,7 +210,11 @@ def shade(
 ):
     """Light, tone-map (``lut`` (256, 3) uint8, the camera's curve), blend and write the touched
     pixels (see `draw_capsule_arrays`); resets the scratch entries it read (best_alpha -1,
-    hit_owner -1) so the same scratch serves the next frame."""
+    hit_owner -1) so the same scratch serves the next frame.
+
+    In the camera's frame (``p0``, ``axis``, ``lamp`` given in it): the ray of pixel (u, v) is
+    t (x_u, y_v, 1) and 1 / |d| is ``inv_norm``, so no rotation, norm or division by the image
+    width is left per pixel (``touched_v``: the touched pixels' rows)."""
     w = x_u.size
     for k in range(count):
         p = touched[k]
@@ -218,19 +229,17 @@ def shade(
         alpha = best_alpha[p]
         best_alpha[p] = -1.0
         hit_owner[p] = -1
-        cx, cy = x_u[p % w], y_v[p // w]
-        d0 = rot[0, 0] * cx + rot[0, 1] * cy + rot[0, 2]
-        d1 = rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2]
-        d2 = rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2]
-        q0, q1, q2 = origin[0] + t * d0, origin[1] + t * d1, origin[2] + t * d2
+        row = touched_v[k]
+        d0, d1 = x_u[p - row * w], y_v[row]
+        q0, q1, q2 = t * d0, t * d1, t
         e0, e1, e2 = q0 - p0[o, 0], q1 - p0[o, 1], q2 - p0[o, 2]
         s = e0 * axis[o, 0] + e1 * axis[o, 1] + e2 * axis[o, 2]
         s = min(max(s, 0.0), length[o])
         n0, n1, n2 = e0 - s * axis[o, 0], e1 - s * axis[o, 1], e2 - s * axis[o, 2]
         inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
         n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
-        inv = -1.0 / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        v0, v1, v2 = d0 * inv, d1 * inv, d2 * inv
+        inv = -float(inv_norm[p])
+        v0, v1, v2 = d0 * inv, d1 * inv, inv
         l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
         inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
         l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
@@ -249,8 +258,11 @@ def shade(
                 spec = gloss[o] * 160.0 * nh8 * nh8 * nh8  # cos^24
         for c in range(3):
             own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
-            value = alpha * own + (1.0 - alpha) * color[p, c]
-            color[p, c] = np.uint8(min(max(value + 0.5, 0.0), 255.0))
+            if alpha >= 1.0:  # covered: the blend below would give ``own`` exactly
+                color[p, c] = own
+            else:
+                value = alpha * own + (1.0 - alpha) * color[p, c]
+                color[p, c] = int(min(max(value + 0.5, 0.0), 255.0))
 
 
 def warm_up() -> None:
