@@ -149,9 +149,8 @@ class PerceptionNode:
                 and (self.cable_prior.polarity == LIGHT) != self.cable_light
             ):
                 self.cable_light = not self.cable_light
-                log.info(
-                    f"the cable is {'lighter' if self.cable_light else 'darker'} than its background"
-                )
+                shade = "lighter" if self.cable_light else "darker"
+                log.info(f"the cable is {shade} than its background")
             if held:
                 held_est = held_cloud(est, self.cfg.cable)
                 self.counters["held_without_plug"] += held_est is not est
