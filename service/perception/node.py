@@ -15,7 +15,6 @@ import logging
 from collections import Counter
 from dataclasses import replace
 
-import cv2
 import numpy as np
 
 from drivers.protocol import RGBDCamera, RGBDFrame
@@ -24,21 +23,23 @@ from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.perception import skeleton
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
+from service.perception.cable_instances import LIGHT
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig, PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
 from service.perception.messages import cloud_message, socket_message
+from service.perception.polarity import may_be_cable, paint_out
 from service.perception.self_filter import SelfFilter, behind_the_jaws
 from service.perception.socket_pose import SocketEstimate, estimate_socket_pose
 
 log = logging.getLogger("cableplug.perception")
 
 ARM_STATE_MAX_SKEW_NS = 100_000_000  # the self-filter uses an arm state within 0.1 s of the frame
-RETRY_S = 0.1
+RETRY_S = 0.1  # service-clock pause after a camera failure before the next read
 #: While holding: the stretch of cable the model describes lies this far in front of the jaws
-#: along the end effector's x (towards the plug): past the fingers, up to beyond the longest
+#: along the end effector's x (towards the plug) [m]: past the fingers, up to beyond the longest
 #: grasp distance plus the plug (0.30 m + 0.05 m of the power profile).
-HELD_AHEAD_M = (0.02, 0.45)  # service-clock pause after a camera failure before the next read
+HELD_AHEAD_M = (0.02, 0.45)
 
 
 class PerceptionNode:
@@ -71,6 +72,8 @@ class PerceptionNode:
         self._frame_pubs: dict[str, object] = {}  # camera name -> `camera/{name}/frame`
         # the last chosen cable in the image: the next frame's choice prefers continuity
         self.cable_prior = None
+        # whether the last cable found was lighter than its background (a white cable)
+        self.cable_light = False
 
     def publish_frames(self, cameras: list[str]) -> None:
         """Publish every input frame of these cameras (``wrist``, ``head``) on
@@ -115,6 +118,7 @@ class PerceptionNode:
             state.gripper.closed,
             state.T_world_ee.matrix() if state.gripper.holding else None,
             self.cfg.cable.dark_max_gray,
+            self.cable_light,
         )
 
     async def run(self) -> None:
@@ -131,17 +135,26 @@ class PerceptionNode:
         self._publish_frame("wrist", frame)
         try:
             state = self.arm_state_at(frame)
+            held = state is not None and state.gripper.holding
             est = extract_cable_cloud(
                 self.arm_mask_frame(frame, state),
                 self.detector,
                 self.cfg.cable,
                 self.cable_prior,
+                state.T_world_ee.matrix() if held else None,
             )
             self.cable_prior = est.cable_2d
-            if state is not None and state.gripper.holding:
-                held = held_cloud(est, self.cfg.cable)
-                self.counters["held_without_plug"] += held is not est
-                est = held
+            if (
+                self.cable_prior is not None
+                and (self.cable_prior.polarity == LIGHT) != self.cable_light
+            ):
+                self.cable_light = not self.cable_light
+                shade = "lighter" if self.cable_light else "darker"
+                log.info(f"the cable is {shade} than its background")
+            if held:
+                held_est = held_cloud(est, self.cfg.cable)
+                self.counters["held_without_plug"] += held_est is not est
+                est = held_est
         except Exception as e:  # a bug must not stop the stream; report it as not-found
             self.counters["cable_internal_errors"] += 1
             est = CableEstimate(found=False, reason=f"internal error: {type(e).__name__}: {e}")
@@ -219,19 +232,21 @@ def mask_arm(
     closed: bool | None,
     T_world_ee_held: np.ndarray | None,
     dark_max_gray: int,
+    light: bool = False,
 ) -> RGBDFrame:
-    """``frame`` (a valid one) with the arm's pixels painted white and their depth removed: the
-    self-filter's silhouette refined with the depth of the dark pixels (only they can be taken
-    for the cable); while holding (``T_world_ee_held``, the end effector's pose), also the dark
-    pixels off the held stretch (``behind_the_jaws``, ``HELD_AHEAD_M``)."""
-    dark = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY) <= dark_max_gray
+    """``frame`` (a valid one) with the arm's pixels painted out (white; for a ``light`` cable
+    the local background, ``polarity.paint_out``) and their depth removed: the self-filter's
+    silhouette refined with the depth of the pixels that may be the cable (dark ones; light
+    thin structures for a light cable: only they can be taken for it); while holding
+    (``T_world_ee_held``, the end effector's pose), also those pixels off the held stretch
+    (``behind_the_jaws``, ``HELD_AHEAD_M``)."""
+    dark = may_be_cable(frame.color, dark_max_gray, light)
     k, T = frame.intrinsics, frame.T_world_camera
     mask = self_filter.mask(q_rad, k, T, closed=closed, depth_m=frame.depth_m, test=dark)
     if T_world_ee_held is not None:
         # the arm's pixels are neither dark nor ranged once painted: test the others only
         mask |= behind_the_jaws(dark & ~mask, frame.depth_m, k, T, T_world_ee_held, HELD_AHEAD_M)
-    color, depth = frame.color.copy(), frame.depth_m.copy()
-    color[mask] = 255
+    color, depth = paint_out(frame.color, mask, light), frame.depth_m.copy()
     depth[mask] = 0.0
     return replace(frame, color=color, depth_m=depth)
 
