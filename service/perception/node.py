@@ -147,9 +147,8 @@ class PerceptionNode:
                 and (self.cable_prior.polarity == LIGHT) != self.cable_light
             ):
                 self.cable_light = not self.cable_light
-                log.info(
-                    f"the cable is {'lighter' if self.cable_light else 'darker'} than its background"
-                )
+                shade = "lighter" if self.cable_light else "darker"
+                log.info(f"the cable is {shade} than its background")
             if state is not None and state.gripper.holding:
                 held = held_cloud(est, self.cfg.cable)
                 self.counters["held_without_plug"] += held is not est
