@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 
 import numpy as np
+import numpy.ma  # noqa: F401  (numpy loads it on first use: here, not while statuses are timed)
 import pytest
 from fake_robot import SOURCE, TARGET, FakeRobot
 
