@@ -97,6 +97,19 @@ def tip_servo(
     return twist
 
 
+def hold_pulled_out(world: World, arc_m: float, pull_m: float = 0.08) -> bool:
+    """Grasp the cable ``arc_m`` from its tip, close the gripper until it holds, pull ``pull_m``
+    straight out along +y at 8 cm/s and let it rest 0.2 s (where the task's pre_insert starts);
+    whether the plug is then held out of its socket."""
+    if not place_at_grasp(world, arc_m):
+        return False
+    world.command_gripper(True)
+    run_for(world, 1.0, on_step=lambda w: w.gripper.holding and not w.gripper.moving)
+    run_for(world, pull_m / 0.08, twist=constant([0.0, 0.08, 0.0]))
+    run_for(world, 0.2)
+    return world.truth().plug_state.value == "held"
+
+
 def _saturate(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v if n <= limit else v * (limit / n)

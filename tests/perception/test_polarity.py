@@ -19,7 +19,7 @@ from service.perception.self_filter import SelfFilter
 from sim.drivers import still_frame
 from sim.render import render_with_labels
 from sim.scenario import Scenario, make_world
-from sim.scripted import constant, place_at_grasp, run_for
+from sim.scripted import hold_pulled_out
 
 CONFIG = Path(__file__).resolve().parents[2] / "deploy" / "examples" / "cables" / "white.toml"
 TIP_TOLERANCE_M = 0.008
@@ -55,12 +55,8 @@ def held_white_cable():
     sc = Scenario.from_config(cfg.sim.model_copy(update={"seed": 0, "scene": "cluttered"}))
     world = make_world(sc)
     profile = cfg.modeling.profile(cfg.sim.cable_name)
-    assert place_at_grasp(world, 0.5 * (profile.d_min_m + profile.d_max_m)), "set-up: no grasp"
-    world.command_gripper(True)
-    run_for(world, 1.0, on_step=lambda w: w.gripper.holding and not w.gripper.moving)
-    run_for(world, 1.0, twist=constant([0.0, 0.08, 0.0]))
-    run_for(world, 0.2)
-    assert world.truth().plug_state.value == "held", "set-up: the plug is not held out"
+    grasp_m = 0.5 * (profile.d_min_m + profile.d_max_m)
+    assert hold_pulled_out(world, grasp_m), "set-up: the plug is not held out"
     return cfg, world, sc
 
 
