@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.protocol import Intrinsics
+from service.perception import plug_kernels as pk
 from service.perception.config import CableConfig
 from service.perception.plug_axis import plug_axis, principal_axis, section_radii_m
 
@@ -75,6 +76,7 @@ END_CANDIDATES = 128
 _ONES = np.ones(3)
 DENSE_RADIUS_M = 0.005
 DENSE_NEIGHBOURS = 10
+PROFILE_BINS = int(2.5 * BINS_PER_LENGTH) + 1  # the thickness profile's bins (to 2.5 L)
 SPARSE_RUN = 3  # points per run of a sparse cable's thickness (as a bin's minimum)
 # The front is the FRONT_RANK-th furthest point along the axis: a free round nose has few points
 # near its extreme, a front cut by a socket's face has a whole edge of them.
@@ -164,13 +166,9 @@ def front_of_plug(
 
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
     """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
-    inside = d < n * b
-    k = (d[inside] / b).astype(np.int64)
-    r = radius_m[inside]
-    out = np.full(n, -np.inf)
-    np.maximum.at(out, k, r)
-    out[np.bincount(k, minlength=n)[:n] < 3] = np.nan
-    return out
+    return pk.thickness_profile(
+        np.asarray(radius_m, np.float64), np.asarray(d, np.float64), float(b), int(n)
+    )
 
 
 def end_key(p: np.ndarray, jaws_m: np.ndarray | None = None) -> np.ndarray:
@@ -188,36 +186,35 @@ def cable_end(p: np.ndarray, key: np.ndarray | None = None) -> np.ndarray | None
     DENSE_NEIGHBOURS points within DENSE_RADIUS_M (a few stray points, e.g. another socket's
     hole peeking out from under the cable, are not the cable's end); None when no such point
     is among the END_CANDIDATES lowest."""
-    y = p[:, 1] if key is None else key
-    low = np.argpartition(y, END_CANDIDATES)[:END_CANDIDATES] if len(p) > END_CANDIDATES else None
-    cand_i = low[np.argsort(y[low])] if low is not None else np.argsort(y)
-    cand = p[cand_i]
-    pool = p.take(np.flatnonzero(y <= y[cand_i[-1]] + DENSE_RADIUS_M), axis=0)
-    # |c - q|² = |c|² + |q|² - 2 c·q, by matmul (reductions over an axis of 3 are slow)
-    d2 = (cand * cand) @ _ONES[:, None] + ((pool * pool) @ _ONES)[None, :] - 2.0 * cand @ pool.T
-    dense = np.count_nonzero(d2 <= DENSE_RADIUS_M**2, axis=1) >= DENSE_NEIGHBOURS
-    return cand[int(np.argmax(dense))] if dense.any() else None
+    i = _end_index(np.asarray(p, np.float64), key)
+    return p[i] if i >= 0 else None
+
+
+def _end_index(p: np.ndarray, key: np.ndarray | None) -> int:
+    y = np.ascontiguousarray(p[:, 1] if key is None else key, dtype=np.float64)
+    return pk.dense_end(p, y, END_CANDIDATES, DENSE_RADIUS_M, DENSE_NEIGHBOURS)
 
 
 def _axis_from_end(
     p: np.ndarray, L: float, jaws_m: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray] | None:
-    key = end_key(p, jaws_m)
-    end = cable_end(p, key)
-    if end is None:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(the plug's first axis, each point's distance d along it from the end into the cable
+    (infinite far from the end), the indices with d within the thickness profile's reach)."""
+    key = np.ascontiguousarray(end_key(p, jaws_m))
+    e = _end_index(p, key)
+    if e < 0:
         return None
-    q = p - end
-    gap = (q * q) @ _ONES  # squared distance from the end
-    key_end = float(end_key(end[None], jaws_m)[0])
-    near = p.take(np.flatnonzero((key <= key_end + L) & (gap <= (2 * L) ** 2)), axis=0)
-    if len(near) < MIN_SEGMENT_POINTS:
+    gap = np.empty(len(p))
+    m, c, S = pk.end_scatter(p, key, e, L, 2 * L, gap)
+    if m < MIN_SEGMENT_POINTS:
         return None
-    c, a = principal_axis(near)
-    a = a if a @ (end - c) >= 0 else -a
-    s = p @ a
-    s_end = s[gap <= DENSE_RADIUS_M**2].max()
+    a = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
+    a = a if a @ (p[e] - c) >= 0 else -a
     # only points near the end can be plug (or its profile): far ones get an infinite distance
-    return a, np.where(gap <= (3 * L) ** 2, np.maximum(s_end - s, 0.0), np.inf)
+    d = np.empty(len(p))
+    reach = PROFILE_BINS * (L / BINS_PER_LENGTH)
+    near = pk.along_axis(p, a, gap, DENSE_RADIUS_M**2, (3 * L) ** 2, reach, d)
+    return a, d, near
 
 
 def _median(x: np.ndarray) -> float:
@@ -296,10 +293,9 @@ def split_plug(
     found = _axis_from_end(p, L, None if jaws_m is None else np.asarray(jaws_m, np.float64))
     if found is None:
         return points_m, None
-    a, d = found
+    a, d, near = found  # near: the profile's points
     b = L / BINS_PER_LENGTH
-    n_bins = int(2.5 * BINS_PER_LENGTH) + 1
-    near = np.flatnonzero(d < n_bins * b)  # the profile's points
+    n_bins = PROFILE_BINS
     radii = radius_m(near) if callable(radius_m) else np.asarray(radius_m).take(near)
     radii, d_near = np.asarray(radii, np.float64), d.take(near)
     prof = thickness_profile(radii, d_near, b, n_bins)
@@ -307,8 +303,7 @@ def split_plug(
     if got is None:
         return points_m, None
     length, ratio, w_p = got
-    is_plug = d < length
-    on_plug = np.flatnonzero(is_plug)  # rows taken by index: boolean selection is 3x slower
+    on_plug, on_cable = pk.split_at(d, length)  # rows taken by index, not by a boolean mask
     if len(on_plug) < MIN_SEGMENT_POINTS:
         return points_m, None
     p_plug = p.take(on_plug, axis=0)
@@ -321,4 +316,4 @@ def split_plug(
         radii = section_radii_m(d.take(on_plug), prof, b, w_p)
         a_plug = plug_axis(p_plug, radii, a_plug, view.camera_position_m, cfg)
     plug = PlugEstimate(tip, a_plug, length, ratio, len(on_plug), occluded)
-    return points_m.take(np.flatnonzero(~is_plug), axis=0), plug
+    return points_m.take(on_cable, axis=0), plug

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from service.perception import plug_kernels as pk
 from service.perception.config import CableConfig
 
 AXIS_PASSES = 2
@@ -38,10 +39,9 @@ MIN_SIN = 0.2  # rays within ~12° of the axis: the 1 / sin θ factor is capped
 
 def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit principal direction of points (N, 3)."""
-    c = (np.ones(len(p)) @ p) / len(p)  # a matmul: faster than mean(axis=0) on (N, 3)
-    q = p - c
-    _, evecs = np.linalg.eigh(q.T @ q)  # ascending eigenvalues
-    return c, evecs[:, 2]
+    c, S = pk.scatter(np.ascontiguousarray(p, dtype=np.float64))
+    _, evecs = np.linalg.eigh(S)  # ascending eigenvalues
+    return c, evecs[:, 2].copy()
 
 
 def section_radii_m(d: np.ndarray, profile_m: np.ndarray, bin_m: float, fallback_m: float):
@@ -62,14 +62,12 @@ def plug_axis(
     """The plug's unit axis (module docstring), oriented as ``first_axis`` (the first pass's θ
     comes from it); ``points_m`` (N, 3) as perception moved them (``axis_offset_m`` along their
     rays from ``camera_m``), ``radii_m`` (N,) each point's cross-section radius."""
-    a = np.asarray(first_axis, dtype=float)
-    ray = points_m - camera_m
-    norm = np.sqrt((ray * ray) @ np.ones(3))  # a matmul: np.linalg.norm over axis 1 is slower
-    u = ray / np.maximum(norm, 1e-9)[:, None]
-    mean_depth = (np.pi / 4) * np.asarray(radii_m, dtype=float)
+    a = np.ascontiguousarray(first_axis, dtype=np.float64)
+    p = np.ascontiguousarray(points_m, dtype=np.float64)
+    u = pk.unit_rays(p, np.ascontiguousarray(camera_m, dtype=np.float64))
+    mean_depth = (np.pi / 4) * np.asarray(radii_m, dtype=np.float64)
     for _ in range(AXIS_PASSES):
-        sin = np.sqrt(np.clip(1.0 - (u @ a) ** 2, MIN_SIN**2, 1.0))
-        q = points_m + u * (mean_depth / sin - cfg.axis_offset_m)[:, None]
-        _, new = principal_axis(q)
+        _, S = pk.moved_scatter(p, u, mean_depth, a, MIN_SIN, float(cfg.axis_offset_m))
+        new = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
         a = new if new @ a >= 0 else -new
     return a
