@@ -28,23 +28,14 @@ The plug's end of the held stretch is the one farthest from the jaws (``cable_pl
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from service.perception.voxel_kernels import voxel_labels
 
 SEED_AHEAD_M = 0.45
 SEED_RADIUS_M = 0.02
 SEED_SLOPE = 0.3
 SEED_MIN_POINTS = 10
 VOXEL_M = 0.01
-# the 13 neighbours of a cube that come after it in (x, y, z) order (the other 13 are their
-# mirror images: an undirected graph needs each pair once)
-_HALF_NEIGHBOURS = [
-    (dx, dy, dz)
-    for dx in (-1, 0, 1)
-    for dy in (-1, 0, 1)
-    for dz in (-1, 0, 1)
-    if (dx, dy, dz) > (0, 0, 0)
-]
 
 
 def seeds(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:
@@ -60,24 +51,9 @@ def voxel_components(p_m: np.ndarray, voxel_m: float = VOXEL_M) -> np.ndarray:
     """int (N,): the label of each point of ``p_m`` (3, N): points whose cubes of side
     ``voxel_m`` touch, directly or through other occupied cubes, share a label (rule 2).
 
-    Only the occupied cubes are looked at (a few hundred: no grid of the whole box)."""
-    q = np.floor(p_m / voxel_m).astype(np.int64)
-    q -= q.min(axis=1, keepdims=True) - 1  # >= 1: a neighbour's coordinate stays >= 0
-    dims = q.max(axis=1) + 2
-    key = (q[0] * dims[1] + q[1]) * dims[2] + q[2]
-    cubes, of_point = np.unique(key, return_inverse=True)
-    rows, cols = [], []
-    for dx, dy, dz in _HALF_NEIGHBOURS:
-        want = cubes + (dx * dims[1] + dy) * dims[2] + dz
-        j = np.minimum(np.searchsorted(cubes, want), len(cubes) - 1)
-        hit = np.flatnonzero(cubes[j] == want)
-        rows.append(hit)
-        cols.append(j[hit])
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    n = len(cubes)
-    graph = coo_matrix((np.ones(len(r), np.int8), (r, c)), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    return label[of_point.ravel()]
+    Only the occupied cubes are looked at (a few hundred: no grid of the whole box;
+    ``voxel_kernels``)."""
+    return voxel_labels(np.ascontiguousarray(p_m, dtype=np.float64), float(voxel_m))
 
 
 def held_stretch(p_m: np.ndarray, T_world_jaws: np.ndarray) -> np.ndarray:

@@ -46,9 +46,10 @@ def paint_out(color: np.ndarray, mask: np.ndarray, light: bool) -> np.ndarray:
     local background (the opening, which a light structure narrower than its square leaves
     out) for a light one."""
     out = color.copy()
+    m = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)  # OpenCV's mask: nonzero = on
     if not light:
-        out[mask] = 255
+        cv2.bitwise_or(out, (255, 255, 255, 0), dst=out, mask=m)  # x | 255 = 255
         return out
     background = cv2.morphologyEx(color, cv2.MORPH_OPEN, _kernel(color.shape))
-    out[mask] = background[mask]
+    cv2.copyTo(background, m, out)
     return out

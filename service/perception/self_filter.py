@@ -23,9 +23,11 @@ import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics
+from service.perception import arm_kernels as ak
 from service.kinematics.jaco import LINK_RADII_M, ArmModel
 
 NEAR_M = 0.05
+_NO_TEST = np.zeros((0, 0), bool)
 #: The three-finger hand in the end-effector frame [m]: the palm PALM_Z_M behind the jaws'
 #: centre along the approach axis, finger capsules from the palm to FINGER_TIP_Z_M, one finger
 #: on +y and two on -y FINGER_SPREAD_M apart along x, at a half gap of ~4.5 cm open (the JACO's
@@ -113,24 +115,24 @@ def outside_capsules(
 ) -> np.ndarray:
     """The pixels of ``mask`` (and ``test``) with a return whose deprojected point lies farther
     than its radius from every capsule's segment (bool (H, W))."""
-    sel = mask & (depth_m > 0) & np.isfinite(depth_m)
-    if test is not None:
-        sel &= test
-    v, u = np.nonzero(sel)
     out = np.zeros(mask.shape, bool)
-    if len(u) == 0:
-        return out
-    z = depth_m[v, u].astype(np.float64)
-    p_cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
-    p = p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
-    p0, p1, radius = capsules
-    d = p1 - p0  # (M, 3)
-    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
-    t = np.clip(((p[:, None, :] - p0[None]) * d[None]).sum(axis=2) / dd, 0.0, 1.0)  # (N, M)
-    gap = p[:, None, :] - (p0[None] + t[..., None] * d[None])
-    inside = ((gap * gap).sum(axis=2) <= radius[None] ** 2).any(axis=1)
-    out[v[~inside], u[~inside]] = True
+    p0, p1, radius = (np.ascontiguousarray(a, dtype=np.float64) for a in capsules)
+    ak.outside_capsules(
+        np.ascontiguousarray(mask, dtype=bool),
+        _depth(depth_m),
+        _NO_TEST if test is None else np.ascontiguousarray(test, dtype=bool),
+        float(k.fx), float(k.fy), float(k.cx), float(k.cy),
+        np.ascontiguousarray(T_world_camera, dtype=np.float64),
+        p0, p1, radius, out,
+    )  # fmt: skip
     return out
+
+
+def _depth(depth_m: np.ndarray) -> np.ndarray:
+    """A depth image as the kernels are compiled for: C-contiguous float32 or float64."""
+    if depth_m.dtype not in (np.float32, np.float64):
+        return np.ascontiguousarray(depth_m, dtype=np.float32)
+    return np.ascontiguousarray(depth_m)
 
 
 def _draw_cone(out: np.ndarray, ua: np.ndarray, ub: np.ndarray, ra: float, rb: float) -> None:
@@ -188,15 +190,14 @@ def behind_the_jaws(
     deprojected, so this stays cheap. ``dark``: bool (H, W), the dark pixels (gray level at most
     ``[perception.cable] dark_max_gray``, those that can be taken for the cable).
     """
-    has_depth = (depth_m > 0) & np.isfinite(depth_m)
-    out = dark & ~has_depth  # dark without a return (socket holes, edges): never the held cable
-    v, u = np.nonzero(dark & has_depth)
-    if len(u) == 0:
-        return out
-    z = depth_m[v, u].astype(np.float64)
-    p_cam = np.stack([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z], axis=1)
-    p_world = p_cam @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
-    s = (p_world - T_world_ee[:3, 3]) @ T_world_ee[:3, 0]
-    off = (s < ahead_m[0]) | (s > ahead_m[1])
-    out[v[off], u[off]] = True
+    out = np.zeros(dark.shape, bool)
+    T_ee = np.asarray(T_world_ee, dtype=np.float64)
+    ak.off_the_slab(
+        np.ascontiguousarray(dark, dtype=bool),
+        _depth(depth_m),
+        float(k.fx), float(k.fy), float(k.cx), float(k.cy),
+        np.ascontiguousarray(T_world_camera, dtype=np.float64),
+        np.ascontiguousarray(T_ee[:3, 3]), np.ascontiguousarray(T_ee[:3, 0]),
+        float(ahead_m[0]), float(ahead_m[1]), out,
+    )  # fmt: skip
     return out

@@ -583,10 +583,12 @@ def channel_level(small, r0, r1, r2, uv, s: float, ox: int, oy: int, dark: bool)
 
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels for the types the perception stage uses."""
-    from service.perception import pixel_kernels, plug_kernels
+    from service.perception import arm_kernels, pixel_kernels, plug_kernels, voxel_kernels
 
     pixel_kernels.warm_up()
     plug_kernels.warm_up()
+    arm_kernels.warm_up()
+    voxel_kernels.warm_up()
     img = np.zeros((8, 8), np.uint8)
     img[2:6, 2:6] = 1
     rr, cc = thin(img)
