@@ -23,8 +23,8 @@ import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics
-from service.perception import arm_kernels as ak
 from service.kinematics.jaco import LINK_RADII_M, ArmModel
+from service.perception import arm_kernels as ak
 
 NEAR_M = 0.05
 _NO_TEST = np.zeros((0, 0), bool)
