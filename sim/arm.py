@@ -13,7 +13,10 @@ Each simulation step of ``dt`` (the world's, >= 200 Hz of simulated time):
    then simply does not advance into the obstacle, and its measured velocities fall short of
    the command, which is how a JACO stalls against a wall.
 4. Position limits: q + q̇ dt is clipped to [lower, upper]; the joint stops there. Every command
-   that would have passed a limit is counted once (``position_limit_hits``).
+   that would itself have passed a limit (its q̇ before the stall of 3.) is counted once
+   (``position_limit_hits``: the controller's fault). A joint that only the stall's projection
+   drives into its stop is the contact's doing, not the command's: counted per step apart
+   (``stall_limit_steps``).
 5. q ← q + q̇ dt (explicit Euler: the arm is kinematic, the command IS the velocity);
    the measured velocity is the q̇ actually applied.
 """
@@ -39,6 +42,7 @@ class ArmCounters:
     position_limit_hits: int = 0
     stale_steps: int = 0
     stall_steps: int = 0
+    stall_limit_steps: int = 0
 
 
 @dataclass
@@ -90,15 +94,19 @@ class KinematicArm:
         if not fresh and self._cmd_stamp_ns is not None:
             self.counters.stale_steps += 1
         vmax = self.model.velocity_limits_radps
+        lower, upper = self.model.lower_rad, self.model.upper_rad
         qd = np.clip(self._cmd, -vmax, vmax) if fresh else np.zeros(6)
+        q_cmd = self.q_rad + qd * dt_s
+        if fresh and not self._cmd_hit_position and np.any((q_cmd < lower) | (q_cmd > upper)):
+            self.counters.position_limit_hits += 1  # the command itself would pass a limit
+            self._cmd_hit_position = True
         if stall_dirs and np.any(qd):
             qd = self._stall(qd, stall_dirs)
         q_next = self.q_rad + qd * dt_s
-        clipped = np.clip(q_next, self.model.lower_rad, self.model.upper_rad)
+        clipped = np.clip(q_next, lower, upper)
         if np.any(clipped != q_next):
-            if fresh and not self._cmd_hit_position:
-                self.counters.position_limit_hits += 1
-                self._cmd_hit_position = True
+            if not np.array_equal(q_next, q_cmd):
+                self.counters.stall_limit_steps += 1  # the contact pushed a joint to its stop
             qd = (clipped - self.q_rad) / dt_s
         self.q_rad = clipped
         self.qdot_radps = qd

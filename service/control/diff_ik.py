@@ -74,11 +74,20 @@ class DiffIk:
         return self.solve_with_jacobian(q, J, twist_world)
 
     def solve_with_jacobian(
-        self, q: np.ndarray, J: np.ndarray, twist_world: np.ndarray
+        self,
+        q: np.ndarray,
+        J: np.ndarray,
+        twist_world: np.ndarray,
+        q_ahead: np.ndarray | None = None,
     ) -> JointCommand:
-        """As :meth:`solve` with a Jacobian already computed at q."""
+        """As :meth:`solve` with a Jacobian already computed at q. ``q_ahead``: where the
+        joints are by now (q measured some time ago, moved on by the command in force); the
+        position-limit rule is taken from there (default q)."""
         cfg = self.cfg
-        lo, hi = velocity_bounds(q, self.model.lower_rad, self.model.upper_rad, self.period_s, cfg)
+        q_lim = q if q_ahead is None else q_ahead
+        lo, hi = velocity_bounds(
+            q_lim, self.model.lower_rad, self.model.upper_rad, self.period_s, cfg
+        )
         qdot = np.zeros(6)
         free = np.ones(6, dtype=bool)
         sigma_min = 0.0
@@ -100,7 +109,8 @@ class DiffIk:
 
     def limit_joint_velocity(self, q: np.ndarray, qdot: np.ndarray) -> JointCommand:
         """Apply the position rule (per joint clip) and the velocity scaling to a joint-space
-        command (for joint trajectories)."""
+        command (for joint trajectories); ``q``: where the joints are by now (see
+        :meth:`solve_with_jacobian`'s ``q_ahead``)."""
         lo, hi = velocity_bounds(
             q, self.model.lower_rad, self.model.upper_rad, self.period_s, self.cfg
         )

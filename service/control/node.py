@@ -47,6 +47,9 @@ _ZERO = JointCommand(np.zeros(6), False, (), float("nan"))
 #: (service time) to wait for it before the final `arm/state` goes out anyway.
 STOPPED_RADPS = 1e-3
 STOP_SETTLE_S = 0.5
+
+#: Commands kept for :meth:`ControlNode._moved_since`: well over the input deadline's periods.
+_SENT_KEPT = 64
 _STATE = {MotionState.DONE: GoalState.DONE, MotionState.FAILED: GoalState.FAILED}
 
 
@@ -82,6 +85,7 @@ class ControlNode:
         self.errors = 0
         self.last_qdot = np.zeros(6)
         self.last_tick_ns: int | None = None
+        self._sent: deque[tuple[int, np.ndarray]] = deque(maxlen=_SENT_KEPT)
         self._local_goals: deque[ControlGoal] = deque()
         self._seen_goal_ids: deque[int] = deque(maxlen=256)
         self._J = np.zeros((6, 6))
@@ -111,6 +115,7 @@ class ControlNode:
         self.halted = self.halted or final
         self.last_qdot = np.zeros(6)
         now = self.clock.now_ns()
+        self._sent.append((now, self.last_qdot))
         if self.active.goal is not None and self.active.state is GoalState.RUNNING:
             self._end(now, GoalState.CANCELLED, "arm stopped", Step(MotionState.RUNNING))
         self.active.motion = HoldMotion()
@@ -166,6 +171,7 @@ class ControlNode:
             await self._fail_period(now, e)
             return
         self.last_qdot = qdot
+        self._sent.append((now, qdot))
         self.last_tick_ns = now  # the watchdog's evidence that the loop commands the arm
         self._publish(now, state, gripper, cmd, T_world_ee, stale)
         self._report(now, step)
@@ -195,19 +201,36 @@ class ControlNode:
             self.stale_periods += 1
         if step.state is not MotionState.RUNNING or step.stale:
             return _ZERO, step, T_world_ee, step.stale
-        return self._to_joints(q, step), step, T_world_ee, False
+        # the joints have moved on under the commands sent since the state was measured: the
+        # position-limit rule is taken from there, so a late state cannot carry a joint past
+        # its limit's margin
+        q_ahead = q + self._moved_since(state.stamp_ns, now)
+        return self._to_joints(q, q_ahead, step), step, T_world_ee, False
 
-    def _to_joints(self, q: np.ndarray, step: Step) -> JointCommand:
+    def _moved_since(self, stamp_ns: int, now: int) -> np.ndarray:
+        """How far the commands sent over [stamp_ns, now] move the joints [rad] (each in force
+        until the next; the arm follows joint-velocity commands)."""
+        moved = np.zeros(6)
+        end = now
+        for t, qdot in reversed(self._sent):
+            if end <= stamp_ns:
+                break
+            moved += qdot * (end - max(t, stamp_ns)) * 1e-9
+            end = t
+        return moved
+
+    def _to_joints(self, q: np.ndarray, q_ahead: np.ndarray, step: Step) -> JointCommand:
         if step.qdot_radps is not None:
-            return self.diff_ik.limit_joint_velocity(q, step.qdot_radps)
+            return self.diff_ik.limit_joint_velocity(q_ahead, step.qdot_radps)
         if step.twist_world is not None:
-            return self.diff_ik.solve_with_jacobian(q, self._J, step.twist_world)
+            return self.diff_ik.solve_with_jacobian(q, self._J, step.twist_world, q_ahead)
         return _ZERO
 
     async def _fail_period(self, now: int, e: Exception) -> None:
         self.errors += 1
         self._ratelog.warning("loop", f"control: period failed: {type(e).__name__}: {e}")
         self.last_qdot = np.zeros(6)
+        self._sent.append((now, self.last_qdot))
         try:
             await self.arm.send_velocity(np.zeros(6))
         except Exception as e2:  # noqa: BLE001

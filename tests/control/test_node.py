@@ -308,3 +308,44 @@ async def test_a_hold_goal_lasts_past_its_timeout_until_replaced(rig):
     node.submit(goal(clock, 2, GoalKind.LINE, direction=(0.0, 1.0, 0.0), distance_m=0.02))
     await step_periods(node, drv, 2)
     assert node.active.goal.goal_id == 2
+
+
+class _LateStateDriver(KinematicDriver):
+    """The arm's state as it was ``late_ns`` ago (a slow bus or a busy machine), stamped then."""
+
+    late_ns: int = 90_000_000
+    history: list[tuple[int, np.ndarray]] | None = None
+
+    async def read_state(self):
+        from drivers.protocol import JointState
+
+        now = self.clock.now_ns()
+        if self.history is None:
+            self.history = []
+        self.history.append((now, self.arm.q_rad.copy()))
+        stamp, q = next((t, q) for t, q in self.history if t >= now - self.late_ns)
+        return JointState(stamp, q.copy(), np.zeros(6))
+
+
+async def test_a_late_arm_state_cannot_carry_a_joint_past_its_limit(memory_bus):
+    # joint 2 driven at full speed to a goal on its upper limit's margin, with every state
+    # 90 ms late (inside the input deadline): the position rule must hold from where the joint
+    # is by now, not from where it was, so the joint never enters the margin nor hits the stop
+    cfg = ControlConfig()
+    margin = cfg.diff_ik.limit_margin_rad
+    upper = MODEL.upper_rad[1]
+    q0 = HOME_RAD.copy()
+    q0[1] = upper - 0.6
+    clock = ManualClock(start_ns=START_NS)
+    drv = _LateStateDriver(KinematicArm(model=ArmModel(), q_rad=q0.copy()), clock)
+    node = ControlNode(cfg, memory_bus, clock, drv, ArmModel())
+    q_goal = q0.copy()
+    q_goal[1] = upper - 0.001
+    node.submit(goal(clock, 1, GoalKind.MOVE_JOINTS, joints_rad=tuple(q_goal)))
+    q_max = -np.inf
+    for _ in range(300):
+        await step_periods(node, drv, 1)
+        q_max = max(q_max, drv.arm.q_rad[1])
+    assert q_max > upper - 0.1, node.last_status  # it drove up to the limit's neighbourhood
+    assert q_max <= upper - margin + 1e-3, upper - q_max
+    assert_no_limit_violations(drv)

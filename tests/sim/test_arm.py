@@ -88,3 +88,34 @@ def test_bad_commands_are_rejected():
         with pytest.raises(ValueError, match="6 finite joint velocities"):
             arm.command(bad, 0)
     assert arm.counters.commands == 0
+
+
+def test_a_joint_the_stall_drives_into_its_stop_is_not_the_commands_limit_hit():
+    # a command that leaves joint 2 still; the stall's projection (least joint-space change)
+    # moves joint 2, which sits at its stop: the joint stays at the limit, and the hit is the
+    # contact's (stall_limit_steps), not a command passing a limit
+    arm = KinematicArm()
+    qd = np.array([0.3, 0.0, 0.2, 0.3, 0.0, 0.0])
+    for q1, sign in ((arm.model.lower_rad[1], -1.0), (arm.model.upper_rad[1], 1.0)):
+        q = arm.q_rad.copy()
+        q[1] = q1
+        J = arm.model.jacobian_world(q)[:3]
+        n = J @ qd / np.linalg.norm(J @ qd)  # the obstacle right ahead of the motion
+        a = n @ J
+        delta_1 = -a[1] * (a @ qd) / (a @ a)  # what the projection adds to joint 2
+        if sign * delta_1 > 1e-3:  # towards the stop it sits at
+            break
+    else:
+        pytest.fail("no limit of joint 2 that the projection drives into")
+    arm.q_rad = q
+    arm.command(qd, 0)
+    arm.step(DT, 0, [n])
+    assert arm.q_rad[1] == q[1]
+    assert arm.counters.position_limit_hits == 0
+    assert arm.counters.stall_limit_steps == 1
+    assert arm.counters.stall_steps == 1
+    # the same command without the obstacle: joint 2 does not move, nothing is hit
+    arm.command(qd, 5_000_000)
+    arm.step(DT, 5_000_000)
+    assert arm.q_rad[1] == q[1]
+    assert arm.counters.position_limit_hits == 0
