@@ -86,6 +86,7 @@ def summarize(trials: Sequence[Trial | dict[str, Any]]) -> dict[str, Any]:
         "position_limit_hits": sum(r["position_limit_hits"] for r in rows),
         "limit_violations": sum(r["velocity_limit_hits"] + r["position_limit_hits"] for r in rows),
         "stale_steps": sum(r["stale_steps"] for r in rows),
+        "stall_limit_steps": sum(r.get("stall_limit_steps", 0) for r in rows),
         "wall_per_trial_s": _stats([r["wall_s"] for r in rows]),
         "speed": _stats([r["speed"] for r in rows]),
         "keep_up": _stats([r["keep_up"] for r in rows if r.get("keep_up") is not None]),
@@ -118,6 +119,7 @@ def paper_table(s: dict[str, Any]) -> str:
             ["completion max [s]", f(c["max"]), f(PLUG_TASK["completion_max_s"])],
             ["completion mean [s]", f(c["mean"]), f(PLUG_TASK["completion_mean_s"])],
             ["limit violations", s["limit_violations"], "-"],
+            ["joint at a stop by contact [steps]", s["stall_limit_steps"], "-"],
             ["re-run (machine starved)", s["starved_reruns"], "-"],
         ],
     )

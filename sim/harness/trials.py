@@ -91,6 +91,7 @@ class Trial:
     true_tip_angle_deg: float | None
     wall_s: float
     speed: float
+    stall_limit_steps: int = 0  # steps a contact's stall drove a joint onto its stop (sim.arm)
     timing: dict[str, int] = field(default_factory=dict)
     align_trace: list[tuple[int, float, float, float]] = field(default_factory=list)
     truth_trace: list[tuple[float, float, float]] = field(default_factory=list)
@@ -386,6 +387,7 @@ def make_trial(
         retries=dict(result.retries),
         velocity_limit_hits=c.velocity_limit_hits if c else 0,
         position_limit_hits=c.position_limit_hits if c else 0,
+        stall_limit_steps=c.stall_limit_steps if c else 0,
         stale_steps=c.stale_steps if c else 0,
         plug_state=plug_state,
         gripper_holding=holding,

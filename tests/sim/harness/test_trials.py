@@ -38,7 +38,9 @@ def _target() -> np.ndarray:
 def _truth(plug_state="held", holding=True, tip=None, vel=0, pos=0, stale=0):
     T_t = _target()
     tip = frame_from_x_axis(-T_t[:3, 0], T_t[:3, 3]) if tip is None else tip
-    counters = SimpleNamespace(velocity_limit_hits=vel, position_limit_hits=pos, stale_steps=stale)
+    counters = SimpleNamespace(
+        velocity_limit_hits=vel, position_limit_hits=pos, stale_steps=stale, stall_limit_steps=0
+    )
     return SimpleNamespace(
         plug_state=SimpleNamespace(value=plug_state),
         gripper_holding=holding,
