@@ -9,6 +9,13 @@ the node has it from the frame before), each compared with the truth. OpenCV run
 route: RGBD image -> point cloud in world (``create_from_rgbd_image``) -> axis-aligned crop
 around the same centre -> dark points by color; same frames, same box, no detector (its time
 is a lower bound).
+
+Held frames (``--held N``, default 4: seeds 0.. with the power and the HDMI cable in turn): the
+cable held mid-way along its grasp window and pulled 8 cm out of its socket, where the task's
+pre_insert phase starts, through what the node does while the gripper holds the cable: the
+robot self-filter and the held-stretch mask (``node.mask_arm``, timed on its own), then the
+cable stage with the jaws' pose (``--repeat`` runs, the prior chained); the plug's tip against
+the truth.
 """
 
 from __future__ import annotations
@@ -38,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--scenes", type=int, default=50, help="seeded scenes (default 50)")
     p.add_argument("--repeat", type=int, default=5, help="cable-stage runs per frame (default 5)")
     p.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
+    p.add_argument(
+        "--held", type=int, default=4, help="held-cable scenes (power, hdmi in turn; default 4)"
+    )
     add_json_arg(p)
     p.set_defaults(func=run)
 
@@ -114,6 +124,45 @@ def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
         acc["o3d"].append(cable_errors(o3d_est, scene, d_max_m))
 
 
+def _one_held_scene(i, cfg, detector, repeat, acc) -> None:
+    from service.perception.cable_cloud import extract_cable_cloud
+    from service.perception.node import held_cloud, mask_arm
+    from service.perception.self_filter import SelfFilter
+    from sim.harness.perception_truth import make_held_scene
+
+    seed, cable = i // 2, ("power", "hdmi")[i % 2]
+    scene = make_held_scene(seed, cable)
+    if scene is None:
+        progress(f"held scene {seed} ({cable}): skipped: the scripted grasp did not hold it")
+        return
+    sf, est, prior = SelfFilter(), None, None
+    for _ in range(repeat):
+        cpu: list[float] = []
+        _, frame = _timed(
+            lambda: mask_arm(
+                scene.wrist, sf, scene.q_rad, True, scene.T_world_ee, cfg.cable.dark_max_gray
+            ),
+            1,
+            acc["held_mask_cpu_s"],
+        )
+        _, est = _timed(
+            lambda p=prior, f=frame: extract_cable_cloud(
+                f, detector, cfg.cable, p, scene.T_world_ee
+            ),
+            1,
+            cpu,
+        )
+        acc["held_cable_cpu_s"] += cpu
+        acc["held_total_cpu_s"].append(acc["held_mask_cpu_s"][-1] + cpu[0])
+        prior = est.cable_2d
+    est = held_cloud(est, cfg.cable)
+    out = {"seed": seed, "cable": cable, "found": est.found, "reason": est.reason}
+    if est.found:
+        tip = scene.T_world_plug_tip[:3, 3]
+        out["plug_tip_error_mm"] = 1000 * float(np.linalg.norm(est.plug.tip_m - tip))
+    acc["held"].append(out)
+
+
 def _stats(x, scale=1.0) -> dict:
     a = np.asarray(x, dtype=float) * scale
     if a.size == 0:
@@ -152,7 +201,15 @@ def summarize(acc: dict) -> dict:
         "plug_axis_error_deg": _stats([c["plug_axis_error_deg"] for c in cab if c["plug_found"]]),
         "open3d_within_1cm": _stats([c["within_1cm"] for c in o3d]),
         "open3d_points": _stats([c["points"] for c in o3d]),
-        "not_found": [s for s in acc["socket"] + acc["cable"] if not s["found"]],
+        "held_scenes": len(acc["held"]),
+        "held_found": sum(h["found"] for h in acc["held"]),
+        "held_mask_cpu_ms": _stats(acc["held_mask_cpu_s"], 1e3),
+        "held_cable_cpu_ms": _stats(acc["held_cable_cpu_s"], 1e3),
+        "held_total_cpu_ms": _stats(acc["held_total_cpu_s"], 1e3),
+        "held_plug_tip_error_mm": _stats(
+            [h["plug_tip_error_mm"] for h in acc["held"] if h["found"]]
+        ),
+        "not_found": [s for s in acc["socket"] + acc["cable"] + acc["held"] if not s["found"]],
         "targets": TARGETS,
     }
 
@@ -178,10 +235,15 @@ def report(s: dict) -> str:
         _row("coverage plug..d_max (share)", s["cable_coverage"], ""),
         _row("plug tip error [mm]", s["plug_tip_error_mm"], "(visible surface)"),
         _row("plug axis error [deg]", s["plug_axis_error_deg"], ""),
+        _row("held: mask_arm CPU [ms]", s["held_mask_cpu_ms"], "(process CPU)"),
+        _row("held: cable stage CPU [ms]", s["held_cable_cpu_ms"], "(process CPU)"),
+        _row("held: both CPU [ms]", s["held_total_cpu_ms"], "(process CPU)"),
+        _row("held: plug tip error [mm]", s["held_plug_tip_error_mm"], ""),
     ]
     head = (
         f"{s['scenes']} scenes: socket found {s['socket_found']}, cable found "
-        f"{s['cable_found']}, plug identified {s['plug_found']}"
+        f"{s['cable_found']}, plug identified {s['plug_found']}; held: {s['held_found']}/"
+        f"{s['held_scenes']} found with the plug"
     )
     return head + "\n" + table(["figure", "median", "p99", "max", "target"], rows)
 
@@ -193,8 +255,11 @@ def run(args: argparse.Namespace) -> int:
     from service.perception import skeleton
     from service.perception.detectors import make_detector
 
-    if args.scenes < 1 or args.repeat < 1:
-        progress(f"--scenes and --repeat must be >= 1, got {args.scenes} and {args.repeat}")
+    if args.scenes < 1 or args.repeat < 1 or args.held < 0:
+        progress(
+            f"--scenes and --repeat must be >= 1 and --held >= 0, got {args.scenes}, "
+            f"{args.repeat} and {args.held}"
+        )
         return 2
     cv2.setNumThreads(max(1, args.threads))
     cfg = ServiceConfig()
@@ -213,6 +278,10 @@ def run(args: argparse.Namespace) -> int:
             "socket",
             "cable",
             "o3d",
+            "held_mask_cpu_s",
+            "held_cable_cpu_s",
+            "held_total_cpu_s",
+            "held",
         )
     }
     for seed in range(args.scenes):
@@ -222,10 +291,20 @@ def run(args: argparse.Namespace) -> int:
             progress(f"seed {seed}: skipped: {type(e).__name__}: {e}")
         if (seed + 1) % 10 == 0:
             progress(f"{seed + 1}/{args.scenes} scenes")
+    for i in range(args.held):
+        try:
+            _one_held_scene(i, cfg.perception, detector, max(1, args.repeat), acc)
+        except Exception as e:  # as above
+            progress(f"held scene {i}: skipped: {type(e).__name__}: {e}")
     summary = summarize(acc)
     print(report(summary))
-    write_json(args.json, {"summary": summary, "socket": acc["socket"], "cable": acc["cable"]})
+    write_json(
+        args.json,
+        {"summary": summary, "socket": acc["socket"], "cable": acc["cable"], "held": acc["held"]},
+    )
     ok = (
-        summary["socket_found"] == summary["scenes"] and summary["cable_found"] == summary["scenes"]
+        summary["socket_found"] == summary["scenes"]
+        and summary["cable_found"] == summary["scenes"]
+        and summary["held_found"] == summary["held_scenes"]
     )
     return 0 if ok else 1

@@ -78,12 +78,12 @@ def off_the_slab(dark, depth, fx, fy, cx, cy, T, origin, axis, lo: float, hi: fl
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) for float32 and float64 depth images."""
+    """Compile (or load from the cache) for the cameras' float32 depth images (a float64 one
+    compiles, once, when first seen)."""
     mask = np.ones((4, 5), bool)
     T = np.eye(4)
     p0, p1, r = np.zeros((2, 3)), np.ones((2, 3)), np.full(2, 0.1)
     out = np.zeros((4, 5), bool)
-    for depth in (np.ones((4, 5), np.float32), np.ones((4, 5))):
-        for test in (mask, np.zeros((0, 0), bool)):
-            outside_capsules(mask, depth, test, 500.0, 500.0, 2.0, 2.0, T, p0, p1, r, out)
-        off_the_slab(mask, depth, 500.0, 500.0, 2.0, 2.0, T, np.zeros(3), np.ones(3), 0.0, 1.0, out)
+    depth = np.ones((4, 5), np.float32)
+    outside_capsules(mask, depth, mask, 500.0, 500.0, 2.0, 2.0, T, p0, p1, r, out)
+    off_the_slab(mask, depth, 500.0, 500.0, 2.0, 2.0, T, np.zeros(3), np.ones(3), 0.0, 1.0, out)

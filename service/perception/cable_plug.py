@@ -166,9 +166,13 @@ def front_of_plug(
 
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
     """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
-    return pk.thickness_profile(
-        np.asarray(radius_m, np.float64), np.asarray(d, np.float64), float(b), int(n)
-    )
+    inside = d < n * b
+    k = (d[inside] / b).astype(np.int64)
+    r = radius_m[inside]
+    out = np.full(n, -np.inf)
+    np.maximum.at(out, k, r)
+    out[np.bincount(k, minlength=n)[:n] < 3] = np.nan
+    return out
 
 
 def end_key(p: np.ndarray, jaws_m: np.ndarray | None = None) -> np.ndarray:
@@ -186,13 +190,14 @@ def cable_end(p: np.ndarray, key: np.ndarray | None = None) -> np.ndarray | None
     DENSE_NEIGHBOURS points within DENSE_RADIUS_M (a few stray points, e.g. another socket's
     hole peeking out from under the cable, are not the cable's end); None when no such point
     is among the END_CANDIDATES lowest."""
-    i = _end_index(np.asarray(p, np.float64), key)
+    q = np.ascontiguousarray(p, dtype=np.float64)
+    y = np.ascontiguousarray(q[:, 1] if key is None else key, dtype=np.float64)
+    i = _plug_end(q, y, 0.0, np.empty(len(q)))[0]
     return p[i] if i >= 0 else None
 
 
-def _end_index(p: np.ndarray, key: np.ndarray | None) -> int:
-    y = np.ascontiguousarray(p[:, 1] if key is None else key, dtype=np.float64)
-    return pk.dense_end(p, y, END_CANDIDATES, DENSE_RADIUS_M, DENSE_NEIGHBOURS)
+def _plug_end(p: np.ndarray, key: np.ndarray, reach: float, gap: np.ndarray):
+    return pk.plug_end(p, key, END_CANDIDATES, DENSE_RADIUS_M, DENSE_NEIGHBOURS, reach, gap)
 
 
 def _axis_from_end(
@@ -201,12 +206,9 @@ def _axis_from_end(
     """(the plug's first axis, each point's distance d along it from the end into the cable
     (infinite far from the end), the indices with d within the thickness profile's reach)."""
     key = np.ascontiguousarray(end_key(p, jaws_m))
-    e = _end_index(p, key)
-    if e < 0:
-        return None
     gap = np.empty(len(p))
-    m, c, S = pk.end_scatter(p, key, e, L, 2 * L, gap)
-    if m < MIN_SEGMENT_POINTS:
+    e, m, c, S = _plug_end(p, key, L, gap)
+    if e < 0 or m < MIN_SEGMENT_POINTS:
         return None
     a = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
     a = a if a @ (p[e] - c) >= 0 else -a
@@ -303,7 +305,8 @@ def split_plug(
     if got is None:
         return points_m, None
     length, ratio, w_p = got
-    on_plug, on_cable = pk.split_at(d, length)  # rows taken by index, not by a boolean mask
+    # rows taken by index: boolean selection is 3x slower
+    on_plug, on_cable = np.flatnonzero(d < length), np.flatnonzero(d >= length)
     if len(on_plug) < MIN_SEGMENT_POINTS:
         return points_m, None
     p_plug = p.take(on_plug, axis=0)

@@ -64,10 +64,10 @@ def plug_axis(
     rays from ``camera_m``), ``radii_m`` (N,) each point's cross-section radius."""
     a = np.ascontiguousarray(first_axis, dtype=np.float64)
     p = np.ascontiguousarray(points_m, dtype=np.float64)
-    u = pk.unit_rays(p, np.ascontiguousarray(camera_m, dtype=np.float64))
+    origin = np.ascontiguousarray(camera_m, dtype=np.float64)
     mean_depth = (np.pi / 4) * np.asarray(radii_m, dtype=np.float64)
     for _ in range(AXIS_PASSES):
-        _, S = pk.moved_scatter(p, u, mean_depth, a, MIN_SIN, float(cfg.axis_offset_m))
+        _, S = pk.moved_scatter(p, origin, mean_depth, a, MIN_SIN, float(cfg.axis_offset_m))
         new = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
         a = new if new @ a >= 0 else -new
     return a

@@ -4,17 +4,17 @@
 Each does what a sequence of numpy calls on a few thousand points did (a partition, a sort, a
 pairwise distance matrix, masks, reductions over axes of 3, takes), with the same rule:
 
-- :func:`dense_end`: the first of the lowest keys with enough neighbours (the cable's end);
-  neighbours are counted one candidate at a time, and the search stops at the first dense one
-  (the distance matrix of every candidate against every point was built before);
-- :func:`end_scatter`: the squared distances from the end, and the centroid and scatter matrix
-  of the points near it (the plug's first axis is the scatter's principal direction);
+- :func:`plug_end`: the first of the lowest keys with enough neighbours (the cable's end;
+  neighbours are counted one candidate at a time, and the search stops at the first dense one:
+  the distance matrix of every candidate against every point was built before), the squared
+  distances from it, and the centroid and scatter matrix of the points near it (the plug's
+  first axis is the scatter's principal direction);
 - :func:`along_axis`: each point's distance from the end's extreme along the axis, infinite far
   from the end, and the points the thickness profile needs;
-- :func:`thickness_profile`: the largest radius per bin, NaN where a bin holds < 3 points;
-- :func:`split_at`: the plug's and the cable's indices by that distance;
 - :func:`scatter` and :func:`moved_scatter`: centroid and scatter matrix of points (moved along
   their rays by a cross-section's depth, as ``plug_axis`` moves them).
+
+Few entry points (each compiled function costs its load from the cache at start-up).
 
 The eigenvectors stay with numpy (``np.linalg.eigh`` of a 3x3 matrix). Values agree with the
 numpy sequences to float rounding (sums taken in another order).
@@ -27,10 +27,8 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def dense_end(p, key, n_candidates: int, radius_m: float, neighbours: int) -> int:
-    """Index of the point with the smallest ``key`` among the ``n_candidates`` smallest that has
-    at least ``neighbours`` points (itself included) within ``radius_m`` among those whose key
-    is at most the last candidate's + ``radius_m``; -1 when none has."""
+def _dense_end(p, key, n_candidates: int, radius_m: float, neighbours: int) -> int:
+    """The end's index (:func:`plug_end`), -1 when none."""
     n = len(key)
     if n == 0:
         return -1
@@ -57,15 +55,24 @@ def dense_end(p, key, n_candidates: int, radius_m: float, neighbours: int) -> in
 
 
 @numba.njit(cache=True, nogil=True)
-def end_scatter(p, key, end: int, key_reach: float, gap_reach_m: float, gap):
-    """(points near the end, their centroid (3,), their scatter matrix (3, 3)); ``gap`` (N,)
-    output: each point's squared distance from point ``end``. Near: key at most the end's +
-    ``key_reach`` and within ``gap_reach_m`` of it."""
+def plug_end(p, key, n_candidates: int, radius_m: float, neighbours: int, reach: float, gap):
+    """(end, near, centroid (3,), scatter (3, 3)) of the cable's end; ``gap`` (N,) output.
+
+    end: the index of the point with the smallest ``key`` among the ``n_candidates`` smallest
+    that has at least ``neighbours`` points (itself included) within ``radius_m`` among those
+    whose key is at most the last candidate's + ``radius_m`` (-1 when none has: the rest is then
+    not computed); ``gap``: each point's squared distance from the end; near: how many points
+    have a key at most the end's + ``reach`` and lie within 2 ``reach`` of it, of which the
+    centroid and the scatter matrix sum (q - c)(q - c)^T."""
+    c = np.zeros(3)
+    S = np.zeros((3, 3))
+    end = _dense_end(p, key, n_candidates, radius_m, neighbours)
+    if end < 0:
+        return end, 0, c, S
     n = len(key)
     ex, ey, ez = p[end, 0], p[end, 1], p[end, 2]
-    key_max = key[end] + key_reach
-    g2 = gap_reach_m * gap_reach_m
-    c = np.zeros(3)
+    key_max = key[end] + reach
+    g2 = (2 * reach) * (2 * reach)
     m = 0
     for i in range(n):
         dx, dy, dz = p[i, 0] - ex, p[i, 1] - ey, p[i, 2] - ez
@@ -75,9 +82,8 @@ def end_scatter(p, key, end: int, key_reach: float, gap_reach_m: float, gap):
             c[1] += p[i, 1]
             c[2] += p[i, 2]
             m += 1
-    S = np.zeros((3, 3))
     if m == 0:
-        return 0, c, S
+        return end, 0, c, S
     c /= m
     for i in range(n):
         if key[i] <= key_max and gap[i] <= g2:
@@ -89,7 +95,7 @@ def end_scatter(p, key, end: int, key_reach: float, gap_reach_m: float, gap):
             S[1, 2] += q1 * q2
             S[2, 2] += q2 * q2
     S[1, 0], S[2, 0], S[2, 1] = S[0, 1], S[0, 2], S[1, 2]
-    return m, c, S
+    return end, m, c, S
 
 
 @numba.njit(cache=True, nogil=True)
@@ -115,40 +121,6 @@ def along_axis(p, a, gap, end_r2: float, far_r2: float, d_max: float, d):
             near[m] = i
             m += 1
     return near[:m]
-
-
-@numba.njit(cache=True, nogil=True)
-def thickness_profile(radius_m, d, b: float, n: int):
-    """The largest ``radius_m`` per bin of ``d`` (width b, n bins from 0); NaN where a bin holds
-    fewer than 3 points."""
-    out = np.full(n, -np.inf)
-    count = np.zeros(n, np.int64)
-    for i in range(len(d)):
-        if d[i] < n * b:
-            k = int(d[i] / b)
-            count[k] += 1
-            out[k] = max(out[k], radius_m[i])
-    for k in range(n):
-        if count[k] < 3:
-            out[k] = np.nan
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def split_at(d, length: float):
-    """(indices with ``d`` below ``length``, the others), each in increasing order."""
-    n = len(d)
-    on = np.empty(n, np.int64)
-    off = np.empty(n, np.int64)
-    a = b = 0
-    for i in range(n):
-        if d[i] < length:
-            on[a] = i
-            a += 1
-        else:
-            off[b] = i
-            b += 1
-    return on[:a], off[:b]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -179,30 +151,22 @@ def scatter(p):
 
 
 @numba.njit(cache=True, nogil=True)
-def unit_rays(p, origin):
-    """(N, 3) unit vectors from ``origin`` to each point (a zero ray stays near zero)."""
-    n = p.shape[0]
-    u = np.empty((n, 3))
-    for i in range(n):
-        r0, r1, r2 = p[i, 0] - origin[0], p[i, 1] - origin[1], p[i, 2] - origin[2]
-        norm = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
-        u[i, 0], u[i, 1], u[i, 2] = r0 / norm, r1 / norm, r2 / norm
-    return u
-
-
-@numba.njit(cache=True, nogil=True)
-def moved_scatter(p, u, depth_m, a, min_sin: float, offset_m: float):
-    """Centroid and scatter matrix of the points ``p`` moved along their unit rays ``u`` by
-    ``depth_m / sin θ - offset_m`` (θ between the ray and the unit axis ``a``, sin θ at least
-    ``min_sin``)."""
+def moved_scatter(p, origin, depth_m, a, min_sin: float, offset_m: float):
+    """Centroid and scatter matrix of the points ``p`` moved along their rays from ``origin``
+    by ``depth_m / sin θ - offset_m`` (θ between the ray and the unit axis ``a``, sin θ at
+    least ``min_sin``)."""
     n = p.shape[0]
     q = np.empty((n, 3))
     for i in range(n):
-        cos = u[i, 0] * a[0] + u[i, 1] * a[1] + u[i, 2] * a[2]
+        r0, r1, r2 = p[i, 0] - origin[0], p[i, 1] - origin[1], p[i, 2] - origin[2]
+        norm = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
+        u0, u1, u2 = r0 / norm, r1 / norm, r2 / norm
+        cos = u0 * a[0] + u1 * a[1] + u2 * a[2]
         sin = np.sqrt(min(max(1.0 - cos * cos, min_sin * min_sin), 1.0))
         k = depth_m[i] / sin - offset_m
-        for j in range(3):
-            q[i, j] = p[i, j] + u[i, j] * k
+        q[i, 0] = p[i, 0] + u0 * k
+        q[i, 1] = p[i, 1] + u1 * k
+        q[i, 2] = p[i, 2] + u2 * k
     return _scatter_of(q)
 
 
@@ -210,14 +174,9 @@ def warm_up() -> None:
     """Compile (or load from the cache) for the types the cable stage passes."""
     p = np.random.default_rng(0).normal(size=(12, 3))
     key = p[:, 1].copy()
-    e = dense_end(p, key, 4, 1.0, 2)
     gap = np.empty(12)
-    end_scatter(p, key, max(e, 0), 1.0, 1.0, gap)
-    d = np.empty(12)
+    e, _, _, _ = plug_end(p, key, 4, 1.0, 2, 1.0, gap)
     a = np.array([1.0, 0.0, 0.0])
-    along_axis(p, a, gap, 0.1, 4.0, 1.0, d)
-    thickness_profile(np.ones(12), np.abs(key), 0.1, 5)
-    split_at(d, 0.5)
+    along_axis(p, a, gap, 0.1, 4.0, 1.0, np.empty(12))
     scatter(p)
-    u = unit_rays(p, np.zeros(3))
-    moved_scatter(p, u, np.ones(12), a, 0.2, 0.01)
+    moved_scatter(p, np.zeros(3), np.ones(12), a, 0.2, 0.01)

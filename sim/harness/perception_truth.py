@@ -52,6 +52,38 @@ def make_scene(seed: int) -> Scene:
     )
 
 
+@dataclass
+class HeldScene:
+    """The cable held mid-way along its grasp window and pulled 8 cm out of its socket (where
+    the task's pre_insert starts), seen by the wrist camera; the arm's joints and end effector
+    (what `arm/state` reports) for the self-filter and the held-stretch rule."""
+
+    seed: int
+    cable: str
+    wrist: RGBDFrame
+    q_rad: np.ndarray
+    T_world_ee: np.ndarray
+    T_world_plug_tip: np.ndarray
+
+
+def make_held_scene(seed: int, cable: str = "power") -> HeldScene | None:
+    """Seed ``seed``'s scenario with ``cable`` (a preset) held out of its socket
+    (``sim.scripted.hold_pulled_out``); None when the scripted grasp does not hold it."""
+    from service.modeling.config import ModelingConfig
+    from sim.drivers import still_frame
+    from sim.scenario import Scenario, make_world
+    from sim.scripted import hold_pulled_out
+
+    sc = Scenario.from_seed(seed, cable)
+    world = make_world(sc)
+    prof = ModelingConfig().profiles[cable]
+    if not hold_pulled_out(world, 0.5 * (prof.d_min_m + prof.d_max_m)):
+        return None
+    truth = world.truth()
+    frame = still_frame(sc.wrist, world, truth.time_ns, 0)
+    return HeldScene(seed, cable, frame, truth.q_rad, truth.T_world_ee, truth.T_world_plug_tip)
+
+
 def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))

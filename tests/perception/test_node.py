@@ -66,7 +66,14 @@ async def test_publishes_clouds_and_sockets_and_survives_bad_input(memory_bus, f
     sockets = memory_bus.subscribe("perception/socket", SocketPose, maxsize=256)
     node = PerceptionNode(cfg, memory_bus, MonotonicClock(), wrist_cam, head_cam)
     task = asyncio.create_task(node.run())
-    await asyncio.sleep(2.0)
+    # two rounds of the wrist script and a few head frames, after the kernels' warm-up (a few
+    # seconds on a loaded machine: waited for, not timed)
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + 60.0
+    while loop.time() < deadline and not task.done():
+        if node.counters["cable_frames"] >= 10 and node.counters["socket_frames"] >= 4:
+            break
+        await asyncio.sleep(0.05)
     assert not task.done(), task.exception() if task.done() else None
     task.cancel()
     with pytest.raises(asyncio.CancelledError):

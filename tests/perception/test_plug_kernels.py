@@ -34,26 +34,31 @@ def _brute_end(p, key, n_cand, r, k):
     return -1
 
 
+def _end(p, key, n_cand, reach=0.04):
+    return pk.plug_end(p, key, n_cand, 0.005, 10, reach, np.empty(len(p)))[0]
+
+
 @pytest.mark.parametrize("n_cand", [128, 1000])
-def test_dense_end_is_the_lowest_point_with_enough_neighbours(cloud, n_cand):
+def test_the_end_is_the_lowest_point_with_enough_neighbours(cloud, n_cand):
     key = np.ascontiguousarray(cloud[:, 1])
-    got = pk.dense_end(cloud, key, n_cand, 0.005, 10)
+    got = _end(cloud, key, n_cand)
     assert got == _brute_end(cloud, key, n_cand, 0.005, 10)
     assert got >= 0 and got < 600  # a line point, not a stray one
 
 
-def test_dense_end_says_none_when_no_candidate_is_dense(cloud):
+def test_no_end_when_no_candidate_is_dense(cloud):
     key = np.ascontiguousarray(cloud[:, 1])
-    assert pk.dense_end(cloud, key, 3, 0.005, 10) == -1  # the 3 lowest are the stray points
-    assert pk.dense_end(cloud[:0], key[:0], 3, 0.005, 10) == -1
+    assert _end(cloud, key, 3) == -1  # the 3 lowest are the stray points
+    assert _end(cloud[:0], key[:0], 3) == -1
 
 
-def test_end_scatter_is_the_near_points_centroid_and_scatter(cloud):
+def test_plug_end_gives_the_near_points_centroid_and_scatter(cloud):
     key = np.ascontiguousarray(cloud[:, 1])
     gap = np.empty(len(cloud))
-    m, c, S = pk.end_scatter(cloud, key, 10, 0.05, 0.08, gap)
-    np.testing.assert_allclose(gap, ((cloud - cloud[10]) ** 2).sum(axis=1), rtol=1e-12)
-    near = cloud[(key <= key[10] + 0.05) & (gap <= 0.08**2)]
+    e, m, c, S = pk.plug_end(cloud, key, 128, 0.005, 10, 0.04, gap)
+    assert e == _brute_end(cloud, key, 128, 0.005, 10)
+    np.testing.assert_allclose(gap, ((cloud - cloud[e]) ** 2).sum(axis=1), rtol=1e-12)
+    near = cloud[(key <= key[e] + 0.04) & (gap <= 0.08**2)]
     assert m == len(near) > 10
     np.testing.assert_allclose(c, near.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(S, np.cov(near.T, bias=True) * len(near), atol=1e-15)
@@ -72,38 +77,17 @@ def test_along_axis_measures_from_the_extreme_into_the_cable(cloud):
     np.testing.assert_array_equal(near, np.flatnonzero(want < 0.06))
 
 
-def test_thickness_profile_is_the_largest_radius_per_bin_of_three_or_more():
-    rng = np.random.default_rng(3)
-    d = rng.uniform(0.0, 0.12, 200)
-    r = rng.uniform(0.001, 0.01, 200)
-    d[:2] = [0.0051, 0.0052]  # bin 0 with two points only... plus any random ones
-    got = pk.thickness_profile(r, d, 0.005, 20)
-    for k in range(20):
-        inside = [r[i] for i in range(200) if k * 0.005 <= d[i] < (k + 1) * 0.005]
-        if len(inside) < 3:
-            assert np.isnan(got[k])
-        else:
-            assert got[k] == max(inside)
-
-
-def test_split_at_partitions_the_indices_in_order():
-    d = np.array([0.3, 0.01, np.inf, 0.02, 0.05, 0.0])
-    on, off = pk.split_at(d, 0.04)
-    assert on.tolist() == [1, 3, 5] and off.tolist() == [0, 2, 4]
-
-
 def test_scatter_and_moved_scatter_match_their_definitions(cloud):
     c, S = pk.scatter(cloud)
     np.testing.assert_allclose(c, cloud.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(S, np.cov(cloud.T, bias=True) * len(cloud), atol=1e-15)
     origin = np.array([0.0, 0.5, 0.4])
-    u = pk.unit_rays(cloud, origin)
     ray = cloud - origin
-    np.testing.assert_allclose(u, ray / np.linalg.norm(ray, axis=1)[:, None], rtol=1e-12)
+    u = ray / np.linalg.norm(ray, axis=1)[:, None]
     a = np.array([0.0, 0.6, 0.8])
     depth = np.linspace(0.001, 0.004, len(cloud))
     sin = np.sqrt(np.clip(1.0 - (u @ a) ** 2, 0.2**2, 1.0))
     q = cloud + u * (depth / sin - 0.004)[:, None]
-    c2, S2 = pk.moved_scatter(cloud, u, depth, a, 0.2, 0.004)
+    c2, S2 = pk.moved_scatter(cloud, origin, depth, a, 0.2, 0.004)
     np.testing.assert_allclose(c2, q.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(S2, np.cov(q.T, bias=True) * len(q), atol=1e-14)
