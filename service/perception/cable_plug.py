@@ -166,13 +166,9 @@ def front_of_plug(
 
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
     """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
-    inside = d < n * b
-    k = (d[inside] / b).astype(np.int64)
-    r = radius_m[inside]
-    out = np.full(n, -np.inf)
-    np.maximum.at(out, k, r)
-    out[np.bincount(k, minlength=n)[:n] < 3] = np.nan
-    return out
+    return pk.thickness_profile(
+        np.ascontiguousarray(radius_m, np.float64), np.ascontiguousarray(d, np.float64), b, n
+    )
 
 
 def end_key(p: np.ndarray, jaws_m: np.ndarray | None = None) -> np.ndarray:
@@ -210,7 +206,7 @@ def _axis_from_end(
     e, m, c, S = _plug_end(p, key, L, gap)
     if e < 0 or m < MIN_SEGMENT_POINTS:
         return None
-    a = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
+    a = pk.principal(S)
     a = a if a @ (p[e] - c) >= 0 else -a
     # only points near the end can be plug (or its profile): far ones get an infinite distance
     d = np.empty(len(p))

@@ -40,8 +40,7 @@ MIN_SIN = 0.2  # rays within ~12° of the axis: the 1 / sin θ factor is capped
 def principal_axis(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centroid and unit principal direction of points (N, 3)."""
     c, S = pk.scatter(np.ascontiguousarray(p, dtype=np.float64))
-    _, evecs = np.linalg.eigh(S)  # ascending eigenvalues
-    return c, evecs[:, 2].copy()
+    return c, pk.principal(S)
 
 
 def section_radii_m(d: np.ndarray, profile_m: np.ndarray, bin_m: float, fallback_m: float):
@@ -68,6 +67,6 @@ def plug_axis(
     mean_depth = (np.pi / 4) * np.asarray(radii_m, dtype=np.float64)
     for _ in range(AXIS_PASSES):
         _, S = pk.moved_scatter(p, origin, mean_depth, a, MIN_SIN, float(cfg.axis_offset_m))
-        new = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
+        new = pk.principal(S)
         a = new if new @ a >= 0 else -new
     return a

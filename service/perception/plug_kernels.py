@@ -11,12 +11,15 @@ pairwise distance matrix, masks, reductions over axes of 3, takes), with the sam
   first axis is the scatter's principal direction);
 - :func:`along_axis`: each point's distance from the end's extreme along the axis, infinite far
   from the end, and the points the thickness profile needs;
+- :func:`thickness_profile`: the largest radius per bin, NaN where a bin holds < 3 points
+  (``np.maximum.at`` was a tenth of the plug's time);
 - :func:`scatter` and :func:`moved_scatter`: centroid and scatter matrix of points (moved along
   their rays by a cross-section's depth, as ``plug_axis`` moves them).
 
 Few entry points (each compiled function costs its load from the cache at start-up).
 
-The eigenvectors stay with numpy (``np.linalg.eigh`` of a 3x3 matrix). Values agree with the
+The principal direction of a scatter matrix is :func:`principal` (Jacobi rotations:
+``np.linalg.eigh``'s call on a 3x3 matrix cost 20-40 us, four a frame). Values agree with the
 numpy sequences to float rounding (sums taken in another order).
 """
 
@@ -124,6 +127,56 @@ def along_axis(p, a, gap, end_r2: float, far_r2: float, d_max: float, d):
 
 
 @numba.njit(cache=True, nogil=True)
+def principal(S):
+    """The unit eigenvector of the largest eigenvalue of a symmetric 3x3 matrix (cyclic Jacobi
+    rotations until the off-diagonal part is below rounding; its sign is arbitrary)."""
+    A = S.copy()
+    V = np.eye(3)
+    for _ in range(32):
+        off = abs(A[0, 1]) + abs(A[0, 2]) + abs(A[1, 2])
+        if off <= 1e-18 * (abs(A[0, 0]) + abs(A[1, 1]) + abs(A[2, 2])) or off == 0.0:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            if A[p, q] == 0.0:
+                continue
+            theta = (A[q, q] - A[p, p]) / (2.0 * A[p, q])
+            t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            t = t if theta >= 0.0 else -t
+            c = 1.0 / np.sqrt(t * t + 1.0)
+            s = t * c
+            for k in range(3):  # A J, V J
+                akp, akq = A[k, p], A[k, q]
+                A[k, p], A[k, q] = c * akp - s * akq, s * akp + c * akq
+                vkp, vkq = V[k, p], V[k, q]
+                V[k, p], V[k, q] = c * vkp - s * vkq, s * vkp + c * vkq
+            for k in range(3):  # J^T A
+                apk, aqk = A[p, k], A[q, k]
+                A[p, k], A[q, k] = c * apk - s * aqk, s * apk + c * aqk
+    j = 0
+    for k in range(1, 3):
+        if A[k, k] > A[j, j]:
+            j = k
+    return V[:, j].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def thickness_profile(radius_m, d, b: float, n: int):
+    """The largest ``radius_m`` per bin of ``d`` (width b, n bins from 0); NaN where a bin holds
+    fewer than 3 points."""
+    out = np.full(n, -np.inf)
+    count = np.zeros(n, np.int64)
+    for i in range(len(d)):
+        if d[i] < n * b:
+            k = int(d[i] / b)
+            count[k] += 1
+            out[k] = max(out[k], radius_m[i])
+    for k in range(n):
+        if count[k] < 3:
+            out[k] = np.nan
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
 def _scatter_of(q):
     n = q.shape[0]
     c = np.zeros(3)
@@ -179,4 +232,6 @@ def warm_up() -> None:
     a = np.array([1.0, 0.0, 0.0])
     along_axis(p, a, gap, 0.1, 4.0, 1.0, np.empty(12))
     scatter(p)
+    principal(np.eye(3))
+    thickness_profile(np.ones(12), np.abs(key), 0.1, 5)
     moved_scatter(p, np.zeros(3), np.ones(12), a, 0.2, 0.01)

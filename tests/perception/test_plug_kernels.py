@@ -91,3 +91,28 @@ def test_scatter_and_moved_scatter_match_their_definitions(cloud):
     c2, S2 = pk.moved_scatter(cloud, origin, depth, a, 0.2, 0.004)
     np.testing.assert_allclose(c2, q.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(S2, np.cov(q.T, bias=True) * len(q), atol=1e-14)
+
+
+def test_principal_is_the_largest_eigenvalues_eigenvector():
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        q = rng.normal(size=(40, 3)) * rng.uniform(0.001, 0.1, 3)
+        S = q.T @ q
+        want = np.linalg.eigh(S)[1][:, 2]
+        got = pk.principal(S)
+        assert abs(abs(float(got @ want)) - 1.0) < 1e-12
+        np.testing.assert_allclose(np.linalg.norm(got), 1.0, rtol=1e-14)
+    assert abs(pk.principal(np.diag([1.0, 5.0, 2.0]))[1]) == 1.0  # already diagonal
+
+
+def test_thickness_profile_is_the_largest_radius_per_bin_of_three_or_more():
+    rng = np.random.default_rng(3)
+    d = np.concatenate([rng.uniform(0.0, 0.12, 200), [np.inf, 0.0051, 0.0052]])
+    r = rng.uniform(0.001, 0.01, len(d))
+    got = pk.thickness_profile(r, d, 0.005, 20)
+    for k in range(20):
+        inside = [r[i] for i in range(len(d)) if k * 0.005 <= d[i] < (k + 1) * 0.005]
+        if len(inside) < 3:
+            assert np.isnan(got[k])
+        else:
+            assert got[k] == max(inside)
