@@ -1,7 +1,8 @@
 """Configuration of the drivers: `[arm]` and `[cameras.wrist]` / `[cameras.head]`.
 
 ``driver`` selects the implementation: the simulator's (``sim``), hardware (``jaco``,
-``realsense``) or, for a camera, frames from the bus (``bus``: a replayed recording), per
+``realsense``) or a device served by another process on the bus (``bus``: a camera's frames
+from a replayed recording or ``cableplug sim serve``, the arm of ``cableplug sim serve``), per
 device, so that a mixed set-up (recorded cameras, simulated arm) works.
 Each hardware driver has its own sub-section (`[arm.jaco]`, `[cameras.<name>.realsense]`), read
 only when that driver is selected; files it names are checked when the configuration loads.
@@ -42,11 +43,27 @@ class JacoConfig(Section):
     rt_priority: int = Field(default=0, ge=0, le=99)
 
 
-class ArmConfig(Section):
-    """`[arm]`."""
+class BusArmConfig(Section):
+    """`[arm.bus]`: an arm served by another process on the bus (``driver = "bus"``, e.g.
+    ``cableplug sim serve``). state_key / command_key: its state and command keys; server: the
+    name of the server's liveliness token ``health/<server>``; state_timeout_s: an arm state
+    older than this (service time) is a DriverError; connect_timeout_s: longest wait at start
+    for the server and its first state."""
 
-    driver: Literal["sim", "jaco"] = "sim"
+    state_key: str = Field(default="sim/arm/state", min_length=1)
+    command_key: str = Field(default="sim/arm/command", min_length=1)
+    server: str = Field(default="sim", pattern=r"^[A-Za-z0-9_\-]+$")
+    state_timeout_s: float = Field(default=0.25, gt=0.0, le=10.0)
+    connect_timeout_s: float = Field(default=10.0, gt=0.0, le=600.0)
+
+
+class ArmConfig(Section):
+    """`[arm]`: ``driver`` "sim" (the simulated world in this process), "jaco" (the JACO v2
+    through Kinova's SDK) or "bus" (served by another process: `[arm.bus]`)."""
+
+    driver: Literal["sim", "jaco", "bus"] = "sim"
     jaco: JacoConfig = Field(default_factory=JacoConfig)
+    bus: BusArmConfig = Field(default_factory=BusArmConfig)
 
 
 class RealSenseConfig(Section):

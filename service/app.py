@@ -30,7 +30,7 @@ from schemas.messages import ArmState
 from service import realtime
 from service.bus import Bus, Subscription
 from service.clock import NS_PER_S, Clock, MonotonicClock, ScaledClock
-from service.config import ServiceConfig
+from service.config import NODES, ServiceConfig
 from service.control.pose_history import PoseHistory
 from service.systemd import Notifier
 
@@ -40,18 +40,30 @@ RESTART_BACKOFF_S = 1.0
 
 
 def make_clock(cfg: ServiceConfig) -> Clock:
-    """Real time for hardware; a ScaledClock for the simulator (speed from ``[clock]``)."""
-    all_sim = cfg.arm.driver == "sim"
-    if cfg.clock.speed != 1.0 and not all_sim:
+    """A ScaledClock for the simulator in this one process (the simulated arm and all four
+    nodes here; speed from ``[clock]``); otherwise real time, the host's monotonic clock, which
+    processes on one host share (they compare each other's stamps)."""
+    one_sim_process = cfg.arm.driver == "sim" and set(cfg.service.nodes) == set(NODES)
+    if cfg.clock.speed != 1.0 and not one_sim_process:
         raise ValueError(
-            f"clock.speed = {cfg.clock.speed}: only the simulated arm can run faster than real "
-            "time; use speed = 1 with arm.driver = 'jaco'"
+            f"clock.speed = {cfg.clock.speed}: only the simulator in one process (arm.driver = "
+            "'sim', all four nodes) can run faster than real time; use speed = 1 with "
+            f"arm.driver = {cfg.arm.driver!r}, nodes {cfg.service.nodes}"
         )
-    return ScaledClock(cfg.clock.speed) if all_sim else MonotonicClock()
+    return ScaledClock(cfg.clock.speed) if one_sim_process else MonotonicClock()
+
+
+def runs(cfg: ServiceConfig, node: str) -> bool:
+    """Whether this process runs ``node`` (``[service] nodes``)."""
+    return node in cfg.service.nodes
 
 
 def uses_sim(cfg: ServiceConfig) -> bool:
-    return cfg.arm.driver == "sim" or "sim" in (cfg.cameras.wrist.driver, cfg.cameras.head.driver)
+    """Whether a driver of this process's nodes is the simulated world's (the arm goes with
+    control, the cameras with perception)."""
+    arm = runs(cfg, "control") and cfg.arm.driver == "sim"
+    cams = runs(cfg, "perception") and "sim" in (cfg.cameras.wrist.driver, cfg.cameras.head.driver)
+    return arm or cams
 
 
 def _undeclare(token: Any) -> None:
@@ -103,7 +115,7 @@ class Service:
 
     async def start(self) -> None:
         """Open everything and start the coroutines; returns when the service can take a task."""
-        from service.devices import make_arm, make_camera
+        from service.devices import make_arm
         from service.record.live import start_in_service
 
         cfg = self.cfg
@@ -125,34 +137,43 @@ class Service:
             self._world_task = asyncio.create_task(
                 self.world.run(thread, on_thread), name="sim-world"
             )
-        self.arm = await self._stack.enter_async_context(make_arm(cfg.arm, self.clock, self.world))
-        wrist = await self._stack.enter_async_context(
-            make_camera(
-                "wrist", cfg.cameras.wrist, self.clock, self.world, self.ee_pose_at, self.bus
+        wrist = head = None
+        if runs(cfg, "control"):
+            self.arm = await self._stack.enter_async_context(
+                make_arm(cfg.arm, self.clock, self.world, self.bus)
             )
-        )
-        head = await self._stack.enter_async_context(
-            make_camera("head", cfg.cameras.head, self.clock, self.world, self.ee_pose_at, self.bus)
-        )
+        if runs(cfg, "perception"):
+            wrist = await self._open_camera("wrist")
+            head = await self._open_camera("head")
         self._build_nodes(wrist, head)
         # the loop's thread at its priority now (the bus's and drivers' threads, created after
         # prepare, have the workers' scheduling)
         self._realtime = realtime.apply(cfg.realtime, asyncio.get_running_loop(), self._realtime)
         for name, node in self.nodes.items():
             self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
-        await self._wait_first_arm_state()
+        if runs(cfg, "control"):
+            await self._wait_first_arm_state()
         # everything start-up loaded (modules, models, kernels) out of the collector's reach
         realtime.freeze_heap(cfg.realtime, self._realtime)
         self.ready.set()
-        self.notifier.ready(f"ready: robot {cfg.robot}, arm {cfg.arm.driver}")
+        self.notifier.ready(f"ready: robot {cfg.robot}, nodes {'+'.join(self.nodes)}")
         log.info(
-            "service ready (robot %s, arm %s, cameras %s/%s, clock x%g)",
+            "service ready (robot %s, nodes %s, arm %s, cameras %s/%s, clock x%g)",
             cfg.robot,
-            cfg.arm.driver,
-            cfg.cameras.wrist.driver,
-            cfg.cameras.head.driver,
+            "+".join(self.nodes),
+            cfg.arm.driver if runs(cfg, "control") else "-",
+            cfg.cameras.wrist.driver if runs(cfg, "perception") else "-",
+            cfg.cameras.head.driver if runs(cfg, "perception") else "-",
             self.clock.speed,
         )
+
+    async def _open_camera(self, name: str) -> Any:
+        from service.devices import make_camera
+
+        camera = make_camera(
+            name, getattr(self.cfg.cameras, name), self.clock, self.world, self.ee_pose_at, self.bus
+        )
+        return await self._stack.enter_async_context(camera)
 
     def ee_pose_at(self, stamp_ns: int) -> Any:
         """T_world_ee at a time (for a camera mounted on the wrist: its extrinsics are relative
@@ -172,15 +193,17 @@ class Service:
         from service.task.node import TaskNode
 
         cfg, bus, clock = self.cfg, self.bus, self.clock
-        self.nodes = {
-            "control": ControlNode(cfg.control, bus, clock, self.arm, ArmModel()),
-            "perception": PerceptionNode(cfg.perception, bus, clock, wrist, head),
-            "modeling": ModelingNode(cfg.modeling, bus, clock),
-            "task": TaskNode(cfg.task, bus, clock),
+        build = {
+            "control": lambda: ControlNode(cfg.control, bus, clock, self.arm, ArmModel()),
+            "perception": lambda: PerceptionNode(cfg.perception, bus, clock, wrist, head),
+            "modeling": lambda: ModelingNode(cfg.modeling, bus, clock),
+            "task": lambda: TaskNode(cfg.task, bus, clock),
         }
-        from service.record.live import frame_cameras
+        self.nodes = {name: build[name]() for name in NODES if runs(cfg, name)}
+        if "perception" in self.nodes:
+            from service.record.live import frame_cameras
 
-        self.nodes["perception"].publish_frames(frame_cameras(cfg))
+            self.nodes["perception"].publish_frames(frame_cameras(cfg))
 
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
         reader = self.bus.latest("arm/state", ArmState)
@@ -214,13 +237,15 @@ class Service:
     # -- health --------------------------------------------------------------------------------
 
     def healthy(self) -> bool:
-        """The control loop ticked within the last 0.5 s of service time and nothing is dead."""
-        control = self.nodes.get("control")
-        last = getattr(control, "last_tick_ns", None)
+        """The control loop (when this process runs it) ticked within the last 0.5 s of service
+        time and nothing is dead."""
+        alive = all(not t.done() for t in self._tasks.values())
+        if "control" not in self.nodes:
+            return alive and bool(self._tasks)
+        last = getattr(self.nodes["control"], "last_tick_ns", None)
         if last is None:
             return False
-        fresh = (self.clock.now_ns() - last) < 0.5 * NS_PER_S
-        return fresh and all(not t.done() for t in self._tasks.values())
+        return alive and (self.clock.now_ns() - last) < 0.5 * NS_PER_S
 
     async def watchdog(self) -> None:
         """Ping systemd's watchdog at half its interval while :meth:`healthy`."""

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
+from typing import Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from drivers.config import ArmConfig, CamerasConfig
 from service.bus.config import BusConfig
@@ -34,10 +35,39 @@ class ClockConfig(Section):
     speed: float = Field(default=1.0, gt=0.0, le=100.0)
 
 
+NODES = ("task", "control", "perception", "modeling")
+
+
+class ProcessConfig(Section):
+    """`[service]`: what this process runs. ``nodes``: some of task, control, perception,
+    modeling (default all four; "modelling" is accepted); the drivers go with the node that
+    owns them (the arm with control, the cameras with perception), the others run in other
+    processes on the same bus."""
+
+    nodes: list[Literal["task", "control", "perception", "modeling"]] = Field(
+        default_factory=lambda: list(NODES), min_length=1
+    )
+
+    @field_validator("nodes", mode="before")
+    @classmethod
+    def _spelling(cls, v: object) -> object:
+        if isinstance(v, list):
+            return ["modeling" if n == "modelling" else n for n in v]
+        return v
+
+    @field_validator("nodes")
+    @classmethod
+    def _once(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"a node is named twice: {v}")
+        return v
+
+
 class ServiceConfig(Section):
     """The root of the configuration file."""
 
     robot: str = Field(default="jaco", pattern=r"^[A-Za-z0-9_\-]+$")
+    service: ProcessConfig = Field(default_factory=ProcessConfig)
     bus: BusConfig = Field(default_factory=BusConfig)
     clock: ClockConfig = Field(default_factory=ClockConfig)
     perception: PerceptionConfig = Field(default_factory=PerceptionConfig)

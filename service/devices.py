@@ -1,8 +1,9 @@
-"""Drivers by configuration: ``driver = "sim" | "jaco" | "realsense" | "bus"`` per device.
+"""Drivers by configuration: ``driver = "sim" | "jaco" | "realsense" | "bus"`` per device
+(``bus``: served by another process, e.g. ``cableplug sim serve``).
 
 ::
 
-    arm = make_arm(cfg.arm, clock, world)                      # SimArm or JacoArm
+    arm = make_arm(cfg.arm, clock, world, bus)                 # SimArm, JacoArm or BusArm
     head = make_camera("head", cfg.cameras.head, clock, world)  # SimCamera or RealSenseCamera
 
 Every device chooses on its own, so a mixed set-up works (a recorded head camera, a simulated
@@ -22,12 +23,17 @@ from drivers.protocol import Arm, DriverError, RGBDCamera
 from service.clock import Clock
 
 
-def make_arm(cfg: ArmConfig, clock: Clock, world: Any = None) -> Arm:
-    """The arm of `[arm]`: the simulator's (needs ``world``) or the JACO through its SDK."""
+def make_arm(cfg: ArmConfig, clock: Clock, world: Any = None, bus: Any = None) -> Arm:
+    """The arm of `[arm]`: the simulator's (needs ``world``), the JACO through its SDK, or one
+    served by another process on the bus (needs ``bus``: ``cableplug sim serve``)."""
     if cfg.driver == "jaco":
         from drivers.jaco import JacoArm
 
         return JacoArm(cfg.jaco, clock)
+    if cfg.driver == "bus":
+        from drivers.bus_arm import BusArm
+
+        return BusArm(cfg.bus, bus, clock)
     if world is None:
         raise DriverError("arm: driver 'sim' needs the simulated world; none was given")
     from sim.drivers import SimArm

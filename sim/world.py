@@ -150,6 +150,9 @@ class World:
         #: On its own thread: ticks, and how far behind the clock the world was at a tick [ms]
         self.thread_ticks = 0
         self.thread_max_behind_ms = 0.0
+        #: Called after every step, outside the lock, on the thread that stepped (a server
+        #: publishing the drivers' view: ``sim.serve``); an exception is logged, not raised.
+        self.step_listeners: list[Callable[[], None]] = []
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, dt_s: float) -> None:
@@ -161,6 +164,11 @@ class World:
                 self._publish()
                 while self._snapshot_requests:
                     self._answer(self._snapshot_requests.popleft())
+        for listener in self.step_listeners:
+            try:
+                listener()
+            except Exception:  # noqa: BLE001 - a listener must not stop the world
+                log.exception("a step listener of the simulated world failed")
 
     def _step(self, dt_s: float) -> None:
         self._step_gripper(dt_s)

@@ -1,4 +1,5 @@
-"""`cableplug sim ...`: simulator tools. `cableplug sim cable-shape`: check and tune a cable.
+"""`cableplug sim ...`: simulator tools. `cableplug sim cable-shape`: check and tune a cable;
+`cableplug sim scene`: render a scenario; `cableplug sim serve`: the world as its own process.
 
 `cable-shape` computes the static shape of a cable clamped at the origin under gravity, as the
 simulator's cable (``--profile``/``--preset``, or ``--config FILE``'s ``[sim.cable]``, with the
@@ -263,5 +264,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the shape as JSON")
     p.set_defaults(func=run_cable_shape)
     from service.cli.sim_scene import add_parser as add_scene_parser  # `cableplug sim scene`
+    from service.cli.sim_serve import add_parser as add_serve_parser  # `cableplug sim serve`
 
     add_scene_parser(commands)
+    add_serve_parser(commands)
