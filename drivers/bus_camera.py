@@ -6,6 +6,9 @@ recording of them back on the bus, and this driver hands them to perception as i
 from the device, so perception and modelling run again on a recorded run. Frames are delivered
 in order, oldest first; a bounded queue (``queue_frames``) drops the oldest when perception falls
 behind (counted in ``frames_dropped``). No frame within ``frame_timeout_s`` is a DriverError.
+With ``request = true`` (a camera served live by ``cableplug sim serve``) each ``next_frame``
+asks for a frame on `camera/{name}/request` and takes the first frame that arrives after it
+(frames queued before are dropped): perception gets a frame of now, at its own pace.
 
 :func:`frame_message` and :func:`frame_from_message` convert between the driver protocol's
 :class:`drivers.protocol.RGBDFrame` and the bus message, bit for bit.
@@ -21,11 +24,17 @@ from drivers.config import BusCameraConfig
 from drivers.protocol import DriverError, Intrinsics, RGBDFrame
 from schemas.base import Header
 from schemas.messages import CameraFrame, CameraIntrinsics
+from schemas.served import FrameRequest
 
 
 def frame_key(name: str) -> str:
     """The bus key of camera ``name``'s frames."""
     return f"camera/{name}/frame"
+
+
+def request_key(name: str) -> str:
+    """The bus key on which a reader of served camera ``name`` asks for its next frame."""
+    return f"camera/{name}/request"
 
 
 def frame_message(name: str, frame: RGBDFrame) -> CameraFrame:
@@ -69,6 +78,7 @@ class BusCamera:
         self.cfg = cfg
         self._bus, self._clock = bus, clock
         self._sub = None
+        self._requests = None
 
     @property
     def frames_dropped(self) -> int:
@@ -76,19 +86,27 @@ class BusCamera:
 
     async def __aenter__(self) -> BusCamera:
         self._sub = self._bus.subscribe(self.key, CameraFrame, maxsize=self.cfg.queue_frames)
+        if self.cfg.request:
+            self._requests = self._bus.publisher(request_key(self.name), FrameRequest)
         return self
 
     async def __aexit__(self, *exc: object) -> None:
         sub, self._sub = self._sub, None
         if sub is not None:
             sub.close()
+        requests, self._requests = self._requests, None
+        if requests is not None:
+            requests.close()
 
     async def next_frame(self) -> RGBDFrame:
         if self._sub is None:
             raise DriverError(f"bus camera {self.name}: not open (use `async with`)")
         timeout_s = self.cfg.frame_timeout_s / self._clock.speed
         try:
-            msg = await asyncio.wait_for(self._sub.recv(), timeout_s)
+            if self._requests is not None:
+                msg = await asyncio.wait_for(self._requested(), timeout_s)
+            else:
+                msg = await asyncio.wait_for(self._sub.recv(), timeout_s)
         except TimeoutError:
             raise DriverError(
                 f"bus camera {self.name}: no frame on {self.key} within "
@@ -97,3 +115,18 @@ class BusCamera:
         except Exception as e:  # BusClosed
             raise DriverError(f"bus camera {self.name}: {e}") from None
         return frame_from_message(msg)
+
+    async def _requested(self) -> CameraFrame:
+        """The first frame after a request (re-sent every ``request_retry_s``)."""
+        sub, requests = self._sub, self._requests
+        while sub.get_nowait() is not None:  # frames of earlier requests: not of now
+            pass
+        retry_s = self.cfg.request_retry_s / self._clock.speed
+        while True:
+            requests.put(
+                FrameRequest(header=Header(stamp_ns=self._clock.now_ns()), camera=self.name)
+            )
+            try:
+                return await asyncio.wait_for(sub.recv(), retry_s)
+            except TimeoutError:
+                continue

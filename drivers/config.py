@@ -108,11 +108,17 @@ class BusCameraConfig(Section):
     recording put back by ``cableplug replay``. key: the bus key (default
     ``camera/<name>/frame``, where perception publishes with ``[record] camera_frames``);
     queue_frames: frames kept when perception falls behind (the oldest is dropped);
-    frame_timeout_s: longest wait for a frame before a DriverError."""
+    frame_timeout_s: longest wait for a frame before a DriverError. request: ask for each frame
+    on `camera/<name>/request` (a camera served live by ``cableplug sim serve``: the server
+    renders one frame per request, from the world's newest instant, so no frame waits in a
+    queue; the request is re-sent every ``request_retry_s`` until a frame comes); false: take
+    the frames as they come (a replayed recording)."""
 
     key: str | None = Field(default=None, min_length=1)
     queue_frames: int = Field(default=30, ge=1, le=1000)
     frame_timeout_s: float = Field(default=5.0, gt=0.0, le=3600.0)
+    request: bool = False
+    request_retry_s: float = Field(default=0.5, gt=0.0, le=60.0)
 
 
 class CameraConfig(Section):

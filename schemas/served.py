@@ -8,6 +8,8 @@ Keys under ``cableplug/{robot}/`` (ARCHITECTURE.md, "Key space"):
   time from ``header.stamp_ns`` (the commander's clock, the same host's), and the fingers'
   wanted state (None: unchanged).
 - `sim/truth` (queryable, :class:`SimTruth`): the world's ground truth, for tests and benches.
+- `camera/{name}/request` (:class:`FrameRequest`): a reader of a served camera asks for its
+  next frame (on `camera/{name}/frame`).
 """
 
 from __future__ import annotations
@@ -73,3 +75,13 @@ class SimTruth(Message):
     grip_force_n: Vec3 = (0.0, 0.0, 0.0)
     tip_mass_kg: float = 0.0
     arm_wall_contacts: int = 0
+
+
+class FrameRequest(Message):
+    """`camera/{name}/request`: the camera's reader wants its next frame (a served camera renders
+    one frame per request, from the newest instant of the world: nothing queues up)."""
+
+    SCHEMA = "cableplug.FrameRequest"
+    VERSION = 1
+
+    camera: str = Field(min_length=1)

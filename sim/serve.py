@@ -8,10 +8,12 @@ What the service's drivers with ``driver = "bus"`` read (keys under ``cableplug/
   arm's firmware rule, ``sim.arm``), so the arm stops by itself 20 ms after its commander went
   quiet; a command older than the one in force (out of order) or stamped in the future is
   refused and counted. The fingers follow the commands' wanted state when it changes.
-- the cameras (:class:`CameraServer`): each camera's frames at its ``[sim.<name>] rate_hz`` on
-  `camera/{name}/frame` (``schemas.messages.CameraFrame``, the key ``drivers.bus_camera`` reads),
-  rendered only while a subscriber is there; a camera on the hand is posed by the hand's pose
-  at the frame's instant.
+- the cameras (:class:`CameraServer`): a frame per request on `camera/{name}/request`, rendered
+  from the newest snapshot of the world (taken at the camera's ``[sim.<name>] rate_hz``) and
+  published on `camera/{name}/frame` (``schemas.messages.CameraFrame``, the key
+  ``drivers.bus_camera`` reads, with ``request = true``): as a camera in the service's own
+  process, nothing is rendered that nobody takes, and no frame waits in a queue; a camera on
+  the hand is posed by the hand's pose at the frame's instant.
 - the truth: the queryable `sim/truth` (``schemas.served.SimTruth``; :func:`truth_of` back to
   ``sim.truth.WorldTruth``), for tests and benches only.
 - ``health/sim``: a liveliness token while the world is served (its loss tells the service's
@@ -31,11 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.bus_camera import frame_key, frame_message
+from drivers.bus_camera import frame_key, frame_message, request_key
 from drivers.protocol import DriverError
 from schemas.base import Header
 from schemas.messages import CameraFrame, GripperInfo
-from schemas.served import ArmCommand, ServedArmState, SimTruth, SimTruthRequest
+from schemas.served import ArmCommand, FrameRequest, ServedArmState, SimTruth, SimTruthRequest
 from service import realtime
 from service.bus import Bus
 from service.clock import NS_PER_S, Clock, MonotonicClock
@@ -132,7 +134,8 @@ class ArmServer:
 
 
 class CameraServer:
-    """One simulated camera's frames on `camera/{name}/frame` (module docstring)."""
+    """One simulated camera's frames on `camera/{name}/frame`, one per request on
+    `camera/{name}/request` (module docstring)."""
 
     def __init__(self, world, name: str, bus: Bus, clock: Clock, counters: ServeCounters) -> None:
         from sim.drivers import SimCamera
@@ -141,8 +144,8 @@ class CameraServer:
         mount = getattr(world, "camera_mounts", {}).get(name)
         self.name = name
         self.camera = SimCamera(world, model, clock, mount)
-        self.rate_hz = model.rate_hz
         self._pub = bus.publisher(frame_key(name), CameraFrame)
+        self._requests = bus.subscribe(request_key(name), FrameRequest, maxsize=4)
         self._clock, self.counters = clock, counters
         self._task: asyncio.Task[None] | None = None
 
@@ -151,16 +154,13 @@ class CameraServer:
         self._task = asyncio.create_task(self._serve(), name=f"sim-serve-{self.name}")
 
     async def _serve(self) -> None:
-        idle_s = 1.0 / self.rate_hz
-        while True:
-            if not self._pub.matched:  # nobody looks: render nothing
-                await self._clock.sleep(idle_s)
-                continue
+        async for _request in self._requests:
+            while self._requests.get_nowait() is not None:  # requests of one wait: one frame
+                pass
             try:
                 frame = await self.camera.next_frame()
             except DriverError as e:
                 log.warning("sim serve: camera %s: %s", self.name, e)
-                await self._clock.sleep(idle_s)
                 continue
             # encoding a frame is a few ms of numpy: off the loop, which applies the commands
             if await asyncio.to_thread(self._pub.put, frame_message(self.name, frame)):
