@@ -79,6 +79,7 @@ class BusCamera:
         self._bus, self._clock = bus, clock
         self._sub = None
         self._requests = None
+        self._returned_ns = 0  # when the last requested frame was handed over
 
     @property
     def frames_dropped(self) -> int:
@@ -117,7 +118,8 @@ class BusCamera:
         return frame_from_message(msg)
 
     async def _requested(self) -> CameraFrame:
-        """The first frame after a request (re-sent every ``request_retry_s``)."""
+        """The first frame after a request (re-sent every ``request_retry_s``) of an instant
+        after the previous frame was handed over (a late answer to a re-sent request is not)."""
         sub, requests = self._sub, self._requests
         while sub.get_nowait() is not None:  # frames of earlier requests: not of now
             pass
@@ -127,6 +129,10 @@ class BusCamera:
                 FrameRequest(header=Header(stamp_ns=self._clock.now_ns()), camera=self.name)
             )
             try:
-                return await asyncio.wait_for(sub.recv(), retry_s)
+                async with asyncio.timeout(retry_s):
+                    while (msg := await sub.recv()).header.stamp_ns < self._returned_ns:
+                        pass
             except TimeoutError:
                 continue
+            self._returned_ns = self._clock.now_ns()
+            return msg

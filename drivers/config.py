@@ -118,7 +118,7 @@ class BusCameraConfig(Section):
     queue_frames: int = Field(default=30, ge=1, le=1000)
     frame_timeout_s: float = Field(default=5.0, gt=0.0, le=3600.0)
     request: bool = False
-    request_retry_s: float = Field(default=0.5, gt=0.0, le=60.0)
+    request_retry_s: float = Field(default=1.0, gt=0.0, le=60.0)
 
 
 class CameraConfig(Section):
