@@ -1,7 +1,9 @@
 """`cableplug bench loop`: does the 100 Hz loop hold on a loaded machine?
 
 The whole service runs in this process on the simulator at clock speed 1 (cameras rendering,
-perception, modelling, control, task), plug tasks run back to back, and ``--load N`` busy
+perception, modelling, control, task), or with ``--split`` the simulator in its own process
+(``cableplug sim serve`` as a subprocess; the service's arm and cameras ``driver = "bus"``), the
+four nodes here; plug tasks run back to back, and ``--load N`` busy
 processes (``while True: pass``, each ending by itself after the run) load the CPUs beside it.
 Measured:
 
@@ -24,8 +26,10 @@ import gc
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -199,15 +203,75 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
             await asyncio.sleep(0.5)
 
 
+def split_configs(rt: RealtimeConfig, tmp: Path) -> tuple[Any, Path]:
+    """``--split``: the service's configuration (all four nodes, the arm and both cameras
+    served on the bus) and the file of the `cableplug sim serve` it connects to (loopback)."""
+    from service.bus.loopback import free_port, loopback_config
+    from service.config import ServiceConfig
+
+    sim_port = free_port()
+    robot = f"loop{sim_port}"
+    sim_toml = tmp / "sim.toml"
+    sim_toml.write_text(
+        f'robot = "{robot}"\n[bus]\nlisten = ["tcp/127.0.0.1:{sim_port}"]\n'
+        f"[realtime]\npriority = {rt.priority}\nworker_priority = {rt.worker_priority}\n"
+    )
+    served = {"driver": "bus", "bus": {"request": True, "queue_frames": 1, "frame_timeout_s": 60}}
+    cfg = ServiceConfig.model_validate(
+        {
+            "robot": robot,
+            "bus": loopback_config(connect_ports=[sim_port]).model_dump(),
+            "realtime": rt.model_dump(),
+            "arm": {"driver": "bus", "bus": {"connect_timeout_s": 120.0}},
+            "cameras": {"wrist": served, "head": served},
+        }
+    )
+    return cfg, sim_toml
+
+
+def sim_serve_process(config: Path, log: Any) -> subprocess.Popen[bytes]:
+    """`cableplug sim serve --config FILE` in a subprocess (stopped with SIGTERM)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "service.cli.main", "sim", "serve", "--config", str(config)],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+
+
 async def measure(
-    seconds: float, load: int, rt: RealtimeConfig, warmup_s: float = 3.0, trace_loop: bool = False
+    seconds: float,
+    load: int,
+    rt: RealtimeConfig,
+    warmup_s: float = 3.0,
+    trace_loop: bool = False,
+    split: bool = False,
+) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory(prefix="cableplug-bench-loop-") as tmp:
+        return await _measure(seconds, load, rt, warmup_s, trace_loop, split, Path(tmp))
+
+
+async def _measure(
+    seconds: float,
+    load: int,
+    rt: RealtimeConfig,
+    warmup_s: float,
+    trace_loop: bool,
+    split: bool,
+    tmp: Path,
 ) -> dict[str, Any]:
     from drivers.jaco.sender import VelocitySender
     from service.app import Service
     from service.bus.loopback import loopback_config
     from service.config import ServiceConfig
 
-    svc = Service(ServiceConfig(bus=loopback_config(), realtime=rt))
+    sim_proc = None
+    if split:
+        cfg, sim_toml = split_configs(rt, tmp)
+        sim_log = open(tmp / "sim-serve.log", "wb")  # noqa: SIM115 - closed with the folder
+        sim_proc = sim_serve_process(sim_toml, sim_log)
+    else:
+        cfg = ServiceConfig(bus=loopback_config(), realtime=rt)
+    svc = Service(cfg)
     procs = busy_processes(load, seconds + warmup_s + 60.0)
     try:
         async with svc:
@@ -250,6 +314,7 @@ async def measure(
             control = svc.nodes["control"]
             out = {
                 "seconds": seconds,
+                "split": split,
                 "load_processes": load,
                 "realtime": rt.model_dump(),
                 "load_average_1m": load_avg[0],
@@ -274,6 +339,14 @@ async def measure(
             p.kill()
         for p in procs:
             p.wait()
+        if sim_proc is not None:
+            sim_proc.terminate()
+            try:
+                sim_proc.wait(30)
+            except subprocess.TimeoutExpired:
+                sim_proc.kill()
+                sim_proc.wait()
+            sim_log.close()
     return out
 
 
@@ -288,10 +361,13 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         freeze_gc=not args.no_freeze_gc,
     )
-    r = asyncio.run(measure(args.seconds, args.load, rt, trace_loop=args.trace_loop))
+    r = asyncio.run(
+        measure(args.seconds, args.load, rt, trace_loop=args.trace_loop, split=args.split)
+    )
     a, s = r["arm_state"], r["sender"]
     print(
-        f"arm/state and the JACO sender, service on the simulator running plug tasks, "
+        "arm/state and the JACO sender, service on the simulator running plug tasks "
+        f"({'simulator in its own process' if args.split else 'simulator in this process'}), "
         f"{args.load} busy processes, load average {r['load_average_1m']:.2f}; "
         f"[realtime] priority {rt.priority}, workers {rt.workers} at "
         f"{f'RR {rt.worker_priority}' if rt.worker_priority else f'nice {rt.worker_nice}'}, "
@@ -333,7 +409,8 @@ def run(args: argparse.Namespace) -> int:
         f"{' (heap frozen at start)' if rt.freeze_gc else ''}"
     )
     w = r["world_thread"]
-    print(f"simulated world: {w['ticks']} ticks, at most {w['max_behind_ms']:.1f} ms behind")
+    if not args.split:
+        print(f"simulated world: {w['ticks']} ticks, at most {w['max_behind_ms']:.1f} ms behind")
     if "late_ticks" in r:
         lt = r["late_ticks"]
         print(
@@ -391,6 +468,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--trace-loop",
         action="store_true",
         help="time the event loop's callbacks and tell what ran before each late tick",
+    )
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="the simulator in its own process (`cableplug sim serve`), the service's arm and "
+        "cameras with driver = 'bus'",
     )
     p.add_argument(
         "--no-freeze-gc",
