@@ -1,14 +1,16 @@
-"""The cableplug process: clock, bus, drivers, the four coroutines, supervision, shutdown.
+"""The cableplug process: clock, bus, drivers, the nodes it runs, supervision, shutdown.
 
 ::
 
     Service(cfg).run(stop)      # until ``stop`` is set (SIGTERM/SIGINT in `cableplug serve`)
 
-Start-up: the clock (a ScaledClock for the simulator when ``clock.speed`` != 1, else real time),
-the Zenoh session, the simulated world when any device is simulated, the drivers (by
-configuration: ``[arm] driver``, ``[cameras.*] driver``), then the coroutines perception,
-modelling, control (100 Hz, the only writer of arm commands) and task, each with a liveliness
-token ``health/{node}``.
+Start-up: the clock (a ScaledClock for the simulator in this one process, else the host's
+monotonic clock, see :func:`make_clock`), the Zenoh session, the simulated world when a device
+of this process's nodes is simulated, the drivers of its nodes (by configuration: ``[arm]
+driver`` with control, ``[cameras.*] driver`` with perception), then the nodes of ``[service]
+nodes`` (default all four: perception, modelling, control (100 Hz, the only writer of arm
+commands) and task), each with a liveliness token ``health/{node}``; the others run in other
+processes on the same bus.
 
 Supervision: a coroutine that raises is logged, the arm is stopped, the running task ends Failed
 with the reason, and the coroutine is restarted after a back-off; the service keeps answering.

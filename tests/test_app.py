@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from schemas.base import Header
-from schemas.messages import ArmState, CancelRequest, ControlGoal, GoalKind, TaskStatus
+from schemas.messages import (
+    ArmState,
+    CancelRequest,
+    ControlGoal,
+    ControlStatus,
+    GoalKind,
+    GoalState,
+    TaskStatus,
+)
 from service.app import Service
 from service.bus import Bus
 from service.bus.loopback import free_port, loopback_config
@@ -149,3 +157,59 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
     finally:
         client.close()
         await svc.stop()
+
+
+async def test_a_process_runs_its_nodes_only_and_commands_a_served_arm():
+    """``[service] nodes = ["control", "task"]`` with ``[arm] driver = "bus"``: the process runs
+    those two nodes (their tokens only), builds no world, and its control loop moves the arm
+    a `sim serve` world serves (the world's truth); its server's loss fails the running goal."""
+    from service.bus import MemoryBus
+    from service.clock import MonotonicClock
+    from sim.scenario import Scenario, make_world
+    from sim.serve import SimServer
+
+    robot = f"split{free_port()}"  # the process's memory network: a key space of its own
+    clock = MonotonicClock()
+    world = make_world(Scenario.from_seed(0), clock)
+    server_bus = MemoryBus.open(robot=robot, clock=clock)
+    server = SimServer(world, server_bus, clock, cameras=[])
+    await server.start()
+    cfg = ServiceConfig.model_validate(
+        {
+            "robot": robot,
+            "bus": {"backend": "memory"},
+            "service": {"nodes": ["control", "task"]},
+            "arm": {"driver": "bus"},
+        }
+    )
+    svc = Service(cfg)
+    client = MemoryBus.open(robot=robot, clock=clock)
+    try:
+        await svc.start()
+        assert sorted(svc.nodes) == ["control", "task"] and svc.world is None
+        health = client.health()
+        async with asyncio.timeout(GUARD_S):
+            while not {"control", "task"} <= health.alive:
+                await asyncio.sleep(0.02)
+        assert health.alive == {"control", "task", "sim"}  # no perception, no modelling here
+        states = client.latest("arm/state", ArmState)
+        q0 = world.truth().q_rad.copy()
+        await _move(client, svc, states, 2001, 0.4)
+        assert world.truth().q_rad[0] > q0[0]  # the served world's arm moved
+        # the simulator goes away mid-move: the goal fails with the reason, the arm stops
+        statuses = client.subscribe("control/status", ControlStatus, maxsize=1000)
+        server._token.undeclare()
+        async with asyncio.timeout(GUARD_S):
+            while True:
+                st = await statuses.recv()
+                if st.goal_id == 2001 and st.state == GoalState.FAILED:
+                    break
+        assert "server is gone" in st.reason
+        async with asyncio.timeout(GUARD_S):
+            while np.any(world.truth().qdot_radps):
+                await asyncio.sleep(0.01)
+    finally:
+        await svc.stop()
+        client.close()
+        await server.stop()
+        server_bus.close()

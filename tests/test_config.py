@@ -85,3 +85,30 @@ def test_relative_zenoh_config_is_taken_from_the_config_folder(tmp_path: Path) -
     assert cfg.bus.zenoh_config == str(tmp_path / "z.json5")
     absolute = load_config(write(tmp_path, "[bus]\nzenoh_config = '/etc/z.json5'\n"))
     assert absolute.bus.zenoh_config == "/etc/z.json5"
+
+
+def test_service_nodes_default_to_all_four_and_are_checked(tmp_path: Path) -> None:
+    assert ServiceConfig().service.nodes == ["task", "control", "perception", "modeling"]
+    cfg = load_config(write(tmp_path, '[service]\nnodes = ["perception", "modelling"]\n'))
+    assert cfg.service.nodes == ["perception", "modeling"]  # either spelling
+    for bad, why in (
+        ('["control", "planner"]', "service.nodes.1"),
+        ('["control", "control"]', "named twice"),
+        ("[]", "service.nodes"),
+    ):
+        with pytest.raises(ConfigError, match=why):
+            load_config(write(tmp_path, f"[service]\nnodes = {bad}\n"))
+
+
+def test_only_the_simulator_in_one_process_runs_on_a_scaled_clock() -> None:
+    from service.app import make_clock
+    from service.clock import MonotonicClock, ScaledClock
+
+    assert isinstance(make_clock(ServiceConfig()), ScaledClock)  # one process: its own time
+    split = ServiceConfig.model_validate({"service": {"nodes": ["control", "task"]}})
+    bus_arm = ServiceConfig.model_validate({"arm": {"driver": "bus"}})
+    for cfg in (split, bus_arm):  # processes that compare stamps: the host's clock
+        assert type(make_clock(cfg)) is MonotonicClock
+        fast = cfg.model_copy(update={"clock": cfg.clock.model_copy(update={"speed": 2.0})})
+        with pytest.raises(ValueError, match="real time"):
+            make_clock(fast)

@@ -203,9 +203,13 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
             await asyncio.sleep(0.5)
 
 
-def split_configs(rt: RealtimeConfig, tmp: Path) -> tuple[Any, Path]:
+def split_configs(
+    rt: RealtimeConfig, tmp: Path, sim_rt: RealtimeConfig | None = None
+) -> tuple[Any, Path]:
     """``--split``: the service's configuration (all four nodes, the arm and both cameras
-    served on the bus) and the file of the `cableplug sim serve` it connects to (loopback)."""
+    served on the bus) and the file of the `cableplug sim serve` it connects to (loopback;
+    its ``[realtime]`` priorities ``sim_rt``'s, default the service's)."""
+    sim_rt = sim_rt or rt
     from service.bus.loopback import free_port, loopback_config
     from service.config import ServiceConfig
 
@@ -214,7 +218,7 @@ def split_configs(rt: RealtimeConfig, tmp: Path) -> tuple[Any, Path]:
     sim_toml = tmp / "sim.toml"
     sim_toml.write_text(
         f'robot = "{robot}"\n[bus]\nlisten = ["tcp/127.0.0.1:{sim_port}"]\n'
-        f"[realtime]\npriority = {rt.priority}\nworker_priority = {rt.worker_priority}\n"
+        f"[realtime]\npriority = {sim_rt.priority}\nworker_priority = {sim_rt.worker_priority}\n"
     )
     served = {"driver": "bus", "bus": {"request": True, "queue_frames": 1, "frame_timeout_s": 60}}
     cfg = ServiceConfig.model_validate(
@@ -245,9 +249,12 @@ async def measure(
     warmup_s: float = 3.0,
     trace_loop: bool = False,
     split: bool = False,
+    sim_priority: int | None = None,
 ) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="cableplug-bench-loop-") as tmp:
-        return await _measure(seconds, load, rt, warmup_s, trace_loop, split, Path(tmp))
+        return await _measure(
+            seconds, load, rt, warmup_s, trace_loop, split, Path(tmp), sim_priority
+        )
 
 
 async def _measure(
@@ -258,6 +265,7 @@ async def _measure(
     trace_loop: bool,
     split: bool,
     tmp: Path,
+    sim_priority: int | None = None,
 ) -> dict[str, Any]:
     from drivers.jaco.sender import VelocitySender
     from service.app import Service
@@ -266,7 +274,11 @@ async def _measure(
 
     sim_proc = None
     if split:
-        cfg, sim_toml = split_configs(rt, tmp)
+        sim_rt = None
+        if sim_priority is not None:
+            sim_worker = min(rt.worker_priority, sim_priority - 1) if sim_priority > 0 else 0
+            sim_rt = RealtimeConfig(priority=sim_priority, worker_priority=max(0, sim_worker))
+        cfg, sim_toml = split_configs(rt, tmp, sim_rt)
         sim_log = open(tmp / "sim-serve.log", "wb")  # noqa: SIM115 - closed with the folder
         sim_proc = sim_serve_process(sim_toml, sim_log)
     else:
@@ -315,6 +327,7 @@ async def _measure(
             out = {
                 "seconds": seconds,
                 "split": split,
+                "sim_priority": sim_priority,
                 "load_processes": load,
                 "realtime": rt.model_dump(),
                 "load_average_1m": load_avg[0],
@@ -362,7 +375,14 @@ def run(args: argparse.Namespace) -> int:
         freeze_gc=not args.no_freeze_gc,
     )
     r = asyncio.run(
-        measure(args.seconds, args.load, rt, trace_loop=args.trace_loop, split=args.split)
+        measure(
+            args.seconds,
+            args.load,
+            rt,
+            trace_loop=args.trace_loop,
+            split=args.split,
+            sim_priority=args.sim_priority,
+        )
     )
     a, s = r["arm_state"], r["sender"]
     print(
@@ -474,6 +494,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="the simulator in its own process (`cableplug sim serve`), the service's arm and "
         "cameras with driver = 'bus'",
+    )
+    p.add_argument(
+        "--sim-priority",
+        type=int,
+        default=None,
+        help="with --split: the simulator process's [realtime] priority (0 = normal "
+        "scheduling; default: --priority)",
     )
     p.add_argument(
         "--no-freeze-gc",
