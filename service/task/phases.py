@@ -196,11 +196,19 @@ async def _back_off(ctx: TaskContext, approach: np.ndarray, reason: str) -> Resu
 
 async def observe(ctx: TaskContext) -> str:
     """Move to the observation joint pose (``observe_joints_rad``), out of the cameras' way,
-    unless the arm is there already; ``ctx.observed_ns`` is then the time it was there (frames
-    captured after it show the scene from there). Returns "" or why the pose was not reached."""
+    unless the arm is there already, with the fingers opened first when they are closed;
+    ``ctx.observed_ns`` is then the time it was there (frames captured after it show the scene
+    from there). Returns "" or why the pose was not reached."""
     target = np.asarray(ctx.cfg.observe_joints_rad, dtype=float)
     arm = await ctx.inputs.wait_arm(ctx.cfg.input_max_age_s)
     if arm is None or _joint_gap_rad(arm.position_rad, target) > OBSERVE_TOLERANCE_RAD:
+        if arm is not None and (arm.gripper.closed or arm.gripper.holding):
+            # the arm must not drag what the jaws hold (a plug still in its socket, a cable
+            # anchored at its far end) across the room: the pull stalls the arm short of the
+            # pose. Let go first (a grasp starts from open fingers anyway).
+            st = await ctx.control.run_goal(GoalKind.GRIPPER, close=False, timeout_s=5.0)
+            if st.state != GoalState.DONE:
+                return f"the fingers did not open: {st.reason or st.state.value}"
         st = await ctx.control.run_goal(
             GoalKind.MOVE_JOINTS, joints_rad=tuple(target), timeout_s=15.0
         )

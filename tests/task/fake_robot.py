@@ -59,6 +59,10 @@ class FakeRobot:
         # (``plug_tip_m``, published when ``publish_plug``) stays on the plug
         self.model_error_after_release = np.zeros(3)
         self.publish_plug = True
+        # the next ``stuck_pulls`` pulls leave the plug in its socket (the fingers slide along
+        # the cable); as the simulated arm does, a joint move with the fingers closed on a
+        # plug still in its socket stalls (the cable pulls back) and fails to settle
+        self.stuck_pulls = 0
         # the joints: at the observation pose until a motion goal moves the arm elsewhere
         self.q = np.asarray(TaskConfig().observe_joints_rad, dtype=float)
         self._status = bus.publisher("control/status", ControlStatus)
@@ -135,6 +139,9 @@ class FakeRobot:
             )
         )
 
+    def _in_socket(self) -> bool:
+        return any(np.linalg.norm(self.tip - s) < 1e-6 for s in (SOURCE, TARGET))
+
     async def run(self) -> None:
         async def inputs() -> None:
             while True:
@@ -173,6 +180,8 @@ class FakeRobot:
             await self.clock.sleep(self.goal_time_s)
             if goal.kind in self.fail_kinds:
                 state, reason = GoalState.FAILED, f"scripted failure of {goal.kind.value}"
+            elif goal.kind == GoalKind.MOVE_JOINTS and self.closed and self._in_socket():
+                state, reason = GoalState.FAILED, "joints did not settle: the held cable pulls"
             else:
                 self._apply(goal)
         except asyncio.CancelledError:
@@ -192,6 +201,8 @@ class FakeRobot:
             # released once the closed fingers open; a new grasp (closing) holds the plug again
             self.released = (self.released or (self.closed and not goal.close)) and not goal.close
             self.closed = bool(goal.close)
+        elif goal.kind == GoalKind.LINE and self.closed and self.stuck_pulls > 0:
+            self.stuck_pulls -= 1
         elif goal.kind == GoalKind.LINE and self.closed:
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
             for socket in (SOURCE, TARGET):

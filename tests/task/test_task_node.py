@@ -123,6 +123,22 @@ async def test_task_after_task_takes_the_plug_from_where_the_last_one_left_it(ri
     assert np.allclose(goals[0].joints_rad, observe)
 
 
+async def test_a_plug_that_did_not_come_out_is_let_go_before_the_arm_returns_to_look(rig):
+    """The pull left the plug in its socket: the grasp is tried again from the observation
+    pose, and the closed fingers open before the arm moves there (dragging the anchored cable
+    stalls the arm short of the pose); the second grasp pulls the plug out."""
+    node, robot, client, _ = rig
+    robot.stuck_pulls = 1
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert result.retries.get("unplug") == 1 and not result.retries.get("grasp")
+    assert np.allclose(robot.tip, TARGET)
+    kinds = [g.kind for g in robot.goals]
+    second_look = kinds.index(GoalKind.MOVE_JOINTS, 1)
+    assert robot.goals[second_look - 1].kind == GoalKind.GRIPPER
+    assert not robot.goals[second_look - 1].close
+
+
 async def test_a_model_with_the_plug_at_the_target_socket_is_refused(rig):
     """Perception's target must be the empty hole: a plug tip at the socket it found means it
     took the occupied socket, and the task does not grasp from that."""
