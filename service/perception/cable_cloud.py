@@ -41,6 +41,8 @@ from service.perception.held_stretch import held_stretch
 from service.perception.scratch import scratch
 
 MAX_BOXES = 3  # detections tried, best first
+PINHOLE_PX = 3  # the body's holes this wide or narrower are filled (body_outline)
+_PINHOLE_WINDOW = np.ones((PINHOLE_PX, PINHOLE_PX), np.uint8)
 CROP_MARGIN_PX = 48  # exact for local radii below 0.955 x 48 = 45.8 px (distance_at)
 CHAMFER_A_3 = 0.955  # OpenCV's 3x3 DIST_L2 step along a row or column
 
@@ -140,6 +142,15 @@ def distance_at_whole(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndar
     return dist[v, u]
 
 
+def body_outline(body: np.ndarray) -> None:
+    """Fill the dark body's pinholes in place (a ``PINHOLE_PX`` closing): a plug or cable
+    pixel painted out (a depth dropout while the gripper holds the cable, ``node.mask_arm``)
+    or lit by a highlight is inside the silhouette, and a distance transform would take it for
+    an edge: the held black plug, a third of its returns dropped, measured a third thinner
+    than it is and was no longer told from the cable by its thickness (``cable_plug``)."""
+    cv2.morphologyEx(body, cv2.MORPH_CLOSE, _PINHOLE_WINDOW, dst=body)
+
+
 def center_index(n: int) -> int:
     """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
     return n // 2
@@ -234,7 +245,9 @@ def _cloud_in_box(
     idx = np.flatnonzero(keep)  # take by index: boolean row selection is 3x slower
     pts, plug = np.ascontiguousarray(p.take(idx, axis=1).T), None
     if cfg.remove_plug:
-        # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f)
+        # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f);
+        # the edge is the silhouette's outline: its pinholes are not edges (body_outline)
+        body_outline(px.body)
         uk, vk, scale = uu.take(idx), vv.take(idx), z_axis.take(idx) / frame.intrinsics.fx
 
         def radius_m(i: np.ndarray) -> np.ndarray:

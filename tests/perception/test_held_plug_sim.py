@@ -11,7 +11,9 @@ The poses are ones where the held plug was lost: in the cluttered scene a dark c
 the held cable in the image kept its points in the cloud (tens of centimetres behind the cable,
 at the wall: the cloud's end by world y lay among them and no plug was identified); with the
 camera on the hand the plug, 30-50 px across, is wider than the detector's widest cable and its
-pixels were not the cable's (the cloud ended at the plug's back).
+pixels were not the cable's (the cloud ended at the plug's back); and the black plug's depth
+dropouts, painted out while held, left pinholes in its silhouette that the thickness profile
+took for edges: the plug measured too thin to be told from the cable.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ CASES = [
     # seed, cable, scene, wrist mount, seconds of the servo
     pytest.param(4, "power", "cluttered", "world", 2.5, id="power-cluttered-cabinet-behind"),
     pytest.param(5, "hdmi", "cluttered", "world", 0.0, id="hdmi-cluttered"),
+    # the sensor drops a third of the black plug's returns: painted out, they sieved its silhouette
+    pytest.param(9, "power", "cluttered", "world", 1.0, id="power-cluttered-plug-dropouts"),
     pytest.param(0, "power", "clean", "world", 1.0, id="power-clean"),
     pytest.param(0, "power", "cluttered", "end_effector", 0.0, id="power-eye-in-hand"),
     pytest.param(1, "hdmi", "cluttered", "end_effector", 1.0, id="hdmi-eye-in-hand"),
