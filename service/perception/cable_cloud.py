@@ -33,7 +33,6 @@ from service.perception.config import CableConfig
 from service.perception.detectors.classical import (
     ClassicalCableDetector,
     iter_candidate_detections,
-    iter_detections,
 )
 from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.held_plug_pixels import with_plug_pixels
@@ -176,25 +175,35 @@ def extract_cable_cloud(
         choice = detector.find(frame, prior)
         if not choice.found:
             return CableEstimate(found=False, reason=choice.reason, choice=choice)
-        if T_world_jaws is None:
-            dets = iter_detections(frame.color, choice)
-        else:  # held: the plug may be wider than the detector's widest cable (held_plug_pixels)
-            dets = (
-                with_plug_pixels(frame, c, d, T_world_jaws, cfg.plug_length_m)
-                for c, d in iter_candidate_detections(frame.color, choice)
+        pairs = iter_candidate_detections(frame.color, choice)
+        if T_world_jaws is not None:  # held: the plug may be wider than the detector's widest
+            pairs = (  # cable (held_plug_pixels)
+                (c, with_plug_pixels(frame, c, d, T_world_jaws, cfg.plug_length_m))
+                for c, d in pairs
             )
     else:
         dets = detector.detect(frame.color)[:MAX_BOXES]
         if not dets:
             return CableEstimate(found=False, reason="detector found no cable")
+        pairs = ((None, d) for d in dets)
     first, fallback = None, None
-    for det in islice(dets, MAX_BOXES):
-        est = replace(_cloud_in_box(frame, det, cfg, T_world_jaws), choice=choice)
+    for cand, det in islice(pairs, MAX_BOXES):
+        est = replace(_cloud_in_box(frame, det, cfg, T_world_jaws), choice=_taken(choice, cand))
         if est.found and (est.plug is not None or not cfg.remove_plug):
             return est
         first = first or est
         fallback = fallback or (est if est.found else None)
     return fallback or first
+
+
+def _taken(choice: CableChoice | None, cand: Candidate | None) -> CableChoice | None:
+    """``choice`` with the candidate whose cloud the estimate holds as its chosen cable: the
+    next frame's prior must be the cable taken (the one ending in its plug), not the detector's
+    first (a second cable beside it scored higher, and the next frame's region of interest
+    around it then held that cable alone)."""
+    if choice is None or cand is None or cand is choice.chosen:
+        return choice
+    return replace(choice, chosen=cand)
 
 
 def _cloud_in_box(
