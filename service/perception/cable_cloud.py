@@ -33,7 +33,6 @@ from service.perception.config import CableConfig
 from service.perception.detectors.classical import (
     ClassicalCableDetector,
     iter_candidate_detections,
-    iter_detections,
 )
 from service.perception.detectors.protocol import CableDetector, Detection
 from service.perception.held_plug_pixels import with_plug_pixels
@@ -41,6 +40,8 @@ from service.perception.held_stretch import held_stretch
 from service.perception.scratch import scratch
 
 MAX_BOXES = 3  # detections tried, best first
+PINHOLE_PX = 3  # the body's holes this wide or narrower are filled (body_outline)
+_PINHOLE_WINDOW = np.ones((PINHOLE_PX, PINHOLE_PX), np.uint8)
 CROP_MARGIN_PX = 48  # exact for local radii below 0.955 x 48 = 45.8 px (distance_at)
 CHAMFER_A_3 = 0.955  # OpenCV's 3x3 DIST_L2 step along a row or column
 
@@ -140,6 +141,15 @@ def distance_at_whole(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndar
     return dist[v, u]
 
 
+def body_outline(body: np.ndarray) -> None:
+    """Fill the dark body's pinholes in place (a ``PINHOLE_PX`` closing): a plug or cable
+    pixel painted out (a depth dropout while the gripper holds the cable, ``node.mask_arm``)
+    or lit by a highlight is inside the silhouette, and a distance transform would take it for
+    an edge: the held black plug, a third of its returns dropped, measured a third thinner
+    than it is and was no longer told from the cable by its thickness (``cable_plug``)."""
+    cv2.morphologyEx(body, cv2.MORPH_CLOSE, _PINHOLE_WINDOW, dst=body)
+
+
 def center_index(n: int) -> int:
     """The middle of n pixels ordered top to bottom, left to right (the paper's center pixel)."""
     return n // 2
@@ -165,25 +175,35 @@ def extract_cable_cloud(
         choice = detector.find(frame, prior)
         if not choice.found:
             return CableEstimate(found=False, reason=choice.reason, choice=choice)
-        if T_world_jaws is None:
-            dets = iter_detections(frame.color, choice)
-        else:  # held: the plug may be wider than the detector's widest cable (held_plug_pixels)
-            dets = (
-                with_plug_pixels(frame, c, d, T_world_jaws, cfg.plug_length_m)
-                for c, d in iter_candidate_detections(frame.color, choice)
+        pairs = iter_candidate_detections(frame.color, choice)
+        if T_world_jaws is not None:  # held: the plug may be wider than the detector's widest
+            pairs = (  # cable (held_plug_pixels)
+                (c, with_plug_pixels(frame, c, d, T_world_jaws, cfg.plug_length_m))
+                for c, d in pairs
             )
     else:
         dets = detector.detect(frame.color)[:MAX_BOXES]
         if not dets:
             return CableEstimate(found=False, reason="detector found no cable")
+        pairs = ((None, d) for d in dets)
     first, fallback = None, None
-    for det in islice(dets, MAX_BOXES):
-        est = replace(_cloud_in_box(frame, det, cfg, T_world_jaws), choice=choice)
+    for cand, det in islice(pairs, MAX_BOXES):
+        est = replace(_cloud_in_box(frame, det, cfg, T_world_jaws), choice=_taken(choice, cand))
         if est.found and (est.plug is not None or not cfg.remove_plug):
             return est
         first = first or est
         fallback = fallback or (est if est.found else None)
     return fallback or first
+
+
+def _taken(choice: CableChoice | None, cand: Candidate | None) -> CableChoice | None:
+    """``choice`` with the candidate whose cloud the estimate holds as its chosen cable: the
+    next frame's prior must be the cable taken (the one ending in its plug), not the detector's
+    first (a second cable beside it scored higher, and the next frame's region of interest
+    around it then held that cable alone)."""
+    if choice is None or cand is None or cand is choice.chosen:
+        return choice
+    return replace(choice, chosen=cand)
 
 
 def _cloud_in_box(
@@ -234,7 +254,9 @@ def _cloud_in_box(
     idx = np.flatnonzero(keep)  # take by index: boolean row selection is 3x slower
     pts, plug = np.ascontiguousarray(p.take(idx, axis=1).T), None
     if cfg.remove_plug:
-        # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f)
+        # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f);
+        # the edge is the silhouette's outline: its pinholes are not edges (body_outline)
+        body_outline(px.body)
         uk, vk, scale = uu.take(idx), vv.take(idx), z_axis.take(idx) / frame.intrinsics.fx
 
         def radius_m(i: np.ndarray) -> np.ndarray:
