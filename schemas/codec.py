@@ -68,7 +68,22 @@ _HEADS: dict[Any, bytes] = {}  # (dtype, shape) -> the ext header of a little-en
 _SHAPES: dict[bytes, tuple[np.dtype, tuple[int, ...], int, int]] = {}  # header -> its parse
 _CACHE_MAX = 1024  # bounded: point clouds change length every frame
 _SMALL_BYTES = 1024  # below this a copy via tobytes is cheaper than a join over a view
+_SPLICE_BYTES = 64 << 10  # a top-level array this large is copied once, into the output
 _ExtType = msgpack.ExtType
+
+
+class _BigArray:
+    """A large array's ext header and its C-order bytes, not yet copied: :func:`pack` splices
+    the bytes into the output (one copy) instead of msgpack copying them twice."""
+
+    __slots__ = ("head", "data")
+
+    def __init__(self, head: bytes, data: memoryview) -> None:
+        self.head = head
+        self.data = data
+
+    def ext(self) -> msgpack.ExtType:
+        return tuple.__new__(_ExtType, (NDARRAY_EXT, b"".join((self.head, self.data))))
 
 
 def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
@@ -94,10 +109,13 @@ def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
         _remember(_HEADS, key, head)
     if arr.nbytes < _SMALL_BYTES:
         return tuple.__new__(_ExtType, (NDARRAY_EXT, head + arr.tobytes()))
-    return tuple.__new__(_ExtType, (NDARRAY_EXT, b"".join((head, np.ascontiguousarray(arr).data))))
+    big = _BigArray(head, np.ascontiguousarray(arr).data.cast("B"))
+    return big if arr.nbytes >= _SPLICE_BYTES else big.ext()
 
 
 def _default(obj: Any) -> Any:
+    if type(obj) is _BigArray:  # not at the top level of the map: packed by msgpack
+        return obj.ext()
     if isinstance(obj, np.ndarray):
         return _pack_array(obj)
     if isinstance(obj, np.generic):
@@ -117,7 +135,18 @@ def _unpack_array(code: int, data: bytes) -> Any:
     return _unpack_array_checked(code, data)
 
 
-def _unpack_array_checked(code: int, data: bytes) -> Any:
+def _unpack_array_view(code: int, data: bytes) -> Any:
+    """As :func:`_unpack_array`, but a read-only view on the ext's bytes (no copy)."""
+    if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
+        end = 2 + data[0] + 8 * data[1 + data[0]]
+        known = _SHAPES.get(data[:end])
+        if known is not None and len(data) - end == known[3]:
+            dt, shape, count, _ = known
+            return np.frombuffer(data, dtype=dt, count=count, offset=end).reshape(shape)
+    return _unpack_array_checked(code, data, copy=False)
+
+
+def _unpack_array_checked(code: int, data: bytes, copy: bool = True) -> Any:
     if code != NDARRAY_EXT:
         raise _WireError(f"unknown msgpack extension type {code}, expected {NDARRAY_EXT}")
     try:
@@ -143,7 +172,8 @@ def _unpack_array_checked(code: int, data: bytes) -> Any:
             f"array of shape {shape} and dtype {dtype} needs {want} bytes, got {len(data) - off}"
         )
     _remember(_SHAPES, bytes(data[:off]), (dt, shape, count, want))
-    return np.frombuffer(data, dtype=dt, count=count, offset=off).copy().reshape(shape)
+    arr = np.frombuffer(data, dtype=dt, count=count, offset=off)
+    return (arr.copy() if copy else arr).reshape(shape)
 
 
 def encode_dict(msg: Message) -> dict[str, Any]:
@@ -156,17 +186,40 @@ _local = threading.local()  # a Packer per thread: one is not thread-safe, build
 
 
 def pack(body: dict[str, Any]) -> bytes:
-    """Pack a map from :func:`encode_dict`."""
+    """Pack a map from :func:`encode_dict`. Large top-level arrays (camera images, clouds) are
+    spliced in: their bytes are copied once, into the output, the same bytes msgpack gives."""
     packer = getattr(_local, "packer", None)
     if packer is None:
         packer = _local.packer = msgpack.Packer(
             default=_default, use_bin_type=True, datetime=False, autoreset=True
         )
     try:
+        for v in body.values():
+            if type(v) is _BigArray:
+                return _pack_spliced(packer, body)
         return packer.pack(body)
     except BaseException:
         packer.reset()  # a failed pack can leave bytes behind in its buffer
         raise
+
+
+def _pack_spliced(packer: msgpack.Packer, body: dict[str, Any]) -> bytes:
+    """The map as msgpack packs it, each large array's ext written as msgpack's ext 32 (type
+    0xc9, u32 big-endian length, the type code) followed by its bytes, all joined once."""
+    parts: list[Any] = [packer.pack_map_header(len(body))]
+    for k, v in body.items():
+        parts.append(packer.pack(k))
+        if type(v) is _BigArray:
+            n = len(v.head) + v.data.nbytes
+            if n >= 1 << 32:
+                raise ValueError(f"cannot encode an array of {n} bytes: msgpack's limit is 4 GiB")
+            parts += (_EXT32.pack(0xC9, n, NDARRAY_EXT), v.head, v.data)
+        else:
+            parts.append(packer.pack(v))
+    return b"".join(parts)
+
+
+_EXT32 = struct.Struct(">BIb")
 
 
 def encode(msg: Message) -> bytes:
@@ -176,13 +229,12 @@ def encode(msg: Message) -> bytes:
     return pack(encode_dict(msg))
 
 
-def _unpack(data: bytes, key: str) -> dict[str, Any]:
+def _unpack(data: bytes, key: str, copy: bool = True) -> dict[str, Any]:
     if not isinstance(data, bytes | bytearray | memoryview):
         raise DecodeError(key, f"expected bytes, got {type(data).__name__}")
+    hook = _unpack_array if copy else _unpack_array_view
     try:
-        body = msgpack.unpackb(
-            data, ext_hook=_unpack_array, raw=False, strict_map_key=True, use_list=True
-        )
+        body = msgpack.unpackb(data, ext_hook=hook, raw=False, strict_map_key=True, use_list=True)
     except _WireError as e:
         raise DecodeError(key, str(e)) from None
     except msgpack.ExtraData:
@@ -251,14 +303,23 @@ def _registry() -> dict[str, type[Message]]:
     return found
 
 
+_SCHEMAS: dict[str, type[Message]] = {}  # the registry, rebuilt when a name is not in it
+
+
 def schema_named(name: str) -> type[Message] | None:
     """The message class whose ``SCHEMA`` is ``name`` (any imported Message subclass)."""
-    return _registry().get(name)
+    cls = _SCHEMAS.get(name)
+    if cls is None:  # a class imported since, or no such schema
+        _SCHEMAS.update(_registry())
+        cls = _SCHEMAS.get(name)
+    return cls
 
 
-def decode_any(data: bytes, key: str = "") -> Message:
-    """The message in ``data``, of whichever schema its ``"schema"`` entry names."""
-    body = _unpack(data, key)
+def decode_any(data: bytes, key: str = "", *, copy: bool = True) -> Message:
+    """The message in ``data``, of whichever schema its ``"schema"`` entry names. With
+    ``copy=False`` its arrays are read-only views on the decoded payload (for a reader that
+    only looks at them: no copy of a camera frame's pixels)."""
+    body = _unpack(data, key, copy)
     name = body.get("schema")
     schema = schema_named(name) if isinstance(name, str) else None
     if schema is None:

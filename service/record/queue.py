@@ -1,7 +1,9 @@
 """A queue bounded by bytes between the bus's threads and the writer thread.
 
 ``put`` never blocks: a message that does not fit is refused (the caller counts it), so a slow
-disk costs recorded messages, never time on the bus's or the event loop's threads.
+disk costs recorded messages, never time on the bus's or the event loop's threads. A reader
+takes one item (``get``: woken by each put) or everything waiting (``get_all``: woken only by
+``close``, so a writer that drains every few milliseconds costs no wake-up per message).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ class ByteQueue:
         self._items: collections.deque[tuple[Any, int]] = collections.deque()
         self._cond = threading.Condition()
         self._closed = False
+        self._waiting = 0  # readers in get(), the only ones a put wakes
 
     def put(self, item: Any, size: int) -> bool:
         """Queue ``item``; False (nothing queued) when it does not fit or the queue is closed."""
@@ -28,7 +31,8 @@ class ByteQueue:
                 return False
             self._items.append((item, size))
             self.bytes += size
-            self._cond.notify()
+            if self._waiting:
+                self._cond.notify()
         return True
 
     def get(self, timeout_s: float) -> Any | None:
@@ -36,12 +40,27 @@ class ByteQueue:
         empty."""
         with self._cond:
             if not self._items and not self._closed:
-                self._cond.wait(timeout_s)
+                self._waiting += 1
+                try:
+                    self._cond.wait(timeout_s)
+                finally:
+                    self._waiting -= 1
             if not self._items:
                 return None
             item, size = self._items.popleft()
             self.bytes -= size
             return item
+
+    def get_all(self, wait_s: float) -> list[Any]:
+        """Everything waiting, oldest first, after waiting ``wait_s`` (less once closed: then
+        at once); an empty list when nothing came."""
+        with self._cond:
+            if wait_s > 0 and not self._closed:
+                self._cond.wait(wait_s)
+            items = [item for item, _ in self._items]
+            self._items.clear()
+            self.bytes = 0
+            return items
 
     def close(self) -> None:
         """No more puts; ``get`` drains what is left, then returns None."""

@@ -10,10 +10,11 @@
 A Zenoh subscriber per key expression (on Zenoh's threads) copies each sample's bytes, stamps
 it with the clock (the file's log time) and queues it; it never blocks and never decodes: a
 message that does not fit the queue (``queue_mb``) is dropped and counted. One writer thread
-drains the queue: every message goes to its lossless channel (``raw``), the viewed ones also
-through ``views`` to Foxglove's schemas. The channels live in a foxglove-sdk ``Context`` whose
-sinks are the MCAP file (foxglove-sdk's writer) and, with ``[viewer]``, the WebSocket server:
-both see the same channels. The event loop and the 100 Hz control loop never wait for any of it.
+drains the queue in batches (every 20 ms): every message goes to its lossless channel
+(``raw``), the viewed ones also through ``views`` to Foxglove's schemas. The channels live in
+a foxglove-sdk ``Context`` whose sinks are the MCAP file (foxglove-sdk's writer) and, with
+``[viewer]``, the WebSocket server: both see the same channels. The event loop and the 100 Hz
+control loop never wait for any of it.
 
 Only samples put on the bus are recorded (not queries, replies or liveliness tokens).
 """
@@ -34,6 +35,7 @@ from foxglove import Context, open_mcap
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from service.bus.ratelog import RateLimitedLog
+from service.record.buffers import keep_freed_buffers
 from service.record.config import RecordConfig, ViewerConfig
 from service.record.keys import check_key_expr
 from service.record.queue import ByteQueue
@@ -47,6 +49,7 @@ PROFILE = "cableplug"
 
 _COMPRESSION = {"none": None, "lz4": MCAPCompression.Lz4, "zstd": MCAPCompression.Zstd}
 _SIZE_CHECK_S = 0.5
+_BATCH_S = 0.02  # the writer drains the queue at most this often
 
 
 def resolve_path(template: str, now: datetime.datetime | None = None) -> Path:
@@ -129,6 +132,7 @@ class Recorder:
     def start(self) -> Recorder:
         """Open the sinks, start the writer thread, subscribe. Errors (a file that cannot be
         created, a port in use) raise before anything is subscribed."""
+        keep_freed_buffers()  # frame-sized buffers reused, not faulted in again per message
         if self.path is not None:
             self._writer = open_mcap(
                 self.path,
@@ -178,21 +182,24 @@ class Recorder:
     # -- writer thread -------------------------------------------------------------------------
 
     def _drain(self) -> None:
+        """Every ``_BATCH_S`` (later when behind), everything queued: one wake-up per batch,
+        not per message."""
         _lower_priority(self.options.writer_nice)
         cpu0 = time.thread_time()
         next_check = time.monotonic() + _SIZE_CHECK_S
+        next_wake = time.monotonic()
         while True:
-            item = self._queue.get(0.2)
-            if item is None:
-                if self._queue.closed:
-                    break
-                continue
-            key, data, t_ns = item
-            try:
-                self._write(key, data, t_ns)
-            except Exception as e:  # a bad message must not stop the recording
-                self._ratelog.warning(f"write:{key}", f"record: {key}: {type(e).__name__}: {e}")
-            time.sleep(0)  # hand the GIL over between messages: the event loop waits least
+            now = time.monotonic()
+            next_wake = max(next_wake + _BATCH_S, now)
+            items = self._queue.get_all(next_wake - now)
+            if not items and self._queue.closed:
+                break
+            for key, data, t_ns in items:
+                try:
+                    self._write(key, data, t_ns)
+                except Exception as e:  # a bad message must not stop the recording
+                    self._ratelog.warning(f"write:{key}", f"record: {key}: {type(e).__name__}: {e}")
+                time.sleep(0)  # hand the GIL over between messages: the event loop waits least
             if time.monotonic() >= next_check:
                 next_check = time.monotonic() + _SIZE_CHECK_S
                 self._check_size()

@@ -38,7 +38,6 @@ from foxglove.channels import (
     CameraCalibrationChannel,
     FrameTransformsChannel,
     PointCloudChannel,
-    RawImageChannel,
     SceneUpdateChannel,
 )
 from foxglove.messages import (
@@ -109,6 +108,9 @@ def transform(stamp_ns: int, child: str, pose: Pose, parent: str = WORLD) -> Fra
 
 
 IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+ORIGIN = FoxPose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=IDENTITY)
+SAMPLE_SIZE = Vector3(x=0.006, y=0.006, z=0.006)
+TIP_SIZE = Vector3(x=0.012, y=0.012, z=0.012)
 
 
 def fox_pose(position_m: Any, quat_xyzw: Any = None) -> FoxPose:
@@ -119,6 +121,40 @@ def fox_pose(position_m: Any, quat_xyzw: Any = None) -> FoxPose:
         x, y, z, w = (float(v) for v in quat_xyzw)
         q = Quaternion(x=x, y=y, z=z, w=w)
     return FoxPose(position=Vector3(x=p[0], y=p[1], z=p[2]), orientation=q)
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n >= 0x80:
+        out.append((n & 0x7F) | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+_RAW_IMAGE_DATA = b"\x32"  # protobuf tag of foxglove.RawImage.data (field 6, bytes)
+_RAW_IMAGE_FRAME_ID = b"\x3a"  # ... of frame_id (field 7, string)
+
+
+def raw_image_bytes(
+    stamp_ns: int, frame_id: str, width: int, height: int, encoding: str, step: int, pixels: Any
+) -> bytes:
+    """A ``foxglove.RawImage`` in its protobuf encoding, the same bytes as
+    ``RawImage(...).encode()``, with ``pixels`` (a C-contiguous array, e.g. a view on the
+    recorded message) copied once, into the result: foxglove's message object would copy
+    them into itself and again into its encoding. The fields before ``data`` are encoded by
+    foxglove; ``data`` and ``frame_id`` (fields 6 and 7) are appended in field order."""
+    head = RawImage(
+        timestamp=timestamp(stamp_ns), width=width, height=height, encoding=encoding, step=step
+    ).encode()
+    view = memoryview(pixels).cast("B")
+    fid = frame_id.encode()
+    parts = [head]
+    if view.nbytes:
+        parts += (_RAW_IMAGE_DATA, _varint(view.nbytes), view)
+    if fid:
+        parts += (_RAW_IMAGE_FRAME_ID, _varint(len(fid)), fid)
+    return b"".join(parts)
 
 
 def _json_schema(title: str, properties: dict[str, Any]) -> dict[str, Any]:
@@ -182,7 +218,6 @@ JSON_SCHEMAS: dict[str, dict[str, Any]] = {
 }
 
 _TYPED = {
-    "image": RawImageChannel,
     "calibration": CameraCalibrationChannel,
     "cloud": PointCloudChannel,
     "scene": SceneUpdateChannel,
@@ -236,7 +271,7 @@ class Views:
         if not self._due(key, log_time_ns, period):
             return
         try:
-            msg = decode_any(data, key)
+            msg = decode_any(data, key, copy=False)  # views only read: arrays are not copied
         except DecodeError as e:
             self.errors += 1
             _ratelog.warning(f"view:{key}", f"record: no Foxglove view of {key}: {e.reason}")
@@ -252,6 +287,13 @@ class Views:
         if ch is None:
             if kind == "json":
                 ch = Channel(topic, schema=JSON_SCHEMAS[topic], context=self.context)
+            elif kind == "image":  # RawImageChannel's schema; messages from raw_image_bytes
+                ch = Channel(
+                    topic,
+                    schema=RawImage.get_schema(),
+                    message_encoding="protobuf",
+                    context=self.context,
+                )
             else:
                 ch = _TYPED[kind](topic, context=self.context)
             self._channels[topic] = ch
@@ -278,42 +320,14 @@ class Views:
     def _frame(self, m: CameraFrame, t: int) -> None:
         s, fid, k = m.header.stamp_ns, m.header.frame_id, m.intrinsics
         base = f"/camera/{m.camera}"
-        ts = timestamp(s)
-        self._log(
-            f"{base}/color",
-            "image",
-            RawImage(
-                timestamp=ts,
-                frame_id=fid,
-                width=k.width,
-                height=k.height,
-                encoding="rgb8",
-                step=3 * k.width,
-                data=np.ascontiguousarray(m.color).tobytes(),
-            ),
-            t,
-        )
+        image = raw_image_bytes(s, fid, k.width, k.height, "rgb8", 3 * k.width, m.color)
+        self._log(f"{base}/color", "image", image, t)
         if self.depth_images:
-            self._depth(m, f"{base}/depth", t)
+            depth = np.ascontiguousarray(m.depth_m, dtype="<f4")
+            image = raw_image_bytes(s, fid, k.width, k.height, "32FC1", 4 * k.width, depth)
+            self._log(f"{base}/depth", "image", image, t)
         self._calibration(m, f"{base}/calibration", t)
         self._tf([transform(s, fid, Pose.from_matrix(m.T_world_camera))], t)
-
-    def _depth(self, m: CameraFrame, topic: str, t: int) -> None:
-        k = m.intrinsics
-        self._log(
-            topic,
-            "image",
-            RawImage(
-                timestamp=timestamp(m.header.stamp_ns),
-                frame_id=m.header.frame_id,
-                width=k.width,
-                height=k.height,
-                encoding="32FC1",
-                step=4 * k.width,
-                data=np.ascontiguousarray(m.depth_m, dtype="<f4").tobytes(),
-            ),
-            t,
-        )
 
     def _calibration(self, m: CameraFrame, topic: str, t: int) -> None:
         k = m.intrinsics
@@ -345,7 +359,7 @@ class Views:
             PointCloud(
                 timestamp=timestamp(m.header.stamp_ns),
                 frame_id=WORLD,
-                pose=fox_pose((0.0, 0.0, 0.0)),
+                pose=ORIGIN,
                 point_stride=12,
                 fields=[
                     PackedElementField(name=n, offset=4 * i, type=f32) for i, n in enumerate("xyz")
@@ -388,7 +402,7 @@ class Views:
 
     def _model(self, m: CableModel, t: int) -> None:
         s = m.header.stamp_ns
-        xyz = [tuple(float(v) for v in p) for p in m.samples_m]
+        xyz = m.samples_m.tolist()  # Python floats in one call
         pts = [Point3(x=x, y=y, z=z) for x, y, z in xyz]
         color = CABLE_COLOR if m.valid else INVALID_COLOR
         lines = (
@@ -398,21 +412,23 @@ class Views:
                     thickness=0.004,
                     points=pts,
                     color=color,
-                    pose=fox_pose((0.0, 0.0, 0.0)),
+                    pose=ORIGIN,
                 )
             ]
             if len(pts) >= 2
             else []
         )
-        size = Vector3(x=0.006, y=0.006, z=0.006)
-        spheres = [SpherePrimitive(pose=fox_pose(p), size=size, color=SAMPLE_COLOR) for p in xyz]
+        spheres = [
+            SpherePrimitive(
+                pose=FoxPose(position=Vector3(x=x, y=y, z=z), orientation=IDENTITY),
+                size=SAMPLE_SIZE,
+                color=SAMPLE_COLOR,
+            )
+            for x, y, z in xyz
+        ]
         if m.plug_tip_m is not None:
             spheres.append(
-                SpherePrimitive(
-                    pose=fox_pose(m.plug_tip_m),
-                    size=Vector3(x=0.012, y=0.012, z=0.012),
-                    color=PLUG_COLOR,
-                )
+                SpherePrimitive(pose=fox_pose(m.plug_tip_m), size=TIP_SIZE, color=PLUG_COLOR)
             )
         entity = SceneEntity(
             timestamp=timestamp(s),

@@ -32,3 +32,35 @@ def test_a_waiting_reader_wakes_on_a_put_from_another_thread() -> None:
     q.put("x", 1)
     t.join(30.0)
     assert got == ["x"]
+
+
+def test_get_all_takes_everything_in_order_and_frees_its_bytes() -> None:
+    q = ByteQueue(max_bytes=10)
+    for i in range(5):
+        assert q.put(i, 2)
+    assert not q.put(5, 1)  # full
+    assert q.get_all(0.0) == [0, 1, 2, 3, 4]
+    assert q.bytes == 0 and len(q) == 0 and q.get_all(0.0) == []
+    assert q.put(6, 10)
+
+
+def test_get_all_returns_at_once_when_closed_with_what_is_left() -> None:
+    q = ByteQueue(max_bytes=100)
+    q.put("a", 1)
+    got = []
+    q.close()
+    t = threading.Thread(target=lambda: got.append(q.get_all(3600.0)))  # would wait an hour
+    t.start()
+    t.join(30.0)
+    assert got == [["a"]] and q.get_all(3600.0) == []
+
+
+def test_a_waiting_get_all_wakes_on_close_from_another_thread() -> None:
+    q = ByteQueue(max_bytes=100)
+    got = []
+    t = threading.Thread(target=lambda: got.append(q.get_all(3600.0)))
+    t.start()
+    q.put("x", 1)
+    q.close()
+    t.join(30.0)
+    assert got == [["x"]]

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from foxglove import Context, open_mcap
+from foxglove.messages import RawImage
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from schemas.base import Header, Pose
 from schemas.codec import encode
-from schemas.messages import CableModel, ControlGoal, GoalKind
-from service.record.views import Views
+from schemas.messages import CableModel, CameraFrame, CameraIntrinsics, ControlGoal, GoalKind
+from service.record.views import Views, raw_image_bytes, timestamp
 
 
 def _decode_all(path):
@@ -79,3 +81,52 @@ def test_a_message_that_does_not_decode_is_counted_not_raised(tmp_path) -> None:
     views = Views(ctx)
     views.handle("model/cable", b"\x93not a map", 1)
     assert views.errors == 1 and not views.counts
+
+
+def _frame() -> CameraFrame:
+    rng = np.random.default_rng(3)
+    h, w = 48, 64
+    T = np.eye(4)
+    T[:3, 3] = (0.2, -0.1, 0.5)
+    return CameraFrame(
+        header=Header(stamp_ns=1_500_000_123, frame_id="wrist_optical"),
+        camera="wrist",
+        intrinsics=CameraIntrinsics(width=w, height=h, fx=60.0, fy=61.0, cx=32.0, cy=24.0),
+        T_world_camera=T,
+        color=rng.integers(0, 256, (h, w, 3), dtype=np.uint8),
+        depth_m=rng.uniform(0.1, 2.0, (h, w)).astype(np.float32),
+    )
+
+
+def test_a_frame_gives_its_pixels_and_depth_as_they_travelled(tmp_path) -> None:
+    frame = _frame()
+    ctx = Context()
+    path = tmp_path / "v.mcap"
+    writer = open_mcap(path, context=ctx)
+    Views(ctx, depth_images=True).handle("camera/wrist/frame", encode(frame), 123)
+    writer.close()
+    out = dict(_decode_all(path))
+    color, depth = out["/camera/wrist/color"], out["/camera/wrist/depth"]
+    for img, enc, step in ((color, "rgb8", 3 * 64), (depth, "32FC1", 4 * 64)):
+        assert (img.width, img.height, img.encoding, img.step) == (64, 48, enc, step)
+        assert img.frame_id == "wrist_optical"
+        assert (img.timestamp.seconds, img.timestamp.nanos) == (1, 500_000_123)
+    assert color.data == frame.color.tobytes()
+    assert depth.data == frame.depth_m.astype("<f4").tobytes()
+    assert out["/camera/wrist/calibration"].K[0] == 60.0
+
+
+@pytest.mark.parametrize("frame_id", ["", "wrist_optical", "caméra"])
+@pytest.mark.parametrize("nbytes", [0, 1, 127, 128, 300_000])  # varint lengths of 1 to 3 bytes
+def test_raw_image_bytes_are_foxglove_s_own_encoding(frame_id: str, nbytes: int) -> None:
+    pixels = (np.arange(nbytes) % 251).astype(np.uint8)
+    want = RawImage(
+        timestamp=timestamp(12_000_000_345),
+        frame_id=frame_id,
+        width=640,
+        height=480,
+        encoding="rgb8",
+        step=1920,
+        data=pixels.tobytes(),
+    ).encode()
+    assert raw_image_bytes(12_000_000_345, frame_id, 640, 480, "rgb8", 1920, pixels) == want

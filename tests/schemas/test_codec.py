@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from message_strategies import models, same
 
 from schemas.base import Header, Message
-from schemas.codec import NDARRAY_EXT, DecodeError, decode, decode_any, encode
+from schemas.codec import NDARRAY_EXT, DecodeError, decode, decode_any, encode, encode_dict, pack
 from schemas.messages import ALL_MESSAGES, CableCloud, TaskRequest, TaskStatus
 
 KEY = "cableplug/test/k"
@@ -234,3 +234,30 @@ def test_a_failed_encode_leaves_nothing_behind_for_the_next() -> None:
     with pytest.raises(TypeError, match="cannot encode an array of dtype object"):
         encode(bad)
     assert encode(cloud()) == good
+
+
+@pytest.mark.parametrize("n", [1, 5461, 5462, 20_000])  # 5462 points: the first spliced size
+def test_large_arrays_are_packed_exactly_as_msgpack_packs_them(n: int) -> None:
+    msg = cloud(n)
+    body = msgpack.unpackb(encode(msg), raw=False)  # the ext as msgpack reads it back
+    assert body["points_m"] == ext("<f4", (n, 3), msg.points_m.tobytes())
+    assert encode(msg) == msgpack.packb(body, use_bin_type=True)
+
+
+def test_a_large_array_below_the_top_level_is_packed_by_msgpack() -> None:
+    msg = cloud(20_000)
+    body = encode_dict(msg)
+    body["nested"] = {"points": body["points_m"]}  # not at the top: no splice
+    want = msgpack.unpackb(encode(msg), raw=False)
+    want["nested"] = {"points": want["points_m"]}
+    assert pack(body) == msgpack.packb(want, use_bin_type=True)
+
+
+def test_decode_any_without_copies_gives_read_only_views_of_the_same_values() -> None:
+    msg = cloud(20_000)
+    wire = encode(msg)
+    view = decode_any(wire, KEY, copy=False)
+    assert np.array_equal(view.points_m, msg.points_m) and not view.points_m.flags.writeable
+    assert same(view, decode_any(wire, KEY))
+    with pytest.raises(DecodeError, match="needs 240000 bytes"):
+        decode_any(tampered(points_m=ext("<f4", (20_000, 3), b"\0" * 12)), KEY, copy=False)
