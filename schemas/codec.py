@@ -194,9 +194,8 @@ def pack(body: dict[str, Any]) -> bytes:
             default=_default, use_bin_type=True, datetime=False, autoreset=True
         )
     try:
-        for v in body.values():
-            if type(v) is _BigArray:
-                return _pack_spliced(packer, body)
+        if _BigArray in map(type, body.values()):
+            return _pack_spliced(packer, body)
         return packer.pack(body)
     except BaseException:
         packer.reset()  # a failed pack can leave bytes behind in its buffer

@@ -336,19 +336,6 @@ def _after_validators(cls: type[BaseModel]) -> dict[str, list[Callable[[Any], An
     return found
 
 
-def _with_validators(conv: Convert, funcs: list[Callable[[Any], Any]]) -> Convert:
-    def check(v: Any) -> Any:
-        x = conv(v)
-        try:
-            for f in funcs:
-                x = f(x)
-        except (ValueError, AssertionError):
-            raise _REJECT from None
-        return x
-
-    return check
-
-
 def _default(field: Any) -> tuple[Any, Callable[[], Any] | None]:
     """(a default used as is, None) or (None, a factory called per message), as pydantic does
     (hashable defaults shared, others copied)."""
@@ -374,74 +361,85 @@ def validator(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any] | None:
 
 
 def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
+    env: dict[str, Any] = {
+        "R": _REJECT,
+        "M": _MISSING,
+        "new": object.__new__,
+        "isfinite": _isfinite,
+        "setattr": _setattr,
+        "MAXI": _MAX_EXACT_INT,
+    }
+    lines = ["def check(body):"]
+    lines += ["    " + ln for ln in _model_code(cls, "body", "obj", env, "")]
+    lines.append("    return obj")
+    exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
+    return env["check"]
+
+
+def _model_code(cls: type[BaseModel], src: str, dst: str, env: dict[str, Any], p: str) -> list[str]:
+    """Statements that check the wire map in ``src`` and build the instance into ``dst``;
+    ``p`` prefixes every name, so that nested models are checked inline (no call per model)."""
     config = cls.model_config
     if config.get("extra") != "forbid" or cls.__private_attributes__:
         raise Unsupported(f"{cls.__name__}: extra fields or private attributes")
-    if cls.model_post_init is not BaseModel.model_post_init:
-        raise Unsupported(f"{cls.__name__}: model_post_init")
+    if cls.model_post_init is not BaseModel.model_post_init or cls.__new__ is not object.__new__:
+        raise Unsupported(f"{cls.__name__}: model_post_init or __new__")
     if config.get("strict") or config.get("allow_inf_nan", True):
         raise Unsupported(f"{cls.__name__}: strict mode or inf/NaN allowed")
     validators = _after_validators(cls)
     # mode="after" model validators (self -> self) run on the built instance, as pydantic does
     model_checks = [d.func for d in cls.__pydantic_decorators__.model_validators.values()]
-    env: dict[str, Any] = {
-        "MV": model_checks,
-        "R": _REJECT,
-        "M": _MISSING,
-        "new": cls.__new__,
-        "cls": cls,
-        "isfinite": _isfinite,
-        "setattr": _setattr,
-        "MAXI": _MAX_EXACT_INT,
-    }
-    lines = ["def check(body):", "    if type(body) is not dict:", "        raise R", "    n = 0"]
+    env[f"{p}cls"], env[f"{p}MV"] = cls, model_checks
+    lines = [f"if type({src}) is not dict:", "    raise R", f"{p}n = 0"]
     names = []
     for i, (name, f) in enumerate(cls.model_fields.items()):
         if f.alias not in (None, name) or f.validation_alias not in (None, name):
             raise Unsupported(f"{cls.__name__}.{name}: alias")
-        var = f"f{i}"
+        var = f"{p}f{i}"
         names.append((name, var))
-        lines.append(f"    {var} = body.get({name!r}, M)")
-        lines.append(f"    if {var} is not M:")
-        lines.append("        n += 1")
-        lines += ["        " + ln for ln in _field_code(f, var, env, validators.pop(name, []))]
+        lines.append(f"{var} = {src}.get({name!r}, M)")
+        lines.append(f"if {var} is not M:")
+        lines.append(f"    {p}n += 1")
+        lines += ["    " + ln for ln in _field_code(f, var, env, validators.pop(name, []))]
         if f.default is PydanticUndefined and f.default_factory is None:
-            lines += ["    else:", "        raise R"]
+            lines += ["else:", "    raise R"]
         else:
             default, factory = _default(f)
-            env[f"d{i}"] = default if factory is None else factory
-            lines += ["    else:", f"        {var} = d{i}" + ("()" if factory else "")]
+            env[f"{p}d{i}"] = default if factory is None else factory
+            lines += ["else:", f"    {var} = {p}d{i}" + ("()" if factory else "")]
     if validators:
         raise Unsupported(f"{cls.__name__}: validators of unknown fields {sorted(validators)}")
     values = ", ".join(f"{name!r}: {var}" for name, var in names)
     lines += [
-        "    if n != len(body):",
-        "        raise R",  # a key that is not a field
-        "    obj = new(cls)",
-        f"    setattr(obj, '__dict__', {{{values}}})",
-        "    setattr(obj, '__pydantic_fields_set__', set(body))",
-        "    setattr(obj, '__pydantic_extra__', None)",
-        "    setattr(obj, '__pydantic_private__', None)",
+        f"if {p}n != len({src}):",
+        "    raise R",  # a key that is not a field
+        f"{p}fs = set({src})",
+        f"{dst} = new({p}cls)",
+        f"setattr({dst}, '__dict__', {{{values}}})",
+        f"setattr({dst}, '__pydantic_fields_set__', {p}fs)",
+        f"setattr({dst}, '__pydantic_extra__', None)",
+        f"setattr({dst}, '__pydantic_private__', None)",
     ]
     if model_checks:
         lines += [
-            "    try:",
-            "        for mv in MV:",
-            "            obj = mv(obj)",
-            "    except (ValueError, AssertionError):",
-            "        raise R from None",
+            "try:",
+            f"    for mv in {p}MV:",
+            f"        {dst} = mv({dst})",
+            "except (ValueError, AssertionError):",
+            "    raise R from None",
         ]
-    lines.append("    return obj")
-    exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
-    return env["check"]
+    return lines
 
 
 def _field_code(f: Any, var: str, env: dict[str, Any], funcs: list[Any]) -> list[str]:
     """Statements that check and convert ``var`` in place (raise R when they cannot vouch)."""
     code = _inline(f.annotation, tuple(f.metadata), var, env)
     if funcs:
-        env[f"v_{var}"] = _with_validators(lambda x: x, funcs)
-        code.append(f"{var} = v_{var}({var})")
+        code.append("try:")
+        for k, func in enumerate(funcs):
+            env[f"v_{var}_{k}"] = func
+            code.append(f"    {var} = v_{var}_{k}({var})")
+        code += ["except (ValueError, AssertionError):", "    raise R from None"]
     return code
 
 
@@ -474,7 +472,20 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
             "    raise R",
             *_inline_bounds(meta, var, env),
         ]
+    if isinstance(tp, type) and issubclass(tp, BaseModel) and not meta:
+        return _model_code(tp, var, var, env, f"{var}_")
     env[f"c_{var}"] = _convert(tp, meta)
+    if origin is tuple and 0 < len(args) <= 4 and all(a is float for a in args) and not meta:
+        # the common case (positions, quaternions) inline; ints, NaN, ... by the converter
+        items = [f"{var}[{k}]" for k in range(len(args))]
+        floats = " and ".join(f"type({x}) is float" for x in items)
+        return [
+            f"if type({var}) is list and len({var}) == {len(args)} and {floats} "
+            f"and isfinite({' + '.join(items)}):",
+            f"    {var} = ({', '.join(items)},)",
+            "else:",
+            f"    {var} = c_{var}({var})",
+        ]
     return [f"{var} = c_{var}({var})"]
 
 
@@ -531,14 +542,63 @@ def _dump_any(v: Any, pack_array: Convert) -> Any:
 
 @functools.cache
 def dumper(cls: type[BaseModel], pack_array: Convert) -> Callable[[BaseModel], dict[str, Any]]:
-    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed."""
-    fields = [
-        (name, _dump_for(f.annotation, tuple(f.metadata), pack_array))
-        for name, f in cls.model_fields.items()
-    ]
+    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed: one
+    generated function per class, nested models of their declared class dumped inline."""
+    env: dict[str, Any] = {"ndarray": np.ndarray, "pa": pack_array, "dump_any": _dump_any}
+    lines = ["def dump(m):"]
+    out = _dump_model_code(cls, "m", lines, env, "    ", [0])
+    lines.append(f"    return {out}")
+    exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
+    return env["dump"]
 
-    def dump(m: BaseModel) -> dict[str, Any]:
-        d = m.__dict__
-        return {name: (d[name] if c is None else c(d[name])) for name, c in fields}
 
-    return dump
+def _dump_model_code(
+    cls: type[BaseModel], var: str, lines: list[str], env: dict[str, Any], ind: str, n: list[int]
+) -> str:
+    """Statements (appended to ``lines``) that dump the instance in ``var``; returns the
+    expression of its map. Nested models of exactly their declared class are inlined; another
+    class (a subclass) goes by its runtime type, as :func:`_dump_any` does."""
+    n[0] += 1
+    d = f"d{n[0]}"
+    lines.append(f"{ind}{d} = {var}.__dict__")
+    items = []
+    for name, f in cls.model_fields.items():
+        value = f"{d}[{name!r}]"
+        expr = _dump_field_code(f.annotation, tuple(f.metadata), value, lines, env, ind, n)
+        items.append(f"{name!r}: {expr}")
+    return "{" + ", ".join(items) + "}"
+
+
+def _dump_field_code(
+    tp: Any,
+    meta: tuple[Any, ...],
+    value: str,
+    lines: list[str],
+    env: dict[str, Any],
+    ind: str,
+    n: list[int],
+) -> str:
+    if any(isinstance(m, ArraySpec) for m in meta):
+        return f"(pa({value}) if type({value}) is ndarray else {value})"
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is typing.Annotated:
+        return _dump_field_code(args[0], (*meta, *args[1:]), value, lines, env, ind, n)
+    optional = False
+    if origin in (typing.Union, types.UnionType):
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) == 1 and len(args) == 2:
+            tp, optional = rest[0], True
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        n[0] += 1
+        v, c = f"v{n[0]}", f"C{n[0]}"
+        env[c] = tp
+        lines.append(f"{ind}{v} = {value}")
+        lines.append(f"{ind}if type({v}) is {c}:")
+        inner = _dump_model_code(tp, v, lines, env, ind + "    ", n)
+        lines.append(f"{ind}    {v} = {inner}")
+        none = f"elif {v} is not None:" if optional else "else:"
+        lines += [f"{ind}{none}", f"{ind}    {v} = dump_any({v}, pa)"]
+        return v
+    if _dump_for(tp, meta, lambda x: x) is None:
+        return value  # scalars, enums, containers of scalars: as they are
+    return f"dump_any({value}, pa)"

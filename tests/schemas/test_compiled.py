@@ -261,3 +261,15 @@ def test_defaults_from_factories_are_fresh_per_message() -> None:
     a, b = decode(wire, SocketPose, KEY), decode(wire, SocketPose, KEY)
     a.candidates.append("x")  # type: ignore[arg-type]
     assert b.candidates == []
+
+
+@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_the_dumper_packs_to_the_bytes_of_model_dump(
+    cls: type[Message], data: st.DataObject
+) -> None:
+    msg = data.draw(models(cls))
+    want = {"schema": cls.SCHEMA, "version": cls.VERSION, **msg.model_dump(mode="python")}
+    packed = msgpack.packb(want, default=codec._default, use_bin_type=True, datetime=False)
+    assert encode(msg) == packed
