@@ -164,8 +164,8 @@ def unit_costs(
             LOOP_HZ,
             min(LOOP_HZ, view_hz),
         ),
-        "perception/cable_cloud": (cloud, hz["wrist"], hz["wrist"]),
-        "model/cable": (model, hz["wrist"], hz["wrist"]),
+        "perception/cable_cloud": (cloud, hz["wrist"], min(hz["wrist"], view_hz)),
+        "model/cable": (model, hz["wrist"], min(hz["wrist"], view_hz)),
         "control/status": (
             ControlStatus(header=h, goal_id=1, kind=GoalKind.ALIGN, state=GoalState.RUNNING),
             10.0,

@@ -31,8 +31,10 @@ class RecordConfig(Section):
     compression: of the file's chunks (``none`` costs least CPU; ``lz4`` ~4x smaller for ~3x the
     writer's CPU; ``zstd`` smaller and slower). image_rate_hz: the Foxglove image channels carry
     at most this many frames per second per camera (the raw frame channel keeps every frame).
-    view_rate_hz: the same for the other Foxglove views (`arm/state` and `control/twist` come
-    at 100 Hz; their plots are drawn at 50). depth_images: also the depth images as Foxglove
+    view_rate_hz: the same for the other Foxglove views (the 3D scene, the cloud, the joint and
+    twist plots; `arm/state` and `control/twist` come at 100 Hz, cloud and model at 30): 15
+    is smooth to the eye for motions as slow as this arm's, and the lossless channels keep
+    every message for `replay` and analysis. depth_images: also the depth images as Foxglove
     views (``/camera/{name}/depth``, 32FC1; about half the cost of the image views); the raw
     frames always have the depth. writer_nice: the writer thread's nice value above
     the service's (the 100 Hz loop goes first when the CPUs are busy; 0 keeps it equal).
@@ -46,7 +48,7 @@ class RecordConfig(Section):
     camera_frames: bool = False
     compression: Literal["none", "lz4", "zstd"] = "none"
     image_rate_hz: float = Field(default=5.0, gt=0.0, le=1000.0)
-    view_rate_hz: float = Field(default=50.0, gt=0.0, le=1000.0)
+    view_rate_hz: float = Field(default=15.0, gt=0.0, le=1000.0)
     depth_images: bool = False
     writer_nice: int = Field(default=10, ge=0, le=19)
 

@@ -233,7 +233,7 @@ class Views:
         self,
         context: Context,
         image_rate_hz: float = 5.0,
-        view_rate_hz: float = 50.0,
+        view_rate_hz: float = 15.0,
         depth_images: bool = True,
     ) -> None:
         self.context = context
