@@ -128,10 +128,9 @@ def _unpack_array(code: int, data: bytes) -> Any:
         end = 2 + data[0] + 8 * data[1 + data[0]]
         known = _SHAPES.get(data[:end])
         if known is not None and len(data) - end == known[3]:
-            dt, shape, count, nbytes = known
-            if nbytes < _SMALL_BYTES and len(shape) == 1:  # one numpy call: a writable copy
-                return np.frombuffer(bytearray(memoryview(data)[end:]), dtype=dt)
-            return np.frombuffer(data, dtype=dt, count=count, offset=end).copy().reshape(shape)
+            dt, shape, count, _ = known
+            arr = np.frombuffer(data, dtype=dt, count=count, offset=end).copy()  # writable
+            return arr if len(shape) == 1 else arr.reshape(shape)
     return _unpack_array_checked(code, data)
 
 
