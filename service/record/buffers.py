@@ -17,6 +17,7 @@ import ctypes
 import ctypes.util
 import logging
 import threading
+from typing import Any
 
 log = logging.getLogger("cableplug.record")
 
@@ -45,7 +46,7 @@ def keep_freed_buffers(mmap_mb: int = _MMAP_MAX_MB, trim_mb: int = 128) -> bool:
         return _done
 
 
-def _mallopt():  # type: ignore[no-untyped-def]
+def _mallopt() -> Any:
     name = ctypes.util.find_library("c")
     try:
         fn = ctypes.CDLL(name).mallopt if name else None

@@ -149,7 +149,7 @@ def raw_image_bytes(
     ).encode()
     view = memoryview(pixels).cast("B")
     fid = frame_id.encode()
-    parts = [head]
+    parts: list[bytes | memoryview] = [head]
     if view.nbytes:
         parts += (_RAW_IMAGE_DATA, _varint(view.nbytes), view)
     if fid:
