@@ -14,6 +14,9 @@ processes on the same bus.
 
 Supervision: a coroutine that raises is logged, the arm is stopped, the running task ends Failed
 with the reason, and the coroutine is restarted after a back-off; the service keeps answering.
+A node of another process whose ``health/{node}`` token goes (that process died, or the node
+crashed there) is treated the same way by a process that runs control or task: the arm is
+stopped and the running task fails with the reason.
 
 Shutdown (:meth:`Service.stop`): zero velocity first, then the coroutines are cancelled, then the
 drivers closed, then the simulated world, then the Zenoh session.
@@ -102,6 +105,7 @@ class Service:
         # T_world_ee by stamp, from `arm/state` on the bus: a camera on the hand is posed by it
         self._ee_poses = PoseHistory(size=int(cfg.control.rate_hz))
         self._pose_task: asyncio.Task[None] | None = None
+        self._peer_tasks: list[asyncio.Task[None]] = []  # watching the nodes of other processes
         self._stopped = False
         self._realtime: realtime.Applied | None = None
         self.ready = asyncio.Event()
@@ -153,6 +157,7 @@ class Service:
         self._realtime = realtime.apply(cfg.realtime, asyncio.get_running_loop(), self._realtime)
         for name, node in self.nodes.items():
             self._tasks[name] = asyncio.create_task(self._supervise(name, node.run), name=name)
+        self._watch_peers()
         if runs(cfg, "control"):
             await self._wait_first_arm_state()
         # everything start-up loaded (modules, models, kernels) out of the collector's reach
@@ -206,6 +211,33 @@ class Service:
             from service.record.live import frame_cameras
 
             self.nodes["perception"].publish_frames(frame_cameras(cfg))
+
+    def _watch_peers(self) -> None:
+        """With control or task here and other nodes in other processes: watch those nodes'
+        ``health/{node}`` tokens (``[service] nodes`` says which are elsewhere)."""
+        peers = [n for n in NODES if n not in self.nodes]
+        if not peers or not ({"control", "task"} & set(self.nodes)):
+            return
+        health = self.bus.health()
+        for node in peers:
+            self._peer_tasks.append(
+                asyncio.create_task(self._on_peer_loss(health, node), name=f"watch-{node}")
+            )
+
+    async def _on_peer_loss(self, health: Any, node: str) -> None:
+        """Each time ``node``'s token goes (its process died, its node crashed): stop the arm
+        (the running goal ends cancelled, the loop holds) and fail the running task with the
+        reason, as for a crash of a node of this process."""
+        forever_s = 1e9
+        while True:
+            await health.wait_alive(node, forever_s)
+            await health.wait_lost(node, forever_s)
+            reason = f"the {node} node is gone (health/{node} lost: its process died or crashed)"
+            log.error("%s: stopping the arm", reason)
+            await self._stop_arm()
+            task = self.nodes.get("task")
+            if task is not None:
+                task.fail_running(reason)
 
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
         reader = self.bus.latest("arm/state", ArmState)
@@ -276,11 +308,13 @@ class Service:
             return
         self._stopped = True
         self.notifier.stopping()
+        for watch in self._peer_tasks:
+            watch.cancel()
         await self._stop_arm(final=True)
         log.info("shutdown: arm stopped (zero velocity)")
         for task in self._tasks.values():
             task.cancel()
-        await asyncio.gather(*self._tasks.values(), return_exceptions=True)
+        await asyncio.gather(*self._tasks.values(), *self._peer_tasks, return_exceptions=True)
         await self._stack.aclose()
         log.info("shutdown: drivers closed")
         if self._world_task is not None:

@@ -159,57 +159,36 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
         await svc.stop()
 
 
-async def test_a_process_runs_its_nodes_only_and_commands_a_served_arm():
-    """``[service] nodes = ["control", "task"]`` with ``[arm] driver = "bus"``: the process runs
-    those two nodes (their tokens only), builds no world, and its control loop moves the arm
-    a `sim serve` world serves (the world's truth); its server's loss fails the running goal."""
-    from service.bus import MemoryBus
-    from service.clock import MonotonicClock
-    from sim.scenario import Scenario, make_world
-    from sim.serve import SimServer
-
-    robot = f"split{free_port()}"  # the process's memory network: a key space of its own
-    clock = MonotonicClock()
-    world = make_world(Scenario.from_seed(0), clock)
-    server_bus = MemoryBus.open(robot=robot, clock=clock)
-    server = SimServer(world, server_bus, clock, cameras=[])
-    await server.start()
+async def test_a_process_runs_its_nodes_only_and_stops_the_arm_when_a_peer_node_is_gone():
+    """``[service] nodes = ["control", "task"]``: the process runs those two nodes (their tokens
+    only); a perception node of another process (its token on a client's session) that dies
+    mid-move stops the arm (the goal ends cancelled; the simulator's truth), as a crash of a
+    node of this process would, and the next goal runs."""
+    port = free_port()
     cfg = ServiceConfig.model_validate(
-        {
-            "robot": robot,
-            "bus": {"backend": "memory"},
-            "service": {"nodes": ["control", "task"]},
-            "arm": {"driver": "bus"},
-        }
+        {"bus": loopback_config(port).model_dump(), "service": {"nodes": ["control", "task"]}}
     )
     svc = Service(cfg)
-    client = MemoryBus.open(robot=robot, clock=clock)
+    await svc.start()
+    client = Bus.open(loopback_config(connect_ports=[port]), robot=cfg.robot, clock=svc.clock)
     try:
-        await svc.start()
-        assert sorted(svc.nodes) == ["control", "task"] and svc.world is None
-        health = client.health()
-        async with asyncio.timeout(GUARD_S):
-            while not {"control", "task"} <= health.alive:
-                await asyncio.sleep(0.02)
-        assert health.alive == {"control", "task", "sim"}  # no perception, no modelling here
+        assert sorted(svc.nodes) == ["control", "task"]
+        perception = client.liveliness("perception")
+        await asyncio.sleep(0.5)
+        assert await asyncio.to_thread(_tokens, client) == ["control", "perception", "task"]
         states = client.latest("arm/state", ArmState)
-        q0 = world.truth().q_rad.copy()
-        await _move(client, svc, states, 2001, 0.4)
-        assert world.truth().q_rad[0] > q0[0]  # the served world's arm moved
-        # the simulator goes away mid-move: the goal fails with the reason, the arm stops
         statuses = client.subscribe("control/status", ControlStatus, maxsize=1000)
-        server._token.undeclare()
+        await _move(client, svc, states, 2000, 0.4)
+        perception.undeclare()
         async with asyncio.timeout(GUARD_S):
             while True:
                 st = await statuses.recv()
-                if st.goal_id == 2001 and st.state == GoalState.FAILED:
+                if st.goal_id == 2000 and st.state != GoalState.RUNNING:
                     break
-        assert "server is gone" in st.reason
-        async with asyncio.timeout(GUARD_S):
-            while np.any(world.truth().qdot_radps):
-                await asyncio.sleep(0.01)
+        assert st.state == GoalState.CANCELLED and st.reason == "arm stopped", st
+        await _until_at_rest(states)
+        assert np.max(np.abs(svc.world.truth().qdot_radps)) < AT_REST_RADPS
+        await _move(client, svc, states, 2001, -0.4)  # the next goal runs
     finally:
-        await svc.stop()
         client.close()
-        await server.stop()
-        server_bus.close()
+        await svc.stop()
