@@ -3,7 +3,8 @@
 The whole service runs in this process on the simulator at clock speed 1 (cameras rendering,
 perception, modelling, control, task), or with ``--split`` the simulator in its own process
 (``cableplug sim serve`` as a subprocess; the service's arm and cameras ``driver = "bus"``), the
-four nodes here; plug tasks run back to back, and ``--load N`` busy
+four nodes here, or with ``--split three`` perception and modelling in a second subprocess
+(``cableplug serve``) and control and task here; plug tasks run back to back, and ``--load N`` busy
 processes (``while True: pass``, each ending by itself after the run) load the CPUs beside it.
 Measured:
 
@@ -40,6 +41,11 @@ from service.cli.output import add_json_arg, progress, table, write_json
 from service.realtime import RealtimeConfig
 
 PERIOD_NS = 10_000_000
+SPLIT_WORDS = {
+    None: "simulator in this process",
+    "sim": "simulator in its own process",
+    "three": "three processes: simulator; control + task here; perception + modelling",
+}
 
 
 class RecordingSdk:
@@ -204,16 +210,17 @@ async def _tasks_back_to_back(svc: Any, stop: asyncio.Event, done: list[str]) ->
 
 
 def split_configs(
-    rt: RealtimeConfig, tmp: Path, sim_rt: RealtimeConfig | None = None
-) -> tuple[Any, Path]:
-    """``--split``: the service's configuration (all four nodes, the arm and both cameras
-    served on the bus) and the file of the `cableplug sim serve` it connects to (loopback;
-    its ``[realtime]`` priorities ``sim_rt``'s, default the service's)."""
-    sim_rt = sim_rt or rt
+    rt: RealtimeConfig, tmp: Path, sim_rt: RealtimeConfig | None = None, three: bool = False
+) -> tuple[Any, Path, Path | None]:
+    """``--split``: the service's configuration (the arm and both cameras served on the bus),
+    the file of the `cableplug sim serve` it connects to (loopback; its ``[realtime]``
+    priorities ``sim_rt``'s, default the service's) and, with ``three``, the file of a
+    `cableplug serve` running perception and modelling (this process: control and task)."""
     from service.bus.loopback import free_port, loopback_config
     from service.config import ServiceConfig
 
-    sim_port = free_port()
+    sim_rt = sim_rt or rt
+    sim_port, own_port, perception_port = free_port(), free_port(), free_port()
     robot = f"loop{sim_port}"
     sim_toml = tmp / "sim.toml"
     sim_toml.write_text(
@@ -221,22 +228,39 @@ def split_configs(
         f"[realtime]\npriority = {sim_rt.priority}\nworker_priority = {sim_rt.worker_priority}\n"
     )
     served = {"driver": "bus", "bus": {"request": True, "queue_frames": 1, "frame_timeout_s": 60}}
+    perception_toml = None
+    nodes = ["task", "control", "perception", "modeling"]
+    if three:
+        nodes = ["task", "control"]
+        perception_toml = tmp / "perception.toml"
+        perception_toml.write_text(
+            f'robot = "{robot}"\n[service]\nnodes = ["perception", "modeling"]\n[bus]\n'
+            f'listen = ["tcp/127.0.0.1:{perception_port}"]\n'
+            f'connect = ["tcp/127.0.0.1:{sim_port}", "tcp/127.0.0.1:{own_port}"]\n'
+            + "".join(
+                f'[cameras.{c}]\ndriver = "bus"\n[cameras.{c}.bus]\nrequest = true\n'
+                "queue_frames = 1\nframe_timeout_s = 60\n"
+                for c in ("wrist", "head")
+            )
+            + f"[realtime]\npriority = 0\nworkers = {rt.workers}\n"
+        )
     cfg = ServiceConfig.model_validate(
         {
             "robot": robot,
-            "bus": loopback_config(connect_ports=[sim_port]).model_dump(),
+            "service": {"nodes": nodes},
+            "bus": loopback_config(own_port, connect_ports=[sim_port]).model_dump(),
             "realtime": rt.model_dump(),
             "arm": {"driver": "bus", "bus": {"connect_timeout_s": 120.0}},
             "cameras": {"wrist": served, "head": served},
         }
     )
-    return cfg, sim_toml
+    return cfg, sim_toml, perception_toml
 
 
-def sim_serve_process(config: Path, log: Any) -> subprocess.Popen[bytes]:
-    """`cableplug sim serve --config FILE` in a subprocess (stopped with SIGTERM)."""
+def cli_process(command: list[str], config: Path, log: Any) -> subprocess.Popen[bytes]:
+    """`cableplug <command> --config FILE` in a subprocess (stopped with SIGTERM)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "service.cli.main", "sim", "serve", "--config", str(config)],
+        [sys.executable, "-m", "service.cli.main", *command, "--config", str(config)],
         stdout=log,
         stderr=subprocess.STDOUT,
     )
@@ -248,7 +272,7 @@ async def measure(
     rt: RealtimeConfig,
     warmup_s: float = 3.0,
     trace_loop: bool = False,
-    split: bool = False,
+    split: str | None = None,
     sim_priority: int | None = None,
 ) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="cableplug-bench-loop-") as tmp:
@@ -263,7 +287,7 @@ async def _measure(
     rt: RealtimeConfig,
     warmup_s: float,
     trace_loop: bool,
-    split: bool,
+    split: str | None,
     tmp: Path,
     sim_priority: int | None = None,
 ) -> dict[str, Any]:
@@ -272,21 +296,29 @@ async def _measure(
     from service.bus.loopback import loopback_config
     from service.config import ServiceConfig
 
-    sim_proc = None
+    subprocs: list[subprocess.Popen[bytes]] = []
+    log_file = None
     if split:
         sim_rt = None
         if sim_priority is not None:
             sim_worker = min(rt.worker_priority, sim_priority - 1) if sim_priority > 0 else 0
             sim_rt = RealtimeConfig(priority=sim_priority, worker_priority=max(0, sim_worker))
-        cfg, sim_toml = split_configs(rt, tmp, sim_rt)
-        sim_log = open(tmp / "sim-serve.log", "wb")  # noqa: SIM115 - closed with the folder
-        sim_proc = sim_serve_process(sim_toml, sim_log)
+        cfg, sim_toml, perception_toml = split_configs(rt, tmp, sim_rt, three=split == "three")
+        log_file = open(tmp / "subprocesses.log", "wb")  # noqa: SIM115 - closed below
+        subprocs.append(cli_process(["sim", "serve"], sim_toml, log_file))
+        if perception_toml is not None:
+            subprocs.append(cli_process(["serve"], perception_toml, log_file))
     else:
         cfg = ServiceConfig(bus=loopback_config(), realtime=rt)
     svc = Service(cfg)
     procs = busy_processes(load, seconds + warmup_s + 60.0)
     try:
         async with svc:
+            if split == "three":  # the perception process's start-up is not measured
+                health = svc.bus.health()
+                for node in ("perception", "modeling"):
+                    if not await health.wait_alive(node, 300.0):
+                        raise RuntimeError(f"bench loop --split three: no {node} node in 300 s")
             sdk = RecordingSdk()
             sender = VelocitySender(sdk, threading.Lock(), svc.clock)
             arm_send = svc.arm.send_velocity
@@ -352,14 +384,15 @@ async def _measure(
             p.kill()
         for p in procs:
             p.wait()
-        if sim_proc is not None:
-            sim_proc.terminate()
+        for sub in reversed(subprocs):
+            sub.terminate()
             try:
-                sim_proc.wait(30)
+                sub.wait(30)
             except subprocess.TimeoutExpired:
-                sim_proc.kill()
-                sim_proc.wait()
-            sim_log.close()
+                sub.kill()
+                sub.wait()
+        if log_file is not None:
+            log_file.close()
     return out
 
 
@@ -387,7 +420,7 @@ def run(args: argparse.Namespace) -> int:
     a, s = r["arm_state"], r["sender"]
     print(
         "arm/state and the JACO sender, service on the simulator running plug tasks "
-        f"({'simulator in its own process' if args.split else 'simulator in this process'}), "
+        f"({SPLIT_WORDS[args.split]}), "
         f"{args.load} busy processes, load average {r['load_average_1m']:.2f}; "
         f"[realtime] priority {rt.priority}, workers {rt.workers} at "
         f"{f'RR {rt.worker_priority}' if rt.worker_priority else f'nice {rt.worker_nice}'}, "
@@ -491,9 +524,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--split",
-        action="store_true",
-        help="the simulator in its own process (`cableplug sim serve`), the service's arm and "
-        "cameras with driver = 'bus'",
+        nargs="?",
+        const="sim",
+        choices=["sim", "three"],
+        default=None,
+        help="'sim' (the default of --split): the simulator in its own process (`cableplug sim "
+        "serve`), the service's arm and cameras with driver = 'bus'; 'three': also perception "
+        "and modelling in a process of their own (`cableplug serve`), control and task here",
     )
     p.add_argument(
         "--sim-priority",
