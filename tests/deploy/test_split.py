@@ -1,7 +1,9 @@
 """The three-process deployment of ``deploy/examples/split/`` (the simulator served by `cableplug
 sim serve`; control + task; perception + modelling), each a `cableplug` subprocess on loopback:
 `cableplug trigger` runs one plug task, judged by the simulator's truth (`sim/truth` from this
-process, a fourth client), and SIGTERM stops every process cleanly."""
+process, a fourth client); a second task fails with the reason when the perception process is
+killed while the arm moves, and the arm stops (by the served arm's own state); SIGTERM stops
+the other processes cleanly."""
 
 from __future__ import annotations
 
@@ -119,7 +121,27 @@ def test_three_processes_plug_the_cable_judged_by_the_truth(tmp_path: Path) -> N
         assert after.seated_in == "target", (result, after.plug_state)
         assert after.counters.velocity_limit_hits == 0
         assert after.counters.position_limit_hits == 0
-        for name in reversed(FILES):  # the service first, the simulator last
+
+        # a second task; the perception process is killed (SIGKILL) while the arm moves: the
+        # arm stops and the task fails with the reason
+        second = subprocess.Popen(
+            [*CLI, "trigger", "--connect", f"tcp/127.0.0.1:{ports[7452]}", "--robot", robot]
+            + ["--cable", "power", "--timeout", "150", "--json"],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        stop = asyncio.run(_kill_while_moving(procs["perception.toml"], ports, robot))
+        out, err = second.communicate(timeout=120)
+        failed = json.loads(out)
+        assert not failed["success"], failed
+        # the process ran perception and modelling: the first token seen gone names the reason
+        assert re.search(r"the (perception|modeling) node is gone", failed["failure_reason"])
+        assert stop["stopped"], stop
+        print(f"arm stopped {stop['stop_ms']:.1f} ms after the perception process was killed")
+        del procs["perception.toml"]
+        for name in ("control.toml", "sim.toml"):  # the service first, the simulator last
             procs[name].send_signal(signal.SIGTERM)
             assert procs[name].wait(30) == 0, _tail(logs)
         text = _tail(logs, 10_000)
@@ -131,6 +153,40 @@ def test_three_processes_plug_the_cable_judged_by_the_truth(tmp_path: Path) -> N
                 p.wait(10)
         for f in logs.values():
             f.close()
+
+
+async def _kill_while_moving(proc: subprocess.Popen, ports: dict[int, int], robot: str) -> dict:
+    """Kill ``proc`` once the served arm moves in the task's grasp phase; then follow the
+    served arm's state (stamps on the host's clock, as the kill's time) until it reads at rest:
+    how long after the kill the arm was stopped."""
+    from schemas.messages import TaskStatus
+    from schemas.served import ServedArmState
+
+    bus = Bus.open(
+        loopback_config(connect_ports=[ports[7451], ports[7452]]),
+        robot=robot,
+        clock=MonotonicClock(),
+    )
+    try:
+        status = bus.latest("task/status", TaskStatus)
+        states = bus.subscribe("sim/arm/state", ServedArmState, maxsize=10_000)
+        async with asyncio.timeout(200):  # a deadlock guard, not a speed
+            while True:
+                st = await states.recv()
+                phase = status.get()
+                moving = max(abs(st.velocity_radps)) > 0.05
+                if moving and phase is not None and phase.running and phase.phase == "grasp":
+                    break
+        killed_ns = time.monotonic_ns()
+        proc.kill()
+        proc.wait(10)
+        async with asyncio.timeout(60):
+            while True:
+                st = await states.recv()
+                if st.header.stamp_ns > killed_ns and max(abs(st.velocity_radps)) < 1e-6:
+                    return {"stopped": True, "stop_ms": (st.header.stamp_ns - killed_ns) / 1e6}
+    finally:
+        bus.close()
 
 
 def _tail(logs: dict, n: int = 3000) -> str:
