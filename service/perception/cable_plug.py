@@ -11,6 +11,10 @@ from the jaws, wherever the hand has turned it. Rule:
    distance from the jaws) of it and within 2 L of it, oriented out of the cable (towards the
    end);
    d = distance from the end's extreme along a, d >= 0 into the cable (0 for points beyond);
+1b. held: the points before a stretch of 0.3 L or more of empty bins (step 2's, fewer than 3
+   points) along d, after a filled one within L of the end, are detached from the cable (a plug
+   is moulded onto it; held in front of a socket, the bore of its hole, dark and ranged, was
+   taken for the held stretch's end): they are dropped and step 1 runs again on the rest;
 2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
    (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
    carries the object's radius, whatever the bending and the depth noise); the plug's thickness
@@ -67,6 +71,9 @@ from service.perception.config import CableConfig
 from service.perception.plug_axis import plug_axis, principal_axis, section_radii_m
 
 MIN_SEGMENT_POINTS = 10
+# held: an empty stretch this many plug lengths long along the axis near the end detaches what
+# lies beyond it (step 1b)
+DETACHED_GAP_LENGTHS = 0.3
 BINS_PER_LENGTH = 10
 # the farthest points looked at for a dense end: a held plug seen at a metre through a sensor that
 # loses a third of the returns on black plastic (and more along its outline) has no point with
@@ -220,6 +227,28 @@ def _axis_from_end(
     return a, np.where(gap <= (3 * L) ** 2, np.maximum(s_end - s, 0.0), np.inf)
 
 
+def _attached_to_end(d: np.ndarray, L: float) -> np.ndarray | None:
+    """Step 1b, held: the indices of the points beyond the first stretch of at least
+    ``DETACHED_GAP_LENGTHS`` plug lengths along d, starting within L of the end (a plug's body
+    is continuous; a thin cable's sparse bins behind it are no gap) and ending within 1.5 L,
+    whose bins of the profile (L / BINS_PER_LENGTH) hold fewer than 3 points each: the
+    points before it are detached from the cable (a plug is moulded onto its cable; what lies a
+    gap beyond it, the bore of the socket hole the plug is held in front of, is not the cable's
+    end); None when there is no such gap."""
+    b = L / BINS_PER_LENGTH
+    n = int(1.5 * BINS_PER_LENGTH)
+    inside = d < n * b
+    sparse = np.bincount((d[inside] / b).astype(np.int64), minlength=n)[:n] < 3
+    run = int(np.ceil(DETACHED_GAP_LENGTHS * BINS_PER_LENGTH))
+    filled = np.flatnonzero(~sparse)
+    for i in range(len(filled) - 1):
+        if filled[i] >= BINS_PER_LENGTH - 1:  # a plug length of body: the plug is continuous
+            break
+        if filled[i + 1] - filled[i] - 1 >= run:
+            return np.flatnonzero(d >= filled[i + 1] * b)
+    return None
+
+
 def _median(x: np.ndarray) -> float:
     """Median of the finite values (nan if none); np.sort: a few values, np.median's overhead
     would dominate."""
@@ -293,10 +322,20 @@ def split_plug(
     if L <= 0 or len(points_m) < 3 * MIN_SEGMENT_POINTS:
         return points_m, None
     p = points_m.astype(np.float64)
-    found = _axis_from_end(p, L, None if jaws_m is None else np.asarray(jaws_m, np.float64))
+    jaws = None if jaws_m is None else np.asarray(jaws_m, np.float64)
+    found = _axis_from_end(p, L, jaws)
     if found is None:
         return points_m, None
     a, d = found
+    kept = None
+    if jaws is not None:  # step 1b
+        kept = _attached_to_end(d, L)
+        if kept is not None:
+            points_m, p = points_m.take(kept, axis=0), p.take(kept, axis=0)
+            found = _axis_from_end(p, L, jaws)
+            if found is None:
+                return points_m, None
+            a, d = found
     b = L / BINS_PER_LENGTH
     n_bins = int(2.5 * BINS_PER_LENGTH) + 1
     near = np.flatnonzero(d < n_bins * b)  # the profile's points

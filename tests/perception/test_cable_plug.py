@@ -97,3 +97,27 @@ def test_without_a_view_the_front_point_is_the_tip():
     tip, occluded = front_of_plug(s, c, a, CableConfig(), None)
     assert occluded is None
     np.testing.assert_allclose(tip, [0.0, -0.004, 0.0])  # the 2nd furthest: one outlier ignored
+
+
+def test_a_dark_bore_a_gap_beyond_the_held_plug_is_not_its_end():
+    """Held in front of a socket, the hole's bore (dark, ranged) lies a gap beyond the plug's
+    tip along its axis; the held stretch's farthest points are the bore's, but the plug is the
+    one moulded onto the cable: its tip is found, the bore dropped."""
+    from service.perception.cable_plug import split_plug
+
+    rng = np.random.default_rng(3)
+    jaws, x = np.zeros(3), np.array([0.0, -1.0, 0.0])  # the held stretch leaves along x
+
+    def tube(s0, s1, radius, n):
+        s = rng.uniform(s0, s1, n)
+        side = rng.normal(0.0, radius / 3, (n, 3)) * [1.0, 0.0, 1.0]
+        return jaws + s[:, None] * x + side, np.full(n, radius)
+
+    parts = [tube(0.02, 0.20, 0.004, 1800), tube(0.20, 0.25, 0.009, 800)]
+    bore = tube(0.27, 0.285, 0.005, 300)  # 2 cm beyond the plug's tip
+    for with_bore in (False, True):
+        pts, radii = (np.concatenate(a) for a in zip(*(parts + [bore] * with_bore), strict=True))
+        cable, plug = split_plug(pts, radii, CableConfig(), None, jaws)
+        assert plug is not None, f"bore {with_bore}: no plug identified"
+        assert abs(float(plug.tip_m @ x) - 0.25) < 0.004, f"bore {with_bore}: tip {plug.tip_m}"
+        assert np.all(cable @ x < 0.25)  # neither plug nor bore left in the cable
