@@ -265,7 +265,9 @@ async def pre_insert(ctx: TaskContext) -> Result:
     )
     if st.state != GoalState.DONE:
         return retry(f"alignment did not converge: {st.reason}")
-    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s, after_ns=st.header.stamp_ns)
+    # the arm holds where the alignment stopped: wait for a look as long as the other phases do
+    # (perception and modelling on a loaded machine, or a close view, can take a few frames)
+    model = await ctx.inputs.wait_model(ctx.cfg.input_max_age_s * 4, after_ns=st.header.stamp_ns)
     model = model or ctx.inputs.fresh_model()
     if model is None:  # no look at the tip where it stopped: re-align, never insert blind
         return retry(f"no valid cable model after the alignment ({_model_reason(ctx)})")

@@ -63,6 +63,10 @@ class FakeRobot:
         # the cable); as the simulated arm does, a joint move with the fingers closed on a
         # plug still in its socket stalls (the cable pulls back) and fails to settle
         self.stuck_pulls = 0
+        # after each align goal, the models are invalid for this long [s] (a loaded perception
+        # or a view that needs a few frames), then valid again
+        self.late_model_s = 0.0
+        self._invalid_until_ns = 0
         # the joints: at the observation pose until a motion goal moves the arm elsewhere
         self.q = np.asarray(TaskConfig().observe_joints_rad, dtype=float)
         self._status = bus.publisher("control/status", ControlStatus)
@@ -99,7 +103,7 @@ class FakeRobot:
         T_ee_grasp = np.eye(4)
         T_ee_grasp[:3, 0], T_ee_grasp[:3, 1], T_ee_grasp[:3, 2] = [0, -1, 0], [-1, 0, 0], [0, 0, -1]
         T_ee_grasp[:3, 3] = grasp
-        if not self.model_visible:
+        if not self.model_visible or now < self._invalid_until_ns:
             self._model.put(
                 CableModel(
                     header=self._hdr(),
@@ -217,6 +221,7 @@ class FakeRobot:
             self.hidden_retreats -= 1
         elif goal.kind == GoalKind.ALIGN:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
+            self._invalid_until_ns = self.clock.now_ns() + int(self.late_model_s * 1e9)
             if self.hidden_aligns > 0:
                 self.hidden_aligns -= 1
                 self.model_visible = False

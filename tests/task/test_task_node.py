@@ -314,6 +314,18 @@ async def test_after_release_the_measured_plug_decides_over_a_bent_model(rig, pu
         assert "after release: model: tip 87.0 mm off the socket axis" in result.failure_reason
 
 
+async def test_a_model_a_second_after_the_alignment_is_waited_for_not_realigned(rig):
+    """The arm holds where the alignment stopped while perception and modelling catch up (a
+    loaded machine, a close view that needs a few frames): a valid model that arrives within
+    the phases' usual wait for a look is used; the alignment is not run again."""
+    node, robot, client, _ = rig
+    robot.late_model_s = 1.0
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert sum(g.kind == GoalKind.ALIGN for g in robot.goals) == 1
+    assert not result.retries.get("pre_insert")
+
+
 @pytest.mark.parametrize("hidden", [1, 3])
 async def test_no_model_after_the_alignment_realigns_and_never_inserts_blind(rig, hidden):
     """The cable out of view where the alignment stopped (the held HDMI cable showed too few
