@@ -52,12 +52,14 @@ class Bus:
         config = config or BusConfig()
         if config.backend == "memory":
             return MemoryBus.open(config, robot, clock)
+        conf = zenoh_config(config)
         try:
-            session = zenoh.open(zenoh_config(config))
+            session = zenoh.open(conf)
         except zenoh.ZError as e:
             raise BusConfigError(
-                f"bus: cannot open the Zenoh session (mode {config.mode}, listen "
-                f"{config.listen or 'from the file'}, connect {config.connect or 'none'}): {e}"
+                f"bus: cannot open the Zenoh session (mode {conf.get_json('mode')}, listen "
+                f"{conf.get_json('listen/endpoints')}, connect "
+                f"{conf.get_json('connect/endpoints')}): {e}"
             ) from None
         log.debug("bus open: zid %s, robot %s", session.zid(), robot)
         return cls(session, robot, clock or MonotonicClock())

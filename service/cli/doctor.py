@@ -251,9 +251,10 @@ def listen_endpoints(cfg: ServiceConfig) -> list[str]:
 
     from service.bus.zenoh_config import zenoh_config
 
-    raw = json.loads(zenoh_config(cfg.bus).get_json("listen/endpoints"))
+    conf = zenoh_config(cfg.bus)
+    raw = json.loads(conf.get_json("listen/endpoints"))
     if isinstance(raw, dict):
-        raw = raw.get(cfg.bus.mode, [])
+        raw = raw.get(json.loads(conf.get_json("mode")) or "peer", [])
     return [str(e) for e in raw]
 
 
