@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Idempotent set-up on a fresh Debian machine: system libraries, then .venv from pyproject.toml.
-# Usage: deploy/scripts/bootstrap.sh [extras]   (extras default: dev,experiments,realsense:
+# Usage: deploy/scripts/bootstrap.sh [extras]   (extras default: dev,experiments,realsense,secure:
 # what `make test` and `make lint` need)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-extras="${1:-dev,experiments,realsense}"
+extras="${1:-dev,experiments,realsense,secure}"
 python="${PYTHON:-python3}"
 
 # open3d links libusb-1.0 (and libgomp); on a fresh Debian, import open3d fails without them.
