@@ -11,6 +11,10 @@ from the jaws, wherever the hand has turned it. Rule:
    distance from the jaws) of it and within 2 L of it, oriented out of the cable (towards the
    end);
    d = distance from the end's extreme along a, d >= 0 into the cable (0 for points beyond);
+1b. held: the points before a stretch of 0.3 L or more of empty bins (step 2's, fewer than 3
+   points) along d, after a filled one within L of the end, are detached from the cable (a plug
+   is moulded onto it; held in front of a socket, the bore of its hole, dark and ranged, was
+   taken for the held stretch's end): they are dropped and step 1 runs again on the rest;
 2. a thickness profile along d: in bins of L/10, the largest local radius of the points' pixels
    (the distance transform of the dark mask at the pixel, in metres: r_px Z / f; the medial axis
    carries the object's radius, whatever the bending and the depth noise); the plug's thickness
@@ -68,6 +72,9 @@ from service.perception.config import CableConfig
 from service.perception.plug_axis import plug_axis, principal_axis, section_radii_m
 
 MIN_SEGMENT_POINTS = 10
+# held: an empty stretch this many plug lengths long along the axis near the end detaches what
+# lies beyond it (step 1b)
+DETACHED_GAP_LENGTHS = 0.3
 BINS_PER_LENGTH = 10
 # the farthest points looked at for a dense end: a held plug seen at a metre through a sensor that
 # loses a third of the returns on black plastic (and more along its outline) has no point with
@@ -167,7 +174,7 @@ def front_of_plug(
 def thickness_profile(radius_m: np.ndarray, d: np.ndarray, b: float, n: int) -> np.ndarray:
     """The largest local radius per bin of d (width b), n bins; nan where a bin has < 3 points."""
     return pk.thickness_profile(
-        np.asarray(radius_m, np.float64), np.asarray(d, np.float64), float(b), int(n)
+        np.ascontiguousarray(radius_m, np.float64), np.ascontiguousarray(d, np.float64), b, n
     )
 
 
@@ -186,13 +193,14 @@ def cable_end(p: np.ndarray, key: np.ndarray | None = None) -> np.ndarray | None
     DENSE_NEIGHBOURS points within DENSE_RADIUS_M (a few stray points, e.g. another socket's
     hole peeking out from under the cable, are not the cable's end); None when no such point
     is among the END_CANDIDATES lowest."""
-    i = _end_index(np.asarray(p, np.float64), key)
+    q = np.ascontiguousarray(p, dtype=np.float64)
+    y = np.ascontiguousarray(q[:, 1] if key is None else key, dtype=np.float64)
+    i = _plug_end(q, y, 0.0, np.empty(len(q)))[0]
     return p[i] if i >= 0 else None
 
 
-def _end_index(p: np.ndarray, key: np.ndarray | None) -> int:
-    y = np.ascontiguousarray(p[:, 1] if key is None else key, dtype=np.float64)
-    return pk.dense_end(p, y, END_CANDIDATES, DENSE_RADIUS_M, DENSE_NEIGHBOURS)
+def _plug_end(p: np.ndarray, key: np.ndarray, reach: float, gap: np.ndarray):
+    return pk.plug_end(p, key, END_CANDIDATES, DENSE_RADIUS_M, DENSE_NEIGHBOURS, reach, gap)
 
 
 def _axis_from_end(
@@ -201,20 +209,39 @@ def _axis_from_end(
     """(the plug's first axis, each point's distance d along it from the end into the cable
     (infinite far from the end), the indices with d within the thickness profile's reach)."""
     key = np.ascontiguousarray(end_key(p, jaws_m))
-    e = _end_index(p, key)
-    if e < 0:
-        return None
     gap = np.empty(len(p))
-    m, c, S = pk.end_scatter(p, key, e, L, 2 * L, gap)
-    if m < MIN_SEGMENT_POINTS:
+    e, m, c, S = _plug_end(p, key, L, gap)
+    if e < 0 or m < MIN_SEGMENT_POINTS:
         return None
-    a = np.linalg.eigh(S)[1][:, 2].copy()  # ascending eigenvalues: the principal direction
+    a = pk.principal(S)
     a = a if a @ (p[e] - c) >= 0 else -a
     # only points near the end can be plug (or its profile): far ones get an infinite distance
     d = np.empty(len(p))
     reach = PROFILE_BINS * (L / BINS_PER_LENGTH)
     near = pk.along_axis(p, a, gap, DENSE_RADIUS_M**2, (3 * L) ** 2, reach, d)
     return a, d, near
+
+
+def _attached_to_end(d: np.ndarray, L: float) -> np.ndarray | None:
+    """Step 1b, held: the indices of the points beyond the first stretch of at least
+    ``DETACHED_GAP_LENGTHS`` plug lengths along d, starting within L of the end (a plug's body
+    is continuous; a thin cable's sparse bins behind it are no gap) and ending within 1.5 L,
+    whose bins of the profile (L / BINS_PER_LENGTH) hold fewer than 3 points each: the
+    points before it are detached from the cable (a plug is moulded onto its cable; what lies a
+    gap beyond it, the bore of the socket hole the plug is held in front of, is not the cable's
+    end); None when there is no such gap."""
+    b = L / BINS_PER_LENGTH
+    n = int(1.5 * BINS_PER_LENGTH)
+    inside = d < n * b
+    sparse = np.bincount((d[inside] / b).astype(np.int64), minlength=n)[:n] < 3
+    run = int(np.ceil(DETACHED_GAP_LENGTHS * BINS_PER_LENGTH))
+    filled = np.flatnonzero(~sparse)
+    for i in range(len(filled) - 1):
+        if filled[i] >= BINS_PER_LENGTH - 1:  # a plug length of body: the plug is continuous
+            break
+        if filled[i + 1] - filled[i] - 1 >= run:
+            return np.flatnonzero(d >= filled[i + 1] * b)
+    return None
 
 
 def _median(x: np.ndarray) -> float:
@@ -290,20 +317,33 @@ def split_plug(
     if L <= 0 or len(points_m) < 3 * MIN_SEGMENT_POINTS:
         return points_m, None
     p = points_m.astype(np.float64)
-    found = _axis_from_end(p, L, None if jaws_m is None else np.asarray(jaws_m, np.float64))
+    jaws = None if jaws_m is None else np.asarray(jaws_m, np.float64)
+    found = _axis_from_end(p, L, jaws)
     if found is None:
         return points_m, None
     a, d, near = found  # near: the profile's points
+    index = None  # step 1b's kept points, as indices into the points given (for radius_m)
+    if jaws is not None:  # step 1b
+        kept = _attached_to_end(d, L)
+        if kept is not None:
+            points_m, p = points_m.take(kept, axis=0), p.take(kept, axis=0)
+            found = _axis_from_end(p, L, jaws)
+            if found is None:
+                return points_m, None
+            a, d, near = found
+            index = kept
     b = L / BINS_PER_LENGTH
     n_bins = PROFILE_BINS
-    radii = radius_m(near) if callable(radius_m) else np.asarray(radius_m).take(near)
+    rows = near if index is None else index.take(near)
+    radii = radius_m(rows) if callable(radius_m) else np.asarray(radius_m).take(rows)
     radii, d_near = np.asarray(radii, np.float64), d.take(near)
     prof = thickness_profile(radii, d_near, b, n_bins)
     got = _plug_length(prof, L, b, cfg, lambda: sparse_thickness(radii, d_near, 1.5 * L, 2.5 * L))
     if got is None:
         return points_m, None
     length, ratio, w_p = got
-    on_plug, on_cable = pk.split_at(d, length)  # rows taken by index, not by a boolean mask
+    # rows taken by index: boolean selection is 3x slower
+    on_plug, on_cable = np.flatnonzero(d < length), np.flatnonzero(d >= length)
     if len(on_plug) < MIN_SEGMENT_POINTS:
         return points_m, None
     p_plug = p.take(on_plug, axis=0)
