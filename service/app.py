@@ -234,10 +234,10 @@ class Service:
             await health.wait_lost(node, forever_s)
             reason = f"the {node} node is gone (health/{node} lost: its process died or crashed)"
             log.error("%s: stopping the arm", reason)
-            await self._stop_arm()
             task = self.nodes.get("task")
-            if task is not None:
+            if task is not None:  # first: a phase that sees its goal cancelled must not retry
                 task.fail_running(reason)
+            await self._stop_arm()
 
     async def _wait_first_arm_state(self, timeout_s: float = 5.0) -> None:
         reader = self.bus.latest("arm/state", ArmState)
