@@ -38,7 +38,9 @@ async def served(memory_network):
     client_bus = MemoryBus.open(robot="test", clock=clock, network=memory_network)
     server = SimServer(world, server_bus, clock, cameras=[])
     await server.start()
-    arm = BusArm(BusArmConfig(connect_timeout_s=5.0), client_bus, clock)
+    # the world's thread shares this loaded test process: a state may be late by more than
+    # the deployment's 0.25 s without anything being wrong here
+    arm = BusArm(BusArmConfig(connect_timeout_s=5.0, state_timeout_s=2.0), client_bus, clock)
     await arm.__aenter__()
     try:
         yield world, server, arm, client_bus
