@@ -94,6 +94,7 @@ def test_three_processes_plug_the_cable_judged_by_the_truth(tmp_path: Path) -> N
         start("perception.toml", "serve")
         before = asyncio.run(_truth(ports[7451], robot))
         assert before.seated_in == "source"
+        asyncio.run(_first_model(ports, robot))  # perception's start-up is not the task's
         trigger = subprocess.run(
             [
                 *CLI,
@@ -153,6 +154,23 @@ def test_three_processes_plug_the_cable_judged_by_the_truth(tmp_path: Path) -> N
                 p.wait(10)
         for f in logs.values():
             f.close()
+
+
+async def _first_model(ports: dict[int, int], robot: str) -> None:
+    """Wait until the perception + modelling process publishes a valid cable model (its
+    start-up, numba's cache included, can take a minute on a loaded machine)."""
+    from schemas.messages import CableModel
+
+    bus = Bus.open(
+        loopback_config(connect_ports=[ports[7453]]), robot=robot, clock=MonotonicClock()
+    )
+    try:
+        models = bus.subscribe("model/cable", CableModel, maxsize=100)
+        async with asyncio.timeout(300):  # a deadlock guard, not a speed
+            while not (await models.recv()).valid:
+                pass
+    finally:
+        bus.close()
 
 
 async def _kill_while_moving(proc: subprocess.Popen, ports: dict[int, int], robot: str) -> dict:
