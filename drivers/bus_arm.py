@@ -20,6 +20,8 @@ the next one, 10 ms later; a restarted server gets it at once). Leaving the cont
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from drivers.config import BusArmConfig
@@ -40,9 +42,10 @@ class BusArm:
             raise DriverError("arm: driver 'bus' needs the bus; none was given")
         self.cfg = cfg
         self._bus, self._clock = bus, clock
-        self._state = None
-        self._pub = None
-        self._health = None
+        # the bus's Latest[ServedArmState], Publisher[ArmCommand] and health watch while open
+        self._state: Any = None
+        self._pub: Any = None
+        self._health: Any = None
         self._gripper_closed: bool | None = None
         self._last_qdot = np.zeros(6)
         self._last_stamp_ns = 0

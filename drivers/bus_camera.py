@@ -17,6 +17,7 @@ asks for a frame on `camera/{name}/request` and takes the first frame that arriv
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 import numpy as np
 
@@ -77,8 +78,8 @@ class BusCamera:
         self.key = cfg.key or frame_key(name)
         self.cfg = cfg
         self._bus, self._clock = bus, clock
-        self._sub = None
-        self._requests = None
+        self._sub: Any = None  # the bus's Subscription[CameraFrame] while open
+        self._requests: Any = None  # its Publisher[FrameRequest] (request = true)
         self._returned_ns = 0  # when the last requested frame was handed over
 
     @property

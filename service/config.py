@@ -35,7 +35,8 @@ class ClockConfig(Section):
     speed: float = Field(default=1.0, gt=0.0, le=100.0)
 
 
-NODES = ("task", "control", "perception", "modeling")
+NodeName = Literal["task", "control", "perception", "modeling"]
+NODES: tuple[NodeName, ...] = ("task", "control", "perception", "modeling")
 
 
 class ProcessConfig(Section):
@@ -44,9 +45,7 @@ class ProcessConfig(Section):
     owns them (the arm with control, the cameras with perception), the others run in other
     processes on the same bus."""
 
-    nodes: list[Literal["task", "control", "perception", "modeling"]] = Field(
-        default_factory=lambda: list(NODES), min_length=1
-    )
+    nodes: list[NodeName] = Field(default_factory=lambda: list(NODES), min_length=1)
 
     @field_validator("nodes", mode="before")
     @classmethod
