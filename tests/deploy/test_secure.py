@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import json
 import shutil
+import signal
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -20,11 +21,13 @@ import pytest
 from schemas.base import Header, Pose
 from schemas.messages import (
     ArmState,
+    CancelRequest,
     ControlGoal,
     GoalKind,
     GripperInfo,
     TaskRequest,
     TaskResult,
+    TaskStatus,
 )
 from service.bus import Bus, BusConfigError, QueryError
 from service.bus.acl import IDENTITIES, access_control
@@ -41,7 +44,7 @@ SECURE = REPO / "deploy" / "secure"
 CLI = [sys.executable, "-m", "service.cli.main"]
 ROBOT = "jaco"
 
-NAMES = ["router", "operator", "viewer", "task", "control", "perception"]
+NAMES = ["router", "operator", "viewer", "task", "control", "perception", "service"]
 
 
 class Net:
@@ -258,3 +261,48 @@ async def test_perception_cannot_put_a_goal_an_arm_state_or_a_token_of_control(n
     assert all(m.goal_id != 666 for m in drain(goals))
     assert all(m.goal_id != 666 for m in drain(states))
     assert "control" not in health.alive
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+async def test_the_service_serves_the_operator_through_the_router(net: Net, tmp_path: Path) -> None:
+    """`cableplug serve` (the simulator, all four nodes) as the `service` identity, its Zenoh
+    session from `[bus] zenoh_config`: the operator's task/cancel reaches its task node, a
+    viewer sees its arm/state but its task/cancel does not reach the node."""
+    cfg = tmp_path / "cableplug.toml"
+    cfg.write_text(
+        f'robot = "{ROBOT}"\n[bus]\nzenoh_config = "{net.folder / "service.json5"}"\n'
+        f'connect = ["{net.endpoint}"]\n'
+    )
+    log = open(tmp_path / "serve.log", "w+")  # noqa: SIM115
+    proc = subprocess.Popen(
+        [*CLI, "serve", "--config", str(cfg)], cwd=REPO, stdout=log, stderr=subprocess.STDOUT
+    )
+    try:
+        operator, viewer = net.bus("operator"), net.bus("viewer")
+        states = viewer.subscribe("arm/state", ArmState, maxsize=16)
+        async with asyncio.timeout(240):
+            state = await states.recv()  # the served arm's state, through the router
+            while True:
+                assert proc.poll() is None, (tmp_path / "serve.log").read_text()[-3000:]
+                try:
+                    status = await operator.query(
+                        "task/cancel", CancelRequest(header=Header(stamp_ns=0)), TaskStatus, 1.0
+                    )
+                    break
+                except QueryError:
+                    await asyncio.sleep(0.2)
+        assert state.position_rad.shape == (6,) and not status.running
+        with pytest.raises(QueryError):
+            await viewer.query(
+                "task/cancel", CancelRequest(header=Header(stamp_ns=0)), TaskStatus, 1.0
+            )
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            code = await asyncio.to_thread(proc.wait, 180)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = proc.wait(10)
+        log.close()
+    assert code == 0, (tmp_path / "serve.log").read_text()[-3000:]
