@@ -248,7 +248,11 @@ async def unplug(ctx: TaskContext) -> Result:
     model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
     if model is None:
         return retry(f"no valid model after the pull ({_model_reason(ctx)})")
-    d = distance_from_wall_m(_tip(model)[:3, 3], ctx.T_world_socket)
+    # the plug is rigid and measured on its own: perception's measured tip, when it identified
+    # the plug, is the evidence (the model's tip extrapolates a bend, and a wrong "still in"
+    # lets go of a plug that is out)
+    tip = model.plug_tip_m if model.plug_tip_m is not None else _tip(model)[:3, 3]
+    d = distance_from_wall_m(np.asarray(tip, dtype=float), ctx.T_world_socket)
     if d < cfg.unplugged_distance_m:
         return retry(
             f"the plug did not come out: its tip is {d * 100:.1f} cm from the wall", Phase.GRASP

@@ -66,6 +66,11 @@ class FakeRobot:
         # after each align goal, the models are invalid for this long [s] (a loaded perception
         # or a view that needs a few frames), then valid again
         self.late_model_s = 0.0
+        # after the next ``lagging_pulls`` pulls the model's tip stays where it was before the
+        # pull (a model that missed the plug's move) until the next align goal; perception's
+        # measured plug tip follows the plug
+        self.lagging_pulls = 0
+        self._model_tip: np.ndarray | None = None
         self._invalid_until_ns = 0
         # the joints: at the observation pose until a motion goal moves the arm elsewhere
         self.q = np.asarray(TaskConfig().observe_joints_rad, dtype=float)
@@ -97,6 +102,8 @@ class FakeRobot:
             )
         )
         model_tip = self.tip + (self.model_error_after_release if self.released else 0.0)
+        if self._model_tip is not None:
+            model_tip = self._model_tip
         T_tip = frame_from_x_axis(np.array([0.0, -1.0, 0.0]), model_tip)
         samples = self.tip + np.outer(np.linspace(0.0, 0.3, 10), [0.0, 1.0, 0.0])
         grasp = samples[8]
@@ -208,6 +215,9 @@ class FakeRobot:
         elif goal.kind == GoalKind.LINE and self.closed and self.stuck_pulls > 0:
             self.stuck_pulls -= 1
         elif goal.kind == GoalKind.LINE and self.closed:
+            if self.lagging_pulls > 0:
+                self.lagging_pulls -= 1
+                self._model_tip = self.tip.copy()
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
             for socket in (SOURCE, TARGET):
                 if np.linalg.norm(self.tip - socket) < 0.02:
@@ -222,6 +232,7 @@ class FakeRobot:
         elif goal.kind == GoalKind.ALIGN:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
             self._invalid_until_ns = self.clock.now_ns() + int(self.late_model_s * 1e9)
+            self._model_tip = None
             if self.hidden_aligns > 0:
                 self.hidden_aligns -= 1
                 self.model_visible = False

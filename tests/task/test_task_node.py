@@ -139,6 +139,19 @@ async def test_a_plug_that_did_not_come_out_is_let_go_before_the_arm_returns_to_
     assert not robot.goals[second_look - 1].close
 
 
+async def test_a_plug_measured_out_of_its_socket_is_out_whatever_the_models_tip(rig):
+    """After the pull the model's tip is still at the wall (it missed the plug's move) while
+    perception measures the plug out: the rigid plug, measured on its own, decides; the task
+    goes on holding it instead of letting go of a plug that is out."""
+    node, robot, client, _ = rig
+    robot.lagging_pulls = 1
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert not result.retries.get("unplug")
+    opens = sum(g.kind == GoalKind.GRIPPER and not g.close for g in robot.goals)
+    assert opens == 2  # before the grasp and at the release: the held plug never let go
+
+
 async def test_a_model_with_the_plug_at_the_target_socket_is_refused(rig):
     """Perception's target must be the empty hole: a plug tip at the socket it found means it
     took the occupied socket, and the task does not grasp from that."""
