@@ -1,7 +1,8 @@
 """Configuration of the drivers: `[arm]` and `[cameras.wrist]` / `[cameras.head]`.
 
 ``driver`` selects the implementation: the simulator's (``sim``), hardware (``jaco``,
-``realsense``) or, for a camera, frames from the bus (``bus``: a replayed recording), per
+``realsense``) or a device served by another process on the bus (``bus``: a camera's frames
+from a replayed recording or ``cableplug sim serve``, the arm of ``cableplug sim serve``), per
 device, so that a mixed set-up (recorded cameras, simulated arm) works.
 Each hardware driver has its own sub-section (`[arm.jaco]`, `[cameras.<name>.realsense]`), read
 only when that driver is selected; files it names are checked when the configuration loads.
@@ -42,11 +43,27 @@ class JacoConfig(Section):
     rt_priority: int = Field(default=0, ge=0, le=99)
 
 
-class ArmConfig(Section):
-    """`[arm]`."""
+class BusArmConfig(Section):
+    """`[arm.bus]`: an arm served by another process on the bus (``driver = "bus"``, e.g.
+    ``cableplug sim serve``). state_key / command_key: its state and command keys; server: the
+    name of the server's liveliness token ``health/<server>``; state_timeout_s: an arm state
+    older than this (service time) is a DriverError; connect_timeout_s: longest wait at start
+    for the server and its first state."""
 
-    driver: Literal["sim", "jaco"] = "sim"
+    state_key: str = Field(default="sim/arm/state", min_length=1)
+    command_key: str = Field(default="sim/arm/command", min_length=1)
+    server: str = Field(default="sim", pattern=r"^[A-Za-z0-9_\-]+$")
+    state_timeout_s: float = Field(default=0.25, gt=0.0, le=10.0)
+    connect_timeout_s: float = Field(default=10.0, gt=0.0, le=600.0)
+
+
+class ArmConfig(Section):
+    """`[arm]`: ``driver`` "sim" (the simulated world in this process), "jaco" (the JACO v2
+    through Kinova's SDK) or "bus" (served by another process: `[arm.bus]`)."""
+
+    driver: Literal["sim", "jaco", "bus"] = "sim"
     jaco: JacoConfig = Field(default_factory=JacoConfig)
+    bus: BusArmConfig = Field(default_factory=BusArmConfig)
 
 
 class RealSenseConfig(Section):
@@ -91,11 +108,17 @@ class BusCameraConfig(Section):
     recording put back by ``cableplug replay``. key: the bus key (default
     ``camera/<name>/frame``, where perception publishes with ``[record] camera_frames``);
     queue_frames: frames kept when perception falls behind (the oldest is dropped);
-    frame_timeout_s: longest wait for a frame before a DriverError."""
+    frame_timeout_s: longest wait for a frame before a DriverError. request: ask for each frame
+    on `camera/<name>/request` (a camera served live by ``cableplug sim serve``: the server
+    renders one frame per request, from the world's newest instant, so no frame waits in a
+    queue; the request is re-sent every ``request_retry_s`` until a frame comes); false: take
+    the frames as they come (a replayed recording)."""
 
     key: str | None = Field(default=None, min_length=1)
     queue_frames: int = Field(default=30, ge=1, le=1000)
     frame_timeout_s: float = Field(default=5.0, gt=0.0, le=3600.0)
+    request: bool = False
+    request_retry_s: float = Field(default=1.0, gt=0.0, le=60.0)
 
 
 class CameraConfig(Section):

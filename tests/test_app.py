@@ -11,7 +11,15 @@ import numpy as np
 import pytest
 
 from schemas.base import Header
-from schemas.messages import ArmState, CancelRequest, ControlGoal, GoalKind, TaskStatus
+from schemas.messages import (
+    ArmState,
+    CancelRequest,
+    ControlGoal,
+    ControlStatus,
+    GoalKind,
+    GoalState,
+    TaskStatus,
+)
 from service.app import Service
 from service.bus import Bus
 from service.bus.loopback import free_port, loopback_config
@@ -146,6 +154,41 @@ async def test_tokens_follow_the_nodes_and_every_stop_is_seen_on_arm_state():
         truth = svc.world.truth()
         assert np.max(np.abs(truth.qdot_radps)) < AT_REST_RADPS  # the arm really stopped
         np.testing.assert_allclose(last.position_rad, truth.q_rad, atol=1e-6)
+    finally:
+        client.close()
+        await svc.stop()
+
+
+async def test_a_process_runs_its_nodes_only_and_stops_the_arm_when_a_peer_node_is_gone():
+    """``[service] nodes = ["control", "task"]``: the process runs those two nodes (their tokens
+    only); a perception node of another process (its token on a client's session) that dies
+    mid-move stops the arm (the goal ends cancelled; the simulator's truth), as a crash of a
+    node of this process would, and the next goal runs."""
+    port = free_port()
+    cfg = ServiceConfig.model_validate(
+        {"bus": loopback_config(port).model_dump(), "service": {"nodes": ["control", "task"]}}
+    )
+    svc = Service(cfg)
+    await svc.start()
+    client = Bus.open(loopback_config(connect_ports=[port]), robot=cfg.robot, clock=svc.clock)
+    try:
+        assert sorted(svc.nodes) == ["control", "task"]
+        perception = client.liveliness("perception")
+        await asyncio.sleep(0.5)
+        assert await asyncio.to_thread(_tokens, client) == ["control", "perception", "task"]
+        states = client.latest("arm/state", ArmState)
+        statuses = client.subscribe("control/status", ControlStatus, maxsize=1000)
+        await _move(client, svc, states, 2000, 0.4)
+        perception.undeclare()
+        async with asyncio.timeout(GUARD_S):
+            while True:
+                st = await statuses.recv()
+                if st.goal_id == 2000 and st.state != GoalState.RUNNING:
+                    break
+        assert st.state == GoalState.CANCELLED and st.reason == "arm stopped", st
+        await _until_at_rest(states)
+        assert np.max(np.abs(svc.world.truth().qdot_radps)) < AT_REST_RADPS
+        await _move(client, svc, states, 2001, -0.4)  # the next goal runs
     finally:
         client.close()
         await svc.stop()
