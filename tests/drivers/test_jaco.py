@@ -457,7 +457,9 @@ async def test_gripper_closes_through_finger_velocity_and_detects_holding(stub: 
     assert holding.closed and holding.holding and not holding.moving
     assert empty.closed and not empty.holding
     assert not opening.closed and opening.moving
-    closing = [r for r in stub.sends() if t_cmd < r.t_ns < t_open]
+    # a point the sender composed just before the command reached it is sent up to a period
+    # later: the closing points are those from a period after the command on
+    closing = [r for r in stub.sends() if t_cmd + 12_000_000 < r.t_ns < t_open]
     assert closing and all(r.hand_mode == 2 and list(r.fingers) == [2500.0] * 3 for r in closing)
     opened = [r for r in stub.sends() if r.t_ns > t_open + 12_000_000 and r.name == SEND.encode()]
     assert opened and all(list(r.fingers) == [-2500.0] * 3 for r in opened[:-1])
