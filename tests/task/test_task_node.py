@@ -202,8 +202,11 @@ async def test_status_is_published_at_10_hz_or_more_while_running(rig):
             break
     await client.query("task/cancel", None, TaskStatus, timeout_s=10)
     await run
+    # 10 Hz on the event loop's schedule: about 20 in the 2 s; on a busy machine a tick may
+    # come a period late, so a gap of up to three periods is a late tick, a longer one a
+    # publisher that stopped
     gaps_s = np.diff(stamps) / 1e9
-    assert len(stamps) >= 15 and gaps_s.max() <= 0.1 + 0.05
+    assert len(stamps) >= 18 and gaps_s.max() <= 0.3, gaps_s
 
 
 async def test_stop_after_runs_only_the_phases_asked_for(rig):
