@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
+import logging
+import signal
 import sys
 from typing import Any
 
@@ -58,3 +61,18 @@ def client_bus_config(args: argparse.Namespace) -> tuple[BusConfig, str]:
 
 def print_json(obj: Any) -> None:
     print(json.dumps(obj, indent=2, sort_keys=True, default=str))
+
+
+def stop_on_signals(log: logging.Logger) -> asyncio.Event:
+    """An event set by SIGTERM or SIGINT (logged), for a daemon's main coroutine."""
+
+    stop = asyncio.Event()
+
+    def on_signal(signum: int) -> None:
+        log.info("received %s: stopping", signal.Signals(signum).name)
+        stop.set()
+
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        loop.add_signal_handler(sig, on_signal, sig)
+    return stop

@@ -18,10 +18,9 @@ import argparse
 import asyncio
 import logging
 import os
-import signal
 import sys
 
-from service.cli.common import add_config_arg, load_or_exit
+from service.cli.common import add_config_arg, load_or_exit, stop_on_signals
 
 log = logging.getLogger("cableplug.serve")
 
@@ -38,16 +37,8 @@ async def serve(cfg) -> int:
     from service.app import Service
     from service.systemd import Notifier
 
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
     service = Service(cfg, notifier=Notifier())
-
-    def on_signal(signum: int) -> None:
-        log.info("received %s: stopping", signal.Signals(signum).name)
-        stop.set()
-
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        loop.add_signal_handler(sig, on_signal, sig)
+    stop = stop_on_signals(log)
     try:
         await service.run(stop)
     except Exception as e:

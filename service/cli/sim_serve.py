@@ -17,10 +17,9 @@ import argparse
 import asyncio
 import logging
 import os
-import signal
 import sys
 
-from service.cli.common import add_config_arg, load_or_exit
+from service.cli.common import add_config_arg, load_or_exit, stop_on_signals
 
 log = logging.getLogger("cableplug.sim.serve")
 
@@ -39,15 +38,7 @@ def add_parser(commands: argparse._SubParsersAction) -> None:
 async def run(cfg) -> int:
     from sim.serve import serve
 
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-
-    def on_signal(signum: int) -> None:
-        log.info("received %s: stopping", signal.Signals(signum).name)
-        stop.set()
-
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        loop.add_signal_handler(sig, on_signal, sig)
+    stop = stop_on_signals(log)
     try:
         await serve(cfg.sim, cfg.bus, cfg.robot, stop, cfg.realtime)
     except Exception as e:
