@@ -26,7 +26,7 @@ import numpy as np
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def row_span(box, kc, y, fx, cx):
     """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the
     capsule's infinite cylinder (``kc``: its row of `_capsule_constants`); lo >= hi: none.
@@ -49,7 +49,7 @@ def row_span(box, kc, y, fx, cx):
     return lo, max(hi, lo)
 
 
-@numba.njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def capsule_hit(da, wd0, dd, wa, c0, length):
     """The first hit of a pixel's ray with a capsule (Quilez's intersection, see
     `sim.render_capsules`): (t, root), t the depth of the hit (inf: none in front of the lens),
@@ -79,7 +79,7 @@ def capsule_hit(da, wd0, dd, wa, c0, length):
     return t, root
 
 
-@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def cast_boxes(
     boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
     hit_owner, capacity,
@@ -148,7 +148,7 @@ def cast_boxes(
     return touched, touched_v, count
 
 
-@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def cast_clean(
     boxes, kc, x_u, y_v, fx, cx, inv_norm, ambient, rgb, zb, depth, color, label, label_of,
 ):  # fmt: skip
@@ -182,7 +182,7 @@ def cast_clean(
                     color[p, ch] = np.uint8(shade * rgb[o, ch])
 
 
-@numba.njit(cache=True, nogil=True, fastmath=FASTMATH)
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def shade(
     touched,
     touched_v,

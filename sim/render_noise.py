@@ -11,6 +11,7 @@ cameras in worker threads do not disturb each other).
 
 from __future__ import annotations
 
+import functools
 import threading
 
 import cv2
@@ -90,7 +91,6 @@ def apply_depth_noise(
     return out
 
 
-_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _ZEROS: dict[tuple[int, ...], np.ndarray] = {}
 
 
@@ -115,11 +115,19 @@ def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarra
     its 4-neighbours by more than ``jump_m`` (a pixel without return is never one; one next to a
     pixel without return is, which frays the borders of missing regions as real sensors do),
     dilated by ``width_px`` (a square of 2 w + 1)."""
-    nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
-    edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
+    from sim import render_noise_kernels as kernels
+
+    edge = np.empty(z.shape, np.uint8)
+    kernels.far_side(z, jump_m, edge)
     if width_px > 0:
-        edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
+        edge = cv2.dilate(edge, _square(width_px))
     return edge
+
+
+@functools.cache
+def _square(width_px: int) -> np.ndarray:
+    """The (2 w + 1)-square structuring element of the edges' dilation."""
+    return np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8)
 
 
 _BANK_SIZE = 1 << 22

@@ -71,3 +71,20 @@ def near_far(z, near, far):
         for u in range(w):
             near[v, u] = min(min(lo[u], lo[u + 1]), lo[u + 2])
             far[v, u] = max(max(hi[u], hi[u + 1]), hi[u + 2])
+
+
+@numba.njit(cache=True, nogil=True)
+def far_side(z, jump, edge):
+    """``edge`` (H, W) uint8: 255 where ``z`` (H, W) float32 is deeper than the nearest of its
+    4-neighbours and itself (the border replicated, as OpenCV's cross erode with
+    BORDER_REPLICATE) by more than ``jump`` (float32, as OpenCV compares a float32 image with a
+    scalar), else 0. One pass instead of an erode, a subtraction and a comparison."""
+    h, w = z.shape
+    t = np.float32(jump)
+    for v in range(h):
+        a, b, c = z[max(v - 1, 0)], z[v], z[min(v + 1, h - 1)]
+        for u in range(w):
+            zc = b[u]
+            lo = min(min(a[u], c[u]), zc)
+            lo = min(min(b[max(u - 1, 0)], b[min(u + 1, w - 1)]), lo)
+            edge[v, u] = 255 if zc - lo > t else 0
