@@ -39,36 +39,22 @@ from sim.render_rays import CameraRays
 from sim.render_scene import SceneGeometry
 from sim.render_static import AMBIENT
 
-_CUBE = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-
 
 def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
     """(M, 4) int pixel boxes (v0, v1, u0, u1), v1/u1 exclusive, clipped to the image; empty
-    (v0 >= v1 or u0 >= u1) for capsules out of view."""
+    (v0 >= v1 or u0 >= u1) for capsules out of view (`sim.render_kernels.capsule_boxes`)."""
+    from sim import render_kernels
+
     h, w = rays.dd.shape
-    m = len(scene.capsules_p0)
-    if m == 0:
+    if len(scene.capsules_p0) == 0:
         return np.zeros((0, 4), dtype=np.int64)
-    ends = np.stack([scene.capsules_p0, scene.capsules_p1], axis=1)  # (M, 2, 3)
-    corners = ends[:, :, None, :] + scene.capsules_radius_m[:, None, None, None] * _CUBE
-    pc = (corners.reshape(m, 16, 3) - rays.origin_m) @ rays.R  # camera coordinates
-    z = pc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = rays.fx * pc[..., 0] / z + rays.cx
-        v = rays.fy * pc[..., 1] / z + rays.cy
-    boxes = np.stack(
-        [
-            np.floor(v.min(1)) - 1,
-            np.ceil(v.max(1)) + 2,
-            np.floor(u.min(1)) - 1,
-            np.ceil(u.max(1)) + 2,
-        ],
-        axis=1,
-    )
-    boxes[(z <= 1e-6).any(1)] = [0, h, 0, w]  # a corner at or behind the lens: the whole image
-    boxes[(z <= 1e-6).all(1)] = [0, 0, 0, 0]  # wholly behind the camera
-    boxes = np.clip(np.nan_to_num(boxes), [0, 0, 0, 0], [h, h, w, w])
-    return boxes.astype(np.int64)
+    return render_kernels.capsule_boxes(
+        np.ascontiguousarray(scene.capsules_p0, dtype=np.float64),
+        np.ascontiguousarray(scene.capsules_p1, dtype=np.float64),
+        np.ascontiguousarray(scene.capsules_radius_m, dtype=np.float64),
+        np.asarray(rays.origin_m, dtype=np.float64), np.asarray(rays.R, dtype=np.float64),
+        float(rays.fx), float(rays.fy), float(rays.cx), float(rays.cy), h, w,
+    )  # fmt: skip
 
 
 def _capsule_constants(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:

@@ -26,6 +26,47 @@ import numpy as np
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
+@numba.njit(cache=True, nogil=True)
+def capsule_boxes(p0, p1, radius, origin, R, fx, fy, cx, cy, h, w):
+    """(M, 4) int64 pixel boxes (v0, v1, u0, u1) of capsules (ends ``p0``, ``p1`` (M, 3),
+    ``radius`` (M,), world) seen from a camera at ``origin`` with rotation ``R`` (camera axes in
+    world columns): the image box of the cubes around both end spheres, one pixel out on the
+    low side and two on the high side, clipped to the image (see
+    `sim.render_capsules.capsule_boxes`); a corner at or behind the lens: the whole image;
+    all of them: empty. One pass instead of a dozen numpy calls on (M, 16, 3) temporaries."""
+    m = p0.shape[0]
+    boxes = np.zeros((m, 4), dtype=np.int64)
+    for o in range(m):
+        r = radius[o]
+        u_lo, u_hi, v_lo, v_hi = np.inf, -np.inf, np.inf, -np.inf
+        behind = 0
+        for e in range(2):
+            end = p0[o] if e == 0 else p1[o]
+            for corner in range(8):
+                q0 = end[0] + r * (1.0 if corner & 4 else -1.0) - origin[0]
+                q1 = end[1] + r * (1.0 if corner & 2 else -1.0) - origin[1]
+                q2 = end[2] + r * (1.0 if corner & 1 else -1.0) - origin[2]
+                x = q0 * R[0, 0] + q1 * R[1, 0] + q2 * R[2, 0]
+                y = q0 * R[0, 1] + q1 * R[1, 1] + q2 * R[2, 1]
+                z = q0 * R[0, 2] + q1 * R[1, 2] + q2 * R[2, 2]
+                if z <= 1e-6:
+                    behind += 1
+                    continue
+                u, v = fx * x / z + cx, fy * y / z + cy
+                u_lo, u_hi = min(u_lo, u), max(u_hi, u)
+                v_lo, v_hi = min(v_lo, v), max(v_hi, v)
+        if behind == 16:
+            continue
+        if behind > 0:
+            boxes[o, 1], boxes[o, 3] = h, w
+            continue
+        boxes[o, 0] = min(max(math.floor(v_lo) - 1.0, 0.0), h)
+        boxes[o, 1] = min(max(math.ceil(v_hi) + 2.0, 0.0), h)
+        boxes[o, 2] = min(max(math.floor(u_lo) - 1.0, 0.0), w)
+        boxes[o, 3] = min(max(math.ceil(u_hi) + 2.0, 0.0), w)
+    return boxes
+
+
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def row_span(box, kc, y, fx, cx):
     """The column span [lo, hi) of box row ``y`` (normalised image y) whose rays meet the

@@ -78,13 +78,20 @@ def far_side(z, jump, edge):
     """``edge`` (H, W) uint8: 255 where ``z`` (H, W) float32 is deeper than the nearest of its
     4-neighbours and itself (the border replicated, as OpenCV's cross erode with
     BORDER_REPLICATE) by more than ``jump`` (float32, as OpenCV compares a float32 image with a
-    scalar), else 0. One pass instead of an erode, a subtraction and a comparison."""
+    scalar), else 0. One pass instead of an erode, a subtraction and a comparison; the column
+    minimum of three rows first, then the row's neighbours from a padded copy (loops the
+    compiler vectorises)."""
     h, w = z.shape
     t = np.float32(jump)
+    col = np.empty(w, dtype=z.dtype)
+    row = np.empty(w + 2, dtype=z.dtype)
     for v in range(h):
         a, b, c = z[max(v - 1, 0)], z[v], z[min(v + 1, h - 1)]
         for u in range(w):
-            zc = b[u]
-            lo = min(min(a[u], c[u]), zc)
-            lo = min(min(b[max(u - 1, 0)], b[min(u + 1, w - 1)]), lo)
-            edge[v, u] = 255 if zc - lo > t else 0
+            col[u] = min(min(a[u], c[u]), b[u])
+            row[u + 1] = b[u]
+        row[0], row[w + 1] = b[0], b[w - 1]
+        out = edge[v]
+        for u in range(w):
+            lo = min(min(row[u], row[u + 2]), col[u])
+            out[u] = 255 if row[u + 1] - lo > t else 0
