@@ -16,11 +16,16 @@ pre_insert phase starts, through what the node does while the gripper holds the 
 robot self-filter and the held-stretch mask (``node.mask_arm``, timed on its own), then the
 cable stage with the jaws' pose (``--repeat`` runs, the prior chained); the plug's tip against
 the truth.
+
+Every cable-stage run is also timed in this thread's CPU time (``time.thread_time_ns``), and
+(unless ``--no-steps``) each of its steps (`service.bench.perception_steps`): their medians
+per tracked frame, first frame and held frame are printed after the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -47,6 +52,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
     p.add_argument(
         "--held", type=int, default=4, help="held-cable scenes (power, hdmi in turn; default 4)"
+    )
+    p.add_argument(
+        "--no-steps",
+        dest="steps",
+        action="store_false",
+        help="do not time the cable stage's steps (by default their medians are printed)",
     )
     add_json_arg(p)
     p.set_defaults(func=run)
@@ -77,21 +88,27 @@ def open3d_route(frame, center_m: np.ndarray, half_m, dark_max_gray: int) -> np.
 
 
 def _timed(
-    fn: Callable[[], T], repeat: int, cpu: list[float] | None = None
+    fn: Callable[[], T],
+    repeat: int,
+    cpu: list[float] | None = None,
+    thread_cpu: list[float] | None = None,
 ) -> tuple[list[float], T]:
-    """Wall times of ``repeat`` >= 1 calls (their process CPU times appended to ``cpu``) and the
-    last call's result."""
+    """Wall times of ``repeat`` >= 1 calls (their process CPU times appended to ``cpu``, their
+    thread CPU times to ``thread_cpu``) and the last call's result."""
     times: list[float] = []
     for _ in range(max(repeat, 1)):
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0, th0 = time.perf_counter(), time.process_time(), time.thread_time_ns()
         out = fn()
+        th1 = time.thread_time_ns()
         times.append(time.perf_counter() - t0)
         if cpu is not None:
             cpu.append(time.process_time() - c0)
+        if thread_cpu is not None:
+            thread_cpu.append((th1 - th0) * 1e-9)
     return times, out
 
 
-def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
+def _one_scene(seed, cfg, detector, repeat, d_max_m, acc, steps=None) -> None:
     from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
     from service.perception.socket_pose import estimate_socket_pose
     from sim.harness.perception_truth import cable_errors, make_scene, socket_errors
@@ -106,8 +123,13 @@ def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
     for i in range(repeat):
         prior = cable.cable_2d if cable is not None else None
         cpu: list[float] = []
+        if steps is not None:
+            steps.frame("first" if i == 0 else "tracked")
         t, cable = _timed(
-            lambda p=prior: extract_cable_cloud(scene.wrist, detector, cfg.cable, p), 1, cpu
+            lambda p=prior: extract_cable_cloud(scene.wrist, detector, cfg.cable, p),
+            1,
+            cpu,
+            acc["cable_thread_cpu_s"],
         )
         acc["cable_s"] += t
         acc["cable_cpu_s"] += cpu
@@ -124,7 +146,7 @@ def _one_scene(seed, cfg, detector, repeat, d_max_m, acc) -> None:
         acc["o3d"].append(cable_errors(o3d_est, scene, d_max_m))
 
 
-def _one_held_scene(i, cfg, detector, repeat, acc) -> None:
+def _one_held_scene(i, cfg, detector, repeat, acc, steps=None) -> None:
     from service.perception.cable_cloud import extract_cable_cloud
     from service.perception.node import held_cloud, mask_arm
     from service.perception.self_filter import SelfFilter
@@ -138,6 +160,8 @@ def _one_held_scene(i, cfg, detector, repeat, acc) -> None:
     sf, est, prior = SelfFilter(), None, None
     for _ in range(repeat):
         cpu: list[float] = []
+        if steps is not None:
+            steps.frame("held")
         _, frame = _timed(
             lambda: mask_arm(
                 scene.wrist, sf, scene.q_rad, True, scene.T_world_ee, cfg.cable.dark_max_gray
@@ -188,6 +212,7 @@ def summarize(acc: dict) -> dict:
         "open3d_route_ms": _stats(acc["o3d_s"], 1e3),
         "socket_cpu_ms": _stats(acc["socket_cpu_s"], 1e3),
         "cable_cpu_ms": _stats(acc["cable_cpu_s"], 1e3),
+        "cable_thread_cpu_ms": _stats(acc["cable_thread_cpu_s"], 1e3),
         "cable_first_cpu_ms": _stats(acc["cable_first_cpu_s"], 1e3),
         "socket_found": len(sock),
         "socket_center_error_mm": _stats([s["center_error_mm"] for s in sock]),
@@ -224,6 +249,7 @@ def report(s: dict) -> str:
     rows = [
         _row("cable stage [ms]", s["cable_ms"], "median <= 5"),
         _row("cable stage CPU [ms]", s["cable_cpu_ms"], "(process CPU)"),
+        _row("cable stage thread CPU [ms]", s["cable_thread_cpu_ms"], "(this thread)"),
         _row("  first frame, no prior", s["cable_first_cpu_ms"], "(process CPU)"),
         _row("open3d route [ms]", s["open3d_route_ms"], "(comparison)"),
         _row("socket stage [ms]", s["socket_ms"], "<= 50"),
@@ -248,9 +274,20 @@ def report(s: dict) -> str:
     return head + "\n" + table(["figure", "median", "p99", "max", "target"], rows)
 
 
+def steps_report(steps_ms: dict) -> str:
+    """The steps' medians per frame kind as a table (`service.bench.perception_steps`)."""
+    names = [name for name, _, _ in steps_ms["tracked"] + steps_ms["first"] + steps_ms["held"]]
+    names = list(dict.fromkeys(names))
+    by = {k: {name: ms for name, ms, _ in v} for k, v in steps_ms.items()}
+    rows = [[n] + [f"{by[k][n]:.3f}" if n in by[k] else "-" for k in by] for n in names]
+    head = "cable stage per step, thread CPU per frame, median [ms] (steps include inner ones)"
+    return head + "\n" + table(["step", "tracked", "first frame", "held"], rows)
+
+
 def run(args: argparse.Namespace) -> int:
     import cv2
 
+    from service.bench.perception_steps import StepTimer
     from service.config import ServiceConfig
     from service.perception import skeleton
     from service.perception.detectors import make_detector
@@ -275,6 +312,7 @@ def run(args: argparse.Namespace) -> int:
             "socket_cpu_s",
             "cable_cpu_s",
             "cable_first_cpu_s",
+            "cable_thread_cpu_s",
             "socket",
             "cable",
             "o3d",
@@ -284,20 +322,26 @@ def run(args: argparse.Namespace) -> int:
             "held",
         )
     }
-    for seed in range(args.scenes):
-        try:
-            _one_scene(seed, cfg.perception, detector, max(1, args.repeat), d_max_m, acc)
-        except Exception as e:  # a scenario the simulator cannot build is reported, not fatal
-            progress(f"seed {seed}: skipped: {type(e).__name__}: {e}")
-        if (seed + 1) % 10 == 0:
-            progress(f"{seed + 1}/{args.scenes} scenes")
-    for i in range(args.held):
-        try:
-            _one_held_scene(i, cfg.perception, detector, max(1, args.repeat), acc)
-        except Exception as e:  # as above
-            progress(f"held scene {i}: skipped: {type(e).__name__}: {e}")
+    steps = StepTimer() if args.steps else None
+    with steps if steps is not None else contextlib.nullcontext():
+        for seed in range(args.scenes):
+            try:
+                _one_scene(seed, cfg.perception, detector, max(1, args.repeat), d_max_m, acc, steps)
+            except Exception as e:  # a scenario the simulator cannot build is reported, not fatal
+                progress(f"seed {seed}: skipped: {type(e).__name__}: {e}")
+            if (seed + 1) % 10 == 0:
+                progress(f"{seed + 1}/{args.scenes} scenes")
+        for i in range(args.held):
+            try:
+                _one_held_scene(i, cfg.perception, detector, max(1, args.repeat), acc, steps)
+            except Exception as e:  # as above
+                progress(f"held scene {i}: skipped: {type(e).__name__}: {e}")
     summary = summarize(acc)
+    if steps is not None:
+        summary["steps_ms"] = {k: steps.summary(k) for k in ("tracked", "first", "held")}
     print(report(summary))
+    if steps is not None:
+        print(steps_report(summary["steps_ms"]))
     write_json(
         args.json,
         {"summary": summary, "socket": acc["socket"], "cable": acc["cable"], "held": acc["held"]},
