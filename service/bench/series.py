@@ -140,8 +140,8 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = cfg.model_copy(
         update={
-            "sim": cfg.sim.model_copy(
-                update={"seed": args.seed, "cable": args.cable, "initial": args.initial}
+            "sim": cfg.sim.with_cable(args.cable).model_copy(
+                update={"seed": args.seed, "initial": args.initial}
             ),
             "clock": cfg.clock.model_copy(update={"speed": speed}),
             "bus": loopback_config(),
