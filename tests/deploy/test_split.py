@@ -90,9 +90,11 @@ def test_three_processes_plug_the_cable_judged_by_the_truth(tmp_path: Path) -> N
 
     try:
         start("sim.toml", "sim", "serve")
+        # the simulator first, as its file says (the arm client waits connect_timeout_s for
+        # it; a cold compile cache on a loaded machine can take longer than that)
+        before = asyncio.run(_truth(ports[7451], robot))
         start("control.toml", "serve")
         start("perception.toml", "serve")
-        before = asyncio.run(_truth(ports[7451], robot))
         assert before.seated_in == "source"
         asyncio.run(_first_model(ports, robot))  # perception's start-up is not the task's
         trigger = subprocess.run(
