@@ -245,19 +245,36 @@ async def unplug(ctx: TaskContext) -> Result:
     )
     if st.state != GoalState.DONE:
         return retry(f"pull failed: {st.reason}")
-    model = await ctx.inputs.wait_model(cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
-    if model is None:
-        return retry(f"no valid model after the pull ({_model_reason(ctx)})")
-    # the plug is rigid and measured on its own: perception's measured tip, when it identified
-    # the plug, is the evidence (the model's tip extrapolates a bend, and a wrong "still in"
-    # lets go of a plug that is out)
-    tip = model.plug_tip_m if model.plug_tip_m is not None else _tip(model)[:3, 3]
-    d = distance_from_wall_m(np.asarray(tip, dtype=float), ctx.T_world_socket)
+    tip = await _plug_tip(ctx, cfg.input_max_age_s * 4, after_ns=ctx.inputs.clock.now_ns())
+    if tip is None:
+        return retry(f"no look at the plug after the pull ({_model_reason(ctx)})")
+    d = distance_from_wall_m(tip, ctx.T_world_socket)
     if d < cfg.unplugged_distance_m:
         return retry(
             f"the plug did not come out: its tip is {d * 100:.1f} cm from the wall", Phase.GRASP
         )
     return ok()
+
+
+async def _plug_tip(ctx: TaskContext, timeout_s: float, after_ns: int) -> np.ndarray | None:
+    """The plug's tip in the first look of a cloud captured after ``after_ns`` that shows it,
+    within ``timeout_s``; None when none did. The plug is rigid and measured on its own:
+    perception's measured tip is the evidence whether or not the cable's fit of that cloud is
+    valid (a held cable can be too short or too steep to model while its plug is plain to see;
+    the model's tip extrapolates a bend, and a wrong "still in" lets go of a plug that is out).
+    A valid model's own tip counts when the plug was not identified."""
+    clock = ctx.inputs.clock
+    deadline = clock.now_ns() + int(timeout_s * 1e9)
+    while (left_ns := deadline - clock.now_ns()) > 0:
+        look = await ctx.inputs.wait_look(left_ns / 1e9, after_ns=after_ns)
+        if look is None:
+            return None
+        if look.plug_tip_m is not None:
+            return look.plug_tip_m
+        if look.model_tip_m is not None:
+            return look.model_tip_m
+        after_ns = look.cloud_stamp_ns
+    return None
 
 
 async def pre_insert(ctx: TaskContext) -> Result:

@@ -70,6 +70,11 @@ class FakeRobot:
         # pull (a model that missed the plug's move) until the next align goal; perception's
         # measured plug tip follows the plug
         self.lagging_pulls = 0
+        # after the next ``unmodelled_pulls`` pulls the cable cannot be modelled (its models are
+        # invalid) while perception still measures the plug (``plug_tip_m`` on the invalid
+        # models), until the next align goal
+        self.unmodelled_pulls = 0
+        self._unmodelled = False
         self._model_tip: np.ndarray | None = None
         self._invalid_until_ns = 0
         # the joints: at the observation pose until a motion goal moves the arm elsewhere
@@ -110,7 +115,7 @@ class FakeRobot:
         T_ee_grasp = np.eye(4)
         T_ee_grasp[:3, 0], T_ee_grasp[:3, 1], T_ee_grasp[:3, 2] = [0, -1, 0], [-1, 0, 0], [0, 0, -1]
         T_ee_grasp[:3, 3] = grasp
-        if not self.model_visible or now < self._invalid_until_ns:
+        if not self.model_visible or now < self._invalid_until_ns or self._unmodelled:
             self._model.put(
                 CableModel(
                     header=self._hdr(),
@@ -119,6 +124,7 @@ class FakeRobot:
                     samples_m=np.zeros((0, 3)),
                     arc_lengths_m=np.zeros(0),
                     reason="36 cable points after the pass-through filter",
+                    plug_tip_m=tuple(self.tip) if self._unmodelled else None,
                 )
             )
         else:
@@ -218,6 +224,9 @@ class FakeRobot:
             if self.lagging_pulls > 0:
                 self.lagging_pulls -= 1
                 self._model_tip = self.tip.copy()
+            if self.unmodelled_pulls > 0:
+                self.unmodelled_pulls -= 1
+                self._unmodelled = True
             self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
             for socket in (SOURCE, TARGET):
                 if np.linalg.norm(self.tip - socket) < 0.02:
@@ -233,6 +242,7 @@ class FakeRobot:
             self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
             self._invalid_until_ns = self.clock.now_ns() + int(self.late_model_s * 1e9)
             self._model_tip = None
+            self._unmodelled = False
             if self.hidden_aligns > 0:
                 self.hidden_aligns -= 1
                 self.model_visible = False

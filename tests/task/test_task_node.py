@@ -152,6 +152,19 @@ async def test_a_plug_measured_out_of_its_socket_is_out_whatever_the_models_tip(
     assert opens == 2  # before the grasp and at the release: the held plug never let go
 
 
+async def test_a_plug_measured_out_is_out_though_the_held_cable_cannot_be_modelled(rig):
+    """After the pull the held cable's models are invalid (too steep or too short to fit) but
+    perception measures the plug out of its socket: the unplug check takes the measured plug,
+    and the task goes on with one pull, never a second one for want of a model."""
+    node, robot, client, _ = rig
+    robot.unmodelled_pulls = 1
+    result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
+    assert result.success, result.failure_reason
+    assert not result.retries.get("unplug")
+    pulls = [g for g in robot.goals if g.kind == GoalKind.LINE and g.direction == (0.0, 1.0, 0.0)]
+    assert len(pulls) == 1
+
+
 async def test_a_model_with_the_plug_at_the_target_socket_is_refused(rig):
     """Perception's target must be the empty hole: a plug tip at the socket it found means it
     took the occupied socket, and the task does not grasp from that."""
