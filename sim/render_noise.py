@@ -49,7 +49,7 @@ def apply_depth_noise(
     t_fly = _threshold(noise.flying_pixel_probability)
     near, far = z, z
     if t_fly > 0:
-        near, far = np.empty_like(z), np.empty_like(z)
+        near, far = _scratch("near", shape, np.float32), _scratch("far", shape, np.float32)
         kernels.near_far(z, near, far)
     t_edge = _threshold(noise.edge_dropout_probability)
     edge = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px) if t_edge else None
@@ -60,7 +60,7 @@ def apply_depth_noise(
         color = np.ascontiguousarray(color, dtype=np.uint8)
         if color.shape != shape + (3,):
             raise ValueError(f"expected a colour image {shape + (3,)}, got {color.shape}")
-        gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY)
+        gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY, dst=_scratch("gray", shape, np.uint8))
     else:
         t_dark = t_shiny = 0
     step = noise.disparity_step_per_m
@@ -92,6 +92,20 @@ def apply_depth_noise(
 
 
 _ZEROS: dict[tuple[int, ...], np.ndarray] = {}
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """A per-thread work image of ``shape`` (contents undefined), reused from frame to frame:
+    a fresh 640x480 float32 image is above the allocator's mmap threshold, so every frame
+    would map and page-fault it anew. Only for images that do not leave the noise pass."""
+    cache = getattr(_SCRATCH, "images", None)
+    if cache is None:
+        cache = _SCRATCH.images = {}
+    a = cache.get(name)
+    if a is None or a.shape != shape or a.dtype != dtype:
+        a = cache[name] = np.empty(shape, dtype)
+    return a
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -117,10 +131,10 @@ def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarra
     dilated by ``width_px`` (a square of 2 w + 1)."""
     from sim import render_noise_kernels as kernels
 
-    edge = np.empty(z.shape, np.uint8)
+    edge = _scratch("edge", z.shape, np.uint8)
     kernels.far_side(z, jump_m, edge)
     if width_px > 0:
-        edge = cv2.dilate(edge, _square(width_px))
+        edge = cv2.dilate(edge, _square(width_px), dst=_scratch("edge_wide", z.shape, np.uint8))
     return edge
 
 
