@@ -196,6 +196,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="random",
         help="the first task's initial cable state (default random)",
     )
-    add_common_args(p, timeout_s=60.0)
+    # the task's own default (TaskRequest, `cableplug trigger`): the series is what a user runs
+    add_common_args(p, timeout_s=TaskRequest.model_fields["timeout_s"].default)
     add_json_arg(p)
     p.set_defaults(func=run)
