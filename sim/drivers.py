@@ -32,7 +32,6 @@ from __future__ import annotations
 import asyncio
 import collections
 from collections.abc import Callable
-from concurrent.futures import Executor
 from dataclasses import replace
 
 import numpy as np
@@ -99,10 +98,8 @@ class SimCamera:
         clock: Clock,
         T_parent_camera: np.ndarray | None = None,
         T_world_parent: Callable[[int], np.ndarray | None] | None = None,
-        executor: Executor | None = None,
     ) -> None:
         self.name = camera.name
-        self._executor = executor  # where frames are rendered (None: the loop's default)
         self.camera = camera
         self.sensor = CameraSensor(camera)
         self._T_parent_camera = None if T_parent_camera is None else np.array(T_parent_camera)
@@ -156,8 +153,7 @@ class SimCamera:
             stamp_ns, scene, T_world_ee = await self._next_snapshot()
             if T_world_ee is not None:
                 self.sensor.camera = self._posed(T_world_ee @ self._T_parent_camera)
-            loop = asyncio.get_running_loop()
-            capture = await loop.run_in_executor(self._executor, self.sensor.capture, scene)
+            capture = await asyncio.to_thread(self.sensor.capture, scene)
             if capture.status is CaptureStatus.DROPPED:
                 continue
             self._seq += 1

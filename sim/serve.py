@@ -29,7 +29,6 @@ import asyncio
 import contextlib
 import functools
 import logging
-from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -138,22 +137,13 @@ class CameraServer:
     """One simulated camera's frames on `camera/{name}/frame`, one per request on
     `camera/{name}/request` (module docstring)."""
 
-    def __init__(
-        self,
-        world,
-        name: str,
-        bus: Bus,
-        clock: Clock,
-        counters: ServeCounters,
-        executor: Executor | None = None,
-    ) -> None:
+    def __init__(self, world, name: str, bus: Bus, clock: Clock, counters: ServeCounters) -> None:
         from sim.drivers import SimCamera
 
         model = world.cameras[name]
         mount = getattr(world, "camera_mounts", {}).get(name)
         self.name = name
-        self._executor = executor
-        self.camera = SimCamera(world, model, clock, mount, executor=executor)
+        self.camera = SimCamera(world, model, clock, mount)
         self._pub = bus.publisher(frame_key(name), CameraFrame)
         self._requests = bus.subscribe(request_key(name), FrameRequest, maxsize=4)
         self._clock, self.counters = clock, counters
@@ -173,14 +163,8 @@ class CameraServer:
                 log.warning("sim serve: camera %s: %s", self.name, e)
                 continue
             # encoding a frame is a few ms of numpy: off the loop, which applies the commands
-            sent = await asyncio.get_running_loop().run_in_executor(
-                self._executor, self._put, frame
-            )
-            if sent:
+            if await asyncio.to_thread(self._pub.put, frame_message(self.name, frame)):
                 self.counters.frames += 1
-
-    def _put(self, frame) -> bool:
-        return self._pub.put(frame_message(self.name, frame))
 
     async def close(self) -> None:
         if self._task is not None:
@@ -259,18 +243,7 @@ class SimServer:
         self.rt = rt
         self.arm = ArmServer(world, bus, self.counters)
         names = list(world.cameras) if cameras is None else cameras
-        # The cameras render and encode on threads of their own at normal scheduling, whatever
-        # `[realtime]` gives the process's other threads: on a rig that work is the cameras'
-        # own hardware, and under SCHED_RR it would take the CPU from perception.
-        self._render = ThreadPoolExecutor(
-            max(1, len(names)),
-            thread_name_prefix="sim-render",
-            initializer=realtime.worker_scheduling,
-            initargs=(0, 0),
-        )
-        self.cameras = [
-            CameraServer(world, n, bus, clock, self.counters, self._render) for n in names
-        ]
+        self.cameras = [CameraServer(world, n, bus, clock, self.counters) for n in names]
         self._world_task: asyncio.Task[None] | None = None
         self._token = None
 
@@ -299,7 +272,6 @@ class SimServer:
         log.info("sim serve: arm stopped")
         for cam in self.cameras:
             await cam.close()
-        self._render.shutdown(wait=False, cancel_futures=True)
         await self.arm.close()
         if self._token is not None:
             with contextlib.suppress(Exception):

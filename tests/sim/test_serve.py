@@ -5,8 +5,6 @@ stops the arm first and refuses commands from then on."""
 from __future__ import annotations
 
 import asyncio
-import os
-import threading
 
 import numpy as np
 import pytest
@@ -87,38 +85,3 @@ async def test_shutdown_stops_the_arm_first_and_refuses_commands(served) -> None
             break
         await asyncio.sleep(0.005)
     assert not np.any(world.truth().qdot_radps)
-
-
-async def test_served_cameras_render_at_normal_scheduling_in_a_real_time_process(
-    memory_network,
-) -> None:
-    """A process under `[realtime]` gives its threads SCHED_RR; the served cameras' render
-    threads go back to normal scheduling (on a rig that work is the cameras' own hardware; at
-    SCHED_RR it would take the CPU from perception). Positive control: a default-executor
-    thread made in the same loop inherits SCHED_RR."""
-    before = os.sched_getscheduler(0), os.sched_getparam(0)
-    try:
-        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
-    except OSError as e:
-        pytest.skip(f"SCHED_RR is not permitted here: {e}")
-    try:
-        clock = MonotonicClock()
-        world = make_world(Scenario.from_seed(2), clock)
-        server_bus = MemoryBus.open(robot="test", clock=clock, network=memory_network)
-        client_bus = MemoryBus.open(robot="test", clock=clock, network=memory_network)
-        server = SimServer(world, server_bus, clock, cameras=["head"])
-        await server.start()
-        try:
-            cfg = BusCameraConfig(request=True, queue_frames=1, frame_timeout_s=20.0)
-            async with BusCamera("head", cfg, client_bus, clock) as cam:
-                await cam.next_frame()
-            render = [t for t in threading.enumerate() if t.name.startswith("sim-render")]
-            assert render
-            assert all(os.sched_getscheduler(t.native_id) == os.SCHED_OTHER for t in render)
-            assert await asyncio.to_thread(os.sched_getscheduler, 0) == os.SCHED_RR
-        finally:
-            await server.stop()
-            client_bus.close()
-            server_bus.close()
-    finally:
-        os.sched_setscheduler(0, before[0], before[1])
