@@ -89,7 +89,10 @@ async def _phase(
     cloud_pub = bus.publisher("perception/cable_cloud", CableCloud)
     model_pub = bus.publisher("model/cable", CableModel)
     socket_pub = bus.publisher("perception/socket", SocketPose)
-    frame_pubs = {n: bus.publisher(f"camera/{n}/frame", type(f)) for n, f in (frames or {}).items()}
+    frame_pubs = {
+        n: bus.publisher(f"camera/{n}/frame", type(f), on_demand=True)  # as perception's
+        for n, f in (frames or {}).items()
+    }
     rate = Rate(clock, LOOP_HZ)
     stop_ns = clock.now_ns() + int(duration_s * 1e9)
 

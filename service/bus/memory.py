@@ -74,13 +74,21 @@ def _as_bytes(payload: Any) -> bytes:
 class _Entity:
     """A declared subscriber, queryable, publisher or token: its key and how to undeclare."""
 
-    def __init__(self, session: MemorySession, key: str, kind: str, callback: Any = None) -> None:
+    def __init__(
+        self,
+        session: MemorySession,
+        key: str,
+        kind: str,
+        callback: Any = None,
+        locality: zenoh.Locality | None = None,
+    ) -> None:
         self.id = next(_ids)
         self.session = session
         self.key = key
         self.ke = zenoh.KeyExpr(key)
         self.kind = kind
         self.callback = callback
+        self.locality = locality  # a publisher's allowed destination, a subscriber's origin
         self.alive = True
 
     def undeclare(self) -> None:
@@ -102,11 +110,11 @@ class _Publisher(_Entity):
     def put(self, payload: Any, *, encoding: Any = None, attachment: Any = None) -> None:
         if not self.alive or self.session.closed:
             raise zenoh.ZError("publisher undeclared")
-        self.session.network._deliver(self.key, _as_bytes(payload))
+        self.session.network._deliver(self.key, _as_bytes(payload), self.session, self.locality)
 
     @property
     def matching_status(self) -> _Matching:
-        return _Matching(self.session.network._matched(self.ke))
+        return _Matching(self.session.network._matched(self.ke, self.session, self.locality))
 
 
 class _Query:
@@ -266,13 +274,25 @@ class MemoryNetwork:
             found = [e for e in self._entities.values() if e.kind == kind]
         return [e for e in found if e.ke.intersects(ke)]
 
-    def _deliver(self, key: str, data: bytes) -> None:
+    def _deliver(
+        self,
+        key: str,
+        data: bytes,
+        sender: MemorySession | None = None,
+        destination: zenoh.Locality | None = None,
+    ) -> None:
         sample = _Sample(key, data, zenoh.SampleKind.PUT)
         for sub in self._of("sub", sample.key_expr):
-            sub.callback(sample)
+            if _reaches(sender, destination, sub):
+                sub.callback(sample)
 
-    def _matched(self, ke: zenoh.KeyExpr) -> bool:
-        return bool(self._of("sub", ke))
+    def _matched(
+        self,
+        ke: zenoh.KeyExpr,
+        sender: MemorySession | None = None,
+        destination: zenoh.Locality | None = None,
+    ) -> bool:
+        return any(_reaches(sender, destination, sub) for sub in self._of("sub", ke))
 
     def _tokens(self, ke: zenoh.KeyExpr) -> list[_Entity]:
         return self._of("token", ke)
@@ -292,6 +312,20 @@ class MemoryNetwork:
             _later(timeout_s, pending.expire)
         for q in servers:
             q.callback(_Query(key, data, pending))
+
+
+def _reaches(
+    sender: MemorySession | None, destination: zenoh.Locality | None, sub: _Entity
+) -> bool:
+    """Whether a put of ``sender`` (allowed ``destination``) reaches ``sub`` (allowed origin
+    ``sub.locality``): Zenoh's localities, with a session's own entities the local ones."""
+    local = sub.session is sender
+    for allowed in (destination, sub.locality):
+        if allowed == zenoh.Locality.REMOTE and local:
+            return False
+        if allowed == zenoh.Locality.SESSION_LOCAL and not local:
+            return False
+    return True
 
 
 def _later(delay_s: float, fn: Callable[[], None]) -> None:
@@ -316,20 +350,24 @@ class MemorySession:
     def zid(self) -> str:
         return self._zid
 
-    def _declare(self, key: str, kind: str, callback: Any = None) -> _Entity:
+    def _declare(self, key: str, kind: str, callback: Any = None, locality: Any = None) -> _Entity:
         if self.closed:
             raise zenoh.ZError("session closed")
         cls = _Publisher if kind == "pub" else _Entity
-        entity = cls(self, key, kind, callback)
+        entity = cls(self, key, kind, callback, locality)
         self._mine.append(entity)
         self.network._add(entity)
         return entity
 
-    def declare_publisher(self, key: Any, **_: Any) -> _Publisher:
-        return self._declare(str(key), "pub")  # type: ignore[return-value]
+    def declare_publisher(
+        self, key: Any, *, allowed_destination: Any = None, **_: Any
+    ) -> _Publisher:
+        return self._declare(str(key), "pub", None, allowed_destination)  # type: ignore[return-value]
 
-    def declare_subscriber(self, key: Any, handler: Any, **_: Any) -> _Entity:
-        return self._declare(str(key), "sub", _handler_parts(handler)[0])
+    def declare_subscriber(
+        self, key: Any, handler: Any, *, allowed_origin: Any = None, **_: Any
+    ) -> _Entity:
+        return self._declare(str(key), "sub", _handler_parts(handler)[0], allowed_origin)
 
     def declare_queryable(self, key: Any, handler: Any, **_: Any) -> _Entity:
         return self._declare(str(key), "queryable", _handler_parts(handler)[0])
@@ -337,7 +375,7 @@ class MemorySession:
     def put(self, key: Any, payload: Any, **_: Any) -> None:
         if self.closed:
             raise zenoh.ZError("session closed")
-        self.network._deliver(str(key), _as_bytes(payload))
+        self.network._deliver(str(key), _as_bytes(payload), self)
 
     def get(
         self,

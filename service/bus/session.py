@@ -19,9 +19,10 @@ from service.bus.config import BusConfig
 from service.bus.errors import BusClosed, BusConfigError
 from service.bus.health import Health
 from service.bus.memory import MemoryNetwork, MemorySession
-from service.bus.publisher import ENCODING, Publisher
+from service.bus.publisher import ENCODING, Publisher, RawPublisher
 from service.bus.query import Handler, Served, ask
 from service.bus.subscription import Latest, Subscription
+from service.bus.tap import Tap, TapFn, Taps
 from service.bus.zenoh_config import zenoh_config
 from service.clock import Clock, MonotonicClock
 
@@ -41,6 +42,7 @@ class Bus:
         self.prefix = f"cableplug/{robot}"
         self._entities: list[Any] = []
         self._tokens: list[zenoh.LivelinessToken] = []
+        self.taps = Taps()  # in-process listeners of this bus's publishers (service.bus.tap)
         self._closed = False
 
     @classmethod
@@ -93,27 +95,50 @@ class Bus:
 
     # -- entities -----------------------------------------------------------------------------
 
-    def publisher(self, key: str, schema: type[M], *, block: bool = False) -> Publisher[M]:
-        """A publisher of ``schema`` on ``key`` (DROP + express; ``block`` for BLOCK)."""
+    def publisher(
+        self, key: str, schema: type[M], *, block: bool = False, on_demand: bool = False
+    ) -> Publisher[M]:
+        """A publisher of ``schema`` on ``key`` (DROP + express; ``block`` for BLOCK;
+        ``on_demand``: through Zenoh only to other sessions that subscribe, see Publisher)."""
         self._check_open()
         full = self.key(key)
-        zpub = self.session.declare_publisher(
+        zpub = self._zpub(full, block, on_demand)
+        pub = Publisher(zpub, full, schema, block, self.taps, on_demand)
+        self._entities.append(pub)
+        return pub
+
+    def raw_publisher(self, key: str, *, block: bool = True) -> RawPublisher:
+        """A publisher of bytes that are already encoded messages (``replay``): BLOCK unless
+        ``block`` is False; this bus's taps see them as they see a Publisher's."""
+        self._check_open()
+        full = self.key(key)
+        pub = RawPublisher(self._zpub(full, block, False), full, self.taps)
+        self._entities.append(pub)
+        return pub
+
+    def _zpub(self, full: str, block: bool, on_demand: bool) -> zenoh.Publisher:
+        return self.session.declare_publisher(
             full,
             encoding=ENCODING,
             congestion_control=(
                 zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
             ),
             express=True,
+            allowed_destination=zenoh.Locality.REMOTE if on_demand else zenoh.Locality.ANY,
         )
-        pub = Publisher(zpub, full, schema, block)
-        self._entities.append(pub)
-        return pub
+
+    def tap(self, key: str, fn: TapFn) -> Tap:
+        """``fn(full_key, data)`` for every message this bus's publishers put on ``key`` (a
+        relative key expression), in the publishing thread; ``tap.close()`` or :meth:`close`
+        ends it (see :mod:`service.bus.tap`)."""
+        self._check_open()
+        return self.taps.add(self.key(key), fn)
 
     def subscribe(self, key: str, schema: type[M], maxsize: int = 16) -> Subscription[M]:
         """An async iterator over ``key``'s messages, keeping the newest ``maxsize``."""
         self._check_open()
         sub = Subscription(self.key(key), schema, self._loop(), self.clock, maxsize)
-        sub._attach(self.session.declare_subscriber(sub.key, sub.on_sample))
+        sub._attach(self.session.declare_subscriber(sub.key, sub.on_sample), self._local(sub))
         self._entities.append(sub)
         return sub
 
@@ -121,9 +146,18 @@ class Bus:
         """A latest-value reader of ``key``."""
         self._check_open()
         reader = Latest(self.key(key), schema, self._loop(), self.clock)
-        reader._attach(self.session.declare_subscriber(reader.key, reader.on_sample))
+        reader._attach(
+            self.session.declare_subscriber(reader.key, reader.on_sample), self._local(reader)
+        )
         self._entities.append(reader)
         return reader
+
+    def _local(self, receiver: Subscription[Any] | Latest[Any]) -> Tap:
+        """The receiver's tap for this bus's on-demand publishers (Zenoh does not bring it
+        their messages: they go only to other sessions)."""
+        return self.taps.add(
+            receiver.key, lambda _key, data: receiver.on_payload(data), local_only=True
+        )
 
     def queryable(self, key: str, schema: type[M], handler: Handler) -> Served[M]:
         """Serve queries on ``key``: ``await handler(request | None) -> Message``."""
@@ -188,6 +222,7 @@ class Bus:
                 log.debug("undeclare token: %s", e)
         self._entities.clear()
         self._tokens.clear()
+        self.taps.close()
         try:
             self.session.close()
         except zenoh.ZError as e:

@@ -24,6 +24,7 @@ from schemas.base import Message
 from schemas.codec import DecodeError, decode
 from service.bus.errors import BusClosed
 from service.bus.ratelog import RateLimitedLog
+from service.bus.tap import Tap
 from service.clock import Clock
 
 M = TypeVar("M", bound=Message)
@@ -45,12 +46,16 @@ class _Receiver(Generic[M]):
         self._loop = loop
         self._clock = clock
         self._zsub: zenoh.Subscriber | None = None
+        self._tap: Tap | None = None
         self._closed = False
         self._inbox: collections.deque[tuple[M, int]] = collections.deque()
         self._wake_pending = False
 
-    def _attach(self, zsub: zenoh.Subscriber) -> None:
+    def _attach(self, zsub: zenoh.Subscriber, tap: Tap | None = None) -> None:
+        """The Zenoh subscriber, and the tap of the bus's on-demand publishers (both ended by
+        :meth:`close`)."""
         self._zsub = zsub
+        self._tap = tap
 
     def on_sample(self, sample: zenoh.Sample) -> None:
         """Zenoh thread: copy, decode, hand over. Never raises, never blocks."""
@@ -95,6 +100,8 @@ class _Receiver(Generic[M]):
         if self._closed:
             return
         self._closed = True
+        if self._tap is not None:
+            self._tap.close()
         zsub, self._zsub = self._zsub, None
         if zsub is not None:
             try:

@@ -77,11 +77,14 @@ class PerceptionNode:
 
     def publish_frames(self, cameras: list[str]) -> None:
         """Publish every input frame of these cameras (``wrist``, ``head``) on
-        `camera/{name}/frame` (`[record] camera_frames`: a recording can feed perception again)."""
+        `camera/{name}/frame` (`[record] camera_frames`: a recording can feed perception again).
+        On demand: Zenoh carries a frame only while another process subscribes (`cableplug
+        record`); the service's own recorder takes it in the process, the same bytes."""
         from schemas.messages import CameraFrame
 
         for name in cameras:
-            self._frame_pubs[name] = self.bus.publisher(f"camera/{name}/frame", CameraFrame)
+            key = f"camera/{name}/frame"
+            self._frame_pubs[name] = self.bus.publisher(key, CameraFrame, on_demand=True)
 
     def _publish_frame(self, name: str, frame: RGBDFrame) -> None:
         """In the worker thread: encoding ~2 MB must not hold the event loop."""

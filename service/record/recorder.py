@@ -7,13 +7,16 @@
     ...
     rec.close()          # drains the queue, finishes the file; rec.stats() says what was kept
 
-A Zenoh subscriber per key expression (on Zenoh's threads) copies each sample's bytes, stamps
-it with the clock (the file's log time) and queues it; it never blocks and never decodes: a
-message that does not fit the queue (``queue_mb``) is dropped and counted. One writer thread
-drains the queue in batches (every 20 ms): every message goes to its lossless channel
-(``raw``), the viewed ones also through ``views`` to Foxglove's schemas. The channels live in
-a foxglove-sdk ``Context`` whose sinks are the MCAP file (foxglove-sdk's writer) and, with
-``[viewer]``, the WebSocket server: both see the same channels. The event loop and the 100 Hz
+What this process publishes comes through the bus's in-process tap (``Bus.tap``: the encoded
+bytes the publisher made, the same object, on the publishing thread), what other processes
+publish through a Zenoh subscriber per key expression that takes only other sessions' samples
+(``allowed_origin=REMOTE``; on Zenoh's threads, which copy the bytes out): each message once.
+Either stamps it with the clock (the file's log time) and queues it; it never blocks and never
+decodes: a message that does not fit the queue (``queue_mb``) is dropped and counted. One
+writer thread drains the queue in batches (every 20 ms): every message goes to its lossless
+channel (``raw``), the viewed ones also through ``views`` to Foxglove's schemas. The channels
+live in a foxglove-sdk ``Context`` whose sinks are the MCAP file (foxglove-sdk's writer) and,
+with ``[viewer]``, the WebSocket server: both see the same channels. The event loop and the 100 Hz
 control loop never wait for any of it.
 
 Only samples put on the bus are recorded (not queries, replies or liveliness tokens).
@@ -119,6 +122,7 @@ class Recorder:
         self._lock = threading.Lock()
         self._writer: Any = None
         self._subs: list[zenoh.Subscriber] = []
+        self._taps: list[Any] = []
         self._thread: threading.Thread | None = None
         self._ratelog = RateLimitedLog(log)
         o = self.options
@@ -150,22 +154,33 @@ class Recorder:
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
         for expr in self.keys:
-            full = self.bus.key(expr)
-            self._subs.append(self.bus.session.declare_subscriber(full, self._on_sample))
+            self._taps.append(self.bus.tap(expr, self._take))
+            self._subs.append(
+                self.bus.session.declare_subscriber(
+                    self.bus.key(expr), self._on_sample, allowed_origin=zenoh.Locality.REMOTE
+                )
+            )
         what = [f"file {self.path}"] if self.path else []
         if self.port is not None and self.viewer_cfg is not None:
             what.append(f"viewer ws://{self.viewer_cfg.host}:{self.port}")
         log.info("record: %s, keys %s", ", ".join(what) or "nothing", ",".join(self.keys))
         return self
 
-    # -- bus side (Zenoh threads) --------------------------------------------------------------
+    # -- bus side (Zenoh's and publishers' threads) ---------------------------------------------
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        """Another session's sample (Zenoh's thread)."""
         try:
-            if sample.kind != zenoh.SampleKind.PUT:
-                return
-            key = str(sample.key_expr)[self._prefix_len :]
-            data = sample.payload.to_bytes()
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._take(str(sample.key_expr), sample.payload.to_bytes())
+        except Exception:  # never into Zenoh's thread
+            log.exception("record: unexpected error in the bus callback")
+
+    def _take(self, full_key: str, data: bytes) -> None:
+        """Stamp and queue one message (any thread: Zenoh's, or a publisher's through the tap).
+        Never raises, never blocks."""
+        try:
+            key = full_key[self._prefix_len :]
             t_ns = self.clock.now_ns()
             ok = self._queue.put((key, data, t_ns), len(data))
             with self._lock:
@@ -176,8 +191,8 @@ class Recorder:
                 self._ratelog.warning(
                     "queue", f"record: queue full ({self.options.queue_mb:g} MB): dropped {key}"
                 )
-        except Exception:  # never into Zenoh's thread
-            log.exception("record: unexpected error in the bus callback")
+        except Exception:  # never into a publisher's or Zenoh's thread
+            log.exception("record: unexpected error taking a message")
 
     # -- writer thread -------------------------------------------------------------------------
 
@@ -250,6 +265,9 @@ class Recorder:
         if self._closed:
             return self.stats()
         self._closed = True
+        for tap in self._taps:
+            tap.close()
+        self._taps.clear()
         for sub in self._subs:
             try:
                 sub.undeclare()

@@ -21,7 +21,6 @@ import zenoh
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from service.bus.publisher import ENCODING
 from service.record.keys import KeyFilter
 from service.record.raw import MESSAGE_ENCODING
 
@@ -114,13 +113,7 @@ async def replay(
     present = recorded_keys(path)
     want = KeyFilter(keys or ["**"])
     skip = KeyFilter(exclude) if exclude else (lambda k: False)
-    pubs = {
-        k: bus.session.declare_publisher(
-            bus.key(k), encoding=ENCODING, congestion_control=zenoh.CongestionControl.BLOCK
-        )
-        for k in present
-        if want(k) and not skip(k)
-    }
+    pubs = {k: bus.raw_publisher(k, block=True) for k in present if want(k) and not skip(k)}
     stats = ReplayStats()
     clock = bus.clock
     try:
@@ -137,7 +130,7 @@ async def replay(
             if due > clock.now_ns():
                 await clock.sleep_until(due)
             try:
-                pubs[rec.key].put(rec.data, encoding=ENCODING)
+                pubs[rec.key].put_bytes(rec.data)
                 stats.published[rec.key] += 1
             except zenoh.ZError as e:
                 stats.failed += 1
@@ -147,8 +140,5 @@ async def replay(
         stats.duration_s = (clock.now_ns() - t0) * 1e-9
     finally:
         for p in pubs.values():
-            try:
-                p.undeclare()
-            except zenoh.ZError:
-                pass
+            p.close()
     return stats
