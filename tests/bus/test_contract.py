@@ -284,3 +284,78 @@ async def test_bad_keys_and_types_are_rejected(pair) -> None:
         await bus.query("q", None, TaskResult, timeout_s=0)
     with pytest.raises(TypeError, match="handler must be an async callable"):
         bus.queryable("q", TaskRequest, None)  # type: ignore[arg-type]
+
+
+class _CountingPuts:
+    """A Zenoh publisher that counts what is handed to it (the rest passes through)."""
+
+    def __init__(self, zpub) -> None:
+        self.zpub, self.puts = zpub, 0
+
+    def put(self, *args, **kwargs) -> None:
+        self.puts += 1
+        self.zpub.put(*args, **kwargs)
+
+    def __getattr__(self, name: str):
+        return getattr(self.zpub, name)
+
+
+async def test_a_tap_gets_the_bytes_this_bus_puts_once_and_nothing_else(pair) -> None:
+    a, b = pair
+    tapped: list[tuple[str, bytes]] = []
+    tap = a.tap("s/**", lambda key, data: tapped.append((key, data)))
+    elsewhere = a.tap("other/**", lambda key, data: tapped.append(("other", data)))
+    wire: list[bytes] = []  # what the other session receives, as Zenoh gives it
+    b.session.declare_subscriber(a.key("s/x"), lambda s: wire.append(s.payload.to_bytes()))
+    sub = b.subscribe("s/x", TaskStatus, maxsize=64)
+    pa, pb = a.publisher("s/x", TaskStatus, block=True), b.publisher("s/x", TaskStatus)
+    await linked(pa, sub)
+    await asyncio.sleep(0.05)
+    tapped.clear()
+    wire.clear()
+    for i in range(5):
+        assert pa.put(status(i))
+    pb.put(status(99))  # another session's publisher: not this bus's tap's
+    await settle(lambda: sub.received == 6)
+    await asyncio.sleep(0.05)
+    assert [k for k, _ in tapped] == [a.key("s/x")] * 5
+    assert [d for _, d in tapped] == wire[:5]  # the very bytes Zenoh carried, each once
+    tap.close()
+    elsewhere.close()
+    pa.put(status(7))
+    await settle(lambda: sub.received == 7)
+    assert len(tapped) == 5
+
+
+async def test_an_on_demand_publisher_uses_zenoh_only_for_other_sessions_that_subscribe(
+    pair,
+) -> None:
+    a, b = pair
+    pub = a.publisher("frames", TaskStatus, on_demand=True)
+    pub._zpub = counting = _CountingPuts(pub._zpub)
+    tapped: list[bytes] = []
+    a.tap("frames", lambda key, data: tapped.append(data))
+    local = a.subscribe("frames", TaskStatus, maxsize=64)  # this bus's own subscriber
+    for i in range(3):
+        assert pub.put(status(i))
+    await settle(lambda: local.received == 3)
+    assert not pub.matched and counting.puts == 0  # nobody else wants them: Zenoh not used
+    assert len(tapped) == 3 and [local.get_nowait().task_id for _ in range(3)] == [0, 1, 2]
+    remote = b.subscribe("frames", TaskStatus, maxsize=64)
+    await settle(lambda: pub.matched)
+    await linked(pub, remote)
+    local_before, tapped_before = local.received, len(tapped)
+    for i in range(10, 15):
+        assert pub.put(status(i))
+    await settle(lambda: remote.received == 5 and local.received == local_before + 5)
+    await asyncio.sleep(0.05)
+    assert [remote.get_nowait().task_id for _ in range(5)] == list(range(10, 15))
+    assert local.received == local_before + 5  # once each: by the tap, not by Zenoh too
+    assert len(tapped) == tapped_before + 5
+    assert counting.puts >= 5
+    remote.close()
+    await settle(lambda: not pub.matched)
+    puts = counting.puts
+    pub.put(status(20))
+    assert counting.puts == puts
+    await settle(lambda: local.received == local_before + 6)

@@ -1,5 +1,6 @@
 """`cableplug record` as a user runs it, in its own process, connected to a bus: every message
-published while it listens is in its file, and `replay` in another process puts them back."""
+published while it listens is in its file (camera frames from an on-demand publisher, as
+perception's, included), and `replay` in another process puts them back."""
 
 from __future__ import annotations
 
@@ -10,13 +11,27 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import make_reader
 
 from schemas.base import Header
 from schemas.codec import decode
-from schemas.messages import Phase, TaskStatus
+from schemas.messages import CameraFrame, CameraIntrinsics, Phase, TaskStatus
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def a_frame(i: int) -> CameraFrame:
+    rng = np.random.default_rng(i)
+    return CameraFrame(
+        header=Header(stamp_ns=i),
+        camera="wrist",
+        camera_seq=i,
+        intrinsics=CameraIntrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=3.5, cy=2.5),
+        T_world_camera=np.eye(4),
+        color=rng.integers(0, 256, (6, 8, 3), dtype=np.uint8),
+        depth_m=rng.random((6, 8), dtype=np.float32),
+    )
 
 
 def cli(*args: str) -> list[str]:
@@ -36,7 +51,7 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
             "--robot",
             "test",
             "--keys",
-            "task/**",
+            "task/**,camera/**",
             "--out",
             str(out),
             "--duration",
@@ -47,16 +62,17 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
         stderr=subprocess.PIPE,
     )
     pub = bus.publisher("task/status", TaskStatus, block=True)  # never dropped for congestion
+    # as perception publishes frames: on demand (Zenoh only while another process subscribes)
+    frames = bus.publisher("camera/wrist/frame", CameraFrame, block=True, on_demand=True)
     try:
-        # the recorder's subscriber has reached this session (Publisher.matched is the status
-        # object, always true: its .matching is the flag)
-        while not pub._zpub.matching_status.matching:
+        # the recorder's subscribers have reached this session
+        while not (pub.matched and frames.matched):
             await asyncio.sleep(0.05)
         await asyncio.sleep(0.5)
         n = 50
         for i in range(n):
             st = TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.IDLE, running=False)
-            assert pub.put(st)
+            assert pub.put(st) and frames.put(a_frame(i))
             await asyncio.sleep(0.01)
         await asyncio.sleep(0.5)
         proc.send_signal(signal.SIGINT)  # as a user stops it
@@ -67,13 +83,13 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
     assert proc.returncode == 0, stderr.decode()[-2000:]
     stats = json.loads(stdout)
     with open(out, "rb") as f:
-        ids = [
-            decode(m.data, TaskStatus).task_id
-            for _, c, m in make_reader(f).iter_messages()
-            if c.topic == "task/status"
-        ]
+        msgs = [(c.topic, m.data) for _, c, m in make_reader(f).iter_messages()]
+    ids = [decode(d, TaskStatus).task_id for t, d in msgs if t == "task/status"]
+    seqs = [decode(d, CameraFrame).camera_seq for t, d in msgs if t == "camera/wrist/frame"]
     assert ids == list(range(n)), sorted(set(range(n)) - set(ids))
-    assert stats["per_key"] == {"task/status": n} and stats["dropped_queue"] == 0
+    assert seqs == list(range(n)), sorted(set(range(n)) - set(seqs))
+    assert stats["per_key"] == {"task/status": n, "camera/wrist/frame": n}
+    assert stats["dropped_queue"] == 0
 
 
 def test_replay_of_a_missing_or_foreign_file_is_a_clear_error(tmp_path, capsys) -> None:

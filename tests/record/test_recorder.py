@@ -1,5 +1,7 @@
 """The recorder on a simulated task: every key, every message the publishers sent, valid
-schemas (the lossless channels decode; the Foxglove ones parse with their own schemas)."""
+schemas (the lossless channels decode; the Foxglove ones parse with their own schemas). And
+between two sessions: its own bus's messages (taken by the tap) and another session's (by
+Zenoh) each recorded once, the on-demand camera frames included."""
 
 from __future__ import annotations
 
@@ -10,8 +12,11 @@ import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
+from schemas.base import Header
 from schemas.codec import decode_any
+from schemas.messages import CameraFrame, CameraIntrinsics, Phase, TaskStatus
 from service.record.raw import MESSAGE_ENCODING, parse_schema_name
+from service.record.recorder import Recorder
 
 
 def read_all(path):
@@ -114,3 +119,53 @@ def test_foxglove_channels_parse_with_their_schemas(recorded_task) -> None:
     assert frame_of_raw
     for stamp, depth in frame_of_raw.items():
         assert np.array_equal(depth, by_stamp[stamp].depth_m, equal_nan=True)
+
+
+def _status(i: int) -> TaskStatus:
+    return TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.IDLE, running=False)
+
+
+def _frame(i: int) -> CameraFrame:
+    rng = np.random.default_rng(i)
+    return CameraFrame(
+        header=Header(stamp_ns=i),
+        camera="wrist",
+        camera_seq=i,
+        intrinsics=CameraIntrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=3.5, cy=2.5),
+        T_world_camera=np.eye(4),
+        color=rng.integers(0, 256, (6, 8, 3), dtype=np.uint8),
+        depth_m=rng.random((6, 8), dtype=np.float32),
+    )
+
+
+async def test_own_and_another_sessions_messages_are_each_recorded_once(bus_pair, tmp_path) -> None:
+    """The recorder's bus ``a`` (its messages come by the tap) and a second session ``b``
+    (they come by Zenoh) publish on the same key; frames on demand, which nobody outside wants
+    (so they never enter Zenoh). The file holds each message once, in each publisher's order."""
+    import asyncio
+
+    a, b = bus_pair
+    path = tmp_path / "two.mcap"
+    rec = Recorder(a, a.clock, ["task/**", "camera/**"], path=path).start()
+    own = a.publisher("task/status", TaskStatus, block=True)
+    frames = a.publisher("camera/wrist/frame", CameraFrame, on_demand=True)
+    other = b.publisher("task/status", TaskStatus, block=True)
+    probe = b.publisher("task/probe", TaskStatus, block=True)
+    async with asyncio.timeout(10):  # until the recorder's subscriber hears the other session
+        while not rec.received["task/probe"]:
+            probe.put(_status(0))
+            await asyncio.sleep(0.02)
+    for i in range(20):
+        assert own.put(_status(i)) and other.put(_status(100 + i))
+        assert frames.put(_frame(i))
+        await asyncio.sleep(0.005)
+    assert not frames.matched  # no other session subscribes to frames: Zenoh never had them
+    await asyncio.sleep(0.3)
+    stats = rec.close()
+    _, msgs = read_all(path)
+    ids = [decode_any(m.data).task_id for _, c, m in msgs if c.topic == "task/status"]
+    seqs = [decode_any(m.data).camera_seq for _, c, m in msgs if c.topic == "camera/wrist/frame"]
+    assert [i for i in ids if i < 100] == list(range(20))
+    assert [i for i in ids if i >= 100] == list(range(100, 120))
+    assert seqs == list(range(20))
+    assert stats["per_key"]["task/status"] == 40 and stats["dropped_queue"] == 0
