@@ -9,8 +9,11 @@ socket stage, ``--head-hz`` 2 = `[perception] socket_rate_hz`) are published too
 everything is recorded (``service.record``: lossless channels and the Foxglove views into an
 MCAP file, `[record]` defaults). Figures: the recorder's writer
 thread CPU time and the process's CPU time per second in each phase (the difference is the
-whole cost of recording: frame publishing, Zenoh's copies, the writer), the 100 Hz loop's rate
-and period jitter in both, what was written and dropped.
+whole cost of recording: frame publishing, the writer, Zenoh for what crosses it), the same
+per group of threads (from /proc: the event loop, the worker threads that put frames and
+clouds, the recorder's writer, Zenoh's threads), the 100 Hz loop's rate and period jitter in
+both, what was written and dropped. The frames are published on demand, as perception does:
+with the recorder in the process and nobody else subscribing they never enter Zenoh.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import argparse
 import asyncio
 import os
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -31,6 +35,43 @@ from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import Rate
 
 LOOP_HZ = 100.0
+
+_THREAD_GROUPS = {
+    "MainThread": "event loop (100 Hz loop, small puts)",
+    "asyncio": "worker threads (frame and cloud puts: encoding, the tap)",
+    "recorder": "recorder writer",
+}
+_OTHER_THREADS = "Zenoh's threads and others"
+
+
+def _thread_cpu() -> dict[int, tuple[str, float]]:
+    """CPU seconds of each thread of this process (Linux: /proc/self/task), by native id, with
+    the group it belongs to (Python threads by name, the rest: Zenoh's)."""
+    names = {t.native_id: t.name for t in threading.enumerate() if t.native_id is not None}
+    tick = os.sysconf("SC_CLK_TCK")
+    out: dict[int, tuple[str, float]] = {}
+    try:
+        tids = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in map(int, tids):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # the thread ended meanwhile
+        name = names.get(tid, "")
+        group = next((g for p, g in _THREAD_GROUPS.items() if name.startswith(p)), _OTHER_THREADS)
+        out[tid] = (group, (int(fields[11]) + int(fields[12])) / tick)  # utime + stime
+    return out
+
+
+def _by_group(before: dict[int, tuple[str, float]], after: dict[int, tuple[str, float]]) -> dict:
+    """CPU seconds per thread group between two :func:`_thread_cpu` readings."""
+    groups = dict.fromkeys([*_THREAD_GROUPS.values(), _OTHER_THREADS], 0.0)
+    for tid, (group, cpu_s) in after.items():
+        groups[group] += cpu_s - before.get(tid, (group, 0.0))[1]
+    return groups
 
 
 def _frames() -> dict[str, Any]:
@@ -119,15 +160,18 @@ async def _phase(
                 await asyncio.to_thread(frame_pubs["head"].put, frames["head"])
             socket_pub.put(SocketPose(header=Header(stamp_ns=clock.now_ns()), found=False))
 
+    threads0 = _thread_cpu()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     await asyncio.gather(loop(), wrist(), head())
     cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
+    threads = _by_group(threads0, _thread_cpu())
     for p in (arm, cloud_pub, model_pub, socket_pub, *frame_pubs.values()):
         p.close()
     s = rate.stats.summary()
     return {
         "wall_s": wall_s,
         "process_cpu_per_s": cpu_s / wall_s,
+        "thread_cpu_per_s": {g: c / wall_s for g, c in threads.items()},
         "loop_hz": s["ticks"] / wall_s,
         "loop_overruns": s["overruns"],
         "loop_jitter_p50_ms": 1e3 * s.get("jitter_p50_s", float("nan")),
@@ -300,6 +344,13 @@ def run(args: argparse.Namespace) -> int:
         f"recording (process CPU difference): {pct(r['recording_cost_per_s'])}; "
         f"{r['written']} messages ({r['frames_written']} frames), {r['mb_per_s']:.0f} MB/s, "
         f"dropped {r['dropped_queue']} (queue) {r['dropped_size']} (size)"
+    )
+    tb, tw = b["thread_cpu_per_s"], w["thread_cpu_per_s"]
+    print(
+        table(
+            ["threads [% of a core]", "without recording", "recording", "difference"],
+            [[g, pct(tb[g]), pct(tw[g]), pct(tw[g] - tb[g])] for g in tw],
+        )
     )
     u = r["unit_costs"]
     print(
