@@ -11,6 +11,7 @@ import logging
 from collections.abc import AsyncIterator
 
 import pytest
+import zenoh
 
 from schemas.base import Header
 from schemas.messages import Phase, TaskRequest, TaskResult, TaskStatus
@@ -305,8 +306,12 @@ async def test_a_tap_gets_the_bytes_this_bus_puts_once_and_nothing_else(pair) ->
     tapped: list[tuple[str, bytes]] = []
     tap = a.tap("s/**", lambda key, data: tapped.append((key, data)))
     elsewhere = a.tap("other/**", lambda key, data: tapped.append(("other", data)))
-    wire: list[bytes] = []  # what the other session receives, as Zenoh gives it
-    b.session.declare_subscriber(a.key("s/x"), lambda s: wire.append(s.payload.to_bytes()))
+    wire: list[bytes] = []  # what the other session receives from a, as Zenoh gives it
+    b.session.declare_subscriber(
+        a.key("s/x"),
+        lambda s: wire.append(s.payload.to_bytes()),
+        allowed_origin=zenoh.Locality.REMOTE,  # not b's own puts
+    )
     sub = b.subscribe("s/x", TaskStatus, maxsize=64)
     pa, pb = a.publisher("s/x", TaskStatus, block=True), b.publisher("s/x", TaskStatus)
     await linked(pa, sub)
@@ -319,7 +324,7 @@ async def test_a_tap_gets_the_bytes_this_bus_puts_once_and_nothing_else(pair) ->
     await settle(lambda: sub.received == 6)
     await asyncio.sleep(0.05)
     assert [k for k, _ in tapped] == [a.key("s/x")] * 5
-    assert [d for _, d in tapped] == wire[:5]  # the very bytes Zenoh carried, each once
+    assert [d for _, d in tapped] == wire  # the very bytes Zenoh carried, each once
     tap.close()
     elsewhere.close()
     pa.put(status(7))
