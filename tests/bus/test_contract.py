@@ -336,7 +336,7 @@ async def test_an_on_demand_publisher_uses_zenoh_only_for_other_sessions_that_su
     pair,
 ) -> None:
     a, b = pair
-    pub = a.publisher("frames", TaskStatus, on_demand=True)
+    pub = a.publisher("frames", TaskStatus, block=True, on_demand=True)  # counted: none dropped
     pub._zpub = counting = _CountingPuts(pub._zpub)
     tapped: list[bytes] = []
     a.tap("frames", lambda key, data: tapped.append(data))
