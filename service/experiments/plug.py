@@ -156,6 +156,14 @@ def cable_label(cfg) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    args.split = getattr(args, "split", False)
+    if args.split:
+        if args.speed not in ("auto", "1", "1.0") or args.record:
+            raise SystemExit(
+                "cableplug bench plug --split: the served world runs in real time (--speed 1) "
+                "and --record is not available across processes"
+            )
+        args.speed = "1"
     cfg = base_config(args)
     if args.trials < 1:
         raise SystemExit(f"cableplug bench plug: --trials must be >= 1, got {args.trials}")
@@ -169,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
     s = summarize(trials)
     wall = time.perf_counter() - wall0
     print(
-        f"DRC plug task, cable {cable_label(cfg)}, {cfg.sim.scene} scene, wrist camera "
+        f"DRC plug task{' (three processes)' if args.split else ''}, cable {cable_label(cfg)}, "
+        f"{cfg.sim.scene} scene, wrist camera "
         f"mount {cfg.sim.wrist.mount}, {args.trials} trials, clock {speed_text(s)}, "
         f"wall {wall:.0f} s"
     )
@@ -194,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
     data = {
         **finish(meta, wall),
         "speed": args.speed,
+        "split": args.split,
         "cable": args.cable,
         "cable_label": cable_label(cfg),
         "scene": cfg.sim.scene,
@@ -234,5 +244,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--record",
         metavar="DIR",
         help="keep each trial's bus (camera frames included) as DIR/trial-NNN-CABLE-seedS.mcap",
+    )
+    p.add_argument(
+        "--split",
+        action="store_true",
+        help="each trial on the three-process deployment (deploy/examples/split/: `cableplug "
+        "sim serve`, control + task, perception + modelling, each a subprocess on loopback), "
+        "the clock real time (x1), judged by sim/truth",
     )
     p.set_defaults(func=run)

@@ -50,6 +50,13 @@ async def run_trials(
         state = initial or initial_for(args.initial, i)
         c = trial_config(cfg, args.seed + i, cable, state, speed.speed, tip_mass_kg)
         record = recording_path(args, i, args.seed + i, cable)
+        if getattr(args, "split", False):
+            from sim.harness.split import run_split_trial
+
+            t = await run_split_trial(c, args.timeout, stop_after)
+            out.append(t)
+            progress(progress_line(i, n, t) + split_line(t))
+            continue
         t = await run_trial(c, args.timeout, stop_after, on_phase, record)
         speed.update(t.keep_up)
         if speed.starved(t.keep_up):
@@ -76,6 +83,14 @@ async def run_trials(
         out.append(t)
         progress(progress_line(i, n, t))
     return out
+
+
+def split_line(t: Trial) -> str:
+    """A three-process trial's start-up time and each process's exit after SIGTERM."""
+    exits = ", ".join(
+        f"{name} {e['exit']} in {e['exit_s']:g} s" for name, e in t.extra.get("exits", {}).items()
+    )
+    return f"; start-up {t.extra.get('start_s', '-')} s wall; exits: {exits}"
 
 
 def recording_path(args: argparse.Namespace, i: int, seed: int, cable: str) -> str | None:
