@@ -110,6 +110,20 @@ class BusArm:
     async def stop(self) -> None:
         self._send(np.zeros(6))
 
+    def stop_now(self) -> None:
+        """Any thread: a zero command on the bus now (Zenoh's publisher is thread-safe; the
+        server refuses a command stamped before the newest it applied, so a command of the loop
+        composed before this one and sent after it is not applied)."""
+        pub = self._pub
+        if pub is None:
+            return
+        msg = ArmCommand(
+            header=Header(stamp_ns=max(0, int(self._clock.now_ns()))),
+            qdot_radps=np.zeros(6),
+            gripper_closed=self._gripper_closed,
+        )
+        pub.put(msg)
+
     async def set_gripper(self, closed: bool) -> None:
         self._fresh("set_gripper")
         self._gripper_closed = bool(closed)

@@ -219,6 +219,15 @@ class Service:
         if not peers or not ({"control", "task"} & set(self.nodes)):
             return
         health = self.bus.health()
+        control = self.nodes.get("control")
+        if control is not None:  # zero at once in Zenoh's thread; the loop's handling follows
+            watched = set(peers)
+
+            def stop_now(node: str) -> None:
+                if node in watched:
+                    control.stop_now()
+
+            health.on_lost_now.append(stop_now)
         for node in peers:
             self._peer_tasks.append(
                 asyncio.create_task(self._on_peer_loss(health, node), name=f"watch-{node}")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
@@ -32,6 +33,9 @@ class Health:
         self._loop = loop
         self._changed = asyncio.Event()
         self._sub: Any = None
+        # called with the node's name in the Zenoh thread when its token goes, before the event
+        # loop hears of it (a stop that must not wait for the loop); each must be thread-safe
+        self.on_lost_now: list[Callable[[str], None]] = []
 
     def _attach(self, sub: Any) -> None:
         self._sub = sub
@@ -41,11 +45,20 @@ class Health:
         try:
             node = str(sample.key_expr).removeprefix(self._prefix)
             put = sample.kind == zenoh.SampleKind.PUT
+            if not put:
+                self._lost_now(node)
             self._loop.call_soon_threadsafe(self._change, node, put)
         except RuntimeError:
             pass  # the loop is closed
         except Exception:
             log.exception("health %s: unexpected error in the Zenoh callback", self.key)
+
+    def _lost_now(self, node: str) -> None:
+        for hook in self.on_lost_now:
+            try:
+                hook(node)
+            except Exception:
+                log.exception("health %s: a loss hook failed for %s", self.key, node)
 
     def _change(self, node: str, put: bool) -> None:
         if put:

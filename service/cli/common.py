@@ -6,9 +6,11 @@ import argparse
 import asyncio
 import json
 import logging
+import os
 import signal
 import sys
-from typing import Any
+from collections.abc import Coroutine
+from typing import Any, NoReturn
 
 from service.config import BusConfig, ConfigError, ServiceConfig, load_config
 
@@ -76,3 +78,24 @@ def stop_on_signals(log: logging.Logger) -> asyncio.Event:
     for sig in (signal.SIGTERM, signal.SIGINT):
         loop.add_signal_handler(sig, on_signal, sig)
     return stop
+
+
+def run_then_exit(main: Coroutine[Any, Any, int]) -> NoReturn:
+    """Run a daemon's main coroutine (its own ordered shutdown included), flush the logs and
+    end the process with ``os._exit(code)``.
+
+    Not ``asyncio.run``: after the coroutine it joins the default executor's threads, without a
+    time limit on Python 3.11, so a worker still inside a long job (a kernel compiled at start-up
+    on a loaded host, a frame in flight) would hold the process after "service stopped" for as
+    long as that job lasts; the job holds nothing the shutdown has not already closed. Nor the
+    interpreter's finalization: it only tears down modules and native thread pools."""
+    loop = asyncio.new_event_loop()
+    asyncio.set_event_loop(loop)
+    code = 1
+    try:
+        code = loop.run_until_complete(main)
+    finally:
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)

@@ -14,12 +14,10 @@ A helper of ``service.cli.sim`` (no ``register``: it is a subcommand of ``cablep
 from __future__ import annotations
 
 import argparse
-import asyncio
 import logging
-import os
 import sys
 
-from service.cli.common import add_config_arg, load_or_exit, stop_on_signals
+from service.cli.common import add_config_arg, load_or_exit, run_then_exit, stop_on_signals
 
 log = logging.getLogger("cableplug.sim.serve")
 
@@ -56,8 +54,4 @@ def main(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    code = asyncio.run(run(cfg))
-    logging.shutdown()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)  # as `cableplug serve`: the native pools' finalization holds nothing of ours
+    run_then_exit(run(cfg))  # as `cableplug serve`: no wait on worker threads nor finalization

@@ -90,6 +90,8 @@ class ControlNode:
         self._seen_goal_ids: deque[int] = deque(maxlen=256)
         self._J = np.zeros((6, 6))
         self.halted = False  # shutting down: goals are no longer taken
+        # set by stop_now (any thread): zero from now until the loop's stop() has run
+        self.stop_requested = False
 
     def submit(self, goal: ControlGoal) -> None:
         """Queue a goal from this process (same FIFO as ``control/goal``; taken next period)."""
@@ -107,6 +109,21 @@ class ControlNode:
         finally:
             await self.stop()
 
+    def stop_now(self) -> None:
+        """Any thread (a Zenoh callback: a node this loop depends on is gone): zero velocity
+        at once, without waiting for the event loop. From now on every period sends zero
+        (also one whose command was composed before this call: it is followed by a zero) until
+        :meth:`stop` runs on the loop; the driver's thread-safe ``stop_now``, where it has
+        one, sends the zero command now."""
+        self.stop_requested = True
+        stop_now = getattr(self.arm, "stop_now", None)
+        if stop_now is None:
+            return
+        try:
+            stop_now()
+        except Exception as e:  # noqa: BLE001 - the loop's next period zeroes anyway
+            log.error("control: could not stop the arm at once: %s", e)
+
     async def stop(self, final: bool = False) -> None:
         """Zero velocity now (shutdown, a crashed node): the running goal ends cancelled, the
         loop holds, and once the arm reads back at rest (or after ``STOP_SETTLE_S``) a final
@@ -119,6 +136,7 @@ class ControlNode:
         if self.active.goal is not None and self.active.state is GoalState.RUNNING:
             self._end(now, GoalState.CANCELLED, "arm stopped", Step(MotionState.RUNNING))
         self.active.motion = HoldMotion()
+        self.stop_requested = False  # the loop holds from here: the request is served
         try:
             await self.arm.send_velocity(np.zeros(6))
             await self.arm.stop()
@@ -165,8 +183,11 @@ class ControlNode:
             state = await self.arm.read_state()
             gripper = await self.arm.gripper_state()
             cmd, step, T_world_ee, stale = self._compute(now, state, gripper)
-            qdot = cmd.qdot_radps
+            qdot = _ZERO.qdot_radps if self.stop_requested else cmd.qdot_radps
             await self.arm.send_velocity(qdot)
+            if self.stop_requested and np.any(qdot):  # stop_now came while this was sent
+                qdot = _ZERO.qdot_radps
+                await self.arm.send_velocity(qdot)
         except Exception as e:  # noqa: BLE001 - the loop must go on
             await self._fail_period(now, e)
             return

@@ -349,3 +349,32 @@ async def test_a_late_arm_state_cannot_carry_a_joint_past_its_limit(memory_bus):
     assert q_max > upper - 0.1, node.last_status  # it drove up to the limit's neighbourhood
     assert q_max <= upper - margin + 1e-3, upper - q_max
     assert_no_limit_violations(drv)
+
+
+async def test_stop_now_from_another_thread_zeroes_every_period_until_the_loop_stops(rig):
+    """``stop_now`` (a Zenoh thread: a node the loop depends on is gone) calls the driver's
+    own thread-safe stop at once, and every period from then on sends zero although the joint
+    goal still runs, until ``stop()`` on the loop ends the goal; the next goal then moves."""
+    import threading
+
+    node, drv, clock = rig()
+    stopped_now: list[str] = []
+    drv.stop_now = lambda: stopped_now.append(threading.current_thread().name)
+    q_goal = HOME_RAD + np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    node.submit(goal(clock, 1, GoalKind.MOVE_JOINTS, joints_rad=tuple(q_goal)))
+    await step_periods(node, drv, 30)
+    assert np.any(drv.commands[-1]), "the goal moves the arm"
+    thread = threading.Thread(target=node.stop_now, name="zenoh-callback")
+    thread.start()
+    thread.join()
+    assert stopped_now == ["zenoh-callback"]
+    n = len(drv.commands)
+    await step_periods(node, drv, 5)
+    assert all(not np.any(q) for q in drv.commands[n:])
+    assert node.active.state is GoalState.RUNNING  # only the loop ends the goal
+    assert np.all(drv.arm.qdot_radps == 0)  # the simulated arm's own integration: at rest
+    await node.stop()
+    assert node.last_status.state is GoalState.CANCELLED and not node.stop_requested
+    node.submit(goal(clock, 2, GoalKind.MOVE_JOINTS, joints_rad=tuple(q_goal)))
+    await step_periods(node, drv, 30)
+    assert np.any(drv.commands[-1]), "the next goal moves again"
