@@ -152,11 +152,14 @@ def deployment_files(cfg: ServiceConfig, folder: Path) -> Deployment:
     return Deployment(robot, ports, files)
 
 
-def start_processes(dep: Deployment, folder: Path) -> None:
-    """The three `cableplug` subprocesses (their output in ``folder/NAME.log``)."""
+def start_processes(dep: Deployment, folder: Path, only: tuple[str, ...] | None = None) -> None:
+    """The three `cableplug` subprocesses, or those named in ``only`` (their output appended to
+    ``folder/NAME.log``)."""
     for name, command in PROCESSES.items():
+        if only is not None and name not in only:
+            continue
         path = folder / f"{name}.log"
-        with open(path, "wb") as out:
+        with open(path, "ab") as out:
             dep.procs[name] = subprocess.Popen(
                 [sys.executable, "-m", "service.cli.main", "--log-level", "info", *command]
                 + ["--config", str(dep.files[name])],
@@ -258,6 +261,8 @@ async def _task(bus: Any, cfg: ServiceConfig, timeout_s: float, stop_after: str 
     from sim.serve import query_truth
 
     follower = _Follower(bus)
+    if follower.arm.get() is None:
+        await follower.arm.wait_new(5.0)
     follower.mark()
     follow = asyncio.create_task(follower.follow_status())
     request = TaskRequest(
