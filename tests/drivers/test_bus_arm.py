@@ -166,3 +166,27 @@ async def test_the_truth_query_gives_the_worlds_truth(served) -> None:
     assert truth.plug_state == direct.plug_state and truth.seated_in == "source"
     np.testing.assert_allclose(truth.T_world_target, direct.T_world_target)
     np.testing.assert_allclose(truth.plug_tip_m, direct.plug_tip_m, atol=1e-6)
+
+
+async def test_stop_now_from_another_thread_is_a_zero_command_the_server_applies(served) -> None:
+    """``stop_now`` (a Zenoh callback's thread, the control loop elsewhere) puts a zero command
+    at once, with the fingers' wanted state; the server applies it and the arm stops."""
+    import threading
+
+    world, server, arm, client_bus = served
+    seen = client_bus.subscribe("sim/arm/command", ArmCommand, maxsize=256)
+    await arm.set_gripper(True)
+    await arm.send_velocity(np.array([0.2, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    await _until(lambda: world.truth().qdot_radps[0] > 0)
+    applied = server.counters.commands
+    thread = threading.Thread(target=arm.stop_now)
+    thread.start()
+    thread.join()
+    await _until(lambda: server.counters.commands > applied)
+    await _until(lambda: not np.any(world.truth().qdot_radps))
+    commands = []
+    while (c := seen.get_nowait()) is not None:
+        commands.append(c)
+    last = commands[-1]
+    assert not np.any(last.qdot_radps) and last.gripper_closed is True
+    assert last.header.stamp_ns > commands[-2].header.stamp_ns
