@@ -42,7 +42,9 @@ AT_REST_RADPS = 1e-6
 #: The arm counts as moving above this joint speed [rad/s].
 MOVING_RADPS = 0.05
 STAND_IN = """
-import sys, time, numpy as np
+import os, sys, time, numpy as np
+if int(sys.argv[5]) > 0:  # every thread after this one (Zenoh's) inherits the policy
+    os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(int(sys.argv[5])))
 from service.bus import Bus
 from service.bus.loopback import loopback_config
 from service.clock import MonotonicClock
@@ -55,13 +57,14 @@ while True:
 """
 
 
-def stand_in(dep: Any, megabytes: float) -> subprocess.Popen[bytes]:
-    """A process holding the perception and modelling nodes' tokens only."""
+def stand_in(dep: Any, megabytes: float, priority: int = 0) -> subprocess.Popen[bytes]:
+    """A process holding the perception and modelling nodes' tokens only (``priority`` > 0:
+    all its threads SCHED_RR at that priority)."""
     ports = dep.ports
     connect = f"{ports['sim']},{ports['control']}"
     return subprocess.Popen(
         [sys.executable, "-c", STAND_IN, str(ports["perception"]), connect, str(megabytes)]
-        + [dep.robot],
+        + [dep.robot, str(priority)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -105,6 +108,7 @@ class _Watch:
                 np.abs(st.velocity_radps) < AT_REST_RADPS
             ):
                 rest_ns = st.header.stamp_ns
+        await asyncio.sleep(0.3)  # the commands come from another process than the states
         while (cmd := self.commands.get_nowait()) is not None:
             stamp = cmd.header.stamp_ns
             if zero_ns is None and stamp > self.killed_ns and not np.any(cmd.qdot_radps):
@@ -128,7 +132,9 @@ async def _wait_alive(bus: Any, nodes: tuple[str, ...], timeout_s: float) -> Non
         health.close()
 
 
-async def measure(kills: int, use_stand_in: bool, megabytes: float) -> dict[str, Any]:
+async def measure(
+    kills: int, use_stand_in: bool, megabytes: float, priority: int = 0
+) -> dict[str, Any]:
     from schemas.base import Header
     from schemas.messages import ControlGoal, GoalKind
     from service.bus import Bus
@@ -149,7 +155,7 @@ async def measure(kills: int, use_stand_in: bool, megabytes: float) -> dict[str,
         dep = deployment_files(ServiceConfig(), folder)
         start_processes(dep, folder, only=("sim", "control") if use_stand_in else None)
         if use_stand_in:
-            dep.procs["perception"] = stand_in(dep, megabytes)
+            dep.procs["perception"] = stand_in(dep, megabytes, priority)
         rows: list[dict[str, float | None]] = []
         bus_cfg = loopback_config(connect_ports=list(dep.ports.values()))
         try:
@@ -186,7 +192,7 @@ async def measure(kills: int, use_stand_in: bool, megabytes: float) -> dict[str,
                     )
                     watch.killed_ns = 0
                     if use_stand_in:
-                        dep.procs["perception"] = stand_in(dep, megabytes)
+                        dep.procs["perception"] = stand_in(dep, megabytes, priority)
                     else:
                         start_processes(dep, folder, only=("perception",))
         finally:
@@ -195,6 +201,7 @@ async def measure(kills: int, use_stand_in: bool, megabytes: float) -> dict[str,
         "kills": rows,
         "stand_in": use_stand_in,
         "stand_in_mb": megabytes if use_stand_in else None,
+        "stand_in_priority": priority if use_stand_in else None,
         "load_average_1m": os.getloadavg()[0],
         "summary": {key: _stats([r[key] for r in rows]) for key in rows[0]} if rows else {},
     }
@@ -219,9 +226,14 @@ def _stats(xs: list[float | None]) -> dict[str, float | None]:
 def run(args: argparse.Namespace) -> int:
     if args.kills < 1:
         raise SystemExit(f"cableplug bench kill: --kills must be >= 1, got {args.kills}")
-    what = f"a stand-in of {args.stand_in_mb:g} MB" if args.stand_in else "the perception process"
+    what = (
+        f"a stand-in of {args.stand_in_mb:g} MB"
+        + (f" at SCHED_RR {args.stand_in_priority}" if args.stand_in_priority else "")
+        if args.stand_in
+        else "the perception process"
+    )
     progress(f"bench kill: {args.kills} kills of {what} while the arm moves")
-    r = asyncio.run(measure(args.kills, args.stand_in, args.stand_in_mb))
+    r = asyncio.run(measure(args.kills, args.stand_in, args.stand_in_mb, args.stand_in_priority))
     s = r["summary"]
     print(
         f"the arm's stop after a SIGKILL of {what} (three processes on loopback, "
@@ -260,6 +272,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         help="memory the stand-in holds, touched [MB] (default 0)",
+    )
+    p.add_argument(
+        "--stand-in-priority",
+        type=int,
+        default=0,
+        help="the stand-in's threads at SCHED_RR of this priority (0: normal scheduling): "
+        "a killed process runs its own exit, sockets closed last, when it gets a CPU",
     )
     add_json_arg(p)
     p.set_defaults(func=run)
