@@ -140,8 +140,8 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = cfg.model_copy(
         update={
-            "sim": cfg.sim.model_copy(
-                update={"seed": args.seed, "cable": args.cable, "initial": args.initial}
+            "sim": cfg.sim.with_cable(args.cable).model_copy(
+                update={"seed": args.seed, "initial": args.initial}
             ),
             "clock": cfg.clock.model_copy(update={"speed": speed}),
             "bus": loopback_config(),
@@ -196,6 +196,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="random",
         help="the first task's initial cable state (default random)",
     )
-    add_common_args(p, timeout_s=60.0)
+    # the task's own default (TaskRequest, `cableplug trigger`): the series is what a user runs
+    add_common_args(p, timeout_s=TaskRequest.model_fields["timeout_s"].default)
     add_json_arg(p)
     p.set_defaults(func=run)
