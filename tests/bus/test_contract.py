@@ -246,6 +246,26 @@ async def test_liveliness_tokens_and_their_loss(pair) -> None:
     assert not await late.wait_alive("perception", 0.05)
 
 
+async def test_a_loss_hook_runs_in_the_callback_before_the_loop_hears_of_it(pair) -> None:
+    """``Health.on_lost_now``: called with the node's name in the transport's callback, while
+    ``alive`` (the loop's view) still holds the node; a failing hook does not stop the others
+    nor the loop's own handling."""
+    a, b = pair
+    health = b.health()
+    seen: list[tuple[str, bool]] = []
+
+    def broken(node: str) -> None:
+        raise RuntimeError("a hook's bug")
+
+    health.on_lost_now += [broken, lambda node: seen.append((node, node in health.alive))]
+    token = a.liveliness("perception")
+    assert await health.wait_alive("perception", 5.0)
+    assert seen == []  # a token that appears is not a loss
+    token.undeclare()
+    assert await health.wait_lost("perception", 5.0)
+    assert seen == [("perception", True)]
+
+
 async def test_close_ends_iteration_and_puts(pair) -> None:
     bus, _ = pair
     sub = bus.subscribe("s", TaskStatus)
