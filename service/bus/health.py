@@ -33,8 +33,9 @@ class Health:
         self._loop = loop
         self._changed = asyncio.Event()
         self._sub: Any = None
-        # called with the node's name in the Zenoh thread when its token goes, before the event
-        # loop hears of it (a stop that must not wait for the loop); each must be thread-safe
+        # called with the node's name in the Zenoh thread when the token of a node seen alive
+        # goes, before the event loop hears of it (a stop that must not wait for the loop: the
+        # loop's handling of the same loss follows); each must be thread-safe
         self.on_lost_now: list[Callable[[str], None]] = []
 
     def _attach(self, sub: Any) -> None:
@@ -45,7 +46,7 @@ class Health:
         try:
             node = str(sample.key_expr).removeprefix(self._prefix)
             put = sample.kind == zenoh.SampleKind.PUT
-            if not put:
+            if not put and node in self.alive:  # a loss the loop will handle too
                 self._lost_now(node)
             self._loop.call_soon_threadsafe(self._change, node, put)
         except RuntimeError:
