@@ -131,7 +131,7 @@ def deployment_files(cfg: ServiceConfig, folder: Path) -> Deployment:
         "control": {
             "service": {"nodes": NODES["control"]},
             "bus": bus("control", "sim"),
-            "arm": {"driver": "bus", "bus": {"state_timeout_s": 0.25, "connect_timeout_s": 120}},
+            "arm": {"driver": "bus", "bus": {"state_timeout_s": 1.0, "connect_timeout_s": 120}},
             "realtime": {"priority": 10, "worker_priority": 1, "workers": 3, "freeze_gc": True},
         },
         "perception": {
