@@ -11,6 +11,7 @@ cameras in worker threads do not disturb each other).
 
 from __future__ import annotations
 
+import functools
 import threading
 
 import cv2
@@ -48,7 +49,7 @@ def apply_depth_noise(
     t_fly = _threshold(noise.flying_pixel_probability)
     near, far = z, z
     if t_fly > 0:
-        near, far = np.empty_like(z), np.empty_like(z)
+        near, far = _scratch("near", shape, np.float32), _scratch("far", shape, np.float32)
         kernels.near_far(z, near, far)
     t_edge = _threshold(noise.edge_dropout_probability)
     edge = _far_side_of_edges(z, noise.edge_jump_m, noise.edge_width_px) if t_edge else None
@@ -59,7 +60,7 @@ def apply_depth_noise(
         color = np.ascontiguousarray(color, dtype=np.uint8)
         if color.shape != shape + (3,):
             raise ValueError(f"expected a colour image {shape + (3,)}, got {color.shape}")
-        gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY)
+        gray = cv2.cvtColor(color, cv2.COLOR_RGB2GRAY, dst=_scratch("gray", shape, np.uint8))
     else:
         t_dark = t_shiny = 0
     step = noise.disparity_step_per_m
@@ -90,8 +91,21 @@ def apply_depth_noise(
     return out
 
 
-_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 _ZEROS: dict[tuple[int, ...], np.ndarray] = {}
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
+    """A per-thread work image of ``shape`` (contents undefined), reused from frame to frame:
+    a fresh 640x480 float32 image is above the allocator's mmap threshold, so every frame
+    would map and page-fault it anew. Only for images that do not leave the noise pass."""
+    cache = getattr(_SCRATCH, "images", None)
+    if cache is None:
+        cache = _SCRATCH.images = {}
+    a = cache.get(name)
+    if a is None or a.shape != shape or a.dtype != dtype:
+        a = cache[name] = np.empty(shape, dtype)
+    return a
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -115,11 +129,19 @@ def _far_side_of_edges(z: np.ndarray, jump_m: float, width_px: int) -> np.ndarra
     its 4-neighbours by more than ``jump_m`` (a pixel without return is never one; one next to a
     pixel without return is, which frays the borders of missing regions as real sensors do),
     dilated by ``width_px`` (a square of 2 w + 1)."""
-    nearest = cv2.erode(z, _CROSS, borderType=cv2.BORDER_REPLICATE)
-    edge = cv2.compare(cv2.subtract(z, nearest), jump_m, cv2.CMP_GT)
+    from sim import render_noise_kernels as kernels
+
+    edge = _scratch("edge", z.shape, np.uint8)
+    kernels.far_side(z, jump_m, edge)
     if width_px > 0:
-        edge = cv2.dilate(edge, np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8))
+        edge = cv2.dilate(edge, _square(width_px), dst=_scratch("edge_wide", z.shape, np.uint8))
     return edge
+
+
+@functools.cache
+def _square(width_px: int) -> np.ndarray:
+    """The (2 w + 1)-square structuring element of the edges' dilation."""
+    return np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8)
 
 
 _BANK_SIZE = 1 << 22
