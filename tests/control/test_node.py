@@ -144,14 +144,16 @@ async def test_move_joints_and_move_pose_reach_their_goals(rig):
     assert_no_limit_violations(drv)
 
 
-async def _run_until_ended(node, drv, n=400):
+async def _run_until_ended(node, drv, guard_s=60.0):
+    """Step periods until the goal ends, leaving the IK's worker thread 10 ms of wall time per
+    10 ms period (the goal's own timeout then stays in step with the wall; a loaded machine
+    plans slower). The guard is a deadlock bound, not a speed."""
     import asyncio
 
-    for _ in range(n):
-        await step_periods(node, drv, 1)
-        if ended(node)():
-            return
-        await asyncio.sleep(0.001)
+    async with asyncio.timeout(guard_s):
+        while not ended(node)():
+            await step_periods(node, drv, 1)
+            await asyncio.sleep(0.01)
 
 
 async def test_unreachable_pose_fails_cleanly(rig):
