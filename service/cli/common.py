@@ -9,6 +9,7 @@ import logging
 import os
 import signal
 import sys
+import traceback
 from collections.abc import Coroutine
 from typing import Any, NoReturn
 
@@ -94,6 +95,9 @@ def run_then_exit(main: Coroutine[Any, Any, int]) -> NoReturn:
     code = 1
     try:
         code = loop.run_until_complete(main)
+    except BaseException:  # noqa: BLE001 - os._exit below would swallow it unsaid
+        traceback.print_exc()
+        code = 1
     finally:
         logging.shutdown()
         sys.stdout.flush()

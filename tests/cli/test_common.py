@@ -42,3 +42,17 @@ def test_the_process_ends_with_the_code_while_a_worker_thread_is_still_busy() ->
     )
     assert p.returncode == 3, p.stderr
     assert "service stopped" in p.stderr  # the logs were flushed before the end
+
+
+def test_a_coroutine_that_raises_is_said_and_ends_the_process_with_1() -> None:
+    script = (
+        "from service.cli.common import run_then_exit\n"
+        "async def main() -> int:\n"
+        "    raise RuntimeError('the drivers would not open')\n"
+        "run_then_exit(main())\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", script], cwd=REPO, capture_output=True, text=True, timeout=90
+    )
+    assert p.returncode == 1
+    assert "RuntimeError: the drivers would not open" in p.stderr
