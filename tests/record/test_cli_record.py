@@ -11,27 +11,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 from mcap.reader import make_reader
+from record_frames import small_frame
 
 from schemas.base import Header
 from schemas.codec import decode
-from schemas.messages import CameraFrame, CameraIntrinsics, Phase, TaskStatus
+from schemas.messages import CameraFrame, Phase, TaskStatus
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def a_frame(i: int) -> CameraFrame:
-    rng = np.random.default_rng(i)
-    return CameraFrame(
-        header=Header(stamp_ns=i),
-        camera="wrist",
-        camera_seq=i,
-        intrinsics=CameraIntrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=3.5, cy=2.5),
-        T_world_camera=np.eye(4),
-        color=rng.integers(0, 256, (6, 8, 3), dtype=np.uint8),
-        depth_m=rng.random((6, 8), dtype=np.float32),
-    )
 
 
 def cli(*args: str) -> list[str]:
@@ -72,7 +59,7 @@ async def test_a_recording_process_keeps_every_message_published_while_it_listen
         n = 50
         for i in range(n):
             st = TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.IDLE, running=False)
-            assert pub.put(st) and frames.put(a_frame(i))
+            assert pub.put(st) and frames.put(small_frame(i))
             await asyncio.sleep(0.01)
         await asyncio.sleep(0.5)
         proc.send_signal(signal.SIGINT)  # as a user stops it

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
+from record_frames import small_frame
 
 from schemas.base import Header
 from schemas.codec import decode_any
-from schemas.messages import CameraFrame, CameraIntrinsics, Phase, TaskStatus
+from schemas.messages import CameraFrame, Phase, TaskStatus
 from service.record.raw import MESSAGE_ENCODING, parse_schema_name
 from service.record.recorder import Recorder
 
@@ -125,19 +126,6 @@ def _status(i: int) -> TaskStatus:
     return TaskStatus(header=Header(stamp_ns=i), task_id=i, phase=Phase.IDLE, running=False)
 
 
-def _frame(i: int) -> CameraFrame:
-    rng = np.random.default_rng(i)
-    return CameraFrame(
-        header=Header(stamp_ns=i),
-        camera="wrist",
-        camera_seq=i,
-        intrinsics=CameraIntrinsics(width=8, height=6, fx=5.0, fy=5.0, cx=3.5, cy=2.5),
-        T_world_camera=np.eye(4),
-        color=rng.integers(0, 256, (6, 8, 3), dtype=np.uint8),
-        depth_m=rng.random((6, 8), dtype=np.float32),
-    )
-
-
 async def test_own_and_another_sessions_messages_are_each_recorded_once(bus_pair, tmp_path) -> None:
     """The recorder's bus ``a`` (its messages come by the tap) and a second session ``b``
     (they come by Zenoh) publish on the same key; frames on demand, which nobody outside wants
@@ -157,7 +145,7 @@ async def test_own_and_another_sessions_messages_are_each_recorded_once(bus_pair
             await asyncio.sleep(0.02)
     for i in range(20):
         assert own.put(_status(i)) and other.put(_status(100 + i))
-        assert frames.put(_frame(i))
+        assert frames.put(small_frame(i))
         await asyncio.sleep(0.005)
     assert not frames.matched  # no other session subscribes to frames: Zenoh never had them
     await asyncio.sleep(0.3)
