@@ -34,11 +34,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from schemas.base import Header
-from schemas.messages import ArmState, CableModel, TaskRequest, TaskResult, TaskStatus
+from schemas.messages import ArmState, CableModel, TaskResult, TaskStatus
 from service.bus.loopback import endpoint, free_port
 from service.config import ServiceConfig
-from sim.harness.trials import Trial, _failed_result, make_trial
+from sim.harness.trials import Trial, _failed_result, make_trial, run_task
 
 log = logging.getLogger("cableplug.bench")
 
@@ -257,7 +256,6 @@ class _Follower:
 
 
 async def _task(bus: Any, cfg: ServiceConfig, timeout_s: float, stop_after: str | None):
-    from service.bus import QueryError
     from sim.serve import query_truth
 
     follower = _Follower(bus)
@@ -265,16 +263,8 @@ async def _task(bus: Any, cfg: ServiceConfig, timeout_s: float, stop_after: str 
         await follower.arm.wait_new(5.0)
     follower.mark()
     follow = asyncio.create_task(follower.follow_status())
-    request = TaskRequest(
-        header=Header(stamp_ns=bus.clock.now_ns()),
-        cable_profile=cfg.sim.cable_name,
-        timeout_s=timeout_s,
-        stop_after=stop_after,
-    )
     try:
-        result = await bus.query("task/run", request, TaskResult, timeout_s=timeout_s + 10.0)
-    except QueryError as e:
-        result = _failed_result(f"bench: task/run failed: {e}")
+        result = await run_task(bus, cfg.sim.cable_name, timeout_s, stop_after)
     finally:
         follow.cancel()
         await asyncio.gather(follow, return_exceptions=True)

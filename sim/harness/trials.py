@@ -221,7 +221,6 @@ async def run_trial(
     adds tip mass there). ``record_path``: the trial's bus, camera frames included, into this
     MCAP file (`[record]`; ``Trial.extra["recording"]``)."""
     from service.app import Service
-    from service.bus import QueryError
 
     if record_path is not None:
         rec = cfg.record.model_copy(
@@ -242,18 +241,8 @@ async def run_trial(
                 asyncio.create_task(f())
                 for f in (rec_.follow_status, rec_.follow_control, rec_.follow_truth)
             ]
-            request = TaskRequest(
-                header=Header(stamp_ns=service.clock.now_ns()),
-                cable_profile=cfg.sim.cable_name,
-                timeout_s=timeout_s,
-                stop_after=stop_after,
-            )
             try:
-                result = await service.bus.query(
-                    "task/run", request, TaskResult, timeout_s=timeout_s + 10.0
-                )
-            except QueryError as e:
-                result = _failed_result(f"bench: task/run failed: {e}")
+                result = await run_task(service.bus, cfg.sim.cable_name, timeout_s, stop_after)
             finally:
                 for f in followers:
                     f.cancel()
@@ -313,6 +302,23 @@ async def run_trial_at_pace(cfg: ServiceConfig, timeout_s: float = 120.0, **kw: 
         "failure_reason": first.failure_reason,
     }
     return trial
+
+
+async def run_task(bus: Any, cable: str, timeout_s: float, stop_after: str | None) -> TaskResult:
+    """One `task/run` query of the trial's cable; its reply, or a failed result that says why
+    there was none."""
+    from service.bus import QueryError
+
+    request = TaskRequest(
+        header=Header(stamp_ns=bus.clock.now_ns()),
+        cable_profile=cable,
+        timeout_s=timeout_s,
+        stop_after=stop_after,
+    )
+    try:
+        return await bus.query("task/run", request, TaskResult, timeout_s=timeout_s + 10.0)
+    except QueryError as e:
+        return _failed_result(f"bench: task/run failed: {e}")
 
 
 def _failed_result(reason: str) -> TaskResult:
