@@ -67,3 +67,41 @@ async def test_frames_from_the_bus_in_order_then_a_timeout(bus) -> None:
 def test_the_bus_driver_needs_the_bus() -> None:
     with pytest.raises(DriverError, match="needs the bus"):
         BusCamera("head", BusCameraConfig(), None, None)
+
+
+async def test_served_frames_are_asked_for_ahead_and_an_old_one_is_not_handed_over(
+    memory_bus,
+) -> None:
+    """With ``request = true``: when a frame arrives the next is asked for at once (the server
+    renders it while perception works), and that frame is handed over if it is still fresh;
+    one older than ``ahead_max_age_s`` when perception asks is dropped for a frame of now."""
+    import asyncio
+
+    from schemas.served import FrameRequest
+
+    bus, clock = memory_bus, memory_bus.clock
+    cfg = BusCameraConfig(request=True, queue_frames=1, frame_timeout_s=10.0, ahead_max_age_s=0.1)
+    requests = bus.subscribe("camera/wrist/request", FrameRequest, maxsize=100)
+    pub = bus.publisher("camera/wrist/frame", CameraFrame)
+    asked: list[int] = []
+
+    async def server() -> None:  # one frame of now per request
+        async for _ in requests:
+            asked.append(clock.now_ns())
+            f = a_frame(len(asked))
+            pub.put(frame_message("wrist", RGBDFrame(**{**f.__dict__, "stamp_ns": clock.now_ns()})))
+
+    task = asyncio.create_task(server())
+    try:
+        async with BusCamera("wrist", cfg, bus, clock) as cam:
+            first = await cam.next_frame()
+            await asyncio.sleep(0.02)
+            assert len(asked) == 2  # the one asked for, and the next one at once
+            second = await cam.next_frame()  # the frame asked for ahead: no new request
+            assert second.stamp_ns > first.stamp_ns and len(asked) == 2
+            await asyncio.sleep(0.3)  # the frame asked for ahead is now 0.3 s old
+            called_ns = clock.now_ns()
+            third = await cam.next_frame()
+            assert third.stamp_ns >= called_ns  # a frame of now, not the waiting one
+    finally:
+        task.cancel()
