@@ -7,10 +7,8 @@ from the device, so perception and modelling run again on a recorded run. Frames
 in order, oldest first; a bounded queue (``queue_frames``) drops the oldest when perception falls
 behind (counted in ``frames_dropped``). No frame within ``frame_timeout_s`` is a DriverError.
 With ``request = true`` (a camera served live by ``cableplug sim serve``) each ``next_frame``
-asks for a frame on `camera/{name}/request` and takes the first frame of an instant after it;
-the next frame is asked for as soon as one arrives (taken if it is still at most
-``ahead_max_age_s`` old when perception asks): perception gets a frame of now, at its own pace,
-and need not wait for each frame's rendering and transfer.
+asks for a frame on `camera/{name}/request` and takes the first frame that arrives after it
+(frames queued before are dropped): perception gets a frame of now, at its own pace.
 
 :func:`frame_message` and :func:`frame_from_message` convert between the driver protocol's
 :class:`drivers.protocol.RGBDFrame` and the bus message, bit for bit.
@@ -82,9 +80,7 @@ class BusCamera:
         self._bus, self._clock = bus, clock
         self._sub: Any = None  # the bus's Subscription[CameraFrame] while open
         self._requests: Any = None  # its Publisher[FrameRequest] (request = true)
-        self._last_stamp_ns = -1  # the stamp of the last frame handed over
-        self._returned_ns = 0  # when it was handed over
-        self._in_flight = False  # a request was sent (answered or not)
+        self._returned_ns = 0  # when the last requested frame was handed over
 
     @property
     def frames_dropped(self) -> int:
@@ -123,47 +119,21 @@ class BusCamera:
         return frame_from_message(msg)
 
     async def _requested(self) -> CameraFrame:
-        """A frame newer than the last one handed over: the one asked for ahead when the last
-        arrived, if it is at most ``ahead_max_age_s`` old now; else the first frame of an
-        instant after the last hand-over, asked for now (again at once when an answer is of an
-        earlier instant, and every ``request_retry_s`` without one). Either way the next frame
-        is asked for as soon as this one arrives: the server renders, encodes and sends it
-        while perception works on this one."""
-        sub = self._sub
+        """The first frame after a request (re-sent every ``request_retry_s``) of an instant
+        after the previous frame was handed over (a late answer to a re-sent request is not)."""
+        sub, requests = self._sub, self._requests
+        while sub.get_nowait() is not None:  # frames of earlier requests: not of now
+            pass
         retry_s = self.cfg.request_retry_s / self._clock.speed
-        ahead = self._newest()
-        if ahead is not None and ahead.header.stamp_ns > self._last_stamp_ns:
-            if self._clock.now_ns() - ahead.header.stamp_ns <= self.cfg.ahead_max_age_s * 1e9:
-                return self._taken(ahead)
-        if ahead is not None or not self._in_flight:
-            self._ask()  # the answer came too old, or nothing was asked yet
-        after_ns = max(self._returned_ns, self._last_stamp_ns + 1)
         while True:
+            requests.put(
+                FrameRequest(header=Header(stamp_ns=self._clock.now_ns()), camera=self.name)
+            )
             try:
                 async with asyncio.timeout(retry_s):
-                    msg = await sub.recv()
+                    while (msg := await sub.recv()).header.stamp_ns < self._returned_ns:
+                        pass
             except TimeoutError:
-                self._ask()
                 continue
-            if msg.header.stamp_ns >= after_ns:
-                return self._taken(msg)
-            self._ask()  # an answer of an earlier instant: ask for one of now
-
-    def _taken(self, msg: CameraFrame) -> CameraFrame:
-        """Hand ``msg`` over and ask for the next frame at once."""
-        self._last_stamp_ns = msg.header.stamp_ns
-        self._returned_ns = self._clock.now_ns()
-        self._ask()
-        return msg
-
-    def _newest(self) -> CameraFrame | None:
-        """The newest frame waiting (the older ones dropped), or None."""
-        newest = None
-        while (msg := self._sub.get_nowait()) is not None:
-            newest = msg
-        return newest
-
-    def _ask(self) -> None:
-        self._in_flight = True
-        stamp = Header(stamp_ns=self._clock.now_ns())
-        self._requests.put(FrameRequest(header=stamp, camera=self.name))
+            self._returned_ns = self._clock.now_ns()
+            return msg

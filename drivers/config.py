@@ -111,18 +111,14 @@ class BusCameraConfig(Section):
     frame_timeout_s: longest wait for a frame before a DriverError. request: ask for each frame
     on `camera/<name>/request` (a camera served live by ``cableplug sim serve``: the server
     renders one frame per request, from the world's newest instant, so no frame waits in a
-    queue; the request is re-sent every ``request_retry_s`` until a frame comes; when a frame
-    arrives the next is asked for at once, so the server renders and sends it while perception
-    works on this one, and that frame is taken if it is at most ``ahead_max_age_s`` old when
-    perception asks, else dropped for a frame of now); false: take the frames as they come (a
-    replayed recording)."""
+    queue; the request is re-sent every ``request_retry_s`` until a frame comes); false: take
+    the frames as they come (a replayed recording)."""
 
     key: str | None = Field(default=None, min_length=1)
     queue_frames: int = Field(default=30, ge=1, le=1000)
     frame_timeout_s: float = Field(default=5.0, gt=0.0, le=3600.0)
     request: bool = False
     request_retry_s: float = Field(default=1.0, gt=0.0, le=60.0)
-    ahead_max_age_s: float = Field(default=0.1, ge=0.0, le=10.0)
 
 
 class CameraConfig(Section):
