@@ -24,6 +24,7 @@ import numpy as np
 from drivers.config import BusCameraConfig
 from drivers.protocol import DriverError, Intrinsics, RGBDFrame
 from schemas.base import Header
+from schemas.depth_units import depth_to_units
 from schemas.messages import CameraFrame, CameraIntrinsics
 from schemas.served import FrameRequest
 
@@ -39,8 +40,11 @@ def request_key(name: str) -> str:
 
 
 def frame_message(name: str, frame: RGBDFrame) -> CameraFrame:
-    """The bus message of a driver frame (arrays carried as they are, no copy)."""
+    """The bus message of a driver frame: the depth as the sensor's integer units when the
+    frame says it is such and every pixel checks (half the bytes), else as float32 metres;
+    the other arrays carried as they are, no copy."""
     k = frame.intrinsics
+    units = depth_to_units(frame.depth_m, frame.depth_unit_m) if frame.depth_unit_m else None
     return CameraFrame(
         header=Header(stamp_ns=int(frame.stamp_ns), frame_id=frame.frame_id),
         camera=name,
@@ -50,21 +54,24 @@ def frame_message(name: str, frame: RGBDFrame) -> CameraFrame:
         ),
         T_world_camera=np.asarray(frame.T_world_camera, dtype=np.float64),
         color=frame.color,
-        depth_m=frame.depth_m,
+        depth_m=frame.depth_m if units is None else None,
+        depth_units=units,
+        depth_unit_m=frame.depth_unit_m if units is not None else 0.0,
     )
 
 
 def frame_from_message(msg: CameraFrame) -> RGBDFrame:
-    """The driver frame of a bus message."""
+    """The driver frame of a bus message (the same depth bits as the frame it was made of)."""
     k = msg.intrinsics
     return RGBDFrame(
         color=msg.color,
-        depth_m=msg.depth_m,
+        depth_m=msg.depth_metres(),
         intrinsics=Intrinsics(width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy),
         T_world_camera=msg.T_world_camera,
         stamp_ns=msg.header.stamp_ns,
         seq=msg.camera_seq,
         frame_id=msg.header.frame_id,
+        depth_unit_m=msg.depth_unit_m,
     )
 
 

@@ -75,6 +75,9 @@ class RGBDFrame:
     depth_m: float32, shape (H, W), metres along the optical axis; 0 or NaN where no return.
     T_world_camera: (4, 4) pose of the camera's optical frame in ``world``.
     stamp_ns: capture time on the service clock. seq: frame counter of the camera.
+    depth_unit_m: the sensor's depth unit when ``depth_m`` is its integer counts times it (a
+    RealSense's depth scale, the simulator's quantum), else 0; a hint, checked wherever it is
+    used (:mod:`schemas.depth_units`): frames on the bus then carry half the depth bytes.
     """
 
     color: np.ndarray
@@ -84,6 +87,7 @@ class RGBDFrame:
     stamp_ns: int
     seq: int
     frame_id: str
+    depth_unit_m: float = 0.0
 
 
 @runtime_checkable

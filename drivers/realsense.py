@@ -41,6 +41,7 @@ from drivers.extrinsics import ExtrinsicsError, load_extrinsics
 from drivers.protocol import DriverError, Intrinsics, RGBDFrame
 from drivers.recording_format import recording_format
 from drivers.stamp_mapper import StampMapper
+from schemas.depth_units import units_to_depth
 from service.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -255,15 +256,17 @@ class RealSenseCamera:
         if self.intrinsics is None:
             raise DriverError(f"RealSense {self.name}: a frame before the stream's intrinsics")
         stamp_ns = self._stamps.map(int(color.get_timestamp() * 1e6), arrival_ns)
+        scale = self.depth_scale_m or 0.0  # read with the intrinsics, at start
         return RGBDFrame(
             color=self._rgb(color),
-            depth_m=np.asanyarray(depth.get_data()).astype(np.float32)
-            * np.float32(self.depth_scale_m),
+            # float32(count * scale) per pixel, so that the bus can carry the counts exactly
+            depth_m=units_to_depth(np.asanyarray(depth.get_data()), scale),
             intrinsics=self.intrinsics,
             T_world_camera=self._T_world_camera(stamp_ns),
             stamp_ns=stamp_ns,
             seq=int(color.get_frame_number()),
             frame_id=self.frame_id,
+            depth_unit_m=scale,
         )
 
     def _rgb(self, color: Any) -> np.ndarray:

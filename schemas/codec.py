@@ -145,12 +145,12 @@ def _unpack_array_view(code: int, data: bytes) -> Any:
     return _unpack_array_checked(code, data, copy=False)
 
 
-def _unpack_array_checked(code: int, data: bytes, copy: bool = True) -> Any:
+def _unpack_array_checked(code: int, data: bytes | memoryview, copy: bool = True) -> Any:
     if code != NDARRAY_EXT:
         raise _WireError(f"unknown msgpack extension type {code}, expected {NDARRAY_EXT}")
     try:
         n = data[0]
-        dtype = data[1 : 1 + n].decode("ascii")
+        dtype = bytes(data[1 : 1 + n]).decode("ascii")
         ndim = data[1 + n]
     except (IndexError, UnicodeDecodeError):
         raise _WireError("truncated array header") from None
@@ -227,9 +227,93 @@ def encode(msg: Message) -> bytes:
     return pack(encode_dict(msg))
 
 
+# msgpack's first bytes: the size of a fixed-size value, or (the length's bytes, the extra
+# bytes after it) of a sized one, or (the count's bytes, items per count) of a container
+_FIXED = {0xC0: 1, 0xC2: 1, 0xC3: 1, 0xCA: 5, 0xCB: 9, 0xCC: 2, 0xCD: 3, 0xCE: 5, 0xCF: 9}
+_FIXED |= {0xD0: 2, 0xD1: 3, 0xD2: 5, 0xD3: 9, 0xD4: 3, 0xD5: 4, 0xD6: 6, 0xD7: 10, 0xD8: 18}
+_SIZED = {0xC4: (1, 0), 0xC5: (2, 0), 0xC6: (4, 0), 0xD9: (1, 0), 0xDA: (2, 0), 0xDB: (4, 0)}
+_SIZED |= {0xC7: (1, 1), 0xC8: (2, 1), 0xC9: (4, 1)}
+_COUNTED = {0xDC: (2, 1), 0xDD: (4, 1), 0xDE: (2, 2), 0xDF: (4, 2)}
+_VIEW_BYTES = 128 << 10  # a payload this large is walked for its large arrays (copy=False)
+
+
+def _skip(buf: bytes, pos: int) -> int:
+    """Where the msgpack value at ``pos`` ends (IndexError/KeyError: not msgpack)."""
+    pending = 1
+    while pending:
+        pending -= 1
+        b = buf[pos]
+        if b <= 0x7F or b >= 0xE0:
+            pos += 1
+        elif b <= 0x8F:
+            pending += 2 * (b & 0x0F)
+            pos += 1
+        elif b <= 0x9F:
+            pending += b & 0x0F
+            pos += 1
+        elif b <= 0xBF:
+            pos += 1 + (b & 0x1F)
+        elif b in _FIXED:
+            pos += _FIXED[b]
+        elif b in _SIZED:
+            width, extra = _SIZED[b]
+            pos += 1 + width + extra + int.from_bytes(buf[pos + 1 : pos + 1 + width], "big")
+        else:
+            width, per = _COUNTED[b]
+            pending += per * int.from_bytes(buf[pos + 1 : pos + 1 + width], "big")
+            pos += 1 + width
+        if pos > len(buf):
+            raise IndexError("truncated")
+    return pos
+
+
+def _unpack_views(data: bytes) -> dict[str, Any] | None:
+    """A large payload's top-level map with its large arrays (ext 32, as :func:`pack` splices
+    them) as read-only views on ``data``, not copied out as msgpack's ext hook would; the other
+    values unpacked as usual. None when ``data`` is not such a map (the caller's msgpack path
+    then gives the verdict): the same values as that path for every map it accepts."""
+    try:
+        b = data[0]
+        if 0x80 <= b <= 0x8F:
+            n, pos = b & 0x0F, 1
+        elif b in (0xDE, 0xDF):
+            width = 2 if b == 0xDE else 4
+            n, pos = int.from_bytes(data[1 : 1 + width], "big"), 1 + width
+        else:
+            return None
+        view = memoryview(data)
+        body: dict[str, Any] = {}
+        for _ in range(n):
+            end = _skip(data, pos)
+            name = msgpack.unpackb(view[pos:end], raw=False)
+            if type(name) is not str:
+                return None
+            pos = end
+            if data[pos] == 0xC9 and data[pos + 5] == NDARRAY_EXT:
+                size = int.from_bytes(data[pos + 1 : pos + 5], "big")
+                if size >= _SPLICE_BYTES and pos + 6 + size <= len(data):
+                    body[name] = _unpack_array_checked(
+                        NDARRAY_EXT, view[pos + 6 : pos + 6 + size], copy=False
+                    )
+                    pos += 6 + size
+                    continue
+            end = _skip(data, pos)
+            body[name] = msgpack.unpackb(
+                view[pos:end], ext_hook=_unpack_array_view, raw=False, strict_map_key=True
+            )
+            pos = end
+    except (IndexError, KeyError, ValueError, TypeError, _WireError, msgpack.UnpackException):
+        return None
+    return body if pos == len(data) else None
+
+
 def _unpack(data: bytes, key: str, copy: bool = True) -> dict[str, Any]:
     if not isinstance(data, bytes | bytearray | memoryview):
         raise DecodeError(key, f"expected bytes, got {type(data).__name__}")
+    if not copy and type(data) is bytes and len(data) >= _VIEW_BYTES:
+        body = _unpack_views(data)
+        if body is not None:
+            return body
     hook = _unpack_array if copy else _unpack_array_view
     try:
         body = msgpack.unpackb(data, ext_hook=hook, raw=False, strict_map_key=True, use_list=True)
@@ -315,8 +399,8 @@ def schema_named(name: str) -> type[Message] | None:
 
 def decode_any(data: bytes, key: str = "", *, copy: bool = True) -> Message:
     """The message in ``data``, of whichever schema its ``"schema"`` entry names. With
-    ``copy=False`` its arrays are read-only views on the decoded payload (for a reader that
-    only looks at them: no copy of a camera frame's pixels)."""
+    ``copy=False`` its arrays are read-only views on ``data`` (for a reader that only looks at
+    them: a large payload's top-level arrays, a camera frame's pixels, are not copied)."""
     body = _unpack(data, key, copy)
     name = body.get("schema")
     schema = schema_named(name) if isinstance(name, str) else None

@@ -8,6 +8,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Pose, Strict, Vec3
@@ -304,21 +305,26 @@ class CameraFrame(Message):
     """`camera/{name}/frame` (debug key, ``[record] camera_frames``): a camera frame perception
     took as input, so that a recording can feed perception again (the ``bus`` camera driver).
 
-    color: (H, W, 3) uint8 RGB; depth_m: (H, W) float32 metres along the optical axis, 0 or
-    NaN where there is no return; T_world_camera: the optical frame's pose in world (x right,
-    y down, z forward), carried as the matrix so a replay sees the same bits;
-    header.frame_id: the camera's frame id; camera_seq: the camera's own frame counter.
+    color: (H, W, 3) uint8 RGB; the depth along the optical axis, exactly one of: depth_m
+    (H, W) float32 metres, 0 or NaN where there is no return; or depth_units (H, W) uint16
+    counts of depth_unit_m metres (the sensor's own integers, 0 = no return: half the bytes),
+    the metres being ``float32(count * depth_unit_m)`` (:meth:`depth_metres`);
+    T_world_camera: the optical frame's pose in world (x right, y down, z forward), carried as
+    the matrix so a replay sees the same bits; header.frame_id: the camera's frame id;
+    camera_seq: the camera's own frame counter.
     """
 
     SCHEMA = "cableplug.CameraFrame"
-    VERSION = 1
+    VERSION = 2
 
     camera: str = Field(min_length=1)
     camera_seq: int = Field(default=0, ge=0)
     intrinsics: CameraIntrinsics
     T_world_camera: Array("float64", 4, 4)
     color: Array("uint8", None, None, 3)
-    depth_m: Array("float32", None, None, finite=False)
+    depth_m: Array("float32", None, None, finite=False) | None = None
+    depth_units: Array("uint16", None, None) | None = None
+    depth_unit_m: float = Field(default=0.0, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _sizes(self) -> CameraFrame:
@@ -327,11 +333,24 @@ class CameraFrame(Message):
             raise ValueError(
                 f"color is {self.color.shape[:2]}, intrinsics say {(k.height, k.width)}"
             )
-        if self.depth_m.shape != (k.height, k.width):
-            raise ValueError(
-                f"depth_m is {self.depth_m.shape}, intrinsics say {(k.height, k.width)}"
-            )
+        if (self.depth_m is None) == (self.depth_units is None):
+            raise ValueError("exactly one of depth_m and depth_units is needed")
+        depth = self.depth_m if self.depth_m is not None else self.depth_units
+        assert depth is not None
+        if depth.shape != (k.height, k.width):
+            raise ValueError(f"depth is {depth.shape}, intrinsics say {(k.height, k.width)}")
+        if self.depth_units is not None and not self.depth_unit_m > 0.0:
+            raise ValueError("depth_units needs depth_unit_m > 0")
         return self
+
+    def depth_metres(self) -> np.ndarray:
+        """The depth as float32 metres (a new array when it travelled as units)."""
+        if self.depth_m is not None:
+            return self.depth_m
+        from schemas.depth_units import units_to_depth  # numba: imported when needed
+
+        assert self.depth_units is not None
+        return units_to_depth(self.depth_units, self.depth_unit_m)
 
 
 ALL_MESSAGES: tuple[type[Message], ...] = (

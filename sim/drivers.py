@@ -221,6 +221,7 @@ def frame_of(capture, camera: CameraModel, stamp_ns: int, seq: int) -> RGBDFrame
         stamp_ns=stamp_ns,
         seq=seq,
         frame_id=camera.frame_id,
+        depth_unit_m=camera.noise.quantum_m,
     )
 
 

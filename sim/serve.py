@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drivers.bus_camera import frame_key, frame_message, request_key
-from drivers.protocol import DriverError
+from drivers.protocol import DriverError, RGBDFrame
 from schemas.base import Header
 from schemas.messages import CameraFrame, GripperInfo
 from schemas.served import ArmCommand, FrameRequest, ServedArmState, SimTruth, SimTruthRequest
@@ -163,8 +163,11 @@ class CameraServer:
                 log.warning("sim serve: camera %s: %s", self.name, e)
                 continue
             # encoding a frame is a few ms of numpy: off the loop, which applies the commands
-            if await asyncio.to_thread(self._pub.put, frame_message(self.name, frame)):
+            if await asyncio.to_thread(self._put, frame):
                 self.counters.frames += 1
+
+    def _put(self, frame: RGBDFrame) -> bool:
+        return self._pub.put(frame_message(self.name, frame))
 
     async def close(self) -> None:
         if self._task is not None:

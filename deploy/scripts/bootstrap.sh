@@ -46,3 +46,5 @@ fi
 .venv/bin/python -c 'from sim.rod import warm_up; warm_up()' >/dev/null
 # and for perception's skeleton and branch tracing
 .venv/bin/python -c 'from service.perception.skeleton import warm_up; warm_up()' >/dev/null
+# and for the camera frames' depth in the sensor's units (recording, served cameras)
+.venv/bin/python -c 'from schemas.depth_units import warm_up; warm_up()' >/dev/null

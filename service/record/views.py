@@ -323,7 +323,7 @@ class Views:
         image = raw_image_bytes(s, fid, k.width, k.height, "rgb8", 3 * k.width, m.color)
         self._log(f"{base}/color", "image", image, t)
         if self.depth_images:
-            depth = np.ascontiguousarray(m.depth_m, dtype="<f4")
+            depth = np.ascontiguousarray(m.depth_metres(), dtype="<f4")
             image = raw_image_bytes(s, fid, k.width, k.height, "32FC1", 4 * k.width, depth)
             self._log(f"{base}/depth", "image", image, t)
         self._calibration(m, f"{base}/calibration", t)

@@ -3,6 +3,8 @@ for bit, in order; no frame in time is a DriverError."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -13,7 +15,7 @@ from schemas.codec import decode, encode
 from schemas.messages import CameraFrame
 
 
-def a_frame(seq: int) -> RGBDFrame:
+def a_frame(seq: int) -> RGBDFrame:  # float depth, a NaN: not whole units
     rng = np.random.default_rng(seq)
     depth = rng.random((6, 8), dtype=np.float32)
     depth[0, 0] = np.nan  # no return
@@ -67,3 +69,28 @@ async def test_frames_from_the_bus_in_order_then_a_timeout(bus) -> None:
 def test_the_bus_driver_needs_the_bus() -> None:
     with pytest.raises(DriverError, match="needs the bus"):
         BusCamera("head", BusCameraConfig(), None, None)
+
+
+def test_a_frame_in_whole_sensor_units_travels_as_units_and_comes_back_the_same() -> None:
+    from schemas.depth_units import units_to_depth
+    from service.clock import MonotonicClock
+    from sim.drivers import still_frame
+    from sim.scenario import Scenario, make_world
+
+    scenario = Scenario.from_seed(0, "power", "middle")
+    sim = still_frame(scenario.wrist, make_world(scenario, MonotonicClock()))
+    assert sim.depth_unit_m == 0.001  # the simulated D435's 1 mm unit
+    counts = np.arange(48, dtype=np.uint16).reshape(6, 8) * 97
+    realsense = replace(a_frame(2), depth_m=units_to_depth(counts, 0.00025), depth_unit_m=0.00025)
+    for f in (sim, realsense):
+        msg = frame_message("wrist", f)
+        assert msg.depth_m is None and msg.depth_units is not None
+        data = encode(msg)
+        as_float = encode(msg.model_copy(update={"depth_m": f.depth_m, "depth_units": None}))
+        assert len(as_float) - len(data) == 2 * f.depth_m.size  # 2 bytes a pixel saved
+        assert same(frame_from_message(decode(data, CameraFrame)), f)
+    # a frame that says it is in units but is not (a NaN) travels as float, bit for bit
+    f = replace(a_frame(4), depth_unit_m=0.001)
+    msg = frame_message("wrist", f)
+    assert msg.depth_units is None and msg.depth_unit_m == 0.0
+    assert same(frame_from_message(decode(encode(msg), CameraFrame)), f)

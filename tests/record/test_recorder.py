@@ -119,7 +119,7 @@ def test_foxglove_channels_parse_with_their_schemas(recorded_task) -> None:
     by_stamp = {f.header.stamp_ns: f for f in raw}
     assert frame_of_raw
     for stamp, depth in frame_of_raw.items():
-        assert np.array_equal(depth, by_stamp[stamp].depth_m, equal_nan=True)
+        assert np.array_equal(depth, by_stamp[stamp].depth_metres(), equal_nan=True)
 
 
 def _status(i: int) -> TaskStatus:

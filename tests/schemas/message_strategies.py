@@ -60,12 +60,15 @@ def camera_frames() -> st.SearchStrategy[BaseModel]:
     from schemas.base import Header
     from schemas.messages import CameraFrame, CameraIntrinsics
 
-    def build(w: int, h: int) -> st.SearchStrategy[BaseModel]:
-        f = CameraFrame.model_fields
-        spec = {
-            n: next(m for m in f[n].metadata if isinstance(m, ArraySpec))
-            for n in ("T_world_camera", "color", "depth_m")
-        }
+    def spec_of(name: str) -> ArraySpec:
+        f = CameraFrame.model_fields[name]
+        found = [m for m in f.metadata if isinstance(m, ArraySpec)]
+        for a in typing.get_args(f.annotation):  # Array(...) | None
+            found += [m for m in typing.get_args(a)[1:] if isinstance(m, ArraySpec)]
+        return found[0]
+
+    def build(w: int, h: int, units: bool) -> st.SearchStrategy[BaseModel]:
+        spec = {n: spec_of(n) for n in ("T_world_camera", "color", "depth_m", "depth_units")}
         k = st.builds(
             CameraIntrinsics,
             width=st.just(w),
@@ -75,6 +78,14 @@ def camera_frames() -> st.SearchStrategy[BaseModel]:
             cx=floats([]),
             cy=floats([]),
         )
+        depth = (
+            {
+                "depth_units": arrays(spec["depth_units"], (h, w)),
+                "depth_unit_m": st.floats(1e-5, 1.0),
+            }
+            if units
+            else {"depth_m": arrays(spec["depth_m"], (h, w))}
+        )
         return st.builds(
             CameraFrame,
             header=models(Header),
@@ -83,10 +94,11 @@ def camera_frames() -> st.SearchStrategy[BaseModel]:
             intrinsics=k,
             T_world_camera=arrays(spec["T_world_camera"]),
             color=arrays(spec["color"], (h, w, 3)),
-            depth_m=arrays(spec["depth_m"], (h, w)),
+            **depth,
         )
 
-    return st.tuples(st.integers(1, 6), st.integers(1, 6)).flatmap(lambda wh: build(*wh))
+    sizes = st.tuples(st.integers(1, 6), st.integers(1, 6), st.booleans())
+    return sizes.flatmap(lambda whu: build(*whu))
 
 
 def for_type(tp: typing.Any, meta: list) -> st.SearchStrategy[typing.Any]:

@@ -261,3 +261,64 @@ def test_decode_any_without_copies_gives_read_only_views_of_the_same_values() ->
     assert same(view, decode_any(wire, KEY))
     with pytest.raises(DecodeError, match="needs 240000 bytes"):
         decode_any(tampered(points_m=ext("<f4", (20_000, 3), b"\0" * 12)), KEY, copy=False)
+
+
+def test_a_large_payload_decoded_without_copies_shares_its_bytes() -> None:
+    msg = cloud(40_000)
+    wire = encode(msg)
+    view = decode_any(wire, KEY, copy=False)
+    assert np.shares_memory(view.points_m, np.frombuffer(wire, np.uint8))
+    assert not view.points_m.flags.writeable
+    assert same(view, decode_any(wire, KEY))
+
+
+def _bodies_equal(a: typing.Any, b: typing.Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (
+            isinstance(a, np.ndarray)
+            and isinstance(b, np.ndarray)
+            and a.dtype == b.dtype
+            and a.shape == b.shape
+            and np.array_equal(a, b, equal_nan=True)
+        )
+    if isinstance(a, dict):
+        return (
+            isinstance(b, dict) and list(a) == list(b) and all(_bodies_equal(a[k], b[k]) for k in a)
+        )
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(map(_bodies_equal, a, b))
+    return type(a) is type(b) and (a == b or (a != a and b != b))
+
+
+_BIG_WIRE = encode(cloud(12_000))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.lists(st.tuples(st.integers(0, 300), st.integers(0, 255)), min_size=1, max_size=3),
+    st.sampled_from(["replace", "truncate", "append"]),
+)
+def test_the_walk_of_a_large_payload_agrees_with_msgpack(edits: list, how: str) -> None:
+    """Whatever the walk of a large payload (decode without copies) accepts, msgpack reads the
+    same; what it refuses goes to msgpack's own verdict (tested above)."""
+    from schemas import codec
+
+    wire = bytearray(_BIG_WIRE)
+    for pos, value in edits:
+        if how == "replace":
+            wire[pos] = value
+        elif how == "truncate":
+            del wire[len(wire) - 1 - pos :]
+        else:
+            wire += bytes([value])
+    data = bytes(wire)
+    walked = codec._unpack_views(data)
+    try:
+        want = msgpack.unpackb(
+            data, ext_hook=codec._unpack_array_view, raw=False, strict_map_key=True
+        )
+    except Exception:
+        want = None
+    if walked is not None:
+        assert want is not None and _bodies_equal(walked, want)
+    assert codec._unpack_views(_BIG_WIRE) is not None  # the valid payload is walked
