@@ -20,15 +20,16 @@ MAX_UNITS = 65535
 
 @numba.njit(cache=True, nogil=True)
 def _to_units(depth, inv_unit, unit, out):  # pragma: no cover - compiled
+    # branch-free, so that the compiler vectorises it: a bad pixel clears ``ok``, the loop goes
+    # on (a NaN fails both comparisons; its count written is never used)
+    ok = True
     for i in range(depth.size):
         d = depth[i]
         k = np.rint(np.float64(d) * inv_unit)
-        if not (k >= 0.0 and k <= 65535.0):  # NaN fails too
-            return False
-        if np.float32(k * unit) != d:
-            return False
-        out[i] = np.uint16(k)
-    return True
+        kept = min(max(k, 0.0), 65535.0)
+        ok &= (kept == k) & (np.float32(kept * unit) == d)
+        out[i] = np.uint16(kept) if kept == kept else np.uint16(0)
+    return ok
 
 
 @numba.njit(cache=True, nogil=True)

@@ -3,8 +3,9 @@
 Two phases of ``--duration`` s each on one loopback bus, the same traffic as the service's:
 a 100 Hz loop on the event loop publishing `arm/state` (as control does), the cable cloud and
 the model at the wrist camera's rate, and the socket pose at the head camera's; in the second
-phase both cameras' frames (rendered once by the simulator, 640 x 480, published from worker
-threads as perception does: every wrist frame, ``--wrist-hz`` 30, and the head frames of the
+phase both cameras' frames (rendered once by the simulator, 640 x 480; per frame converted to
+the bus message, encoded and published from a worker thread, as perception does: every wrist
+frame, ``--wrist-hz`` 30, and the head frames of the
 socket stage, ``--head-hz`` 2 = `[perception] socket_rate_hz`) are published too and
 everything is recorded (``service.record``: lossless channels and the Foxglove views into an
 MCAP file, `[record]` defaults). Figures: the recorder's writer
@@ -30,7 +31,14 @@ from typing import Any
 import numpy as np
 
 from schemas.base import Header, Pose
-from schemas.messages import ArmState, CableCloud, CableModel, GripperInfo, SocketPose
+from schemas.messages import (
+    ArmState,
+    CableCloud,
+    CableModel,
+    CameraFrame,
+    GripperInfo,
+    SocketPose,
+)
 from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import Rate
 
@@ -75,7 +83,8 @@ def _by_group(before: dict[int, tuple[str, float]], after: dict[int, tuple[str, 
 
 
 def _frames() -> dict[str, Any]:
-    from drivers.bus_camera import frame_message
+    """The simulator's driver frames of both cameras (published as perception does: converted
+    to the bus message, then encoded, on a worker thread, per frame)."""
     from service.clock import MonotonicClock
     from sim.drivers import still_frame
     from sim.scenario import Scenario, make_world
@@ -83,9 +92,16 @@ def _frames() -> dict[str, Any]:
     scenario = Scenario.from_seed(0, "power", "middle")
     world = make_world(scenario, MonotonicClock())
     return {
-        name: frame_message(name, still_frame(cam, world))
+        name: still_frame(cam, world)
         for name, cam in (("wrist", scenario.wrist), ("head", scenario.head))
     }
+
+
+def _put_frame(pub: Any, name: str, frame: Any) -> bool:
+    """What perception's worker thread does with an input frame when frames are recorded."""
+    from drivers.bus_camera import frame_message
+
+    return pub.put(frame_message(name, frame))
 
 
 def _arm_state(stamp_ns: int) -> ArmState:
@@ -131,8 +147,8 @@ async def _phase(
     model_pub = bus.publisher("model/cable", CableModel)
     socket_pub = bus.publisher("perception/socket", SocketPose)
     frame_pubs = {
-        n: bus.publisher(f"camera/{n}/frame", type(f), on_demand=True)  # as perception's
-        for n, f in (frames or {}).items()
+        n: bus.publisher(f"camera/{n}/frame", CameraFrame, on_demand=True)  # as perception's
+        for n in frames or {}
     }
     rate = Rate(clock, LOOP_HZ)
     stop_ns = clock.now_ns() + int(duration_s * 1e9)
@@ -148,7 +164,7 @@ async def _phase(
             await r.tick()
             cloud, model = _cloud_and_model(clock.now_ns())
             if "wrist" in frame_pubs:
-                await asyncio.to_thread(frame_pubs["wrist"].put, frames["wrist"])
+                await asyncio.to_thread(_put_frame, frame_pubs["wrist"], "wrist", frames["wrist"])
             await asyncio.to_thread(cloud_pub.put, cloud)
             model_pub.put(model)
 
@@ -157,7 +173,7 @@ async def _phase(
         while clock.now_ns() < stop_ns:
             await r.tick()
             if "head" in frame_pubs:
-                await asyncio.to_thread(frame_pubs["head"].put, frames["head"])
+                await asyncio.to_thread(_put_frame, frame_pubs["head"], "head", frames["head"])
             socket_pub.put(SocketPose(header=Header(stamp_ns=clock.now_ns()), found=False))
 
     threads0 = _thread_cpu()
@@ -191,6 +207,7 @@ def unit_costs(
     machine's other load."""
     from foxglove import Context, open_mcap
 
+    from drivers.bus_camera import frame_message
     from schemas.codec import encode
     from schemas.messages import ControlStatus, GoalKind, GoalState, TaskStatus, Twist
     from service.record.config import RecordConfig
@@ -199,10 +216,11 @@ def unit_costs(
     from service.record.views import Views
 
     cloud, model = _cloud_and_model(1)
+    wrist, head = (frame_message(n, frames[n]) for n in ("wrist", "head"))
     h = Header(stamp_ns=1)
     kinds = {
-        "camera/wrist/frame": (frames["wrist"], hz["wrist"], min(hz["wrist"], image_hz)),
-        "camera/head/frame": (frames["head"], hz["head"], min(hz["head"], image_hz)),
+        "camera/wrist/frame": (wrist, hz["wrist"], min(hz["wrist"], image_hz)),
+        "camera/head/frame": (head, hz["head"], min(hz["head"], image_hz)),
         "arm/state": (_arm_state(1), LOOP_HZ, min(LOOP_HZ, view_hz)),
         "control/twist": (
             Twist(
