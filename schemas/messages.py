@@ -50,15 +50,16 @@ class CableCloud(Message):
     """`perception/cable_cloud`: the cable's points from the wrist camera (paper III-B).
 
     points_m: (N, 3) float32 in world, the plug's points removed. box_uv: detector box
-    (u0, v0, u1, v1) [px]. plug_position_m / plug_direction: where the plug was identified
-    (its tip end and its axis pointing out of the cable), None when not identified.
+    (u0, v0, u1, v1) [px]. plug_tip_m / plug_direction: where the plug was identified (its
+    tip, the name `CableModel` carries it under too, and its axis pointing out of the cable),
+    None when not identified (v3: the tip was ``plug_position_m``).
     camera_position_m: where the camera was (world) when it saw the points: the points lie on
     the cable's visible surface, and modelling moves its samples from that side to the
     cable's axis (v2); None when unknown.
     """
 
     SCHEMA = "cableplug.CableCloud"
-    VERSION = 2
+    VERSION = 3
 
     found: bool
     reason: str = ""
@@ -67,7 +68,7 @@ class CableCloud(Message):
     box_score: float = 0.0
     center_pixel_uv: tuple[int, int] | None = None
     center_m: Vec3 | None = None
-    plug_position_m: Vec3 | None = None
+    plug_tip_m: Vec3 | None = None
     plug_direction: Vec3 | None = None
     camera_position_m: Vec3 | None = None
 
@@ -84,8 +85,8 @@ class CableModel(Message):
     window (the tip frame stays usable). arc_lengths_m: from the plug's tip (the ``cable_tip``
     origin) to each sample, so arc_lengths_m[0] is the plug's length.
     plug_tip_m: perception's measured plug tip in the cloud this model came from (the plug is
-    rigid and measured on its own, `CableCloud.plug_position_m`), carried also on an invalid
-    model; None when the plug was not identified (v2).
+    rigid and measured on its own, `CableCloud.plug_tip_m`), carried also on an invalid model;
+    None when the plug was not identified (v2).
     """
 
     SCHEMA = "cableplug.CableModel"

@@ -192,7 +192,7 @@ def cable_result(args: argparse.Namespace) -> dict:
         "center_m": _vec(est.center_m),
         "point_count": n,
         "points_file": args.out_points,
-        "plug_position_m": _vec(plug.tip_m) if plug else None,
+        "plug_tip_m": _vec(plug.tip_m) if plug else None,
         "plug_direction": _vec(plug.direction) if plug else None,
     } | (_image_part(est.choice) if est.choice is not None else {})
 

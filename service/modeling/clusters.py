@@ -44,7 +44,7 @@ def _tip_cluster(point_label: np.ndarray, y_m: np.ndarray, n: int) -> int:
 def cable_cluster(
     xyz_m: np.ndarray,
     cell_m: float,
-    plug_position_m: np.ndarray | None = None,
+    plug_tip_m: np.ndarray | None = None,
     bounds: tuple[np.ndarray, np.ndarray] | None = None,
     fine: Cells | None = None,
 ) -> tuple[np.ndarray, str]:
@@ -60,7 +60,7 @@ def cable_cluster(
         q, dims = c.q, c.dims
     cells = dims[0] * dims[1] * dims[2]
     if cells > _MAX_CELLS:  # a cloud metres wide: coarser cubes
-        return cable_cluster(xyz_m, cell_m * math.cbrt(cells / _MAX_CELLS), plug_position_m)
+        return cable_cluster(xyz_m, cell_m * math.cbrt(cells / _MAX_CELLS), plug_tip_m)
     # the cube key (i_x dims_y + i_y) dims_z + i_z by one product of the cell coordinates
     key = (np.array([dims[1] * dims[2], dims[2], 1.0]) @ q).astype(np.intp)
     occupied = np.bincount(key, minlength=cells).reshape(dims) > 0
@@ -68,8 +68,8 @@ def cable_cluster(
     if n <= 1:
         return xyz_m, ""
     point_label = labels.ravel()[key]
-    if plug_position_m is not None:
-        d2 = ((xyz_m - np.asarray(plug_position_m, dtype=float)[:, None]) ** 2).sum(axis=0)
+    if plug_tip_m is not None:
+        d2 = ((xyz_m - np.asarray(plug_tip_m, dtype=float)[:, None]) ** 2).sum(axis=0)
         chosen, why = point_label[int(np.argmin(d2))], "nearest the plug"
     else:
         chosen, why = _tip_cluster(point_label, xyz_m[1], n), "at the tip end"

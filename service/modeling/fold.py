@@ -119,7 +119,7 @@ def apply_fold_rule(
     cell_m: float,
     gap_m: float,
     overlap_m: float,
-    plug_position_m: np.ndarray | None = None,
+    plug_tip_m: np.ndarray | None = None,
     cells: Cells | None = None,
 ) -> tuple[np.ndarray, str, str, dict[int, np.ndarray] | None]:
     """The ⊃ rule on the y-z then the y-x projection of ``xyz_m`` ((3, N) rows x, y, z);
@@ -146,8 +146,8 @@ def apply_fold_rule(
         if not _folds(folded, cell_m, overlap_m):
             continue
         v_right = float(v[int(np.argmax(y))])
-        if plug_position_m is not None:
-            keep_above = float(plug_position_m[axis]) >= v_right
+        if plug_tip_m is not None:
+            keep_above = float(plug_tip_m[axis]) >= v_right
         elif axis == 2:
             keep_above = True  # the paper: drop the points below the rightmost point
         else:

@@ -123,12 +123,12 @@ def fit_cable(
     points_m: np.ndarray,
     cfg: ModelingConfig,
     profile: str | None = None,
-    plug_position_m: np.ndarray | None = None,
+    plug_tip_m: np.ndarray | None = None,
     camera_position_m: np.ndarray | None = None,
     plug_direction: np.ndarray | None = None,
 ) -> CableFit:
     """The cable model of ``points_m`` ((N, 3) world points, the plug's removed) for the cable
-    ``profile`` (the config's default when None). ``plug_position_m``, when perception
+    ``profile`` (the config's default when None). ``plug_tip_m``, when perception
     identified the plug, chooses the cluster and the branch the ⊃ rule keeps and places the
     tip; ``camera_position_m`` moves the samples from the visible surface to the axis;
     ``plug_direction``, the plug's measured axis (out of the cable), is blended into the tip's x
@@ -143,7 +143,7 @@ def fit_cable(
         return CableFit(False, reason, name)
     if cfg.max_fit_points and xyz.shape[1] > cfg.max_fit_points:
         xyz, bounds = _thin(xyz, cfg.max_fit_points), None
-    hint = None if plug_position_m is None else np.asarray(plug_position_m, dtype=float)
+    hint = None if plug_tip_m is None else np.asarray(plug_tip_m, dtype=float)
     camera = None if camera_position_m is None else np.asarray(camera_position_m, dtype=float)
     xyz, note, reason = prepare_points(xyz, cfg, hint, bounds)
     if reason:

@@ -76,14 +76,14 @@ class ModelingNode:
             )
         else:
             self.counts["valid"] += 1
-        plug_tip_m = cloud.plug_position_m if cloud.found else None
+        plug_tip_m = cloud.plug_tip_m if cloud.found else None
         return to_message(fit, self.clock.now_ns(), cloud.header.stamp_ns, plug_tip_m)
 
     async def _fit(self, cloud: CableCloud) -> CableFit:
         if not cloud.found:
             self.counts["not_found"] += 1
             return CableFit(False, f"no cable cloud: {cloud.reason or 'not found'}", self.profile)
-        hint = None if cloud.plug_position_m is None else np.asarray(cloud.plug_position_m)
+        hint = None if cloud.plug_tip_m is None else np.asarray(cloud.plug_tip_m)
         cam = None if cloud.camera_position_m is None else np.asarray(cloud.camera_position_m)
         axis = None if cloud.plug_direction is None else np.asarray(cloud.plug_direction)
         args = (cloud.points_m, self.cfg, self.profile, hint, cam, axis)

@@ -80,13 +80,13 @@ def plug_extension_m(
     out_direction: np.ndarray,
     profile: CableProfile,
     cfg: ModelingConfig,
-    plug_position_m: np.ndarray | None,
+    plug_tip_m: np.ndarray | None,
 ) -> float:
     """How far beyond p1, along the tangent, the plug's tip is [m] (module docstring)."""
     length = profile.plug_length_m
-    if plug_position_m is None or not cfg.use_plug_tip:
+    if plug_tip_m is None or not cfg.use_plug_tip:
         return length
-    p, tip = _vec(p1_m), _vec(plug_position_m)
+    p, tip = _vec(p1_m), _vec(plug_tip_m)
     measured = _dot([tip[0] - p[0], tip[1] - p[1], tip[2] - p[2]], _vec(out_direction))
     tol = cfg.plug_length_tolerance_m
     return min(max(measured, max(0.0, length - tol)), length + tol)  # NaN stays NaN
@@ -97,16 +97,16 @@ def tip_origin_m(
     out_direction: np.ndarray,
     profile: CableProfile,
     cfg: ModelingConfig,
-    plug_position_m: np.ndarray | None,
+    plug_tip_m: np.ndarray | None,
 ) -> np.ndarray:
     """The ``cable_tip`` origin [m] (module docstring): the measured plug tip when it is
     consistent with p1 and the tangent, else p1 + extension along the tangent."""
     p, x = _vec(p1_m), _vec(out_direction)
-    ext = plug_extension_m(p1_m, out_direction, profile, cfg, plug_position_m)
+    ext = plug_extension_m(p1_m, out_direction, profile, cfg, plug_tip_m)
     extended = np.array([p[0] + ext * x[0], p[1] + ext * x[1], p[2] + ext * x[2]])
-    if plug_position_m is None or not cfg.use_plug_tip:
+    if plug_tip_m is None or not cfg.use_plug_tip:
         return extended
-    tip = _vec(plug_position_m)
+    tip = _vec(plug_tip_m)
     rel = [tip[0] - p[0], tip[1] - p[1], tip[2] - p[2]]
     along = _dot(rel, x)
     across = math.sqrt(sum((r - along * xi) ** 2 for r, xi in zip(rel, x, strict=True)))

@@ -75,7 +75,7 @@ def cloud_message(est: CableEstimate, stamp_ns: int) -> CableCloud:
             box_score=est.box_score,
             center_pixel_uv=est.center_pixel_uv,
             center_m=_vec(est.center_m),
-            plug_position_m=_vec(plug.tip_m) if plug else None,
+            plug_tip_m=_vec(plug.tip_m) if plug else None,
             plug_direction=_vec(plug.direction) if plug else None,
         )
     except ValidationError as e:

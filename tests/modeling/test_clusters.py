@@ -41,5 +41,5 @@ def test_of_a_split_cable_the_piece_at_the_tip_is_kept_or_the_one_at_the_plug():
     kept, _ = cable_cluster(split, 0.02)
     assert kept[1].max() < -0.45  # the tip's piece, though the far piece is larger
     far_plug = np.array([0.0, -0.40, 0.3])
-    kept, note = cable_cluster(split, 0.02, plug_position_m=far_plug)
+    kept, note = cable_cluster(split, 0.02, plug_tip_m=far_plug)
     assert kept[1].min() > -0.40 and "nearest the plug" in note

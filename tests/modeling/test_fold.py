@@ -59,7 +59,7 @@ def test_the_plug_hint_picks_the_branch_it_is_on():
     centerline, _ = _folded_centerline()
     pts = polyline_cloud(centerline, n=4000, noise_m=0.0015)
     lower_plug = np.array([0.0, -0.40, centerline[-1, 2]])  # as if the plug were on the lower end
-    fit = fit_cable(pts, CFG, plug_position_m=lower_plug)
+    fit = fit_cable(pts, CFG, plug_tip_m=lower_plug)
     assert "below the rightmost point" in fit.reason
     if fit.valid:
         assert np.all(fit.samples_m[:, 2] < centerline[-1, 2] + 0.07)

@@ -80,15 +80,15 @@ async def test_the_measured_plug_tip_rides_on_valid_and_invalid_models():
     node = ModelingNode(ServiceConfig().modeling, bus=None, clock=MonotonicClock())
     bare = await node.step(_cloud(quadratic_cloud(n=2000), 4))
     plug = tuple(bare.T_world_tip.position_m)  # a plug where the cable ends
-    good = _cloud(quadratic_cloud(n=2000), 5).model_copy(update={"plug_position_m": plug})
-    few = _cloud(quadratic_cloud(n=5), 6).model_copy(update={"plug_position_m": plug})
+    good = _cloud(quadratic_cloud(n=2000), 5).model_copy(update={"plug_tip_m": plug})
+    few = _cloud(quadratic_cloud(n=5), 6).model_copy(update={"plug_tip_m": plug})
     m_good, m_few = await node.step(good), await node.step(few)
     assert m_good.valid and m_good.plug_tip_m == pytest.approx(plug)
     assert not m_few.valid and m_few.plug_tip_m == pytest.approx(plug)
     assert (await node.step(_cloud(quadratic_cloud(n=2000), 7))).plug_tip_m is None
     # a plug the curve does not lead to: the model is refused, the plug still rides on it
     off = (plug[0] + 0.1, plug[1], plug[2])
-    away = _cloud(quadratic_cloud(n=2000), 8).model_copy(update={"plug_position_m": off})
+    away = _cloud(quadratic_cloud(n=2000), 8).model_copy(update={"plug_tip_m": off})
     m_away = await node.step(away)
     assert not m_away.valid and "no longer fits the plug" in m_away.reason
     assert m_away.plug_tip_m == pytest.approx(off)

@@ -47,18 +47,18 @@ def test_the_measured_plug_tip_sets_the_extension_within_the_tolerance():
     pts = polyline_cloud(_bend(), n=3000, noise_m=0.001)
     p1_y = float(pts[:, 1].min())
     plug = CFG.profiles["power"].plug_length_m
-    hinted = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - plug - 0.012, 0.30]))
+    hinted = fit_cable(pts, CFG, plug_tip_m=np.array([0.0, p1_y - plug - 0.012, 0.30]))
     assert hinted.T_world_tip[1, 3] == pytest.approx(p1_y - plug - 0.012, abs=0.002)
     tol = CFG.plug_length_tolerance_m
-    short = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - plug + tol + 0.01, 0.30]))
+    short = fit_cable(pts, CFG, plug_tip_m=np.array([0.0, p1_y - plug + tol + 0.01, 0.30]))
     assert short.T_world_tip[1, 3] == pytest.approx(p1_y - plug + tol, abs=0.002)
     # a measured plug far beyond the cable's end: the curve does not lead to it, refused
-    absurd = fit_cable(pts, CFG, plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]))
+    absurd = fit_cable(pts, CFG, plug_tip_m=np.array([0.0, p1_y - 0.5, 0.30]))
     assert not absurd.valid and "no longer fits the plug" in absurd.reason
     off = fit_cable(
         pts,
         CFG.model_copy(update={"use_plug_tip": False}),
-        plug_position_m=np.array([0.0, p1_y - 0.5, 0.30]),
+        plug_tip_m=np.array([0.0, p1_y - 0.5, 0.30]),
     )
     assert off.T_world_tip[1, 3] == pytest.approx(p1_y - plug, abs=0.002)
 
@@ -71,11 +71,11 @@ def test_a_plug_tip_near_the_tangent_line_is_the_origin_one_far_from_it_is_not()
     p1_y = float(pts[:, 1].min())
     plug = CFG.profiles["power"].plug_length_m
     near = np.array([0.006, p1_y - plug, 0.30])
-    fit = fit_cable(pts, CFG, plug_position_m=near)
+    fit = fit_cable(pts, CFG, plug_tip_m=near)
     assert np.linalg.norm(fit.T_world_tip[:3, 3] - near) < 1e-9
     assert CFG.plug_tip_offset_max_m < 0.03
     far = np.array([0.03, p1_y - plug, 0.30])
-    fit = fit_cable(pts, CFG, plug_position_m=far)
+    fit = fit_cable(pts, CFG, plug_tip_m=far)
     on_line = np.array([0.0, p1_y - plug, 0.30])
     assert np.linalg.norm(fit.T_world_tip[:3, 3] - on_line) < 0.004
 

@@ -51,6 +51,6 @@ def test_the_cable_taken_not_the_detectors_first_is_the_next_frames_prior():
         )
         msg = node.cable_step(frame)
         assert msg.found, f"frame {seq}: {msg.reason}"
-        assert msg.plug_position_m is not None, f"frame {seq}: a cloud without the plug"
-        err_m = float(np.linalg.norm(np.asarray(msg.plug_position_m) - truth.plug_tip_m))
+        assert msg.plug_tip_m is not None, f"frame {seq}: a cloud without the plug"
+        err_m = float(np.linalg.norm(np.asarray(msg.plug_tip_m) - truth.plug_tip_m))
         assert err_m < TIP_TOLERANCE_M, f"frame {seq}: plug {err_m * 1e3:.0f} mm off the true tip"

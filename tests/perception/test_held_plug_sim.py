@@ -102,6 +102,6 @@ def test_the_held_plug_is_identified_at_its_true_tip(seed, cable, scene, mount, 
     world, sc = held_world(seed, cable, scene, mount, servo_s)
     msg = node_cloud(world, sc)
     assert msg.found, msg.reason
-    assert msg.plug_position_m is not None, "the held plug was not identified"
-    err_m = float(np.linalg.norm(np.asarray(msg.plug_position_m) - world.truth().plug_tip_m))
+    assert msg.plug_tip_m is not None, "the held plug was not identified"
+    err_m = float(np.linalg.norm(np.asarray(msg.plug_tip_m) - world.truth().plug_tip_m))
     assert err_m < TIP_TOLERANCE_M, f"plug tip {err_m * 1e3:.1f} mm off the true tip"

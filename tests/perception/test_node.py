@@ -163,7 +163,7 @@ def test_a_held_cable_without_its_plug_in_view_is_not_found(with_plug):
     cloud's end is not the tip, and a model of it would put the tip a plug length off."""
     frame, truth = wrist_frame(with_plug=with_plug)
     free = _holding_node(False, frame.stamp_ns).cable_step(frame)
-    assert free.found and (free.plug_position_m is not None) == with_plug  # not held: as before
+    assert free.found and (free.plug_tip_m is not None) == with_plug  # not held: as before
     node = _holding_node(True, frame.stamp_ns, _jaws_on(truth.centerline_m, 0.2))
     node.arm_mask_frame = lambda f, state=None: f  # the rule, not the masks, is tested here
     held = node.cable_step(frame)
