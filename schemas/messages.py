@@ -6,12 +6,12 @@ Units are in every field name. Arrays are numpy arrays (see ``schemas.base.Array
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from schemas.base import Array, Message, Pose, Strict, Vec3
+from schemas.base import Array, Header, Message, Pose, Strict, Vec3
 
 
 class CircleCandidate(Strict):
@@ -140,30 +140,102 @@ class GoalKind(StrEnum):
     GRIPPER = "gripper"  # open or close the fingers, done when they stopped
 
 
+class HoldGoal(Strict):
+    """Zero velocity; the gripper stays as it is."""
+
+    kind: Literal[GoalKind.HOLD] = GoalKind.HOLD
+
+
+class MovePoseGoal(Strict):
+    """IK to ``T_world_ee_target``, then a Ruckig joint trajectory."""
+
+    kind: Literal[GoalKind.MOVE_POSE] = GoalKind.MOVE_POSE
+    T_world_ee_target: Pose
+
+
+class MoveJointsGoal(Strict):
+    """A Ruckig joint trajectory to ``joints_rad``."""
+
+    kind: Literal[GoalKind.MOVE_JOINTS] = GoalKind.MOVE_JOINTS
+    joints_rad: tuple[float, float, float, float, float, float]
+
+
+class LineGoal(Strict):
+    """A straight line of the end effector along ``direction`` (world, unit) for
+    ``distance_m`` at ``speed_mps`` (None: the configured unplug or insert speed), stopping on
+    contact when ``stop_on_contact``."""
+
+    kind: Literal[GoalKind.LINE] = GoalKind.LINE
+    direction: Vec3
+    distance_m: float = Field(ge=0.0)
+    speed_mps: float | None = Field(default=None, gt=0.0)
+    stop_on_contact: bool = False
+
+
+class AlignGoal(Strict):
+    """The paper's pose-alignment servo of ``cable_tip`` onto ``T_world_pre`` (the
+    ``pre_insert`` frame); ``law`` "" = the configured ``control.align.law``."""
+
+    kind: Literal[GoalKind.ALIGN] = GoalKind.ALIGN
+    T_world_pre: Pose
+    law: Literal["", "paper_pd", "tip_servo"] = ""
+
+
+class GripperGoal(Strict):
+    """Open (``close`` False) or close the fingers; done when they stopped."""
+
+    kind: Literal[GoalKind.GRIPPER] = GoalKind.GRIPPER
+    close: bool
+
+
+Goal = Annotated[
+    HoldGoal | MovePoseGoal | MoveJointsGoal | LineGoal | AlignGoal | GripperGoal,
+    Field(discriminator="kind"),
+]
+"""What a goal asks for: one model per kind, each with exactly the fields that kind needs."""
+
+GOALS: dict[GoalKind, type[Strict]] = {
+    GoalKind.HOLD: HoldGoal,
+    GoalKind.MOVE_POSE: MovePoseGoal,
+    GoalKind.MOVE_JOINTS: MoveJointsGoal,
+    GoalKind.LINE: LineGoal,
+    GoalKind.ALIGN: AlignGoal,
+    GoalKind.GRIPPER: GripperGoal,
+}
+
+
 class ControlGoal(Message):
     """`control/goal`: what the 100 Hz loop runs now. A new goal replaces the running one.
 
-    Only the fields of its ``kind`` are read: move_pose: T_world_ee_target; move_joints:
-    joints_rad; line: direction (world, unit), distance_m, speed_mps, stop_on_contact; align:
-    T_world_pre (the ``pre_insert`` frame), law ("" = the configured ``control.align.law``,
-    else ``paper_pd`` or ``tip_servo``); gripper: close.
+    goal: the motion asked for, one model per kind (:data:`Goal`, keyed by ``kind`` on the
+    wire); timeout_s: the goal fails when it has not ended by then (v3: the goal's fields were
+    flat, all optional).
     """
 
     SCHEMA = "cableplug.ControlGoal"
-    VERSION = 2
+    VERSION = 3
 
     goal_id: int = Field(ge=0)
-    kind: GoalKind
-    T_world_ee_target: Pose | None = None
-    joints_rad: tuple[float, float, float, float, float, float] | None = None
-    direction: Vec3 | None = None
-    distance_m: float | None = Field(default=None, ge=0.0)
-    speed_mps: float | None = Field(default=None, gt=0.0)
-    stop_on_contact: bool = False
-    T_world_pre: Pose | None = None
-    law: Literal["", "paper_pd", "tip_servo"] = ""
-    close: bool | None = None
+    goal: Goal
     timeout_s: float = Field(default=30.0, gt=0.0)
+
+    @property
+    def kind(self) -> GoalKind:
+        return self.goal.kind
+
+    @classmethod
+    def of(
+        cls,
+        header: Header,
+        goal_id: int,
+        kind: GoalKind | str,
+        timeout_s: float = 30.0,
+        **fields: Any,
+    ) -> ControlGoal:
+        """A goal of ``kind`` with that kind's ``fields`` (a missing or foreign field: a
+        ValidationError; an unknown kind: ValueError)."""
+        goal = GOALS[GoalKind(kind)](**fields)
+        return cls(header=header, goal_id=goal_id, goal=goal, timeout_s=timeout_s)
 
 
 class GoalState(StrEnum):

@@ -42,11 +42,8 @@ async def _move(client: Bus, svc: Service, states, goal_id: int, dq: float) -> N
     """Put a joint move (joint 1 turns by ``dq``) and wait until the arm reads moving."""
     joints = HOME_RAD.copy()
     joints[0] += dq
-    goal = ControlGoal(
-        header=Header(stamp_ns=svc.clock.now_ns()),
-        goal_id=goal_id,
-        kind=GoalKind.MOVE_JOINTS,
-        joints_rad=tuple(joints),
+    goal = ControlGoal.of(
+        Header(stamp_ns=svc.clock.now_ns()), goal_id, GoalKind.MOVE_JOINTS, joints_rad=tuple(joints)
     )
     pub = client.publisher("control/goal", ControlGoal)
     async with asyncio.timeout(GUARD_S):

@@ -37,11 +37,8 @@ async def _measure(seconds: float) -> dict:
             tasks = [asyncio.create_task(world.run()), asyncio.create_task(node.run())]
             q = tuple(float(v) for v in HOME_RAD + 0.3)
             node.submit(
-                ControlGoal(
-                    header=Header(stamp_ns=clock.now_ns()),
-                    goal_id=1,
-                    kind=GoalKind.MOVE_JOINTS,
-                    joints_rad=q,
+                ControlGoal.of(
+                    Header(stamp_ns=clock.now_ns()), 1, GoalKind.MOVE_JOINTS, joints_rad=q
                 )
             )
             await asyncio.sleep(seconds)

@@ -169,10 +169,10 @@ async def measure(
                     q = HOME_RAD + np.array([0.4 if k % 2 == 0 else -0.4, 0, 0, 0, 0, 0])
                     watch.drain()
                     goals.put(
-                        ControlGoal(
-                            header=Header(stamp_ns=bus.clock.now_ns()),
-                            goal_id=10_000 + k,
-                            kind=GoalKind.MOVE_JOINTS,
+                        ControlGoal.of(
+                            Header(stamp_ns=bus.clock.now_ns()),
+                            10_000 + k,
+                            GoalKind.MOVE_JOINTS,
                             joints_rad=tuple(float(v) for v in q),
                         )
                     )

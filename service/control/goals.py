@@ -10,11 +10,21 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from schemas.messages import CableModel, ControlGoal, GoalKind, GoalState
+from schemas.messages import (
+    AlignGoal,
+    CableModel,
+    ControlGoal,
+    GoalKind,
+    GoalState,
+    GripperGoal,
+    HoldGoal,
+    LineGoal,
+    MoveJointsGoal,
+    MovePoseGoal,
+)
 from service.control.config import ControlConfig
 from service.control.ik import PoseIk
 from service.control.motions import (
@@ -61,46 +71,34 @@ class ActiveGoal:
             cancel()
 
 
-def _need(goal: ControlGoal, name: str) -> Any:
-    value = getattr(goal, name)
-    if value is None:
-        raise ValueError(f"a {goal.kind.value} goal needs {name}, got none")
-    return value
-
-
 def build_motion(goal: ControlGoal, inputs: MotionInputs) -> Motion:
-    """The motion for ``goal`` (ValueError when a field it needs is missing or unusable)."""
-    cfg = inputs.cfg
-    if goal.kind is GoalKind.HOLD:
+    """The motion for ``goal`` (ValueError when what it asks for is unusable)."""
+    cfg, g = inputs.cfg, goal.goal
+    if isinstance(g, HoldGoal):
         return HoldMotion()
-    if goal.kind is GoalKind.MOVE_JOINTS:
-        return JointGoalMotion(np.array(_need(goal, "joints_rad")), inputs.model, cfg.trajectory)
-    if goal.kind is GoalKind.MOVE_POSE:
-        T = _need(goal, "T_world_ee_target").matrix()
+    if isinstance(g, MoveJointsGoal):
+        return JointGoalMotion(np.array(g.joints_rad), inputs.model, cfg.trajectory)
+    if isinstance(g, MovePoseGoal):
+        T = g.T_world_ee_target.matrix()
         return PoseGoalMotion(T, PoseIk(ArmModel(), cfg.ik), inputs.model, cfg.trajectory)
-    if goal.kind is GoalKind.LINE:
-        speed = goal.speed_mps or (
-            cfg.line.insert_speed_mps if goal.stop_on_contact else cfg.line.unplug_speed_mps
+    if isinstance(g, LineGoal):
+        speed = g.speed_mps or (
+            cfg.line.insert_speed_mps if g.stop_on_contact else cfg.line.unplug_speed_mps
         )
         return LineMotion(
-            np.array(_need(goal, "direction")),
-            float(_need(goal, "distance_m")),
-            speed,
-            cfg.line,
-            goal.stop_on_contact,
+            np.array(g.direction), float(g.distance_m), speed, cfg.line, g.stop_on_contact
         )
-    if goal.kind is GoalKind.ALIGN:
-        T = _need(goal, "T_world_pre").matrix()
+    if isinstance(g, AlignGoal):
         return AlignMotion(
-            T,
-            goal.law or cfg.align.law,
+            g.T_world_pre.matrix(),
+            g.law or cfg.align.law,
             cfg.align,
             inputs.cable,
             inputs.history,
             cfg.align.model_deadline_s,
         )
-    if goal.kind is GoalKind.GRIPPER:
-        return GripperMotion(bool(_need(goal, "close")), cfg.gripper)
+    if isinstance(g, GripperGoal):
+        return GripperMotion(g.close, cfg.gripper)
     raise ValueError(
-        f"unknown goal kind {goal.kind!r}; expected one of {[k.value for k in GoalKind]}"
+        f"unknown goal {type(g).__name__}; expected one of {[k.value for k in GoalKind]}"
     )

@@ -28,6 +28,7 @@ from schemas.messages import (
     ControlStatus,
     GoalKind,
     GoalState,
+    GripperGoal,
     GripperInfo,
     Twist,
 )
@@ -284,8 +285,8 @@ class ControlNode:
                 continue
             self.active = ActiveGoal(goal, motion, now)
             self._emit(self._status(now, GoalState.RUNNING, "", Step(MotionState.RUNNING)))
-            if goal.kind is GoalKind.GRIPPER:
-                self.active.pending_gripper = bool(goal.close)
+            if isinstance(goal.goal, GripperGoal):
+                self.active.pending_gripper = goal.goal.close
 
     def _next_goal(self) -> ControlGoal | None:
         if self._local_goals:

@@ -66,13 +66,13 @@ from foxglove.messages import Pose as FoxPose
 from schemas.base import Pose
 from schemas.codec import DecodeError, decode_any
 from schemas.messages import (
+    AlignGoal,
     ArmState,
     CableCloud,
     CableModel,
     CameraFrame,
     ControlGoal,
     ControlStatus,
-    GoalKind,
     SocketPose,
     TaskStatus,
     Twist,
@@ -454,8 +454,8 @@ class Views:
             self._tf(tfs, t)
 
     def _goal(self, m: ControlGoal, t: int) -> None:
-        if m.kind == GoalKind.ALIGN and m.T_world_pre is not None:
-            self._tf([transform(m.header.stamp_ns, "pre_insert", m.T_world_pre)], t)
+        if isinstance(m.goal, AlignGoal):
+            self._tf([transform(m.header.stamp_ns, "pre_insert", m.goal.T_world_pre)], t)
 
     def _arm(self, m: ArmState, t: int) -> None:
         s = m.header.stamp_ns

@@ -56,8 +56,8 @@ class ControlClient:
         """Put a goal; returns its id. A new goal replaces the running one."""
         goal_id = self._next_id
         self._next_id += 1
-        self._last_goal = ControlGoal(
-            header=Header(stamp_ns=self._clock.now_ns()), goal_id=goal_id, kind=kind, **fields
+        self._last_goal = ControlGoal.of(
+            Header(stamp_ns=self._clock.now_ns()), goal_id, kind, **fields
         )
         self._pub.put(self._last_goal)
         return goal_id

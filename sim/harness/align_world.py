@@ -175,13 +175,13 @@ async def run_sync_trial(
         node = ControlNode(cfg, bus, clock, arm, ArmModel())
         node.cable = feed  # the model from truth, delivered without the bus
         node.submit(
-            ControlGoal(
-                header=Header(stamp_ns=clock.now_ns()),
-                goal_id=1,
-                kind=GoalKind.ALIGN,
+            ControlGoal.of(
+                Header(stamp_ns=clock.now_ns()),
+                1,
+                GoalKind.ALIGN,
+                timeout_s,
                 T_world_pre=Pose.from_matrix(T_world_pre),
                 law=law,
-                timeout_s=timeout_s,
             )
         )
         vmax, ratio = node.model.velocity_limits_radps, 0.0

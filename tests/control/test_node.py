@@ -43,7 +43,7 @@ def rig(memory_bus):
 
 
 def goal(clock, gid, kind, **kw) -> ControlGoal:
-    return ControlGoal(header=Header(stamp_ns=clock.now_ns()), goal_id=gid, kind=kind, **kw)
+    return ControlGoal.of(Header(stamp_ns=clock.now_ns()), gid, kind, **kw)
 
 
 def ended(node):

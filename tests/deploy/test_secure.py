@@ -99,7 +99,7 @@ def request() -> TaskRequest:
 
 
 def goal(goal_id: int) -> ControlGoal:
-    return ControlGoal(header=Header(stamp_ns=0), goal_id=goal_id, kind=GoalKind.HOLD)
+    return ControlGoal.of(Header(stamp_ns=0), goal_id, GoalKind.HOLD)
 
 
 def arm_state(goal_id: int) -> ArmState:

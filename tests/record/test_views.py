@@ -41,11 +41,8 @@ def test_an_align_goal_gives_the_pre_insert_frame(tmp_path) -> None:
     T = np.eye(4)
     T[:3, 3] = (0.1, -0.4, 0.3)
     T[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]  # 90 deg about z
-    goal = ControlGoal(
-        header=Header(stamp_ns=5_000_000_123),
-        goal_id=3,
-        kind=GoalKind.ALIGN,
-        T_world_pre=Pose.from_matrix(T),
+    goal = ControlGoal.of(
+        Header(stamp_ns=5_000_000_123), 3, GoalKind.ALIGN, T_world_pre=Pose.from_matrix(T)
     )
     ((topic, tfs),) = _view(tmp_path, "control/goal", goal)
     (tf,) = tfs.transforms

@@ -25,7 +25,7 @@ from schemas import codec
 from schemas.base import Header, Message, Pose
 from schemas.codec import DecodeError, decode, encode
 from schemas.compiled import Reject, validator
-from schemas.messages import ALL_MESSAGES, ArmState, CableCloud, SocketPose
+from schemas.messages import ALL_MESSAGES, ArmState, CableCloud, ControlGoal, SocketPose
 
 KEY = "cableplug/test/k"
 
@@ -89,6 +89,11 @@ values = st.one_of(
     st.integers(-(2**63), 2**64 - 1),  # what msgpack carries
     st.text(max_size=4),
 )
+
+# A goal is a union of models keyed by its kind: pydantic's discriminated union validates it
+# (the compiler knows no unions of models); a task sends a few dozen goals.
+PYDANTIC_ONLY = {ControlGoal}
+COMPILED = [c for c in ALL_MESSAGES if c not in PYDANTIC_ONLY]
 
 
 def wire_body(msg: Message) -> dict[str, typing.Any]:
@@ -176,11 +181,11 @@ def assert_same_build(a: typing.Any, b: typing.Any) -> None:
 
 
 @pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
-def test_every_message_is_compiled(cls: type[Message]) -> None:
-    assert validator(cls) is not None
+def test_every_message_but_the_goal_is_compiled(cls: type[Message]) -> None:
+    assert (validator(cls) is None) == (cls in PYDANTIC_ONLY)
 
 
-@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", COMPILED, ids=lambda c: c.__name__)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_valid_messages_take_the_fast_path_to_the_same_message(
@@ -193,7 +198,7 @@ def test_valid_messages_take_the_fast_path_to_the_same_message(
     assert same(fast, msg)
 
 
-@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", COMPILED, ids=lambda c: c.__name__)
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_mutated_payloads_get_the_pydantic_verdict(cls: type[Message], data: st.DataObject) -> None:
@@ -263,7 +268,7 @@ def test_defaults_from_factories_are_fresh_per_message() -> None:
     assert b.candidates == []
 
 
-@pytest.mark.parametrize("cls", ALL_MESSAGES, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", COMPILED, ids=lambda c: c.__name__)
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_the_dumper_packs_to_the_bytes_of_model_dump(

@@ -12,6 +12,7 @@ those kinds fail,
 from __future__ import annotations
 
 import asyncio
+import typing
 
 import numpy as np
 
@@ -210,14 +211,15 @@ class FakeRobot:
         )
 
     def _apply(self, goal: ControlGoal) -> None:
+        g: typing.Any = goal.goal  # the kind's own model: its fields
         if goal.kind == GoalKind.MOVE_JOINTS:
-            self.q = np.asarray(goal.joints_rad, dtype=float)
+            self.q = np.asarray(g.joints_rad, dtype=float)
         elif goal.kind in (GoalKind.MOVE_POSE, GoalKind.LINE, GoalKind.ALIGN):
             self.q = self.q + 0.05  # anywhere but the observation pose
         if goal.kind == GoalKind.GRIPPER:
             # released once the closed fingers open; a new grasp (closing) holds the plug again
-            self.released = (self.released or (self.closed and not goal.close)) and not goal.close
-            self.closed = bool(goal.close)
+            self.released = (self.released or (self.closed and not g.close)) and not g.close
+            self.closed = bool(g.close)
         elif goal.kind == GoalKind.LINE and self.closed and self.stuck_pulls > 0:
             self.stuck_pulls -= 1
         elif goal.kind == GoalKind.LINE and self.closed:
@@ -227,7 +229,7 @@ class FakeRobot:
             if self.unmodelled_pulls > 0:
                 self.unmodelled_pulls -= 1
                 self._unmodelled = True
-            self.tip = self.tip + np.asarray(goal.direction) * goal.distance_m
+            self.tip = self.tip + np.asarray(g.direction) * g.distance_m
             for socket in (SOURCE, TARGET):
                 if np.linalg.norm(self.tip - socket) < 0.02:
                     self.tip = socket.copy()
@@ -239,7 +241,7 @@ class FakeRobot:
             self.model_visible = self.hidden_retreats <= 0
             self.hidden_retreats -= 1
         elif goal.kind == GoalKind.ALIGN:
-            self.tip = np.asarray(goal.T_world_pre.position_m) + self.align_offset
+            self.tip = np.asarray(g.T_world_pre.position_m) + self.align_offset
             self._invalid_until_ns = self.clock.now_ns() + int(self.late_model_s * 1e9)
             self._model_tip = None
             self._unmodelled = False

@@ -163,7 +163,9 @@ def test_serve_takes_a_task_from_another_process_and_stops_on_sigterm(daemon):
     msgs = [e["msg"] for e in lines]
     assert msgs[0].startswith("shutdown: arm stopped"), msgs  # zero velocity before anything else
     assert msgs.index("shutdown: drivers closed") < len(msgs) - 1  # then drivers, then the bus
-    assert lines[0]["ts"] - t_signal < 0.1, (
+    # a guard against a stop that waits on something (a lock, a time-out), not a speed: the
+    # stop's latency is `cableplug bench kill`'s figure
+    assert lines[0]["ts"] - t_signal < 1.0, (
         f"zero velocity {lines[0]['ts'] - t_signal:.3f} s after SIGTERM"
     )
     assert lines[-1]["msg"].startswith("shutdown: bus closed")

@@ -120,7 +120,7 @@ async def test_task_after_task_takes_the_plug_from_where_the_last_one_left_it(ri
     assert np.allclose(robot.tip, SOURCE)  # the fake's truth: back in the first socket
     goals = robot.goals[n_first:]
     assert goals[0].kind == GoalKind.MOVE_JOINTS
-    assert np.allclose(goals[0].joints_rad, observe)
+    assert np.allclose(goals[0].goal.joints_rad, observe)
 
 
 async def test_a_plug_that_did_not_come_out_is_let_go_before_the_arm_returns_to_look(rig):
@@ -136,7 +136,7 @@ async def test_a_plug_that_did_not_come_out_is_let_go_before_the_arm_returns_to_
     kinds = [g.kind for g in robot.goals]
     second_look = kinds.index(GoalKind.MOVE_JOINTS, 1)
     assert robot.goals[second_look - 1].kind == GoalKind.GRIPPER
-    assert not robot.goals[second_look - 1].close
+    assert not robot.goals[second_look - 1].goal.close
 
 
 async def test_a_plug_measured_out_of_its_socket_is_out_whatever_the_models_tip(rig):
@@ -148,7 +148,7 @@ async def test_a_plug_measured_out_of_its_socket_is_out_whatever_the_models_tip(
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     assert not result.retries.get("unplug")
-    opens = sum(g.kind == GoalKind.GRIPPER and not g.close for g in robot.goals)
+    opens = sum(g.kind == GoalKind.GRIPPER and not g.goal.close for g in robot.goals)
     assert opens == 2  # before the grasp and at the release: the held plug never let go
 
 
@@ -161,7 +161,9 @@ async def test_a_plug_measured_out_is_out_though_the_held_cable_cannot_be_modell
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
     assert not result.retries.get("unplug")
-    pulls = [g for g in robot.goals if g.kind == GoalKind.LINE and g.direction == (0.0, 1.0, 0.0)]
+    pulls = [
+        g for g in robot.goals if g.kind == GoalKind.LINE and g.goal.direction == (0.0, 1.0, 0.0)
+    ]
     assert len(pulls) == 1
 
 
@@ -267,10 +269,10 @@ async def test_the_alignment_residual_across_the_socket_axis_is_removed_before_i
     assert result.success, result.failure_reason
     i_align = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.ALIGN)
     centring, push = robot.goals[i_align + 1], robot.goals[i_align + 2]
-    assert centring.kind == GoalKind.LINE and not centring.stop_on_contact
-    assert abs(centring.direction[1]) < 1e-9  # across the socket axis (world y) only
-    assert centring.distance_m == pytest.approx(0.01, abs=1e-6)
-    assert push.kind == GoalKind.LINE and push.stop_on_contact
+    assert centring.kind == GoalKind.LINE and not centring.goal.stop_on_contact
+    assert abs(centring.goal.direction[1]) < 1e-9  # across the socket axis (world y) only
+    assert centring.goal.distance_m == pytest.approx(0.01, abs=1e-6)
+    assert push.kind == GoalKind.LINE and push.goal.stop_on_contact
     assert not np.allclose(robot.tips[robot.goals[i_align].goal_id][[0, 2]], TARGET[[0, 2]])
     assert np.allclose(robot.tips[centring.goal_id][[0, 2]], TARGET[[0, 2]], atol=1e-6)
 
@@ -297,9 +299,9 @@ async def test_the_gripper_lets_go_only_of_a_tip_within_the_seated_tolerance(
     assert result.success, result.failure_reason
     assert result.retries.get("insert", 0) == reinserts
     i_push = next(
-        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact
+        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.goal.stop_on_contact
     )
-    opens = [g for g in robot.goals[i_push:] if g.kind == GoalKind.GRIPPER and not g.close]
+    opens = [g for g in robot.goals[i_push:] if g.kind == GoalKind.GRIPPER and not g.goal.close]
     first_open_tip = robot.tips[opens[0].goal_id]
     assert np.linalg.norm(first_open_tip - TARGET) == pytest.approx(
         0.0 if reinserts else offset_m, abs=1e-9
@@ -313,7 +315,9 @@ async def test_a_hidden_cable_after_release_gets_a_second_look_from_the_observat
     robot.hidden_retreats = 1
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert result.success, result.failure_reason
-    i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
+    i_open = max(
+        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.goal.close
+    )
     after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
     assert after == [GoalKind.LINE, GoalKind.MOVE_JOINTS]  # retreat, look; observe, look
 
@@ -324,7 +328,9 @@ async def test_a_plug_gone_after_release_fails_after_the_second_look(rig):
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     assert not result.success and result.failed_phase == Phase.INSERT
     assert "after release" in result.failure_reason
-    i_open = max(i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.close)
+    i_open = max(
+        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.GRIPPER and not g.goal.close
+    )
     after = [g.kind for g in robot.goals[i_open + 1 :] if g.kind != GoalKind.HOLD]
     assert after == [GoalKind.LINE, GoalKind.MOVE_JOINTS]
 
@@ -364,7 +370,9 @@ async def test_no_model_after_the_alignment_realigns_and_never_inserts_blind(rig
     result = await client.query("task/run", _request(), TaskResult, timeout_s=60)
     kinds = [g.kind for g in robot.goals]
     first_align = kinds.index(GoalKind.ALIGN)
-    pushes = [i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.stop_on_contact]
+    pushes = [
+        i for i, g in enumerate(robot.goals) if g.kind == GoalKind.LINE and g.goal.stop_on_contact
+    ]
     aligns = [i for i, k in enumerate(kinds) if k == GoalKind.ALIGN]
     assert kinds[first_align : first_align + min(hidden, 3)] == [GoalKind.ALIGN] * min(hidden, 3)
     if hidden <= node.cfg.retries.pre_insert:
