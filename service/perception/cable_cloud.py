@@ -25,8 +25,9 @@ import cv2
 import numpy as np
 
 from drivers.protocol import Intrinsics, RGBDFrame
+from service.perception import pixel_kernels as pk
 from service.perception.cable_instances import CableChoice, Candidate
-from service.perception.cable_pixels import cable_pixels
+from service.perception.cable_pixels import cable_pixels, uses_mask
 from service.perception.cable_plug import PlugEstimate, PlugView, split_plug
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig
@@ -80,32 +81,30 @@ def _box_pixels(det: Detection, w: int, h: int) -> tuple[int, int, int, int] | N
 
 
 def axis_points_world(
-    u: np.ndarray, v: np.ndarray, z_m: np.ndarray, k: Intrinsics, T: np.ndarray, radius_m: float
+    u: np.ndarray,
+    v: np.ndarray,
+    z_m: np.ndarray,
+    k: Intrinsics,
+    T: np.ndarray,
+    radius_m: float,
+    u0: int = 0,
+    v0: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """((3, N) world points, (N,) their camera depths) of pixels (u, v) at depths z [m], each
-    moved onto the axis of a tube of radius ``radius_m``.
+    """((3, N) world points, (N,) their camera depths) of pixels (u + u0, v + v0) (integer
+    arrays: a box's pixels and its origin) at depths z [m], each moved onto the axis of a tube
+    of radius ``radius_m``.
 
     Deprojection (eq. 1 inverted): the pixel's ray d = ((u - cx) / fx, (v - cy) / fy, 1), the
     point Z d. A camera sees the near side of the cable, ``radius_m`` in front of the axis along
     each pixel's viewing ray (exact at the silhouette's centre line, within radius·(1 - cos)
     elsewhere), so every point moves that far on along its ray: Z d (1 + radius / (Z |d|)) =
     (Z + radius / |d|) d; without this the model sits a radius too near the camera. World:
-    R p + t. Computed per coordinate row (an (N, 3) @ (3, 3) matmul costs 3x more).
+    R p + t. One compiled pass over the points (``pixel_kernels.axis_points``).
     """
-    x = (u - k.cx) / k.fx
-    y = (v - k.cy) / k.fy
-    z = np.asarray(z_m, dtype=np.float64)
-    s = z + radius_m / np.sqrt(x * x + y * y + 1.0) if radius_m > 0 else z
-    R, t = T[:3, :3], T[:3, 3]
-    p = np.empty((3, len(s)))
-    for i in range(3):
-        row = p[i]
-        np.multiply(x, R[i, 0], out=row)
-        row += R[i, 1] * y
-        row += R[i, 2]
-        row *= s
-        row += t[i]
-    return p, s
+    z = np.ascontiguousarray(z_m, dtype=np.float64)
+    T = np.asarray(T, dtype=np.float64)
+    fx, fy, cx, cy = float(k.fx), float(k.fy), float(k.cx), float(k.cy)
+    return pk.axis_points(u, v, int(u0), int(v0), z, cx, cy, fx, fy, T[:3, :3], T[:3, 3], radius_m)
 
 
 def distance_at(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -215,8 +214,10 @@ def _cloud_in_box(
     if box is None:
         return CableEstimate(found=False, reason=f"box {det.box_uv} outside the image", **common)
     u0, v0, u1, v1 = box
-    gray = scratch("box_gray", (v1 - v0, u1 - u0), np.uint8)
-    cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY, dst=gray)
+    gray = None  # the dark threshold's input, needed without the detector's pixels only
+    if not uses_mask(det.mask, (v1 - v0, u1 - u0)):
+        gray = scratch("box_gray", (v1 - v0, u1 - u0), np.uint8)
+        cv2.cvtColor(frame.color[v0:v1, u0:u1], cv2.COLOR_RGB2GRAY, dst=gray)
     z_box = frame.depth_m[v0:v1, u0:u1]
     px = cable_pixels(gray, z_box, cfg, det.mask)
     uu, vv = px.uu, px.vv
@@ -228,8 +229,8 @@ def _cloud_in_box(
             **common,
         )
     T = np.asarray(frame.T_world_camera, dtype=np.float64)
-    z_px = z_box[vv, uu] if px.z_m is None else px.z_m
-    p, z_axis = axis_points_world(uu + u0, vv + v0, z_px, frame.intrinsics, T, cfg.axis_offset_m)
+    z_px = pk.depth_at_pixels(z_box, uu, vv) if px.z_m is None else px.z_m
+    p, z_axis = axis_points_world(uu, vv, z_px, frame.intrinsics, T, cfg.axis_offset_m, u0, v0)
     if T_world_jaws is not None:
         on = held_stretch(p, T_world_jaws)
         if len(on) < cfg.min_points:

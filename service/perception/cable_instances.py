@@ -50,7 +50,7 @@ cable's value and its background's (the plug, as dark as its cable, is included)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -128,7 +128,7 @@ class CableChoice:
             return c
         small, resp_of, s, origin = self.analysis
         ch, level = _level(small, resp_of[c.polarity], c, s, origin)
-        return replace(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
+        return _with(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
         """The integer box (u0, v0, u1, v1), u1/v1 exclusive, of a candidate's corridor."""
@@ -175,6 +175,15 @@ class CableChoice:
             u0, v0, u1, v1 = self.box_uv()
             out[v0:v1, u0:u1] = m
         return out
+
+
+def _with(c: Candidate, **changes) -> Candidate:
+    """``dataclasses.replace(c, **changes)`` without its field walk and ``__init__`` (a few
+    per candidate and frame: that cost five times the copy)."""
+    out = object.__new__(Candidate)
+    out.__dict__.update(c.__dict__)
+    out.__dict__.update(changes)
+    return out
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
@@ -345,10 +354,10 @@ def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, met
         return f"jagged: a {c.turn_deg:.0f} deg bend over two widths (> {cfg.max_turn_deg:.0f})"
     h, w = shape
     m = max(c.width_px, 2.0)  # a cable enters and leaves the view; the frame's edge runs along it
-    u, v = c.points_uv[:, 0], c.points_uv[:, 1]
-    edge = (u < m) | (v < m) | (u > w - 1 - m) | (v > h - 1 - m)
-    if edge.mean() > BORDER_SHARE:
-        return f"along the image's edge ({edge.mean():.0%} of it)"
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    edge = sk.edge_share(uv, m, float(w - 1 - m), float(h - 1 - m))
+    if edge > BORDER_SHARE:
+        return f"along the image's edge ({edge:.0%} of it)"
     return ""
 
 
@@ -559,9 +568,7 @@ def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
     prior_uv = prior.points_uv if prior is not None else None
     ov = _overlap(c, prior_uv, 0.02 * short, shape) if not reason else 0.0
     score = 0.0 if reason else c.length_px * c.contrast * (1.0 + 2.0 * ov)
-    return replace(
-        c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov
-    )
+    return _with(c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov)
 
 
 def _longest_first(cands: list[Candidate]) -> list[Candidate]:

@@ -115,17 +115,24 @@ def _box_depth(z_m: np.ndarray) -> np.ndarray:
     return z
 
 
+def uses_mask(seen: np.ndarray | None, shape: tuple[int, ...]) -> bool:
+    """True when :func:`cable_pixels` takes the detector's mask ``seen`` for a box of ``shape``
+    (the gray image is then not needed)."""
+    return seen is not None and seen.shape == shape
+
+
 def cable_pixels(
-    gray: np.ndarray, z_m: np.ndarray, cfg: CableConfig, seen: np.ndarray | None = None
+    gray: np.ndarray | None, z_m: np.ndarray, cfg: CableConfig, seen: np.ndarray | None = None
 ) -> CablePixels:
     """The cable's pixels of a box by the module's rule (``body`` is a scratch array: valid until
     the next call on this thread). ``seen``: the detector's mask of the cable's pixels in the box
-    (uint8 0/255, whatever their colour), used in place of the dark threshold."""
+    (uint8 0/255, whatever their colour), used in place of the dark threshold; ``gray`` (the
+    box's gray image, for the dark threshold) may then be None."""
     # uint8 0/255 masks and OpenCV calls into scratch arrays throughout: numpy's bool temporaries
     # and freshly mapped outputs cost more than the work here
-    z, shape = _box_depth(z_m), gray.shape
+    z, shape = _box_depth(z_m), z_m.shape
     dark = scratch("dark", shape, np.uint8)
-    if seen is not None and seen.shape == shape:
+    if uses_mask(seen, shape):
         np.copyto(dark, seen)
     else:
         cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=dark)

@@ -5,6 +5,8 @@ The camera's optical frame is x right, y down, z forward (OpenCV); depth is metr
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from drivers.protocol import Intrinsics, RGBDFrame
@@ -37,15 +39,27 @@ def frame_problem(frame: RGBDFrame) -> str | None:
         return (
             f"intrinsics are for {k.width}x{k.height}, image is {color.shape[1]}x{color.shape[0]}"
         )
-    if not all(np.isfinite([k.fx, k.fy, k.cx, k.cy])) or k.fx <= 0 or k.fy <= 0:
+    if not all(math.isfinite(x) for x in (k.fx, k.fy, k.cx, k.cy)) or k.fx <= 0 or k.fy <= 0:
         return f"intrinsics must be finite with fx, fy > 0, got fx={k.fx} fy={k.fy}"
     T = np.asarray(frame.T_world_camera, dtype=float)
     if T.shape != (4, 4) or not np.isfinite(T).all():
         return f"T_world_camera must be a finite (4, 4) matrix, got shape {T.shape}"
-    R = T[:3, :3]
-    if np.abs(R @ R.T - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0:
+    if not is_rotation(T[:3, :3].tolist()):
         return "T_world_camera's rotation is not orthonormal"
     return None
+
+
+def is_rotation(R: list[list[float]], tol: float = 1e-4) -> bool:
+    """True when the 3x3 ``R`` (nested lists) is orthonormal within ``tol`` per entry of
+    R R^T - I and right-handed (det > 0). In Python floats: numpy's calls on a 3x3 matrix cost
+    ten times the arithmetic, once per frame."""
+    for i in range(3):
+        for j in range(3):
+            dot = R[i][0] * R[j][0] + R[i][1] * R[j][1] + R[i][2] * R[j][2]
+            if abs(dot - (1.0 if i == j else 0.0)) > tol:
+                return False
+    (a, b, c), (d, e, f), (g, h, k) = R
+    return a * (e * k - f * h) - b * (d * k - f * g) + c * (d * h - e * g) >= 0
 
 
 def deproject(u: np.ndarray, v: np.ndarray, z_m: np.ndarray, k: Intrinsics) -> np.ndarray:

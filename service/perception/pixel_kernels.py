@@ -243,6 +243,34 @@ def corridor_pixels(chan, seg, radius_px, level, dark, cells, sy, sx, v0, u0, ou
             done = max(done, ihi)
 
 
+@numba.njit(cache=True, nogil=True)
+def depth_at_pixels(z, uu, vv):
+    """(N,) float64 depths ``z[vv[i], uu[i]]`` (numpy's fancy index on a strided 2-D view
+    costs several times this loop)."""
+    out = np.empty(len(uu))
+    for i in range(len(uu)):
+        out[i] = z[vv[i], uu[i]]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def axis_points(uu, vv, u0: int, v0: int, z, cx, cy, fx, fy, R, t, radius_m):
+    """((3, N) world points, (N,) depths along z moved onto the axis) of the box's pixels
+    (uu + u0, vv + v0) at depths ``z`` [m]: ``cable_cloud.axis_points_world``'s arithmetic,
+    one pass per point in the same order of operations (the same floats)."""
+    n = len(uu)
+    p = np.empty((3, n))
+    s = np.empty(n)
+    for i in range(n):
+        x = (float(uu[i] + u0) - cx) / fx
+        y = (float(vv[i] + v0) - cy) / fy
+        si = z[i] + radius_m / np.sqrt(x * x + y * y + 1.0) if radius_m > 0 else z[i]
+        s[i] = si
+        for j in range(3):
+            p[j, i] = ((x * R[j, 0] + R[j, 1] * y) + R[j, 2]) * si + t[j]
+    return p, s
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) for the layouts the cable stage passes: the depth box
     as a strided view of the frame's float32 depth, or a contiguous copy."""
@@ -251,6 +279,11 @@ def warm_up() -> None:
     labels = np.zeros((6, 6), np.int32)
     cable_pieces(uv, z[:, :6], 0.1, 2.0, 0.015, labels)
     cable_pieces(uv, np.ascontiguousarray(z[:, :6]), 0.1, 2.0, 0.015, labels)
+    uu, vv = uv[:, 0].copy(), uv[:, 1].copy()
+    for zz in (z[:, :6], np.ascontiguousarray(z[:, :6])):
+        zp = depth_at_pixels(zz, uu, vv)
+    T = np.eye(4)
+    axis_points(uu, vv, 0, 0, zp, 3.0, 3.0, 100.0, 100.0, T[:3, :3], T[:3, 3], 0.004)
     color = np.zeros((6, 8, 3), np.uint8)
     seg = np.array([[1.0, 1.0, 4.0, 3.0]])
     cells = np.ones((3, 4), np.uint8)

@@ -522,6 +522,20 @@ def _depth_at(depth, u: float, v: float, h: int, w: int):
 
 
 @numba.njit(cache=True, nogil=True)
+def edge_share(uv, lo: float, hi_u: float, hi_v: float) -> float:
+    """The share of the points ``uv`` (N >= 1, 2) (u, v) with u or v below ``lo``, u above
+    ``hi_u`` or v above ``hi_v`` (along the image's edge)."""
+    if uv.shape[0] == 0:
+        return 0.0
+    n = 0
+    for i in range(uv.shape[0]):
+        u, v = uv[i, 0], uv[i, 1]
+        if u < lo or v < lo or u > hi_u or v > hi_v:
+            n += 1
+    return n / uv.shape[0]
+
+
+@numba.njit(cache=True, nogil=True)
 def grid_overlap(uv, prior_uv, cell_px: float, gh: int, gw: int) -> float:
     """Share of the points ``uv`` (N, 2) float64 (u, v) whose cell (a grid of ``cell_px``,
     ``gh`` x ``gw`` cells, indices truncated and clamped) is one of the ``prior_uv`` points'
@@ -605,6 +619,7 @@ def warm_up() -> None:
         standoff_diffs(uv, np.array([0, 6], np.int64), z, 3.0, 0.016)
         depth_along(uv, z, 0.25)
     grid_overlap(uv, uv, 2.0, 4, 4)
+    edge_share(uv, 1.0, 5.0, 5.0)
     one = np.zeros(1, np.int64)
     line = np.array([[1, 1], [1, 2]], np.int32)
     group_points(line, np.array([0, 2]), one, np.array([0, 1]), one, np.ones(2), resp)

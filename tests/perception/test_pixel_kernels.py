@@ -111,3 +111,16 @@ def test_path_segments_every_step_and_the_last():
     assert seg.tolist() == [[0, 1, 3, 1], [3, 1, 6, 1], [20, 35, 20, 35]]
     seg = path_segments(uv, breaks, 4, 10.0, 5.0)
     assert seg.tolist() == [[0, 1, 4, 1], [4, 1, 6, 1], [20, 35, 20, 35]]
+
+
+def test_depth_at_pixels_is_numpys_gather_on_a_strided_box():
+    from service.perception.pixel_kernels import depth_at_pixels
+
+    rng = np.random.default_rng(6)
+    z = rng.uniform(0.2, 2.0, (40, 50)).astype(np.float32)
+    box = z[5:30, 7:44]  # a view with the frame's row stride, as the cable stage passes it
+    uu = rng.integers(0, box.shape[1], 300).astype(np.int32)
+    vv = rng.integers(0, box.shape[0], 300).astype(np.int32)
+    got = depth_at_pixels(box, uu, vv)
+    assert got.dtype == np.float64
+    assert np.array_equal(got, box[vv, uu].astype(np.float64))

@@ -130,3 +130,15 @@ def test_group_points_gathers_branches_in_order():
     assert p95.tolist() == [6.0, 2.0]  # rank round(0.95 * 5) = 5 of (0, 1, 3, 4, 5, 6)
     r = resp[pts[:, 0] - 1, pts[:, 1] - 1]
     assert med.tolist() == [float(np.sort(r[[3, 4, 5, 6, 0, 1]])[2]), float(r[2])]
+
+
+def test_edge_share_matches_numpy():
+    """The share of points along the image's edge against numpy's comparisons."""
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        uv = rng.uniform(-2.0, 50.0, (int(rng.integers(1, 60)), 2))
+        lo, hi_u, hi_v = rng.uniform(0, 4), rng.uniform(40, 48), rng.uniform(40, 48)
+        u, v = uv[:, 0], uv[:, 1]
+        want = ((u < lo) | (v < lo) | (u > hi_u) | (v > hi_v)).mean()
+        assert sk.edge_share(uv, lo, hi_u, hi_v) == want
+    assert sk.edge_share(np.zeros((0, 2)), 1.0, 5.0, 5.0) == 0.0
