@@ -107,9 +107,14 @@ def axis_points_world(
     return pk.axis_points(u, v, int(u0), int(v0), z, cx, cy, fx, fy, T[:3, :3], T[:3, 3], radius_m)
 
 
-def distance_at(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+def distance_at(
+    mask: np.ndarray, u: np.ndarray, v: np.ndarray, outline: bool = False
+) -> np.ndarray:
     """``cv2.distanceTransform(mask, DIST_L2, 3)`` at pixels (u, v) (float32), computed on their
-    bounding rectangle widened by CROP_MARGIN_PX (clipped to the mask) only.
+    bounding rectangle widened by CROP_MARGIN_PX (clipped to the mask) only; ``outline``: of the
+    mask with its pinholes filled (:func:`body_outline`), which is then made only on that
+    rectangle and the closing's reach around it (a copy: ``mask`` is left as it is, unless the
+    whole mask is needed).
 
     Exact: OpenCV treats the image's outside as far (not as zero), and the 3x3 mask's distance
     is the chamfer distance a·(max - min) + b·min of |du|, |dv| (a = 0.955, b = 1.3693) to the
@@ -117,6 +122,8 @@ def distance_at(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     distance to a zero within the margin, which the crop holds along with its shortest path, so
     the whole mask's value is the same (to float rounding); a larger value anywhere: the whole
     mask is transformed. The profile needs the pixels near the cable's end: a third of the box.
+    A closing's value at a pixel depends on the pixels within PINHOLE_PX - 1 of it, and OpenCV's
+    border is neutral for it: the rectangle's closed pixels are the whole mask's.
     """
     h, w = mask.shape
     m = CROP_MARGIN_PX
@@ -125,10 +132,18 @@ def distance_at(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     x0, y0 = max(int(u.min()) - m, 0), max(int(v.min()) - m, 0)
     x1, y1 = min(int(u.max()) + m + 1, w), min(int(v.max()) + m + 1, h)
     crop = mask[y0:y1, x0:x1]
+    if outline:
+        g = PINHOLE_PX - 1
+        gx0, gy0, gx1, gy1 = max(x0 - g, 0), max(y0 - g, 0), min(x1 + g, w), min(y1 + g, h)
+        closed = scratch("body_closed", (gy1 - gy0, gx1 - gx0), np.uint8)
+        body_outline(mask[gy0:gy1, gx0:gx1], closed)
+        crop = closed[y0 - gy0 : y1 - gy0, x0 - gx0 : x1 - gx0]
     dist = scratch("body_distance", crop.shape, np.float32)
     cv2.distanceTransform(crop, cv2.DIST_L2, 3, dst=dist)
     r = dist[v - y0, u - x0]
     if r.max() >= CHAMFER_A_3 * m and crop.shape != mask.shape:
+        if outline:
+            body_outline(mask)
         return distance_at_whole(mask, u, v)
     return r
 
@@ -140,13 +155,14 @@ def distance_at_whole(mask: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndar
     return dist[v, u]
 
 
-def body_outline(body: np.ndarray) -> None:
-    """Fill the dark body's pinholes in place (a ``PINHOLE_PX`` closing): a plug or cable
-    pixel painted out (a depth dropout while the gripper holds the cable, ``node.mask_arm``)
-    or lit by a highlight is inside the silhouette, and a distance transform would take it for
-    an edge: the held black plug, a third of its returns dropped, measured a third thinner
-    than it is and was no longer told from the cable by its thickness (``cable_plug``)."""
-    cv2.morphologyEx(body, cv2.MORPH_CLOSE, _PINHOLE_WINDOW, dst=body)
+def body_outline(body: np.ndarray, dst: np.ndarray | None = None) -> None:
+    """Fill the dark body's pinholes (a ``PINHOLE_PX`` closing; in place, or into ``dst``): a
+    plug or cable pixel painted out (a depth dropout while the gripper holds the cable,
+    ``node.mask_arm``) or lit by a highlight is inside the silhouette, and a distance transform
+    would take it for an edge: the held black plug, a third of its returns dropped, measured a
+    third thinner than it is and was no longer told from the cable by its thickness
+    (``cable_plug``)."""
+    cv2.morphologyEx(body, cv2.MORPH_CLOSE, _PINHOLE_WINDOW, dst=body if dst is None else dst)
 
 
 def center_index(n: int) -> int:
@@ -257,11 +273,10 @@ def _cloud_in_box(
     if cfg.remove_plug:
         # local radius of a kept pixel: distance to the dark body's edge, in metres (r_px Z / f);
         # the edge is the silhouette's outline: its pinholes are not edges (body_outline)
-        body_outline(px.body)
         uk, vk, scale = uu.take(idx), vv.take(idx), z_axis.take(idx) / frame.intrinsics.fx
 
         def radius_m(i: np.ndarray) -> np.ndarray:
-            return distance_at(px.body, uk.take(i), vk.take(i)) * scale.take(i)
+            return distance_at(px.body, uk.take(i), vk.take(i), True) * scale.take(i)
 
         view = PlugView(frame.depth_m, frame.intrinsics, T)
         jaws_m = None if T_world_jaws is None else np.asarray(T_world_jaws)[:3, 3]

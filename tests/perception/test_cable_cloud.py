@@ -205,6 +205,32 @@ def test_distance_at_equals_the_whole_masks_transform(seed):
     np.testing.assert_allclose(distance_at(mask, u, v), whole, rtol=1e-6, atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_distance_at_of_the_outline_is_the_closed_whole_masks(seed):
+    """With ``outline`` the crop's pinholes are filled as a closing of the whole mask fills
+    them (random tubes pierced by random pinholes, some at the crop's rim), and the mask given
+    is left as it was."""
+    from service.perception.cable_cloud import body_outline, distance_at
+
+    rng = np.random.default_rng(10 + seed)
+    mask = np.zeros((300, 420), np.uint8)
+    for _ in range(6):
+        (x0, x1), (y0, y1) = rng.integers(0, 420, 2), rng.integers(0, 300, 2)
+        cv2.line(mask, (int(x0), int(y0)), (int(x1), int(y1)), 255, int(rng.integers(2, 40)))
+    mask[rng.integers(0, 300, 3000), rng.integers(0, 420, 3000)] = 0
+    before = mask.copy()
+    vv, uu = np.nonzero(mask)
+    part = np.flatnonzero((uu < 200) & (vv > 100))
+    pick = rng.choice(part, min(400, len(part)), replace=False)
+    u, v = uu[pick], vv[pick]
+    closed = mask.copy()
+    body_outline(closed)
+    assert (closed != mask).sum() > 100  # the pinholes matter
+    whole = cv2.distanceTransform(closed, cv2.DIST_L2, 3)[v, u]
+    np.testing.assert_allclose(distance_at(mask, u, v, True), whole, rtol=1e-6, atol=1e-5)
+    assert np.array_equal(mask, before)
+
+
 def test_distance_at_a_blob_wider_than_the_margin_uses_the_whole_mask():
     from service.perception.cable_cloud import CROP_MARGIN_PX, distance_at
 
@@ -214,3 +240,4 @@ def test_distance_at_a_blob_wider_than_the_margin_uses_the_whole_mask():
     whole = cv2.distanceTransform(mask, cv2.DIST_L2, 3)[v, u]
     assert whole.min() > 2 * CROP_MARGIN_PX
     np.testing.assert_allclose(distance_at(mask, u, v), whole, rtol=1e-6)
+    np.testing.assert_allclose(distance_at(mask, u, v, True), whole, rtol=1e-6)
