@@ -50,6 +50,7 @@ cable's value and its background's (the plug, as dark as its cable, is included)
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import cv2
@@ -317,25 +318,41 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
     idx_all, goff, r95, med = sk.group_points(pts, off, order, starts, worth, d, resp)
     uv_all = (pts[idx_all][:, ::-1].astype(np.float64) + shift) * s - 0.5
-    for i, g in enumerate(worth):
-        members = order[starts[g] : starts[g + 1]]
-        lw = length[members]
-        uv = uv_all[goff[i] : goff[i + 1]]
+    # per group (its branches in ``order``): maxima in one call each, not per group; the
+    # length-weighted width of a group of one branch is its width (numpy's sums of several
+    # values are kept: reduceat adds in another order)
+    first = starts[:-1]
+    wide_g = np.maximum.reduceat(wide[order], first)
+    turn_g = np.degrees(np.maximum.reduceat(turn[order], first))
+    seg_n = np.diff(off)[order].tolist()
+    bounds, starts_l = goff.tolist(), starts.tolist()
+    for i, (g, r, m) in enumerate(zip(worth.tolist(), r95.tolist(), med.tolist(), strict=True)):
+        a, b = starts_l[g], starts_l[g + 1]
+        uv = uv_all[bounds[i] : bounds[i + 1]]
         out.append(
             Candidate(
                 polarity=polarity,
                 points_uv=uv,
-                breaks=tuple(np.concatenate([[0], np.cumsum(off[members + 1] - off[members])])),
+                breaks=(0, *itertools.accumulate(seg_n[a:b])),
                 length_px=float(g_len[g]) * s,
-                width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
-                max_width_px=float(wide[members].max()) * s,
-                radius_p95_px=float(r95[i]) * s,
-                contrast=float(med[i]) / 255.0,
-                turn_deg=float(np.degrees(turn[members].max())),
-                branches=len(members),
+                width_px=_mean_width(width, length, order[a:b]) * s,
+                max_width_px=float(wide_g[g]) * s,
+                radius_p95_px=r * s,
+                contrast=m / 255.0,
+                turn_deg=float(turn_g[g]),
+                branches=b - a,
             )
         )
     return out, mask
+
+
+def _mean_width(width: np.ndarray, length: np.ndarray, members: np.ndarray) -> float:
+    """The length-weighted mean width of a group's branches ``members``."""
+    if len(members) == 1:
+        b = members[0]
+        return float(width[b] * length[b] / max(length[b], 1e-9))
+    lw = length[members]
+    return float((width[members] * lw).sum() / max(lw.sum(), 1e-9))
 
 
 def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, metric) -> str:
