@@ -142,10 +142,13 @@ class CableChoice:
         u1, v1 = np.ceil(c.points_uv.max(axis=0)).astype(int) + r + 1
         return max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
 
-    def mask(self, color: np.ndarray, cand: Candidate | None = None) -> np.ndarray | None:
-        """uint8 0/255 of the candidate's box (:meth:`box_uv`): its pixels (module docstring)."""
+    def mask(
+        self, color: np.ndarray, cand: Candidate | None = None, box: tuple | None = None
+    ) -> np.ndarray | None:
+        """uint8 0/255 of the candidate's box (:meth:`box_uv`, or ``box`` when the caller has
+        it): its pixels (module docstring)."""
         c = self.told_apart(cand) if cand is not None else self.chosen
-        box = self.box_uv(c)
+        box = self.box_uv(c) if box is None else box
         if box is None:
             return None
         u0, v0, u1, v1 = box

@@ -63,4 +63,5 @@ def iter_candidate_detections(color: np.ndarray, choice: CableChoice):
         if box is None:
             continue
         score = float(min(1.0, c.score / top)) if top > 0 else 0.0
-        yield c, Detection(tuple(float(b) for b in box), score, 0, choice.mask(color, c))
+        mask = choice.mask(color, c, box)
+        yield c, Detection(tuple(float(b) for b in box), score, 0, mask)
