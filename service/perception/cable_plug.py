@@ -61,6 +61,7 @@ The plug's tip, along its axis line (through its points' centroid; :func:`front_
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -252,6 +253,13 @@ def _median(x: np.ndarray) -> float:
     return float(0.5 * (x[(n - 1) // 2] + x[n // 2])) if n else float("nan")
 
 
+def _median_of(x: list[float]) -> float:
+    """:func:`_median` of a list of floats (the same value)."""
+    x = sorted(v for v in x if math.isfinite(v))
+    n = len(x)
+    return 0.5 * (x[(n - 1) // 2] + x[n // 2]) if n else float("nan")
+
+
 def sparse_thickness(radius_m: np.ndarray, d: np.ndarray, lo: float, hi: float) -> float:
     """The median over runs of SPARSE_RUN consecutive points along d in [lo, hi] of each run's
     largest radius (step 2's cable thickness where bins are too sparse); nan with fewer points."""
@@ -269,18 +277,20 @@ def _plug_length(
     """(length, width ratio, the plug's radius w_p [m]) from the thickness profile, or None when
     there is no plug (w_p nan without a profile); ``sparse_w_c``: the cable's thickness when its
     bins are too sparse (:func:`sparse_thickness`)."""
-    d_mid = (np.arange(len(prof)) + 0.5) * b
-    w_p = _median(prof[(d_mid >= 0.1 * L) & (d_mid <= 0.7 * L)])
-    w_c = _median(prof[(d_mid >= 1.5 * L) & (d_mid <= 2.5 * L)])
-    if np.isfinite(w_p) and not np.isfinite(w_c):
-        w_c = sparse_w_c()
-    if not (np.isfinite(w_p) and np.isfinite(w_c) and w_c > 0):
+    # in Python floats: a profile of a few dozen bins, numpy's calls cost more than the work
+    bins = list(enumerate(prof.tolist()))
+    w_p = _median_of([w for i, w in bins if 0.1 * L <= (i + 0.5) * b <= 0.7 * L])
+    w_c = _median_of([w for i, w in bins if 1.5 * L <= (i + 0.5) * b <= 2.5 * L])
+    if math.isfinite(w_p) and not math.isfinite(w_c):
+        w_c = float(sparse_w_c())
+    if not (math.isfinite(w_p) and math.isfinite(w_c) and w_c > 0):
         return (L, float("nan"), float("nan")) if cfg.plug_width_ratio <= 0 else None
-    ratio = float(w_p / w_c)
+    ratio = w_p / w_c
     if ratio < cfg.plug_width_ratio:
         return None
-    below = np.nonzero((d_mid > 0.5 * L) & (prof < np.sqrt(w_p * w_c)))[0]
-    length = float(np.clip(below[0] * b, 0.5 * L, 1.5 * L)) if len(below) else L
+    cut = math.sqrt(w_p * w_c)
+    below = next((i for i, w in bins if (i + 0.5) * b > 0.5 * L and w < cut), None)
+    length = min(max(below * b, 0.5 * L), 1.5 * L) if below is not None else L
     return length, ratio, w_p
 
 
