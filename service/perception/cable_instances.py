@@ -544,9 +544,10 @@ def _analyse(color, roi, size, s, se, order, cfg, depth_m, intrinsics, prior) ->
         min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
     for i, pol in enumerate(order):
         op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
-        chans = cv2.split(cv2.morphologyEx(small, op, se))
-        resp_of[pol] = chans
-        resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
+        hat = cv2.morphologyEx(small, op, se)
+        resp_of[pol] = (hat[:, :, 0], hat[:, :, 1], hat[:, :, 2])
+        resp = np.empty(hat.shape[:2], np.uint8)
+        sk.channel_max(hat, resp)
         cands, mask = _candidates(resp, pol, s, cfg, w_max, min_len, origin)
         masks[pol] = _embedded(mask, roi, size)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]

@@ -563,6 +563,18 @@ def _median(x):
 
 
 @numba.njit(cache=True, nogil=True)
+def channel_max(img, out) -> None:
+    """``out`` (h, w) uint8 = the largest of the three channels of ``img`` (h, w, 3) uint8 (one
+    pass: OpenCV's split and two maxima cost three times this)."""
+    h, w = out.shape
+    for y in range(h):
+        for x in range(w):
+            a, b, c = img[y, x, 0], img[y, x, 1], img[y, x, 2]
+            m = a if a > b else b
+            out[y, x] = m if m > c else c
+
+
+@numba.njit(cache=True, nogil=True)
 def channel_level(small, r0, r1, r2, uv, s: float, ox: int, oy: int, dark: bool):
     """(best channel, level) of a skeleton ``uv`` (N >= 1, 2) float64 full-resolution (u, v) on
     the analysis cells ``small`` (h, w, 3) uint8 from (ox, oy) and their responses r0..r2
@@ -627,3 +639,5 @@ def warm_up() -> None:
     for sm in (small, small[:, 1:]):
         resp = np.zeros(sm.shape[:2], np.uint8)
         channel_level(sm, resp, resp, resp, uv, 2.0, 0, 0, True)
+        channel_level(sm, sm[:, :, 0], sm[:, :, 1], sm[:, :, 2], uv, 2.0, 0, 0, True)
+    channel_max(small, np.zeros(small.shape[:2], np.uint8))

@@ -142,3 +142,12 @@ def test_edge_share_matches_numpy():
         want = ((u < lo) | (v < lo) | (u > hi_u) | (v > hi_v)).mean()
         assert sk.edge_share(uv, lo, hi_u, hi_v) == want
     assert sk.edge_share(np.zeros((0, 2)), 1.0, 5.0, 5.0) == 0.0
+
+
+def test_channel_max_is_numpys_max_over_the_channels():
+    rng = np.random.default_rng(8)
+    img = rng.integers(0, 256, (23, 31, 3)).astype(np.uint8)
+    img[3, 4] = (7, 7, 7)  # ties
+    out = np.empty((23, 31), np.uint8)
+    sk.channel_max(img, out)
+    assert np.array_equal(out, img.max(axis=2))
