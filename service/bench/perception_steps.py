@@ -34,8 +34,8 @@ STEPS = (
     ("service.perception.cable_cloud", "cable_pixels", "the box's pixels (cable_pixels)"),
     ("service.perception.cable_cloud", "axis_points_world", "deprojection to world"),
     ("service.perception.cable_cloud", "held_stretch", "the held stretch"),
-    ("service.perception.cable_cloud", "body_outline", "the body's pinholes filled"),
     ("service.perception.cable_cloud", "split_plug", "the plug (split_plug)"),
+    ("service.perception.cable_cloud", "body_outline", "  the body's pinholes filled"),
 )  # fmt: skip
 
 
