@@ -50,7 +50,8 @@ cable's value and its background's (the plug, as dark as its cable, is included)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+import itertools
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -128,7 +129,7 @@ class CableChoice:
             return c
         small, resp_of, s, origin = self.analysis
         ch, level = _level(small, resp_of[c.polarity], c, s, origin)
-        return replace(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
+        return _with(c, channel=ch, level=level, corridor_px=CORRIDOR_RADII * c.radius_p95_px + s)
 
     def box_uv(self, cand: Candidate | None = None) -> tuple[int, int, int, int] | None:
         """The integer box (u0, v0, u1, v1), u1/v1 exclusive, of a candidate's corridor."""
@@ -141,10 +142,13 @@ class CableChoice:
         u1, v1 = np.ceil(c.points_uv.max(axis=0)).astype(int) + r + 1
         return max(u0, 0), max(v0, 0), min(u1, w), min(v1, h)
 
-    def mask(self, color: np.ndarray, cand: Candidate | None = None) -> np.ndarray | None:
-        """uint8 0/255 of the candidate's box (:meth:`box_uv`): its pixels (module docstring)."""
+    def mask(
+        self, color: np.ndarray, cand: Candidate | None = None, box: tuple | None = None
+    ) -> np.ndarray | None:
+        """uint8 0/255 of the candidate's box (:meth:`box_uv`, or ``box`` when the caller has
+        it): its pixels (module docstring)."""
         c = self.told_apart(cand) if cand is not None else self.chosen
-        box = self.box_uv(c)
+        box = self.box_uv(c) if box is None else box
         if box is None:
             return None
         u0, v0, u1, v1 = box
@@ -175,6 +179,15 @@ class CableChoice:
             u0, v0, u1, v1 = self.box_uv()
             out[v0:v1, u0:u1] = m
         return out
+
+
+def _with(c: Candidate, **changes) -> Candidate:
+    """``dataclasses.replace(c, **changes)`` without its field walk and ``__init__`` (a few
+    per candidate and frame: that cost five times the copy)."""
+    out = object.__new__(Candidate)
+    out.__dict__.update(c.__dict__)
+    out.__dict__.update(changes)
+    return out
 
 
 def analysis_scale(shape: tuple[int, int], cfg: DetectorConfig) -> float:
@@ -308,25 +321,41 @@ def _candidates(resp, polarity: str, s: float, cfg: DetectorConfig, w_max, min_l
     starts = np.searchsorted(group[order], np.arange(group.max() + 2))
     idx_all, goff, r95, med = sk.group_points(pts, off, order, starts, worth, d, resp)
     uv_all = (pts[idx_all][:, ::-1].astype(np.float64) + shift) * s - 0.5
-    for i, g in enumerate(worth):
-        members = order[starts[g] : starts[g + 1]]
-        lw = length[members]
-        uv = uv_all[goff[i] : goff[i + 1]]
+    # per group (its branches in ``order``): maxima in one call each, not per group; the
+    # length-weighted width of a group of one branch is its width (numpy's sums of several
+    # values are kept: reduceat adds in another order)
+    first = starts[:-1]
+    wide_g = np.maximum.reduceat(wide[order], first)
+    turn_g = np.degrees(np.maximum.reduceat(turn[order], first))
+    seg_n = np.diff(off)[order].tolist()
+    bounds, starts_l = goff.tolist(), starts.tolist()
+    for i, (g, r, m) in enumerate(zip(worth.tolist(), r95.tolist(), med.tolist(), strict=True)):
+        a, b = starts_l[g], starts_l[g + 1]
+        uv = uv_all[bounds[i] : bounds[i + 1]]
         out.append(
             Candidate(
                 polarity=polarity,
                 points_uv=uv,
-                breaks=tuple(np.concatenate([[0], np.cumsum(off[members + 1] - off[members])])),
+                breaks=(0, *itertools.accumulate(seg_n[a:b])),
                 length_px=float(g_len[g]) * s,
-                width_px=float((width[members] * lw).sum() / max(lw.sum(), 1e-9)) * s,
-                max_width_px=float(wide[members].max()) * s,
-                radius_p95_px=float(r95[i]) * s,
-                contrast=float(med[i]) / 255.0,
-                turn_deg=float(np.degrees(turn[members].max())),
-                branches=len(members),
+                width_px=_mean_width(width, length, order[a:b]) * s,
+                max_width_px=float(wide_g[g]) * s,
+                radius_p95_px=r * s,
+                contrast=m / 255.0,
+                turn_deg=float(turn_g[g]),
+                branches=b - a,
             )
         )
     return out, mask
+
+
+def _mean_width(width: np.ndarray, length: np.ndarray, members: np.ndarray) -> float:
+    """The length-weighted mean width of a group's branches ``members``."""
+    if len(members) == 1:
+        b = members[0]
+        return float(width[b] * length[b] / max(length[b], 1e-9))
+    lw = length[members]
+    return float((width[members] * lw).sum() / max(lw.sum(), 1e-9))
 
 
 def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, metric) -> str:
@@ -345,10 +374,10 @@ def _shape_reason(c: Candidate, w_max_px: float, shape, cfg: DetectorConfig, met
         return f"jagged: a {c.turn_deg:.0f} deg bend over two widths (> {cfg.max_turn_deg:.0f})"
     h, w = shape
     m = max(c.width_px, 2.0)  # a cable enters and leaves the view; the frame's edge runs along it
-    u, v = c.points_uv[:, 0], c.points_uv[:, 1]
-    edge = (u < m) | (v < m) | (u > w - 1 - m) | (v > h - 1 - m)
-    if edge.mean() > BORDER_SHARE:
-        return f"along the image's edge ({edge.mean():.0%} of it)"
+    uv = np.ascontiguousarray(c.points_uv, np.float64)
+    edge = sk.edge_share(uv, m, float(w - 1 - m), float(h - 1 - m))
+    if edge > BORDER_SHARE:
+        return f"along the image's edge ({edge:.0%} of it)"
     return ""
 
 
@@ -515,9 +544,10 @@ def _analyse(color, roi, size, s, se, order, cfg, depth_m, intrinsics, prior) ->
         min_len = min(min_len, intrinsics.fx * cfg.min_length_m / cfg.depth_max_m)
     for i, pol in enumerate(order):
         op = cv2.MORPH_BLACKHAT if pol == DARK else cv2.MORPH_TOPHAT
-        chans = cv2.split(cv2.morphologyEx(small, op, se))
-        resp_of[pol] = chans
-        resp = cv2.max(cv2.max(chans[0], chans[1]), chans[2])
+        hat = cv2.morphologyEx(small, op, se)
+        resp_of[pol] = (hat[:, :, 0], hat[:, :, 1], hat[:, :, 2])
+        resp = np.empty(hat.shape[:2], np.uint8)
+        sk.channel_max(hat, resp)
         cands, mask = _candidates(resp, pol, s, cfg, w_max, min_len, origin)
         masks[pol] = _embedded(mask, roi, size)
         judged += [_judged(c, (h, w), cfg, depth_m, intrinsics, prior) for c in cands]
@@ -559,9 +589,7 @@ def _judged(c: Candidate, shape, cfg, depth_m, intrinsics, prior) -> Candidate:
     prior_uv = prior.points_uv if prior is not None else None
     ov = _overlap(c, prior_uv, 0.02 * short, shape) if not reason else 0.0
     score = 0.0 if reason else c.length_px * c.contrast * (1.0 + 2.0 * ov)
-    return replace(
-        c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov
-    )
+    return _with(c, reason=reason, score=score, depth_m=z, expected_width_px=exp, prior_overlap=ov)
 
 
 def _longest_first(cands: list[Candidate]) -> list[Candidate]:
