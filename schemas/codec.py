@@ -29,6 +29,7 @@ import threading
 from typing import Any, TypeVar
 
 import msgpack
+import msgspec
 import numpy as np
 from pydantic import ValidationError
 
@@ -69,12 +70,12 @@ _SHAPES: dict[bytes, tuple[np.dtype, tuple[int, ...], int, int]] = {}  # header 
 _CACHE_MAX = 1024  # bounded: point clouds change length every frame
 _SMALL_BYTES = 1024  # below this a copy via tobytes is cheaper than a join over a view
 _SPLICE_BYTES = 64 << 10  # a top-level array this large is copied once, into the output
-_ExtType = msgpack.ExtType
+_Ext = msgspec.msgpack.Ext
 
 
 class _BigArray:
     """A large array's ext header and its C-order bytes, not yet copied: :func:`pack` splices
-    the bytes into the output (one copy) instead of msgpack copying them twice."""
+    the bytes into the output (one copy) instead of the encoder copying them twice."""
 
     __slots__ = ("head", "data")
 
@@ -82,8 +83,8 @@ class _BigArray:
         self.head = head
         self.data = data
 
-    def ext(self) -> msgpack.ExtType:
-        return tuple.__new__(_ExtType, (NDARRAY_EXT, b"".join((self.head, self.data))))
+    def ext(self) -> msgspec.msgpack.Ext:
+        return _Ext(NDARRAY_EXT, b"".join((self.head, self.data)))
 
 
 def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
@@ -92,7 +93,7 @@ def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
     cache[key] = value
 
 
-def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
+def _pack_array(arr: np.ndarray) -> msgspec.msgpack.Ext | _BigArray:
     key = (arr.dtype, arr.shape)
     head = _HEADS.get(key)
     if head is None:
@@ -108,13 +109,14 @@ def _pack_array(arr: np.ndarray) -> msgpack.ExtType:
         head += struct.pack(f"<{arr.ndim}Q", *arr.shape)
         _remember(_HEADS, key, head)
     if arr.nbytes < _SMALL_BYTES:
-        return tuple.__new__(_ExtType, (NDARRAY_EXT, head + arr.tobytes()))
+        return _Ext(NDARRAY_EXT, head + arr.tobytes())
     big = _BigArray(head, np.ascontiguousarray(arr).data.cast("B"))
     return big if arr.nbytes >= _SPLICE_BYTES else big.ext()
 
 
-def _default(obj: Any) -> Any:
-    if type(obj) is _BigArray:  # not at the top level of the map: packed by msgpack
+def _enc_hook(obj: Any) -> Any:
+    """What the encoder does not know: arrays (nested large ones too), numpy scalars."""
+    if type(obj) is _BigArray:  # not at the top level of the map: packed by the encoder
         return obj.ext()
     if isinstance(obj, np.ndarray):
         return _pack_array(obj)
@@ -123,34 +125,43 @@ def _default(obj: Any) -> Any:
     raise TypeError(f"cannot encode {type(obj).__name__}")
 
 
-def _unpack_array(code: int, data: bytes) -> Any:
+def _default(obj: Any) -> Any:
+    """msgpack-python's ``default`` hook packing arrays as the wire does (for a tool or a test
+    that packs a map with msgpack-python itself)."""
+    value = _enc_hook(obj)
+    return msgpack.ExtType(value.code, value.data) if type(value) is _Ext else value
+
+
+def _unpack_array(code: int, data: memoryview) -> Any:
+    """The decoder's ext hook: ``data`` is a view on the payload; the array, a copy of it."""
     if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
         end = 2 + data[0] + 8 * data[1 + data[0]]
         known = _SHAPES.get(data[:end])
         if known is not None and len(data) - end == known[3]:
-            dt, shape, count, _ = known
-            arr = np.frombuffer(data, dtype=dt, count=count, offset=end).copy()  # writable
-            return arr if len(shape) == 1 else arr.reshape(shape)
+            # a writable array that owns its bytes: one copy, into a bytearray
+            return _ndarray(known[1], known[0], bytearray(data[end:]))
     return _unpack_array_checked(code, data)
 
 
-def _unpack_array_view(code: int, data: bytes) -> Any:
-    """As :func:`_unpack_array`, but a read-only view on the ext's bytes (no copy)."""
+def _unpack_array_view(code: int, data: memoryview) -> Any:
+    """As :func:`_unpack_array`, but a read-only view on the payload's bytes (no copy)."""
     if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
         end = 2 + data[0] + 8 * data[1 + data[0]]
         known = _SHAPES.get(data[:end])
         if known is not None and len(data) - end == known[3]:
-            dt, shape, count, _ = known
-            return np.frombuffer(data, dtype=dt, count=count, offset=end).reshape(shape)
+            return _ndarray(known[1], known[0], data, end)
     return _unpack_array_checked(code, data, copy=False)
 
 
-def _unpack_array_checked(code: int, data: bytes, copy: bool = True) -> Any:
+_ndarray = np.ndarray  # positional (shape, dtype, buffer, offset): the cheapest way to an array
+
+
+def _unpack_array_checked(code: int, data: memoryview, copy: bool = True) -> Any:
     if code != NDARRAY_EXT:
         raise _WireError(f"unknown msgpack extension type {code}, expected {NDARRAY_EXT}")
     try:
         n = data[0]
-        dtype = data[1 : 1 + n].decode("ascii")
+        dtype = bytes(data[1 : 1 + n]).decode("ascii")
         ndim = data[1 + n]
     except (IndexError, UnicodeDecodeError):
         raise _WireError("truncated array header") from None
@@ -171,50 +182,74 @@ def _unpack_array_checked(code: int, data: bytes, copy: bool = True) -> Any:
             f"array of shape {shape} and dtype {dtype} needs {want} bytes, got {len(data) - off}"
         )
     _remember(_SHAPES, bytes(data[:off]), (dt, shape, count, want))
-    arr = np.frombuffer(data, dtype=dt, count=count, offset=off)
-    return (arr.copy() if copy else arr).reshape(shape)
+    if copy:
+        return _ndarray(shape, dt, bytearray(data[off:]))
+    return _ndarray(shape, dt, data, off)
 
 
 def encode_dict(msg: Message) -> dict[str, Any]:
     """The map that goes on the wire, before packing (the publisher sets ``header.seq`` in it)."""
     cls = type(msg)
-    return {"schema": cls.SCHEMA, "version": cls.VERSION, **dumper(cls, _pack_array)(msg)}
+    dump = _DUMPS.get(cls)
+    if dump is None:
+        envelope = (("schema", cls.SCHEMA), ("version", cls.VERSION))
+        dump = _DUMPS[cls] = dumper(cls, _pack_array, envelope)
+    return dump(msg)
 
 
-_local = threading.local()  # a Packer per thread: one is not thread-safe, building one costs
+_DUMPS: dict[type[Message], Any] = {}  # class -> its compiled dumper, envelope included
+_local = threading.local()  # an encoder and decoders per thread (building one costs)
+
+
+def _encoder() -> msgspec.msgpack.Encoder:
+    enc = getattr(_local, "encoder", None)
+    if enc is None:
+        enc = _local.encoder = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
+    return enc
 
 
 def pack(body: dict[str, Any]) -> bytes:
     """Pack a map from :func:`encode_dict`. Large top-level arrays (camera images, clouds) are
     spliced in: their bytes are copied once, into the output, the same bytes msgpack gives."""
-    packer = getattr(_local, "packer", None)
-    if packer is None:
-        packer = _local.packer = msgpack.Packer(
-            default=_default, use_bin_type=True, datetime=False, autoreset=True
-        )
-    try:
-        if _BigArray in map(type, body.values()):
-            return _pack_spliced(packer, body)
-        return packer.pack(body)
-    except BaseException:
-        packer.reset()  # a failed pack can leave bytes behind in its buffer
-        raise
+    enc = _encoder()
+    if _BigArray in map(type, body.values()):
+        return _pack_spliced(enc, body)
+    return enc.encode(body)
 
 
-def _pack_spliced(packer: msgpack.Packer, body: dict[str, Any]) -> bytes:
+def _pack_spliced(enc: msgspec.msgpack.Encoder, body: dict[str, Any]) -> bytes:
     """The map as msgpack packs it, each large array's ext written as msgpack's ext 32 (type
-    0xc9, u32 big-endian length, the type code) followed by its bytes, all joined once."""
-    parts: list[Any] = [packer.pack_map_header(len(body))]
+    0xc9, u32 big-endian length, the type code) followed by its bytes, all joined once. The
+    items between large arrays are encoded together, as a map whose header is cut off."""
+    parts: list[Any] = [_map_header(len(body))]
+    run: dict[str, Any] = {}
     for k, v in body.items():
-        parts.append(packer.pack(k))
         if type(v) is _BigArray:
+            if run:
+                parts.append(_items(enc, run))
+                run = {}
             n = len(v.head) + v.data.nbytes
             if n >= 1 << 32:
                 raise ValueError(f"cannot encode an array of {n} bytes: msgpack's limit is 4 GiB")
-            parts += (_EXT32.pack(0xC9, n, NDARRAY_EXT), v.head, v.data)
+            parts += (enc.encode(k), _EXT32.pack(0xC9, n, NDARRAY_EXT), v.head, v.data)
         else:
-            parts.append(packer.pack(v))
+            run[k] = v
+    if run:
+        parts.append(_items(enc, run))
     return b"".join(parts)
+
+
+def _map_header(n: int) -> bytes:
+    """msgpack's header of a map of ``n`` items (fixmap, map 16, map 32)."""
+    if n < 16:
+        return bytes([0x80 | n])
+    return struct.pack(">BH", 0xDE, n) if n < 1 << 16 else struct.pack(">BI", 0xDF, n)
+
+
+def _items(enc: msgspec.msgpack.Encoder, run: dict[str, Any]) -> memoryview:
+    """The encoded items of ``run``, without the map's header."""
+    n = len(run)
+    return memoryview(enc.encode(run))[1 if n < 16 else 3 if n < 1 << 16 else 5 :]
 
 
 _EXT32 = struct.Struct(">BIb")
@@ -227,22 +262,34 @@ def encode(msg: Message) -> bytes:
     return pack(encode_dict(msg))
 
 
+def _decoder(copy: bool) -> msgspec.msgpack.Decoder:
+    decoders = getattr(_local, "decoders", None)
+    if decoders is None:
+        decoders = _local.decoders = (
+            msgspec.msgpack.Decoder(ext_hook=_unpack_array_view),
+            msgspec.msgpack.Decoder(ext_hook=_unpack_array),
+        )
+    return decoders[copy]
+
+
 def _unpack(data: bytes, key: str, copy: bool = True) -> dict[str, Any]:
-    if not isinstance(data, bytes | bytearray | memoryview):
-        raise DecodeError(key, f"expected bytes, got {type(data).__name__}")
-    hook = _unpack_array if copy else _unpack_array_view
+    if type(data) is not bytes:
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise DecodeError(key, f"expected bytes, got {type(data).__name__}")
+        data = bytes(data)  # arrays may be views on it: it must not change
     try:
-        body = msgpack.unpackb(data, ext_hook=hook, raw=False, strict_map_key=True, use_list=True)
+        body = _decoder(copy).decode(data)
     except _WireError as e:
         raise DecodeError(key, str(e)) from None
-    except msgpack.ExtraData:
-        raise DecodeError(
-            key, "not one msgpack message: trailing bytes after the first object"
-        ) from None
-    except (ValueError, TypeError, msgpack.UnpackException) as e:
-        # truncated input, invalid msgpack, non-str map keys, unhashable keys ...
+    except msgspec.DecodeError as e:
+        if "trailing characters" in str(e):
+            reason = "not one msgpack message: trailing bytes after the first object"
+        else:  # truncated input, invalid msgpack, unhashable keys ...
+            reason = f"not a msgpack message ({e})"
+        raise DecodeError(key, reason) from None
+    except (ValueError, TypeError, RecursionError) as e:
         raise DecodeError(key, f"not a msgpack message ({type(e).__name__}: {e})") from None
-    if not isinstance(body, dict):
+    if type(body) is not dict:
         raise DecodeError(key, f"expected a msgpack map, got {type(body).__name__}")
     return body
 

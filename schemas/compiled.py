@@ -541,27 +541,41 @@ def _dump_any(v: Any, pack_array: Convert) -> Any:
 
 
 @functools.cache
-def dumper(cls: type[BaseModel], pack_array: Convert) -> Callable[[BaseModel], dict[str, Any]]:
-    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed: one
-    generated function per class, nested models of their declared class dumped inline."""
+def dumper(
+    cls: type[BaseModel], pack_array: Convert, envelope: tuple[tuple[str, Any], ...] = ()
+) -> Callable[[BaseModel], dict[str, Any]]:
+    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed, the
+    ``envelope``'s items first: one generated function per class, nested models of their
+    declared class dumped inline."""
     env: dict[str, Any] = {"ndarray": np.ndarray, "pa": pack_array, "dump_any": _dump_any}
+    lead = []
+    for k, (name, value) in enumerate(envelope):
+        env[f"E{k}"] = value
+        lead.append(f"{name!r}: E{k}")
     lines = ["def dump(m):"]
-    out = _dump_model_code(cls, "m", lines, env, "    ", [0])
+    out = _dump_model_code(cls, "m", lines, env, "    ", [0], lead)
     lines.append(f"    return {out}")
     exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
     return env["dump"]
 
 
 def _dump_model_code(
-    cls: type[BaseModel], var: str, lines: list[str], env: dict[str, Any], ind: str, n: list[int]
+    cls: type[BaseModel],
+    var: str,
+    lines: list[str],
+    env: dict[str, Any],
+    ind: str,
+    n: list[int],
+    lead: list[str] | None = None,
 ) -> str:
     """Statements (appended to ``lines``) that dump the instance in ``var``; returns the
-    expression of its map. Nested models of exactly their declared class are inlined; another
-    class (a subclass) goes by its runtime type, as :func:`_dump_any` does."""
+    expression of its map (``lead``'s items first). Nested models of exactly their declared
+    class are inlined; another class (a subclass) goes by its runtime type, as
+    :func:`_dump_any` does."""
     n[0] += 1
     d = f"d{n[0]}"
     lines.append(f"{ind}{d} = {var}.__dict__")
-    items = []
+    items = list(lead or ())
     for name, f in cls.model_fields.items():
         value = f"{d}[{name!r}]"
         expr = _dump_field_code(f.annotation, tuple(f.metadata), value, lines, env, ind, n)
