@@ -111,7 +111,7 @@ class Pose(Strict):
     @field_validator("quat_xyzw")
     @classmethod
     def _unit(cls, q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
-        n = math.sqrt(sum(c * c for c in q))
+        n = math.hypot(*q)
         if not abs(n - 1.0) < 1e-3:
             raise ValueError(f"quat_xyzw must be a unit quaternion, norm is {n:.6f}")
         if abs(n - 1.0) < 1e-12:

@@ -368,6 +368,7 @@ def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
         "isfinite": _isfinite,
         "setattr": _setattr,
         "MAXI": _MAX_EXACT_INT,
+        "ndarray": np.ndarray,
     }
     lines = ["def check(body):"]
     lines += ["    " + ln for ln in _model_code(cls, "body", "obj", env, "")]
@@ -390,6 +391,9 @@ def _model_code(cls: type[BaseModel], src: str, dst: str, env: dict[str, Any], p
     # mode="after" model validators (self -> self) run on the built instance, as pydantic does
     model_checks = [d.func for d in cls.__pydantic_decorators__.model_validators.values()]
     env[f"{p}cls"], env[f"{p}MV"] = cls, model_checks
+    # required fields are read in one try (free when nothing is missing); optional ones are
+    # counted, so that a key that is no field shows as a count that is not the map's length
+    required: list[str] = []
     lines = [f"if type({src}) is not dict:", "    raise R", f"{p}n = 0"]
     names = []
     for i, (name, f) in enumerate(cls.model_fields.items()):
@@ -397,21 +401,25 @@ def _model_code(cls: type[BaseModel], src: str, dst: str, env: dict[str, Any], p
             raise Unsupported(f"{cls.__name__}.{name}: alias")
         var = f"{p}f{i}"
         names.append((name, var))
+        code = _field_code(f, var, env, validators.pop(name, []))
+        if f.default is PydanticUndefined and f.default_factory is None:
+            required.append(f"{var} = {src}[{name!r}]")
+            lines += code
+            continue
         lines.append(f"{var} = {src}.get({name!r}, M)")
         lines.append(f"if {var} is not M:")
         lines.append(f"    {p}n += 1")
-        lines += ["    " + ln for ln in _field_code(f, var, env, validators.pop(name, []))]
-        if f.default is PydanticUndefined and f.default_factory is None:
-            lines += ["else:", "    raise R"]
-        else:
-            default, factory = _default(f)
-            env[f"{p}d{i}"] = default if factory is None else factory
-            lines += ["else:", f"    {var} = {p}d{i}" + ("()" if factory else "")]
+        lines += ["    " + ln for ln in code]
+        default, factory = _default(f)
+        env[f"{p}d{i}"] = default if factory is None else factory
+        lines += ["else:", f"    {var} = {p}d{i}" + ("()" if factory else "")]
     if validators:
         raise Unsupported(f"{cls.__name__}: validators of unknown fields {sorted(validators)}")
+    if required:
+        lines[3:3] = ["try:", *("    " + r for r in required), "except KeyError:", "    raise R"]
     values = ", ".join(f"{name!r}: {var}" for name, var in names)
     lines += [
-        f"if {p}n != len({src}):",
+        f"if {p}n + {len(required)} != len({src}):",
         "    raise R",  # a key that is not a field
         f"{p}fs = set({src})",
         f"{dst} = new({p}cls)",
@@ -475,6 +483,20 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
     if isinstance(tp, type) and issubclass(tp, BaseModel) and not meta:
         return _model_code(tp, var, var, env, f"{var}_")
     env[f"c_{var}"] = _convert(tp, meta)
+    spec = meta[0] if len(meta) == 1 and isinstance(meta[0], ArraySpec) else None
+    if spec is not None and None not in spec.shape and math.prod(spec.shape) <= 16:
+        # a small array of fixed shape (joint vectors): its checks inline; anything else
+        # (another dtype or shape, NaN, not an array) by the converter, which refuses it
+        env[f"dt_{var}"], env[f"sh_{var}"] = spec.dtype, spec.shape
+        finite = spec.finite and spec.dtype.kind == "f" and math.prod(spec.shape) > 0
+        flat = ".tolist()" if len(spec.shape) == 1 else ".ravel().tolist()"
+        return [
+            f"if not (type({var}) is ndarray and {var}.dtype is dt_{var} "
+            f"and {var}.shape == sh_{var}"
+            + (f" and isfinite(sum({var}{flat}))" if finite else "")
+            + "):",
+            f"    {var} = c_{var}({var})",
+        ]
     if origin is tuple and 0 < len(args) <= 4 and all(a is float for a in args) and not meta:
         # the common case (positions, quaternions) inline; ints, NaN, ... by the converter
         items = [f"{var}[{k}]" for k in range(len(args))]
