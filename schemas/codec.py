@@ -136,7 +136,7 @@ def _unpack_array(code: int, data: memoryview) -> Any:
     """The decoder's ext hook: ``data`` is a view on the payload; the array, a copy of it."""
     if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
         end = 2 + data[0] + 8 * data[1 + data[0]]
-        known = _SHAPES.get(data[:end])
+        known = _SHAPES.get(data[:end].tobytes())  # not the view: its hash hashes the payload
         if known is not None and len(data) - end == known[3]:
             # a writable array that owns its bytes: one copy, into a bytearray
             return _ndarray(known[1], known[0], bytearray(data[end:]))
@@ -147,7 +147,7 @@ def _unpack_array_view(code: int, data: memoryview) -> Any:
     """As :func:`_unpack_array`, but a read-only view on the payload's bytes (no copy)."""
     if code == NDARRAY_EXT and len(data) > 1 and len(data) > 1 + data[0]:
         end = 2 + data[0] + 8 * data[1 + data[0]]
-        known = _SHAPES.get(data[:end])
+        known = _SHAPES.get(data[:end].tobytes())  # not the view: its hash hashes the payload
         if known is not None and len(data) - end == known[3]:
             return _ndarray(known[1], known[0], data, end)
     return _unpack_array_checked(code, data, copy=False)
