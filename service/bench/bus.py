@@ -29,10 +29,11 @@ import numpy as np
 import zenoh
 
 from schemas.base import Header, Message, Pose
-from schemas.codec import _unpack, decode, encode
+from schemas.codec import _unpack, decode, encode, encode_dict, pack
 from schemas.compiled import validator
 from schemas.messages import ArmState, CableCloud, GripperInfo
-from service.bus import Bus
+from service.bus import Bus, Publisher
+from service.bus.allocator import keep_large_blocks
 from service.bus.loopback import loopback_config
 from service.cli.output import add_json_arg, progress, table, write_json
 from service.clock import MonotonicClock, Rate
@@ -86,46 +87,52 @@ def _stats_us(samples_ns: list[int]) -> dict[str, float]:
 def time_codec(msg: Message, budget_s: float, max_n: int = 5000) -> dict[str, Any]:
     """Encode, decode (and its two steps: unpack = msgpack and arrays, validate = the compiled
     validator) and encode+decode timings [µs] of ``msg`` within ``budget_s``; the last also in
-    this thread's CPU time (what the code costs, less what a busy machine adds by preempting)."""
+    this thread's CPU time (what the code costs, less what a busy machine adds by preempting).
+    Each is timed in a loop of its own: a loop that runs the steps as well between two
+    encode+decode times code that the caches did not keep (the cold cost of a decode is the
+    bus step table's "decode in Zenoh's callback")."""
     schema = type(msg)
+    wire = encode(msg)
     check = validator(schema)
-    enc: list[int] = []
-    dec: list[int] = []
-    both: list[int] = []
-    unpack: list[int] = []
-    valid: list[int] = []
-    end = time.perf_counter() + budget_s
-    cpu: list[int] = []
-    while len(both) < max_n and time.perf_counter() < end:
-        c0 = time.thread_time_ns()
-        t0 = time.perf_counter_ns()
-        wire = encode(msg)
-        t1 = time.perf_counter_ns()
-        decode(wire, schema)
-        t2 = time.perf_counter_ns()
-        cpu.append(time.thread_time_ns() - c0)
-        enc.append(t1 - t0)
-        dec.append(t2 - t1)
-        both.append(t2 - t0)
-        if check is not None:
-            t3 = time.perf_counter_ns()
-            body = _unpack(wire, "")
-            t4 = time.perf_counter_ns()
-            del body["schema"], body["version"]
-            t5 = time.perf_counter_ns()
-            check(body)
-            t6 = time.perf_counter_ns()
-            unpack.append(t4 - t3)
-            valid.append(t6 - t5)
-    return {
-        "bytes": len(encode(msg)),
-        "encode_us": _stats_us(enc),
-        "decode_us": _stats_us(dec),
-        "unpack_us": _stats_us(unpack),
-        "validate_us": _stats_us(valid),
-        "encode_decode_us": _stats_us(both),
-        "encode_decode_cpu_us": _stats_us(cpu),
+
+    def both() -> None:
+        decode(encode(msg), schema)
+
+    def unpack_only() -> None:
+        _unpack(wire, "")
+
+    body = _unpack(wire, "")
+    del body["schema"], body["version"]
+    ops: dict[str, Callable[[], Any] | None] = {
+        "encode_us": lambda: encode(msg),
+        "decode_us": lambda: decode(wire, schema),
+        "unpack_us": unpack_only,
+        "validate_us": None if check is None else (lambda: check(body)),
+        "encode_decode_us": both,
     }
+    share = budget_s / (len(ops) + 1)
+    result: dict[str, Any] = {"bytes": len(wire)}
+    for name, fn in ops.items():
+        result[name] = _stats_us(_time(fn, share, max_n) if fn is not None else [])
+    result["encode_decode_cpu_us"] = _stats_us(_time(both, share, max_n, time.thread_time_ns))
+    return result
+
+
+def _time(
+    fn: Callable[[], Any],
+    budget_s: float,
+    max_n: int,
+    clock: Callable[[], int] = time.perf_counter_ns,
+) -> list[int]:
+    """Times [ns] of ``fn()`` by ``clock``, as many as ``budget_s`` allows (at most ``max_n``)."""
+    fn()  # warm: caches, the compiled validator
+    samples: list[int] = []
+    end = time.perf_counter() + budget_s
+    while len(samples) < max_n and time.perf_counter() < end:
+        t0 = clock()
+        fn()
+        samples.append(clock() - t0)
+    return samples
 
 
 # -- the peer process -------------------------------------------------------------------------
@@ -145,9 +152,20 @@ async def _publish(bus: Bus, stream: str, seconds: float, points: int) -> None:
     rate = Rate(MonotonicClock(), hz)
     for _ in range(int(hz * seconds)):
         await rate.tick()
-        # messages are immutable: a shallow copy with the new header (the arrays are shared)
-        pub.put(msg.model_copy(update={"header": Header(stamp_ns=time.monotonic_ns())}))
+        _put_stamped(pub, msg)
     await asyncio.sleep(0.3)
+
+
+def _put_stamped(pub: Publisher[Any], msg: Message) -> None:
+    """What ``pub.put(msg)`` does, with ``header.stamp_ns`` set on the wire as ``put`` sets
+    ``header.seq``: the clock is read as ``put`` starts (a message built for each put, by
+    pydantic's ``model_copy``, would add its building to the hop)."""
+    stamp_ns = time.monotonic_ns()
+    body = encode_dict(msg)
+    body["header"]["stamp_ns"] = stamp_ns
+    body["header"]["seq"] = pub.seq
+    pub.seq += 1
+    pub.put_bytes(pack(body))
 
 
 async def _publish_raw(bus: Bus, seconds: float) -> None:
@@ -313,10 +331,11 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     stream_s = max(1.0, (args.seconds - 4.0) / 3)
+    keep_large_blocks()  # as every process that opens a Bus does
     progress("bench bus: codec timings")
     codec = {
-        "ArmState": time_codec(arm_state(), 0.4),
-        f"CableCloud[{args.points}]": time_codec(cable_cloud(args.points), 0.8, max_n=2000),
+        "ArmState": time_codec(arm_state(), 0.6),
+        f"CableCloud[{args.points}]": time_codec(cable_cloud(args.points), 1.2, max_n=2000),
     }
     bus = asyncio.run(measure_bus(stream_s, args.points))
     result = {

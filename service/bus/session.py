@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 import zenoh
 
 from schemas.base import Message
+from service.bus.allocator import keep_large_blocks
 from service.bus.config import BusConfig
 from service.bus.errors import BusClosed, BusConfigError
 from service.bus.health import Health
@@ -55,6 +56,7 @@ class Bus:
         if config.backend == "memory":
             return MemoryBus.open(config, robot, clock)
         conf = zenoh_config(config)
+        keep_large_blocks()  # a payload-sized buffer per message: from the heap, not mmap
         try:
             session = zenoh.open(conf)
         except zenoh.ZError as e:

@@ -160,7 +160,7 @@ class Subscription(_Receiver[M]):
         self.drops = 0
         self.arrived_ns: int | None = None
         self._queue: collections.deque[tuple[M, int]] = collections.deque(maxlen=maxsize)
-        self._waiter: asyncio.Future[None] | None = None
+        self._waiters: list[asyncio.Future[None]] = []  # one per waiting recv()
 
     def _deliver(self, msg: M, arrived_ns: int) -> None:
         if self._closed:
@@ -172,9 +172,10 @@ class Subscription(_Receiver[M]):
         self._wake()
 
     def _wake(self) -> None:
-        w, self._waiter = self._waiter, None
-        if w is not None and not w.done():
-            w.set_result(None)
+        waiters, self._waiters = self._waiters, []
+        for w in waiters:
+            if not w.done():
+                w.set_result(None)
 
     _wake_closed = _wake
 
@@ -195,9 +196,16 @@ class Subscription(_Receiver[M]):
         while not self._queue:
             if self._closed:
                 raise BusClosed(f"subscription {self.key} is closed")
-            if self._waiter is None or self._waiter.done():
-                self._waiter = self._loop.create_future()
-            await asyncio.shield(self._waiter)
+            # a future of its own (no shield: one loop iteration less per message), so that
+            # a cancelled recv() cancels no other
+            fut = self._loop.create_future()
+            self._waiters.append(fut)
+            try:
+                await fut
+            except BaseException:
+                if fut in self._waiters:  # not taken by _wake
+                    self._waiters.remove(fut)
+                raise
         return self._pop()
 
     def __aiter__(self) -> Subscription[M]:
