@@ -2,11 +2,10 @@
 
 The Zenoh callback runs on a Zenoh-python thread: it copies the payload, decodes it there (so the
 event loop never pays for decoding) and puts the message in the receiver's inbox. The loop is
-woken (``loop.call_soon_threadsafe``) before the decode, so that its wake-up overlaps the
-decode, and only when no drain is pending: a burst that arrives while the loop is busy costs
-one wake-up, and the loop drains the whole inbox in one call. The callback never blocks and
-never calls Zenoh. On the loop, a bounded deque keeps the newest ``maxsize`` messages (the
-oldest is dropped and counted). A payload that does not
+woken (``loop.call_soon_threadsafe``) only when the inbox goes from empty to non-empty: a burst
+that arrives while the loop is busy costs one wake-up, and the loop drains the whole inbox in
+one call. The callback never blocks and never calls Zenoh. On the loop, a bounded deque keeps
+the newest ``maxsize`` messages (the oldest is dropped and counted). A payload that does not
 decode is dropped, counted (``errors``) and logged with the key and the reason, the first time
 and then at most once per 5 s per key; it never reaches the consumer.
 """
@@ -67,14 +66,7 @@ class _Receiver(Generic[M]):
             log.exception("subscription %s: unexpected error in the Zenoh callback", self.key)
 
     def on_payload(self, data: bytes) -> None:
-        """Any thread: decode ``data`` and hand the message to the loop (bad ones counted).
-
-        The loop is woken before decoding: its wake-up (the self-pipe, the thread scheduled,
-        the GIL awaited) then overlaps the decode instead of following it; the GIL keeps the
-        drain waiting until this callback returns. Checked again after the append: a drain
-        that ran in between found the inbox empty and needs a second wake."""
-        if not self._wake_pending:
-            self._schedule_drain()
+        """Any thread: decode ``data`` and hand the message to the loop (bad ones counted)."""
         try:
             msg = decode(data, self.schema, self.key)
         except DecodeError as e:
@@ -83,14 +75,11 @@ class _Receiver(Generic[M]):
             return
         self._inbox.append((msg, self._clock.now_ns()))
         if not self._wake_pending:
-            self._schedule_drain()
-
-    def _schedule_drain(self) -> None:
-        self._wake_pending = True
-        try:
-            self._loop.call_soon_threadsafe(self._drain)
-        except RuntimeError:
-            pass  # the event loop is closed: the process is shutting down
+            self._wake_pending = True
+            try:
+                self._loop.call_soon_threadsafe(self._drain)
+            except RuntimeError:
+                pass  # the event loop is closed: the process is shutting down
 
     def _drain(self) -> None:
         """Loop: deliver everything in the inbox (flag first: a message appended meanwhile
