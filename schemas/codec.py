@@ -119,7 +119,8 @@ def _enc_hook(obj: Any) -> Any:
     if type(obj) is _BigArray:  # not at the top level of the map: packed by the encoder
         return obj.ext()
     if isinstance(obj, np.ndarray):
-        return _pack_array(obj)
+        packed = _pack_array(obj)
+        return packed.ext() if type(packed) is _BigArray else packed
     if isinstance(obj, np.generic):
         return obj.item()
     raise TypeError(f"cannot encode {type(obj).__name__}")

@@ -384,3 +384,19 @@ async def test_an_on_demand_publisher_uses_zenoh_only_for_other_sessions_that_su
     pub.put(status(20))
     assert counting.puts == puts
     await settle(lambda: local.received == local_before + 6)
+
+
+async def test_a_cancelled_recv_leaves_the_other_waiting_recv_its_message(pair) -> None:
+    a, b = pair
+    pub = a.publisher("s", TaskStatus, block=True)
+    sub = b.subscribe("s", TaskStatus, maxsize=8)
+    await linked(pub, sub)
+    first = asyncio.ensure_future(sub.recv())
+    second = asyncio.ensure_future(sub.recv())
+    await asyncio.sleep(0.02)  # both wait
+    first.cancel()
+    pub.put(status(7))
+    got = await asyncio.wait_for(second, 5)
+    assert got.task_id == 7 and first.cancelled()
+    pub.put(status(8))  # and the next recv still gets the next one
+    assert (await asyncio.wait_for(sub.recv(), 5)).task_id == 8

@@ -17,9 +17,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from message_strategies import models, same
 
+from schemas import codec
 from schemas.base import Header, Message
 from schemas.codec import NDARRAY_EXT, DecodeError, decode, decode_any, encode, encode_dict, pack
-from schemas.messages import ALL_MESSAGES, CableCloud, TaskRequest, TaskStatus
+from schemas.messages import (
+    ALL_MESSAGES,
+    CableCloud,
+    CableModel,
+    CameraFrame,
+    CameraIntrinsics,
+    TaskRequest,
+    TaskStatus,
+)
 
 KEY = "cableplug/test/k"
 
@@ -261,3 +270,58 @@ def test_decode_any_without_copies_gives_read_only_views_of_the_same_values() ->
     assert same(view, decode_any(wire, KEY))
     with pytest.raises(DecodeError, match="needs 240000 bytes"):
         decode_any(tampered(points_m=ext("<f4", (20_000, 3), b"\0" * 12)), KEY, copy=False)
+
+
+def _model_dump_bytes(msg: Message) -> bytes:
+    want = {"schema": msg.SCHEMA, "version": msg.VERSION, **msg.model_dump(mode="python")}
+    return msgpack.packb(want, default=codec._default, use_bin_type=True, datetime=False)
+
+
+def test_several_large_arrays_and_long_maps_are_spliced_to_msgpack_s_bytes() -> None:
+    rng = np.random.default_rng(3)
+    h, w = 120, 160  # color 57.6 kB and depth 76.8 kB: both spliced, a short run between
+    frame = CameraFrame(
+        header=Header(stamp_ns=4, frame_id="wrist_optical"),
+        camera="wrist",
+        intrinsics=CameraIntrinsics(width=w, height=h, fx=100.0, fy=100.0, cx=80.0, cy=60.0),
+        T_world_camera=np.eye(4),
+        color=rng.integers(0, 255, (h, w, 3), dtype=np.uint8),
+        depth_m=rng.random((h, w), dtype=np.float32),
+    )
+    samples = rng.random((20_000, 3))  # 18 entries: map 16, runs of 9 and 7 around the array
+    model = CableModel(
+        header=Header(stamp_ns=5),
+        valid=True,
+        cloud_stamp_ns=4,
+        samples_m=samples,
+        arc_lengths_m=np.linspace(0.0, 1.0, 20_000),
+    )
+    for msg in (frame, model):
+        wire = encode(msg)
+        assert wire == _model_dump_bytes(msg)
+        assert same(decode(wire, type(msg), KEY), msg)
+    body = encode_dict(model)
+    body.update({f"k{i:02d}": i for i in range(20)})  # a run of 20 items after the arrays
+    want = msgpack.unpackb(encode(model), raw=False)
+    want.update({f"k{i:02d}": i for i in range(20)})
+    assert pack(body) == msgpack.packb(want, use_bin_type=True)
+
+
+@pytest.mark.parametrize("n", [6, 20_000])
+def test_decoded_arrays_are_writable_and_share_nothing_with_the_payload(n: int) -> None:
+    msg = cloud(n)
+    wire = bytearray(encode(msg))  # a caller's buffer, changed after the decode
+    a, b = decode(wire, CableCloud, KEY), decode(memoryview(wire), CableCloud, KEY)
+    wire[-12:] = bytes(12)  # the last point, zeroed in the caller's buffer
+    assert np.array_equal(a.points_m, msg.points_m) and np.array_equal(b.points_m, msg.points_m)
+    assert a.points_m.flags.writeable and a.points_m.flags.c_contiguous
+    a.points_m[0, 0] = -1.0  # changes that message only
+    assert b.points_m[0, 0] == msg.points_m[0, 0]
+
+
+def test_a_view_decode_of_a_caller_s_buffer_does_not_follow_its_changes() -> None:
+    msg = cloud(20_000)
+    wire = bytearray(encode(msg))
+    view = decode_any(wire, KEY, copy=False)
+    wire[-12:] = bytes(12)
+    assert np.array_equal(view.points_m, msg.points_m) and not view.points_m.flags.writeable

@@ -273,3 +273,47 @@ def test_the_dumper_packs_to_the_bytes_of_model_dump(
     want = {"schema": cls.SCHEMA, "version": cls.VERSION, **msg.model_dump(mode="python")}
     packed = msgpack.packb(want, default=codec._default, use_bin_type=True, datetime=False)
     assert encode(msg) == packed
+
+
+SMALL_ARRAYS = [
+    np.linspace(0.1, 0.6, 6),  # valid
+    np.full(6, np.finfo(np.float64).max),  # valid: its sum overflows, its values are finite
+    np.zeros(6, np.float32),
+    np.zeros(6, np.int64),
+    np.zeros(6, ">f8"),  # valid: encoded little-endian
+    np.zeros(5),
+    np.zeros(7),
+    np.zeros((6, 1)),
+    np.zeros((2, 3)),
+    np.zeros(0),
+    *[np.where(np.arange(6) == i, bad, 0.0) for i in (0, 5) for bad in (np.nan, np.inf, -np.inf)],
+    [0.0] * 6,
+    0.0,
+]
+
+
+@pytest.mark.parametrize("field", ["position_rad", "velocity_radps", "command_radps"])
+def test_a_joint_vector_checked_inline_gets_the_pydantic_verdict(field: str) -> None:
+    state = ArmState(
+        header=Header(stamp_ns=1),
+        position_rad=np.zeros(6),
+        velocity_radps=np.zeros(6),
+        command_radps=np.zeros(6),
+        T_world_ee=Pose(position_m=(0.0, 0.0, 0.0), quat_xyzw=(0.0, 0.0, 0.0, 1.0)),
+        gripper={"closed": False, "holding": False, "moving": False},
+    )
+    accepted = 0
+    for value in SMALL_ARRAYS:
+        body = wire_body(state)
+        body[field] = value
+        wire = msgpack.packb(body, default=codec._default, use_bin_type=True)
+        fast, slow = verdicts(wire, ArmState)
+        agree(fast, slow)
+        if isinstance(slow, DecodeError):
+            with pytest.raises(DecodeError) as err:
+                decode(wire, ArmState, KEY)
+            assert err.value.reason == slow.reason
+        elif not isinstance(fast, Reject):
+            accepted += 1
+            assert np.array_equal(getattr(fast, field), value)
+    assert accepted == 3  # the three valid vectors took the fast path
