@@ -363,8 +363,8 @@ def schema_named(name: str) -> type[Message] | None:
 
 def decode_any(data: bytes, key: str = "", *, copy: bool = True) -> Message:
     """The message in ``data``, of whichever schema its ``"schema"`` entry names. With
-    ``copy=False`` its arrays are read-only views on the decoded payload (for a reader that
-    only looks at them: no copy of a camera frame's pixels)."""
+    ``copy=False`` its arrays are read-only views on ``data`` (for a reader that only looks at
+    them: a camera frame's pixels are not copied)."""
     body = _unpack(data, key, copy)
     name = body.get("schema")
     schema = schema_named(name) if isinstance(name, str) else None

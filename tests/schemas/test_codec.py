@@ -325,3 +325,12 @@ def test_a_view_decode_of_a_caller_s_buffer_does_not_follow_its_changes() -> Non
     view = decode_any(wire, KEY, copy=False)
     wire[-12:] = bytes(12)
     assert np.array_equal(view.points_m, msg.points_m) and not view.points_m.flags.writeable
+
+
+def test_a_large_payload_decoded_without_copies_shares_its_bytes() -> None:
+    msg = cloud(40_000)
+    wire = encode(msg)
+    view = decode_any(wire, KEY, copy=False)
+    assert np.shares_memory(view.points_m, np.frombuffer(wire, np.uint8))
+    assert not view.points_m.flags.writeable
+    assert same(view, decode_any(wire, KEY))
