@@ -23,6 +23,7 @@ builds the wire map with the class's compiled dumper (what ``model_dump`` gives)
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 import threading
@@ -105,13 +106,30 @@ def _pack_array(arr: np.ndarray) -> msgspec.msgpack.Ext | _BigArray:
                 f"cannot encode an array of dtype {arr.dtype}: "
                 f"expected one of {sorted(WIRE_DTYPES)}"
             )
-        head = bytes([len(dtype)]) + dtype.encode() + bytes([arr.ndim])
-        head += struct.pack(f"<{arr.ndim}Q", *arr.shape)
+        head = _head(dtype, arr.shape)
         _remember(_HEADS, key, head)
     if arr.nbytes < _SMALL_BYTES:
         return _Ext(NDARRAY_EXT, head + arr.tobytes())
     big = _BigArray(head, np.ascontiguousarray(arr).data.cast("B"))
     return big if arr.nbytes >= _SPLICE_BYTES else big.ext()
+
+
+def _head(dtype: str, shape: tuple[int, ...]) -> bytes:
+    """The ext header of an array: dtype string, ndim, shape."""
+    return (
+        bytes([len(dtype)])
+        + dtype.encode()
+        + bytes([len(shape)])
+        + struct.pack(f"<{len(shape)}Q", *shape)
+    )
+
+
+def _fixed(dtype: np.dtype, shape: tuple[int, ...]) -> tuple[Any, bytes] | None:
+    """How the compiled dumper packs an array of exactly ``dtype`` and ``shape`` inline (its
+    bytes as they are: only a little-endian or single-byte dtype of the wire)."""
+    if dtype.str not in WIRE_DTYPES or (dtype.byteorder == "=" and not _LITTLE):
+        return None
+    return functools.partial(_Ext, NDARRAY_EXT), _head(dtype.str, shape)
 
 
 def _enc_hook(obj: Any) -> Any:
@@ -194,7 +212,7 @@ def encode_dict(msg: Message) -> dict[str, Any]:
     dump = _DUMPS.get(cls)
     if dump is None:
         envelope = (("schema", cls.SCHEMA), ("version", cls.VERSION))
-        dump = _DUMPS[cls] = dumper(cls, _pack_array, envelope)
+        dump = _DUMPS[cls] = dumper(cls, _pack_array, envelope, _fixed)
     return dump(msg)
 
 

@@ -562,14 +562,27 @@ def _dump_any(v: Any, pack_array: Convert) -> Any:
     return v
 
 
+FixedPacker = Callable[[np.dtype, tuple[int, ...]], tuple[Callable[[bytes], Any], bytes] | None]
+"""fixed(dtype, shape) -> (make, head): an array of exactly that dtype and shape packs as
+``make(head + arr.tobytes())``; None when it cannot (the array then goes to ``pack_array``)."""
+
+
 @functools.cache
 def dumper(
-    cls: type[BaseModel], pack_array: Convert, envelope: tuple[tuple[str, Any], ...] = ()
+    cls: type[BaseModel],
+    pack_array: Convert,
+    envelope: tuple[tuple[str, Any], ...] = (),
+    fixed: FixedPacker | None = None,
 ) -> Callable[[BaseModel], dict[str, Any]]:
     """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed, the
     ``envelope``'s items first: one generated function per class, nested models of their
-    declared class dumped inline."""
-    env: dict[str, Any] = {"ndarray": np.ndarray, "pa": pack_array, "dump_any": _dump_any}
+    declared class dumped inline, small fixed-shape arrays packed inline by ``fixed``."""
+    env: dict[str, Any] = {
+        "ndarray": np.ndarray,
+        "pa": pack_array,
+        "dump_any": _dump_any,
+        "FIXED": fixed,
+    }
     lead = []
     for k, (name, value) in enumerate(envelope):
         env[f"E{k}"] = value
@@ -615,7 +628,21 @@ def _dump_field_code(
     n: list[int],
 ) -> str:
     if any(isinstance(m, ArraySpec) for m in meta):
-        return f"(pa({value}) if type({value}) is ndarray else {value})"
+        packed = f"(pa({value}) if type({value}) is ndarray else {value})"
+        spec = meta[0] if len(meta) == 1 else None
+        if spec is None or None in spec.shape or math.prod(spec.shape) > 16:
+            return packed
+        how = env["FIXED"](spec.dtype, spec.shape) if env["FIXED"] is not None else None
+        if how is None:
+            return packed
+        n[0] += 1
+        k = n[0]
+        env[f"X{k}"], env[f"H{k}"] = how
+        env[f"T{k}"], env[f"S{k}"] = spec.dtype, spec.shape
+        return (
+            f"(X{k}(H{k} + {value}.tobytes()) if type({value}) is ndarray and "
+            f"{value}.dtype is T{k} and {value}.shape == S{k} else {packed})"
+        )
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is typing.Annotated:
         return _dump_field_code(args[0], (*meta, *args[1:]), value, lines, env, ind, n)
