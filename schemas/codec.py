@@ -18,7 +18,9 @@ its pydantic model (bounds, lengths, NaN, extra and missing fields). Whatever is
 The hot path: a valid message is checked and built by its class's compiled validator
 (:mod:`schemas.compiled`, the same checks without pydantic's machinery); a map that validator
 refuses goes through the pydantic path above, which gives the verdict and the reason. Encoding
-builds the wire map with the class's compiled dumper (what ``model_dump`` gives).
+builds the wire map with the class's compiled dumper (what ``model_dump`` gives). msgspec
+encodes and decodes the msgpack (its ext hook sees an array's bytes as a view on the payload:
+one copy into the decoded array, or none for read-only views).
 """
 
 from __future__ import annotations
