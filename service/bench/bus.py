@@ -4,11 +4,12 @@
 at 30 Hz, and (c) raw zenoh-python: the same ArmState bytes at 100 Hz on the same two sessions,
 taken in Zenoh's callback (what Zenoh itself costs). A peer process (started with
 ``subprocess``; it opens its Zenoh session after it starts) publishes each stream with
-``header.stamp_ns`` (raw: 8 leading bytes, then the sequence number) = CLOCK_MONOTONIC just
-before ``put``; this process subscribes through the Bus and takes the latency when the consumer
-coroutine gets the message, so a figure includes encode, Zenoh, decode (on the Zenoh thread)
-and the hand-over to the event loop: what a node sees. ``Subscription.arrived_ns`` splits it
-into put -> decoded (encode, Zenoh, decode) and the hand-over. CLOCK_MONOTONIC is one clock for
+``header.stamp_ns`` (raw: 8 leading bytes, then the sequence number) = CLOCK_MONOTONIC as
+``put`` starts, set on the wire as ``put`` sets ``header.seq``; this process subscribes
+through the Bus and takes the latency when the consumer coroutine gets the message, so a
+figure includes encode, Zenoh, decode (on the Zenoh thread) and the hand-over to the event
+loop: what a node sees. ``Subscription.arrived_ns`` splits it into put -> decoded (encode,
+Zenoh, decode) and the hand-over. CLOCK_MONOTONIC is one clock for
 every process of a host.
 """
 
