@@ -484,11 +484,12 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
         return _model_code(tp, var, var, env, f"{var}_")
     env[f"c_{var}"] = _convert(tp, meta)
     spec = meta[0] if len(meta) == 1 and isinstance(meta[0], ArraySpec) else None
-    if spec is not None and None not in spec.shape and math.prod(spec.shape) <= 16:
+    size = _small_size(spec)
+    if spec is not None and size is not None:
         # a small array of fixed shape (joint vectors): its checks inline; anything else
         # (another dtype or shape, NaN, not an array) by the converter, which refuses it
         env[f"dt_{var}"], env[f"sh_{var}"] = spec.dtype, spec.shape
-        finite = spec.finite and spec.dtype.kind == "f" and math.prod(spec.shape) > 0
+        finite = spec.finite and spec.dtype.kind == "f" and size > 0
         flat = ".tolist()" if len(spec.shape) == 1 else ".ravel().tolist()"
         return [
             f"if not (type({var}) is ndarray and {var}.dtype is dt_{var} "
@@ -509,6 +510,16 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
             f"    {var} = c_{var}({var})",
         ]
     return [f"{var} = c_{var}({var})"]
+
+
+def _small_size(spec: ArraySpec | None) -> int | None:
+    """The element count of an array field of fixed shape and at most 16 elements, else None."""
+    if spec is None:
+        return None
+    sizes = [n for n in spec.shape if n is not None]
+    if len(sizes) != len(spec.shape) or math.prod(sizes) > 16:
+        return None
+    return math.prod(sizes)
 
 
 _OPS = {at.Ge: (">=", "ge"), at.Gt: (">", "gt"), at.Le: ("<=", "le"), at.Lt: ("<", "lt")}
@@ -629,10 +640,10 @@ def _dump_field_code(
 ) -> str:
     if any(isinstance(m, ArraySpec) for m in meta):
         packed = f"(pa({value}) if type({value}) is ndarray else {value})"
-        spec = meta[0] if len(meta) == 1 else None
-        if spec is None or None in spec.shape or math.prod(spec.shape) > 16:
-            return packed
-        how = env["FIXED"](spec.dtype, spec.shape) if env["FIXED"] is not None else None
+        spec: ArraySpec = meta[0]
+        how = None
+        if len(meta) == 1 and _small_size(spec) is not None and env["FIXED"] is not None:
+            how = env["FIXED"](spec.dtype, spec.shape)
         if how is None:
             return packed
         n[0] += 1
