@@ -368,6 +368,7 @@ def _compile(cls: type[BaseModel]) -> Callable[[dict[str, Any]], Any]:
         "isfinite": _isfinite,
         "setattr": _setattr,
         "MAXI": _MAX_EXACT_INT,
+        "ndarray": np.ndarray,
     }
     lines = ["def check(body):"]
     lines += ["    " + ln for ln in _model_code(cls, "body", "obj", env, "")]
@@ -390,6 +391,9 @@ def _model_code(cls: type[BaseModel], src: str, dst: str, env: dict[str, Any], p
     # mode="after" model validators (self -> self) run on the built instance, as pydantic does
     model_checks = [d.func for d in cls.__pydantic_decorators__.model_validators.values()]
     env[f"{p}cls"], env[f"{p}MV"] = cls, model_checks
+    # required fields are read in one try (free when nothing is missing); optional ones are
+    # counted, so that a key that is no field shows as a count that is not the map's length
+    required: list[str] = []
     lines = [f"if type({src}) is not dict:", "    raise R", f"{p}n = 0"]
     names = []
     for i, (name, f) in enumerate(cls.model_fields.items()):
@@ -397,21 +401,25 @@ def _model_code(cls: type[BaseModel], src: str, dst: str, env: dict[str, Any], p
             raise Unsupported(f"{cls.__name__}.{name}: alias")
         var = f"{p}f{i}"
         names.append((name, var))
+        code = _field_code(f, var, env, validators.pop(name, []))
+        if f.default is PydanticUndefined and f.default_factory is None:
+            required.append(f"{var} = {src}[{name!r}]")
+            lines += code
+            continue
         lines.append(f"{var} = {src}.get({name!r}, M)")
         lines.append(f"if {var} is not M:")
         lines.append(f"    {p}n += 1")
-        lines += ["    " + ln for ln in _field_code(f, var, env, validators.pop(name, []))]
-        if f.default is PydanticUndefined and f.default_factory is None:
-            lines += ["else:", "    raise R"]
-        else:
-            default, factory = _default(f)
-            env[f"{p}d{i}"] = default if factory is None else factory
-            lines += ["else:", f"    {var} = {p}d{i}" + ("()" if factory else "")]
+        lines += ["    " + ln for ln in code]
+        default, factory = _default(f)
+        env[f"{p}d{i}"] = default if factory is None else factory
+        lines += ["else:", f"    {var} = {p}d{i}" + ("()" if factory else "")]
     if validators:
         raise Unsupported(f"{cls.__name__}: validators of unknown fields {sorted(validators)}")
+    if required:
+        lines[3:3] = ["try:", *("    " + r for r in required), "except KeyError:", "    raise R"]
     values = ", ".join(f"{name!r}: {var}" for name, var in names)
     lines += [
-        f"if {p}n != len({src}):",
+        f"if {p}n + {len(required)} != len({src}):",
         "    raise R",  # a key that is not a field
         f"{p}fs = set({src})",
         f"{dst} = new({p}cls)",
@@ -475,6 +483,21 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
     if isinstance(tp, type) and issubclass(tp, BaseModel) and not meta:
         return _model_code(tp, var, var, env, f"{var}_")
     env[f"c_{var}"] = _convert(tp, meta)
+    spec = meta[0] if len(meta) == 1 and isinstance(meta[0], ArraySpec) else None
+    size = _small_size(spec)
+    if spec is not None and size is not None:
+        # a small array of fixed shape (joint vectors): its checks inline; anything else
+        # (another dtype or shape, NaN, not an array) by the converter, which refuses it
+        env[f"dt_{var}"], env[f"sh_{var}"] = spec.dtype, spec.shape
+        finite = spec.finite and spec.dtype.kind == "f" and size > 0
+        flat = ".tolist()" if len(spec.shape) == 1 else ".ravel().tolist()"
+        return [
+            f"if not (type({var}) is ndarray and {var}.dtype is dt_{var} "
+            f"and {var}.shape == sh_{var}"
+            + (f" and isfinite(sum({var}{flat}))" if finite else "")
+            + "):",
+            f"    {var} = c_{var}({var})",
+        ]
     if origin is tuple and 0 < len(args) <= 4 and all(a is float for a in args) and not meta:
         # the common case (positions, quaternions) inline; ints, NaN, ... by the converter
         items = [f"{var}[{k}]" for k in range(len(args))]
@@ -487,6 +510,16 @@ def _inline(tp: Any, meta: tuple[Any, ...], var: str, env: dict[str, Any]) -> li
             f"    {var} = c_{var}({var})",
         ]
     return [f"{var} = c_{var}({var})"]
+
+
+def _small_size(spec: ArraySpec | None) -> int | None:
+    """The element count of an array field of fixed shape and at most 16 elements, else None."""
+    if spec is None:
+        return None
+    sizes = [n for n in spec.shape if n is not None]
+    if len(sizes) != len(spec.shape) or math.prod(sizes) > 16:
+        return None
+    return math.prod(sizes)
 
 
 _OPS = {at.Ge: (">=", "ge"), at.Gt: (">", "gt"), at.Le: ("<=", "le"), at.Lt: ("<", "lt")}
@@ -540,28 +573,55 @@ def _dump_any(v: Any, pack_array: Convert) -> Any:
     return v
 
 
+FixedPacker = Callable[[np.dtype, tuple[int, ...]], tuple[Callable[[bytes], Any], bytes] | None]
+"""fixed(dtype, shape) -> (make, head): an array of exactly that dtype and shape packs as
+``make(head + arr.tobytes())``; None when it cannot (the array then goes to ``pack_array``)."""
+
+
 @functools.cache
-def dumper(cls: type[BaseModel], pack_array: Convert) -> Callable[[BaseModel], dict[str, Any]]:
-    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed: one
-    generated function per class, nested models of their declared class dumped inline."""
-    env: dict[str, Any] = {"ndarray": np.ndarray, "pa": pack_array, "dump_any": _dump_any}
+def dumper(
+    cls: type[BaseModel],
+    pack_array: Convert,
+    envelope: tuple[tuple[str, Any], ...] = (),
+    fixed: FixedPacker | None = None,
+) -> Callable[[BaseModel], dict[str, Any]]:
+    """``dump(instance) -> map`` as ``model_dump(mode="python")`` gives it, arrays packed, the
+    ``envelope``'s items first: one generated function per class, nested models of their
+    declared class dumped inline, small fixed-shape arrays packed inline by ``fixed``."""
+    env: dict[str, Any] = {
+        "ndarray": np.ndarray,
+        "pa": pack_array,
+        "dump_any": _dump_any,
+        "FIXED": fixed,
+    }
+    lead = []
+    for k, (name, value) in enumerate(envelope):
+        env[f"E{k}"] = value
+        lead.append(f"{name!r}: E{k}")
     lines = ["def dump(m):"]
-    out = _dump_model_code(cls, "m", lines, env, "    ", [0])
+    out = _dump_model_code(cls, "m", lines, env, "    ", [0], lead)
     lines.append(f"    return {out}")
     exec("\n".join(lines), env)  # noqa: S102 (generated from the model's own field list)
     return env["dump"]
 
 
 def _dump_model_code(
-    cls: type[BaseModel], var: str, lines: list[str], env: dict[str, Any], ind: str, n: list[int]
+    cls: type[BaseModel],
+    var: str,
+    lines: list[str],
+    env: dict[str, Any],
+    ind: str,
+    n: list[int],
+    lead: list[str] | None = None,
 ) -> str:
     """Statements (appended to ``lines``) that dump the instance in ``var``; returns the
-    expression of its map. Nested models of exactly their declared class are inlined; another
-    class (a subclass) goes by its runtime type, as :func:`_dump_any` does."""
+    expression of its map (``lead``'s items first). Nested models of exactly their declared
+    class are inlined; another class (a subclass) goes by its runtime type, as
+    :func:`_dump_any` does."""
     n[0] += 1
     d = f"d{n[0]}"
     lines.append(f"{ind}{d} = {var}.__dict__")
-    items = []
+    items = list(lead or ())
     for name, f in cls.model_fields.items():
         value = f"{d}[{name!r}]"
         expr = _dump_field_code(f.annotation, tuple(f.metadata), value, lines, env, ind, n)
@@ -579,7 +639,21 @@ def _dump_field_code(
     n: list[int],
 ) -> str:
     if any(isinstance(m, ArraySpec) for m in meta):
-        return f"(pa({value}) if type({value}) is ndarray else {value})"
+        packed = f"(pa({value}) if type({value}) is ndarray else {value})"
+        spec: ArraySpec = meta[0]
+        how = None
+        if len(meta) == 1 and _small_size(spec) is not None and env["FIXED"] is not None:
+            how = env["FIXED"](spec.dtype, spec.shape)
+        if how is None:
+            return packed
+        n[0] += 1
+        k = n[0]
+        env[f"X{k}"], env[f"H{k}"] = how
+        env[f"T{k}"], env[f"S{k}"] = spec.dtype, spec.shape
+        return (
+            f"(X{k}(H{k} + {value}.tobytes()) if type({value}) is ndarray and "
+            f"{value}.dtype is T{k} and {value}.shape == S{k} else {packed})"
+        )
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is typing.Annotated:
         return _dump_field_code(args[0], (*meta, *args[1:]), value, lines, env, ind, n)

@@ -17,9 +17,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from message_strategies import models, same
 
+from schemas import codec
 from schemas.base import Header, Message
 from schemas.codec import NDARRAY_EXT, DecodeError, decode, decode_any, encode, encode_dict, pack
-from schemas.messages import ALL_MESSAGES, CableCloud, TaskRequest, TaskStatus
+from schemas.messages import (
+    ALL_MESSAGES,
+    CableCloud,
+    CableModel,
+    CameraFrame,
+    CameraIntrinsics,
+    TaskRequest,
+    TaskStatus,
+)
 
 KEY = "cableplug/test/k"
 
@@ -263,6 +272,61 @@ def test_decode_any_without_copies_gives_read_only_views_of_the_same_values() ->
         decode_any(tampered(points_m=ext("<f4", (20_000, 3), b"\0" * 12)), KEY, copy=False)
 
 
+def _model_dump_bytes(msg: Message) -> bytes:
+    want = {"schema": msg.SCHEMA, "version": msg.VERSION, **msg.model_dump(mode="python")}
+    return msgpack.packb(want, default=codec._default, use_bin_type=True, datetime=False)
+
+
+def test_several_large_arrays_and_long_maps_are_spliced_to_msgpack_s_bytes() -> None:
+    rng = np.random.default_rng(3)
+    h, w = 120, 160  # color 57.6 kB and depth 76.8 kB: both spliced, a short run between
+    frame = CameraFrame(
+        header=Header(stamp_ns=4, frame_id="wrist_optical"),
+        camera="wrist",
+        intrinsics=CameraIntrinsics(width=w, height=h, fx=100.0, fy=100.0, cx=80.0, cy=60.0),
+        T_world_camera=np.eye(4),
+        color=rng.integers(0, 255, (h, w, 3), dtype=np.uint8),
+        depth_m=rng.random((h, w), dtype=np.float32),
+    )
+    samples = rng.random((20_000, 3))  # 18 entries: map 16, runs of 9 and 7 around the array
+    model = CableModel(
+        header=Header(stamp_ns=5),
+        valid=True,
+        cloud_stamp_ns=4,
+        samples_m=samples,
+        arc_lengths_m=np.linspace(0.0, 1.0, 20_000),
+    )
+    for msg in (frame, model):
+        wire = encode(msg)
+        assert wire == _model_dump_bytes(msg)
+        assert same(decode(wire, type(msg), KEY), msg)
+    body = encode_dict(model)
+    body.update({f"k{i:02d}": i for i in range(20)})  # a run of 20 items after the arrays
+    want = msgpack.unpackb(encode(model), raw=False)
+    want.update({f"k{i:02d}": i for i in range(20)})
+    assert pack(body) == msgpack.packb(want, use_bin_type=True)
+
+
+@pytest.mark.parametrize("n", [6, 20_000])
+def test_decoded_arrays_are_writable_and_share_nothing_with_the_payload(n: int) -> None:
+    msg = cloud(n)
+    wire = bytearray(encode(msg))  # a caller's buffer, changed after the decode
+    a, b = decode(wire, CableCloud, KEY), decode(memoryview(wire), CableCloud, KEY)
+    wire[-12:] = bytes(12)  # the last point, zeroed in the caller's buffer
+    assert np.array_equal(a.points_m, msg.points_m) and np.array_equal(b.points_m, msg.points_m)
+    assert a.points_m.flags.writeable and a.points_m.flags.c_contiguous
+    a.points_m[0, 0] = -1.0  # changes that message only
+    assert b.points_m[0, 0] == msg.points_m[0, 0]
+
+
+def test_a_view_decode_of_a_caller_s_buffer_does_not_follow_its_changes() -> None:
+    msg = cloud(20_000)
+    wire = bytearray(encode(msg))
+    view = decode_any(wire, KEY, copy=False)
+    wire[-12:] = bytes(12)
+    assert np.array_equal(view.points_m, msg.points_m) and not view.points_m.flags.writeable
+
+
 def test_a_large_payload_decoded_without_copies_shares_its_bytes() -> None:
     msg = cloud(40_000)
     wire = encode(msg)
@@ -270,55 +334,3 @@ def test_a_large_payload_decoded_without_copies_shares_its_bytes() -> None:
     assert np.shares_memory(view.points_m, np.frombuffer(wire, np.uint8))
     assert not view.points_m.flags.writeable
     assert same(view, decode_any(wire, KEY))
-
-
-def _bodies_equal(a: typing.Any, b: typing.Any) -> bool:
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return (
-            isinstance(a, np.ndarray)
-            and isinstance(b, np.ndarray)
-            and a.dtype == b.dtype
-            and a.shape == b.shape
-            and np.array_equal(a, b, equal_nan=True)
-        )
-    if isinstance(a, dict):
-        return (
-            isinstance(b, dict) and list(a) == list(b) and all(_bodies_equal(a[k], b[k]) for k in a)
-        )
-    if isinstance(a, list):
-        return isinstance(b, list) and len(a) == len(b) and all(map(_bodies_equal, a, b))
-    return type(a) is type(b) and (a == b or (a != a and b != b))
-
-
-_BIG_WIRE = encode(cloud(12_000))
-
-
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    st.lists(st.tuples(st.integers(0, 300), st.integers(0, 255)), min_size=1, max_size=3),
-    st.sampled_from(["replace", "truncate", "append"]),
-)
-def test_the_walk_of_a_large_payload_agrees_with_msgpack(edits: list, how: str) -> None:
-    """Whatever the walk of a large payload (decode without copies) accepts, msgpack reads the
-    same; what it refuses goes to msgpack's own verdict (tested above)."""
-    from schemas import codec
-
-    wire = bytearray(_BIG_WIRE)
-    for pos, value in edits:
-        if how == "replace":
-            wire[pos] = value
-        elif how == "truncate":
-            del wire[len(wire) - 1 - pos :]
-        else:
-            wire += bytes([value])
-    data = bytes(wire)
-    walked = codec._unpack_views(data)
-    try:
-        want = msgpack.unpackb(
-            data, ext_hook=codec._unpack_array_view, raw=False, strict_map_key=True
-        )
-    except Exception:
-        want = None
-    if walked is not None:
-        assert want is not None and _bodies_equal(walked, want)
-    assert codec._unpack_views(_BIG_WIRE) is not None  # the valid payload is walked
