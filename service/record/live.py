@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 from typing import Any
 
-from service.record.buffers import keep_freed_buffers
+from service.bus.allocator import keep_large_blocks
 from service.record.recorder import Recorder, resolve_path
 
 log = logging.getLogger("cableplug.record")
@@ -36,6 +36,6 @@ def frame_cameras(cfg: Any) -> list[str]:
     but those whose driver reads frames from the bus already."""
     if not cfg.record.camera_frames:
         return []
-    keep_freed_buffers()  # ~2 MB encoded per frame at 30 Hz: buffers reused, not faulted in
+    keep_large_blocks()  # ~2 MB encoded per frame at 30 Hz: buffers reused, not faulted in
     cams = cfg.cameras
     return [n for n in ("wrist", "head") if getattr(cams, n).driver != "bus"]

@@ -37,8 +37,8 @@ import zenoh
 from foxglove import Context, open_mcap
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
+from service.bus.allocator import keep_large_blocks
 from service.bus.ratelog import RateLimitedLog
-from service.record.buffers import keep_freed_buffers
 from service.record.config import RecordConfig, ViewerConfig
 from service.record.keys import check_key_expr
 from service.record.queue import ByteQueue
@@ -136,7 +136,7 @@ class Recorder:
     def start(self) -> Recorder:
         """Open the sinks, start the writer thread, subscribe. Errors (a file that cannot be
         created, a port in use) raise before anything is subscribed."""
-        keep_freed_buffers()  # frame-sized buffers reused, not faulted in again per message
+        keep_large_blocks()  # frame-sized buffers reused, not faulted in again per message
         if self.path is not None:
             self._writer = open_mcap(
                 self.path,

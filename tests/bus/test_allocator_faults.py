@@ -14,9 +14,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 _CHURN = """
 import resource, sys
-from service.record.buffers import keep_freed_buffers
+from service.bus.allocator import keep_large_blocks
 if sys.argv[1] == "keep":
-    assert keep_freed_buffers() and keep_freed_buffers()  # applied, and idempotent
+    assert keep_large_blocks() and keep_large_blocks()  # applied, and idempotent
 n = 2_150_000  # a 640 x 480 RGB-D frame
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
 for i in range(50):  # as the file's chunk: grown frame by frame, written, freed
