@@ -121,19 +121,71 @@ def capsule_hit(da, wd0, dd, wa, c0, length):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+def span_coverage(
+    x_u, lo, hi, a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit, t_front, alpha,
+):  # fmt: skip
+    """Over the pixels [lo, hi) of one row of one capsule: ``t_hit`` the depth of the capsule's
+    first hit (inf: none; `capsule_hit`), ``t_front`` that hit or, on a miss, the depth of the
+    ray's closest approach to the segment, ``alpha`` the pixel's covered fraction (see
+    `draw_capsule_arrays`). Branch-free (selects, not jumps: both
+    sides of each case are computed), so that the compiler vectorises the loop; the values are
+    those of the branching code."""
+    for u in range(lo, hi):
+        xi = x_u[u]
+        da = a0 * xi + abar
+        wd0 = w00 * xi + w0bar
+        dd = xi * xi + e
+        big_a = max(dd - da * da, 1e-12)
+        b = wd0 - wa * da
+        # the first hit: the cylinder, else the sphere of the end its hit lies beyond
+        h = b * b - big_a * (c0 - wa * wa)
+        t = (-b - math.sqrt(max(h, 0.0))) / big_a
+        s = wa + t * da
+        far = s > length
+        wde = wd0 - length * da if far else wd0
+        ce = c0 + length * (length - 2.0 * wa) if far else c0
+        he = wde * wde - dd * ce
+        beyond = (s < 0.0) | far
+        t = (-wde - math.sqrt(max(he, 0.0))) / dd if beyond else t
+        miss = (h < 0.0) | (beyond & (he < 0.0)) | (t <= 0.0)
+        t = np.inf if miss else t
+        # the ray's closest approach to the segment: its distance delta from the axis
+        t_close = -b / big_a
+        s_close = wa + t_close * da
+        w_end = wd0 - length * da if s_close > length else wd0
+        c_end = c0 + length * (length - 2.0 * wa) if s_close > length else c0
+        at_end = (s_close < 0.0) | (s_close > length)
+        delta2_end = r * r - (w_end * w_end - dd * c_end) / dd
+        delta2_mid = r * r - (b * b - big_a * (c0 - wa * wa)) / big_a
+        delta2 = delta2_end if at_end else delta2_mid
+        t_close = -w_end / dd if at_end else t_close
+        delta = math.sqrt(max(delta2, 0.0))
+        tf = t if t < np.inf else t_close
+        half = max(tf, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
+        a = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
+        t_hit[u] = t
+        t_front[u] = tf
+        alpha[u] = min(max(a, 0.0), 1.0)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def cast_boxes(
     boxes, kc, c0_true, radius, x_u, y_v, fx, cx, z_static, zb, best_alpha, best_owner, best_t,
     hit_owner, capacity,
 ):  # fmt: skip
     """The cast over the candidates of every capsule, generated here: the rows of its pixel box
     (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
-    constants, ``c0_true`` (M,) the c0 of the true radius). Returns (touched, touched_v, count):
-    the flat indices of the touched pixels and their rows; ``capacity`` bounds the number of
-    candidates (the boxes' area)."""
+    constants, ``c0_true`` (M,) the c0 of the true radius). Each span's hits and coverage come from `span_coverage` (vectorised), then the
+    z-buffer and the coverage are updated pixel by pixel in capsule order. Returns (touched,
+    touched_v, count): the flat indices of the touched pixels and their rows; ``capacity``
+    bounds the number of candidates (the boxes' area)."""
     w = x_u.size
     inv_fx = 1.0 / fx
     touched = np.empty(capacity, dtype=np.int64)
     touched_v = np.empty(capacity, dtype=np.int32)
+    t_hit = np.empty(w)
+    t_front = np.empty(w)
+    coverage = np.empty(w)
     count = 0
     for o in range(boxes.shape[0]):
         r = radius[o]
@@ -141,37 +193,21 @@ def cast_boxes(
         for v in range(boxes[o, 0], boxes[o, 1]):
             y = y_v[v]
             lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            if lo >= hi:
+                continue
             abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            span_coverage(
+                x_u, lo, hi, a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit, t_front,
+                coverage,
+            )  # fmt: skip
             for u in range(lo, hi):
                 p = v * w + u
-                xi = x_u[u]
-                da = a0 * xi + abar
-                wd0 = w00 * xi + w0bar
-                dd = xi * xi + e
-                t, _ = capsule_hit(da, wd0, dd, wa, c0, length)
-                # the ray's closest approach to the segment: its distance delta from the axis
-                big_a = max(dd - da * da, 1e-12)
-                b = wd0 - wa * da
-                t_close = -b / big_a
-                s_close = wa + t_close * da
-                if s_close < 0.0:
-                    delta2 = r * r - (wd0 * wd0 - dd * c0) / dd
-                    t_close = -wd0 / dd
-                elif s_close > length:
-                    wd1 = wd0 - length * da
-                    c1 = c0 + length * (length - 2.0 * wa)
-                    delta2 = r * r - (wd1 * wd1 - dd * c1) / dd
-                    t_close = -wd1 / dd
-                else:
-                    delta2 = r * r - (b * b - big_a * (c0 - wa * wa)) / big_a
-                delta = math.sqrt(max(delta2, 0.0))
-                hit = t < np.inf
-                t_front = t if hit else t_close
-                if t_front <= 0.0 or t_front >= z_static[p]:
+                tf = t_front[u]
+                if tf <= 0.0 or tf >= z_static[p]:
                     continue
-                half = max(t_front, 1e-3) * math.sqrt(dd) * 0.5 * inv_fx
-                alpha = (min(delta + r, half) - max(delta - r, -half)) / (2.0 * half)
-                alpha = min(max(alpha, 0.0), 1.0)
+                t = t_hit[u]
+                hit = t < np.inf
+                alpha = coverage[u]
                 if alpha <= 0.004 and not hit:
                     continue
                 if best_alpha[p] < 0.0:
@@ -182,7 +218,7 @@ def cast_boxes(
                 if alpha > best_alpha[p]:
                     best_alpha[p] = alpha
                     best_owner[p] = o
-                    best_t[p] = t_front
+                    best_t[p] = tf
                 if hit and t < zb[p]:
                     zb[p] = t
                     hit_owner[p] = o
