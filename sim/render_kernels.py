@@ -121,17 +121,15 @@ def capsule_hit(da, wd0, dd, wa, c0, length):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
-def span_coverage(
-    x_u, lo, hi, a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit, t_front, alpha,
-):  # fmt: skip
-    """Over the pixels [lo, hi) of one row of one capsule: ``t_hit`` the depth of the capsule's
-    first hit (inf: none; `capsule_hit`), ``t_front`` that hit or, on a miss, the depth of the
-    ray's closest approach to the segment, ``alpha`` the pixel's covered fraction (see
-    `draw_capsule_arrays`). Branch-free (selects, not jumps: both
-    sides of each case are computed), so that the compiler vectorises the loop; the values are
-    those of the branching code."""
-    for u in range(lo, hi):
-        xi = x_u[u]
+def span_coverage(x, a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit, t_front, alpha):
+    """Over pixels of one row of one capsule (``x`` their normalised image x): ``t_hit`` the
+    depth of the capsule's first hit (inf: none; `capsule_hit`), ``t_front`` that hit or, on a
+    miss, the depth of the ray's closest approach to the segment, ``alpha`` the pixel's covered
+    fraction (see `draw_capsule_arrays`). Branch-free (selects, not jumps: both sides of each
+    case are computed) and indexed from 0, so that the compiler vectorises the loop; the values
+    are those of the branching code."""
+    for u in range(x.size):
+        xi = x[u]
         da = a0 * xi + abar
         wd0 = w00 * xi + w0bar
         dd = xi * xi + e
@@ -175,13 +173,13 @@ def cast_boxes(
 ):  # fmt: skip
     """The cast over the candidates of every capsule, generated here: the rows of its pixel box
     (``boxes`` (M, 4)), on each row the span `row_span` of the inflated capsule (``kc`` its
-    constants, ``c0_true`` (M,) the c0 of the true radius). Each span's hits and coverage come from `span_coverage` (vectorised), then the
-    z-buffer and the coverage are updated pixel by pixel in capsule order. Returns (touched,
-    touched_v, count): the flat indices of the touched pixels and their rows; ``capacity``
-    bounds the number of candidates (the boxes' area)."""
+    constants, ``c0_true`` (M,) the c0 of the true radius). Each span's hits and coverage come
+    from `span_coverage` (vectorised), then the z-buffer and the coverage are updated pixel by
+    pixel in capsule order. Returns (touched, touched_v, count): the flat indices of the touched
+    pixels and their rows; ``capacity`` bounds the number of candidates (the boxes' area)."""
     w = x_u.size
     inv_fx = 1.0 / fx
-    touched = np.empty(capacity, dtype=np.int64)
+    touched = np.empty(capacity, dtype=np.uint32)
     touched_v = np.empty(capacity, dtype=np.int32)
     t_hit = np.empty(w)
     t_front = np.empty(w)
@@ -196,32 +194,37 @@ def cast_boxes(
             if lo >= hi:
                 continue
             abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
+            n = hi - lo
             span_coverage(
-                x_u, lo, hi, a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit, t_front,
-                coverage,
+                x_u[lo:hi], a0, abar, w00, w0bar, e, wa, c0, length, r, inv_fx, t_hit[:n],
+                t_front[:n], coverage[:n],
             )  # fmt: skip
-            for u in range(lo, hi):
-                p = v * w + u
-                tf = t_front[u]
-                if tf <= 0.0 or tf >= z_static[p]:
+            # the row's pixels as slices indexed from 0: no negative-index wraparound per access
+            first = v * w + lo
+            zs, zr = z_static[first : first + n], zb[first : first + n]
+            ba, bo = best_alpha[first : first + n], best_owner[first : first + n]
+            bt, ho = best_t[first : first + n], hit_owner[first : first + n]
+            for j in range(n):
+                tf = t_front[j]
+                if tf <= 0.0 or tf >= zs[j]:
                     continue
-                t = t_hit[u]
+                t = t_hit[j]
                 hit = t < np.inf
-                alpha = coverage[u]
+                alpha = coverage[j]
                 if alpha <= 0.004 and not hit:
                     continue
-                if best_alpha[p] < 0.0:
-                    touched[count] = p
+                if ba[j] < 0.0:
+                    touched[count] = first + j
                     touched_v[count] = v
                     count += 1
-                    best_alpha[p] = 0.0
-                if alpha > best_alpha[p]:
-                    best_alpha[p] = alpha
-                    best_owner[p] = o
-                    best_t[p] = tf
-                if hit and t < zb[p]:
-                    zb[p] = t
-                    hit_owner[p] = o
+                    ba[j] = 0.0
+                if alpha > ba[j]:
+                    ba[j] = alpha
+                    bo[j] = o
+                    bt[j] = tf
+                if hit and t < zr[j]:
+                    zr[j] = t
+                    ho[j] = o
     return touched, touched_v, count
 
 
@@ -260,6 +263,42 @@ def cast_clean(
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+def light_run(d0, d1, t, inv_norm, lit, spec, p0, axis, length, gloss, lamp, ambient):
+    """Lamp light and highlight of pixels of one capsule (the camera's frame: its
+    ray t (d0, d1, 1), 1 / |d| ``inv_norm``; ``p0``, ``axis`` (3,), ``length`` and ``gloss`` the
+    capsule's): ``lit`` the albedo's factor (ambient + diffuse: wrapped Lambert toward the lamp,
+    a weak headlight fill), ``spec`` the white Blinn-Phong highlight. Branch-free, so that the
+    compiler vectorises the loop."""
+    a0, a1, a2 = axis[0], axis[1], axis[2]
+    c0, c1, c2 = p0[0], p0[1], p0[2]
+    m0, m1, m2 = lamp[0], lamp[1], lamp[2]
+    for j in range(t.size):
+        q0, q1, q2 = t[j] * d0[j], t[j] * d1[j], t[j]
+        e0, e1, e2 = q0 - c0, q1 - c1, q2 - c2
+        s = e0 * a0 + e1 * a1 + e2 * a2
+        s = min(max(s, 0.0), length)
+        n0, n1, n2 = e0 - s * a0, e1 - s * a1, e2 - s * a2
+        inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+        n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
+        inv = -float(inv_norm[j])
+        v0, v1, v2 = d0[j] * inv, d1[j] * inv, inv
+        l0, l1, l2 = m0 - q0, m1 - q1, m2 - q2
+        inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+        l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
+        nl = n0 * l0 + n1 * l1 + n2 * l2
+        nv = abs(n0 * v0 + n1 * v1 + n2 * v2)
+        diffuse = 0.75 * min(max((nl + 0.35) / 1.35, 0.0), 1.0) + 0.25 * nv
+        lit[j] = ambient + (1.0 - ambient) * diffuse
+        h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
+        nh = n0 * h0 + n1 * h1 + n2 * h2
+        nh2 = nh * nh / max(h0 * h0 + h1 * h1 + h2 * h2, 1e-24)  # cos^2 of the half angle
+        nh8 = nh2 * nh2
+        nh8 = nh8 * nh8
+        shine = gloss * 160.0 * nh8 * nh8 * nh8  # cos^24
+        spec[j] = shine if (gloss > 0.0) & (nh > 0.0) else 0.0
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
 def shade(
     touched,
     touched_v,
@@ -291,52 +330,66 @@ def shade(
 
     In the camera's frame (``p0``, ``axis``, ``lamp`` given in it): the ray of pixel (u, v) is
     t (x_u, y_v, 1) and 1 / |d| is ``inv_norm``, so no rotation, norm or division by the image
-    width is left per pixel (``touched_v``: the touched pixels' rows)."""
+    width is left per pixel (``touched_v``: the touched pixels' rows). The pixels are grouped
+    by the capsule they show (a counting sort), so that each capsule's light is one vectorised
+    loop (`light_run`); the tone curve and the blend follow pixel by pixel."""
     w = x_u.size
+    m = p0.shape[0]
+    # unsigned indices below: numba wraps negative signed ones around at every access
+    owner = np.empty(count, dtype=np.uint32)
+    start = np.zeros(m + 1, dtype=np.int64)
     for k in range(count):
         p = touched[k]
         o = hit_owner[p]
         if o >= 0:
-            t = zb[p]
-            depth[p] = t
+            depth[p] = zb[p]
             label[p] = label_of[o]
         else:
             o = best_owner[p]
-            t = best_t[p]
-        alpha = best_alpha[p]
+        owner[k] = o
+        start[np.uint32(o) + 1] += 1
+    for o in range(m):
+        start[o + 1] += start[o]
+    # the touched pixels' rays, depth and coverage in the order of their capsules
+    order = np.empty(count, dtype=np.uint32)
+    d0, d1 = np.empty(count), np.empty(count)
+    t, inv_n = np.empty(count), np.empty(count, dtype=np.float32)
+    alpha = np.empty(count, dtype=np.float32)
+    fill = start[:m].astype(np.uint32)
+    for k in range(count):
+        p = touched[k]
+        o = owner[k]
+        j = fill[o]
+        fill[o] += 1
+        order[j] = p
+        row = touched_v[k]
+        d0[j], d1[j] = x_u[np.uint32(p - row * w)], y_v[np.uint32(row)]
+        t[j] = zb[p] if hit_owner[p] >= 0 else best_t[p]
+        inv_n[j] = inv_norm[p]
+        alpha[j] = best_alpha[p]
         best_alpha[p] = -1.0
         hit_owner[p] = -1
-        row = touched_v[k]
-        d0, d1 = x_u[p - row * w], y_v[row]
-        q0, q1, q2 = t * d0, t * d1, t
-        e0, e1, e2 = q0 - p0[o, 0], q1 - p0[o, 1], q2 - p0[o, 2]
-        s = e0 * axis[o, 0] + e1 * axis[o, 1] + e2 * axis[o, 2]
-        s = min(max(s, 0.0), length[o])
-        n0, n1, n2 = e0 - s * axis[o, 0], e1 - s * axis[o, 1], e2 - s * axis[o, 2]
-        inv = 1.0 / max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
-        n0, n1, n2 = n0 * inv, n1 * inv, n2 * inv
-        inv = -float(inv_norm[p])
-        v0, v1, v2 = d0 * inv, d1 * inv, inv
-        l0, l1, l2 = lamp[0] - q0, lamp[1] - q1, lamp[2] - q2
-        inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
-        l0, l1, l2 = l0 * inv, l1 * inv, l2 * inv
-        nl = n0 * l0 + n1 * l1 + n2 * l2
-        nv = abs(n0 * v0 + n1 * v1 + n2 * v2)
-        diffuse = 0.75 * min(max((nl + 0.35) / 1.35, 0.0), 1.0) + 0.25 * nv
-        lit = ambient + (1.0 - ambient) * diffuse
-        spec = 0.0
-        if gloss[o] > 0.0:
-            h0, h1, h2 = l0 + v0, l1 + v1, l2 + v2
-            nh = n0 * h0 + n1 * h1 + n2 * h2
-            if nh > 0.0:
-                nh2 = nh * nh / max(h0 * h0 + h1 * h1 + h2 * h2, 1e-24)  # cos^2 of the half angle
-                nh8 = nh2 * nh2
-                nh8 = nh8 * nh8
-                spec = gloss[o] * 160.0 * nh8 * nh8 * nh8  # cos^24
+    lit, spec = np.empty(count), np.empty(count)
+    for o in range(m):
+        lo, hi = start[o], start[o + 1]
+        light_run(
+            d0[lo:hi], d1[lo:hi], t[lo:hi], inv_n[lo:hi], lit[lo:hi], spec[lo:hi], p0[o],
+            axis[o], length[o], gloss[o], lamp, ambient,
+        )  # fmt: skip
+        blend_run(order[lo:hi], alpha[lo:hi], lit[lo:hi], spec[lo:hi], rgb[o], lut, color)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
+def blend_run(order, alpha, lit, spec, rgb, lut, color):
+    """Tone-map (``lut``) the lit colour of pixels ``order`` of one capsule (albedo ``rgb``)
+    and blend it by its coverage ``alpha`` over what ``color`` holds there."""
+    for j in range(order.size):
+        p = order[j]
+        a = alpha[j]
         for c in range(3):
-            own = lut[int(min(max(lit * rgb[o, c] + spec, 0.0), 255.0)), c]
-            if alpha >= 1.0:  # covered: the blend below would give ``own`` exactly
+            own = lut[np.uint32(min(max(lit[j] * rgb[c] + spec[j], 0.0), 255.0)), c]
+            if a >= 1.0:  # covered: the blend below would give ``own`` exactly
                 color[p, c] = own
             else:
-                value = alpha * own + (1.0 - alpha) * color[p, c]
-                color[p, c] = int(min(max(value + 0.5, 0.0), 255.0))
+                value = a * own + (1.0 - a) * color[p, c]
+                color[p, c] = np.uint32(min(max(value + 0.5, 0.0), 255.0))
