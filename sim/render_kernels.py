@@ -244,22 +244,27 @@ def cast_clean(
         for v in range(boxes[o, 0], boxes[o, 1]):
             y = y_v[v]
             lo, hi = row_span(boxes[o], kc[o], y, fx, cx)
+            if lo >= hi:
+                continue
             abar, w0bar, e = kc[o, 1] * y + kc[o, 2], kc[o, 4] * y + kc[o, 5], y * y + 1.0
-            for u in range(lo, hi):
-                p = v * w + u
-                xi = x_u[u]
+            # the row's pixels as slices indexed from 0: no negative-index wraparound per access
+            first, n = v * w + lo, hi - lo
+            xs, zr, dr = x_u[lo:hi], zb[first : first + n], depth[first : first + n]
+            lr, nr, cr = label[first : first + n], inv_norm[first : first + n], color[first:]
+            for j in range(n):
+                xi = xs[j]
                 da = a0 * xi + abar
                 wd0 = w00 * xi + w0bar
                 dd = xi * xi + e
                 t, root = capsule_hit(da, wd0, dd, wa, c0, length)
-                if not t < zb[p]:
+                if not t < zr[j]:
                     continue
-                zb[p] = t
-                depth[p] = t
-                label[p] = label_of[o]
-                shade = ambient + (1.0 - ambient) * min(root * inv_r * inv_norm[p], 1.0)
+                zr[j] = t
+                dr[j] = t
+                lr[j] = label_of[o]
+                shade = ambient + (1.0 - ambient) * min(root * inv_r * nr[j], 1.0)
                 for ch in range(3):
-                    color[p, ch] = np.uint8(shade * rgb[o, ch])
+                    cr[j, ch] = np.uint8(shade * rgb[o, ch])
 
 
 @numba.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy")
