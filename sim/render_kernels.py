@@ -1,13 +1,18 @@
 """Numba kernels of the capsule passes (`sim.render_capsules`): dressed and clean.
 
 ``cast_boxes`` generates the candidate pixels of every capsule itself (the rows of its pixel box,
-on each row the span whose rays meet its cylinder: `row_span`) and visits each once (scalar
-code, no temporaries): the exact first hit of the capsule (`capsule_hit`, shared with the clean
-pass), the z-buffer, and the covered fraction of the pixel (see
-`draw_capsule_arrays`), keeping per pixel the nearest hit and the largest coverage in front of
-the static layer. ``shade`` then lights and blends the touched pixels. ``cast_clean`` is the
-clean scene's pass: exact hits only (`capsule_hit`), z-tested and headlight-shaded in the same
-loop.
+on each row the span whose rays meet its cylinder: `row_span`); per span `span_coverage` computes
+the exact first hit of the capsule (`capsule_hit`'s values, shared with the clean pass) and the
+covered fraction of each pixel (see `draw_capsule_arrays`) in one branch-free loop the compiler
+vectorises, then the span's pixels update the z-buffer, keeping per pixel the nearest hit and
+the largest coverage in front of the static layer. ``shade`` then groups the touched pixels by
+the capsule they show, lights each group in one vectorised loop (`light_run`) and blends it
+(`blend_run`). ``cast_clean`` is the clean scene's pass: exact hits only (`capsule_hit`),
+z-tested and headlight-shaded in the same loop.
+
+Indexing: the hot loops index arrays from 0 (slices of the row) or with unsigned integers,
+because numba wraps a negative signed index around at every access, a branch per access that
+also keeps the compiler from vectorising the loop.
 ``cache=True``: compiled once per machine (into ``__pycache__`` or ``NUMBA_CACHE_DIR``),
 ``nogil``: the two cameras' worker threads run them in parallel; ``FASTMATH``: the fast-math
 flags that keep inf.
