@@ -8,6 +8,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, model_validator
 
 from schemas.base import Array, Message, Pose, Strict, Vec3
@@ -49,15 +50,16 @@ class CableCloud(Message):
     """`perception/cable_cloud`: the cable's points from the wrist camera (paper III-B).
 
     points_m: (N, 3) float32 in world, the plug's points removed. box_uv: detector box
-    (u0, v0, u1, v1) [px]. plug_position_m / plug_direction: where the plug was identified
-    (its tip end and its axis pointing out of the cable), None when not identified.
+    (u0, v0, u1, v1) [px]. plug_tip_m / plug_direction: where the plug was identified (its
+    tip, the name `CableModel` carries it under too, and its axis pointing out of the cable),
+    None when not identified (v3: the tip was ``plug_position_m``).
     camera_position_m: where the camera was (world) when it saw the points: the points lie on
     the cable's visible surface, and modelling moves its samples from that side to the
     cable's axis (v2); None when unknown.
     """
 
     SCHEMA = "cableplug.CableCloud"
-    VERSION = 2
+    VERSION = 3
 
     found: bool
     reason: str = ""
@@ -66,7 +68,7 @@ class CableCloud(Message):
     box_score: float = 0.0
     center_pixel_uv: tuple[int, int] | None = None
     center_m: Vec3 | None = None
-    plug_position_m: Vec3 | None = None
+    plug_tip_m: Vec3 | None = None
     plug_direction: Vec3 | None = None
     camera_position_m: Vec3 | None = None
 
@@ -83,8 +85,8 @@ class CableModel(Message):
     window (the tip frame stays usable). arc_lengths_m: from the plug's tip (the ``cable_tip``
     origin) to each sample, so arc_lengths_m[0] is the plug's length.
     plug_tip_m: perception's measured plug tip in the cloud this model came from (the plug is
-    rigid and measured on its own, `CableCloud.plug_position_m`), carried also on an invalid
-    model; None when the plug was not identified (v2).
+    rigid and measured on its own, `CableCloud.plug_tip_m`), carried also on an invalid model;
+    None when the plug was not identified (v2).
     """
 
     SCHEMA = "cableplug.CableModel"
@@ -304,21 +306,26 @@ class CameraFrame(Message):
     """`camera/{name}/frame` (debug key, ``[record] camera_frames``): a camera frame perception
     took as input, so that a recording can feed perception again (the ``bus`` camera driver).
 
-    color: (H, W, 3) uint8 RGB; depth_m: (H, W) float32 metres along the optical axis, 0 or
-    NaN where there is no return; T_world_camera: the optical frame's pose in world (x right,
-    y down, z forward), carried as the matrix so a replay sees the same bits;
-    header.frame_id: the camera's frame id; camera_seq: the camera's own frame counter.
+    color: (H, W, 3) uint8 RGB; the depth along the optical axis, exactly one of: depth_m
+    (H, W) float32 metres, 0 or NaN where there is no return; or depth_units (H, W) uint16
+    counts of depth_unit_m metres (the sensor's own integers, 0 = no return: half the bytes),
+    the metres being ``float32(count * depth_unit_m)`` (:meth:`depth_metres`);
+    T_world_camera: the optical frame's pose in world (x right, y down, z forward), carried as
+    the matrix so a replay sees the same bits; header.frame_id: the camera's frame id;
+    camera_seq: the camera's own frame counter.
     """
 
     SCHEMA = "cableplug.CameraFrame"
-    VERSION = 1
+    VERSION = 2
 
     camera: str = Field(min_length=1)
     camera_seq: int = Field(default=0, ge=0)
     intrinsics: CameraIntrinsics
     T_world_camera: Array("float64", 4, 4)
     color: Array("uint8", None, None, 3)
-    depth_m: Array("float32", None, None, finite=False)
+    depth_m: Array("float32", None, None, finite=False) | None = None
+    depth_units: Array("uint16", None, None) | None = None
+    depth_unit_m: float = Field(default=0.0, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _sizes(self) -> CameraFrame:
@@ -327,11 +334,24 @@ class CameraFrame(Message):
             raise ValueError(
                 f"color is {self.color.shape[:2]}, intrinsics say {(k.height, k.width)}"
             )
-        if self.depth_m.shape != (k.height, k.width):
-            raise ValueError(
-                f"depth_m is {self.depth_m.shape}, intrinsics say {(k.height, k.width)}"
-            )
+        if (self.depth_m is None) == (self.depth_units is None):
+            raise ValueError("exactly one of depth_m and depth_units is needed")
+        depth = self.depth_m if self.depth_m is not None else self.depth_units
+        assert depth is not None
+        if depth.shape != (k.height, k.width):
+            raise ValueError(f"depth is {depth.shape}, intrinsics say {(k.height, k.width)}")
+        if self.depth_units is not None and not self.depth_unit_m > 0.0:
+            raise ValueError("depth_units needs depth_unit_m > 0")
         return self
+
+    def depth_metres(self) -> np.ndarray:
+        """The depth as float32 metres (a new array when it travelled as units)."""
+        if self.depth_m is not None:
+            return self.depth_m
+        from schemas.depth_units import units_to_depth  # numba: imported when needed
+
+        assert self.depth_units is not None
+        return units_to_depth(self.depth_units, self.depth_unit_m)
 
 
 ALL_MESSAGES: tuple[type[Message], ...] = (
