@@ -23,6 +23,7 @@ Each simulation step of ``dt`` (the world's, >= 200 Hz of simulated time):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -87,7 +88,7 @@ class KinematicArm:
         self._cmd = np.zeros(6)
         self._cmd_stamp_ns = None
 
-    def step(self, dt_s: float, now_ns: int, stall_dirs: list[np.ndarray] = ()) -> np.ndarray:
+    def step(self, dt_s: float, now_ns: int, stall_dirs: Sequence[np.ndarray] = ()) -> np.ndarray:
         """Advance by ``dt_s`` at service time ``now_ns``; returns the applied q̇ (see the module
         docstring)."""
         fresh = self._cmd_stamp_ns is not None and now_ns - self._cmd_stamp_ns <= self.stale_s * 1e9
@@ -112,7 +113,7 @@ class KinematicArm:
         self.qdot_radps = qd
         return qd
 
-    def _stall(self, qd: np.ndarray, stall_dirs: list[np.ndarray]) -> np.ndarray:
+    def _stall(self, qd: np.ndarray, stall_dirs: Sequence[np.ndarray]) -> np.ndarray:
         Jv = self.model.jacobian_world(self.q_rad)[:3]
         stalled = False
         for _ in range(2):

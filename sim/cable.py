@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,7 @@ class CableProfile:
         """Weight of cable and plug under standard gravity [N]."""
         return (self.mass_per_m_kg * self.length_m + self.plug_mass_kg) * 9.81
 
-    def with_changes(self, **changes: float | str) -> CableProfile:
+    def with_changes(self, **changes: Any) -> CableProfile:
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
 
@@ -118,7 +119,7 @@ def default_plug_color(cable_rgb: tuple[int, int, int]) -> tuple[int, int, int]:
     cable with a grey plug, or any other pairing, is set explicitly (``plug_color_rgb``)."""
     r, g, b = cable_rgb
     luma = 0.299 * r + 0.587 * g + 0.114 * b
-    return tuple(cable_rgb) if luma >= LIGHT_JACKET_LUMA else BLACK_PLUG_RGB
+    return (r, g, b) if luma >= LIGHT_JACKET_LUMA else BLACK_PLUG_RGB
 
 
 #: The paper's power cable: Deka Wire DW04914-1 (14 AWG) cord with an Optronics A7WCB plug.

@@ -35,7 +35,7 @@ class CameraModelError(ValueError):
     """A camera model, noise model or fault set that cannot be used; the message says why."""
 
 
-def _require(ok: bool, expected: str, got: object) -> None:
+def _require(ok: bool | np.bool_, expected: str, got: object) -> None:
     if not ok:
         raise CameraModelError(f"expected {expected}, got {got!r}")
 

@@ -97,12 +97,12 @@ def draw_dressing(
             for _ in range(int(rng.integers(2, 6)))
         ),
         floor_z=floor_z,
-        floor_color=tuple(int(c) for c in rng.choice(_FLOORS)),
+        floor_color=_rgb(rng.choice(_FLOORS)),
         light_m=light,
         light_radius_m=float(rng.uniform(0.1, 0.4)),
         ambient=float(rng.uniform(0.4, 0.55)),
         cable_gloss=float(rng.uniform(0.2, 0.5)),
-        gains=tuple(float(g) for g in exposure * white_balance),
+        gains=_gains(exposure * white_balance),
         black=float(rng.uniform(0.0, 0.03)),
         flare=float(rng.uniform(32.0, 40.0)),
         gamma=float(rng.uniform(0.9, 1.05)),
@@ -111,14 +111,32 @@ def draw_dressing(
     )
 
 
+def _gains(g) -> tuple[float, float, float]:
+    r, gr, b = (float(v) for v in g)
+    return r, gr, b
+
+
 _FLOORS = np.array([[150, 152, 150], [128, 130, 132], [150, 118, 84], [118, 92, 66]])
 _DARK = np.array([[22, 24, 22], [34, 28, 24], [40, 40, 44], [28, 30, 36]])
 _WALLS = np.array([[228, 228, 226], [232, 226, 210], [214, 216, 218], [222, 226, 232]])
 
 
+def _rgb(c) -> tuple[int, int, int]:
+    """Three 0..255 ints of a colour (an array or a sequence)."""
+    r, g, b = (int(v) for v in c)
+    return r, g, b
+
+
+def _box_of(lo, hi, color, label: int, gloss: float = 0.0) -> BoxGeometry:
+    """A box from ``lo`` to ``hi`` (sequences of three metres)."""
+    return BoxGeometry(
+        np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), _rgb(color), label, gloss
+    )
+
+
 def _wall_color(rng) -> tuple[int, int, int]:
     c = _WALLS[rng.integers(len(_WALLS))] + rng.integers(-6, 7, size=3)
-    return tuple(int(v) for v in np.clip(c, 0, 255))
+    return _rgb(np.clip(c, 0, 255))
 
 
 class _Context:
@@ -185,7 +203,7 @@ def _overlap(a: BoxGeometry, b: BoxGeometry) -> bool:
 
 
 def _dark(rng) -> tuple[int, int, int]:
-    return tuple(int(c) for c in _DARK[rng.integers(len(_DARK))])
+    return _rgb(_DARK[rng.integers(len(_DARK))])
 
 
 def _cabinet(rng, ctx: _Context, floor_z: float) -> list[BoxGeometry]:
@@ -193,7 +211,7 @@ def _cabinet(rng, ctx: _Context, floor_z: float) -> list[BoxGeometry]:
     x0 = ctx.x_hi + rng.uniform(0.12, 0.3)
     top = rng.uniform(-0.1, 0.15)
     return [
-        BoxGeometry(
+        _box_of(
             [x0, ctx.wall_y, floor_z],
             [x0 + width, ctx.wall_y + depth, top],
             _dark(rng),
@@ -208,7 +226,7 @@ def _floor_box(rng, ctx: _Context, floor_z: float) -> list[BoxGeometry]:
     x0 = rng.uniform(ctx.x_lo - 0.4, ctx.x_hi + 0.1)
     color = _dark(rng) if rng.random() < 0.6 else (150, 116, 76)
     return [
-        BoxGeometry(
+        _box_of(
             [x0, ctx.wall_y, floor_z], [x0 + w, ctx.wall_y + d, floor_z + h], color, LABEL_FURNITURE
         )
     ]
@@ -220,8 +238,8 @@ def _bag(rng, ctx: _Context, floor_z: float) -> list[BoxGeometry]:
     x0 = rng.uniform(ctx.x_lo - 0.6, ctx.x_hi + 0.3)
     y0 = ctx.wall_y + rng.uniform(0.0, 0.05)
     color = (176, 138, 96) if rng.random() < 0.5 else _dark(rng)
-    body = BoxGeometry([x0, y0, floor_z], [x0 + w, y0 + d, floor_z + h], color, LABEL_FURNITURE)
-    handle = BoxGeometry(
+    body = _box_of([x0, y0, floor_z], [x0 + w, y0 + d, floor_z + h], color, LABEL_FURNITURE)
+    handle = _box_of(
         [x0 + 0.3 * w, y0 + 0.4 * d, floor_z + h],
         [x0 + 0.7 * w, y0 + 0.5 * d, floor_z + h + 0.07],
         (20, 20, 20),
@@ -236,14 +254,14 @@ def _wall_item(rng, ctx: _Context) -> list[BoxGeometry]:
     z = rng.uniform(-0.05, 0.7)
     y = ctx.wall_y
     kind = rng.integers(3)
-    white = tuple(int(c) for c in np.clip(rng.integers(225, 245) + rng.integers(-5, 6, 3), 0, 255))
+    white = _rgb(np.clip(rng.integers(225, 245) + rng.integers(-5, 6, 3), 0, 255))
     if kind == 0:
         w, h, p = rng.uniform(0.07, 0.14), rng.uniform(0.07, 0.12), rng.uniform(0.03, 0.06)
-        return [BoxGeometry([x, y, z], [x + w, y + p, z + h], white, LABEL_WALL_BOX, gloss=0.2)]
+        return [_box_of([x, y, z], [x + w, y + p, z + h], white, LABEL_WALL_BOX, gloss=0.2)]
     w = h = rng.uniform(0.07, 0.09)
-    plate = BoxGeometry([x, y, z], [x + w, y + 0.008, z + h], white, LABEL_PLATE, gloss=0.3)
+    plate = _box_of([x, y, z], [x + w, y + 0.008, z + h], white, LABEL_PLATE, gloss=0.3)
     if kind == 1:
-        rocker = BoxGeometry(
+        rocker = _box_of(
             [x + 0.3 * w, y + 0.008, z + 0.2 * h],
             [x + 0.7 * w, y + 0.013, z + 0.8 * h],
             white,
@@ -252,7 +270,7 @@ def _wall_item(rng, ctx: _Context) -> list[BoxGeometry]:
         )
         return [plate, rocker]
     slots = [
-        BoxGeometry(
+        _box_of(
             [x + f * w - 0.0015, y + 0.008, z + 0.38 * h],
             [x + f * w + 0.0015, y + 0.009, z + 0.62 * h],
             (18, 18, 18),
@@ -279,7 +297,7 @@ def _second_cable(rng, ctx: _Context, boxes):
             -1,
         )
         r = float(rng.uniform(0.002, 0.004))
-        seg = [BoxGeometry(np.minimum(a, b) - r, np.maximum(a, b) + r, (0, 0, 0), 0)
+        seg = [_box_of(np.minimum(a, b) - r, np.maximum(a, b) + r, (0, 0, 0), 0)
                for a, b in zip(pts[:-1:5], pts[5::5], strict=True)]  # fmt: skip
         if all(_clear(ctx, b) for b in seg):
             color = [(26, 26, 28), (90, 90, 92), (225, 225, 220), (200, 190, 160)][rng.integers(4)]

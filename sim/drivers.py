@@ -173,7 +173,8 @@ class SimCamera:
     def _T_world_camera(self, stamp_ns: int) -> np.ndarray:
         """The camera's pose at ``stamp_ns`` as the service knows it: the end effector's pose
         from its own history (the path of a RealSense on the wrist) times T_ee_camera."""
-        T_world_parent = self._T_world_parent(stamp_ns)
+        source = self._T_world_parent
+        T_world_parent = None if source is None else source(stamp_ns)
         if T_world_parent is None:
             raise DriverError(f"sim camera {self.name}: no end-effector pose at {stamp_ns} ns")
         return np.asarray(T_world_parent, dtype=float) @ self._T_parent_camera

@@ -18,6 +18,7 @@ frames lack:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -63,7 +64,7 @@ def frame_stats(rgb: np.ndarray, true_cable: np.ndarray | None = None) -> FrameS
     g = gray(rgb)
     mask = thin_dark_mask(g)
     dark = g <= DARK_GRAY
-    out = dict(
+    out: dict[str, Any] = dict(
         cable_median_gray=float(np.median(g[mask])) if mask.any() else None,
         cable_pixels=int(mask.sum()),
         wall_p90_gray=float(np.percentile(g, 90)),

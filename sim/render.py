@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,7 @@ class Renderer:
 
     def render(
         self, scene: SceneGeometry, camera: CameraModel, labels: bool = False
-    ) -> tuple[np.ndarray, ...]:
+    ) -> tuple[Any, ...]:
         """(color, depth_m) or, with ``labels``, (color, depth_m, label): label (H, W) int16 is
         the capsule index where a capsule is seen, else one of the LABEL_* constants."""
         rays = self._rays_of(camera)
@@ -148,7 +149,8 @@ _DEFAULT = Renderer()
 def render(scene: SceneGeometry, camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     """Ideal color (H, W, 3) uint8 RGB and depth (H, W) float32 metres along the optical axis
     (0 = no return) of ``scene`` seen by ``camera`` (no noise, no range limits, no faults)."""
-    return _DEFAULT.render(scene, camera)
+    color, depth = _DEFAULT.render(scene, camera)
+    return color, depth
 
 
 def render_with_labels(scene: SceneGeometry, camera: CameraModel):

@@ -32,6 +32,7 @@ comes free with the cast.
 from __future__ import annotations
 
 import threading
+from typing import Protocol
 
 import numpy as np
 
@@ -40,7 +41,16 @@ from sim.render_scene import SceneGeometry
 from sim.render_static import AMBIENT
 
 
-def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
+class Capsules(Protocol):
+    """The capsule arrays the boxes and the constants are computed from (a scene, or the
+    clean pass's arrays)."""
+
+    capsules_p0: np.ndarray
+    capsules_p1: np.ndarray
+    capsules_radius_m: np.ndarray
+
+
+def capsule_boxes(scene: Capsules, rays: CameraRays) -> np.ndarray:
     """(M, 4) int pixel boxes (v0, v1, u0, u1), v1/u1 exclusive, clipped to the image; empty
     (v0 >= v1 or u0 >= u1) for capsules out of view (`sim.render_kernels.capsule_boxes`)."""
     from sim import render_kernels
@@ -57,7 +67,7 @@ def capsule_boxes(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
     )  # fmt: skip
 
 
-def _capsule_constants(scene: SceneGeometry, rays: CameraRays) -> np.ndarray:
+def _capsule_constants(scene: Capsules, rays: CameraRays) -> np.ndarray:
     """(M, 11) float64 per capsule: a0 a1 a2 and w0 x y 1 (the coefficients of a . d and
     w0 . d in camera x, y, 1), w.a, c0 = |w0|^2 - r^2, L, 1 / r, C = c0 - (w.a)^2."""
     p0, p1, r = scene.capsules_p0, scene.capsules_p1, scene.capsules_radius_m

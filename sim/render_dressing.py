@@ -20,9 +20,13 @@ from __future__ import annotations
 
 import itertools
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
 
 #: Labels of the dressing's surfaces (the clean scene's are -1..-5, capsules 0..M-1).
 LABEL_FURNITURE, LABEL_WALL_BOX, LABEL_PLATE, LABEL_CLUTTER_CABLE = -6, -7, -8, -9
@@ -124,7 +128,7 @@ class Dressing:
             self._maps["lut"] = lut
         return lut
 
-    def light_map(self, name: str, build) -> object:
+    def light_map(self, name: str, build: Callable[[], T]) -> T:
         """A cached world-space light map (built once per dressing by ``build()``)."""
         with self._lock:
             m = self._maps.get(name)

@@ -87,7 +87,7 @@ def apply_depth_noise(
     zeros = _zeros(shape)
     flat = [a.reshape(-1) for a in (z, near, far, gauss, u_fly, u_edge, u_random, u_surface)]
     masks = [(zeros if a is None else a).reshape(-1) for a in (edge, gray)]
-    kernels.depth_noise(*flat, *masks, params, out.reshape(-1))
+    kernels.depth_noise(*flat, *masks, params, out.reshape(-1))  # type: ignore[call-arg]  # numba's Dispatcher
     return out
 
 
@@ -192,7 +192,7 @@ def gaussian_image(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarr
     """Standard normal float32 image of ``shape``, determined by ``rng``'s next draw."""
     g = np.empty(shape, dtype=np.float32)
     cv2.setRNGSeed(int(rng.integers(1, 2**31 - 1)))
-    cv2.randn(g, 0.0, 1.0)
+    cv2.randn(g, 0.0, 1.0)  # type: ignore[call-overload]  # OpenCV's stubs want sequences for the mean and sigma
     return g
 
 

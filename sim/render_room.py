@@ -37,7 +37,24 @@ WALL_MAP_X_M, WALL_MAP_Z_M = (-2.0, 2.0), (-1.0, 2.5)
 FLOOR_MAP_X_M, FLOOR_MAP_DY_M = (-2.0, 2.0), (0.0, 2.5)
 
 
-class _Buffer:
+class _Pixels:
+    """Pixels with a z value (``t``), a colour and a label: a whole buffer or a window of one."""
+
+    t: np.ndarray
+    color: np.ndarray
+    label: np.ndarray
+
+    def offer_rgb(self, t, rgb_of, label) -> np.ndarray:
+        """Write where ``t`` wins; ``rgb_of(win)`` gives the (N, 3) colours of the winners."""
+        with np.errstate(invalid="ignore"):
+            win = (t > 0) & (t < self.t)
+        self.t[win] = t[win]
+        self.color[win] = rgb_of(win)
+        self.label[win] = label
+        return win
+
+
+class _Buffer(_Pixels):
     """A z-buffer (float64, inf = empty) with colour and label; `offer` takes a colour image
     (H, W, 3) or one RGB triple and a shade (H, W) or scalar."""
 
@@ -56,19 +73,12 @@ class _Buffer:
         self.color[win] = (self.scale * shade)[:, None] * np.asarray(rgb, dtype=float)
         self.label[win] = label
 
-    def offer_rgb(self, t, rgb_of, label) -> np.ndarray:
-        """Write where ``t`` wins; ``rgb_of(win)`` gives the (N, 3) colours of the winners."""
-        with np.errstate(invalid="ignore"):
-            win = (t > 0) & (t < self.t)
-        self.t[win] = t[win]
-        self.color[win] = rgb_of(win)
-        self.label[win] = label
-        return win
-
 
 def render_room(scene: SceneGeometry, rays: CameraRays) -> StaticLayer:
     """Ray cast the dressed static scene of ``scene`` for one camera."""
     dr = scene.dressing
+    if dr is None:
+        raise ValueError("render_room needs a dressed scene (scene.dressing)")
     d = rays.directions()
     o = rays.origin_m
     norm = np.sqrt(rays.dd)
@@ -234,6 +244,7 @@ def _floor_light_map(dr: Dressing, wall_y: float) -> np.ndarray:
     xs = np.arange(*FLOOR_MAP_X_M, LIGHT_CELL_M)
     ys = wall_y + np.arange(*FLOOR_MAP_DY_M, LIGHT_CELL_M)
     X, Y = np.meshgrid(xs, ys)
+    assert dr.floor_z is not None  # called for a dressing with a floor only
     p = np.stack([X.ravel(), Y.ravel(), np.full(X.size, dr.floor_z + 1e-4)], -1)
     ref = np.array([dr.light_m[0], wall_y, REFERENCE_Z_M])
     n_ref = np.array([0.0, 1.0, 0.0])
@@ -308,12 +319,10 @@ def _box(
     sub.offer_rgb(t, rgb, box.label)
 
 
-class _Sub:
+class _Sub(_Pixels):
     """A window [v0:v1, u0:u1] of a `_Buffer` with the same `offer_rgb`."""
 
     def __init__(self, buf: _Buffer, v0, v1, u0, u1):
         self.t = buf.t[v0:v1, u0:u1]
         self.color = buf.color[v0:v1, u0:u1]
         self.label = buf.label[v0:v1, u0:u1]
-
-    offer_rgb = _Buffer.offer_rgb

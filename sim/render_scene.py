@@ -139,6 +139,6 @@ class SceneGeometry:
         )
 
 
-def _require(ok: bool, expected: str, got: object) -> None:
+def _require(ok: bool | np.bool_, expected: str, got: object) -> None:
     if not ok:
         raise SceneGeometryError(f"expected {expected}, got {got!r}")

@@ -9,6 +9,7 @@ stay light (>= ambient * their color) at any angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -73,6 +74,12 @@ def render_static(scene: SceneGeometry, rays: CameraRays) -> StaticLayer:
     return StaticLayer(color, depth, buf.t.astype(np.float32), buf.label)
 
 
+class Offers(Protocol):
+    """What the socket's cast writes into: a buffer, a window of one, the room's buffer."""
+
+    def offer(self, t, cos, rgb, label) -> None: ...
+
+
 class _Window:
     """A window [v0:v1, u0:u1] of a buffer (views: what `offer` writes lands in the buffer)."""
 
@@ -121,7 +128,7 @@ def socket_in_window(buf, scene: SceneGeometry, s: SocketGeometry, rays: CameraR
     _socket(_Window(buf, v0, v1, u0, u1), scene, s, d[v0:v1, u0:u1], o, norm[v0:v1, u0:u1])
 
 
-def _socket(buf: _Buffer, scene: SceneGeometry, s: SocketGeometry, d, o, norm) -> None:
+def _socket(buf: Offers, scene: SceneGeometry, s: SocketGeometry, d, o, norm) -> None:
     """Face (annulus), body side (cylinder along y in front of the wall), bore and bottom."""
     cx, y_face, cz = s.center_m
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]

@@ -79,7 +79,12 @@ class StillLayers:
             self._put(key, _Entry(rows, None))
             return static, everything
         same = np.all(entry.prev == rows, axis=1)
-        if entry.layer is not None and np.array_equal(rows[entry.still], entry.still_rows):
+        if (
+            entry.layer is not None
+            and entry.still is not None
+            and entry.still_rows is not None
+            and np.array_equal(rows[entry.still], entry.still_rows)
+        ):
             self._put(key, _Entry(rows, same, entry.still, entry.still_rows, entry.layer))
             return entry.layer, np.flatnonzero(~_mask(entry.still, m))
         persisted = entry.prev_still is not None and np.array_equal(same, entry.prev_still)

@@ -343,6 +343,7 @@ class Rod:
     def _gradient(self) -> np.ndarray:
         if self._last is None or self._problem is None:
             self.update(max_iterations=0)
+        assert self._last is not None  # update() leaves the last solve
         return self._last.gradient
 
     def _tolerance_n(self, relative: float) -> float:
@@ -383,8 +384,12 @@ def warm_up() -> None:
 
     rod = Rod(PROFILES["power"], 5)
     rod.set_clamp("anchor", Clamp(4, rod.positions_m[-1]))
-    rod.set_clamp("gripper", Clamp(2, rod.positions_m[2] + [0.0, 0.0, 0.01], tangent=[1, 0, 0]))
+    rod.set_clamp(
+        "gripper", Clamp(2, rod.positions_m[2] + [0.0, 0.0, 0.01], tangent=np.array([1.0, 0, 0]))
+    )
     rod.set_wall(-0.01)
     rod.update()
-    rod.set_clamp("gripper", Clamp(2, rod.positions_m[2] + [0.0, -0.02, 0.0], tangent=[1, 0, 0]))
+    rod.set_clamp(
+        "gripper", Clamp(2, rod.positions_m[2] + [0.0, -0.02, 0.0], tangent=np.array([1.0, 0, 0]))
+    )
     rod.update()

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from sim.reach import grasp_pose, solve_ik
 from sim.world import World
@@ -30,7 +31,7 @@ def qdot_for_twist(
     return J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), twist)
 
 
-def place_at_grasp(world: World, arc_m: float, offset_m: np.ndarray = (0.0, 0.0, 0.0)) -> bool:
+def place_at_grasp(world: World, arc_m: float, offset_m: ArrayLike = (0.0, 0.0, 0.0)) -> bool:
     """Place the arm (at rest, by IK) so that the jaws' centre is at the cable node nearest
     ``arc_m`` from the tip, plus ``offset_m`` (world), in the grasp pose of ARCHITECTURE.md.
     Returns whether IK converged."""

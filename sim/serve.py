@@ -30,6 +30,7 @@ import contextlib
 import functools
 import logging
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -248,7 +249,7 @@ class SimServer:
         names = list(world.cameras) if cameras is None else cameras
         self.cameras = [CameraServer(world, n, bus, clock, self.counters) for n in names]
         self._world_task: asyncio.Task[None] | None = None
-        self._token = None
+        self._token: Any = None  # the liveliness token while serving
 
     async def start(self) -> None:
         thread = isinstance(self.clock, MonotonicClock)

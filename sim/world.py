@@ -60,7 +60,9 @@ from service.clock import NS_PER_S, Clock, Rate
 from sim.arm import KinematicArm
 from sim.cable import CableProfile
 from sim.gripper import GRASP_RADIUS_M, Gripper
+from sim.render_dressing import Dressing
 from sim.rod import Clamp, Rod
+from sim.rod_types import RodStatus
 from sim.sockets import AXIS, Socket
 from sim.truth import PlugState, WorldTruth
 from sim.world_scene import build_scene
@@ -134,11 +136,11 @@ class World:
         self.grip_force_n = np.zeros(3)
         self.socket_force_n = np.zeros(3)
         self.events: list[WorldEvent] = []
-        self.rod_status = None
+        self.rod_status: RodStatus | None = None
         #: The camera models by name (``sim.camera``), set by ``make_world`` from the scenario;
         #: the driver factory builds a ``SimCamera`` for each.
         self.cameras: dict[str, object] = {}
-        self.dressing = None  # a cluttered scene's `sim.render_dressing.Dressing`
+        self.dressing: Dressing | None = None  # a cluttered scene's dressing
         self.camera_mounts: dict[str, np.ndarray] = {}  # name -> T_ee_camera (on the hand)
         # run(thread=True): the lock a step holds, the commands queued for the next step, the
         # drivers' view published after each step
@@ -254,6 +256,8 @@ class World:
     def _step_on_schedule(self, stop: threading.Event) -> None:
         """The thread's loop: ``run``'s schedule and catch-up, waiting on ``stop``."""
         clock = self.clock
+        if clock is None:
+            raise RuntimeError("the world's thread needs a clock (World(clock=...))")
         dt_ns = int(round(NS_PER_S / self.rate_hz))
         max_steps = max(1, int(MAX_CATCH_UP_S * NS_PER_S) // dt_ns)
         self.time_ns = clock.now_ns()
@@ -408,6 +412,7 @@ class World:
         if self.grasp_node is None:
             return
         R, p = self.T_world_ee[:3, :3], self.T_world_ee[:3, 3]
+        assert self._grasp_ee is not None  # set with grasp_node
         p_ee, t_ee = self._grasp_ee
         self.rod.set_clamp("gripper", Clamp(self.grasp_node, p + R @ p_ee, R @ t_ee))
 

@@ -62,7 +62,8 @@ def build_scene(world: SceneSource) -> SceneGeometry:
 
     def add(a: np.ndarray, b: np.ndarray, radius, color, sheen: float) -> None:
         a, b = np.atleast_2d(a), np.atleast_2d(b)
-        p0.append(a), p1.append(b)
+        p0.append(a)
+        p1.append(b)
         r.append(np.broadcast_to(np.asarray(radius, dtype=float), (len(a),)))
         col.append(np.broadcast_to(np.asarray(color, dtype=np.uint8), (len(a), 3)))
         gloss.append(np.full(len(a), sheen))
