@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from itertools import islice
+from typing import Any
 
 import cv2
 import numpy as np
@@ -208,7 +209,10 @@ def extract_cable_cloud(
             return est
         first = first or est
         fallback = fallback or (est if est.found else None)
-    return fallback or first
+    best = fallback or first
+    if best is None:
+        return CableEstimate(found=False, reason="no candidate to take a cloud from")
+    return best
 
 
 def _taken(choice: CableChoice | None, cand: Candidate | None) -> CableChoice | None:
@@ -226,7 +230,10 @@ def _cloud_in_box(
 ) -> CableEstimate:
     h, w = frame.depth_m.shape
     box = _box_pixels(det, w, h)
-    common = {"box_uv": tuple(float(b) for b in det.box_uv), "box_score": float(det.score)}
+    common: dict[str, Any] = {
+        "box_uv": tuple(float(b) for b in det.box_uv),
+        "box_score": float(det.score),
+    }
     if box is None:
         return CableEstimate(found=False, reason=f"box {det.box_uv} outside the image", **common)
     u0, v0, u1, v1 = box

@@ -149,7 +149,7 @@ class CableChoice:
         it): its pixels (module docstring)."""
         c = self.told_apart(cand) if cand is not None else self.chosen
         box = self.box_uv(c) if box is None else box
-        if box is None:
+        if box is None or c is None:
             return None
         u0, v0, u1, v1 = box
         # the polyline through every few skeleton pixels (chords within a pixel of the
@@ -174,9 +174,9 @@ class CableChoice:
     def full_mask(self, color: np.ndarray) -> np.ndarray:
         """The chosen cable's pixels as a uint8 0/255 image of the color image's size."""
         out = np.zeros(color.shape[:2], np.uint8)
-        m = self.mask(color)
-        if m is not None:
-            u0, v0, u1, v1 = self.box_uv()
+        m, box = self.mask(color), self.box_uv()
+        if m is not None and box is not None:
+            u0, v0, u1, v1 = box
             out[v0:v1, u0:u1] = m
         return out
 
@@ -480,7 +480,12 @@ def find_cable(
         if roi is not None:
             pol = (prior.polarity,)
             choice = _analyse(color, roi, size, s, se, pol, cfg, depth_m, intrinsics, prior)
-            if choice.found and not _touches_roi(choice.chosen, roi, size, s, reach):
+            chosen = choice.chosen
+            if (
+                choice.found
+                and chosen is not None
+                and not _touches_roi(chosen, roi, size, s, reach)
+            ):
                 return choice
     order = (DARK, LIGHT) if prior is None or prior.polarity == DARK else (LIGHT, DARK)
     full = (0, 0, size[0], size[1])

@@ -100,7 +100,7 @@ def drop_recesses(
             slice(max(y - pad, 0), min(y + bh + pad, h)),
             slice(max(x - pad, 0), min(x + bw + pad, w)),
         )
-        piece = cv2.compare(labels[win], int(i), cv2.CMP_EQ)
+        piece = cv2.compare(labels[win], int(i), cv2.CMP_EQ)  # type: ignore[call-overload]
         if is_recess(piece, dark[win], ranged[win], z[win], margin_m):
             area[i] = 0
 
@@ -132,10 +132,13 @@ def cable_pixels(
     # and freshly mapped outputs cost more than the work here
     z, shape = _box_depth(z_m), z_m.shape
     dark = scratch("dark", shape, np.uint8)
-    if uses_mask(seen, shape):
+    if seen is not None and uses_mask(seen, shape):
         np.copyto(dark, seen)
     else:
-        cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=dark)
+        if gray is None:
+            raise ValueError("cable_pixels: a gray box image is needed without the detector's mask")
+        # OpenCV's stubs take no scalar for the second operand; it accepts one
+        cv2.compare(gray, cfg.dark_max_gray, cv2.CMP_LE, dst=dark)  # type: ignore[call-overload]
     labels = scratch("labels", shape, np.int32)
     dmin, dmax = cfg.depth_min_m, cfg.depth_max_m
     nz = cv2.findNonZero(dark)  # (u, v) row-major like np.nonzero, 10x faster

@@ -75,7 +75,7 @@ def with_plug_pixels(
         return det
     end = far_end_uv(cand, frame, T_world_jaws)
     reach = 0 if end is None else reach_px(frame, end, cand, plug_length_m)
-    if reach <= 0:
+    if reach <= 0 or end is None:
         return det
     h, w = frame.depth_m.shape
     b0 = [int(x) for x in det.box_uv]
@@ -83,10 +83,11 @@ def with_plug_pixels(
     u0, v0 = max(min(b0[0], eu - reach), 0), max(min(b0[1], ev - reach), 0)
     u1, v1 = min(max(b0[2], eu + reach + 1), w), min(max(b0[3], ev + reach + 1), h)
     chan = frame.color[v0:v1, u0:u1, cand.channel]
+    # OpenCV's stubs take no scalar for the second operand; it accepts one
     if cand.polarity == DARK:
-        like = cv2.compare(chan, cand.level, cv2.CMP_LE)
+        like = cv2.compare(chan, cand.level, cv2.CMP_LE)  # type: ignore[call-overload]
     else:
-        like = cv2.compare(chan, cand.level, cv2.CMP_GE)
+        like = cv2.compare(chan, cand.level, cv2.CMP_GE)  # type: ignore[call-overload]
     disc = np.zeros_like(like)
     cv2.circle(disc, (eu - u0, ev - v0), reach, 255, -1)
     base = np.zeros_like(like)

@@ -16,7 +16,10 @@ MAX_CANDIDATES = 8  # runners-up reported in a SocketPose
 
 
 def _vec(v) -> tuple[float, float, float] | None:
-    return None if v is None else tuple(float(x) for x in np.asarray(v).reshape(3))
+    if v is None:
+        return None
+    x, y, z = (float(a) for a in np.asarray(v).reshape(3))
+    return x, y, z
 
 
 def _first_error(e: ValidationError) -> str:
@@ -31,7 +34,7 @@ def socket_message(est: SocketEstimate, stamp_ns: int) -> SocketPose:
         CircleCandidate(pixel_uv=c.pixel_uv, radius_px=c.radius_px, score=c.score)
         for c in est.candidates[:MAX_CANDIDATES]
     ]
-    if not est.found:
+    if not est.found or est.T_world_socket is None:
         return SocketPose(
             header=header,
             found=False,

@@ -14,6 +14,7 @@ import asyncio
 import logging
 from collections import Counter
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ from service.bus.ratelog import RateLimitedLog
 from service.clock import Clock, Rate
 from service.perception import skeleton
 from service.perception.cable_cloud import CableEstimate, extract_cable_cloud
-from service.perception.cable_instances import LIGHT
+from service.perception.cable_instances import LIGHT, Candidate
 from service.perception.camera_geometry import frame_problem
 from service.perception.config import CableConfig, PerceptionConfig
 from service.perception.detectors import CableDetector, make_detector
@@ -69,9 +70,9 @@ class PerceptionNode:
         # where the target socket was last found (world): settles "two empty sockets" later on
         self.socket_prior_m: np.ndarray | None = None
         self._arm = None  # latest `arm/state` reader, declared in run() (needs the event loop)
-        self._frame_pubs: dict[str, object] = {}  # camera name -> `camera/{name}/frame`
+        self._frame_pubs: dict[str, Any] = {}  # camera name -> `camera/{name}/frame`
         # the last chosen cable in the image: the next frame's choice prefers continuity
-        self.cable_prior = None
+        self.cable_prior: Candidate | None = None
         # whether the last cable found was lighter than its background (a white cable)
         self.cable_light = False
 
@@ -144,7 +145,7 @@ class PerceptionNode:
                 self.detector,
                 self.cfg.cable,
                 self.cable_prior,
-                state.T_world_ee.matrix() if held else None,
+                state.T_world_ee.matrix() if held and state is not None else None,
             )
             self.cable_prior = est.cable_2d
             if (
@@ -260,7 +261,7 @@ def held_cloud(est: CableEstimate, cfg: CableConfig) -> CableEstimate:
     the held stretch's cloud must end in it; a cloud without it ends elsewhere, and the plug's
     points kept as cable put the model's tip a plug length or more beyond the true tip, and the
     alignment would servo on that tip."""
-    if not est.found or est.plug is not None or not cfg.remove_plug:
+    if not est.found or est.plug is not None or not cfg.remove_plug or est.points_m is None:
         return est
     return replace(
         est,

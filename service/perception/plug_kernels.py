@@ -53,7 +53,7 @@ def _dense_end(p, key, n_candidates: int, radius_m: float, neighbours: int) -> i
             if dx * dx + dy * dy + dz * dz <= r2:
                 count += 1
                 if count >= neighbours:
-                    return i
+                    return i  # type: ignore[return-value]  # an int64 in the compiled code
     return -1
 
 

@@ -48,7 +48,8 @@ def paint_out(color: np.ndarray, mask: np.ndarray, light: bool) -> np.ndarray:
     out = color.copy()
     m = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)  # OpenCV's mask: nonzero = on
     if not light:
-        cv2.bitwise_or(out, (255, 255, 255, 0), dst=out, mask=m)  # x | 255 = 255
+        # x | 255 = 255 (OpenCV's stubs take no scalar where it accepts one)
+        cv2.bitwise_or(out, (255, 255, 255, 0), dst=out, mask=m)  # type: ignore[call-overload]
         return out
     background = cv2.morphologyEx(color, cv2.MORPH_OPEN, _kernel(color.shape))
     cv2.copyTo(background, m, out)

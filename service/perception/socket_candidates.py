@@ -28,6 +28,7 @@ e the distance of h outside [0, rim_max_height_m].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -131,7 +132,7 @@ def score_circle(
     cfg: SocketConfig,
 ) -> Candidate:
     """Apply the module's rule to one circle (u, v, r) [px]."""
-    base = {"pixel_uv": (float(u), float(v)), "radius_px": float(r)}
+    base: dict[str, Any] = {"pixel_uv": (float(u), float(v)), "radius_px": float(r)}
     (iv, iu), (rv, ru) = _rings(gray.shape, u, v, r, cfg)
     if len(iv) == 0 or len(rv) == 0:
         return Candidate(**base, score=0.0, reason="circle outside the image")

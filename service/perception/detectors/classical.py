@@ -52,7 +52,7 @@ def iter_detections(color: np.ndarray, choice: CableChoice):
 
 def iter_candidate_detections(color: np.ndarray, choice: CableChoice):
     """(candidate, its detection) pairs, as :func:`iter_detections`."""
-    if not choice.found:
+    if not choice.found or choice.chosen is None:
         return
     top = choice.chosen.score
     for c in choice.candidates[:MAX_DETECTIONS]:
@@ -64,4 +64,5 @@ def iter_candidate_detections(color: np.ndarray, choice: CableChoice):
             continue
         score = float(min(1.0, c.score / top)) if top > 0 else 0.0
         mask = choice.mask(color, c, box)
-        yield c, Detection(tuple(float(b) for b in box), score, 0, mask)
+        u0, v0, u1, v1 = (float(b) for b in box)
+        yield c, Detection((u0, v0, u1, v1), score, 0, mask)
